@@ -1,0 +1,288 @@
+//! The constant-memory average of Eq. 7: per pixel and channel a running
+//! `f64` sum and a Welford sum of squared deviations, whatever the number of
+//! iterations. Also the binary accumulator file (`.ppmacc`) used by
+//! checkpoints and by `--partial`/`merge`, which keeps the sums bit-exact.
+//!
+//! File layout (little-endian): magic `PPMACC\0\x01`, `u64` header length,
+//! header (UTF-8 JSON owned by the caller), `u64` width, height, count, the
+//! `3·w·h` sums, the `3·w·h` squared-deviation sums, and a `u64` checksum of
+//! everything before it.
+
+use crate::image::Image;
+use std::fs::File;
+use std::io::{self, BufReader, BufWriter, Read, Write};
+use std::path::Path;
+
+const MAGIC: &[u8; 8] = b"PPMACC\0\x01";
+
+/// Running per-pixel statistics over accepted iterations.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Accumulator {
+    pub width: usize,
+    pub height: usize,
+    /// Number of images added.
+    pub count: u64,
+    sum: Vec<f64>,
+    m2: Vec<f64>,
+}
+
+impl Accumulator {
+    pub fn new(width: usize, height: usize) -> Self {
+        let n = width * height * 3;
+        Accumulator { width, height, count: 0, sum: vec![0.0; n], m2: vec![0.0; n] }
+    }
+
+    /// Adds one iteration's image (same size; the driver checks). Welford's
+    /// update of the squared deviations uses the means before and after.
+    pub fn add(&mut self, img: &Image) {
+        assert_eq!((img.width, img.height), (self.width, self.height));
+        let n = self.count as f64;
+        if self.count == 0 {
+            for (s, &x) in self.sum.iter_mut().zip(&img.data) {
+                *s = x as f64;
+            }
+        } else {
+            let (inv_old, inv_new) = (1.0 / n, 1.0 / (n + 1.0));
+            for ((s, m), &x) in self.sum.iter_mut().zip(self.m2.iter_mut()).zip(&img.data) {
+                let x = x as f64;
+                let old_mean = *s * inv_old;
+                *s += x;
+                *m += (x - old_mean) * (x - *s * inv_new);
+            }
+        }
+        self.count += 1;
+    }
+
+    /// Combines the statistics of disjoint sets of iterations (Chan, Golub &
+    /// LeVeque's pairwise update for the squared deviations).
+    pub fn merge(&mut self, other: &Accumulator) {
+        assert_eq!((other.width, other.height), (self.width, self.height));
+        if other.count == 0 {
+            return;
+        }
+        if self.count == 0 {
+            *self = other.clone();
+            return;
+        }
+        let (na, nb) = (self.count as f64, other.count as f64);
+        let w = na * nb / (na + nb);
+        for j in 0..self.sum.len() {
+            let delta = other.sum[j] / nb - self.sum[j] / na;
+            self.m2[j] += other.m2[j] + delta * delta * w;
+            self.sum[j] += other.sum[j];
+        }
+        self.count += other.count;
+    }
+
+    /// The average image `c̄_N` (Eq. 7), rounded to `f32`.
+    pub fn mean(&self) -> Image {
+        let inv = if self.count > 0 { 1.0 / self.count as f64 } else { 0.0 };
+        Image { width: self.width, height: self.height, data: self.sum.iter().map(|s| (s * inv) as f32).collect() }
+    }
+
+    /// Per-pixel standard error of the mean, `sqrt(s² / N)` with the sample
+    /// variance `s²` across iterations: a noise estimate of the average
+    /// (zero until two iterations are in).
+    pub fn std_error(&self) -> Image {
+        let n = self.count as f64;
+        let f = if self.count > 1 { 1.0 / ((n - 1.0) * n) } else { 0.0 };
+        Image { width: self.width, height: self.height, data: self.m2.iter().map(|m| (m.max(0.0) * f).sqrt() as f32).collect() }
+    }
+
+    /// Root-mean-square of the per-pixel standard errors (one number for
+    /// progress reports).
+    pub fn rms_std_error(&self) -> f64 {
+        if self.count < 2 || self.m2.is_empty() {
+            return 0.0;
+        }
+        let n = self.count as f64;
+        (self.m2.iter().map(|m| m.max(0.0)).sum::<f64>() / ((n - 1.0) * n * self.m2.len() as f64)).sqrt()
+    }
+
+    /// Writes the accumulator with a caller-owned header to `w`.
+    pub fn write_to(&self, header: &[u8], w: &mut impl Write) -> io::Result<()> {
+        let mut w = Checksummed::new(w);
+        w.put(MAGIC)?;
+        w.put(&(header.len() as u64).to_le_bytes())?;
+        w.put(header)?;
+        for v in [self.width as u64, self.height as u64, self.count] {
+            w.put(&v.to_le_bytes())?;
+        }
+        let mut buf = Vec::with_capacity(8 * 4096);
+        for chunk in self.sum.chunks(4096).chain(self.m2.chunks(4096)) {
+            buf.clear();
+            chunk.iter().for_each(|v| buf.extend_from_slice(&v.to_le_bytes()));
+            w.put(&buf)?;
+        }
+        let sum = w.hash;
+        w.inner.write_all(&sum.to_le_bytes())
+    }
+
+    /// Saves atomically to `path`.
+    pub fn save(&self, path: &Path, header: &[u8]) -> io::Result<()> {
+        crate::fsutil::write_atomic(path, |tmp| {
+            let mut f = BufWriter::new(File::create(tmp)?);
+            self.write_to(header, &mut f)?;
+            f.flush()
+        })
+    }
+
+    /// Loads an accumulator file, returning it with its header. Truncated or
+    /// corrupt files are refused.
+    pub fn load(path: &Path) -> Result<(Accumulator, Vec<u8>), String> {
+        let file = File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+        let bad = |why: &str| format!("{} is not a valid ppm-drive accumulator file ({why})", path.display());
+        let mut r = ChecksummedReader { inner: BufReader::new(file), hash: FNV_OFFSET };
+        let mut magic = [0u8; 8];
+        r.get(&mut magic).map_err(|_| bad("too short"))?;
+        if &magic != MAGIC {
+            return Err(bad("wrong magic number"));
+        }
+        let hlen = r.u64().map_err(|_| bad("truncated"))? as usize;
+        if hlen > 1 << 30 {
+            return Err(bad("header too large"));
+        }
+        let mut header = vec![0u8; hlen];
+        r.get(&mut header).map_err(|_| bad("truncated header"))?;
+        let (w, h, count) = (r.u64(), r.u64(), r.u64());
+        let (w, h, count) = match (w, h, count) {
+            (Ok(w), Ok(h), Ok(c)) if w.checked_mul(h).is_some_and(|p| p < 1 << 32) => (w as usize, h as usize, c),
+            _ => return Err(bad("bad dimensions")),
+        };
+        let mut acc = Accumulator::new(w, h);
+        acc.count = count;
+        let mut buf = vec![0u8; 8 * 4096];
+        for target in [&mut acc.sum, &mut acc.m2] {
+            for chunk in target.chunks_mut(4096) {
+                let bytes = &mut buf[..8 * chunk.len()];
+                r.get(bytes).map_err(|_| bad("truncated data"))?;
+                for (v, b) in chunk.iter_mut().zip(bytes.chunks_exact(8)) {
+                    *v = f64::from_le_bytes(b.try_into().unwrap());
+                }
+            }
+        }
+        let expect = r.hash;
+        let mut tail = [0u8; 8];
+        r.inner.read_exact(&mut tail).map_err(|_| bad("missing checksum"))?;
+        if u64::from_le_bytes(tail) != expect {
+            return Err(bad("checksum mismatch"));
+        }
+        Ok((acc, header))
+    }
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
+
+fn fnv(mut h: u64, bytes: &[u8]) -> u64 {
+    for &b in bytes {
+        h = (h ^ b as u64).wrapping_mul(FNV_PRIME);
+    }
+    h
+}
+
+struct Checksummed<'a, W: Write> {
+    inner: &'a mut W,
+    hash: u64,
+}
+
+impl<'a, W: Write> Checksummed<'a, W> {
+    fn new(inner: &'a mut W) -> Self {
+        Checksummed { inner, hash: FNV_OFFSET }
+    }
+    fn put(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.hash = fnv(self.hash, bytes);
+        self.inner.write_all(bytes)
+    }
+}
+
+struct ChecksummedReader<R: Read> {
+    inner: R,
+    hash: u64,
+}
+
+impl<R: Read> ChecksummedReader<R> {
+    fn get(&mut self, buf: &mut [u8]) -> io::Result<()> {
+        self.inner.read_exact(buf)?;
+        self.hash = fnv(self.hash, buf);
+        Ok(())
+    }
+    fn u64(&mut self) -> io::Result<u64> {
+        let mut b = [0u8; 8];
+        self.get(&mut b)?;
+        Ok(u64::from_le_bytes(b))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn img(seed: u64) -> Image {
+        Image::from_fn(5, 3, |x, y| {
+            let h = crate::seed::splitmix64(seed ^ (x as u64 * 31 + y as u64));
+            let v = (h >> 11) as f32 / (1u64 << 53) as f32;
+            [v, 2.0 * v - 0.5, 1e20 * v]
+        })
+    }
+
+    fn naive(images: &[Image]) -> (Vec<f64>, Vec<f64>) {
+        let n = images.len() as f64;
+        let k = images[0].data.len();
+        let mean: Vec<f64> = (0..k).map(|j| images.iter().map(|i| i.data[j] as f64).sum::<f64>() / n).collect();
+        let var = (0..k)
+            .map(|j| images.iter().map(|i| (i.data[j] as f64 - mean[j]).powi(2)).sum::<f64>() / (n - 1.0))
+            .collect();
+        (mean, var)
+    }
+
+    #[test]
+    fn welford_matches_two_pass_statistics() {
+        let images: Vec<Image> = (0..50).map(img).collect();
+        let mut acc = Accumulator::new(5, 3);
+        images.iter().for_each(|i| acc.add(i));
+        let (mean, var) = naive(&images);
+        let got_mean = acc.mean();
+        let got_se = acc.std_error();
+        for j in 0..mean.len() {
+            assert!(((got_mean.data[j] as f64 - mean[j]) / mean[j].abs().max(1e-30)).abs() < 1e-6);
+            let se = (var[j] / 50.0).sqrt();
+            assert!(((got_se.data[j] as f64 - se) / se.max(1e-30)).abs() < 1e-5, "j={j}");
+        }
+    }
+
+    #[test]
+    fn merge_equals_sequential() {
+        let images: Vec<Image> = (0..30).map(img).collect();
+        let mut all = Accumulator::new(5, 3);
+        images.iter().for_each(|i| all.add(i));
+        let (mut a, mut b) = (Accumulator::new(5, 3), Accumulator::new(5, 3));
+        images[..11].iter().for_each(|i| a.add(i));
+        images[11..].iter().for_each(|i| b.add(i));
+        a.merge(&b);
+        assert_eq!(a.count, 30);
+        for j in 0..all.sum.len() {
+            assert!(((a.sum[j] - all.sum[j]) / all.sum[j]).abs() < 1e-14);
+            assert!(((a.m2[j] - all.m2[j]) / all.m2[j]).abs() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn file_round_trip_is_exact_and_detects_corruption() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.ppmacc");
+        let mut acc = Accumulator::new(5, 3);
+        (0..4).for_each(|s| acc.add(&img(s)));
+        acc.save(&p, b"{\"hello\":1}").unwrap();
+        let (back, header) = Accumulator::load(&p).unwrap();
+        assert_eq!(back, acc);
+        assert_eq!(header, b"{\"hello\":1}");
+        let mut bytes = std::fs::read(&p).unwrap();
+        let mid = bytes.len() / 2;
+        bytes[mid] ^= 1;
+        std::fs::write(&p, &bytes).unwrap();
+        assert!(Accumulator::load(&p).unwrap_err().contains("checksum"));
+        std::fs::write(&p, &bytes[..mid]).unwrap();
+        assert!(Accumulator::load(&p).unwrap_err().contains("truncated"));
+    }
+}

@@ -1,0 +1,286 @@
+//! The `command` backend: any external photon mapper that writes an EXR, run
+//! once per iteration as a subprocess — the paper's "black box" (Sec. 5,
+//! Fig. 13).
+//!
+//! ```text
+//! ppm-drive render scene.xml --backend command \
+//!     --command 'myrenderer {scene} --radius {radius} --seed {seed} -o {output}'
+//! ```
+//!
+//! The template is split like a shell command line (quotes group words) but
+//! no shell runs it; wrap it in `sh -c '...'` for pipes or redirection.
+//! Placeholders, replaced inside every word: `{scene}`, `{radius}` (surface
+//! radius r_i), `{radius3}` (volume radius), `{seed}` (64-bit), `{seed32}`
+//! (its low 32 bits), `{iteration}`, `{photons}`, `{kernel}`, `{output}` (the
+//! EXR file the program must write), `{width}`/`{height}` (when `--size` is
+//! given) and `{{`/`}}` for literal braces. Radii are printed in the shortest
+//! form that reads back to the same `f64` (full precision).
+//!
+//! Each child runs in its own process group, so a cancel (deadline, Ctrl-C,
+//! `--iteration-timeout`) kills it with everything it started; its stdout and
+//! stderr go to a log whose last lines are quoted when it fails.
+
+use super::{Backend, BackendError, Control, IterationSpec};
+use crate::image::{Image, read_exr};
+use std::fs::{self, File};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+/// Names a template may use.
+const PLACEHOLDERS: [&str; 11] =
+    ["scene", "radius", "radius3", "seed", "seed32", "iteration", "photons", "kernel", "output", "width", "height"];
+
+#[derive(Debug)]
+pub struct CommandBackend {
+    template: String,
+    words: Vec<String>,
+}
+
+impl CommandBackend {
+    /// Parses and checks a template: balanced quotes, known placeholders, a
+    /// program name without placeholders, and an `{output}`.
+    pub fn new(template: &str) -> Result<Self, String> {
+        let words = shlex::split(template).ok_or_else(|| format!("--command has unbalanced quotes: {template}"))?;
+        if words.is_empty() {
+            return Err("--command is empty".into());
+        }
+        for w in &words {
+            for name in placeholder_names(w)? {
+                if !PLACEHOLDERS.contains(&name.as_str()) {
+                    return Err(format!(
+                        "--command uses unknown placeholder {{{name}}} (known: {})",
+                        PLACEHOLDERS.map(|p| format!("{{{p}}}")).join(" ")
+                    ));
+                }
+            }
+        }
+        if !placeholder_names(&words[0])?.is_empty() {
+            return Err("--command: the program name itself cannot contain a placeholder".into());
+        }
+        if !words.iter().any(|w| w.contains("{output}")) {
+            return Err("--command must contain {output}: the EXR file the program writes".into());
+        }
+        Ok(CommandBackend { template: template.to_string(), words })
+    }
+
+    /// The argument vector for one iteration.
+    pub fn argv(&self, spec: &IterationSpec, output: &Path) -> Vec<String> {
+        let value = |name: &str| -> String {
+            match name {
+                "scene" => spec.scene.display().to_string(),
+                "radius" => format!("{:?}", spec.radius),
+                "radius3" => format!("{:?}", spec.radius3),
+                "seed" => spec.seed.to_string(),
+                "seed32" => (spec.seed & 0xFFFF_FFFF).to_string(),
+                "iteration" => spec.index.to_string(),
+                "photons" => spec.photons.to_string(),
+                "kernel" => spec.kernel.to_string(),
+                "output" => output.display().to_string(),
+                "width" => spec.size.map(|s| s.0.to_string()).unwrap_or_default(),
+                "height" => spec.size.map(|s| s.1.to_string()).unwrap_or_default(),
+                _ => unreachable!("checked in new()"),
+            }
+        };
+        self.words.iter().map(|w| substitute(w, &value)).collect()
+    }
+}
+
+/// Splits out `{name}` references; `{{` and `}}` are literal braces.
+fn placeholder_names(word: &str) -> Result<Vec<String>, String> {
+    let mut names = Vec::new();
+    let mut chars = word.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '{' if chars.peek() == Some(&'{') => {
+                chars.next();
+            }
+            '{' => {
+                let name: String = chars.by_ref().take_while(|&c| c != '}').collect();
+                names.push(name);
+            }
+            '}' if chars.peek() == Some(&'}') => {
+                chars.next();
+            }
+            '}' => return Err(format!("--command has an unmatched '}}' in '{word}' (write }}}} for a literal brace)")),
+            _ => {}
+        }
+    }
+    Ok(names)
+}
+
+fn substitute(word: &str, value: &dyn Fn(&str) -> String) -> String {
+    let mut out = String::new();
+    let mut chars = word.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '{' if chars.peek() == Some(&'{') => {
+                chars.next();
+                out.push('{');
+            }
+            '{' => {
+                let name: String = chars.by_ref().take_while(|&c| c != '}').collect();
+                out.push_str(&value(&name));
+            }
+            '}' => {
+                if chars.peek() == Some(&'}') {
+                    chars.next();
+                }
+                out.push('}');
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// Finds `program` the way `execvp` would.
+pub fn find_program(program: &str) -> Option<PathBuf> {
+    let is_exe = |p: &Path| p.is_file() && fs::metadata(p).is_ok_and(|m| std::os::unix::fs::PermissionsExt::mode(&m.permissions()) & 0o111 != 0);
+    if program.contains('/') {
+        let p = PathBuf::from(program);
+        return is_exe(&p).then_some(p);
+    }
+    std::env::var_os("PATH")
+        .into_iter()
+        .flat_map(|paths| std::env::split_paths(&paths).collect::<Vec<_>>())
+        .map(|dir| dir.join(program))
+        .find(|p| is_exe(p))
+}
+
+/// The Debian package that provides a well-known renderer, for error hints.
+pub fn install_hint(program: &str) -> Option<&'static str> {
+    match Path::new(program).file_name()?.to_str()? {
+        "povray" => Some("apt-get install povray"),
+        "python3" | "python" => Some("apt-get install python3"),
+        "mitsuba" => Some("pip install mitsuba (in a virtual environment)"),
+        _ => None,
+    }
+}
+
+/// The last few lines of a child's log, for an error message.
+fn log_tail(log: &Path) -> String {
+    let text = fs::read_to_string(log).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let tail = lines[lines.len().saturating_sub(4)..].join(" | ");
+    if tail.len() > 600 { format!("...{}", &tail[tail.len() - 600..]) } else { tail }
+}
+
+impl Backend for CommandBackend {
+    fn name(&self) -> &'static str {
+        "command"
+    }
+
+    fn identity(&self) -> String {
+        self.template.clone()
+    }
+
+    fn preflight(&self) -> Result<(), BackendError> {
+        let program = &self.words[0];
+        if find_program(program).is_some() {
+            return Ok(());
+        }
+        let hint = install_hint(program).map(|h| format!("; install it with `{h}`")).unwrap_or_default();
+        Err(BackendError::Unavailable(format!(
+            "program '{program}' from --command is not installed or not on PATH{hint}"
+        )))
+    }
+
+    fn default_jobs(&self) -> usize {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    }
+
+    fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
+        let output = spec.work_dir.join(format!("iteration-{}.exr", spec.index));
+        let log = spec.work_dir.join(format!("iteration-{}.log", spec.index));
+        let _ = fs::remove_file(&output);
+        let argv = self.argv(spec, &output);
+        let log_file = File::create(&log).map_err(|e| BackendError::Failed(format!("cannot create {}: {e}", log.display())))?;
+        let log_err = log_file.try_clone().map_err(|e| BackendError::Failed(e.to_string()))?;
+        let mut child = Command::new(&argv[0])
+            .args(&argv[1..])
+            .stdin(Stdio::null())
+            .stdout(log_file)
+            .stderr(log_err)
+            .process_group(0)
+            .spawn()
+            .map_err(|e| BackendError::Unavailable(format!("cannot start '{}': {e}", argv[0])))?;
+        ctl.register_child(child.id());
+        let status = child.wait();
+        ctl.clear_child();
+        let cleanup = || {
+            let _ = fs::remove_file(&output);
+            let _ = fs::remove_file(&log);
+        };
+        if ctl.is_cancelled() {
+            cleanup();
+            return Err(BackendError::Cancelled);
+        }
+        let status = status.map_err(|e| BackendError::Failed(format!("waiting for '{}': {e}", argv[0])))?;
+        if !status.success() {
+            let how = match (status.code(), status.signal()) {
+                (Some(c), _) => format!("exited with status {c}"),
+                (None, Some(s)) => format!("was killed by signal {s}"),
+                _ => "failed".to_string(),
+            };
+            let tail = log_tail(&log);
+            cleanup();
+            let tail = if tail.is_empty() { String::new() } else { format!(": {tail}") };
+            return Err(BackendError::Failed(format!("'{}' {how}{tail}", argv[0])));
+        }
+        let image = read_exr(&output).map_err(|e| {
+            let tail = log_tail(&log);
+            BackendError::Failed(if tail.is_empty() { e } else { format!("{e} (program output: {tail})") })
+        });
+        cleanup();
+        image
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> IterationSpec {
+        IterationSpec {
+            index: 7,
+            radius: 0.1 + 0.2,
+            radius3: 1e-20,
+            seed: u64::MAX,
+            photons: 1000,
+            kernel: crate::kernel::Kernel::Box,
+            scene: "my scene.xml".into(),
+            defines: vec![],
+            size: None,
+            work_dir: "/tmp".into(),
+        }
+    }
+
+    #[test]
+    fn placeholders_print_full_precision() {
+        let b = CommandBackend::new("r --s '{scene}' -r {radius} -v={radius3} {seed} {seed32} i{iteration} {{x}} -o {output}").unwrap();
+        let argv = b.argv(&spec(), Path::new("/w/o.exr"));
+        assert_eq!(
+            argv,
+            ["r", "--s", "my scene.xml", "-r", "0.30000000000000004", "-v=1e-20", "18446744073709551615", "4294967295", "i7", "{x}", "-o", "/w/o.exr"]
+        );
+        assert_eq!("0.30000000000000004".parse::<f64>().unwrap(), 0.1 + 0.2);
+    }
+
+    #[test]
+    fn bad_templates_are_refused_with_a_reason() {
+        assert!(CommandBackend::new("r {radius}").unwrap_err().contains("{output}"));
+        assert!(CommandBackend::new("r {radus} {output}").unwrap_err().contains("unknown placeholder {radus}"));
+        assert!(CommandBackend::new("r 'x {output}").unwrap_err().contains("unbalanced"));
+        assert!(CommandBackend::new("{scene} {output}").unwrap_err().contains("program name"));
+        assert!(CommandBackend::new("").is_err());
+    }
+
+    #[test]
+    fn missing_program_names_the_package() {
+        let b = CommandBackend::new("/nonexistent/povray {output}").unwrap();
+        let e = b.preflight().unwrap_err().to_string();
+        assert!(e.contains("apt-get install povray"), "{e}");
+        assert!(CommandBackend::new("sh -c 'true' {output}").unwrap().preflight().is_ok());
+    }
+}

@@ -1,0 +1,164 @@
+//! The one interface every renderer implements, and the registry that turns
+//! a backend name into an implementation.
+//!
+//! A backend renders one photon-mapping iteration (paper Fig. 3, lines 4–13)
+//! at the global radius and seed the driver gives it, and returns an RGB float
+//! image. It knows nothing of the schedule, averaging or other iterations:
+//! that is what makes the iterations independent (Sec. 4.3).
+
+pub mod command;
+
+use crate::image::Image;
+use crate::kernel::Kernel;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Everything a backend needs to render iteration `index`.
+#[derive(Clone, Debug)]
+pub struct IterationSpec {
+    /// 1-based iteration index.
+    pub index: u64,
+    /// Global surface gather radius r_i (Eq. 15/16), world units.
+    pub radius: f64,
+    /// Global volume gather radius (Eq. 20), world units.
+    pub radius3: f64,
+    /// Seed of this iteration's random streams (see `seed`).
+    pub seed: u64,
+    /// Photons emitted in this iteration.
+    pub photons: u64,
+    /// Density-estimation kernel.
+    pub kernel: Kernel,
+    /// The scene file.
+    pub scene: PathBuf,
+    /// `-D name=value` scene parameters.
+    pub defines: Vec<(String, String)>,
+    /// Requested image size, if the user gave one.
+    pub size: Option<(usize, usize)>,
+    /// A scratch directory private to the run; backends put temporary files here.
+    pub work_dir: PathBuf,
+}
+
+/// Why an iteration did not produce an image.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BackendError {
+    /// The backend cannot work at all (not installed, unusable
+    /// configuration): the run stops.
+    #[error("{0}")]
+    Unavailable(String),
+    /// This iteration failed; the run goes on without it.
+    #[error("{0}")]
+    Failed(String),
+    /// The driver cancelled the iteration (deadline, interrupt, timeout).
+    #[error("cancelled")]
+    Cancelled,
+}
+
+/// A renderer that draws one iteration at a time. Implementations must be
+/// deterministic in `spec` (same spec, same image) and may be called from
+/// several threads at once.
+pub trait Backend: Send + Sync {
+    /// Short name used in reports and checkpoints (`command`, `builtin`, ...).
+    fn name(&self) -> &'static str;
+    /// What, besides the name, determines the images: part of the run's
+    /// identity, so that a resume with another configuration is refused.
+    fn identity(&self) -> String;
+    /// Checks that the backend can run at all, before any rendering starts.
+    fn preflight(&self) -> Result<(), BackendError>;
+    /// Iterations in flight at once when the user does not say (`--jobs`).
+    fn default_jobs(&self) -> usize;
+    /// Renders one iteration. Long-running backends poll `ctl.is_cancelled()`
+    /// or register their child process with `ctl` so that it can be stopped.
+    fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError>;
+}
+
+/// Cancellation handle of one running iteration, shared by the driver (which
+/// cancels) and the backend (which renders).
+#[derive(Debug, Default)]
+pub struct Control {
+    cancelled: AtomicBool,
+    child: Mutex<Option<u32>>,
+}
+
+impl Control {
+    pub fn is_cancelled(&self) -> bool {
+        self.cancelled.load(Ordering::SeqCst)
+    }
+
+    /// Stops the iteration: sets the flag and kills the registered child
+    /// process group, if any.
+    pub fn cancel(&self) {
+        self.cancelled.store(true, Ordering::SeqCst);
+        if let Some(pid) = *self.child.lock().unwrap() {
+            kill_group(pid);
+        }
+    }
+
+    /// Registers a child process (the leader of its own process group) so a
+    /// cancel kills it. If the iteration was already cancelled the child is
+    /// killed at once.
+    pub fn register_child(&self, pid: u32) {
+        *self.child.lock().unwrap() = Some(pid);
+        if self.is_cancelled() {
+            kill_group(pid);
+        }
+    }
+
+    pub fn clear_child(&self) {
+        *self.child.lock().unwrap() = None;
+    }
+}
+
+fn kill_group(pid: u32) {
+    // SAFETY: kill(2) with a negative pid signals the process group the
+    // backend created for its child; it has no memory-safety preconditions.
+    unsafe {
+        libc::kill(-(pid as libc::pid_t), libc::SIGKILL);
+    }
+}
+
+/// The backends this build knows, for `--backend`.
+pub const NAMES: [&str; 4] = ["builtin", "command", "povray", "mitsuba"];
+
+/// How the user configured the backend (validated CLI input).
+#[derive(Clone, Debug, PartialEq)]
+pub enum BackendChoice {
+    Command { template: String },
+    Builtin,
+    Povray,
+    Mitsuba,
+}
+
+impl BackendChoice {
+    /// Resolves `--backend NAME` (and `--command` for the command backend).
+    pub fn parse(name: &str, command: Option<&str>) -> Result<Self, String> {
+        match (name, command) {
+            ("command", Some(t)) => Ok(BackendChoice::Command { template: t.to_string() }),
+            ("command", None) => Err("--backend command needs --command 'PROGRAM ARGS... {output}'".into()),
+            (other, Some(_)) if NAMES.contains(&other) => {
+                Err(format!("--command is only used with --backend command, not with --backend {other}"))
+            }
+            ("builtin", None) => Ok(BackendChoice::Builtin),
+            ("povray", None) => Ok(BackendChoice::Povray),
+            ("mitsuba", None) => Ok(BackendChoice::Mitsuba),
+            (other, _) => Err(format!("unknown backend '{other}' (known: {})", NAMES.join(", "))),
+        }
+    }
+
+    /// Builds the backend, or says why it cannot be used.
+    pub fn create(&self) -> Result<Box<dyn Backend>, String> {
+        match self {
+            BackendChoice::Command { template } => Ok(Box::new(command::CommandBackend::new(template)?)),
+            BackendChoice::Builtin => Err(not_yet("builtin", "issue #3")),
+            BackendChoice::Povray => Err(not_yet("povray", "issue #4")),
+            BackendChoice::Mitsuba => Err(not_yet("mitsuba", "a later issue")),
+        }
+    }
+}
+
+fn not_yet(name: &str, plan: &str) -> String {
+    format!(
+        "the {name} backend is not part of this build yet (planned in {plan}); \
+         use --backend command --command '...' to drive any photon mapper that writes EXR"
+    )
+}

@@ -1,0 +1,420 @@
+//! The command line. Flags are parsed with clap here and nowhere else, and
+//! turned once into the validated configurations the library consumes
+//! ([`RenderConfig`]); nothing downstream re-reads flags.
+
+use crate::backend::BackendChoice;
+use crate::error::{DriveError, input};
+use crate::kernel::Kernel;
+use crate::merge;
+use crate::run::budget::{AtDeadline, Stop, SystemClock, parse_duration};
+use crate::run::config::{self, CheckpointConfig, Outputs, RenderConfig};
+use crate::run::state::format_ranges;
+use crate::run::{self, RunEnv};
+use crate::schedule::{self, Dim};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+const ABOUT: &str = "Memoryless progressive photon mapping (Knaus & Zwicker 2011) around any photon mapper.
+
+Iteration i is an ordinary photon-mapping render with the global radius
+r_i^2 = r_1^2 * prod_{k<i} (k+alpha)/k / i (Eq. 16) and its own seed; the
+average of N iterations converges to the exact image. ppm-drive computes the
+radii and seeds, runs a backend for each iteration (in parallel, in any order,
+on many machines), and averages the images in constant memory.";
+
+#[derive(Parser, Debug)]
+#[command(name = "ppm-drive", version, about = "Memoryless progressive photon mapping driver", long_about = ABOUT)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render a scene: run the backend once per iteration and average.
+    Render(RenderArgs),
+    /// Print the radius schedule and the convergence it predicts (paper Fig. 2).
+    Schedule(ScheduleArgs),
+    /// Combine partial accumulators (--partial) of one distributed run.
+    Merge(MergeArgs),
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "Examples:
+  ppm-drive render scene.xml --radius 0.05 --iterations 100 --preview out.png
+  ppm-drive render scene.pov --backend command --radius 0.1 --time 10m \\
+      --command 'myrenderer {scene} --radius {radius} --seed {seed} -o {output}'
+  ppm-drive render scene.xml --radius 0.05 --iterations 1000 --range 101..200 --partial part-2.ppmacc")]
+pub struct RenderArgs {
+    /// Scene file, passed to the backend.
+    pub scene: PathBuf,
+    /// Renderer: builtin, command, povray or mitsuba.
+    #[arg(long, short = 'b', default_value = "builtin", value_name = "NAME")]
+    pub backend: String,
+    /// Command template for --backend command. Placeholders: {scene} {radius}
+    /// {radius3} {seed} {seed32} {iteration} {photons} {kernel} {output}
+    /// {width} {height}; the program must write an EXR to {output}.
+    #[arg(long, value_name = "TEMPLATE")]
+    pub command: Option<String>,
+    /// Number of iterations N [default: 20 when --time is not given].
+    #[arg(long, short = 'n', conflicts_with = "time")]
+    pub iterations: Option<u64>,
+    /// Time budget instead of a count, e.g. 90s, 10m, 1h30m: iterations start
+    /// while time is not up (Fig. 3).
+    #[arg(long, short = 't', value_name = "DURATION")]
+    pub time: Option<String>,
+    /// With --time: let iterations running at the deadline finish (and count),
+    /// or drop them.
+    #[arg(long, value_enum, default_value = "finish")]
+    pub at_deadline: DeadlineArg,
+    /// Radius reduction parameter, 0 < alpha < 1 (Eq. 15). Smaller shrinks
+    /// the radius faster (less bias, more noise); 2/3 is MSE-optimal on
+    /// surfaces.
+    #[arg(long, short = 'a', default_value_t = 0.7)]
+    pub alpha: f64,
+    /// Global reference radius r1 in scene units (the radius of iteration 1).
+    #[arg(long, short = 'r')]
+    pub radius: Option<f64>,
+    /// Reference radius for volume photons (Eq. 20) [default: --radius].
+    #[arg(long)]
+    pub radius3: Option<f64>,
+    /// Photons emitted per iteration.
+    #[arg(long, short = 'm', default_value_t = 100_000)]
+    pub photons: u64,
+    /// Master seed; iteration i uses SplitMix64(seed, i).
+    #[arg(long, short = 's', default_value_t = 0)]
+    pub seed: u64,
+    /// Density-estimation kernel: box, gaussian, epanechnikov, biweight.
+    #[arg(long, default_value = "box")]
+    pub kernel: Kernel,
+    /// Iterations in flight at once [default: one per core for subprocess
+    /// backends, 1 for the built-in renderer, which is parallel inside].
+    #[arg(long, short = 'j')]
+    pub jobs: Option<usize>,
+    /// Scene parameter for backends that take them (repeatable).
+    #[arg(short = 'D', long = "define", value_name = "NAME=VALUE")]
+    pub defines: Vec<String>,
+    /// Required image size WxH; other sizes fail the iteration.
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<String>,
+    /// The averaged image, 32-bit float EXR [default: ppm-drive.exr].
+    #[arg(long, short = 'o')]
+    pub output: Option<PathBuf>,
+    /// Also write a tonemapped sRGB PNG preview.
+    #[arg(long, value_name = "PNG")]
+    pub preview: Option<PathBuf>,
+    /// Exposure of the preview in stops.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
+    /// Also write the per-pixel standard error of the mean as an EXR.
+    #[arg(long, value_name = "EXR")]
+    pub std_error: Option<PathBuf>,
+    /// Write a JSON report: parameters, every iteration, totals.
+    #[arg(long, value_name = "JSON")]
+    pub report: Option<PathBuf>,
+    /// Save the accumulator and run state in DIR, atomically, as the run goes.
+    #[arg(long, value_name = "DIR")]
+    pub checkpoint: Option<PathBuf>,
+    /// Checkpoint after this many newly averaged iterations.
+    #[arg(long, default_value_t = 10, value_name = "K")]
+    pub checkpoint_every: u64,
+    /// ...or after this much time since the last checkpoint.
+    #[arg(long, default_value = "60s", value_name = "DURATION")]
+    pub checkpoint_interval: String,
+    /// Continue the run saved in --checkpoint DIR.
+    #[arg(long, requires = "checkpoint")]
+    pub resume: bool,
+    /// Render only iterations A..B (inclusive) of the run, for distributed
+    /// rendering; needs --partial.
+    #[arg(long, value_name = "A..B")]
+    pub range: Option<String>,
+    /// Write the exact f64 accumulator of this (partial) run, for merge.
+    #[arg(long, value_name = "FILE")]
+    pub partial: Option<PathBuf>,
+    /// Kill and fail an iteration that runs longer than this.
+    #[arg(long, value_name = "DURATION")]
+    pub iteration_timeout: Option<String>,
+    /// Stop the run after this many iterations fail in a row.
+    #[arg(long, default_value_t = 5, value_name = "K")]
+    pub max_failures: u64,
+    /// No progress bar and no summary.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum DeadlineArg {
+    Finish,
+    Drop,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Format {
+    Table,
+    Csv,
+    Json,
+}
+
+#[derive(Args, Debug)]
+pub struct ScheduleArgs {
+    /// Radius reduction parameter, 0 < alpha < 1 (2/3 is MSE-optimal).
+    #[arg(long, short = 'a', default_value_t = 0.7)]
+    pub alpha: f64,
+    /// Reference radius r1.
+    #[arg(long, short = 'r', default_value_t = 1.0)]
+    pub radius: f64,
+    /// Number of iterations N (up to 1e15).
+    #[arg(long, short = 'n')]
+    pub iterations: u64,
+    /// 2 for surface photon maps (r^2 schedule), 3 for volumes (r^3, Eq. 20).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub dim: u8,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+    /// Print every iteration (default: all up to 100, then 1-2-5 steps).
+    #[arg(long)]
+    pub all: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// Partial accumulator files written by `render --range A..B --partial FILE`.
+    #[arg(required = true)]
+    pub parts: Vec<PathBuf>,
+    /// The merged average, 32-bit float EXR.
+    #[arg(long, short = 'o')]
+    pub output: PathBuf,
+    /// Also write a tonemapped sRGB PNG preview.
+    #[arg(long, value_name = "PNG")]
+    pub preview: Option<PathBuf>,
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
+    /// Also write the per-pixel standard error of the mean.
+    #[arg(long, value_name = "EXR")]
+    pub std_error: Option<PathBuf>,
+    /// Also write the merged accumulator (for merging again later).
+    #[arg(long, value_name = "FILE")]
+    pub partial: Option<PathBuf>,
+    /// Fail (exit 2) if some iterations of the run are missing.
+    #[arg(long)]
+    pub complete: bool,
+}
+
+impl RenderArgs {
+    /// Turns the flags into a validated configuration.
+    pub fn to_config(&self) -> Result<RenderConfig, DriveError> {
+        let backend = BackendChoice::parse(&self.backend, self.command.as_deref()).map_err(input)?;
+        let duration = |flag: &str, t: &str| parse_duration(t).map_err(|e| input(format!("{flag}: {e}")));
+        let stop = match (&self.time, self.iterations) {
+            (Some(t), _) => Stop::Time(duration("--time", t)?),
+            (None, n) => Stop::Iterations(n.unwrap_or(20)),
+        };
+        let range = self.range.as_deref().map(config::parse_range).transpose()?;
+        let image = match (&self.output, &self.partial) {
+            (Some(o), _) => Some(o.clone()),
+            (None, Some(_)) => None,
+            (None, None) => Some(PathBuf::from("ppm-drive.exr")),
+        };
+        let cfg = RenderConfig {
+            scene: self.scene.clone(),
+            backend,
+            alpha: self.alpha,
+            radius: self.radius,
+            radius3: self.radius3,
+            photons: self.photons,
+            seed: self.seed,
+            kernel: self.kernel,
+            defines: self.defines.iter().map(|d| config::parse_define(d)).collect::<Result<_, _>>()?,
+            size: self.size.as_deref().map(config::parse_size).transpose()?,
+            jobs: self.jobs,
+            stop,
+            at_deadline: match self.at_deadline {
+                DeadlineArg::Finish => AtDeadline::Finish,
+                DeadlineArg::Drop => AtDeadline::Drop,
+            },
+            range,
+            iteration_timeout: self.iteration_timeout.as_deref().map(|t| duration("--iteration-timeout", t)).transpose()?,
+            max_consecutive_failures: self.max_failures.max(1),
+            outputs: Outputs {
+                image,
+                preview: self.preview.clone(),
+                exposure: self.exposure,
+                std_error: self.std_error.clone(),
+                report: self.report.clone(),
+                partial: self.partial.clone(),
+            },
+            checkpoint: match &self.checkpoint {
+                Some(dir) => Some(CheckpointConfig {
+                    dir: dir.clone(),
+                    every_iterations: self.checkpoint_every.max(1),
+                    every: duration("--checkpoint-interval", &self.checkpoint_interval)?,
+                }),
+                None => None,
+            },
+            resume: self.resume,
+            quiet: self.quiet,
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Runs the CLI and returns the process exit code.
+pub fn main() -> i32 {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<(), DriveError> {
+    match cli.command {
+        Command::Render(args) => render(&args),
+        Command::Schedule(args) => print_schedule(&args),
+        Command::Merge(args) => merge_parts(&args),
+    }
+}
+
+fn render(args: &RenderArgs) -> Result<(), DriveError> {
+    let cfg = args.to_config()?;
+    let backend = cfg.backend.create().map_err(input)?;
+    let interrupt = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // A second signal while the first is being handled exits at once.
+        signal_hook::flag::register_conditional_shutdown(sig, 130, interrupt.clone())
+            .and_then(|_| signal_hook::flag::register(sig, interrupt.clone()))
+            .map_err(|e| DriveError::Runtime(format!("cannot install the signal handler: {e}")))?;
+    }
+    let clock = SystemClock::start();
+    let out = run::render(&cfg, backend.as_ref(), &RunEnv { clock: &clock, interrupt: &interrupt })?;
+    if !cfg.quiet {
+        let t = &out.totals;
+        let st = &out.state;
+        let first = st.records.iter().filter(|r| r.status == run::state::Status::Averaged).map(|r| r.index).min();
+        let last = st.records.iter().filter(|r| r.status == run::state::Status::Averaged).map(|r| r.index).max();
+        let radius = |i: Option<u64>| i.map_or(0.0, |i| schedule::radius(st.identity.radius, i, st.identity.alpha, Dim::Surface));
+        eprintln!(
+            "averaged {} iterations ({} failed, {} dropped) in {:.2} s with {} job(s), {:.3} it/s; radius {:.6} (iteration {}) .. {:.6} (iteration {})",
+            t.averaged,
+            t.failed,
+            t.dropped,
+            t.wall_seconds,
+            out.jobs,
+            t.iterations_per_second,
+            radius(first),
+            first.unwrap_or(0),
+            radius(last),
+            last.unwrap_or(0)
+        );
+        if t.negative_values > 0 {
+            eprintln!("note: kept {} negative pixel values in the average", t.negative_values);
+        }
+        let written: Vec<String> = [&cfg.outputs.image, &cfg.outputs.preview, &cfg.outputs.std_error, &cfg.outputs.partial, &cfg.outputs.report]
+            .into_iter()
+            .flatten()
+            .map(|p| p.display().to_string())
+            .collect();
+        eprintln!("wrote {}", written.join(", "));
+    }
+    Ok(())
+}
+
+fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {
+    config::check_alpha(args.alpha)?;
+    config::check_radius("--radius", args.radius)?;
+    if args.iterations == 0 || args.iterations >= schedule::MAX_INDEX {
+        return Err(input(format!("--iterations must be between 1 and 2^53 (got {})", args.iterations)));
+    }
+    if args.all && args.iterations > 1_000_000 {
+        return Err(input("--all prints one line per iteration; use it with at most 1000000 iterations"));
+    }
+    let dim = if args.dim == 3 { Dim::Volume } else { Dim::Surface };
+    let rows: Vec<schedule::Row> =
+        schedule::table_indices(args.iterations, args.all).into_iter().map(|i| schedule::row(i, args.radius, args.alpha, dim)).collect();
+    let mut out = String::new();
+    match args.format {
+        Format::Json => {
+            let doc = serde_json::json!({
+                "alpha": args.alpha, "radius": args.radius, "dim": args.dim, "iterations": args.iterations, "rows": rows,
+            });
+            out = serde_json::to_string_pretty(&doc).expect("json") + "\n";
+        }
+        Format::Csv => {
+            out.push_str("iteration,radius,var_ratio,mean_var_ratio,bias_ratio,mean_bias_ratio,n_pow_minus_alpha,n_pow_alpha_minus_1\n");
+            for r in &rows {
+                out.push_str(&format!(
+                    "{},{:?},{:?},{:?},{:?},{:?},{:?},{:?}\n",
+                    r.iteration, r.radius, r.var_ratio, r.mean_var_ratio, r.bias_ratio, r.mean_bias_ratio, r.order_var, r.order_bias
+                ));
+            }
+        }
+        Format::Table => {
+            out.push_str(&format!(
+                "# alpha = {}, r1 = {}, {} (r^{} shrinks by (i+alpha)/(i+1) per iteration, Eq. {})\n",
+                args.alpha,
+                args.radius,
+                if dim == Dim::Surface { "surfaces" } else { "volumes" },
+                dim.exponent(),
+                if dim == Dim::Surface { 15 } else { 20 }
+            ));
+            out.push_str("# Var_i, E_i: variance and expected error of iteration i (Eq. 12, 17), relative to iteration 1\n");
+            out.push_str("# Var_avg, E_avg: of the average of iterations 1..i (Eq. 13, 18); asymptotically N^-alpha and N^(alpha-1)\n");
+            out.push_str(&format!(
+                "{:>16} {:>14} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12}\n",
+                "iteration", "radius", "Var_i", "Var_avg", "E_i", "E_avg", "N^-alpha", "N^(alpha-1)"
+            ));
+            for r in &rows {
+                out.push_str(&format!(
+                    "{:>16} {:>14.8e} {:>12.5e} {:>12.5e} {:>12.5e} {:>12.5e} {:>12.5e} {:>12.5e}\n",
+                    r.iteration, r.radius, r.var_ratio, r.mean_var_ratio, r.bias_ratio, r.mean_bias_ratio, r.order_var, r.order_bias
+                ));
+            }
+        }
+    }
+    print!("{out}");
+    Ok(())
+}
+
+fn merge_parts(args: &MergeArgs) -> Result<(), DriveError> {
+    use crate::fsutil::check_writable;
+    for (flag, p) in [("--output", Some(&args.output)), ("--preview", args.preview.as_ref()), ("--std-error", args.std_error.as_ref()), ("--partial", args.partial.as_ref())] {
+        if let Some(p) = p {
+            check_writable(p).map_err(|e| input(format!("{flag} {}: {e}", p.display())))?;
+        }
+    }
+    let m = merge::merge(&args.parts)?;
+    if args.complete && !m.missing.is_empty() {
+        return Err(input(format!("the parts do not cover the run: iterations {} are missing", format_ranges(&m.missing))));
+    }
+    let io = |p: &PathBuf, e: std::io::Error| DriveError::Runtime(format!("cannot write {}: {e}", p.display()));
+    let mean = m.acc.mean();
+    crate::image::write_exr(&args.output, &mean).map_err(|e| io(&args.output, e))?;
+    if let Some(p) = &args.preview {
+        crate::image::write_png(p, &mean, args.exposure).map_err(|e| io(p, e))?;
+    }
+    if let Some(p) = &args.std_error {
+        crate::image::write_exr(p, &m.acc.std_error()).map_err(|e| io(p, e))?;
+    }
+    if let Some(p) = &args.partial {
+        run::save_accumulator(p, &m.acc, &m.state)?;
+    }
+    eprintln!(
+        "merged {} parts: {} averaged iterations ({}), {} failed; wrote {}",
+        args.parts.len(),
+        m.acc.count,
+        format_ranges(m.state.done.ranges()),
+        m.state.failed.len(),
+        args.output.display()
+    );
+    if !m.missing.is_empty() {
+        eprintln!("warning: iterations {} of the run are missing from the parts", format_ranges(&m.missing));
+    }
+    Ok(())
+}

@@ -1,0 +1,152 @@
+//! RGB float images and their file formats: OpenEXR in (f16 or f32 channels,
+//! RGB or RGBA), 32-bit float OpenEXR out, and a tonemapped sRGB PNG preview.
+//! All writers go through [`crate::fsutil::write_atomic`].
+
+use crate::fsutil::write_atomic;
+use exr::prelude::{self as xr, ReadChannels, ReadLayers, WritableImage};
+use std::fs::File;
+use std::io::{self, BufWriter};
+use std::path::Path;
+
+/// A linear RGB image, row-major from the top-left, 3 interleaved `f32`
+/// channels per pixel (radiance units of the renderer).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<f32>,
+}
+
+impl Image {
+    pub fn new(width: usize, height: usize) -> Self {
+        Image { width, height, data: vec![0.0; width * height * 3] }
+    }
+
+    pub fn from_fn(width: usize, height: usize, f: impl Fn(usize, usize) -> [f32; 3]) -> Self {
+        let mut img = Image::new(width, height);
+        for y in 0..height {
+            for x in 0..width {
+                img.set(x, y, f(x, y));
+            }
+        }
+        img
+    }
+
+    pub fn pixel(&self, x: usize, y: usize) -> [f32; 3] {
+        let i = 3 * (y * self.width + x);
+        [self.data[i], self.data[i + 1], self.data[i + 2]]
+    }
+
+    pub fn set(&mut self, x: usize, y: usize, rgb: [f32; 3]) {
+        let i = 3 * (y * self.width + x);
+        self.data[i..i + 3].copy_from_slice(&rgb);
+    }
+}
+
+/// Reads the first RGB(A) layer of an OpenEXR file; f16, f32 and u32
+/// channels are converted to `f32`, alpha is ignored.
+pub fn read_exr(path: &Path) -> Result<Image, String> {
+    let result = xr::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |size, _| Image::new(size.width(), size.height()),
+            |img: &mut Image, pos, (r, g, b, _a): (f32, f32, f32, f32)| img.set(pos.x(), pos.y(), [r, g, b]),
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path);
+    match result {
+        Ok(image) => Ok(image.layer_data.channel_data.pixels),
+        Err(xr::Error::Io(e)) if e.kind() == io::ErrorKind::NotFound => {
+            Err(format!("{} was not written", path.display()))
+        }
+        Err(e) => Err(format!("{} is not a readable RGB OpenEXR image: {e}", path.display())),
+    }
+}
+
+/// Writes `img` as a 32-bit float RGB OpenEXR file (lossless ZIP
+/// compression), atomically.
+pub fn write_exr(path: &Path, img: &Image) -> io::Result<()> {
+    let channels = xr::SpecificChannels::rgb(|xr::Vec2(x, y)| {
+        let [r, g, b] = img.pixel(x, y);
+        (r, g, b)
+    });
+    let layer = xr::Layer::new(
+        (img.width, img.height),
+        xr::LayerAttributes::default(),
+        xr::Encoding::SMALL_LOSSLESS,
+        channels,
+    );
+    write_atomic(path, |tmp| {
+        xr::Image::from_layer(layer).write().to_file(tmp).map_err(|e| match e {
+            xr::Error::Io(e) => e,
+            other => io::Error::other(other.to_string()),
+        })
+    })
+}
+
+/// sRGB transfer function of a linear value in [0, 1].
+fn srgb_encode(v: f32) -> f32 {
+    if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 }
+}
+
+/// Tonemaps `img` for display: multiplies by `2^exposure` (stops), clamps
+/// to [0, 1], applies the sRGB curve and quantises to 8 bits.
+pub fn tonemap_srgb8(img: &Image, exposure: f32) -> Vec<u8> {
+    let scale = exposure.exp2();
+    img.data
+        .iter()
+        .map(|&v| {
+            let v = if v.is_finite() { (v * scale).clamp(0.0, 1.0) } else { 0.0 };
+            (srgb_encode(v) * 255.0 + 0.5) as u8
+        })
+        .collect()
+}
+
+/// Writes a tonemapped 8-bit sRGB PNG preview of `img`, atomically.
+pub fn write_png(path: &Path, img: &Image, exposure: f32) -> io::Result<()> {
+    let bytes = tonemap_srgb8(img, exposure);
+    write_atomic(path, |tmp| {
+        let file = BufWriter::new(File::create(tmp)?);
+        let mut enc = png::Encoder::new(file, img.width as u32, img.height as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let mut w = enc.write_header().map_err(io::Error::other)?;
+        w.write_image_data(&bytes).map_err(io::Error::other)?;
+        w.finish().map_err(io::Error::other)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trip_keeps_f32_exactly() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("x.exr");
+        let img = Image::from_fn(7, 5, |x, y| [x as f32 * 0.1, -(y as f32), 1e30]);
+        write_exr(&p, &img).unwrap();
+        assert_eq!(read_exr(&p).unwrap(), img);
+    }
+
+    #[test]
+    fn srgb_preview_levels() {
+        let img = Image::from_fn(2, 1, |x, _| if x == 0 { [0.0, 0.5, 1.0] } else { [0.25, 2.0, -1.0] });
+        let px = tonemap_srgb8(&img, 0.0);
+        // 0.5 linear is 188 in sRGB; exposure +1 stop doubles the input.
+        assert_eq!(px, vec![0, 188, 255, 137, 255, 0]);
+        assert_eq!(tonemap_srgb8(&img, 1.0)[3], 188);
+    }
+
+    #[test]
+    fn missing_and_garbage_files_are_named() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("none.exr");
+        assert!(read_exr(&p).unwrap_err().contains("was not written"));
+        std::fs::write(&p, b"not an exr").unwrap();
+        assert!(read_exr(&p).unwrap_err().contains("not a readable"));
+    }
+}

@@ -1,0 +1,29 @@
+//! ppm-drive: memoryless progressive photon mapping as a driver around any
+//! photon mapper (Knaus & Zwicker, "Progressive Photon Mapping: A
+//! Probabilistic Approach", ACM TOG 2011).
+//!
+//! Iteration i is an ordinary photon-mapping render at the global radius of
+//! Eq. 15/16 with its own seed; the average of N such renders converges to the
+//! exact image (Sec. 4). The crate is laid out by what each module owns:
+//!
+//! * [`schedule`] and [`special`]: radii and predicted convergence (Eqs. 12–20).
+//! * [`seed`]: seeds from (master seed, iteration, stream).
+//! * [`backend`]: the one renderer interface and the `command` backend.
+//! * [`accum`]: the constant-memory average and accumulator files.
+//! * [`image`]: EXR/PNG input and output.
+//! * [`run`]: the driver (budget, checkpoints, progress, report).
+//! * [`merge`]: combining partial accumulators of a distributed run.
+//! * [`cli`]: the command line, turned into validated configurations.
+
+pub mod accum;
+pub mod backend;
+pub mod cli;
+pub mod error;
+pub mod fsutil;
+pub mod image;
+pub mod kernel;
+pub mod merge;
+pub mod run;
+pub mod schedule;
+pub mod seed;
+pub mod special;

@@ -1,0 +1,114 @@
+//! The JSON report of a run (`--report`): every parameter, one record per
+//! iteration, and the totals.
+
+use super::config::RenderConfig;
+use super::state::{RunState, Status};
+use serde::Serialize;
+
+#[derive(Serialize)]
+pub struct Totals {
+    pub averaged: u64,
+    pub failed: u64,
+    pub dropped: u64,
+    pub negative_values: u64,
+    /// Wall-clock seconds over all sessions of the run.
+    pub wall_seconds: f64,
+    /// Sum of the backend's own time over attempted iterations.
+    pub backend_seconds: f64,
+    /// Time the driver spent reading, checking, averaging and saving.
+    pub driver_seconds: f64,
+    pub driver_seconds_per_iteration: f64,
+    pub iterations_per_second: f64,
+    /// RMS over pixels of the standard error of the mean.
+    pub rms_std_error: f64,
+    pub image_size: Option<(usize, usize)>,
+}
+
+#[derive(Serialize)]
+struct Parameters<'a> {
+    scene: String,
+    backend: &'a str,
+    backend_config: &'a str,
+    alpha: f64,
+    radius: f64,
+    radius3: f64,
+    radius_source: &'a str,
+    photons: u64,
+    seed: u64,
+    kernel: String,
+    defines: &'a [(String, String)],
+    iterations: Option<u64>,
+    time_budget_seconds: Option<f64>,
+    at_deadline: crate::run::budget::AtDeadline,
+    range: (u64, u64),
+    jobs: usize,
+    iteration_timeout_seconds: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    ppm_drive_version: &'static str,
+    parameters: Parameters<'a>,
+    iterations: Vec<&'a crate::run::state::IterationRecord>,
+    totals: &'a Totals,
+    interrupted: bool,
+}
+
+pub fn totals(state: &RunState, rms_std_error: f64, size: Option<(usize, usize)>) -> Totals {
+    let count = |s: Status| state.records.iter().filter(|r| r.status == s).count() as u64;
+    let averaged = count(Status::Averaged);
+    Totals {
+        averaged,
+        failed: count(Status::Failed),
+        dropped: count(Status::Dropped),
+        negative_values: state.negative_values(),
+        wall_seconds: state.elapsed,
+        backend_seconds: state.records.iter().map(|r| r.seconds).sum(),
+        driver_seconds: state.driver_seconds,
+        driver_seconds_per_iteration: state.driver_seconds / averaged.max(1) as f64,
+        iterations_per_second: averaged as f64 / state.elapsed.max(1e-9),
+        rms_std_error,
+        image_size: size,
+    }
+}
+
+/// The report as pretty JSON.
+pub fn render(cfg: &RenderConfig, state: &RunState, totals: &Totals, jobs: usize, radius_source: &str, interrupted: bool) -> Vec<u8> {
+    let id = &state.identity;
+    let mut iterations: Vec<_> = state.records.iter().collect();
+    iterations.sort_by_key(|r| r.index);
+    let report = Report {
+        ppm_drive_version: env!("CARGO_PKG_VERSION"),
+        parameters: Parameters {
+            scene: cfg.scene.display().to_string(),
+            backend: &id.backend,
+            backend_config: &id.backend_config,
+            alpha: id.alpha,
+            radius: id.radius,
+            radius3: id.radius3,
+            radius_source,
+            photons: id.photons,
+            seed: id.seed,
+            kernel: id.kernel.to_string(),
+            defines: &id.defines,
+            iterations: match cfg.stop {
+                crate::run::budget::Stop::Iterations(n) => Some(n),
+                _ => None,
+            },
+            time_budget_seconds: match cfg.stop {
+                crate::run::budget::Stop::Time(t) => Some(t.as_secs_f64()),
+                _ => None,
+            },
+            at_deadline: cfg.at_deadline,
+            range: state.range,
+            jobs,
+            iteration_timeout_seconds: cfg.iteration_timeout.map(|t| t.as_secs_f64()),
+        },
+        iterations,
+        totals,
+        interrupted,
+    };
+    let mut out = serde_json::to_vec_pretty(&report).expect("report serialises");
+    out.push(b'\n');
+    out
+}

@@ -1,0 +1,293 @@
+//! What a run is and what it has done: its identity (everything that
+//! determines the images), the set of iterations averaged so far, and one
+//! record per attempted iteration. This is the header of checkpoint and
+//! partial files, and the body of the JSON report.
+
+use crate::kernel::Kernel;
+use serde::{Deserialize, Serialize};
+
+/// Everything that determines the image of iteration i. Two accumulators can
+/// be combined, or a run resumed, only if their identities are equal.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunIdentity {
+    /// The scene path as given (informational; the hash is compared).
+    pub scene: String,
+    /// FNV-1a 64 hash of the scene file's bytes.
+    pub scene_hash: String,
+    pub backend: String,
+    /// Backend configuration that changes images (e.g. the command template).
+    pub backend_config: String,
+    pub alpha: f64,
+    /// Reference radius r1 for surfaces.
+    pub radius: f64,
+    /// Reference radius r1 for volumes.
+    pub radius3: f64,
+    pub seed: u64,
+    pub photons: u64,
+    pub kernel: Kernel,
+    pub defines: Vec<(String, String)>,
+}
+
+impl RunIdentity {
+    /// The first field that differs, as `(name, this, other)`.
+    pub fn difference(&self, other: &RunIdentity) -> Option<(&'static str, String, String)> {
+        let fields: [(&'static str, String, String); 10] = [
+            ("scene (file contents)", format!("{} [{}]", self.scene, self.scene_hash), format!("{} [{}]", other.scene, other.scene_hash)),
+            ("backend", self.backend.clone(), other.backend.clone()),
+            ("backend configuration", self.backend_config.clone(), other.backend_config.clone()),
+            ("alpha", format!("{:?}", self.alpha), format!("{:?}", other.alpha)),
+            ("radius", format!("{:?}", self.radius), format!("{:?}", other.radius)),
+            ("volume radius", format!("{:?}", self.radius3), format!("{:?}", other.radius3)),
+            ("seed", self.seed.to_string(), other.seed.to_string()),
+            ("photons", self.photons.to_string(), other.photons.to_string()),
+            ("kernel", self.kernel.to_string(), other.kernel.to_string()),
+            ("scene parameters (-D)", format!("{:?}", self.defines), format!("{:?}", other.defines)),
+        ];
+        let same_scene = self.scene_hash == other.scene_hash;
+        fields.into_iter().enumerate().find(|(k, (_, a, b))| if *k == 0 { !same_scene } else { a != b }).map(|(_, f)| f)
+    }
+}
+
+/// FNV-1a 64 of a byte string, as 16 hex digits.
+pub fn content_hash(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// A set of iteration indices stored as sorted, disjoint, non-adjacent
+/// inclusive ranges.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RangeSet(Vec<(u64, u64)>);
+
+impl RangeSet {
+    pub fn ranges(&self) -> &[(u64, u64)] {
+        &self.0
+    }
+
+    pub fn len(&self) -> u64 {
+        self.0.iter().map(|(a, b)| b - a + 1).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    pub fn contains(&self, i: u64) -> bool {
+        let k = self.0.partition_point(|&(_, b)| b < i);
+        k < self.0.len() && self.0[k].0 <= i
+    }
+
+    pub fn insert(&mut self, i: u64) {
+        self.insert_range(i, i);
+    }
+
+    pub fn insert_range(&mut self, lo: u64, hi: u64) {
+        let mut lo = lo;
+        let mut hi = hi;
+        let mut out = Vec::with_capacity(self.0.len() + 1);
+        let mut placed = false;
+        for &(a, b) in &self.0 {
+            if b.saturating_add(1) < lo {
+                out.push((a, b));
+            } else if hi.saturating_add(1) < a {
+                if !placed {
+                    out.push((lo, hi));
+                    placed = true;
+                }
+                out.push((a, b));
+            } else {
+                lo = lo.min(a);
+                hi = hi.max(b);
+            }
+        }
+        if !placed {
+            out.push((lo, hi));
+        }
+        out.sort_unstable();
+        self.0 = out;
+    }
+
+    pub fn union(&mut self, other: &RangeSet) {
+        for &(a, b) in &other.0 {
+            self.insert_range(a, b);
+        }
+    }
+
+    /// The ranges the two sets share.
+    pub fn intersection(&self, other: &RangeSet) -> Vec<(u64, u64)> {
+        let mut out = Vec::new();
+        for &(a, b) in &self.0 {
+            for &(c, d) in &other.0 {
+                let (lo, hi) = (a.max(c), b.min(d));
+                if lo <= hi {
+                    out.push((lo, hi));
+                }
+            }
+        }
+        out
+    }
+
+    /// The ranges of `lo..=hi` not in the set.
+    pub fn missing(&self, lo: u64, hi: u64) -> Vec<(u64, u64)> {
+        let mut out = Vec::new();
+        let mut next = lo;
+        for &(a, b) in &self.0 {
+            if b < next {
+                continue;
+            }
+            if a > hi {
+                break;
+            }
+            if a > next {
+                out.push((next, a - 1));
+            }
+            next = b.saturating_add(1);
+        }
+        if next <= hi {
+            out.push((next, hi));
+        }
+        out
+    }
+
+    /// The smallest index `>= from` not in the set.
+    pub fn next_absent(&self, from: u64) -> u64 {
+        let k = self.0.partition_point(|&(_, b)| b < from);
+        match self.0.get(k) {
+            Some(&(a, b)) if a <= from => b + 1,
+            _ => from,
+        }
+    }
+}
+
+/// `101..200, 305` style text for ranges.
+pub fn format_ranges(ranges: &[(u64, u64)]) -> String {
+    ranges.iter().map(|&(a, b)| if a == b { a.to_string() } else { format!("{a}..{b}") }).collect::<Vec<_>>().join(", ")
+}
+
+/// What became of one iteration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Rendered, checked and added to the average.
+    Averaged,
+    /// The backend failed or its image was rejected; not averaged.
+    Failed,
+    /// Cancelled at the deadline or by an interrupt; not averaged, and
+    /// rendered again by a resume.
+    Dropped,
+}
+
+/// One attempted iteration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    pub index: u64,
+    pub seed: u64,
+    pub radius: f64,
+    pub radius3: f64,
+    /// Seconds the backend took.
+    pub seconds: f64,
+    pub status: Status,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub reason: Option<String>,
+    /// Negative channel values in the image (kept in the average).
+    #[serde(default)]
+    pub negative_values: u64,
+}
+
+/// The header of checkpoint and partial accumulator files.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunState {
+    pub identity: RunIdentity,
+    /// Iterations the run was asked for (`--iterations`), if a count.
+    pub run_length: Option<u64>,
+    /// The indices this accumulator may contain (`--range`, or 1..=N).
+    pub range: (u64, u64),
+    /// Iterations averaged into the accumulator.
+    pub done: RangeSet,
+    /// Iterations that failed (not averaged, not retried by a resume).
+    pub failed: RangeSet,
+    /// Every attempted iteration, in completion order.
+    pub records: Vec<IterationRecord>,
+    /// Wall-clock seconds spent so far, over all sessions of the run.
+    pub elapsed: f64,
+    /// Seconds the driver itself spent (reading, checking, averaging, checkpoints).
+    pub driver_seconds: f64,
+}
+
+impl RunState {
+    pub fn to_json(&self) -> Vec<u8> {
+        serde_json::to_vec(self).expect("run state serialises")
+    }
+
+    pub fn from_json(bytes: &[u8]) -> Result<Self, String> {
+        serde_json::from_slice(bytes).map_err(|e| format!("unreadable run state: {e}"))
+    }
+
+    pub fn negative_values(&self) -> u64 {
+        self.records.iter().filter(|r| r.status == Status::Averaged).map(|r| r.negative_values).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn range_set_basics() {
+        let mut s = RangeSet::default();
+        for i in [5, 3, 4, 10, 1, 11, 2] {
+            s.insert(i);
+        }
+        assert_eq!(s.ranges(), &[(1, 5), (10, 11)]);
+        assert_eq!(s.len(), 7);
+        assert!(s.contains(4) && !s.contains(6) && s.contains(11) && !s.contains(12));
+        assert_eq!(s.missing(1, 14), vec![(6, 9), (12, 14)]);
+        assert_eq!(s.next_absent(1), 6);
+        assert_eq!(s.next_absent(7), 7);
+        assert_eq!(s.next_absent(10), 12);
+        assert_eq!(format_ranges(&s.missing(1, 12)), "6..9, 12");
+    }
+
+    proptest! {
+        #[test]
+        fn range_set_matches_a_plain_set(xs in proptest::collection::vec(1u64..60, 0..80)) {
+            let mut s = RangeSet::default();
+            let mut plain = std::collections::BTreeSet::new();
+            for &x in &xs { s.insert(x); plain.insert(x); }
+            prop_assert_eq!(s.len() as usize, plain.len());
+            for i in 0..70 { prop_assert_eq!(s.contains(i), plain.contains(&i)); }
+            let missing: u64 = s.missing(1, 60).iter().map(|(a, b)| b - a + 1).sum();
+            prop_assert_eq!(missing as usize, 60 - plain.len());
+            for w in s.ranges().windows(2) { prop_assert!(w[0].1 + 1 < w[1].0); }
+        }
+    }
+
+    #[test]
+    fn identity_difference_names_the_field() {
+        let a = RunIdentity {
+            scene: "a.xml".into(),
+            scene_hash: content_hash(b"x"),
+            backend: "command".into(),
+            backend_config: "r {output}".into(),
+            alpha: 0.7,
+            radius: 0.1,
+            radius3: 0.1,
+            seed: 0,
+            photons: 10,
+            kernel: Kernel::Box,
+            defines: vec![],
+        };
+        let mut b = a.clone();
+        b.scene = "elsewhere/a.xml".into();
+        assert_eq!(a.difference(&b), None, "same contents under another path is the same scene");
+        b.alpha = 0.5;
+        assert_eq!(a.difference(&b).unwrap().0, "alpha");
+        let mut c = a.clone();
+        c.scene_hash = content_hash(b"y");
+        assert_eq!(a.difference(&c).unwrap().0, "scene (file contents)");
+    }
+}
