@@ -74,6 +74,11 @@ impl Accumulator {
         self.count += other.count;
     }
 
+    /// The running sums, 3 per pixel, row-major.
+    pub fn sums(&self) -> &[f64] {
+        &self.sum
+    }
+
     /// The average image `c̄_N` (Eq. 7), rounded to `f32`.
     pub fn mean(&self) -> Image {
         let inv = if self.count > 0 { 1.0 / self.count as f64 } else { 0.0 };

@@ -39,10 +39,10 @@ pub struct RunEnv<'a> {
 
 /// The result of a finished (or interrupted) run.
 pub struct Outcome {
+    pub accumulator: Accumulator,
     pub state: RunState,
     pub totals: report::Totals,
     pub jobs: usize,
-    pub interrupted: bool,
     /// Where the final checkpoint went, if one was written.
     pub checkpoint: Option<PathBuf>,
 }
@@ -210,6 +210,10 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
         && (a.width, a.height) != size
     {
         return Err(input(format!("cannot resume: --size differs (checkpoint: {}x{})", a.width, a.height)));
+    }
+    if let Some(c) = &cfg.checkpoint {
+        std::fs::create_dir_all(&c.dir)
+            .map_err(|e| input(format!("cannot create checkpoint directory {}: {e}", c.dir.display())))?;
     }
     let work = tempfile::Builder::new()
         .prefix("ppm-drive-")
@@ -410,11 +414,11 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
             None => "interrupted before any iteration finished; nothing was written".to_string(),
         }));
     }
-    if acc.is_none() {
+    let Some(accumulator) = acc else {
         let last = state.records.iter().rev().find_map(|r| r.reason.clone()).unwrap_or_else(|| "no iteration ran".into());
         return Err(DriveError::Runtime(format!("no iteration produced a usable image; the last failure: {last}")));
-    }
-    Ok(Outcome { state, totals, jobs, interrupted, checkpoint: outcome_checkpoint })
+    };
+    Ok(Outcome { accumulator, state, totals, jobs, checkpoint: outcome_checkpoint })
 }
 
 

@@ -1,0 +1,103 @@
+//! A test-only backend for exercising the driver without any renderer: its
+//! image is a pure function of the iteration spec, and it can be told to
+//! fail, produce NaNs, change size, take time, or raise the interrupt flag.
+#![allow(dead_code)]
+
+use ppm_drive::backend::{Backend, BackendError, Control, IterationSpec};
+use ppm_drive::image::Image;
+use ppm_drive::run::budget::ManualClock;
+use ppm_drive::seed::splitmix64;
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+pub const W: usize = 8;
+pub const H: usize = 6;
+
+#[derive(Clone, Debug)]
+pub enum Behaviour {
+    Fail,
+    Nan,
+    Inf,
+    WrongSize,
+    Negative,
+    Huge,
+    /// Sleep (real time) before answering.
+    Sleep(Duration),
+    /// Block until cancelled.
+    Hang,
+    /// Raise the interrupt flag, then render normally.
+    Interrupt,
+    Unavailable,
+}
+
+#[derive(Default)]
+pub struct TestBackend {
+    pub rules: HashMap<u64, Behaviour>,
+    pub default: Option<Behaviour>,
+    /// Every render advances this clock by `tick`.
+    pub clock: Option<Arc<ManualClock>>,
+    pub tick: Duration,
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// Sleep a pseudo-random 0..jitter ms per iteration, to shuffle completion order.
+    pub jitter_ms: u64,
+}
+
+/// The image iteration `spec` renders: noise from the seed plus a radius term.
+pub fn expected_image(spec_seed: u64, radius: f64) -> Image {
+    Image::from_fn(W, H, |x, y| {
+        let mut px = [0.0f32; 3];
+        for (c, v) in px.iter_mut().enumerate() {
+            let h = splitmix64(spec_seed ^ splitmix64((x + W * (y + H * c)) as u64));
+            *v = ((h >> 11) as f64 / (1u64 << 53) as f64 + radius) as f32;
+        }
+        px
+    })
+}
+
+impl Backend for TestBackend {
+    fn name(&self) -> &'static str {
+        "test"
+    }
+    fn identity(&self) -> String {
+        "test backend".into()
+    }
+    fn preflight(&self) -> Result<(), BackendError> {
+        Ok(())
+    }
+    fn default_jobs(&self) -> usize {
+        2
+    }
+    fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
+        if let Some(c) = &self.clock {
+            c.advance(self.tick);
+        }
+        if self.jitter_ms > 0 {
+            std::thread::sleep(Duration::from_millis(splitmix64(spec.seed) % self.jitter_ms));
+        }
+        let mut img = expected_image(spec.seed, spec.radius);
+        match self.rules.get(&spec.index).or(self.default.as_ref()) {
+            None => {}
+            Some(Behaviour::Fail) => return Err(BackendError::Failed(format!("simulated failure of iteration {}", spec.index))),
+            Some(Behaviour::Unavailable) => return Err(BackendError::Unavailable("renderer vanished".into())),
+            Some(Behaviour::Nan) => img.data[4] = f32::NAN,
+            Some(Behaviour::Inf) => img.data[0] = f32::INFINITY,
+            Some(Behaviour::WrongSize) => img = Image::new(W + 1, H),
+            Some(Behaviour::Negative) => img.data[1] = -0.25,
+            Some(Behaviour::Huge) => img.data[2] = 1e38,
+            Some(Behaviour::Sleep(d)) => std::thread::sleep(*d),
+            Some(Behaviour::Hang) => {
+                for _ in 0..5000 {
+                    if ctl.is_cancelled() {
+                        return Err(BackendError::Cancelled);
+                    }
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+                panic!("Hang was never cancelled");
+            }
+            Some(Behaviour::Interrupt) => self.interrupt.as_ref().unwrap().store(true, Ordering::SeqCst),
+        }
+        Ok(img)
+    }
+}
