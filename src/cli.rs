@@ -72,13 +72,13 @@ pub struct RenderArgs {
     /// Radius reduction parameter, 0 < alpha < 1 (Eq. 15). Smaller shrinks
     /// the radius faster (less bias, more noise); 2/3 is MSE-optimal on
     /// surfaces.
-    #[arg(long, short = 'a', default_value_t = 0.7)]
+    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
     pub alpha: f64,
     /// Global reference radius r1 in scene units (the radius of iteration 1).
-    #[arg(long, short = 'r')]
+    #[arg(long, short = 'r', allow_negative_numbers = true)]
     pub radius: Option<f64>,
     /// Reference radius for volume photons (Eq. 20) [default: --radius].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub radius3: Option<f64>,
     /// Photons emitted per iteration.
     #[arg(long, short = 'm', default_value_t = 100_000)]
@@ -160,10 +160,10 @@ pub enum Format {
 #[derive(Args, Debug)]
 pub struct ScheduleArgs {
     /// Radius reduction parameter, 0 < alpha < 1 (2/3 is MSE-optimal).
-    #[arg(long, short = 'a', default_value_t = 0.7)]
+    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
     pub alpha: f64,
     /// Reference radius r1.
-    #[arg(long, short = 'r', default_value_t = 1.0)]
+    #[arg(long, short = 'r', default_value_t = 1.0, allow_negative_numbers = true)]
     pub radius: f64,
     /// Number of iterations N (up to 1e15).
     #[arg(long, short = 'n')]

@@ -1,0 +1,383 @@
+//! The `ppm-drive` binary end to end, through the `command` backend driving
+//! tests/fixtures/fake_renderer.py (a tiny Python program that writes
+//! OpenEXR files): outputs, reports, failure modes, bad input, signals,
+//! resume, merge and the schedule table.
+
+use ppm_drive::accum::Accumulator;
+use ppm_drive::image::read_exr;
+use ppm_drive::schedule::{self, Dim};
+use ppm_drive::seed::{iteration_seed, splitmix64};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_ppm-drive");
+
+fn fake() -> String {
+    format!("{}/tests/fixtures/fake_renderer.py", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A command template for the fake renderer with extra flags.
+fn template(extra: &str) -> String {
+    format!("python3 {} --seed {{seed}} --radius {{radius}} --iteration {{iteration}} --photons {{photons}} --output {{output}} {extra}", fake())
+}
+
+struct Dir(tempfile::TempDir);
+
+impl Dir {
+    fn new() -> Dir {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("scene.txt"), "scene").unwrap();
+        Dir(d)
+    }
+    fn p(&self, name: &str) -> PathBuf {
+        self.0.path().join(name)
+    }
+    fn files(&self) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(self.0.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    }
+    fn cmd(&self, args: &[&str]) -> Command {
+        let mut c = Command::new(BIN);
+        c.current_dir(self.0.path()).args(args).stdin(Stdio::null());
+        c
+    }
+    fn run(&self, args: &[&str]) -> Output {
+        self.cmd(args).output().unwrap()
+    }
+    /// `render scene.txt --backend command --command T --radius 0.1 ARGS`.
+    fn render(&self, extra_template: &str, args: &[&str]) -> Output {
+        let t = template(extra_template);
+        let mut all = vec!["render", "scene.txt", "--backend", "command", "--command", &t, "--radius", "0.1"];
+        all.extend_from_slice(args);
+        self.run(&all)
+    }
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The value the fake renderer writes (see its header), computed here.
+fn fake_value(seed: u64, radius: f64, x: usize, y: usize, c: usize, w: usize, h: usize) -> f64 {
+    let u = (splitmix64(seed ^ splitmix64((x + w * (y + h * c)) as u64)) >> 11) as f64 / (1u64 << 53) as f64;
+    0.25 + u + radius * 0.001
+}
+
+fn expected_mean(n: u64, master: u64, r1: f64, alpha: f64, half: bool) -> Vec<f64> {
+    let (w, h) = (16, 12);
+    let mut out = vec![0.0; w * h * 3];
+    for i in 1..=n {
+        let (s, r) = (iteration_seed(master, i), schedule::radius(r1, i, alpha, Dim::Surface));
+        for y in 0..h {
+            for x in 0..w {
+                for c in 0..3 {
+                    let v = fake_value(s, r, x, y, c, w, h);
+                    let v = if half { half::f16::from_f64(v).to_f64() } else { v as f32 as f64 };
+                    out[3 * (y * w + x) + c] += v / n as f64;
+                }
+            }
+        }
+    }
+    out
+}
+
+fn assert_image_close(path: &Path, want: &[f64], tol: f64) {
+    let img = read_exr(path).unwrap();
+    assert_eq!((img.width, img.height), (16, 12));
+    for (k, (&g, &w)) in img.data.iter().zip(want).enumerate() {
+        assert!(((g as f64 - w) / w).abs() < tol, "value {k}: {g} vs {w}");
+    }
+}
+
+#[test]
+fn renders_the_average_of_the_black_box_iterations() {
+    let d = Dir::new();
+    let o = d.render("", &["-n", "6", "--seed", "5", "--alpha", "0.6", "--preview", "p.png", "--std-error", "se.exr", "--report", "r.json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_image_close(&d.p("ppm-drive.exr"), &expected_mean(6, 5, 0.1, 0.6, false), 1e-6);
+    let se = read_exr(&d.p("se.exr")).unwrap();
+    // Uniform noise of width 1: the standard error of 6 samples is about 1/sqrt(12*6) = 0.118.
+    let mean_se: f64 = se.data.iter().map(|&v| v as f64).sum::<f64>() / se.data.len() as f64;
+    assert!((0.08..0.16).contains(&mean_se), "mean standard error {mean_se}");
+    let png = std::fs::read(d.p("p.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
+    assert_eq!(report["totals"]["averaged"], 6);
+    for it in report["iterations"].as_array().unwrap() {
+        let i = it["index"].as_u64().unwrap();
+        assert_eq!(it["seed"].as_u64().unwrap(), iteration_seed(5, i));
+        assert_eq!(it["radius"].as_f64().unwrap(), schedule::radius(0.1, i, 0.6, Dim::Surface));
+        assert!(it["seconds"].as_f64().unwrap() > 0.0);
+    }
+    // Not a terminal: no progress bar, just the summary.
+    let err = stderr(&o);
+    assert!(err.starts_with("averaged 6 iterations"), "{err}");
+    assert!(!err.contains('\r'));
+    assert_eq!(d.files(), ["p.png", "ppm-drive.exr", "r.json", "scene.txt", "se.exr"]);
+}
+
+#[test]
+fn reads_half_float_and_rgba_exr() {
+    let d = Dir::new();
+    let o = d.render("--half --rgba", &["-n", "3", "-o", "h.exr", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(o.stderr.is_empty(), "--quiet prints nothing: {}", stderr(&o));
+    assert_image_close(&d.p("h.exr"), &expected_mean(3, 0, 0.1, 0.7, true), 1e-6);
+}
+
+#[test]
+fn job_count_does_not_change_the_sums() {
+    let d = Dir::new();
+    for j in ["1", "3"] {
+        let o = d.render("", &["-n", "7", "-j", j, "--partial", &format!("j{j}.ppmacc"), "-q"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let (a, _) = Accumulator::load(&d.p("j1.ppmacc")).unwrap();
+    let (b, _) = Accumulator::load(&d.p("j3.ppmacc")).unwrap();
+    for (x, y) in a.sums().iter().zip(b.sums()) {
+        assert!(((x - y) / y).abs() <= 1e-12);
+    }
+}
+
+#[test]
+fn failed_iterations_are_reported_and_the_run_goes_on() {
+    let d = Dir::new();
+    let o = d.render("--mode fail-on:2", &["-n", "4", "--report", "r.json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: iteration 2 failed"), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
+    let it2 = report["iterations"].as_array().unwrap().iter().find(|r| r["index"] == 2).unwrap().clone();
+    assert_eq!(it2["status"], "failed");
+    let reason = it2["reason"].as_str().unwrap();
+    assert!(reason.contains("exited with status 3") && reason.contains("simulated crash"), "{reason}");
+    assert_eq!(report["totals"]["averaged"], 3);
+
+    let o = d.render("--mode nan-on:1", &["-n", "2", "--report", "r2.json", "-o", "n.exr"]);
+    assert!(o.status.success());
+    let r = std::fs::read_to_string(d.p("r2.json")).unwrap();
+    assert!(r.contains("1 NaN and 0 infinite values"), "{r}");
+}
+
+#[test]
+fn every_iteration_failing_exits_1_and_writes_nothing() {
+    for mode in ["noout", "crash", "wrong-size-always"] {
+        let d = Dir::new();
+        let extra = if mode == "wrong-size-always" { "--mode nan".to_string() } else { format!("--mode {mode}") };
+        let o = d.render(&extra, &["-n", "10", "--report", "r.json"]);
+        assert_eq!(o.status.code(), Some(1), "{mode}: {}", stderr(&o));
+        let last = stderr(&o).lines().last().unwrap().to_string();
+        assert!(last.starts_with("error: stopping: 5 iterations failed in a row"), "{last}");
+        assert!(!d.p("ppm-drive.exr").exists());
+    }
+}
+
+#[test]
+fn bad_input_gets_one_line_exit_2_and_no_output() {
+    let good = template("");
+    let base = |extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = ["render", "scene.txt", "--backend", "command", "--command", &good, "-n", "2"].iter().map(|s| s.to_string()).collect();
+        if !extra.contains(&"--radius") {
+            v.extend(["--radius".to_string(), "0.1".to_string()]);
+        }
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (base(&["--alpha", "1.5"]), "--alpha must be strictly between 0 and 1"),
+        (base(&["--alpha", "0"]), "--alpha must be strictly between 0 and 1"),
+        (base(&["--radius", "-1"]), "--radius must be a positive finite radius"),
+        (base(&["--radius", "inf"]), "--radius must be a positive finite radius"),
+        (base(&["--radius", "NaN"]), "--radius must be a positive finite radius"),
+        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), good.clone(), "--radius".into(), "0.1".into(), "-n".into(), "0".into()], "--iterations must be at least 1"),
+        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), good.clone(), "--radius".into(), "0.1".into(), "--time".into(), "0s".into()], "--time is an empty budget"),
+        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), good.clone(), "--radius".into(), "0.1".into(), "--time".into(), "soon".into()], "--time: 'soon' is not a duration"),
+        (vec!["render".into(), "missing.xml".into(), "--backend".into(), "command".into(), "--command".into(), good.clone(), "--radius".into(), "0.1".into()], "scene file missing.xml does not exist"),
+        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "nope".into()], "unknown backend 'nope'"),
+        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into()], "--backend command needs --command"),
+        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), "no-such-renderer-xyz {output}".into(), "--radius".into(), "0.1".into()], "program 'no-such-renderer-xyz' from --command is not installed"),
+        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), "/usr/bin/povray-missing/povray {output}".into(), "--radius".into(), "0.1".into()], "apt-get install povray"),
+        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), good.clone()], "--radius is required with --backend command"),
+        (base(&["-o", "no/such/dir/out.exr"]), "--output no/such/dir/out.exr: directory no/such/dir does not exist"),
+        (base(&["--report", "."]), "--report .: . is a directory"),
+        (base(&["--range", "1..5", "--partial", "p.ppmacc"]), "--range 1..5 lies outside the run's iterations 1..2"),
+        (base(&["--range", "1..2"]), "give --partial FILE"),
+        (base(&["--resume", "--checkpoint", "ck"]), "--resume: no checkpoint in ck"),
+        (base(&["--kernel", "triangle"]), "unknown kernel 'triangle'"),
+        (base(&["--size", "0x4"]), "--size 0x4 must be between"),
+        (base(&["-D", "novalue"]), "-D 'novalue' must have the form name=value"),
+        (base(&["--jobs", "0"]), "--jobs must be at least 1"),
+    ];
+    for (args, want) in cases {
+        let d = Dir::new();
+        let o = d.run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: expected '{want}' in: {err}");
+        if !err.contains("For more information") {
+            assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+        }
+        assert_eq!(d.files(), ["scene.txt"], "{args:?} left files behind");
+    }
+}
+
+#[test]
+fn merge_checks_its_parts() {
+    let d = Dir::new();
+    for (range, part) in [("1..4", "a.ppmacc"), ("5..6", "b.ppmacc"), ("9..10", "c.ppmacc")] {
+        let o = d.render("", &["-n", "10", "--range", range, "--partial", part, "-q"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(!d.p("ppm-drive.exr").exists(), "a partial run writes no image unless asked");
+    }
+    let o = d.run(&["merge", "a.ppmacc", "b.ppmacc", "c.ppmacc", "-o", "m.exr", "--partial", "m.ppmacc"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: iterations 7..8 of the run are missing"), "{}", stderr(&o));
+    let o = d.run(&["merge", "a.ppmacc", "b.ppmacc", "c.ppmacc", "-o", "m2.exr", "--complete"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("iterations 7..8 are missing"));
+    assert!(!d.p("m2.exr").exists());
+    // Finish the run and check the merge against the average of all ten.
+    let o = d.render("", &["-n", "10", "--range", "7..8", "--partial", "d.ppmacc", "-q"]);
+    assert!(o.status.success());
+    let o = d.run(&["merge", "m.ppmacc", "d.ppmacc", "-o", "all.exr", "--complete"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_image_close(&d.p("all.exr"), &expected_mean(10, 0, 0.1, 0.7, false), 1e-6);
+
+    let o = d.run(&["merge", "a.ppmacc", "m.ppmacc", "-o", "x.exr"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("overlap in iterations 1..4"), "{}", stderr(&o));
+    let o = d.render("", &["-n", "10", "--seed", "3", "--range", "7..8", "--partial", "other.ppmacc", "-q"]);
+    assert!(o.status.success());
+    let o = d.run(&["merge", "a.ppmacc", "other.ppmacc", "-o", "x.exr"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("seed differs"), "{}", stderr(&o));
+    std::fs::write(d.p("junk.ppmacc"), b"garbage").unwrap();
+    let o = d.run(&["merge", "junk.ppmacc", "-o", "x.exr"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not a valid ppm-drive accumulator"), "{}", stderr(&o));
+    assert!(!d.p("x.exr").exists());
+}
+
+fn wait_for(path: &Path, limit: Duration) {
+    let t = Instant::now();
+    while !path.exists() {
+        assert!(t.elapsed() < limit, "{} never appeared", path.display());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn signal(child: &std::process::Child, sig: i32) {
+    // SAFETY: kill(2) on our own child process.
+    unsafe {
+        libc::kill(child.id() as i32, sig);
+    }
+}
+
+#[test]
+fn sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image() {
+    let d = Dir::new();
+    let t = template("--mode sleep:0.15");
+    let args = |ck: &str| -> Vec<String> {
+        ["render", "scene.txt", "--backend", "command", "--command", &t, "--radius", "0.1", "-n", "24", "-j", "2", "--checkpoint", ck, "--checkpoint-every", "2", "-o", &format!("{ck}.exr")]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    };
+    // Reference: uninterrupted.
+    let o = d.run(&args("ref").iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // SIGINT: exits 130 after writing the average and a checkpoint.
+    let a = args("int");
+    let child = d.cmd(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>()).stderr(Stdio::piped()).spawn().unwrap();
+    wait_for(&d.p("int/checkpoint.ppmacc"), Duration::from_secs(30));
+    signal(&child, libc::SIGINT);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--resume --checkpoint int"), "{}", stderr(&o));
+    assert!(d.p("int.exr").exists());
+    let (partial, _) = Accumulator::load(&d.p("int/checkpoint.ppmacc")).unwrap();
+    assert!(partial.count < 24, "interrupted early: {}", partial.count);
+
+    // SIGKILL: no chance to clean up; the last periodic checkpoint survives.
+    let k = args("kill");
+    let mut child = d.cmd(&k.iter().map(|s| s.as_str()).collect::<Vec<_>>()).stderr(Stdio::null()).spawn().unwrap();
+    wait_for(&d.p("kill/checkpoint.ppmacc"), Duration::from_secs(30));
+    signal(&child, libc::SIGKILL);
+    child.wait().unwrap();
+    let (partial, _) = Accumulator::load(&d.p("kill/checkpoint.ppmacc")).expect("checkpoint is never corrupt");
+    assert!(partial.count >= 2 && partial.count < 24);
+
+    let (want, _) = Accumulator::load(&d.p("ref/checkpoint.ppmacc")).unwrap();
+    for ck in ["int", "kill"] {
+        let mut a = args(ck);
+        a.push("--resume".into());
+        let o = d.run(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+        assert!(o.status.success(), "{ck}: {}", stderr(&o));
+        let (got, _) = Accumulator::load(&d.p(&format!("{ck}/checkpoint.ppmacc"))).unwrap();
+        assert_eq!(got.count, 24);
+        for (x, y) in got.sums().iter().zip(want.sums()) {
+            assert!(((x - y) / y).abs() <= 1e-12, "{ck}: {x} vs {y}");
+        }
+    }
+    // A fresh run into a used checkpoint directory is refused.
+    let o = d.run(&args("ref").iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("already holds a checkpoint"));
+}
+
+#[test]
+fn time_budget_and_iteration_timeout() {
+    let d = Dir::new();
+    let t0 = Instant::now();
+    let o = d.render("--mode sleep:0.6", &["--time", "1s", "-j", "1", "--at-deadline", "drop", "--report", "r.json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(t0.elapsed() < Duration::from_secs(5));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
+    assert_eq!(report["totals"]["averaged"], 1, "{report}");
+    assert_eq!(report["totals"]["dropped"], 1, "{report}");
+    assert_eq!(report["parameters"]["time_budget_seconds"], 1.0);
+
+    let t0 = Instant::now();
+    let o = d.render("--mode sleep-on:2:60", &["-n", "3", "-j", "1", "--iteration-timeout", "1s", "--report", "t.json", "-o", "t.exr"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(t0.elapsed() < Duration::from_secs(30), "the hung renderer was killed");
+    let r = std::fs::read_to_string(d.p("t.json")).unwrap();
+    assert!(r.contains("timed out after 1.0 s"), "{r}");
+}
+
+#[test]
+fn schedule_prints_the_predicted_convergence() {
+    let d = Dir::new();
+    let o = d.run(&["schedule", "--alpha", "0.5", "--radius", "2", "-n", "1000000000000", "--format", "csv"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("iteration,radius,var_ratio,mean_var_ratio"));
+    let last: Vec<f64> = lines.last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(last[0], 1e12);
+    assert_eq!(last[1], schedule::radius(2.0, 1_000_000_000_000, 0.5, Dim::Surface));
+    assert_eq!(last[3], schedule::mean_variance_ratio(1_000_000_000_000, 0.5));
+    assert!(lines.len() < 60, "large N prints a 1-2-5 selection");
+    for l in &lines[1..] {
+        assert!(l.split(',').all(|v| v.parse::<f64>().is_ok_and(f64::is_finite)), "{l}");
+    }
+    let o = d.run(&["schedule", "-n", "5", "--dim", "3", "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["rows"].as_array().unwrap().len(), 5);
+    assert_eq!(v["rows"][1]["radius"].as_f64().unwrap(), schedule::radius(1.0, 2, 0.7, Dim::Volume));
+    let o = d.run(&["schedule", "-n", "3"]);
+    assert!(String::from_utf8(o.stdout).unwrap().contains("Var_avg"));
+    let o = d.run(&["schedule", "-n", "3", "--alpha", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn help_explains_the_flags() {
+    let o = Command::new(BIN).args(["render", "--help"]).output().unwrap();
+    let h = String::from_utf8(o.stdout).unwrap().split_whitespace().collect::<Vec<_>>().join(" ");
+    for want in ["--alpha", "2/3 is MSE-optimal", "{radius}", "--checkpoint", "--range", "--partial", "--time", "Examples:"] {
+        assert!(h.contains(want), "render --help lacks {want}");
+    }
+}
