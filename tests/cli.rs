@@ -3,6 +3,8 @@
 //! OpenEXR files): outputs, reports, failure modes, bad input, signals,
 //! resume, merge and the schedule table.
 
+mod common;
+
 use ppm_drive::accum::Accumulator;
 use ppm_drive::image::read_exr;
 use ppm_drive::schedule::{self, Dim};
@@ -93,6 +95,9 @@ fn assert_image_close(path: &Path, want: &[f64], tol: f64) {
 
 #[test]
 fn renders_the_average_of_the_black_box_iterations() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     let d = Dir::new();
     let o = d.render("", &["-n", "6", "--seed", "5", "--alpha", "0.6", "--preview", "p.png", "--std-error", "se.exr", "--report", "r.json"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -120,6 +125,9 @@ fn renders_the_average_of_the_black_box_iterations() {
 
 #[test]
 fn reads_half_float_and_rgba_exr() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     let d = Dir::new();
     let o = d.render("--half --rgba", &["-n", "3", "-o", "h.exr", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -129,6 +137,9 @@ fn reads_half_float_and_rgba_exr() {
 
 #[test]
 fn job_count_does_not_change_the_sums() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     let d = Dir::new();
     for j in ["1", "3"] {
         let o = d.render("", &["-n", "7", "-j", j, "--partial", &format!("j{j}.ppmacc"), "-q"]);
@@ -143,6 +154,9 @@ fn job_count_does_not_change_the_sums() {
 
 #[test]
 fn failed_iterations_are_reported_and_the_run_goes_on() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     let d = Dir::new();
     let o = d.render("--mode fail-on:2", &["-n", "4", "--report", "r.json"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -162,6 +176,9 @@ fn failed_iterations_are_reported_and_the_run_goes_on() {
 
 #[test]
 fn every_iteration_failing_exits_1_and_writes_nothing() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     for mode in ["noout", "crash", "wrong-size-always"] {
         let d = Dir::new();
         let extra = if mode == "wrong-size-always" { "--mode nan".to_string() } else { format!("--mode {mode}") };
@@ -175,6 +192,9 @@ fn every_iteration_failing_exits_1_and_writes_nothing() {
 
 #[test]
 fn bad_input_gets_one_line_exit_2_and_no_output() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     let good = template("");
     let base = |extra: &[&str]| -> Vec<String> {
         let mut v: Vec<String> = ["render", "scene.txt", "--backend", "command", "--command", &good, "-n", "2"].iter().map(|s| s.to_string()).collect();
@@ -224,6 +244,9 @@ fn bad_input_gets_one_line_exit_2_and_no_output() {
 
 #[test]
 fn merge_checks_its_parts() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     let d = Dir::new();
     for (range, part) in [("1..4", "a.ppmacc"), ("5..6", "b.ppmacc"), ("9..10", "c.ppmacc")] {
         let o = d.render("", &["-n", "10", "--range", range, "--partial", part, "-q"]);
@@ -276,6 +299,9 @@ fn signal(child: &std::process::Child, sig: i32) {
 
 #[test]
 fn sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     let d = Dir::new();
     let t = template("--mode sleep:0.15");
     let args = |ck: &str| -> Vec<String> {
@@ -329,6 +355,9 @@ fn sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image() {
 
 #[test]
 fn time_budget_and_iteration_timeout() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
     let d = Dir::new();
     let t0 = Instant::now();
     let o = d.render("--mode sleep:0.6", &["--time", "1s", "-j", "1", "--at-deadline", "drop", "--report", "r.json"]);

@@ -101,31 +101,31 @@ pub fn check_image(img: &Image, expected: Option<(usize, usize)>) -> Result<u64,
     if img.width == 0 || img.height == 0 {
         return Err("image is empty (0 pixels)".into());
     }
-    let (mut nan, mut inf, mut neg) = (0u64, 0u64, 0u64);
-    let mut first = None;
-    for (k, &v) in img.data.iter().enumerate() {
-        if v.is_nan() {
-            nan += 1;
-        } else if v.is_infinite() {
-            inf += 1;
-        } else if v < 0.0 {
-            neg += 1;
-            continue;
-        } else {
-            continue;
+    // Branch-free counts first (vectorised); locate the first bad value only if there is one.
+    let (mut bad, mut neg) = (0u64, 0u64);
+    for chunk in img.data.chunks(1 << 16) {
+        let (mut b, mut n) = (0u32, 0u32);
+        for &v in chunk {
+            let bits = v.to_bits();
+            b += u32::from(bits & 0x7f80_0000 == 0x7f80_0000);
+            n += u32::from(v < 0.0);
         }
-        first.get_or_insert(k);
+        bad += u64::from(b);
+        neg += u64::from(n);
     }
-    if let Some(k) = first {
-        let p = k / 3;
-        return Err(format!(
-            "image has {nan} NaN and {inf} infinite values (first at pixel ({}, {}) channel {}); not averaged",
-            p % img.width,
-            p / img.width,
-            ["R", "G", "B"][k % 3]
-        ));
+    if bad == 0 {
+        return Ok(neg);
     }
-    Ok(neg)
+    let nan = img.data.iter().filter(|v| v.is_nan()).count();
+    let inf = img.data.iter().filter(|v| v.is_infinite()).count();
+    let k = img.data.iter().position(|v| !v.is_finite()).expect("a bad value exists");
+    let p = k / 3;
+    Err(format!(
+        "image has {nan} NaN and {inf} infinite values (first at pixel ({}, {}) channel {}); not averaged",
+        p % img.width,
+        p / img.width,
+        ["R", "G", "B"][k % 3]
+    ))
 }
 
 /// The identity of the run `cfg` describes with `backend` and radius `r1`.

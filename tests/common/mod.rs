@@ -101,3 +101,19 @@ impl Backend for TestBackend {
         Ok(img)
     }
 }
+
+/// Whether an external program the test needs is installed. If not, prints a
+/// visible notice and returns false (the test then skips), unless
+/// `PPM_DRIVE_NO_SKIP=1` is set (as `.ci/run` does), which makes a missing
+/// program a failure.
+pub fn have(program: &str, install: &str) -> bool {
+    if ppm_drive::backend::command::find_program(program).is_some() {
+        return true;
+    }
+    let msg = format!("'{program}' is not installed (install with: {install}, or run scripts/install-deps.sh)");
+    if std::env::var("PPM_DRIVE_NO_SKIP").is_ok_and(|v| v == "1") {
+        panic!("PPM_DRIVE_NO_SKIP=1 but {msg}");
+    }
+    eprintln!("SKIPPED: {msg}");
+    false
+}
