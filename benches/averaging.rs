@@ -83,9 +83,15 @@ fn main() {
     }
     let check_only = 24.0 * mp / t.elapsed().as_secs_f64();
 
-    println!("averaging 1920x1080 RGB f32 EXR (ZIP), {} files x {rounds} rounds:", FILES);
+    println!(
+        "averaging 1920x1080 RGB f32 EXR (ZIP), {} files x {rounds} rounds:",
+        FILES
+    );
     println!("  raw EXR decode                      {decode:8.1} Mpixel/s");
-    println!("  decode + check + f64 accumulate     {full:8.1} Mpixel/s  ({:.0}% of decode speed)", 100.0 * full / decode);
+    println!(
+        "  decode + check + f64 accumulate     {full:8.1} Mpixel/s  ({:.0}% of decode speed)",
+        100.0 * full / decode
+    );
     println!("  check + accumulate alone            {accumulate_only:8.1} Mpixel/s");
     println!("  NaN/size check alone                {check_only:8.1} Mpixel/s");
 
@@ -97,7 +103,9 @@ fn main() {
     let n = 12;
     let cfg = RenderConfig {
         scene,
-        backend: BackendChoice::Command { template: template.clone() },
+        backend: BackendChoice::Command {
+            template: template.clone(),
+        },
         alpha: 0.7,
         radius: Some(0.1),
         radius3: None,
@@ -112,7 +120,14 @@ fn main() {
         range: None,
         iteration_timeout: None,
         max_consecutive_failures: 3,
-        outputs: Outputs { image: Some(dir.path().join("out.exr")), preview: None, exposure: 0.0, std_error: None, report: None, partial: None },
+        outputs: Outputs {
+            image: Some(dir.path().join("out.exr")),
+            preview: None,
+            exposure: 0.0,
+            std_error: None,
+            report: None,
+            partial: None,
+        },
         checkpoint: None,
         resume: false,
         quiet: true,
@@ -120,11 +135,28 @@ fn main() {
     let backend = CommandBackend::new(&template).unwrap();
     let clock = SystemClock::start();
     let t = Instant::now();
-    let out = run::render(&cfg, &backend, &RunEnv { clock: &clock, interrupt: &AtomicBool::new(false) }).unwrap();
+    let out = run::render(
+        &cfg,
+        &backend,
+        &RunEnv {
+            clock: &clock,
+            interrupt: &AtomicBool::new(false),
+        },
+    )
+    .unwrap();
     let wall = t.elapsed().as_secs_f64();
     let tot = &out.totals;
     println!("driver overhead, command backend `cp` of a 1920x1080 EXR, {n} iterations, 1 job:");
-    println!("  backend (spawn + cp + EXR decode) {:8.2} ms/iteration", 1e3 * tot.backend_seconds / n as f64);
-    println!("  driver (check + accumulate + bookkeeping, main thread) {:8.2} ms/iteration", 1e3 * tot.driver_seconds_per_iteration);
-    println!("  whole run incl. final EXR write  {:8.2} ms/iteration", 1e3 * wall / n as f64);
+    println!(
+        "  backend (spawn + cp + EXR decode) {:8.2} ms/iteration",
+        1e3 * tot.backend_seconds / n as f64
+    );
+    println!(
+        "  driver (check + accumulate + bookkeeping, main thread) {:8.2} ms/iteration",
+        1e3 * tot.driver_seconds_per_iteration
+    );
+    println!(
+        "  whole run incl. final EXR write  {:8.2} ms/iteration",
+        1e3 * wall / n as f64
+    );
 }

@@ -29,7 +29,13 @@ pub struct Accumulator {
 impl Accumulator {
     pub fn new(width: usize, height: usize) -> Self {
         let n = width * height * 3;
-        Accumulator { width, height, count: 0, sum: vec![0.0; n], m2: vec![0.0; n] }
+        Accumulator {
+            width,
+            height,
+            count: 0,
+            sum: vec![0.0; n],
+            m2: vec![0.0; n],
+        }
     }
 
     /// Adds one iteration's image (same size; the driver checks). Welford's
@@ -81,8 +87,16 @@ impl Accumulator {
 
     /// The average image `c̄_N` (Eq. 7), rounded to `f32`.
     pub fn mean(&self) -> Image {
-        let inv = if self.count > 0 { 1.0 / self.count as f64 } else { 0.0 };
-        Image { width: self.width, height: self.height, data: self.sum.iter().map(|s| (s * inv) as f32).collect() }
+        let inv = if self.count > 0 {
+            1.0 / self.count as f64
+        } else {
+            0.0
+        };
+        Image {
+            width: self.width,
+            height: self.height,
+            data: self.sum.iter().map(|s| (s * inv) as f32).collect(),
+        }
     }
 
     /// Per-pixel standard error of the mean, `sqrt(s² / N)` with the sample
@@ -90,8 +104,20 @@ impl Accumulator {
     /// (zero until two iterations are in).
     pub fn std_error(&self) -> Image {
         let n = self.count as f64;
-        let f = if self.count > 1 { 1.0 / ((n - 1.0) * n) } else { 0.0 };
-        Image { width: self.width, height: self.height, data: self.m2.iter().map(|m| (m.max(0.0) * f).sqrt() as f32).collect() }
+        let f = if self.count > 1 {
+            1.0 / ((n - 1.0) * n)
+        } else {
+            0.0
+        };
+        Image {
+            width: self.width,
+            height: self.height,
+            data: self
+                .m2
+                .iter()
+                .map(|m| (m.max(0.0) * f).sqrt() as f32)
+                .collect(),
+        }
     }
 
     /// Root-mean-square of the per-pixel standard errors (one number for
@@ -101,7 +127,8 @@ impl Accumulator {
             return 0.0;
         }
         let n = self.count as f64;
-        (self.m2.iter().map(|m| m.max(0.0)).sum::<f64>() / ((n - 1.0) * n * self.m2.len() as f64)).sqrt()
+        (self.m2.iter().map(|m| m.max(0.0)).sum::<f64>() / ((n - 1.0) * n * self.m2.len() as f64))
+            .sqrt()
     }
 
     /// Writes the accumulator with a caller-owned header to `w`.
@@ -116,7 +143,9 @@ impl Accumulator {
         let mut buf = Vec::with_capacity(8 * 4096);
         for chunk in self.sum.chunks(4096).chain(self.m2.chunks(4096)) {
             buf.clear();
-            chunk.iter().for_each(|v| buf.extend_from_slice(&v.to_le_bytes()));
+            chunk
+                .iter()
+                .for_each(|v| buf.extend_from_slice(&v.to_le_bytes()));
             w.put(&buf)?;
         }
         let sum = w.hash;
@@ -136,8 +165,16 @@ impl Accumulator {
     /// corrupt files are refused.
     pub fn load(path: &Path) -> Result<(Accumulator, Vec<u8>), String> {
         let file = File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
-        let bad = |why: &str| format!("{} is not a valid ppm-drive accumulator file ({why})", path.display());
-        let mut r = ChecksummedReader { inner: BufReader::new(file), hash: FNV_OFFSET };
+        let bad = |why: &str| {
+            format!(
+                "{} is not a valid ppm-drive accumulator file ({why})",
+                path.display()
+            )
+        };
+        let mut r = ChecksummedReader {
+            inner: BufReader::new(file),
+            hash: FNV_OFFSET,
+        };
         let mut magic = [0u8; 8];
         r.get(&mut magic).map_err(|_| bad("too short"))?;
         if &magic != MAGIC {
@@ -151,7 +188,9 @@ impl Accumulator {
         r.get(&mut header).map_err(|_| bad("truncated header"))?;
         let (w, h, count) = (r.u64(), r.u64(), r.u64());
         let (w, h, count) = match (w, h, count) {
-            (Ok(w), Ok(h), Ok(c)) if w.checked_mul(h).is_some_and(|p| p < 1 << 32) => (w as usize, h as usize, c),
+            (Ok(w), Ok(h), Ok(c)) if w.checked_mul(h).is_some_and(|p| p < 1 << 32) => {
+                (w as usize, h as usize, c)
+            }
             _ => return Err(bad("bad dimensions")),
         };
         let mut acc = Accumulator::new(w, h);
@@ -168,7 +207,9 @@ impl Accumulator {
         }
         let expect = r.hash;
         let mut tail = [0u8; 8];
-        r.inner.read_exact(&mut tail).map_err(|_| bad("missing checksum"))?;
+        r.inner
+            .read_exact(&mut tail)
+            .map_err(|_| bad("missing checksum"))?;
         if u64::from_le_bytes(tail) != expect {
             return Err(bad("checksum mismatch"));
         }
@@ -193,7 +234,10 @@ struct Checksummed<'a, W: Write> {
 
 impl<'a, W: Write> Checksummed<'a, W> {
     fn new(inner: &'a mut W) -> Self {
-        Checksummed { inner, hash: FNV_OFFSET }
+        Checksummed {
+            inner,
+            hash: FNV_OFFSET,
+        }
     }
     fn put(&mut self, bytes: &[u8]) -> io::Result<()> {
         self.hash = fnv(self.hash, bytes);
@@ -234,9 +278,17 @@ mod tests {
     fn naive(images: &[Image]) -> (Vec<f64>, Vec<f64>) {
         let n = images.len() as f64;
         let k = images[0].data.len();
-        let mean: Vec<f64> = (0..k).map(|j| images.iter().map(|i| i.data[j] as f64).sum::<f64>() / n).collect();
+        let mean: Vec<f64> = (0..k)
+            .map(|j| images.iter().map(|i| i.data[j] as f64).sum::<f64>() / n)
+            .collect();
         let var = (0..k)
-            .map(|j| images.iter().map(|i| (i.data[j] as f64 - mean[j]).powi(2)).sum::<f64>() / (n - 1.0))
+            .map(|j| {
+                images
+                    .iter()
+                    .map(|i| (i.data[j] as f64 - mean[j]).powi(2))
+                    .sum::<f64>()
+                    / (n - 1.0)
+            })
             .collect();
         (mean, var)
     }
@@ -252,7 +304,10 @@ mod tests {
         for j in 0..mean.len() {
             assert!(((got_mean.data[j] as f64 - mean[j]) / mean[j].abs().max(1e-30)).abs() < 1e-6);
             let se = (var[j] / 50.0).sqrt();
-            assert!(((got_se.data[j] as f64 - se) / se.max(1e-30)).abs() < 1e-5, "j={j}");
+            assert!(
+                ((got_se.data[j] as f64 - se) / se.max(1e-30)).abs() < 1e-5,
+                "j={j}"
+            );
         }
     }
 

@@ -16,7 +16,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-const ABOUT: &str = "Memoryless progressive photon mapping (Knaus & Zwicker 2011) around any photon mapper.
+const ABOUT: &str =
+    "Memoryless progressive photon mapping (Knaus & Zwicker 2011) around any photon mapper.
 
 Iteration i is an ordinary photon-mapping render with the global radius
 r_i^2 = r_1^2 * prod_{k<i} (k+alpha)/k / i (Eq. 16) and its own seed; the
@@ -34,7 +35,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Render a scene: run the backend once per iteration and average.
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Print the radius schedule and the convergence it predicts (paper Fig. 2).
     Schedule(ScheduleArgs),
     /// Combine partial accumulators (--partial) of one distributed run.
@@ -72,7 +73,12 @@ pub struct RenderArgs {
     /// Radius reduction parameter, 0 < alpha < 1 (Eq. 15). Smaller shrinks
     /// the radius faster (less bias, more noise); 2/3 is MSE-optimal on
     /// surfaces.
-    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        short = 'a',
+        default_value_t = 0.7,
+        allow_negative_numbers = true
+    )]
     pub alpha: f64,
     /// Global reference radius r1 in scene units (the radius of iteration 1).
     #[arg(long, short = 'r', allow_negative_numbers = true)]
@@ -160,10 +166,20 @@ pub enum Format {
 #[derive(Args, Debug)]
 pub struct ScheduleArgs {
     /// Radius reduction parameter, 0 < alpha < 1 (2/3 is MSE-optimal).
-    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        short = 'a',
+        default_value_t = 0.7,
+        allow_negative_numbers = true
+    )]
     pub alpha: f64,
     /// Reference radius r1.
-    #[arg(long, short = 'r', default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        short = 'r',
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
     pub radius: f64,
     /// Number of iterations N (up to 1e15).
     #[arg(long, short = 'n')]
@@ -206,8 +222,10 @@ pub struct MergeArgs {
 impl RenderArgs {
     /// Turns the flags into a validated configuration.
     pub fn to_config(&self) -> Result<RenderConfig, DriveError> {
-        let backend = BackendChoice::parse(&self.backend, self.command.as_deref()).map_err(input)?;
-        let duration = |flag: &str, t: &str| parse_duration(t).map_err(|e| input(format!("{flag}: {e}")));
+        let backend =
+            BackendChoice::parse(&self.backend, self.command.as_deref()).map_err(input)?;
+        let duration =
+            |flag: &str, t: &str| parse_duration(t).map_err(|e| input(format!("{flag}: {e}")));
         let stop = match (&self.time, self.iterations) {
             (Some(t), _) => Stop::Time(duration("--time", t)?),
             (None, n) => Stop::Iterations(n.unwrap_or(20)),
@@ -227,7 +245,11 @@ impl RenderArgs {
             photons: self.photons,
             seed: self.seed,
             kernel: self.kernel,
-            defines: self.defines.iter().map(|d| config::parse_define(d)).collect::<Result<_, _>>()?,
+            defines: self
+                .defines
+                .iter()
+                .map(|d| config::parse_define(d))
+                .collect::<Result<_, _>>()?,
             size: self.size.as_deref().map(config::parse_size).transpose()?,
             jobs: self.jobs,
             stop,
@@ -236,7 +258,11 @@ impl RenderArgs {
                 DeadlineArg::Drop => AtDeadline::Drop,
             },
             range,
-            iteration_timeout: self.iteration_timeout.as_deref().map(|t| duration("--iteration-timeout", t)).transpose()?,
+            iteration_timeout: self
+                .iteration_timeout
+                .as_deref()
+                .map(|t| duration("--iteration-timeout", t))
+                .transpose()?,
             max_consecutive_failures: self.max_failures.max(1),
             outputs: Outputs {
                 image,
@@ -293,13 +319,34 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
             .map_err(|e| DriveError::Runtime(format!("cannot install the signal handler: {e}")))?;
     }
     let clock = SystemClock::start();
-    let out = run::render(&cfg, backend.as_ref(), &RunEnv { clock: &clock, interrupt: &interrupt })?;
+    let out = run::render(
+        &cfg,
+        backend.as_ref(),
+        &RunEnv {
+            clock: &clock,
+            interrupt: &interrupt,
+        },
+    )?;
     if !cfg.quiet {
         let t = &out.totals;
         let st = &out.state;
-        let first = st.records.iter().filter(|r| r.status == run::state::Status::Averaged).map(|r| r.index).min();
-        let last = st.records.iter().filter(|r| r.status == run::state::Status::Averaged).map(|r| r.index).max();
-        let radius = |i: Option<u64>| i.map_or(0.0, |i| schedule::radius(st.identity.radius, i, st.identity.alpha, Dim::Surface));
+        let first = st
+            .records
+            .iter()
+            .filter(|r| r.status == run::state::Status::Averaged)
+            .map(|r| r.index)
+            .min();
+        let last = st
+            .records
+            .iter()
+            .filter(|r| r.status == run::state::Status::Averaged)
+            .map(|r| r.index)
+            .max();
+        let radius = |i: Option<u64>| {
+            i.map_or(0.0, |i| {
+                schedule::radius(st.identity.radius, i, st.identity.alpha, Dim::Surface)
+            })
+        };
         eprintln!(
             "averaged {} iterations ({} failed, {} dropped) in {:.2} s with {} job(s), {:.3} it/s; radius {:.6} (iteration {}) .. {:.6} (iteration {})",
             t.averaged,
@@ -314,13 +361,22 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
             last.unwrap_or(0)
         );
         if t.negative_values > 0 {
-            eprintln!("note: kept {} negative pixel values in the average", t.negative_values);
+            eprintln!(
+                "note: kept {} negative pixel values in the average",
+                t.negative_values
+            );
         }
-        let written: Vec<String> = [&cfg.outputs.image, &cfg.outputs.preview, &cfg.outputs.std_error, &cfg.outputs.partial, &cfg.outputs.report]
-            .into_iter()
-            .flatten()
-            .map(|p| p.display().to_string())
-            .collect();
+        let written: Vec<String> = [
+            &cfg.outputs.image,
+            &cfg.outputs.preview,
+            &cfg.outputs.std_error,
+            &cfg.outputs.partial,
+            &cfg.outputs.report,
+        ]
+        .into_iter()
+        .flatten()
+        .map(|p| p.display().to_string())
+        .collect();
         eprintln!("wrote {}", written.join(", "));
     }
     Ok(())
@@ -330,14 +386,25 @@ fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {
     config::check_alpha(args.alpha)?;
     config::check_radius("--radius", args.radius)?;
     if args.iterations == 0 || args.iterations >= schedule::MAX_INDEX {
-        return Err(input(format!("--iterations must be between 1 and 2^53 (got {})", args.iterations)));
+        return Err(input(format!(
+            "--iterations must be between 1 and 2^53 (got {})",
+            args.iterations
+        )));
     }
     if args.all && args.iterations > 1_000_000 {
-        return Err(input("--all prints one line per iteration; use it with at most 1000000 iterations"));
+        return Err(input(
+            "--all prints one line per iteration; use it with at most 1000000 iterations",
+        ));
     }
-    let dim = if args.dim == 3 { Dim::Volume } else { Dim::Surface };
-    let rows: Vec<schedule::Row> =
-        schedule::table_indices(args.iterations, args.all).into_iter().map(|i| schedule::row(i, args.radius, args.alpha, dim)).collect();
+    let dim = if args.dim == 3 {
+        Dim::Volume
+    } else {
+        Dim::Surface
+    };
+    let rows: Vec<schedule::Row> = schedule::table_indices(args.iterations, args.all)
+        .into_iter()
+        .map(|i| schedule::row(i, args.radius, args.alpha, dim))
+        .collect();
     let mut out = String::new();
     match args.format {
         Format::Json => {
@@ -351,7 +418,14 @@ fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {
             for r in &rows {
                 out.push_str(&format!(
                     "{},{:?},{:?},{:?},{:?},{:?},{:?},{:?}\n",
-                    r.iteration, r.radius, r.var_ratio, r.mean_var_ratio, r.bias_ratio, r.mean_bias_ratio, r.order_var, r.order_bias
+                    r.iteration,
+                    r.radius,
+                    r.var_ratio,
+                    r.mean_var_ratio,
+                    r.bias_ratio,
+                    r.mean_bias_ratio,
+                    r.order_var,
+                    r.order_bias
                 ));
             }
         }
@@ -368,7 +442,14 @@ fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {
             out.push_str("# Var_avg, E_avg: of the average of iterations 1..i (Eq. 13, 18); asymptotically N^-alpha and N^(alpha-1)\n");
             out.push_str(&format!(
                 "{:>16} {:>14} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12}\n",
-                "iteration", "radius", "Var_i", "Var_avg", "E_i", "E_avg", "N^-alpha", "N^(alpha-1)"
+                "iteration",
+                "radius",
+                "Var_i",
+                "Var_avg",
+                "E_i",
+                "E_avg",
+                "N^-alpha",
+                "N^(alpha-1)"
             ));
             for r in &rows {
                 out.push_str(&format!(
@@ -384,16 +465,26 @@ fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {
 
 fn merge_parts(args: &MergeArgs) -> Result<(), DriveError> {
     use crate::fsutil::check_writable;
-    for (flag, p) in [("--output", Some(&args.output)), ("--preview", args.preview.as_ref()), ("--std-error", args.std_error.as_ref()), ("--partial", args.partial.as_ref())] {
+    for (flag, p) in [
+        ("--output", Some(&args.output)),
+        ("--preview", args.preview.as_ref()),
+        ("--std-error", args.std_error.as_ref()),
+        ("--partial", args.partial.as_ref()),
+    ] {
         if let Some(p) = p {
             check_writable(p).map_err(|e| input(format!("{flag} {}: {e}", p.display())))?;
         }
     }
     let m = merge::merge(&args.parts)?;
     if args.complete && !m.missing.is_empty() {
-        return Err(input(format!("the parts do not cover the run: iterations {} are missing", format_ranges(&m.missing))));
+        return Err(input(format!(
+            "the parts do not cover the run: iterations {} are missing",
+            format_ranges(&m.missing)
+        )));
     }
-    let io = |p: &PathBuf, e: std::io::Error| DriveError::Runtime(format!("cannot write {}: {e}", p.display()));
+    let io = |p: &PathBuf, e: std::io::Error| {
+        DriveError::Runtime(format!("cannot write {}: {e}", p.display()))
+    };
     let mean = m.acc.mean();
     crate::image::write_exr(&args.output, &mean).map_err(|e| io(&args.output, e))?;
     if let Some(p) = &args.preview {
@@ -414,7 +505,10 @@ fn merge_parts(args: &MergeArgs) -> Result<(), DriveError> {
         args.output.display()
     );
     if !m.missing.is_empty() {
-        eprintln!("warning: iterations {} of the run are missing from the parts", format_ranges(&m.missing));
+        eprintln!(
+            "warning: iterations {} of the run are missing from the parts",
+            format_ranges(&m.missing)
+        );
     }
     Ok(())
 }

@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 
 /// The temporary sibling `write_atomic` writes before renaming.
 fn temp_sibling(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = format!(".{name}.tmp-{}", std::process::id());
     path.with_file_name(tmp)
 }

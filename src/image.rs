@@ -19,7 +19,11 @@ pub struct Image {
 
 impl Image {
     pub fn new(width: usize, height: usize) -> Self {
-        Image { width, height, data: vec![0.0; width * height * 3] }
+        Image {
+            width,
+            height,
+            data: vec![0.0; width * height * 3],
+        }
     }
 
     pub fn from_fn(width: usize, height: usize, f: impl Fn(usize, usize) -> [f32; 3]) -> Self {
@@ -51,7 +55,9 @@ pub fn read_exr(path: &Path) -> Result<Image, String> {
         .largest_resolution_level()
         .rgba_channels(
             |size, _| Image::new(size.width(), size.height()),
-            |img: &mut Image, pos, (r, g, b, _a): (f32, f32, f32, f32)| img.set(pos.x(), pos.y(), [r, g, b]),
+            |img: &mut Image, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                img.set(pos.x(), pos.y(), [r, g, b])
+            },
         )
         .first_valid_layer()
         .all_attributes()
@@ -61,7 +67,10 @@ pub fn read_exr(path: &Path) -> Result<Image, String> {
         Err(xr::Error::Io(e)) if e.kind() == io::ErrorKind::NotFound => {
             Err(format!("{} was not written", path.display()))
         }
-        Err(e) => Err(format!("{} is not a readable RGB OpenEXR image: {e}", path.display())),
+        Err(e) => Err(format!(
+            "{} is not a readable RGB OpenEXR image: {e}",
+            path.display()
+        )),
     }
 }
 
@@ -79,16 +88,23 @@ pub fn write_exr(path: &Path, img: &Image) -> io::Result<()> {
         channels,
     );
     write_atomic(path, |tmp| {
-        xr::Image::from_layer(layer).write().to_file(tmp).map_err(|e| match e {
-            xr::Error::Io(e) => e,
-            other => io::Error::other(other.to_string()),
-        })
+        xr::Image::from_layer(layer)
+            .write()
+            .to_file(tmp)
+            .map_err(|e| match e {
+                xr::Error::Io(e) => e,
+                other => io::Error::other(other.to_string()),
+            })
     })
 }
 
 /// sRGB transfer function of a linear value in [0, 1].
 fn srgb_encode(v: f32) -> f32 {
-    if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 }
+    if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
 }
 
 /// Tonemaps `img` for display: multiplies by `2^exposure` (stops), clamps
@@ -98,7 +114,11 @@ pub fn tonemap_srgb8(img: &Image, exposure: f32) -> Vec<u8> {
     img.data
         .iter()
         .map(|&v| {
-            let v = if v.is_finite() { (v * scale).clamp(0.0, 1.0) } else { 0.0 };
+            let v = if v.is_finite() {
+                (v * scale).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             (srgb_encode(v) * 255.0 + 0.5) as u8
         })
         .collect()
@@ -134,7 +154,13 @@ mod tests {
 
     #[test]
     fn srgb_preview_levels() {
-        let img = Image::from_fn(2, 1, |x, _| if x == 0 { [0.0, 0.5, 1.0] } else { [0.25, 2.0, -1.0] });
+        let img = Image::from_fn(2, 1, |x, _| {
+            if x == 0 {
+                [0.0, 0.5, 1.0]
+            } else {
+                [0.25, 2.0, -1.0]
+            }
+        });
         let px = tonemap_srgb8(&img, 0.0);
         // 0.5 linear is 188 in sRGB; exposure +1 stop doubles the input.
         assert_eq!(px, vec![0, 188, 255, 137, 255, 0]);

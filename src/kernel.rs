@@ -21,7 +21,12 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    pub const ALL: [Kernel; 4] = [Kernel::Box, Kernel::Gaussian, Kernel::Epanechnikov, Kernel::Biweight];
+    pub const ALL: [Kernel; 4] = [
+        Kernel::Box,
+        Kernel::Gaussian,
+        Kernel::Epanechnikov,
+        Kernel::Biweight,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -45,6 +50,8 @@ impl FromStr for Kernel {
         Kernel::ALL
             .into_iter()
             .find(|k| k.name() == s || (s == "gauss" && *k == Kernel::Gaussian))
-            .ok_or_else(|| format!("unknown kernel '{s}' (choose box, gaussian, epanechnikov or biweight)"))
+            .ok_or_else(|| {
+                format!("unknown kernel '{s}' (choose box, gaussian, epanechnikov or biweight)")
+            })
     }
 }

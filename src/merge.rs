@@ -20,7 +20,9 @@ pub struct Merged {
 /// Loads and combines `parts`, refusing parts of different runs, of
 /// different image sizes, or with overlapping iterations.
 pub fn merge(parts: &[PathBuf]) -> Result<Merged, DriveError> {
-    let (first, rest) = parts.split_first().ok_or_else(|| input("merge needs at least one partial file"))?;
+    let (first, rest) = parts
+        .split_first()
+        .ok_or_else(|| input("merge needs at least one partial file"))?;
     let (mut acc, mut state) = load_accumulator(first)?;
     let mut owner: Vec<(PathBuf, RunState)> = vec![(first.clone(), state.clone())];
     for path in rest {
@@ -79,5 +81,9 @@ pub fn merge(parts: &[PathBuf]) -> Result<Merged, DriveError> {
     if acc.count == 0 {
         return Err(input("none of the parts holds an averaged iteration"));
     }
-    Ok(Merged { acc, state, missing })
+    Ok(Merged {
+        acc,
+        state,
+        missing,
+    })
 }

@@ -44,7 +44,10 @@ impl Dim {
 /// (Eq. 16; Eq. 20 for volumes). Relative error ≲ 1e-14 for every `i` up to
 /// [`MAX_INDEX`] and `α` in `[1e-6, 1−1e-6]`.
 pub fn shrink(i: u64, alpha: f64) -> f64 {
-    assert!((1..=MAX_INDEX).contains(&i), "iteration index {i} out of 1..=2^53");
+    assert!(
+        (1..=MAX_INDEX).contains(&i),
+        "iteration index {i} out of 1..=2^53"
+    );
     if i <= PRODUCT_UP_TO {
         let mut num = 1.0;
         let mut den = 1.0;
@@ -191,7 +194,14 @@ mod tests {
         // r_{i+1}²/r_i² = (i+α)/(i+1), including across the switch from the
         // product to the Stirling evaluation.
         for &a in &ALPHAS {
-            for i in (1..200u64).chain([1_000, 65_535, 1 << 20, 1_000_000_007, 1 << 40, 999_999_999_999_999]) {
+            for i in (1..200u64).chain([
+                1_000,
+                65_535,
+                1 << 20,
+                1_000_000_007,
+                1 << 40,
+                999_999_999_999_999,
+            ]) {
                 let q = shrink(i + 1, a) / shrink(i, a);
                 let want = (i as f64 + a) / (i as f64 + 1.0);
                 assert!(rel(q, want) < 1e-14, "a={a} i={i} {q} {want}");
@@ -216,7 +226,10 @@ mod tests {
                 sv += variance_ratio(n, a);
                 sb += bias_ratio(n, a);
                 let nf = n as f64;
-                assert!(rel(mean_variance_ratio(n, a), sv / (nf * nf)) < 1e-12, "a={a} n={n}");
+                assert!(
+                    rel(mean_variance_ratio(n, a), sv / (nf * nf)) < 1e-12,
+                    "a={a} n={n}"
+                );
                 assert!(rel(mean_bias_ratio(n, a), sb / nf) < 1e-12, "a={a} n={n}");
             }
         }
@@ -239,7 +252,12 @@ mod tests {
     fn no_overflow_underflow_or_nan_at_the_extremes() {
         for &a in &[1e-6, 1e-3, 0.5, 1.0 - 1e-6] {
             for i in [1, 2, 17, 18, 19, 1_000_000, MAX_INDEX - 1] {
-                for v in [shrink(i, a), mean_variance_ratio(i, a), mean_bias_ratio(i, a), variance_ratio(i, a)] {
+                for v in [
+                    shrink(i, a),
+                    mean_variance_ratio(i, a),
+                    mean_bias_ratio(i, a),
+                    variance_ratio(i, a),
+                ] {
                     assert!(v.is_finite() && v > 0.0, "a={a} i={i} v={v}");
                 }
             }

@@ -45,7 +45,10 @@ mod tests {
         let mut seen = HashSet::new();
         for master in 0..20u64 {
             for i in 1..2000u64 {
-                assert!(seen.insert(iteration_seed(master, i)), "collision at {master},{i}");
+                assert!(
+                    seen.insert(iteration_seed(master, i)),
+                    "collision at {master},{i}"
+                );
             }
         }
         let s = iteration_seed(0, 1);

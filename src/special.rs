@@ -85,7 +85,10 @@ mod tests {
         for &x in &[1.0, 2.5, 15.9, 16.0, 100.0, 1e6, 1e15] {
             let got = ln_gamma_ratio(x, 1.0);
             let want = f64::ln(x);
-            assert!((got - want).abs() <= 1e-15 * want.abs().max(1.0), "x={x} {got} {want}");
+            assert!(
+                (got - want).abs() <= 1e-15 * want.abs().max(1.0),
+                "x={x} {got} {want}"
+            );
         }
     }
 

@@ -16,12 +16,18 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_ppm-drive");
 
 fn fake() -> String {
-    format!("{}/tests/fixtures/fake_renderer.py", env!("CARGO_MANIFEST_DIR"))
+    format!(
+        "{}/tests/fixtures/fake_renderer.py",
+        env!("CARGO_MANIFEST_DIR")
+    )
 }
 
 /// A command template for the fake renderer with extra flags.
 fn template(extra: &str) -> String {
-    format!("python3 {} --seed {{seed}} --radius {{radius}} --iteration {{iteration}} --photons {{photons}} --output {{output}} {extra}", fake())
+    format!(
+        "python3 {} --seed {{seed}} --radius {{radius}} --iteration {{iteration}} --photons {{photons}} --output {{output}} {extra}",
+        fake()
+    )
 }
 
 struct Dir(tempfile::TempDir);
@@ -36,7 +42,10 @@ impl Dir {
         self.0.path().join(name)
     }
     fn files(&self) -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(self.0.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        let mut v: Vec<String> = std::fs::read_dir(self.0.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
         v.sort();
         v
     }
@@ -51,7 +60,16 @@ impl Dir {
     /// `render scene.txt --backend command --command T --radius 0.1 ARGS`.
     fn render(&self, extra_template: &str, args: &[&str]) -> Output {
         let t = template(extra_template);
-        let mut all = vec!["render", "scene.txt", "--backend", "command", "--command", &t, "--radius", "0.1"];
+        let mut all = vec![
+            "render",
+            "scene.txt",
+            "--backend",
+            "command",
+            "--command",
+            &t,
+            "--radius",
+            "0.1",
+        ];
         all.extend_from_slice(args);
         self.run(&all)
     }
@@ -63,7 +81,8 @@ fn stderr(o: &Output) -> String {
 
 /// The value the fake renderer writes (see its header), computed here.
 fn fake_value(seed: u64, radius: f64, x: usize, y: usize, c: usize, w: usize, h: usize) -> f64 {
-    let u = (splitmix64(seed ^ splitmix64((x + w * (y + h * c)) as u64)) >> 11) as f64 / (1u64 << 53) as f64;
+    let u = (splitmix64(seed ^ splitmix64((x + w * (y + h * c)) as u64)) >> 11) as f64
+        / (1u64 << 53) as f64;
     0.25 + u + radius * 0.001
 }
 
@@ -71,12 +90,19 @@ fn expected_mean(n: u64, master: u64, r1: f64, alpha: f64, half: bool) -> Vec<f6
     let (w, h) = (16, 12);
     let mut out = vec![0.0; w * h * 3];
     for i in 1..=n {
-        let (s, r) = (iteration_seed(master, i), schedule::radius(r1, i, alpha, Dim::Surface));
+        let (s, r) = (
+            iteration_seed(master, i),
+            schedule::radius(r1, i, alpha, Dim::Surface),
+        );
         for y in 0..h {
             for x in 0..w {
                 for c in 0..3 {
                     let v = fake_value(s, r, x, y, c, w, h);
-                    let v = if half { half::f16::from_f64(v).to_f64() } else { v as f32 as f64 };
+                    let v = if half {
+                        half::f16::from_f64(v).to_f64()
+                    } else {
+                        v as f32 as f64
+                    };
                     out[3 * (y * w + x) + c] += v / n as f64;
                 }
             }
@@ -99,28 +125,58 @@ fn renders_the_average_of_the_black_box_iterations() {
         return;
     }
     let d = Dir::new();
-    let o = d.render("", &["-n", "6", "--seed", "5", "--alpha", "0.6", "--preview", "p.png", "--std-error", "se.exr", "--report", "r.json"]);
+    let o = d.render(
+        "",
+        &[
+            "-n",
+            "6",
+            "--seed",
+            "5",
+            "--alpha",
+            "0.6",
+            "--preview",
+            "p.png",
+            "--std-error",
+            "se.exr",
+            "--report",
+            "r.json",
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_image_close(&d.p("ppm-drive.exr"), &expected_mean(6, 5, 0.1, 0.6, false), 1e-6);
+    assert_image_close(
+        &d.p("ppm-drive.exr"),
+        &expected_mean(6, 5, 0.1, 0.6, false),
+        1e-6,
+    );
     let se = read_exr(&d.p("se.exr")).unwrap();
     // Uniform noise of width 1: the standard error of 6 samples is about 1/sqrt(12*6) = 0.118.
     let mean_se: f64 = se.data.iter().map(|&v| v as f64).sum::<f64>() / se.data.len() as f64;
-    assert!((0.08..0.16).contains(&mean_se), "mean standard error {mean_se}");
+    assert!(
+        (0.08..0.16).contains(&mean_se),
+        "mean standard error {mean_se}"
+    );
     let png = std::fs::read(d.p("p.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
     assert_eq!(report["totals"]["averaged"], 6);
     for it in report["iterations"].as_array().unwrap() {
         let i = it["index"].as_u64().unwrap();
         assert_eq!(it["seed"].as_u64().unwrap(), iteration_seed(5, i));
-        assert_eq!(it["radius"].as_f64().unwrap(), schedule::radius(0.1, i, 0.6, Dim::Surface));
+        assert_eq!(
+            it["radius"].as_f64().unwrap(),
+            schedule::radius(0.1, i, 0.6, Dim::Surface)
+        );
         assert!(it["seconds"].as_f64().unwrap() > 0.0);
     }
     // Not a terminal: no progress bar, just the summary.
     let err = stderr(&o);
     assert!(err.starts_with("averaged 6 iterations"), "{err}");
     assert!(!err.contains('\r'));
-    assert_eq!(d.files(), ["p.png", "ppm-drive.exr", "r.json", "scene.txt", "se.exr"]);
+    assert_eq!(
+        d.files(),
+        ["p.png", "ppm-drive.exr", "r.json", "scene.txt", "se.exr"]
+    );
 }
 
 #[test]
@@ -131,7 +187,11 @@ fn reads_half_float_and_rgba_exr() {
     let d = Dir::new();
     let o = d.render("--half --rgba", &["-n", "3", "-o", "h.exr", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(o.stderr.is_empty(), "--quiet prints nothing: {}", stderr(&o));
+    assert!(
+        o.stderr.is_empty(),
+        "--quiet prints nothing: {}",
+        stderr(&o)
+    );
     assert_image_close(&d.p("h.exr"), &expected_mean(3, 0, 0.1, 0.7, true), 1e-6);
 }
 
@@ -142,7 +202,18 @@ fn job_count_does_not_change_the_sums() {
     }
     let d = Dir::new();
     for j in ["1", "3"] {
-        let o = d.render("", &["-n", "7", "-j", j, "--partial", &format!("j{j}.ppmacc"), "-q"]);
+        let o = d.render(
+            "",
+            &[
+                "-n",
+                "7",
+                "-j",
+                j,
+                "--partial",
+                &format!("j{j}.ppmacc"),
+                "-q",
+            ],
+        );
         assert!(o.status.success(), "{}", stderr(&o));
     }
     let (a, _) = Accumulator::load(&d.p("j1.ppmacc")).unwrap();
@@ -160,15 +231,32 @@ fn failed_iterations_are_reported_and_the_run_goes_on() {
     let d = Dir::new();
     let o = d.render("--mode fail-on:2", &["-n", "4", "--report", "r.json"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("warning: iteration 2 failed"), "{}", stderr(&o));
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
-    let it2 = report["iterations"].as_array().unwrap().iter().find(|r| r["index"] == 2).unwrap().clone();
+    assert!(
+        stderr(&o).contains("warning: iteration 2 failed"),
+        "{}",
+        stderr(&o)
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
+    let it2 = report["iterations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["index"] == 2)
+        .unwrap()
+        .clone();
     assert_eq!(it2["status"], "failed");
     let reason = it2["reason"].as_str().unwrap();
-    assert!(reason.contains("exited with status 3") && reason.contains("simulated crash"), "{reason}");
+    assert!(
+        reason.contains("exited with status 3") && reason.contains("simulated crash"),
+        "{reason}"
+    );
     assert_eq!(report["totals"]["averaged"], 3);
 
-    let o = d.render("--mode nan-on:1", &["-n", "2", "--report", "r2.json", "-o", "n.exr"]);
+    let o = d.render(
+        "--mode nan-on:1",
+        &["-n", "2", "--report", "r2.json", "-o", "n.exr"],
+    );
     assert!(o.status.success());
     let r = std::fs::read_to_string(d.p("r2.json")).unwrap();
     assert!(r.contains("1 NaN and 0 infinite values"), "{r}");
@@ -181,11 +269,18 @@ fn every_iteration_failing_exits_1_and_writes_nothing() {
     }
     for mode in ["noout", "crash", "wrong-size-always"] {
         let d = Dir::new();
-        let extra = if mode == "wrong-size-always" { "--mode nan".to_string() } else { format!("--mode {mode}") };
+        let extra = if mode == "wrong-size-always" {
+            "--mode nan".to_string()
+        } else {
+            format!("--mode {mode}")
+        };
         let o = d.render(&extra, &["-n", "10", "--report", "r.json"]);
         assert_eq!(o.status.code(), Some(1), "{mode}: {}", stderr(&o));
         let last = stderr(&o).lines().last().unwrap().to_string();
-        assert!(last.starts_with("error: stopping: 5 iterations failed in a row"), "{last}");
+        assert!(
+            last.starts_with("error: stopping: 5 iterations failed in a row"),
+            "{last}"
+        );
         assert!(!d.p("ppm-drive.exr").exists());
     }
 }
@@ -197,7 +292,19 @@ fn bad_input_gets_one_line_exit_2_and_no_output() {
     }
     let good = template("");
     let base = |extra: &[&str]| -> Vec<String> {
-        let mut v: Vec<String> = ["render", "scene.txt", "--backend", "command", "--command", &good, "-n", "2"].iter().map(|s| s.to_string()).collect();
+        let mut v: Vec<String> = [
+            "render",
+            "scene.txt",
+            "--backend",
+            "command",
+            "--command",
+            &good,
+            "-n",
+            "2",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
         if !extra.contains(&"--radius") {
             v.extend(["--radius".to_string(), "0.1".to_string()]);
         }
@@ -205,28 +312,159 @@ fn bad_input_gets_one_line_exit_2_and_no_output() {
         v
     };
     let cases: Vec<(Vec<String>, &str)> = vec![
-        (base(&["--alpha", "1.5"]), "--alpha must be strictly between 0 and 1"),
-        (base(&["--alpha", "0"]), "--alpha must be strictly between 0 and 1"),
-        (base(&["--radius", "-1"]), "--radius must be a positive finite radius"),
-        (base(&["--radius", "inf"]), "--radius must be a positive finite radius"),
-        (base(&["--radius", "NaN"]), "--radius must be a positive finite radius"),
-        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), good.clone(), "--radius".into(), "0.1".into(), "-n".into(), "0".into()], "--iterations must be at least 1"),
-        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), good.clone(), "--radius".into(), "0.1".into(), "--time".into(), "0s".into()], "--time is an empty budget"),
-        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), good.clone(), "--radius".into(), "0.1".into(), "--time".into(), "soon".into()], "--time: 'soon' is not a duration"),
-        (vec!["render".into(), "missing.xml".into(), "--backend".into(), "command".into(), "--command".into(), good.clone(), "--radius".into(), "0.1".into()], "scene file missing.xml does not exist"),
-        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "nope".into()], "unknown backend 'nope'"),
-        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into()], "--backend command needs --command"),
-        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), "no-such-renderer-xyz {output}".into(), "--radius".into(), "0.1".into()], "program 'no-such-renderer-xyz' from --command is not installed"),
-        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), "/usr/bin/povray-missing/povray {output}".into(), "--radius".into(), "0.1".into()], "apt-get install povray"),
-        (vec!["render".into(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(), good.clone()], "--radius is required with --backend command"),
-        (base(&["-o", "no/such/dir/out.exr"]), "--output no/such/dir/out.exr: directory no/such/dir does not exist"),
+        (
+            base(&["--alpha", "1.5"]),
+            "--alpha must be strictly between 0 and 1",
+        ),
+        (
+            base(&["--alpha", "0"]),
+            "--alpha must be strictly between 0 and 1",
+        ),
+        (
+            base(&["--radius", "-1"]),
+            "--radius must be a positive finite radius",
+        ),
+        (
+            base(&["--radius", "inf"]),
+            "--radius must be a positive finite radius",
+        ),
+        (
+            base(&["--radius", "NaN"]),
+            "--radius must be a positive finite radius",
+        ),
+        (
+            vec![
+                "render".into(),
+                "scene.txt".into(),
+                "--backend".into(),
+                "command".into(),
+                "--command".into(),
+                good.clone(),
+                "--radius".into(),
+                "0.1".into(),
+                "-n".into(),
+                "0".into(),
+            ],
+            "--iterations must be at least 1",
+        ),
+        (
+            vec![
+                "render".into(),
+                "scene.txt".into(),
+                "--backend".into(),
+                "command".into(),
+                "--command".into(),
+                good.clone(),
+                "--radius".into(),
+                "0.1".into(),
+                "--time".into(),
+                "0s".into(),
+            ],
+            "--time is an empty budget",
+        ),
+        (
+            vec![
+                "render".into(),
+                "scene.txt".into(),
+                "--backend".into(),
+                "command".into(),
+                "--command".into(),
+                good.clone(),
+                "--radius".into(),
+                "0.1".into(),
+                "--time".into(),
+                "soon".into(),
+            ],
+            "--time: 'soon' is not a duration",
+        ),
+        (
+            vec![
+                "render".into(),
+                "missing.xml".into(),
+                "--backend".into(),
+                "command".into(),
+                "--command".into(),
+                good.clone(),
+                "--radius".into(),
+                "0.1".into(),
+            ],
+            "scene file missing.xml does not exist",
+        ),
+        (
+            vec![
+                "render".into(),
+                "scene.txt".into(),
+                "--backend".into(),
+                "nope".into(),
+            ],
+            "unknown backend 'nope'",
+        ),
+        (
+            vec![
+                "render".into(),
+                "scene.txt".into(),
+                "--backend".into(),
+                "command".into(),
+            ],
+            "--backend command needs --command",
+        ),
+        (
+            vec![
+                "render".into(),
+                "scene.txt".into(),
+                "--backend".into(),
+                "command".into(),
+                "--command".into(),
+                "no-such-renderer-xyz {output}".into(),
+                "--radius".into(),
+                "0.1".into(),
+            ],
+            "program 'no-such-renderer-xyz' from --command is not installed",
+        ),
+        (
+            vec![
+                "render".into(),
+                "scene.txt".into(),
+                "--backend".into(),
+                "command".into(),
+                "--command".into(),
+                "/usr/bin/povray-missing/povray {output}".into(),
+                "--radius".into(),
+                "0.1".into(),
+            ],
+            "apt-get install povray",
+        ),
+        (
+            vec![
+                "render".into(),
+                "scene.txt".into(),
+                "--backend".into(),
+                "command".into(),
+                "--command".into(),
+                good.clone(),
+            ],
+            "--radius is required with --backend command",
+        ),
+        (
+            base(&["-o", "no/such/dir/out.exr"]),
+            "--output no/such/dir/out.exr: directory no/such/dir does not exist",
+        ),
         (base(&["--report", "."]), "--report .: . is a directory"),
-        (base(&["--range", "1..5", "--partial", "p.ppmacc"]), "--range 1..5 lies outside the run's iterations 1..2"),
+        (
+            base(&["--range", "1..5", "--partial", "p.ppmacc"]),
+            "--range 1..5 lies outside the run's iterations 1..2",
+        ),
         (base(&["--range", "1..2"]), "give --partial FILE"),
-        (base(&["--resume", "--checkpoint", "ck"]), "--resume: no checkpoint in ck"),
+        (
+            base(&["--resume", "--checkpoint", "ck"]),
+            "--resume: no checkpoint in ck",
+        ),
         (base(&["--kernel", "triangle"]), "unknown kernel 'triangle'"),
         (base(&["--size", "0x4"]), "--size 0x4 must be between"),
-        (base(&["-D", "novalue"]), "-D 'novalue' must have the form name=value"),
+        (
+            base(&["-D", "novalue"]),
+            "-D 'novalue' must have the form name=value",
+        ),
         (base(&["--jobs", "0"]), "--jobs must be at least 1"),
     ];
     for (args, want) in cases {
@@ -248,29 +486,88 @@ fn merge_checks_its_parts() {
         return;
     }
     let d = Dir::new();
-    for (range, part) in [("1..4", "a.ppmacc"), ("5..6", "b.ppmacc"), ("9..10", "c.ppmacc")] {
+    for (range, part) in [
+        ("1..4", "a.ppmacc"),
+        ("5..6", "b.ppmacc"),
+        ("9..10", "c.ppmacc"),
+    ] {
         let o = d.render("", &["-n", "10", "--range", range, "--partial", part, "-q"]);
         assert!(o.status.success(), "{}", stderr(&o));
-        assert!(!d.p("ppm-drive.exr").exists(), "a partial run writes no image unless asked");
+        assert!(
+            !d.p("ppm-drive.exr").exists(),
+            "a partial run writes no image unless asked"
+        );
     }
-    let o = d.run(&["merge", "a.ppmacc", "b.ppmacc", "c.ppmacc", "-o", "m.exr", "--partial", "m.ppmacc"]);
+    let o = d.run(&[
+        "merge",
+        "a.ppmacc",
+        "b.ppmacc",
+        "c.ppmacc",
+        "-o",
+        "m.exr",
+        "--partial",
+        "m.ppmacc",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("warning: iterations 7..8 of the run are missing"), "{}", stderr(&o));
-    let o = d.run(&["merge", "a.ppmacc", "b.ppmacc", "c.ppmacc", "-o", "m2.exr", "--complete"]);
+    assert!(
+        stderr(&o).contains("warning: iterations 7..8 of the run are missing"),
+        "{}",
+        stderr(&o)
+    );
+    let o = d.run(&[
+        "merge",
+        "a.ppmacc",
+        "b.ppmacc",
+        "c.ppmacc",
+        "-o",
+        "m2.exr",
+        "--complete",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("iterations 7..8 are missing"));
     assert!(!d.p("m2.exr").exists());
     // Finish the run and check the merge against the average of all ten.
-    let o = d.render("", &["-n", "10", "--range", "7..8", "--partial", "d.ppmacc", "-q"]);
+    let o = d.render(
+        "",
+        &["-n", "10", "--range", "7..8", "--partial", "d.ppmacc", "-q"],
+    );
     assert!(o.status.success());
-    let o = d.run(&["merge", "m.ppmacc", "d.ppmacc", "-o", "all.exr", "--complete"]);
+    let o = d.run(&[
+        "merge",
+        "m.ppmacc",
+        "d.ppmacc",
+        "-o",
+        "all.exr",
+        "--complete",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_image_close(&d.p("all.exr"), &expected_mean(10, 0, 0.1, 0.7, false), 1e-6);
+    assert_image_close(
+        &d.p("all.exr"),
+        &expected_mean(10, 0, 0.1, 0.7, false),
+        1e-6,
+    );
 
     let o = d.run(&["merge", "a.ppmacc", "m.ppmacc", "-o", "x.exr"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("overlap in iterations 1..4"), "{}", stderr(&o));
-    let o = d.render("", &["-n", "10", "--seed", "3", "--range", "7..8", "--partial", "other.ppmacc", "-q"]);
+    assert!(
+        stderr(&o).contains("overlap in iterations 1..4"),
+        "{}",
+        stderr(&o)
+    );
+    let o = d.render(
+        "",
+        &[
+            "-n",
+            "10",
+            "--seed",
+            "3",
+            "--range",
+            "7..8",
+            "--partial",
+            "other.ppmacc",
+            "-q",
+        ],
+    );
     assert!(o.status.success());
     let o = d.run(&["merge", "a.ppmacc", "other.ppmacc", "-o", "x.exr"]);
     assert_eq!(o.status.code(), Some(2));
@@ -278,7 +575,11 @@ fn merge_checks_its_parts() {
     std::fs::write(d.p("junk.ppmacc"), b"garbage").unwrap();
     let o = d.run(&["merge", "junk.ppmacc", "-o", "x.exr"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("not a valid ppm-drive accumulator"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("not a valid ppm-drive accumulator"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!d.p("x.exr").exists());
 }
 
@@ -305,10 +606,29 @@ fn sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image() {
     let d = Dir::new();
     let t = template("--mode sleep:0.15");
     let args = |ck: &str| -> Vec<String> {
-        ["render", "scene.txt", "--backend", "command", "--command", &t, "--radius", "0.1", "-n", "24", "-j", "2", "--checkpoint", ck, "--checkpoint-every", "2", "-o", &format!("{ck}.exr")]
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
+        [
+            "render",
+            "scene.txt",
+            "--backend",
+            "command",
+            "--command",
+            &t,
+            "--radius",
+            "0.1",
+            "-n",
+            "24",
+            "-j",
+            "2",
+            "--checkpoint",
+            ck,
+            "--checkpoint-every",
+            "2",
+            "-o",
+            &format!("{ck}.exr"),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
     };
     // Reference: uninterrupted.
     let o = d.run(&args("ref").iter().map(|s| s.as_str()).collect::<Vec<_>>());
@@ -316,23 +636,36 @@ fn sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image() {
 
     // SIGINT: exits 130 after writing the average and a checkpoint.
     let a = args("int");
-    let child = d.cmd(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>()).stderr(Stdio::piped()).spawn().unwrap();
+    let child = d
+        .cmd(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     wait_for(&d.p("int/checkpoint.ppmacc"), Duration::from_secs(30));
     signal(&child, libc::SIGINT);
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
-    assert!(stderr(&o).contains("--resume --checkpoint int"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--resume --checkpoint int"),
+        "{}",
+        stderr(&o)
+    );
     assert!(d.p("int.exr").exists());
     let (partial, _) = Accumulator::load(&d.p("int/checkpoint.ppmacc")).unwrap();
     assert!(partial.count < 24, "interrupted early: {}", partial.count);
 
     // SIGKILL: no chance to clean up; the last periodic checkpoint survives.
     let k = args("kill");
-    let mut child = d.cmd(&k.iter().map(|s| s.as_str()).collect::<Vec<_>>()).stderr(Stdio::null()).spawn().unwrap();
+    let mut child = d
+        .cmd(&k.iter().map(|s| s.as_str()).collect::<Vec<_>>())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
     wait_for(&d.p("kill/checkpoint.ppmacc"), Duration::from_secs(30));
     signal(&child, libc::SIGKILL);
     child.wait().unwrap();
-    let (partial, _) = Accumulator::load(&d.p("kill/checkpoint.ppmacc")).expect("checkpoint is never corrupt");
+    let (partial, _) =
+        Accumulator::load(&d.p("kill/checkpoint.ppmacc")).expect("checkpoint is never corrupt");
     assert!(partial.count >= 2 && partial.count < 24);
 
     let (want, _) = Accumulator::load(&d.p("ref/checkpoint.ppmacc")).unwrap();
@@ -360,18 +693,48 @@ fn time_budget_and_iteration_timeout() {
     }
     let d = Dir::new();
     let t0 = Instant::now();
-    let o = d.render("--mode sleep:0.6", &["--time", "1s", "-j", "1", "--at-deadline", "drop", "--report", "r.json"]);
+    let o = d.render(
+        "--mode sleep:0.6",
+        &[
+            "--time",
+            "1s",
+            "-j",
+            "1",
+            "--at-deadline",
+            "drop",
+            "--report",
+            "r.json",
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(t0.elapsed() < Duration::from_secs(5));
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
     assert_eq!(report["totals"]["averaged"], 1, "{report}");
     assert_eq!(report["totals"]["dropped"], 1, "{report}");
     assert_eq!(report["parameters"]["time_budget_seconds"], 1.0);
 
     let t0 = Instant::now();
-    let o = d.render("--mode sleep-on:2:60", &["-n", "3", "-j", "1", "--iteration-timeout", "1s", "--report", "t.json", "-o", "t.exr"]);
+    let o = d.render(
+        "--mode sleep-on:2:60",
+        &[
+            "-n",
+            "3",
+            "-j",
+            "1",
+            "--iteration-timeout",
+            "1s",
+            "--report",
+            "t.json",
+            "-o",
+            "t.exr",
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(t0.elapsed() < Duration::from_secs(30), "the hung renderer was killed");
+    assert!(
+        t0.elapsed() < Duration::from_secs(30),
+        "the hung renderer was killed"
+    );
     let r = std::fs::read_to_string(d.p("t.json")).unwrap();
     assert!(r.contains("timed out after 1.0 s"), "{r}");
 }
@@ -379,23 +742,51 @@ fn time_budget_and_iteration_timeout() {
 #[test]
 fn schedule_prints_the_predicted_convergence() {
     let d = Dir::new();
-    let o = d.run(&["schedule", "--alpha", "0.5", "--radius", "2", "-n", "1000000000000", "--format", "csv"]);
+    let o = d.run(&[
+        "schedule",
+        "--alpha",
+        "0.5",
+        "--radius",
+        "2",
+        "-n",
+        "1000000000000",
+        "--format",
+        "csv",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8(o.stdout).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert!(lines[0].starts_with("iteration,radius,var_ratio,mean_var_ratio"));
-    let last: Vec<f64> = lines.last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    let last: Vec<f64> = lines
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
     assert_eq!(last[0], 1e12);
-    assert_eq!(last[1], schedule::radius(2.0, 1_000_000_000_000, 0.5, Dim::Surface));
-    assert_eq!(last[3], schedule::mean_variance_ratio(1_000_000_000_000, 0.5));
+    assert_eq!(
+        last[1],
+        schedule::radius(2.0, 1_000_000_000_000, 0.5, Dim::Surface)
+    );
+    assert_eq!(
+        last[3],
+        schedule::mean_variance_ratio(1_000_000_000_000, 0.5)
+    );
     assert!(lines.len() < 60, "large N prints a 1-2-5 selection");
     for l in &lines[1..] {
-        assert!(l.split(',').all(|v| v.parse::<f64>().is_ok_and(f64::is_finite)), "{l}");
+        assert!(
+            l.split(',')
+                .all(|v| v.parse::<f64>().is_ok_and(f64::is_finite)),
+            "{l}"
+        );
     }
     let o = d.run(&["schedule", "-n", "5", "--dim", "3", "--format", "json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["rows"].as_array().unwrap().len(), 5);
-    assert_eq!(v["rows"][1]["radius"].as_f64().unwrap(), schedule::radius(1.0, 2, 0.7, Dim::Volume));
+    assert_eq!(
+        v["rows"][1]["radius"].as_f64().unwrap(),
+        schedule::radius(1.0, 2, 0.7, Dim::Volume)
+    );
     let o = d.run(&["schedule", "-n", "3"]);
     assert!(String::from_utf8(o.stdout).unwrap().contains("Var_avg"));
     let o = d.run(&["schedule", "-n", "3", "--alpha", "1"]);
@@ -404,9 +795,89 @@ fn schedule_prints_the_predicted_convergence() {
 
 #[test]
 fn help_explains_the_flags() {
-    let o = Command::new(BIN).args(["render", "--help"]).output().unwrap();
-    let h = String::from_utf8(o.stdout).unwrap().split_whitespace().collect::<Vec<_>>().join(" ");
-    for want in ["--alpha", "2/3 is MSE-optimal", "{radius}", "--checkpoint", "--range", "--partial", "--time", "Examples:"] {
+    let o = Command::new(BIN)
+        .args(["render", "--help"])
+        .output()
+        .unwrap();
+    let h = String::from_utf8(o.stdout)
+        .unwrap()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    for want in [
+        "--alpha",
+        "2/3 is MSE-optimal",
+        "{radius}",
+        "--checkpoint",
+        "--range",
+        "--partial",
+        "--time",
+        "Examples:",
+    ] {
         assert!(h.contains(want), "render --help lacks {want}");
     }
+}
+
+#[test]
+fn a_full_disk_is_reported_and_the_iterations_are_kept() {
+    if !common::have("python3", "apt-get install python3") {
+        return;
+    }
+    let d = Dir::new();
+    let full = d.p("full");
+    std::fs::create_dir(&full).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"])
+        .arg(&full)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        let msg = "cannot mount a small tmpfs (needs root) to simulate a full disk";
+        assert!(
+            std::env::var("PPM_DRIVE_NO_SKIP").map_or(true, |v| v != "1"),
+            "PPM_DRIVE_NO_SKIP=1 but {msg}"
+        );
+        eprintln!("SKIPPED: {msg}");
+        return;
+    }
+    struct Unmount(PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = Command::new("umount").arg(&self.0).status();
+        }
+    }
+    let _guard = Unmount(full.clone());
+    // A 128x128 float image (~200 kB) cannot fit in 64 kB.
+    let o = d.render(
+        "--width 128 --height 128",
+        &["-n", "3", "-o", "full/out.exr"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("No space left on device"), "{err}");
+    assert!(err.contains("ppm-drive merge"), "{err}");
+    assert_eq!(
+        std::fs::read_dir(&full).unwrap().count(),
+        0,
+        "no partial output or temporary file is left"
+    );
+    // The finished iterations are recoverable.
+    let ck = d.p("full/out.exr.checkpoint/checkpoint.ppmacc");
+    assert!(!ck.exists());
+    let line = err.lines().last().unwrap();
+    let saved = line
+        .split("saved in ")
+        .nth(1)
+        .unwrap()
+        .split(':')
+        .next()
+        .unwrap();
+    let o = d.run(&[
+        "merge",
+        &format!("{saved}/checkpoint.ppmacc"),
+        "-o",
+        "recovered.exr",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(read_exr(&d.p("recovered.exr")).unwrap().width, 128);
 }

@@ -25,7 +25,9 @@ fn config(dir: &Path, n: u64) -> RenderConfig {
     std::fs::write(&scene, b"a scene").unwrap();
     RenderConfig {
         scene,
-        backend: BackendChoice::Command { template: "unused {output}".into() },
+        backend: BackendChoice::Command {
+            template: "unused {output}".into(),
+        },
         alpha: 0.7,
         radius: Some(0.5),
         radius3: None,
@@ -40,7 +42,14 @@ fn config(dir: &Path, n: u64) -> RenderConfig {
         range: None,
         iteration_timeout: None,
         max_consecutive_failures: 5,
-        outputs: Outputs { image: Some(dir.join("out.exr")), preview: None, exposure: 0.0, std_error: None, report: None, partial: None },
+        outputs: Outputs {
+            image: Some(dir.join("out.exr")),
+            preview: None,
+            exposure: 0.0,
+            std_error: None,
+            report: None,
+            partial: None,
+        },
         checkpoint: None,
         resume: false,
         quiet: true,
@@ -49,7 +58,14 @@ fn config(dir: &Path, n: u64) -> RenderConfig {
 
 fn go(cfg: &RenderConfig, backend: &TestBackend) -> Result<Outcome, DriveError> {
     let clock = SystemClock::start();
-    run::render(cfg, backend, &RunEnv { clock: &clock, interrupt: &AtomicBool::new(false) })
+    run::render(
+        cfg,
+        backend,
+        &RunEnv {
+            clock: &clock,
+            interrupt: &AtomicBool::new(false),
+        },
+    )
 }
 
 /// The exact mean over `indices` of what the test backend renders.
@@ -57,8 +73,13 @@ fn expected_mean(cfg: &RenderConfig, indices: impl Iterator<Item = u64>) -> Vec<
     let mut sum = vec![0.0; W * H * 3];
     let mut n = 0.0;
     for i in indices {
-        let img = expected_image(iteration_seed(cfg.seed, i), radius(cfg.radius.unwrap(), i, cfg.alpha, Dim::Surface));
-        sum.iter_mut().zip(&img.data).for_each(|(s, &v)| *s += v as f64);
+        let img = expected_image(
+            iteration_seed(cfg.seed, i),
+            radius(cfg.radius.unwrap(), i, cfg.alpha, Dim::Surface),
+        );
+        sum.iter_mut()
+            .zip(&img.data)
+            .for_each(|(s, &v)| *s += v as f64);
         n += 1.0;
     }
     sum.iter().map(|s| s / n).collect()
@@ -72,7 +93,10 @@ fn mean_of(out: &Outcome) -> Vec<f64> {
 fn assert_close(a: &[f64], b: &[f64], tol: f64) {
     assert_eq!(a.len(), b.len());
     for (k, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!(((x - y) / y.abs().max(1e-300)).abs() <= tol, "value {k}: {x} vs {y}");
+        assert!(
+            ((x - y) / y.abs().max(1e-300)).abs() <= tol,
+            "value {k}: {x} vs {y}"
+        );
     }
 }
 
@@ -95,14 +119,18 @@ fn records_seed_and_radius_of_every_iteration() {
     let mut cfg = config(d.path(), 7);
     cfg.outputs.report = Some(d.path().join("r.json"));
     let out = go(&cfg, &TestBackend::default()).unwrap();
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
     let its = report["iterations"].as_array().unwrap();
     assert_eq!(its.len(), 7);
     for (k, it) in its.iter().enumerate() {
         let i = k as u64 + 1;
         assert_eq!(it["index"], i);
         assert_eq!(it["seed"].as_u64().unwrap(), iteration_seed(42, i));
-        assert_eq!(it["radius"].as_f64().unwrap(), radius(0.5, i, 0.7, Dim::Surface));
+        assert_eq!(
+            it["radius"].as_f64().unwrap(),
+            radius(0.5, i, 0.7, Dim::Surface)
+        );
         assert_eq!(it["status"], "averaged");
     }
     assert_eq!(report["parameters"]["alpha"], 0.7);
@@ -111,7 +139,11 @@ fn records_seed_and_radius_of_every_iteration() {
     assert_eq!(out.totals.averaged, 7);
     // The EXR holds the f32 rounding of the mean.
     let img = ppm_drive::image::read_exr(&d.path().join("out.exr")).unwrap();
-    assert_close(&img.data.iter().map(|&v| v as f64).collect::<Vec<_>>(), &mean_of(&out), 1e-7);
+    assert_close(
+        &img.data.iter().map(|&v| v as f64).collect::<Vec<_>>(),
+        &mean_of(&out),
+        1e-7,
+    );
 }
 
 #[test]
@@ -120,17 +152,40 @@ fn nan_inf_and_wrong_size_images_fail_their_iteration_only() {
     let mut cfg = config(d.path(), 10);
     cfg.outputs.report = Some(d.path().join("r.json"));
     let backend = TestBackend {
-        rules: [(3, Behaviour::Nan), (5, Behaviour::Inf), (6, Behaviour::WrongSize), (8, Behaviour::Fail)].into(),
+        rules: [
+            (3, Behaviour::Nan),
+            (5, Behaviour::Inf),
+            (6, Behaviour::WrongSize),
+            (8, Behaviour::Fail),
+        ]
+        .into(),
         ..Default::default()
     };
     let out = go(&cfg, &backend).unwrap();
     assert_eq!(out.totals.averaged, 6);
     assert_eq!(out.totals.failed, 4);
-    assert_close(&mean_of(&out), &expected_mean(&cfg, [1, 2, 4, 7, 9, 10].into_iter()), 1e-12);
-    let reason = |i: u64| out.state.records.iter().find(|r| r.index == i).unwrap().reason.clone().unwrap();
+    assert_close(
+        &mean_of(&out),
+        &expected_mean(&cfg, [1, 2, 4, 7, 9, 10].into_iter()),
+        1e-12,
+    );
+    let reason = |i: u64| {
+        out.state
+            .records
+            .iter()
+            .find(|r| r.index == i)
+            .unwrap()
+            .reason
+            .clone()
+            .unwrap()
+    };
     assert!(reason(3).contains("1 NaN"), "{}", reason(3));
     assert!(reason(5).contains("1 infinite"), "{}", reason(5));
-    assert!(reason(6).contains("image is 9x6, expected 8x6"), "{}", reason(6));
+    assert!(
+        reason(6).contains("image is 9x6, expected 8x6"),
+        "{}",
+        reason(6)
+    );
     assert!(reason(8).contains("simulated failure"));
     let report = std::fs::read_to_string(d.path().join("r.json")).unwrap();
     assert!(report.contains("1 NaN and 0 infinite values"));
@@ -140,22 +195,35 @@ fn nan_inf_and_wrong_size_images_fail_their_iteration_only() {
 fn negative_and_huge_values_are_kept_and_counted() {
     let d = tempfile::tempdir().unwrap();
     let cfg = config(d.path(), 4);
-    let backend = TestBackend { rules: [(2, Behaviour::Negative), (3, Behaviour::Huge)].into(), ..Default::default() };
+    let backend = TestBackend {
+        rules: [(2, Behaviour::Negative), (3, Behaviour::Huge)].into(),
+        ..Default::default()
+    };
     let out = go(&cfg, &backend).unwrap();
     assert_eq!(out.totals.averaged, 4);
     assert_eq!(out.totals.negative_values, 1);
     let mean = mean_of(&out);
-    assert!((mean[2] - 1e38 / 4.0).abs() / 1e38 < 1e-6, "huge value kept: {}", mean[2]);
+    assert!(
+        (mean[2] - 1e38 / 4.0).abs() / 1e38 < 1e-6,
+        "huge value kept: {}",
+        mean[2]
+    );
 }
 
 #[test]
 fn consecutive_failures_stop_the_run_and_all_failed_writes_nothing() {
     let d = tempfile::tempdir().unwrap();
     let cfg = config(d.path(), 50);
-    let backend = TestBackend { default: Some(Behaviour::Fail), ..Default::default() };
+    let backend = TestBackend {
+        default: Some(Behaviour::Fail),
+        ..Default::default()
+    };
     let err = go(&cfg, &backend).err().unwrap();
     assert_eq!(err.exit_code(), 1);
-    assert!(err.to_string().contains("5 iterations failed in a row"), "{err}");
+    assert!(
+        err.to_string().contains("5 iterations failed in a row"),
+        "{err}"
+    );
     assert!(!d.path().join("out.exr").exists());
 }
 
@@ -163,7 +231,15 @@ fn consecutive_failures_stop_the_run_and_all_failed_writes_nothing() {
 fn unavailable_backend_is_an_input_error() {
     let d = tempfile::tempdir().unwrap();
     let cfg = config(d.path(), 5);
-    let err = go(&cfg, &TestBackend { default: Some(Behaviour::Unavailable), ..Default::default() }).err().unwrap();
+    let err = go(
+        &cfg,
+        &TestBackend {
+            default: Some(Behaviour::Unavailable),
+            ..Default::default()
+        },
+    )
+    .err()
+    .unwrap();
     assert_eq!(err.exit_code(), 2);
     assert!(err.to_string().contains("renderer vanished"));
 }
@@ -174,8 +250,20 @@ fn time_budget_starts_iterations_while_time_is_not_up() {
     let mut cfg = config(d.path(), 1);
     cfg.stop = Stop::Time(Duration::from_millis(5500));
     let clock = Arc::new(ManualClock::default());
-    let backend = TestBackend { clock: Some(clock.clone()), tick: Duration::from_secs(1), ..Default::default() };
-    let out = run::render(&cfg, &backend, &RunEnv { clock: clock.as_ref(), interrupt: &AtomicBool::new(false) }).unwrap();
+    let backend = TestBackend {
+        clock: Some(clock.clone()),
+        tick: Duration::from_secs(1),
+        ..Default::default()
+    };
+    let out = run::render(
+        &cfg,
+        &backend,
+        &RunEnv {
+            clock: clock.as_ref(),
+            interrupt: &AtomicBool::new(false),
+        },
+    )
+    .unwrap();
     // Starts at t = 0, 1, ..., 5 (each takes 1 s); at t = 6 the budget is spent.
     assert_eq!(out.totals.averaged, 6);
     assert_close(&mean_of(&out), &expected_mean(&cfg, 1..=6), 1e-12);
@@ -190,8 +278,21 @@ fn at_the_deadline_running_iterations_are_dropped_never_half_counted() {
     cfg.outputs.report = Some(d.path().join("r.json"));
     let clock = Arc::new(ManualClock::default());
     // Iterations 1-3 take 3 s each; iteration 4 starts at t = 9 and hangs past the deadline.
-    let backend = TestBackend { clock: Some(clock.clone()), tick: Duration::from_secs(3), rules: [(4, Behaviour::Hang)].into(), ..Default::default() };
-    let out = run::render(&cfg, &backend, &RunEnv { clock: clock.as_ref(), interrupt: &AtomicBool::new(false) }).unwrap();
+    let backend = TestBackend {
+        clock: Some(clock.clone()),
+        tick: Duration::from_secs(3),
+        rules: [(4, Behaviour::Hang)].into(),
+        ..Default::default()
+    };
+    let out = run::render(
+        &cfg,
+        &backend,
+        &RunEnv {
+            clock: clock.as_ref(),
+            interrupt: &AtomicBool::new(false),
+        },
+    )
+    .unwrap();
     assert_eq!(out.totals.averaged, 3);
     assert_eq!(out.totals.dropped, 1);
     let rec = out.state.records.iter().find(|r| r.index == 4).unwrap();
@@ -204,7 +305,14 @@ fn iteration_timeout_fails_the_iteration_and_the_run_goes_on() {
     let d = tempfile::tempdir().unwrap();
     let mut cfg = config(d.path(), 4);
     cfg.iteration_timeout = Some(Duration::from_millis(200));
-    let out = go(&cfg, &TestBackend { rules: [(2, Behaviour::Hang)].into(), ..Default::default() }).unwrap();
+    let out = go(
+        &cfg,
+        &TestBackend {
+            rules: [(2, Behaviour::Hang)].into(),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert_eq!(out.totals.averaged, 3);
     let rec = out.state.records.iter().find(|r| r.index == 2).unwrap();
     assert_eq!(rec.status, Status::Failed);
@@ -212,7 +320,11 @@ fn iteration_timeout_fails_the_iteration_and_the_run_goes_on() {
 }
 
 fn with_checkpoint(cfg: &mut RenderConfig, dir: &Path, every: u64) {
-    cfg.checkpoint = Some(CheckpointConfig { dir: dir.join("ckpt"), every_iterations: every, every: Duration::from_secs(3600) });
+    cfg.checkpoint = Some(CheckpointConfig {
+        dir: dir.join("ckpt"),
+        every_iterations: every,
+        every: Duration::from_secs(3600),
+    });
 }
 
 #[test]
@@ -223,12 +335,29 @@ fn interrupt_then_resume_equals_an_uninterrupted_run() {
     cfg.jobs = Some(3);
     with_checkpoint(&mut cfg, d.path(), 4);
     let flag = Arc::new(AtomicBool::new(false));
-    let backend = TestBackend { rules: [(9, Behaviour::Interrupt)].into(), interrupt: Some(flag.clone()), jitter_ms: 3, ..Default::default() };
+    let backend = TestBackend {
+        rules: [(9, Behaviour::Interrupt)].into(),
+        interrupt: Some(flag.clone()),
+        jitter_ms: 3,
+        ..Default::default()
+    };
     let clock = SystemClock::start();
-    let err = run::render(&cfg, &backend, &RunEnv { clock: &clock, interrupt: &flag }).err().unwrap();
+    let err = run::render(
+        &cfg,
+        &backend,
+        &RunEnv {
+            clock: &clock,
+            interrupt: &flag,
+        },
+    )
+    .err()
+    .unwrap();
     assert_eq!(err.exit_code(), 130);
     assert!(err.to_string().contains("--resume"), "{err}");
-    assert!(d.path().join("out.exr").exists(), "the current average is written on interrupt");
+    assert!(
+        d.path().join("out.exr").exists(),
+        "the current average is written on interrupt"
+    );
     let (partial, st) = run::load_accumulator(&d.path().join("ckpt/checkpoint.ppmacc")).unwrap();
     assert!(partial.count >= 9 && partial.count < n, "{}", partial.count);
     assert_eq!(st.done.len(), partial.count);
@@ -251,21 +380,37 @@ fn resume_with_a_different_parameter_is_refused_by_name() {
     go(&cfg, &TestBackend::default()).unwrap();
     cfg.resume = true;
     for (what, change) in [
-        ("alpha", Box::new(|c: &mut RenderConfig| c.alpha = 0.5) as Box<dyn Fn(&mut RenderConfig)>),
-        ("radius", Box::new(|c: &mut RenderConfig| c.radius = Some(0.25))),
+        (
+            "alpha",
+            Box::new(|c: &mut RenderConfig| c.alpha = 0.5) as Box<dyn Fn(&mut RenderConfig)>,
+        ),
+        (
+            "radius",
+            Box::new(|c: &mut RenderConfig| c.radius = Some(0.25)),
+        ),
         ("seed", Box::new(|c: &mut RenderConfig| c.seed = 1)),
         ("photons", Box::new(|c: &mut RenderConfig| c.photons = 7)),
-        ("kernel", Box::new(|c: &mut RenderConfig| c.kernel = Kernel::Gaussian)),
+        (
+            "kernel",
+            Box::new(|c: &mut RenderConfig| c.kernel = Kernel::Gaussian),
+        ),
     ] {
         let mut c = cfg.clone();
         change(&mut c);
         let err = go(&c, &TestBackend::default()).err().unwrap();
         assert_eq!(err.exit_code(), 2);
-        assert!(err.to_string().contains(&format!("cannot resume: {what} differs")), "{err}");
+        assert!(
+            err.to_string()
+                .contains(&format!("cannot resume: {what} differs")),
+            "{err}"
+        );
     }
     std::fs::write(&cfg.scene, b"another scene").unwrap();
     let err = go(&cfg, &TestBackend::default()).err().unwrap();
-    assert!(err.to_string().contains("scene (file contents) differs"), "{err}");
+    assert!(
+        err.to_string().contains("scene (file contents) differs"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -280,27 +425,49 @@ fn partial_ranges_merge_into_the_full_run() {
         cfg.outputs.image = None;
         let p = d.path().join(format!("part{k}.ppmacc"));
         cfg.outputs.partial = Some(p.clone());
-        go(&cfg, &TestBackend { jitter_ms: 2, ..Default::default() }).unwrap();
+        go(
+            &cfg,
+            &TestBackend {
+                jitter_ms: 2,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         parts.push(p);
     }
     let m = ppm_drive::merge::merge(&parts).unwrap();
     assert!(m.missing.is_empty());
-    let mean: Vec<f64> = m.acc.sums().iter().map(|s| s / m.acc.count as f64).collect();
+    let mean: Vec<f64> = m
+        .acc
+        .sums()
+        .iter()
+        .map(|s| s / m.acc.count as f64)
+        .collect();
     assert_close(&mean, &expected_mean(&base, 1..=n), 1e-12);
 
     let m = ppm_drive::merge::merge(&parts[..2]).unwrap();
     assert_eq!(m.missing, vec![(6, 8)]);
 
-    let err = ppm_drive::merge::merge(&[parts[0].clone(), parts[0].clone()]).err().unwrap();
-    assert!(err.to_string().contains("overlap in iterations 1..5"), "{err}");
+    let err = ppm_drive::merge::merge(&[parts[0].clone(), parts[0].clone()])
+        .err()
+        .unwrap();
+    assert!(
+        err.to_string().contains("overlap in iterations 1..5"),
+        "{err}"
+    );
 
     let mut other = base.clone();
     other.seed = 9;
     other.range = Some((6, 8));
     other.outputs.partial = Some(d.path().join("other.ppmacc"));
     go(&other, &TestBackend::default()).unwrap();
-    let err = ppm_drive::merge::merge(&[parts[0].clone(), d.path().join("other.ppmacc")]).err().unwrap();
-    assert!(err.to_string().contains("different run") && err.to_string().contains("seed differs"), "{err}");
+    let err = ppm_drive::merge::merge(&[parts[0].clone(), d.path().join("other.ppmacc")])
+        .err()
+        .unwrap();
+    assert!(
+        err.to_string().contains("different run") && err.to_string().contains("seed differs"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -311,5 +478,8 @@ fn range_outside_the_run_is_refused() {
     cfg.outputs.partial = Some(d.path().join("p.ppmacc"));
     let err = go(&cfg, &TestBackend::default()).err().unwrap();
     assert_eq!(err.exit_code(), 2);
-    assert!(err.to_string().contains("outside the run's iterations 1..100"));
+    assert!(
+        err.to_string()
+            .contains("outside the run's iterations 1..100")
+    );
 }

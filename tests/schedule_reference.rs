@@ -21,7 +21,13 @@ fn table() -> Vec<Ref> {
         .skip(1)
         .map(|l| {
             let f: Vec<&str> = l.split('\t').collect();
-            Ref { alpha: f[0].parse().unwrap(), i: f[1].parse().unwrap(), r: f[2].parse().unwrap(), v: f[3].parse().unwrap(), e: f[4].parse().unwrap() }
+            Ref {
+                alpha: f[0].parse().unwrap(),
+                i: f[1].parse().unwrap(),
+                r: f[2].parse().unwrap(),
+                v: f[3].parse().unwrap(),
+                e: f[4].parse().unwrap(),
+            }
         })
         .collect()
 }
@@ -41,13 +47,22 @@ fn radius_matches_50_digit_reference_to_1e_12_up_to_1e15() {
         if err > worst.0 {
             worst = (err, row.alpha, row.i);
         }
-        assert!(err <= 1e-12, "R({}, alpha={}) = {got:e}, reference {:e}, rel err {err:e}", row.i, row.alpha, row.r);
+        assert!(
+            err <= 1e-12,
+            "R({}, alpha={}) = {got:e}, reference {:e}, rel err {err:e}",
+            row.i,
+            row.alpha,
+            row.r
+        );
         // The radius itself (r_i = r1 sqrt(R)) inherits half the relative error.
         let r = radius(2.0, row.i, row.alpha, Dim::Surface);
         assert!(rel(r, 2.0 * row.r.sqrt()) <= 1e-12);
     }
     assert!(rows.iter().any(|r| r.i == 1_000_000_000_000_000));
-    eprintln!("worst relative error of R(i): {:.2e} at alpha={} i={}", worst.0, worst.1, worst.2);
+    eprintln!(
+        "worst relative error of R(i): {:.2e} at alpha={} i={}",
+        worst.0, worst.1, worst.2
+    );
 }
 
 #[test]
@@ -55,10 +70,23 @@ fn predicted_convergence_matches_reference() {
     for row in table() {
         let v = mean_variance_ratio(row.i, row.alpha);
         let e = mean_bias_ratio(row.i, row.alpha);
-        assert!(rel(v, row.v) <= 1e-12, "Var ratio N={} alpha={}: {v:e} vs {:e}", row.i, row.alpha, row.v);
+        assert!(
+            rel(v, row.v) <= 1e-12,
+            "Var ratio N={} alpha={}: {v:e} vs {:e}",
+            row.i,
+            row.alpha,
+            row.v
+        );
         // E needs expm1 of a quantity ~ alpha ln N; for alpha = 1e-6 it keeps ~10 digits.
         let tol = if row.alpha < 1e-3 { 1e-9 } else { 1e-12 };
-        assert!(rel(e, row.e) <= tol, "E ratio N={} alpha={}: {e:e} vs {:e} ({:e})", row.i, row.alpha, row.e, rel(e, row.e));
+        assert!(
+            rel(e, row.e) <= tol,
+            "E ratio N={} alpha={}: {e:e} vs {:e} ({:e})",
+            row.i,
+            row.alpha,
+            row.e,
+            rel(e, row.e)
+        );
     }
 }
 
@@ -74,14 +102,23 @@ fn exact(i: u64, alpha: BigRational) -> BigRational {
 
 #[test]
 fn radius_matches_exact_rational_products() {
-    for (p, q) in [(7, 10), (2, 3), (1, 1_000_000), (999_999, 1_000_000), (1, 2)] {
+    for (p, q) in [
+        (7, 10),
+        (2, 3),
+        (1, 1_000_000),
+        (999_999, 1_000_000),
+        (1, 2),
+    ] {
         let alpha_exact = BigRational::new(p.into(), q.into());
         let alpha = p as f64 / q as f64;
         for i in [1u64, 2, 3, 4, 5, 10, 17, 18, 19, 20, 50, 100, 1000] {
             let want = exact(i, alpha_exact.clone()).to_f64().unwrap();
             let got = shrink(i, alpha);
             // α itself is rounded to f64 (relative 1e-16), which moves R by at most ~i·1e-16·ln i... well below 1e-12.
-            assert!(rel(got, want) <= 1e-12, "i={i} alpha={p}/{q}: {got:e} vs {want:e}");
+            assert!(
+                rel(got, want) <= 1e-12,
+                "i={i} alpha={p}/{q}: {got:e} vs {want:e}"
+            );
         }
     }
 }

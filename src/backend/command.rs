@@ -28,8 +28,19 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 /// Names a template may use.
-const PLACEHOLDERS: [&str; 11] =
-    ["scene", "radius", "radius3", "seed", "seed32", "iteration", "photons", "kernel", "output", "width", "height"];
+const PLACEHOLDERS: [&str; 11] = [
+    "scene",
+    "radius",
+    "radius3",
+    "seed",
+    "seed32",
+    "iteration",
+    "photons",
+    "kernel",
+    "output",
+    "width",
+    "height",
+];
 
 #[derive(Debug)]
 pub struct CommandBackend {
@@ -41,7 +52,8 @@ impl CommandBackend {
     /// Parses and checks a template: balanced quotes, known placeholders, a
     /// program name without placeholders, and an `{output}`.
     pub fn new(template: &str) -> Result<Self, String> {
-        let words = shlex::split(template).ok_or_else(|| format!("--command has unbalanced quotes: {template}"))?;
+        let words = shlex::split(template)
+            .ok_or_else(|| format!("--command has unbalanced quotes: {template}"))?;
         if words.is_empty() {
             return Err("--command is empty".into());
         }
@@ -61,7 +73,10 @@ impl CommandBackend {
         if !words.iter().any(|w| w.contains("{output}")) {
             return Err("--command must contain {output}: the EXR file the program writes".into());
         }
-        Ok(CommandBackend { template: template.to_string(), words })
+        Ok(CommandBackend {
+            template: template.to_string(),
+            words,
+        })
     }
 
     /// The argument vector for one iteration.
@@ -102,7 +117,11 @@ fn placeholder_names(word: &str) -> Result<Vec<String>, String> {
             '}' if chars.peek() == Some(&'}') => {
                 chars.next();
             }
-            '}' => return Err(format!("--command has an unmatched '}}' in '{word}' (write }}}} for a literal brace)")),
+            '}' => {
+                return Err(format!(
+                    "--command has an unmatched '}}' in '{word}' (write }}}} for a literal brace)"
+                ));
+            }
             _ => {}
         }
     }
@@ -136,7 +155,12 @@ fn substitute(word: &str, value: &dyn Fn(&str) -> String) -> String {
 
 /// Finds `program` the way `execvp` would.
 pub fn find_program(program: &str) -> Option<PathBuf> {
-    let is_exe = |p: &Path| p.is_file() && fs::metadata(p).is_ok_and(|m| std::os::unix::fs::PermissionsExt::mode(&m.permissions()) & 0o111 != 0);
+    let is_exe = |p: &Path| {
+        p.is_file()
+            && fs::metadata(p).is_ok_and(|m| {
+                std::os::unix::fs::PermissionsExt::mode(&m.permissions()) & 0o111 != 0
+            })
+    };
     if program.contains('/') {
         let p = PathBuf::from(program);
         return is_exe(&p).then_some(p);
@@ -163,7 +187,11 @@ fn log_tail(log: &Path) -> String {
     let text = fs::read_to_string(log).unwrap_or_default();
     let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
     let tail = lines[lines.len().saturating_sub(4)..].join(" | ");
-    if tail.len() > 600 { format!("...{}", &tail[tail.len() - 600..]) } else { tail }
+    if tail.len() > 600 {
+        format!("...{}", &tail[tail.len() - 600..])
+    } else {
+        tail
+    }
 }
 
 impl Backend for CommandBackend {
@@ -180,7 +208,9 @@ impl Backend for CommandBackend {
         if find_program(program).is_some() {
             return Ok(());
         }
-        let hint = install_hint(program).map(|h| format!("; install it with `{h}`")).unwrap_or_default();
+        let hint = install_hint(program)
+            .map(|h| format!("; install it with `{h}`"))
+            .unwrap_or_default();
         Err(BackendError::Unavailable(format!(
             "program '{program}' from --command is not installed or not on PATH{hint}"
         )))
@@ -195,8 +225,11 @@ impl Backend for CommandBackend {
         let log = spec.work_dir.join(format!("iteration-{}.log", spec.index));
         let _ = fs::remove_file(&output);
         let argv = self.argv(spec, &output);
-        let log_file = File::create(&log).map_err(|e| BackendError::Failed(format!("cannot create {}: {e}", log.display())))?;
-        let log_err = log_file.try_clone().map_err(|e| BackendError::Failed(e.to_string()))?;
+        let log_file = File::create(&log)
+            .map_err(|e| BackendError::Failed(format!("cannot create {}: {e}", log.display())))?;
+        let log_err = log_file
+            .try_clone()
+            .map_err(|e| BackendError::Failed(e.to_string()))?;
         let mut child = Command::new(&argv[0])
             .args(&argv[1..])
             .stdin(Stdio::null())
@@ -216,7 +249,8 @@ impl Backend for CommandBackend {
             cleanup();
             return Err(BackendError::Cancelled);
         }
-        let status = status.map_err(|e| BackendError::Failed(format!("waiting for '{}': {e}", argv[0])))?;
+        let status =
+            status.map_err(|e| BackendError::Failed(format!("waiting for '{}': {e}", argv[0])))?;
         if !status.success() {
             let how = match (status.code(), status.signal()) {
                 (Some(c), _) => format!("exited with status {c}"),
@@ -225,12 +259,20 @@ impl Backend for CommandBackend {
             };
             let tail = log_tail(&log);
             cleanup();
-            let tail = if tail.is_empty() { String::new() } else { format!(": {tail}") };
+            let tail = if tail.is_empty() {
+                String::new()
+            } else {
+                format!(": {tail}")
+            };
             return Err(BackendError::Failed(format!("'{}' {how}{tail}", argv[0])));
         }
         let image = read_exr(&output).map_err(|e| {
             let tail = log_tail(&log);
-            BackendError::Failed(if tail.is_empty() { e } else { format!("{e} (program output: {tail})") })
+            BackendError::Failed(if tail.is_empty() {
+                e
+            } else {
+                format!("{e} (program output: {tail})")
+            })
         });
         cleanup();
         image
@@ -262,17 +304,46 @@ mod tests {
         let argv = b.argv(&spec(), Path::new("/w/o.exr"));
         assert_eq!(
             argv,
-            ["r", "--s", "my scene.xml", "-r", "0.30000000000000004", "-v=1e-20", "18446744073709551615", "4294967295", "i7", "{x}", "-o", "/w/o.exr"]
+            [
+                "r",
+                "--s",
+                "my scene.xml",
+                "-r",
+                "0.30000000000000004",
+                "-v=1e-20",
+                "18446744073709551615",
+                "4294967295",
+                "i7",
+                "{x}",
+                "-o",
+                "/w/o.exr"
+            ]
         );
         assert_eq!("0.30000000000000004".parse::<f64>().unwrap(), 0.1 + 0.2);
     }
 
     #[test]
     fn bad_templates_are_refused_with_a_reason() {
-        assert!(CommandBackend::new("r {radius}").unwrap_err().contains("{output}"));
-        assert!(CommandBackend::new("r {radus} {output}").unwrap_err().contains("unknown placeholder {radus}"));
-        assert!(CommandBackend::new("r 'x {output}").unwrap_err().contains("unbalanced"));
-        assert!(CommandBackend::new("{scene} {output}").unwrap_err().contains("program name"));
+        assert!(
+            CommandBackend::new("r {radius}")
+                .unwrap_err()
+                .contains("{output}")
+        );
+        assert!(
+            CommandBackend::new("r {radus} {output}")
+                .unwrap_err()
+                .contains("unknown placeholder {radus}")
+        );
+        assert!(
+            CommandBackend::new("r 'x {output}")
+                .unwrap_err()
+                .contains("unbalanced")
+        );
+        assert!(
+            CommandBackend::new("{scene} {output}")
+                .unwrap_err()
+                .contains("program name")
+        );
         assert!(CommandBackend::new("").is_err());
     }
 
@@ -281,6 +352,11 @@ mod tests {
         let b = CommandBackend::new("/nonexistent/povray {output}").unwrap();
         let e = b.preflight().unwrap_err().to_string();
         assert!(e.contains("apt-get install povray"), "{e}");
-        assert!(CommandBackend::new("sh -c 'true' {output}").unwrap().preflight().is_ok());
+        assert!(
+            CommandBackend::new("sh -c 'true' {output}")
+                .unwrap()
+                .preflight()
+                .is_ok()
+        );
     }
 }

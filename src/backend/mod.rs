@@ -133,22 +133,31 @@ impl BackendChoice {
     /// Resolves `--backend NAME` (and `--command` for the command backend).
     pub fn parse(name: &str, command: Option<&str>) -> Result<Self, String> {
         match (name, command) {
-            ("command", Some(t)) => Ok(BackendChoice::Command { template: t.to_string() }),
-            ("command", None) => Err("--backend command needs --command 'PROGRAM ARGS... {output}'".into()),
-            (other, Some(_)) if NAMES.contains(&other) => {
-                Err(format!("--command is only used with --backend command, not with --backend {other}"))
+            ("command", Some(t)) => Ok(BackendChoice::Command {
+                template: t.to_string(),
+            }),
+            ("command", None) => {
+                Err("--backend command needs --command 'PROGRAM ARGS... {output}'".into())
             }
+            (other, Some(_)) if NAMES.contains(&other) => Err(format!(
+                "--command is only used with --backend command, not with --backend {other}"
+            )),
             ("builtin", None) => Ok(BackendChoice::Builtin),
             ("povray", None) => Ok(BackendChoice::Povray),
             ("mitsuba", None) => Ok(BackendChoice::Mitsuba),
-            (other, _) => Err(format!("unknown backend '{other}' (known: {})", NAMES.join(", "))),
+            (other, _) => Err(format!(
+                "unknown backend '{other}' (known: {})",
+                NAMES.join(", ")
+            )),
         }
     }
 
     /// Builds the backend, or says why it cannot be used.
     pub fn create(&self) -> Result<Box<dyn Backend>, String> {
         match self {
-            BackendChoice::Command { template } => Ok(Box::new(command::CommandBackend::new(template)?)),
+            BackendChoice::Command { template } => {
+                Ok(Box::new(command::CommandBackend::new(template)?))
+            }
             BackendChoice::Builtin => Err(not_yet("builtin", "issue #3")),
             BackendChoice::Povray => Err(not_yet("povray", "issue #4")),
             BackendChoice::Mitsuba => Err(not_yet("mitsuba", "a later issue")),

@@ -84,7 +84,9 @@ pub fn check_alpha(alpha: f64) -> Result<(), DriveError> {
     if alpha.is_finite() && alpha > 0.0 && alpha < 1.0 {
         Ok(())
     } else {
-        Err(input(format!("--alpha must be strictly between 0 and 1 (got {alpha}); 2/3 is MSE-optimal, 0.7 the default")))
+        Err(input(format!(
+            "--alpha must be strictly between 0 and 1 (got {alpha}); 2/3 is MSE-optimal, 0.7 the default"
+        )))
     }
 }
 
@@ -93,18 +95,29 @@ pub fn check_radius(flag: &str, r: f64) -> Result<(), DriveError> {
     if r.is_finite() && r > 0.0 {
         Ok(())
     } else {
-        Err(input(format!("{flag} must be a positive finite radius in scene units (got {r})")))
+        Err(input(format!(
+            "{flag} must be a positive finite radius in scene units (got {r})"
+        )))
     }
 }
 
 /// Parses `A..B` (inclusive, 1-based).
 pub fn parse_range(text: &str) -> Result<(u64, u64), DriveError> {
-    let bad = || input(format!("--range '{text}' is not a range of iterations like 101..200"));
+    let bad = || {
+        input(format!(
+            "--range '{text}' is not a range of iterations like 101..200"
+        ))
+    };
     let (a, b) = text.split_once("..").ok_or_else(bad)?;
     let b = b.strip_prefix('=').unwrap_or(b);
-    let (a, b): (u64, u64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    let (a, b): (u64, u64) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
     if a == 0 || b < a {
-        return Err(input(format!("--range {text} is empty or starts below 1 (iterations count from 1)")));
+        return Err(input(format!(
+            "--range {text} is empty or starts below 1 (iterations count from 1)"
+        )));
     }
     Ok((a, b))
 }
@@ -115,7 +128,9 @@ pub fn parse_size(text: &str) -> Result<(usize, usize), DriveError> {
     let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
     let (w, h): (usize, usize) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
     if w == 0 || h == 0 || w.checked_mul(h).is_none_or(|p| p > 1 << 28) {
-        return Err(input(format!("--size {text} must be between 1x1 and 2^28 pixels")));
+        return Err(input(format!(
+            "--size {text} must be between 1x1 and 2^28 pixels"
+        )));
     }
     Ok((w, h))
 }
@@ -147,14 +162,22 @@ impl RenderConfig {
         }
         match self.stop {
             Stop::Iterations(0) => return Err(input("--iterations must be at least 1")),
-            Stop::Iterations(n) if n >= MAX_INDEX => return Err(input(format!("--iterations must be below 2^53 (got {n})"))),
-            Stop::Time(t) if t.is_zero() => return Err(input("--time is an empty budget; give a positive duration such as 90s or 10m")),
+            Stop::Iterations(n) if n >= MAX_INDEX => {
+                return Err(input(format!("--iterations must be below 2^53 (got {n})")));
+            }
+            Stop::Time(t) if t.is_zero() => {
+                return Err(input(
+                    "--time is an empty budget; give a positive duration such as 90s or 10m",
+                ));
+            }
             _ => {}
         }
         if let (Some((a, b)), Stop::Iterations(n)) = (self.range, self.stop)
             && b > n
         {
-            return Err(input(format!("--range {a}..{b} lies outside the run's iterations 1..{n}")));
+            return Err(input(format!(
+                "--range {a}..{b} lies outside the run's iterations 1..{n}"
+            )));
         }
         if let Some((_, b)) = self.range
             && b >= MAX_INDEX
@@ -162,14 +185,18 @@ impl RenderConfig {
             return Err(input("--range must end below 2^53"));
         }
         if self.range.is_some() && self.outputs.partial.is_none() {
-            return Err(input("--range renders part of a run: give --partial FILE to save it for `ppm-drive merge`"));
+            return Err(input(
+                "--range renders part of a run: give --partial FILE to save it for `ppm-drive merge`",
+            ));
         }
         if self.iteration_timeout.is_some_and(|t| t.is_zero()) {
             return Err(input("--iteration-timeout must be positive"));
         }
         check_scene(&self.scene)?;
         if self.resume && self.checkpoint.is_none() {
-            return Err(input("--resume needs --checkpoint DIR (the directory of the run to continue)"));
+            return Err(input(
+                "--resume needs --checkpoint DIR (the directory of the run to continue)",
+            ));
         }
         let o = &self.outputs;
         for (flag, path) in [
@@ -184,9 +211,14 @@ impl RenderConfig {
             }
         }
         if let Some(c) = &self.checkpoint {
-            check_dir_writable(&c.dir).map_err(|e| input(format!("--checkpoint {}: {e}", c.dir.display())))?;
+            check_dir_writable(&c.dir)
+                .map_err(|e| input(format!("--checkpoint {}: {e}", c.dir.display())))?;
             if self.resume && !c.file().is_file() {
-                return Err(input(format!("--resume: no checkpoint in {} (expected {})", c.dir.display(), c.file().display())));
+                return Err(input(format!(
+                    "--resume: no checkpoint in {} (expected {})",
+                    c.dir.display(),
+                    c.file().display()
+                )));
             }
             if !self.resume && c.file().is_file() {
                 return Err(input(format!(
@@ -210,12 +242,16 @@ impl RenderConfig {
 
 fn check_scene(scene: &Path) -> Result<(), DriveError> {
     if !scene.exists() {
-        return Err(input(format!("scene file {} does not exist", scene.display())));
+        return Err(input(format!(
+            "scene file {} does not exist",
+            scene.display()
+        )));
     }
     if !scene.is_file() {
         return Err(input(format!("scene {} is not a file", scene.display())));
     }
-    std::fs::File::open(scene).map_err(|e| input(format!("cannot read scene {}: {e}", scene.display())))?;
+    std::fs::File::open(scene)
+        .map_err(|e| input(format!("cannot read scene {}: {e}", scene.display())))?;
     Ok(())
 }
 
@@ -227,13 +263,24 @@ mod tests {
     fn parsers() {
         assert_eq!(parse_range("101..200").unwrap(), (101, 200));
         assert_eq!(parse_range("1..=5").unwrap(), (1, 5));
-        assert!(parse_range("0..5").is_err() && parse_range("5..4").is_err() && parse_range("x").is_err());
+        assert!(
+            parse_range("0..5").is_err()
+                && parse_range("5..4").is_err()
+                && parse_range("x").is_err()
+        );
         assert_eq!(parse_size("64x48").unwrap(), (64, 48));
         assert!(parse_size("0x5").is_err() && parse_size("64").is_err());
         assert_eq!(parse_define("a=b=c").unwrap(), ("a".into(), "b=c".into()));
         assert!(parse_define("=x").is_err());
-        assert!(check_alpha(0.0).is_err() && check_alpha(1.0).is_err() && check_alpha(f64::NAN).is_err());
+        assert!(
+            check_alpha(0.0).is_err()
+                && check_alpha(1.0).is_err()
+                && check_alpha(f64::NAN).is_err()
+        );
         assert!(check_alpha(1e-6).is_ok());
-        assert!(check_radius("--radius", 0.0).is_err() && check_radius("--radius", f64::INFINITY).is_err());
+        assert!(
+            check_radius("--radius", 0.0).is_err()
+                && check_radius("--radius", f64::INFINITY).is_err()
+        );
     }
 }

@@ -96,7 +96,10 @@ pub fn check_image(img: &Image, expected: Option<(usize, usize)>) -> Result<u64,
     if let Some((w, h)) = expected
         && (img.width, img.height) != (w, h)
     {
-        return Err(format!("image is {}x{}, expected {w}x{h}", img.width, img.height));
+        return Err(format!(
+            "image is {}x{}, expected {w}x{h}",
+            img.width, img.height
+        ));
     }
     if img.width == 0 || img.height == 0 {
         return Err("image is empty (0 pixels)".into());
@@ -118,7 +121,11 @@ pub fn check_image(img: &Image, expected: Option<(usize, usize)>) -> Result<u64,
     }
     let nan = img.data.iter().filter(|v| v.is_nan()).count();
     let inf = img.data.iter().filter(|v| v.is_infinite()).count();
-    let k = img.data.iter().position(|v| !v.is_finite()).expect("a bad value exists");
+    let k = img
+        .data
+        .iter()
+        .position(|v| !v.is_finite())
+        .expect("a bad value exists");
     let p = k / 3;
     Err(format!(
         "image has {nan} NaN and {inf} infinite values (first at pixel ({}, {}) channel {}); not averaged",
@@ -130,7 +137,8 @@ pub fn check_image(img: &Image, expected: Option<(usize, usize)>) -> Result<u64,
 
 /// The identity of the run `cfg` describes with `backend` and radius `r1`.
 fn identity(cfg: &RenderConfig, backend: &dyn Backend, r1: f64) -> Result<RunIdentity, DriveError> {
-    let bytes = std::fs::read(&cfg.scene).map_err(|e| input(format!("cannot read scene {}: {e}", cfg.scene.display())))?;
+    let bytes = std::fs::read(&cfg.scene)
+        .map_err(|e| input(format!("cannot read scene {}: {e}", cfg.scene.display())))?;
     Ok(RunIdentity {
         scene: cfg.scene.display().to_string(),
         scene_hash: content_hash(&bytes),
@@ -147,24 +155,40 @@ fn identity(cfg: &RenderConfig, backend: &dyn Backend, r1: f64) -> Result<RunIde
 }
 
 /// Saves `acc` with `state` as an accumulator file (checkpoint or partial).
-pub fn save_accumulator(path: &Path, acc: &Accumulator, state: &RunState) -> Result<(), DriveError> {
-    acc.save(path, &state.to_json())
-        .map_err(|e| DriveError::Runtime(format!("cannot write {}: {e} (free some space and rerun with --resume)", path.display())))
+pub fn save_accumulator(
+    path: &Path,
+    acc: &Accumulator,
+    state: &RunState,
+) -> Result<(), DriveError> {
+    acc.save(path, &state.to_json()).map_err(|e| {
+        DriveError::Runtime(format!(
+            "cannot write {}: {e} (free some space and rerun with --resume)",
+            path.display()
+        ))
+    })
 }
 
 /// Loads an accumulator file written by [`save_accumulator`].
 pub fn load_accumulator(path: &Path) -> Result<(Accumulator, RunState), DriveError> {
     let (acc, header) = Accumulator::load(path).map_err(input)?;
-    let state = RunState::from_json(&header).map_err(|e| input(format!("{}: {e}", path.display())))?;
+    let state =
+        RunState::from_json(&header).map_err(|e| input(format!("{}: {e}", path.display())))?;
     Ok((acc, state))
 }
 
 /// Runs a render to completion, interruption or failure.
-pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result<Outcome, DriveError> {
+pub fn render(
+    cfg: &RenderConfig,
+    backend: &dyn Backend,
+    env: &RunEnv,
+) -> Result<Outcome, DriveError> {
     cfg.validate()?;
     backend.preflight().map_err(|e| input(e.to_string()))?;
     let r1 = cfg.radius.ok_or_else(|| {
-        input(format!("--radius is required with --backend {} (give the reference radius r1 in scene units)", backend.name()))
+        input(format!(
+            "--radius is required with --backend {} (give the reference radius r1 in scene units)",
+            backend.name()
+        ))
     })?;
     let id = identity(cfg, backend, r1)?;
     let (lo, hi) = cfg.index_range();
@@ -209,11 +233,18 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
     if let (Some(a), Some(size)) = (&acc, cfg.size)
         && (a.width, a.height) != size
     {
-        return Err(input(format!("cannot resume: --size differs (checkpoint: {}x{})", a.width, a.height)));
+        return Err(input(format!(
+            "cannot resume: --size differs (checkpoint: {}x{})",
+            a.width, a.height
+        )));
     }
     if let Some(c) = &cfg.checkpoint {
-        std::fs::create_dir_all(&c.dir)
-            .map_err(|e| input(format!("cannot create checkpoint directory {}: {e}", c.dir.display())))?;
+        std::fs::create_dir_all(&c.dir).map_err(|e| {
+            input(format!(
+                "cannot create checkpoint directory {}: {e}",
+                c.dir.display()
+            ))
+        })?;
     }
     let work = tempfile::Builder::new()
         .prefix("ppm-drive-")
@@ -227,7 +258,13 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
         Stop::Time(t) => Some(t.saturating_sub(Duration::from_secs_f64(state.elapsed))),
         Stop::Iterations(_) => None,
     };
-    let dispatcher = Mutex::new(Dispatcher { attempted, cursor: lo, hi, stopped: false, deadline });
+    let dispatcher = Mutex::new(Dispatcher {
+        attempted,
+        cursor: lo,
+        hi,
+        stopped: false,
+        deadline,
+    });
     let running: Mutex<HashMap<u64, Running>> = Mutex::new(HashMap::new());
     let progress = Progress::new(cfg.stop, hi - lo + 1, state.done.len(), cfg.quiet);
     let spec_for = |index: u64| IterationSpec {
@@ -245,7 +282,12 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
     let session_start = env.clock.elapsed();
     let prior_elapsed = state.elapsed;
     let elapsed_now = |st: &mut RunState| {
-        st.elapsed = prior_elapsed + env.clock.elapsed().saturating_sub(session_start).as_secs_f64();
+        st.elapsed = prior_elapsed
+            + env
+                .clock
+                .elapsed()
+                .saturating_sub(session_start)
+                .as_secs_f64();
     };
     let mut fatal: Option<DriveError> = None;
     let mut interrupted = false;
@@ -261,14 +303,30 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
             let (dispatcher, running, spec_for) = (&dispatcher, &running, &spec_for);
             scope.spawn(move || {
                 loop {
-                    let Some(index) = dispatcher.lock().unwrap().next(env.clock) else { break };
+                    let Some(index) = dispatcher.lock().unwrap().next(env.clock) else {
+                        break;
+                    };
                     let ctl = Arc::new(Control::default());
-                    running.lock().unwrap().insert(index, Running { ctl: ctl.clone(), started: Instant::now(), why: None });
+                    running.lock().unwrap().insert(
+                        index,
+                        Running {
+                            ctl: ctl.clone(),
+                            started: Instant::now(),
+                            why: None,
+                        },
+                    );
                     let spec = spec_for(index);
                     let t0 = Instant::now();
                     let result = backend.render(&spec, &ctl);
                     let seconds = t0.elapsed().as_secs_f64();
-                    if tx.send(Finished { index, result, seconds }).is_err() {
+                    if tx
+                        .send(Finished {
+                            index,
+                            result,
+                            seconds,
+                        })
+                        .is_err()
+                    {
                         break;
                     }
                 }
@@ -308,7 +366,12 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
             let f = match msg {
                 Ok(f) => f,
                 Err(mpsc::RecvTimeoutError::Timeout) => {
-                    progress.update(state.done.len(), done_here, last_radius, env.clock.elapsed() - session_start);
+                    progress.update(
+                        state.done.len(),
+                        done_here,
+                        last_radius,
+                        env.clock.elapsed() - session_start,
+                    );
                     continue;
                 }
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
@@ -330,7 +393,8 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
             let verdict = match f.result {
                 Ok(img) => match check_image(&img, expected) {
                     Ok(neg) => {
-                        acc.get_or_insert_with(|| Accumulator::new(img.width, img.height)).add(&img);
+                        acc.get_or_insert_with(|| Accumulator::new(img.width, img.height))
+                            .add(&img);
                         record.negative_values = neg;
                         Ok(())
                     }
@@ -342,7 +406,11 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
                 )),
                 Err(BackendError::Cancelled) => {
                     record.status = Status::Dropped;
-                    record.reason = Some(if interrupted { "interrupted".into() } else { "time budget ended".into() });
+                    record.reason = Some(if interrupted {
+                        "interrupted".into()
+                    } else {
+                        "time budget ended".into()
+                    });
                     state.records.push(record);
                     continue;
                 }
@@ -388,18 +456,37 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
                 since_save = (0, Instant::now());
             }
             state.driver_seconds += t_driver.elapsed().as_secs_f64();
-            progress.update(state.done.len(), done_here, last_radius, env.clock.elapsed() - session_start);
+            progress.update(
+                state.done.len(),
+                done_here,
+                last_radius,
+                env.clock.elapsed() - session_start,
+            );
         }
     });
     progress.finish();
     elapsed_now(&mut state);
 
-    let outcome_checkpoint = finish_outputs(cfg, acc.as_ref(), &mut state, interrupted, fatal.is_some())?;
+    let outcome_checkpoint =
+        finish_outputs(cfg, acc.as_ref(), &state, interrupted, fatal.is_some())?;
     let rms = acc.as_ref().map_or(0.0, |a| a.rms_std_error());
     let totals = report::totals(&state, rms, acc.as_ref().map(|a| (a.width, a.height)));
     if let Some(p) = &cfg.outputs.report {
-        let bytes = report::render(cfg, &state, &totals, jobs, if cfg.radius.is_some() { "--radius" } else { "backend default" }, interrupted);
-        crate::fsutil::write_bytes_atomic(p, &bytes).map_err(|e| DriveError::Runtime(format!("cannot write report {}: {e}", p.display())))?;
+        let bytes = report::render(
+            cfg,
+            &state,
+            &totals,
+            jobs,
+            if cfg.radius.is_some() {
+                "--radius"
+            } else {
+                "backend default"
+            },
+            interrupted,
+        );
+        crate::fsutil::write_bytes_atomic(p, &bytes).map_err(|e| {
+            DriveError::Runtime(format!("cannot write report {}: {e}", p.display()))
+        })?;
     }
     if let Some(e) = fatal {
         return Err(e);
@@ -415,37 +502,59 @@ pub fn render(cfg: &RenderConfig, backend: &dyn Backend, env: &RunEnv) -> Result
         }));
     }
     let Some(accumulator) = acc else {
-        let last = state.records.iter().rev().find_map(|r| r.reason.clone()).unwrap_or_else(|| "no iteration ran".into());
-        return Err(DriveError::Runtime(format!("no iteration produced a usable image; the last failure: {last}")));
+        let last = state
+            .records
+            .iter()
+            .rev()
+            .find_map(|r| r.reason.clone())
+            .unwrap_or_else(|| "no iteration ran".into());
+        return Err(DriveError::Runtime(format!(
+            "no iteration produced a usable image; the last failure: {last}"
+        )));
     };
-    Ok(Outcome { accumulator, state, totals, jobs, checkpoint: outcome_checkpoint })
+    Ok(Outcome {
+        accumulator,
+        state,
+        totals,
+        jobs,
+        checkpoint: outcome_checkpoint,
+    })
 }
 
-
 /// Writes the average and everything else asked for; returns the directory
-/// of the final checkpoint, if one was written.
+/// of the final checkpoint, if one was written. The accumulator is saved
+/// first, so that when a later write fails (a full disk) the finished
+/// iterations are still on disk and the message says how to recover them.
 fn finish_outputs(
     cfg: &RenderConfig,
     acc: Option<&Accumulator>,
-    state: &mut RunState,
+    state: &RunState,
     interrupted: bool,
     failed: bool,
 ) -> Result<Option<PathBuf>, DriveError> {
     let Some(acc) = acc else { return Ok(None) };
-    let runtime = |what: &str, p: &Path, e: std::io::Error| {
-        DriveError::Runtime(format!("cannot write {what} {}: {e}; the finished iterations are kept in the checkpoint", p.display()))
+    let fallback_dir = cfg
+        .outputs
+        .image
+        .as_ref()
+        .or(cfg.outputs.partial.as_ref())
+        .map(|p| PathBuf::from(format!("{}.checkpoint", p.display())));
+    let save_in = |dir: &Path| -> Result<(), DriveError> {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            DriveError::Runtime(format!(
+                "cannot create checkpoint directory {}: {e}",
+                dir.display()
+            ))
+        })?;
+        save_accumulator(&dir.join(config::CheckpointConfig::FILE), acc, state)
     };
-    // The accumulator first: if later writes fail (disk full), nothing is lost.
-    let checkpoint_dir = match &cfg.checkpoint {
+    let mut checkpoint_dir = match &cfg.checkpoint {
         Some(c) => Some(c.dir.clone()),
-        None if interrupted || failed => {
-            cfg.outputs.image.as_ref().or(cfg.outputs.partial.as_ref()).map(|p| PathBuf::from(format!("{}.checkpoint", p.display())))
-        }
+        None if interrupted || failed => fallback_dir.clone(),
         None => None,
     };
     if let Some(dir) = &checkpoint_dir {
-        std::fs::create_dir_all(dir).map_err(|e| runtime("checkpoint directory", dir, e))?;
-        save_accumulator(&dir.join(config::CheckpointConfig::FILE), acc, state)?;
+        save_in(dir)?;
     }
     if let Some(p) = &cfg.outputs.partial {
         save_accumulator(p, acc, state)?;
@@ -454,14 +563,54 @@ fn finish_outputs(
         return Ok(checkpoint_dir);
     }
     let mean = acc.mean();
-    if let Some(p) = &cfg.outputs.image {
-        write_exr(p, &mean).map_err(|e| runtime("image", p, e))?;
-    }
-    if let Some(p) = &cfg.outputs.preview {
-        write_png(p, &mean, cfg.outputs.exposure).map_err(|e| runtime("preview", p, e))?;
-    }
-    if let Some(p) = &cfg.outputs.std_error {
-        write_exr(p, &acc.std_error()).map_err(|e| runtime("standard-error image", p, e))?;
+    let written = (|| -> Result<(), (&'static str, PathBuf, std::io::Error)> {
+        if let Some(p) = &cfg.outputs.image {
+            write_exr(p, &mean).map_err(|e| ("image", p.clone(), e))?;
+        }
+        if let Some(p) = &cfg.outputs.preview {
+            write_png(p, &mean, cfg.outputs.exposure).map_err(|e| ("preview", p.clone(), e))?;
+        }
+        if let Some(p) = &cfg.outputs.std_error {
+            write_exr(p, &acc.std_error()).map_err(|e| ("standard-error image", p.clone(), e))?;
+        }
+        Ok(())
+    })();
+    if let Err((what, path, e)) = written {
+        if checkpoint_dir.is_none() {
+            // Next to the output first, then places more likely to have room.
+            let rescue = [
+                fallback_dir.clone(),
+                Some(PathBuf::from("ppm-drive-rescue.checkpoint")),
+                Some(std::env::temp_dir().join(format!(
+                    "ppm-drive-rescue-{}.checkpoint",
+                    std::process::id()
+                ))),
+            ];
+            for dir in rescue.into_iter().flatten() {
+                let existed = dir.exists();
+                if save_in(&dir).is_ok() {
+                    checkpoint_dir = Some(dir);
+                    break;
+                }
+                if !existed {
+                    let _ = std::fs::remove_dir(&dir);
+                }
+            }
+        }
+        let recover = match &checkpoint_dir {
+            Some(dir) => format!(
+                "the {} averaged iterations are saved in {}: free some space, then `ppm-drive merge {} -o {}` writes the image",
+                acc.count,
+                dir.display(),
+                dir.join(config::CheckpointConfig::FILE).display(),
+                path.display()
+            ),
+            None => "free some space and render again".to_string(),
+        };
+        return Err(DriveError::Runtime(format!(
+            "cannot write {what} {}: {e}; {recover}",
+            path.display()
+        )));
     }
     Ok(checkpoint_dir)
 }

@@ -16,14 +16,28 @@ impl Progress {
     pub fn new(stop: Stop, total_in_range: u64, already: u64, quiet: bool) -> Self {
         let visible = !quiet && std::io::stderr().is_terminal();
         let (len, template) = match stop {
-            Stop::Iterations(_) => (total_in_range, "{bar:30.cyan/blue} {pos}/{len} iterations  {msg}  ETA {eta}"),
-            Stop::Time(t) => (t.as_millis() as u64, "{bar:30.cyan/blue} {msg}  time left {eta}"),
+            Stop::Iterations(_) => (
+                total_in_range,
+                "{bar:30.cyan/blue} {pos}/{len} iterations  {msg}  ETA {eta}",
+            ),
+            Stop::Time(t) => (
+                t.as_millis() as u64,
+                "{bar:30.cyan/blue} {msg}  time left {eta}",
+            ),
         };
         let bar = ProgressBar::with_draw_target(
             Some(len),
-            if visible { ProgressDrawTarget::stderr_with_hz(4) } else { ProgressDrawTarget::hidden() },
+            if visible {
+                ProgressDrawTarget::stderr_with_hz(4)
+            } else {
+                ProgressDrawTarget::hidden()
+            },
         );
-        bar.set_style(ProgressStyle::with_template(template).expect("valid template").progress_chars("=> "));
+        bar.set_style(
+            ProgressStyle::with_template(template)
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
         if matches!(stop, Stop::Iterations(_)) {
             bar.set_position(already);
         }
@@ -37,11 +51,14 @@ impl Progress {
         match self.stop {
             Stop::Iterations(_) => {
                 self.bar.set_position(done_total);
-                self.bar.set_message(format!("r={radius:.4e}  {rate:.2} it/s"));
+                self.bar
+                    .set_message(format!("r={radius:.4e}  {rate:.2} it/s"));
             }
             Stop::Time(t) => {
                 self.bar.set_position(elapsed.min(t).as_millis() as u64);
-                self.bar.set_message(format!("{done_total} iterations  r={radius:.4e}  {rate:.2} it/s"));
+                self.bar.set_message(format!(
+                    "{done_total} iterations  r={radius:.4e}  {rate:.2} it/s"
+                ));
             }
         }
     }

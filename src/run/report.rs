@@ -73,7 +73,14 @@ pub fn totals(state: &RunState, rms_std_error: f64, size: Option<(usize, usize)>
 }
 
 /// The report as pretty JSON.
-pub fn render(cfg: &RenderConfig, state: &RunState, totals: &Totals, jobs: usize, radius_source: &str, interrupted: bool) -> Vec<u8> {
+pub fn render(
+    cfg: &RenderConfig,
+    state: &RunState,
+    totals: &Totals,
+    jobs: usize,
+    radius_source: &str,
+    interrupted: bool,
+) -> Vec<u8> {
     let id = &state.identity;
     let mut iterations: Vec<_> = state.records.iter().collect();
     iterations.sort_by_key(|r| r.index);

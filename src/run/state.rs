@@ -32,19 +32,51 @@ impl RunIdentity {
     /// The first field that differs, as `(name, this, other)`.
     pub fn difference(&self, other: &RunIdentity) -> Option<(&'static str, String, String)> {
         let fields: [(&'static str, String, String); 10] = [
-            ("scene (file contents)", format!("{} [{}]", self.scene, self.scene_hash), format!("{} [{}]", other.scene, other.scene_hash)),
+            (
+                "scene (file contents)",
+                format!("{} [{}]", self.scene, self.scene_hash),
+                format!("{} [{}]", other.scene, other.scene_hash),
+            ),
             ("backend", self.backend.clone(), other.backend.clone()),
-            ("backend configuration", self.backend_config.clone(), other.backend_config.clone()),
-            ("alpha", format!("{:?}", self.alpha), format!("{:?}", other.alpha)),
-            ("radius", format!("{:?}", self.radius), format!("{:?}", other.radius)),
-            ("volume radius", format!("{:?}", self.radius3), format!("{:?}", other.radius3)),
+            (
+                "backend configuration",
+                self.backend_config.clone(),
+                other.backend_config.clone(),
+            ),
+            (
+                "alpha",
+                format!("{:?}", self.alpha),
+                format!("{:?}", other.alpha),
+            ),
+            (
+                "radius",
+                format!("{:?}", self.radius),
+                format!("{:?}", other.radius),
+            ),
+            (
+                "volume radius",
+                format!("{:?}", self.radius3),
+                format!("{:?}", other.radius3),
+            ),
             ("seed", self.seed.to_string(), other.seed.to_string()),
-            ("photons", self.photons.to_string(), other.photons.to_string()),
+            (
+                "photons",
+                self.photons.to_string(),
+                other.photons.to_string(),
+            ),
             ("kernel", self.kernel.to_string(), other.kernel.to_string()),
-            ("scene parameters (-D)", format!("{:?}", self.defines), format!("{:?}", other.defines)),
+            (
+                "scene parameters (-D)",
+                format!("{:?}", self.defines),
+                format!("{:?}", other.defines),
+            ),
         ];
         let same_scene = self.scene_hash == other.scene_hash;
-        fields.into_iter().enumerate().find(|(k, (_, a, b))| if *k == 0 { !same_scene } else { a != b }).map(|(_, f)| f)
+        fields
+            .into_iter()
+            .enumerate()
+            .find(|(k, (_, a, b))| if *k == 0 { !same_scene } else { a != b })
+            .map(|(_, f)| f)
     }
 }
 
@@ -164,7 +196,17 @@ impl RangeSet {
 
 /// `101..200, 305` style text for ranges.
 pub fn format_ranges(ranges: &[(u64, u64)]) -> String {
-    ranges.iter().map(|&(a, b)| if a == b { a.to_string() } else { format!("{a}..{b}") }).collect::<Vec<_>>().join(", ")
+    ranges
+        .iter()
+        .map(|&(a, b)| {
+            if a == b {
+                a.to_string()
+            } else {
+                format!("{a}..{b}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// What became of one iteration.
@@ -227,7 +269,11 @@ impl RunState {
     }
 
     pub fn negative_values(&self) -> u64 {
-        self.records.iter().filter(|r| r.status == Status::Averaged).map(|r| r.negative_values).sum()
+        self.records
+            .iter()
+            .filter(|r| r.status == Status::Averaged)
+            .map(|r| r.negative_values)
+            .sum()
     }
 }
 
@@ -283,7 +329,11 @@ mod tests {
         };
         let mut b = a.clone();
         b.scene = "elsewhere/a.xml".into();
-        assert_eq!(a.difference(&b), None, "same contents under another path is the same scene");
+        assert_eq!(
+            a.difference(&b),
+            None,
+            "same contents under another path is the same scene"
+        );
         b.alpha = 0.5;
         assert_eq!(a.difference(&b).unwrap().0, "alpha");
         let mut c = a.clone();

@@ -74,13 +74,22 @@ impl Backend for TestBackend {
             c.advance(self.tick);
         }
         if self.jitter_ms > 0 {
-            std::thread::sleep(Duration::from_millis(splitmix64(spec.seed) % self.jitter_ms));
+            std::thread::sleep(Duration::from_millis(
+                splitmix64(spec.seed) % self.jitter_ms,
+            ));
         }
         let mut img = expected_image(spec.seed, spec.radius);
         match self.rules.get(&spec.index).or(self.default.as_ref()) {
             None => {}
-            Some(Behaviour::Fail) => return Err(BackendError::Failed(format!("simulated failure of iteration {}", spec.index))),
-            Some(Behaviour::Unavailable) => return Err(BackendError::Unavailable("renderer vanished".into())),
+            Some(Behaviour::Fail) => {
+                return Err(BackendError::Failed(format!(
+                    "simulated failure of iteration {}",
+                    spec.index
+                )));
+            }
+            Some(Behaviour::Unavailable) => {
+                return Err(BackendError::Unavailable("renderer vanished".into()));
+            }
             Some(Behaviour::Nan) => img.data[4] = f32::NAN,
             Some(Behaviour::Inf) => img.data[0] = f32::INFINITY,
             Some(Behaviour::WrongSize) => img = Image::new(W + 1, H),
@@ -96,7 +105,11 @@ impl Backend for TestBackend {
                 }
                 panic!("Hang was never cancelled");
             }
-            Some(Behaviour::Interrupt) => self.interrupt.as_ref().unwrap().store(true, Ordering::SeqCst),
+            Some(Behaviour::Interrupt) => self
+                .interrupt
+                .as_ref()
+                .unwrap()
+                .store(true, Ordering::SeqCst),
         }
         Ok(img)
     }
@@ -110,7 +123,9 @@ pub fn have(program: &str, install: &str) -> bool {
     if ppm_drive::backend::command::find_program(program).is_some() {
         return true;
     }
-    let msg = format!("'{program}' is not installed (install with: {install}, or run scripts/install-deps.sh)");
+    let msg = format!(
+        "'{program}' is not installed (install with: {install}, or run scripts/install-deps.sh)"
+    );
     if std::env::var("PPM_DRIVE_NO_SKIP").is_ok_and(|v| v == "1") {
         panic!("PPM_DRIVE_NO_SKIP=1 but {msg}");
     }
