@@ -10,9 +10,8 @@
 use ppm_drive::accum::Accumulator;
 use ppm_drive::backend::{BackendChoice, command::CommandBackend};
 use ppm_drive::image::{Image, read_exr, write_exr};
-use ppm_drive::kernel::Kernel;
-use ppm_drive::run::budget::{AtDeadline, Stop, SystemClock};
-use ppm_drive::run::config::{Outputs, RenderConfig};
+use ppm_drive::run::budget::{Stop, SystemClock};
+use ppm_drive::run::config::RenderConfig;
 use ppm_drive::run::{self, RunEnv, check_image};
 use ppm_drive::seed::splitmix64;
 use std::sync::atomic::AtomicBool;
@@ -101,37 +100,19 @@ fn main() {
     let src = &paths[0];
     let template = format!("cp {} {{output}}", src.display());
     let n = 12;
-    let cfg = RenderConfig {
+    let mut cfg = RenderConfig::new(
         scene,
-        backend: BackendChoice::Command {
+        BackendChoice::Command {
             template: template.clone(),
         },
-        alpha: 0.7,
-        radius: Some(0.1),
-        radius3: None,
-        photons: 1,
-        seed: 0,
-        kernel: Kernel::Box,
-        defines: vec![],
-        size: Some((W, H)),
-        jobs: Some(1),
-        stop: Stop::Iterations(n),
-        at_deadline: AtDeadline::Finish,
-        range: None,
-        iteration_timeout: None,
-        max_consecutive_failures: 3,
-        outputs: Outputs {
-            image: Some(dir.path().join("out.exr")),
-            preview: None,
-            exposure: 0.0,
-            std_error: None,
-            report: None,
-            partial: None,
-        },
-        checkpoint: None,
-        resume: false,
-        quiet: true,
-    };
+    );
+    cfg.radius = Some(0.1);
+    cfg.photons = 1;
+    cfg.size = Some((W, H));
+    cfg.jobs = Some(1);
+    cfg.stop = Stop::Iterations(n);
+    cfg.outputs.image = Some(dir.path().join("out.exr"));
+    cfg.quiet = true;
     let backend = CommandBackend::new(&template).unwrap();
     let clock = SystemClock::start();
     let t = Instant::now();

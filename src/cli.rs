@@ -108,15 +108,8 @@ pub struct RenderArgs {
     /// The averaged image, 32-bit float EXR [default: ppm-drive.exr].
     #[arg(long, short = 'o')]
     pub output: Option<PathBuf>,
-    /// Also write a tonemapped sRGB PNG preview.
-    #[arg(long, value_name = "PNG")]
-    pub preview: Option<PathBuf>,
-    /// Exposure of the preview in stops.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub exposure: f32,
-    /// Also write the per-pixel standard error of the mean as an EXR.
-    #[arg(long, value_name = "EXR")]
-    pub std_error: Option<PathBuf>,
+    #[command(flatten)]
+    pub extra: ExtraImages,
     /// Write a JSON report: parameters, every iteration, totals.
     #[arg(long, value_name = "JSON")]
     pub report: Option<PathBuf>,
@@ -148,6 +141,20 @@ pub struct RenderArgs {
     /// No progress bar and no summary.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+}
+
+/// Images written next to the averaged EXR, by `render` and `merge` alike.
+#[derive(Args, Debug)]
+pub struct ExtraImages {
+    /// Also write a tonemapped sRGB PNG preview.
+    #[arg(long, value_name = "PNG")]
+    pub preview: Option<PathBuf>,
+    /// Exposure of the preview in stops.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
+    /// Also write the per-pixel standard error of the mean as an EXR.
+    #[arg(long, value_name = "EXR")]
+    pub std_error: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -203,14 +210,8 @@ pub struct MergeArgs {
     /// The merged average, 32-bit float EXR.
     #[arg(long, short = 'o')]
     pub output: PathBuf,
-    /// Also write a tonemapped sRGB PNG preview.
-    #[arg(long, value_name = "PNG")]
-    pub preview: Option<PathBuf>,
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub exposure: f32,
-    /// Also write the per-pixel standard error of the mean.
-    #[arg(long, value_name = "EXR")]
-    pub std_error: Option<PathBuf>,
+    #[command(flatten)]
+    pub extra: ExtraImages,
     /// Also write the merged accumulator (for merging again later).
     #[arg(long, value_name = "FILE")]
     pub partial: Option<PathBuf>,
@@ -266,9 +267,9 @@ impl RenderArgs {
             max_consecutive_failures: self.max_failures.max(1),
             outputs: Outputs {
                 image,
-                preview: self.preview.clone(),
-                exposure: self.exposure,
-                std_error: self.std_error.clone(),
+                preview: self.extra.preview.clone(),
+                exposure: self.extra.exposure,
+                std_error: self.extra.std_error.clone(),
                 report: self.report.clone(),
                 partial: self.partial.clone(),
             },
@@ -464,17 +465,15 @@ fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {
 }
 
 fn merge_parts(args: &MergeArgs) -> Result<(), DriveError> {
-    use crate::fsutil::check_writable;
-    for (flag, p) in [
-        ("--output", Some(&args.output)),
-        ("--preview", args.preview.as_ref()),
-        ("--std-error", args.std_error.as_ref()),
-        ("--partial", args.partial.as_ref()),
-    ] {
-        if let Some(p) = p {
-            check_writable(p).map_err(|e| input(format!("{flag} {}: {e}", p.display())))?;
-        }
-    }
+    let outputs = Outputs {
+        image: Some(args.output.clone()),
+        preview: args.extra.preview.clone(),
+        exposure: args.extra.exposure,
+        std_error: args.extra.std_error.clone(),
+        report: None,
+        partial: args.partial.clone(),
+    };
+    outputs.check_writable()?;
     let m = merge::merge(&args.parts)?;
     if args.complete && !m.missing.is_empty() {
         return Err(input(format!(
@@ -482,18 +481,10 @@ fn merge_parts(args: &MergeArgs) -> Result<(), DriveError> {
             format_ranges(&m.missing)
         )));
     }
-    let io = |p: &PathBuf, e: std::io::Error| {
-        DriveError::Runtime(format!("cannot write {}: {e}", p.display()))
-    };
-    let mean = m.acc.mean();
-    crate::image::write_exr(&args.output, &mean).map_err(|e| io(&args.output, e))?;
-    if let Some(p) = &args.preview {
-        crate::image::write_png(p, &mean, args.exposure).map_err(|e| io(p, e))?;
-    }
-    if let Some(p) = &args.std_error {
-        crate::image::write_exr(p, &m.acc.std_error()).map_err(|e| io(p, e))?;
-    }
-    if let Some(p) = &args.partial {
+    run::write_images(&outputs, &m.acc).map_err(|(what, p, e)| {
+        DriveError::Runtime(format!("cannot write {what} {}: {e}", p.display()))
+    })?;
+    if let Some(p) = &outputs.partial {
         run::save_accumulator(p, &m.acc, &m.state)?;
     }
     eprintln!(

@@ -9,7 +9,7 @@ use ppm_drive::backend::BackendChoice;
 use ppm_drive::error::DriveError;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::run::budget::{AtDeadline, ManualClock, Stop, SystemClock};
-use ppm_drive::run::config::{CheckpointConfig, Outputs, RenderConfig};
+use ppm_drive::run::config::{CheckpointConfig, RenderConfig};
 use ppm_drive::run::state::Status;
 use ppm_drive::run::{self, Outcome, RunEnv};
 use ppm_drive::schedule::{Dim, radius};
@@ -23,37 +23,20 @@ use std::time::Duration;
 fn config(dir: &Path, n: u64) -> RenderConfig {
     let scene = dir.join("scene.txt");
     std::fs::write(&scene, b"a scene").unwrap();
-    RenderConfig {
+    let mut cfg = RenderConfig::new(
         scene,
-        backend: BackendChoice::Command {
+        BackendChoice::Command {
             template: "unused {output}".into(),
         },
-        alpha: 0.7,
-        radius: Some(0.5),
-        radius3: None,
-        photons: 1000,
-        seed: 42,
-        kernel: Kernel::Box,
-        defines: vec![],
-        size: None,
-        jobs: Some(1),
-        stop: Stop::Iterations(n),
-        at_deadline: AtDeadline::Finish,
-        range: None,
-        iteration_timeout: None,
-        max_consecutive_failures: 5,
-        outputs: Outputs {
-            image: Some(dir.join("out.exr")),
-            preview: None,
-            exposure: 0.0,
-            std_error: None,
-            report: None,
-            partial: None,
-        },
-        checkpoint: None,
-        resume: false,
-        quiet: true,
-    }
+    );
+    cfg.radius = Some(0.5);
+    cfg.photons = 1000;
+    cfg.seed = 42;
+    cfg.jobs = Some(1);
+    cfg.stop = Stop::Iterations(n);
+    cfg.outputs.image = Some(dir.join("out.exr"));
+    cfg.quiet = true;
+    cfg
 }
 
 fn go(cfg: &RenderConfig, backend: &TestBackend) -> Result<Outcome, DriveError> {

@@ -101,56 +101,63 @@ impl CommandBackend {
     }
 }
 
-/// Splits out `{name}` references; `{{` and `}}` are literal braces.
-fn placeholder_names(word: &str) -> Result<Vec<String>, String> {
-    let mut names = Vec::new();
+/// A piece of a template word: literal text or a `{name}` reference.
+enum Piece {
+    Text(String),
+    Name(String),
+}
+
+/// Splits a word into text and `{name}` references; `{{` and `}}` are
+/// literal braces.
+fn pieces(word: &str) -> Result<Vec<Piece>, String> {
+    let mut out = Vec::new();
+    let mut text = String::new();
     let mut chars = word.chars().peekable();
     while let Some(c) = chars.next() {
         match c {
-            '{' if chars.peek() == Some(&'{') => {
+            '{' | '}' if chars.peek() == Some(&c) => {
                 chars.next();
+                text.push(c);
             }
             '{' => {
                 let name: String = chars.by_ref().take_while(|&c| c != '}').collect();
-                names.push(name);
-            }
-            '}' if chars.peek() == Some(&'}') => {
-                chars.next();
+                out.push(Piece::Text(std::mem::take(&mut text)));
+                out.push(Piece::Name(name));
             }
             '}' => {
                 return Err(format!(
                     "--command has an unmatched '}}' in '{word}' (write }}}} for a literal brace)"
                 ));
             }
-            _ => {}
+            c => text.push(c),
         }
     }
-    Ok(names)
+    out.push(Piece::Text(text));
+    Ok(out)
+}
+
+fn placeholder_names(word: &str) -> Result<Vec<String>, String> {
+    Ok(pieces(word)?
+        .into_iter()
+        .filter_map(|p| {
+            if let Piece::Name(n) = p {
+                Some(n)
+            } else {
+                None
+            }
+        })
+        .collect())
 }
 
 fn substitute(word: &str, value: &dyn Fn(&str) -> String) -> String {
-    let mut out = String::new();
-    let mut chars = word.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '{' if chars.peek() == Some(&'{') => {
-                chars.next();
-                out.push('{');
-            }
-            '{' => {
-                let name: String = chars.by_ref().take_while(|&c| c != '}').collect();
-                out.push_str(&value(&name));
-            }
-            '}' => {
-                if chars.peek() == Some(&'}') {
-                    chars.next();
-                }
-                out.push('}');
-            }
-            c => out.push(c),
-        }
-    }
-    out
+    let pieces = pieces(word).expect("checked in new()");
+    pieces
+        .iter()
+        .map(|p| match p {
+            Piece::Text(t) => t.clone(),
+            Piece::Name(n) => value(n),
+        })
+        .collect()
 }
 
 /// Finds `program` the way `execvp` would.

@@ -28,6 +28,24 @@ pub struct Outputs {
     pub partial: Option<PathBuf>,
 }
 
+impl Outputs {
+    /// Checks that every requested output can be written, before any work.
+    pub fn check_writable(&self) -> Result<(), DriveError> {
+        for (flag, path) in [
+            ("--output", &self.image),
+            ("--preview", &self.preview),
+            ("--std-error", &self.std_error),
+            ("--report", &self.report),
+            ("--partial", &self.partial),
+        ] {
+            if let Some(p) = path {
+                check_writable(p).map_err(|e| input(format!("{flag} {}: {e}", p.display())))?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Periodic, atomic saving of the accumulator and run state.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CheckpointConfig {
@@ -77,6 +95,43 @@ pub struct RenderConfig {
     pub checkpoint: Option<CheckpointConfig>,
     pub resume: bool,
     pub quiet: bool,
+}
+
+impl RenderConfig {
+    /// A configuration with the CLI's defaults: 20 iterations, α = 0.7,
+    /// seed 0, 100000 photons, box kernel, output `ppm-drive.exr`, no
+    /// checkpoint. The reference radius is left to the backend.
+    pub fn new(scene: PathBuf, backend: BackendChoice) -> Self {
+        RenderConfig {
+            scene,
+            backend,
+            alpha: 0.7,
+            radius: None,
+            radius3: None,
+            photons: 100_000,
+            seed: 0,
+            kernel: Kernel::Box,
+            defines: vec![],
+            size: None,
+            jobs: None,
+            stop: Stop::Iterations(20),
+            at_deadline: AtDeadline::Finish,
+            range: None,
+            iteration_timeout: None,
+            max_consecutive_failures: 5,
+            outputs: Outputs {
+                image: Some(PathBuf::from("ppm-drive.exr")),
+                preview: None,
+                exposure: 0.0,
+                std_error: None,
+                report: None,
+                partial: None,
+            },
+            checkpoint: None,
+            resume: false,
+            quiet: false,
+        }
+    }
 }
 
 /// Checks α ∈ (0, 1) (Eq. 11 requires it).
@@ -198,18 +253,7 @@ impl RenderConfig {
                 "--resume needs --checkpoint DIR (the directory of the run to continue)",
             ));
         }
-        let o = &self.outputs;
-        for (flag, path) in [
-            ("--output", &o.image),
-            ("--preview", &o.preview),
-            ("--std-error", &o.std_error),
-            ("--report", &o.report),
-            ("--partial", &o.partial),
-        ] {
-            if let Some(p) = path {
-                check_writable(p).map_err(|e| input(format!("{flag} {}: {e}", p.display())))?;
-            }
-        }
+        self.outputs.check_writable()?;
         if let Some(c) = &self.checkpoint {
             check_dir_writable(&c.dir)
                 .map_err(|e| input(format!("--checkpoint {}: {e}", c.dir.display())))?;

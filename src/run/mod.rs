@@ -562,19 +562,7 @@ fn finish_outputs(
     if failed {
         return Ok(checkpoint_dir);
     }
-    let mean = acc.mean();
-    let written = (|| -> Result<(), (&'static str, PathBuf, std::io::Error)> {
-        if let Some(p) = &cfg.outputs.image {
-            write_exr(p, &mean).map_err(|e| ("image", p.clone(), e))?;
-        }
-        if let Some(p) = &cfg.outputs.preview {
-            write_png(p, &mean, cfg.outputs.exposure).map_err(|e| ("preview", p.clone(), e))?;
-        }
-        if let Some(p) = &cfg.outputs.std_error {
-            write_exr(p, &acc.std_error()).map_err(|e| ("standard-error image", p.clone(), e))?;
-        }
-        Ok(())
-    })();
+    let written = write_images(&cfg.outputs, acc);
     if let Err((what, path, e)) = written {
         if checkpoint_dir.is_none() {
             // Next to the output first, then places more likely to have room.
@@ -613,4 +601,23 @@ fn finish_outputs(
         )));
     }
     Ok(checkpoint_dir)
+}
+
+/// Writes the average (`outputs.image`), its preview and the standard-error
+/// image, as asked; on failure says which file and why.
+pub fn write_images(
+    outputs: &config::Outputs,
+    acc: &Accumulator,
+) -> Result<(), (&'static str, PathBuf, std::io::Error)> {
+    let mean = acc.mean();
+    if let Some(p) = &outputs.image {
+        write_exr(p, &mean).map_err(|e| ("image", p.clone(), e))?;
+    }
+    if let Some(p) = &outputs.preview {
+        write_png(p, &mean, outputs.exposure).map_err(|e| ("preview", p.clone(), e))?;
+    }
+    if let Some(p) = &outputs.std_error {
+        write_exr(p, &acc.std_error()).map_err(|e| ("standard-error image", p.clone(), e))?;
+    }
+    Ok(())
 }
