@@ -17,6 +17,7 @@
 
 pub mod accum;
 pub mod backend;
+pub mod builtin;
 pub mod cli;
 pub mod error;
 pub mod fsutil;

@@ -1,0 +1,135 @@
+//! The scene the built-in renderer draws, in world space, as the Mitsuba 3
+//! XML loader (`xml`) produces it. Every quantity has Mitsuba 3's meaning and
+//! units: radiance in W/(m² sr) per RGB channel, point/spot intensity in
+//! W/sr, directional irradiance in W/m², angles in degrees in the file and
+//! radians here, distances in scene units.
+
+use super::math::{Transform, Vec3};
+
+/// An RGB triple (linear sRGB primaries, as Mitsuba's `rgb` variants).
+pub type Rgb = Vec3;
+
+/// How the horizontal/vertical field of view is specified (Mitsuba `fov_axis`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FovAxis {
+    X,
+    Y,
+    Smaller,
+    Larger,
+    Diagonal,
+}
+
+/// The `perspective` sensor with its `hdrfilm` and `sampler`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    /// Camera-to-world (Mitsuba `to_world`): the camera looks along local +z,
+    /// local +y is up, local +x is to the left of the image.
+    pub to_world: Transform,
+    /// Field of view in degrees along `fov_axis`.
+    pub fov: f64,
+    pub fov_axis: FovAxis,
+    /// Rays start this far along the view direction (Mitsuba `near_clip`, default 1e-2).
+    pub near_clip: f32,
+    pub width: usize,
+    pub height: usize,
+    /// Eye samples per pixel per iteration (the sampler's `sample_count`).
+    pub samples_per_pixel: u32,
+}
+
+/// Surface scattering (the closed set this renderer supports).
+#[derive(Clone, Debug, PartialEq)]
+pub enum BsdfKind {
+    /// Lambertian, `reflectance` albedo.
+    Diffuse { reflectance: Rgb },
+    /// Smooth mirror. `eta`/`k` are the complex IOR per channel; `None`
+    /// means Mitsuba's `material="none"`: a perfect mirror (Fresnel = 1).
+    Conductor { specular_reflectance: Rgb, eta_k: Option<(Rgb, Rgb)> },
+    /// Smooth glass boundary with Fresnel reflection and refraction;
+    /// `eta = int_ior / ext_ior`.
+    Dielectric { eta: f32, specular_reflectance: Rgb, specular_transmittance: Rgb },
+    /// Thin glass sheet: Fresnel reflection with interreflection inside the
+    /// sheet, transmission without bending.
+    ThinDielectric { eta: f32, specular_reflectance: Rgb, specular_transmittance: Rgb },
+}
+
+/// A BSDF. Mitsuba's BSDFs (except dielectrics) are one-sided: seen from the
+/// back (against the shading normal) they are black; `twosided` mirrors the
+/// front onto the back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bsdf {
+    pub kind: BsdfKind,
+    pub two_sided: bool,
+}
+
+/// A triangle mesh in world space.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals (same length as `positions`), or `None` for
+    /// flat shading (`face_normals="true"`, or no normals in the file).
+    pub normals: Option<Vec<Vec3>>,
+    /// Counter-clockwise triangles: the geometric normal is
+    /// `(p1 − p0) × (p2 − p0)`, flipped if `flip_normals`.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Geometry {
+    Mesh(Mesh),
+    /// Analytic sphere; its normals point outwards (inwards if `flip_normals`).
+    Sphere { center: Vec3, radius: f32 },
+}
+
+/// One `<shape>`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shape {
+    pub geometry: Geometry,
+    pub bsdf: Bsdf,
+    /// `area` emitter radiance, emitted on the side the normal points to.
+    pub emission: Option<Rgb>,
+    pub flip_normals: bool,
+    /// Where it was defined, for messages (`file:line`).
+    pub origin: String,
+}
+
+/// Lights that are not shapes.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Light {
+    /// Isotropic point light of `intensity` W/sr.
+    Point { position: Vec3, intensity: Rgb },
+    /// Mitsuba `spot`: `to_world` maps local +z to the spot axis; full
+    /// intensity within `beam_width`, falling linearly in angle to zero at
+    /// `cutoff_angle` (radians).
+    Spot { to_world: Transform, intensity: Rgb, cutoff_angle: f32, beam_width: f32 },
+    /// Parallel light travelling along `direction` (unit), `irradiance` W/m²
+    /// on a surface facing it.
+    Directional { direction: Vec3, irradiance: Rgb },
+}
+
+/// `integrator` parameters that the renderer honours.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathLimits {
+    /// Longest path in segments, camera to light (Mitsuba `max_depth`;
+    /// `None` = unbounded, Mitsuba's −1).
+    pub max_depth: Option<u32>,
+    /// Russian roulette starts at this depth (Mitsuba `rr_depth`, default 5).
+    pub rr_depth: u32,
+}
+
+impl Default for PathLimits {
+    fn default() -> Self {
+        PathLimits { max_depth: None, rr_depth: 5 }
+    }
+}
+
+/// A whole scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    pub camera: Camera,
+    pub shapes: Vec<Shape>,
+    pub lights: Vec<Light>,
+    pub limits: PathLimits,
+    /// Things accepted with a caveat (e.g. a non-box reconstruction filter,
+    /// degenerate triangles skipped); printed before rendering.
+    pub warnings: Vec<String>,
+}
