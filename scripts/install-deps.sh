@@ -1,19 +1,93 @@
 #!/usr/bin/env bash
 # Installs every external program the ppm-drive test suite can use, so that no
-# test skips. Idempotent: installs only what is missing. Run as root (or with
-# sudo) on Debian/Ubuntu.
+# test skips. Idempotent: installs only what is missing, and is quick (no
+# network) when everything is already there. Run as root (or with sudo) on
+# Debian 12 / Ubuntu.
 #
-#   python3   runs tests/fixtures/fake_renderer.py, the stand-in photon mapper
-#             that the command-backend tests drive.
+#   python3        runs tests/fixtures/fake_renderer.py, the stand-in photon
+#                  mapper that the command-backend tests drive, and the
+#                  Mitsuba 3 reference script.
+#   python3-venv   (Debian only) lets python3 create the Mitsuba venv.
+#   libllvm19      the LLVM shared library that Mitsuba 3's vectorised
+#                  `llvm_ad_rgb` variant JIT-compiles with. Older LLVMs (14,
+#                  15) abort with "LLVM ERROR: Cannot select ... fminimum".
+#                  Point Dr.Jit at it with
+#                  DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1
+#                  (scripts/mitsuba-reference.sh does this).
+#   .venv-mitsuba  a Python venv at the repository root with the pinned
+#                  Mitsuba 3 + Dr.Jit wheels from PyPI; used by
+#                  scripts/mitsuba-reference.sh to render tests/data/references.
+#
+# Environment: PPM_DRIVE_SKIP_MITSUBA=1 skips libllvm19 and the venv.
 set -euo pipefail
 
+MITSUBA_VERSION=3.9.1
+DRJIT_VERSION=1.5.0
+LLVM_PKG=libllvm19
+
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="$repo/.venv-mitsuba"
+
+apt_updated=0
+apt_install() {
+    export DEBIAN_FRONTEND=noninteractive
+    if [ "$apt_updated" = 0 ]; then
+        apt-get update -qq
+        apt_updated=1
+    fi
+    apt-get install -y -qq --no-install-recommends "$@"
+}
+have_deb() {
+    dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q '^install ok installed$'
+}
+
+# --- python3 -----------------------------------------------------------------
 need_apt=()
 command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
 
 if [ ${#need_apt[@]} -gt 0 ]; then
     echo "install-deps: installing ${need_apt[*]} from Debian"
-    export DEBIAN_FRONTEND=noninteractive
-    apt-get update -qq
-    apt-get install -y -qq --no-install-recommends "${need_apt[@]}"
+    apt_install "${need_apt[@]}"
 fi
 echo "install-deps: python3 $(python3 -c 'import sys; print(sys.version.split()[0])')"
+
+# --- Mitsuba 3 (reference renders) --------------------------------------------
+if [ "${PPM_DRIVE_SKIP_MITSUBA:-0}" = 1 ]; then
+    echo "install-deps: PPM_DRIVE_SKIP_MITSUBA=1, skipping $LLVM_PKG and Mitsuba"
+    exit 0
+fi
+
+# libllvm19 (Debian 12 main has 1:19.1.7-3~deb12u1).
+if command -v dpkg-query >/dev/null 2>&1; then
+    if ! have_deb "$LLVM_PKG"; then
+        echo "install-deps: installing $LLVM_PKG from Debian"
+        apt_install "$LLVM_PKG"
+    fi
+    llvm_so="$(dpkg -L "$LLVM_PKG" | grep -E '/libLLVM\.so\.19(\.[0-9]+)*$' | head -n1 || true)"
+    echo "install-deps: $LLVM_PKG ${llvm_so:-(library not found)}"
+else
+    echo "install-deps: not a Debian system; install LLVM 19 yourself and set DRJIT_LIBLLVM_PATH"
+fi
+
+# The venv. A venv counts as complete only if it imports the pinned versions.
+venv_ok() {
+    [ -x "$venv/bin/python" ] && "$venv/bin/python" - "$MITSUBA_VERSION" "$DRJIT_VERSION" <<'PY' 2>/dev/null
+import sys, importlib.metadata as md
+import numpy  # the reference script needs it
+sys.exit(0 if (md.version("mitsuba"), md.version("drjit")) == tuple(sys.argv[1:3]) else 1)
+PY
+}
+if ! venv_ok; then
+    if ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
+        # Debian splits venv/ensurepip out of python3.
+        pyver="$(python3 -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
+        echo "install-deps: installing python${pyver}-venv from Debian"
+        apt_install "python${pyver}-venv" || apt_install python3-venv
+    fi
+    echo "install-deps: creating $venv with mitsuba==$MITSUBA_VERSION drjit==$DRJIT_VERSION"
+    [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check \
+        "mitsuba==$MITSUBA_VERSION" "drjit==$DRJIT_VERSION" numpy
+    venv_ok || { echo "install-deps: the Mitsuba venv at $venv is broken" >&2; exit 1; }
+fi
+echo "install-deps: mitsuba $MITSUBA_VERSION, drjit $DRJIT_VERSION in $venv"

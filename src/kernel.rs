@@ -38,6 +38,65 @@ impl Kernel {
     }
 }
 
+/// The Gaussian is truncated at this many standard deviations.
+pub const GAUSSIAN_TRUNCATION: f64 = 3.0;
+
+impl Kernel {
+    /// Support radius in units of the gather radius r: 1 for the compact
+    /// kernels, `GAUSSIAN_TRUNCATION` for the Gaussian (σ = r).
+    pub fn support(self) -> f64 {
+        match self {
+            Kernel::Gaussian => GAUSSIAN_TRUNCATION,
+            _ => 1.0,
+        }
+    }
+
+    /// The 2D kernel `k_r` at squared distance `d2` for radius `r` (Eq. 1),
+    /// normalised to unit integral over the plane. Zero outside the support.
+    pub fn eval2(self, d2: f64, r: f64) -> f64 {
+        let u2 = d2 / (r * r);
+        let inv_area = 1.0 / (std::f64::consts::PI * r * r);
+        match self {
+            Kernel::Box => {
+                if u2 < 1.0 {
+                    inv_area
+                } else {
+                    0.0
+                }
+            }
+            // ∫ (1 − u²) dA = π r²/2; ∫ (1 − u²)² dA = π r²/3.
+            Kernel::Epanechnikov => {
+                if u2 < 1.0 {
+                    2.0 * inv_area * (1.0 - u2)
+                } else {
+                    0.0
+                }
+            }
+            Kernel::Biweight => {
+                if u2 < 1.0 {
+                    3.0 * inv_area * (1.0 - u2) * (1.0 - u2)
+                } else {
+                    0.0
+                }
+            }
+            // exp(−u²/2) integrates to 2π r² (1 − exp(−T²/2)) within T σ.
+            Kernel::Gaussian => {
+                let t2 = GAUSSIAN_TRUNCATION * GAUSSIAN_TRUNCATION;
+                if u2 < t2 {
+                    (-0.5 * u2).exp() * 0.5 * inv_area / (1.0 - (-0.5 * t2).exp())
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// The largest value of `eval2` for radius `r` (at the centre).
+    pub fn peak2(self, r: f64) -> f64 {
+        self.eval2(0.0, r)
+    }
+}
+
 impl fmt::Display for Kernel {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -53,5 +112,30 @@ impl FromStr for Kernel {
             .ok_or_else(|| {
                 format!("unknown kernel '{s}' (choose box, gaussian, epanechnikov or biweight)")
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_kernel_integrates_to_one_over_its_support() {
+        for k in Kernel::ALL {
+            for r in [0.01, 1.0, 7.5] {
+                // Midpoint rule in polar coordinates: ∫ k(ρ) 2πρ dρ.
+                let n = 200_000;
+                let rmax = k.support() * r;
+                let h = rmax / n as f64;
+                let total: f64 = (0..n)
+                    .map(|i| {
+                        let rho = (i as f64 + 0.5) * h;
+                        k.eval2(rho * rho, r) * 2.0 * std::f64::consts::PI * rho * h
+                    })
+                    .sum();
+                assert!((total - 1.0).abs() < 1e-6, "{k} r={r}: {total}");
+                assert_eq!(k.eval2((rmax * 1.0001).powi(2), r), 0.0);
+            }
+        }
     }
 }

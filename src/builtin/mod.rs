@@ -2,5 +2,7 @@
 //! of Mitsuba 3's scene format (paper Fig. 3, lines 4–13, one iteration per
 //! call).
 
+pub mod geometry;
 pub mod math;
+pub mod sampling;
 pub mod scene;

@@ -1,0 +1,165 @@
+//! Random numbers and the warps the renderer samples with. Every generator
+//! is seeded from (iteration seed, stream, index), so images depend only on
+//! the seed, never on the thread count or scheduling.
+
+use super::math::{Vec3, vec3};
+use crate::seed::{splitmix64, stream_seed};
+use std::f32::consts::PI;
+
+/// A small, fast generator (SplitMix64 sequence): one multiply-xorshift mix
+/// per 64 bits.
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// The generator for item `index` of `stream` in the iteration with seed
+    /// `iteration_seed`.
+    pub fn new(iteration_seed: u64, stream: u64, index: u64) -> Rng {
+        Rng(splitmix64(stream_seed(iteration_seed, stream) ^ splitmix64(index)))
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn f32(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+    }
+
+    pub fn f32x2(&mut self) -> (f32, f32) {
+        let v = self.next_u64();
+        ((v >> 40) as f32 * (1.0 / (1u64 << 24) as f32), ((v >> 16) & 0xFF_FFFF) as f32 * (1.0 / (1u64 << 24) as f32))
+    }
+}
+
+/// Streams of an iteration's random numbers.
+pub mod stream {
+    pub const EYE: u64 = 1;
+    pub const PHOTON: u64 = 2;
+}
+
+/// Cosine-weighted direction about `n` (pdf cos θ / π).
+pub fn cosine_hemisphere(n: Vec3, u: (f32, f32)) -> Vec3 {
+    let (s, t) = n.basis();
+    let r = u.0.sqrt();
+    let phi = 2.0 * PI * u.1;
+    let (sp, cp) = phi.sin_cos();
+    let z = (1.0 - u.0).max(0.0).sqrt();
+    s * (r * cp) + t * (r * sp) + n * z
+}
+
+/// Uniform direction on the unit sphere (pdf 1/(4π)).
+pub fn uniform_sphere(u: (f32, f32)) -> Vec3 {
+    let z = 1.0 - 2.0 * u.0;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let (sp, cp) = (2.0 * PI * u.1).sin_cos();
+    vec3(r * cp, r * sp, z)
+}
+
+/// Uniform direction in the cone of half-angle `acos(cos_max)` about +z
+/// (pdf 1/(2π(1 − cos_max))).
+pub fn uniform_cone(cos_max: f32, u: (f32, f32)) -> Vec3 {
+    let z = 1.0 - u.0 * (1.0 - cos_max);
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let (sp, cp) = (2.0 * PI * u.1).sin_cos();
+    vec3(r * cp, r * sp, z)
+}
+
+/// Uniform point on a triangle, as barycentrics (b1, b2).
+pub fn uniform_triangle(u: (f32, f32)) -> (f32, f32) {
+    // Heitz 2019: a low-distortion square-to-triangle map.
+    let (mut b0, mut b1) = (u.0 / 2.0, u.1 / 2.0);
+    let offset = u.1 - u.0;
+    if offset > 0.0 {
+        b1 += offset;
+    } else {
+        b0 -= offset;
+    }
+    (b0, b1)
+}
+
+/// A discrete distribution over weights, sampled by binary search in its CDF.
+#[derive(Clone, Debug, Default)]
+pub struct Distribution {
+    cdf: Vec<f64>,
+    total: f64,
+}
+
+impl Distribution {
+    pub fn new(weights: impl IntoIterator<Item = f64>) -> Distribution {
+        let mut cdf = Vec::new();
+        let mut total = 0.0;
+        for w in weights {
+            total += w.max(0.0);
+            cdf.push(total);
+        }
+        Distribution { cdf, total }
+    }
+
+    pub fn total(&self) -> f64 {
+        self.total
+    }
+
+    pub fn len(&self) -> usize {
+        self.cdf.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.cdf.is_empty()
+    }
+
+    /// Index and its probability.
+    pub fn sample(&self, u: f32) -> (usize, f64) {
+        let target = u as f64 * self.total;
+        let i = self.cdf.partition_point(|&c| c <= target).min(self.cdf.len() - 1);
+        (i, self.pdf(i))
+    }
+
+    pub fn pdf(&self, i: usize) -> f64 {
+        let lo = if i == 0 { 0.0 } else { self.cdf[i - 1] };
+        (self.cdf[i] - lo) / self.total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn generators_are_uniform_and_seeded() {
+        let mut r = Rng::new(1, stream::EYE, 7);
+        let mut r2 = Rng::new(1, stream::EYE, 7);
+        let n = 100_000;
+        let mean: f64 = (0..n).map(|_| r.f32() as f64).sum::<f64>() / n as f64;
+        assert!((mean - 0.5).abs() < 0.005);
+        assert_eq!(Rng::new(1, stream::EYE, 7).next_u64(), r2.next_u64());
+        assert_ne!(Rng::new(1, stream::EYE, 8).next_u64(), Rng::new(1, stream::EYE, 7).next_u64());
+    }
+
+    #[test]
+    fn cosine_hemisphere_has_mean_cosine_two_thirds() {
+        let n = vec3(0.3, -0.4, 0.866).normalize();
+        let mut r = Rng::new(2, 0, 0);
+        let k = 200_000;
+        let mean: f64 = (0..k).map(|_| cosine_hemisphere(n, r.f32x2()).dot(n) as f64).sum::<f64>() / k as f64;
+        assert!((mean - 2.0 / 3.0).abs() < 0.003, "{mean}");
+    }
+
+    #[test]
+    fn distribution_samples_in_proportion() {
+        let d = Distribution::new([1.0, 0.0, 3.0]);
+        let mut r = Rng::new(3, 0, 0);
+        let mut counts = [0; 3];
+        for _ in 0..40_000 {
+            counts[d.sample(r.f32()).0] += 1;
+        }
+        assert_eq!(counts[1], 0);
+        assert!((counts[2] as f64 / counts[0] as f64 - 3.0).abs() < 0.15);
+        assert_eq!(d.pdf(2), 0.75);
+    }
+}
