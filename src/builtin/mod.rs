@@ -2,7 +2,10 @@
 //! of Mitsuba 3's scene format (paper Fig. 3, lines 4–13, one iteration per
 //! call).
 
+pub mod bsdf;
 pub mod geometry;
 pub mod math;
+pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod world;

@@ -1,0 +1,328 @@
+//! The render-ready form of a [`Scene`]: primitives under a BVH, per-shape
+//! materials and shading normals, the camera model, and the emitters with
+//! their power (for choosing which light emits each photon).
+
+use super::geometry::{Bvh, Hit, Prim, Ray};
+use super::math::{Transform, Vec3, vec3};
+use super::sampling::{Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle};
+use super::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
+use std::f32::consts::PI;
+
+/// Per-shape data the integrator needs at a hit.
+pub struct ShapeInfo {
+    pub bsdf: Bsdf,
+    pub emission: Option<Rgb>,
+    pub flip: bool,
+    /// Vertex normals per triangle (smooth meshes only).
+    pub normals: Option<Vec<[Vec3; 3]>>,
+}
+
+/// A point on a surface.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfacePoint {
+    pub p: Vec3,
+    /// Unit geometric normal (flipped by `flip_normals`).
+    pub ng: Vec3,
+    /// Unit shading normal, on the same side as `ng`.
+    pub ns: Vec3,
+    pub shape: u32,
+}
+
+/// The pinhole camera of Mitsuba's `perspective` sensor.
+pub struct CameraModel {
+    origin: Vec3,
+    axes: [Vec3; 3],
+    tan_x: f32,
+    tan_y: f32,
+    near: f32,
+    pub width: usize,
+    pub height: usize,
+    pub spp: u32,
+}
+
+impl CameraModel {
+    pub fn new(c: &Camera) -> CameraModel {
+        let aspect = c.width as f64 / c.height as f64;
+        let t = (c.fov.to_radians() / 2.0).tan();
+        let axis = match c.fov_axis {
+            FovAxis::Smaller if aspect > 1.0 => FovAxis::Y,
+            FovAxis::Smaller => FovAxis::X,
+            FovAxis::Larger if aspect > 1.0 => FovAxis::X,
+            FovAxis::Larger => FovAxis::Y,
+            a => a,
+        };
+        let (tan_x, tan_y) = match axis {
+            FovAxis::X => (t, t / aspect),
+            FovAxis::Y => (t * aspect, t),
+            _ => {
+                let tx = t * aspect / (1.0 + aspect * aspect).sqrt();
+                (tx, tx / aspect)
+            }
+        };
+        let m: &Transform = &c.to_world;
+        CameraModel {
+            origin: m.point(Vec3::ZERO),
+            axes: [m.vector(vec3(1.0, 0.0, 0.0)), m.vector(vec3(0.0, 1.0, 0.0)), m.vector(vec3(0.0, 0.0, 1.0))],
+            tan_x: tan_x as f32,
+            tan_y: tan_y as f32,
+            near: c.near_clip,
+            width: c.width,
+            height: c.height,
+            spp: c.samples_per_pixel.max(1),
+        }
+    }
+
+    /// The primary ray through film position (`fx`, `fy`) in pixels from the
+    /// top-left corner. Image left is local +x and image top local +y.
+    pub fn ray(&self, fx: f32, fy: f32) -> Ray {
+        let lx = self.tan_x * (1.0 - 2.0 * fx / self.width as f32);
+        let ly = self.tan_y * (1.0 - 2.0 * fy / self.height as f32);
+        let d = self.axes[0] * lx + self.axes[1] * ly + self.axes[2];
+        let len = d.length();
+        // The ray starts on the near plane (local z = near_clip).
+        Ray { o: self.origin + d * (self.near / 1.0), d: d / len }
+    }
+
+    /// Width of one pixel at unit distance along the optical axis.
+    pub fn pixel_angle(&self) -> f32 {
+        2.0 * self.tan_x / self.width as f32
+    }
+}
+
+/// A light that emits photons.
+pub enum Emitter {
+    /// Triangles of an emitting mesh, chosen by area; emission is cosine
+    /// distributed on the normal side.
+    Mesh { tris: Vec<(Vec3, Vec3, Vec3, Vec3)>, dist: Distribution, radiance: Rgb, area: f32 },
+    Sphere { center: Vec3, radius: f32, inward: bool, radiance: Rgb },
+    Point { position: Vec3, intensity: Rgb },
+    Spot { origin: Vec3, axes: [Vec3; 3], intensity: Rgb, cos_cutoff: f32, cutoff: f32, beam: f32 },
+    Directional { direction: Vec3, irradiance: Rgb, center: Vec3, radius: f32 },
+}
+
+/// Mitsuba's spot falloff: 1 inside the beam width, then linear in angle to
+/// 0 at the cutoff angle.
+pub fn spot_falloff(cos_theta: f32, cutoff: f32, beam: f32) -> f32 {
+    let theta = cos_theta.clamp(-1.0, 1.0).acos();
+    if theta >= cutoff {
+        0.0
+    } else if theta <= beam {
+        1.0
+    } else {
+        (cutoff - theta) / (cutoff - beam)
+    }
+}
+
+impl Emitter {
+    /// Emitted power (W per channel).
+    pub fn power(&self) -> Rgb {
+        match self {
+            Emitter::Mesh { radiance, area, .. } => *radiance * (PI * area),
+            Emitter::Sphere { radius, radiance, .. } => *radiance * (PI * 4.0 * PI * radius * radius),
+            Emitter::Point { intensity, .. } => *intensity * (4.0 * PI),
+            Emitter::Spot { intensity, cutoff, beam, .. } => {
+                // 2π ∫ falloff(θ) sin θ dθ by the midpoint rule.
+                let n = 4096;
+                let h = cutoff / n as f32;
+                let solid: f32 = (0..n)
+                    .map(|k| {
+                        let th = (k as f32 + 0.5) * h;
+                        spot_falloff(th.cos(), *cutoff, *beam) * th.sin() * h
+                    })
+                    .sum::<f32>()
+                    * 2.0
+                    * PI;
+                *intensity * solid
+            }
+            Emitter::Directional { irradiance, radius, .. } => *irradiance * (PI * radius * radius),
+        }
+    }
+
+    /// Samples an emitted ray: origin (already offset), direction, and a
+    /// weight whose expectation is the emitter's power.
+    pub fn emit(&self, rng: &mut Rng) -> (Ray, Rgb, Vec3) {
+        match self {
+            Emitter::Mesh { tris, dist, radiance, area } => {
+                let (i, _) = dist.sample(rng.f32());
+                let (p0, e1, e2, n) = tris[i];
+                let (b1, b2) = uniform_triangle(rng.f32x2());
+                let p = p0 + e1 * b1 + e2 * b2;
+                let d = cosine_hemisphere(n, rng.f32x2());
+                (Ray { o: super::geometry::offset_origin(p, n, d), d }, *radiance * (PI * area), n)
+            }
+            Emitter::Sphere { center, radius, inward, radiance } => {
+                let s = uniform_sphere(rng.f32x2());
+                let n = if *inward { -s } else { s };
+                let p = *center + s * *radius;
+                let d = cosine_hemisphere(n, rng.f32x2());
+                (Ray { o: super::geometry::offset_origin(p, n, d), d }, *radiance * (PI * 4.0 * PI * radius * radius), n)
+            }
+            Emitter::Point { position, intensity } => {
+                let d = uniform_sphere(rng.f32x2());
+                (Ray { o: *position, d }, *intensity * (4.0 * PI), d)
+            }
+            Emitter::Spot { origin, axes, intensity, cos_cutoff, cutoff, beam } => {
+                let l = uniform_cone(*cos_cutoff, rng.f32x2());
+                let d = (axes[0] * l.x + axes[1] * l.y + axes[2] * l.z).normalize();
+                let pdf = 1.0 / (2.0 * PI * (1.0 - cos_cutoff));
+                (Ray { o: *origin, d }, *intensity * (spot_falloff(l.z, *cutoff, *beam) / pdf), d)
+            }
+            Emitter::Directional { direction, irradiance, center, radius } => {
+                let (s, t) = direction.basis();
+                let (u, v) = rng.f32x2();
+                let (r, phi) = (u.sqrt() * radius, 2.0 * PI * v);
+                let o = *center - *direction * (2.0 * radius) + s * (r * phi.cos()) + t * (r * phi.sin());
+                (Ray { o, d: *direction }, *irradiance * (PI * radius * radius), *direction)
+            }
+        }
+    }
+
+    /// The largest weight `emit` can return (bounds the photon flux).
+    pub fn max_weight(&self) -> f32 {
+        match self {
+            Emitter::Spot { intensity, cos_cutoff, .. } => intensity.max_elem() * 2.0 * PI * (1.0 - cos_cutoff),
+            e => e.power().max_elem(),
+        }
+    }
+}
+
+/// Everything the integrator needs, ready to trace.
+pub struct World {
+    pub bvh: Bvh,
+    pub shapes: Vec<ShapeInfo>,
+    pub camera: CameraModel,
+    pub emitters: Vec<Emitter>,
+    /// Chooses the emitting light in proportion to its mean power.
+    pub light_dist: Distribution,
+    pub limits: PathLimits,
+    /// Centre and radius of the scene's bounding sphere.
+    pub bounds: (Vec3, f32),
+    /// Total area of surfaces that can hold visible points (non-delta).
+    pub diffuse_area: f64,
+}
+
+fn tri_area(e1: Vec3, e2: Vec3) -> f32 {
+    0.5 * e1.cross(e2).length()
+}
+
+impl World {
+    pub fn new(scene: &Scene) -> Result<World, String> {
+        let mut prims = Vec::new();
+        let mut shapes = Vec::new();
+        let mut emitters = Vec::new();
+        let mut diffuse_area = 0.0f64;
+        for (si, s) in scene.shapes.iter().enumerate() {
+            let shape = si as u32;
+            let is_diffuse = matches!(s.bsdf.kind, BsdfKind::Diffuse { .. });
+            let mut normals = None;
+            match &s.geometry {
+                Geometry::Mesh(m) => {
+                    let mut tris = Vec::new();
+                    for (k, t) in m.triangles.iter().enumerate() {
+                        let [a, b, c] = t.map(|i| m.positions[i as usize]);
+                        let (e1, e2) = (b - a, c - a);
+                        prims.push(Prim::Triangle { p0: a, e1, e2, shape, index: k as u32 });
+                        let area = tri_area(e1, e2);
+                        if is_diffuse {
+                            diffuse_area += area as f64;
+                        }
+                        let mut n = e1.cross(e2).normalize();
+                        if s.flip_normals {
+                            n = -n;
+                        }
+                        tris.push((a, e1, e2, n));
+                    }
+                    if let Some(ns) = &m.normals {
+                        normals = Some(m.triangles.iter().map(|t| t.map(|i| ns[i as usize].normalize())).collect());
+                    }
+                    if let Some(l) = s.emission {
+                        let dist = Distribution::new(tris.iter().map(|t| tri_area(t.1, t.2) as f64));
+                        let area = dist.total() as f32;
+                        emitters.push(Emitter::Mesh { tris, dist, radiance: l, area });
+                    }
+                }
+                Geometry::Sphere { center, radius } => {
+                    prims.push(Prim::Sphere { center: *center, radius: *radius, shape });
+                    if is_diffuse {
+                        diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);
+                    }
+                    if let Some(l) = s.emission {
+                        emitters.push(Emitter::Sphere { center: *center, radius: *radius, inward: s.flip_normals, radiance: l });
+                    }
+                }
+            }
+            shapes.push(ShapeInfo { bsdf: s.bsdf.clone(), emission: s.emission, flip: s.flip_normals, normals });
+        }
+        let bvh = Bvh::build(prims);
+        let (lo, hi) = bvh.bounds();
+        let center = (lo + hi) * 0.5;
+        let radius = ((hi - lo).length() * 0.5).max(1e-6);
+        for l in &scene.lights {
+            emitters.push(match l {
+                Light::Point { position, intensity } => Emitter::Point { position: *position, intensity: *intensity },
+                Light::Spot { to_world, intensity, cutoff_angle, beam_width } => {
+                    let axes = [vec3(1.0, 0.0, 0.0), vec3(0.0, 1.0, 0.0), vec3(0.0, 0.0, 1.0)].map(|a| to_world.vector(a).normalize());
+                    Emitter::Spot {
+                        origin: to_world.point(Vec3::ZERO),
+                        axes,
+                        intensity: *intensity,
+                        cos_cutoff: cutoff_angle.cos(),
+                        cutoff: *cutoff_angle,
+                        beam: beam_width.min(*cutoff_angle),
+                    }
+                }
+                Light::Directional { direction, irradiance } => {
+                    Emitter::Directional { direction: direction.normalize(), irradiance: *irradiance, center, radius }
+                }
+            });
+        }
+        let light_dist = Distribution::new(emitters.iter().map(|e| e.power().mean() as f64));
+        if emitters.is_empty() || light_dist.total() <= 0.0 {
+            return Err("the scene has no light that emits any power".into());
+        }
+        Ok(World {
+            bvh,
+            shapes,
+            camera: CameraModel::new(&scene.camera),
+            emitters,
+            light_dist,
+            limits: scene.limits,
+            bounds: (center, radius),
+            diffuse_area,
+        })
+    }
+
+    /// The surface point of `hit` on `ray`.
+    #[inline]
+    pub fn surface(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
+        let prim = &self.bvh.prims[hit.prim as usize];
+        let shape = prim.shape();
+        let info = &self.shapes[shape as usize];
+        let (p, mut ng, mut ns) = match *prim {
+            Prim::Triangle { p0, e1, e2, index, .. } => {
+                let p = p0 + e1 * hit.b1 + e2 * hit.b2;
+                let ng = e1.cross(e2).normalize();
+                let ns = match &info.normals {
+                    Some(n) => {
+                        let [a, b, c] = n[index as usize];
+                        let s = (a * (1.0 - hit.b1 - hit.b2) + b * hit.b1 + c * hit.b2).normalize();
+                        if s.dot(ng) < 0.0 { -s } else { s }
+                    }
+                    None => ng,
+                };
+                (p, ng, ns)
+            }
+            Prim::Sphere { center, radius, .. } => {
+                let q = ray.o + ray.d * hit.t;
+                let n = (q - center).normalize();
+                // Re-project onto the sphere to remove the quadratic's rounding error.
+                (center + n * radius, n, n)
+            }
+        };
+        if info.flip {
+            ng = -ng;
+            ns = -ns;
+        }
+        SurfacePoint { p, ng, ns, shape }
+    }
+}
