@@ -107,7 +107,7 @@ fn main() {
         },
     );
     cfg.radius = Some(0.1);
-    cfg.photons = 1;
+    cfg.photons = Some(1);
     cfg.size = Some((W, H));
     cfg.jobs = Some(1);
     cfg.stop = Stop::Iterations(n);

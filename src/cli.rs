@@ -86,9 +86,10 @@ pub struct RenderArgs {
     /// Reference radius for volume photons (Eq. 20) [default: --radius].
     #[arg(long, allow_negative_numbers = true)]
     pub radius3: Option<f64>,
-    /// Photons emitted per iteration.
-    #[arg(long, short = 'm', default_value_t = 100_000)]
-    pub photons: u64,
+    /// Photons emitted per iteration [default: 1000000 for the built-in
+    /// renderer, 100000 for the others].
+    #[arg(long, short = 'm')]
+    pub photons: Option<u64>,
     /// Master seed; iteration i uses SplitMix64(seed, i).
     #[arg(long, short = 's', default_value_t = 0)]
     pub seed: u64,

@@ -30,7 +30,7 @@ fn config(dir: &Path, n: u64) -> RenderConfig {
         },
     );
     cfg.radius = Some(0.5);
-    cfg.photons = 1000;
+    cfg.photons = Some(1000);
     cfg.seed = 42;
     cfg.jobs = Some(1);
     cfg.stop = Stop::Iterations(n);
@@ -372,7 +372,7 @@ fn resume_with_a_different_parameter_is_refused_by_name() {
             Box::new(|c: &mut RenderConfig| c.radius = Some(0.25)),
         ),
         ("seed", Box::new(|c: &mut RenderConfig| c.seed = 1)),
-        ("photons", Box::new(|c: &mut RenderConfig| c.photons = 7)),
+        ("photons", Box::new(|c: &mut RenderConfig| c.photons = Some(7))),
         (
             "kernel",
             Box::new(|c: &mut RenderConfig| c.kernel = Kernel::Gaussian),

@@ -67,6 +67,15 @@ pub trait Backend: Send + Sync {
     fn preflight(&self) -> Result<(), BackendError>;
     /// Iterations in flight at once when the user does not say (`--jobs`).
     fn default_jobs(&self) -> usize;
+    /// Photons per iteration when the user does not say (`--photons`).
+    fn default_photons(&self) -> u64 {
+        100_000
+    }
+    /// A reference radius r1 for `photons` photons per iteration when the
+    /// user gives none (`--radius`), if the backend can choose one.
+    fn default_radius(&self, _photons: u64) -> Option<f64> {
+        None
+    }
     /// Renders one iteration. Long-running backends poll `ctl.is_cancelled()`
     /// or register their child process with `ctl` so that it can be stopped.
     fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError>;

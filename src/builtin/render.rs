@@ -41,13 +41,40 @@ pub struct IterationParams<'a> {
     pub cancelled: &'a (dyn Fn() -> bool + Sync),
 }
 
-/// What an iteration did (for benchmarks).
+/// What an iteration did, and the wall and CPU time of its phases (for
+/// benchmarks).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Stats {
     pub eye_samples: u64,
     pub visible_points: u64,
     pub photon_paths: u64,
     pub photon_deposits: u64,
+    pub eye_seconds: f64,
+    pub eye_cpu_seconds: f64,
+    pub photon_seconds: f64,
+    pub photon_cpu_seconds: f64,
+}
+
+/// CPU time of the whole process so far, in seconds.
+pub fn process_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts);
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// Wall and CPU seconds since a starting point.
+struct Timer(std::time::Instant, f64);
+
+impl Timer {
+    fn start() -> Timer {
+        Timer(std::time::Instant::now(), process_cpu_seconds())
+    }
+    fn stop(&self) -> (f64, f64) {
+        (self.0.elapsed().as_secs_f64(), process_cpu_seconds() - self.1)
+    }
 }
 
 /// The iteration was cancelled.
@@ -295,6 +322,7 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     let inv_spp = 1.0 / spp as f32;
 
     // 1. Eye pass, row by row; rows are concatenated in order.
+    let eye_timer = Timer::start();
     let rows: Vec<(Vec<VisiblePoint>, Vec<Rgb>)> = (0..h)
         .into_par_iter()
         .map(|y| {
@@ -323,12 +351,20 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
         }
         vps.extend(row_vps);
     }
-    let mut stats = Stats { eye_samples: (w * h) as u64 * spp as u64, visible_points: vps.len() as u64, ..Stats::default() };
+    let (eye_seconds, eye_cpu_seconds) = eye_timer.stop();
+    let mut stats = Stats {
+        eye_samples: (w * h) as u64 * spp as u64,
+        visible_points: vps.len() as u64,
+        eye_seconds,
+        eye_cpu_seconds,
+        ..Stats::default()
+    };
     if vps.is_empty() || it.photons == 0 {
         return Ok((image, stats));
     }
 
     // 2. Grid over the visible points.
+    let photon_timer = Timer::start();
     let radius = it.radius as f32;
     let support = (it.kernel.support() * it.radius) as f32;
     let grid = Grid::build(&vps, support);
@@ -395,6 +431,7 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     })?;
     stats.photon_paths = it.photons;
     stats.photon_deposits = deposits.into_inner();
+    (stats.photon_seconds, stats.photon_cpu_seconds) = photon_timer.stop();
 
     // 4. Resolve: L = weight · Σ k Φ.
     let unit = 1.0 / inv_unit;

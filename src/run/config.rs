@@ -75,7 +75,8 @@ pub struct RenderConfig {
     pub radius: Option<f64>,
     /// Reference radius r1 in volumes; defaults to `radius`.
     pub radius3: Option<f64>,
-    pub photons: u64,
+    /// Photons per iteration; `None` = the backend's default.
+    pub photons: Option<u64>,
     pub seed: u64,
     pub kernel: Kernel,
     pub defines: Vec<(String, String)>,
@@ -99,7 +100,7 @@ pub struct RenderConfig {
 
 impl RenderConfig {
     /// A configuration with the CLI's defaults: 20 iterations, α = 0.7,
-    /// seed 0, 100000 photons, box kernel, output `ppm-drive.exr`, no
+    /// seed 0, the backend's photon count, box kernel, output `ppm-drive.exr`, no
     /// checkpoint. The reference radius is left to the backend.
     pub fn new(scene: PathBuf, backend: BackendChoice) -> Self {
         RenderConfig {
@@ -108,7 +109,7 @@ impl RenderConfig {
             alpha: 0.7,
             radius: None,
             radius3: None,
-            photons: 100_000,
+            photons: None,
             seed: 0,
             kernel: Kernel::Box,
             defines: vec![],
@@ -209,7 +210,7 @@ impl RenderConfig {
         if let Some(r) = self.radius3 {
             check_radius("--radius3", r)?;
         }
-        if self.photons == 0 {
+        if self.photons == Some(0) {
             return Err(input("--photons must be at least 1"));
         }
         if self.jobs == Some(0) {

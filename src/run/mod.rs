@@ -136,7 +136,7 @@ pub fn check_image(img: &Image, expected: Option<(usize, usize)>) -> Result<u64,
 }
 
 /// The identity of the run `cfg` describes with `backend` and radius `r1`.
-fn identity(cfg: &RenderConfig, backend: &dyn Backend, r1: f64) -> Result<RunIdentity, DriveError> {
+fn identity(cfg: &RenderConfig, backend: &dyn Backend, r1: f64, photons: u64) -> Result<RunIdentity, DriveError> {
     let bytes = std::fs::read(&cfg.scene)
         .map_err(|e| input(format!("cannot read scene {}: {e}", cfg.scene.display())))?;
     Ok(RunIdentity {
@@ -148,7 +148,7 @@ fn identity(cfg: &RenderConfig, backend: &dyn Backend, r1: f64) -> Result<RunIde
         radius: r1,
         radius3: cfg.radius3.unwrap_or(r1),
         seed: cfg.seed,
-        photons: cfg.photons,
+        photons,
         kernel: cfg.kernel,
         defines: cfg.defines.clone(),
     })
@@ -184,13 +184,23 @@ pub fn render(
 ) -> Result<Outcome, DriveError> {
     cfg.validate()?;
     backend.preflight().map_err(|e| input(e.to_string()))?;
-    let r1 = cfg.radius.ok_or_else(|| {
-        input(format!(
-            "--radius is required with --backend {} (give the reference radius r1 in scene units)",
-            backend.name()
-        ))
-    })?;
-    let id = identity(cfg, backend, r1)?;
+    let photons = cfg.photons.unwrap_or_else(|| backend.default_photons());
+    let r1 = match cfg.radius {
+        Some(r) => r,
+        None => {
+            let r = backend.default_radius(photons).ok_or_else(|| {
+                input(format!(
+                    "--radius is required with --backend {} (give the reference radius r1 in scene units)",
+                    backend.name()
+                ))
+            })?;
+            if !cfg.quiet {
+                eprintln!("using the {} backend's default reference radius r1 = {r:.6} (set it with --radius)", backend.name());
+            }
+            r
+        }
+    };
+    let id = identity(cfg, backend, r1, photons)?;
     let (lo, hi) = cfg.index_range();
     let run_length = match cfg.stop {
         Stop::Iterations(n) => Some(n),

@@ -1,0 +1,48 @@
+//! Speed of the built-in photon mapper (`cargo bench --bench builtin`):
+//! photon paths traced per CPU-second, eye samples per second and time per
+//! iteration for the examples at 512x512 and 1M photons per iteration.
+//! Prints figures; never fails on time.
+
+use ppm_drive::backend::builtin::BuiltinBackend;
+use ppm_drive::builtin::render::{IterationParams, process_cpu_seconds, render};
+use ppm_drive::kernel::Kernel;
+use ppm_drive::schedule::{Dim, radius};
+use ppm_drive::seed::iteration_seed;
+use std::path::Path;
+use std::time::Instant;
+
+fn main() {
+    let photons = 1_000_000;
+    let threads = rayon::current_num_threads();
+    println!("built-in renderer, 512x512, 1 spp, {photons} photons per iteration, {threads} threads");
+    for name in ["cornell-caustic", "light-fixture"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name).join("scene.xml");
+        let backend = BuiltinBackend::load(&path, &[("spp".into(), "1".into())], Some((512, 512))).unwrap();
+        let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
+        let (mut wall, mut cpu, mut ph_cpu, mut ph_wall, mut eye_wall, mut eye, mut deposits) = (0.0, 0.0, 0.0, 0.0, 0.0, 0u64, 0u64);
+        let n = 4;
+        for i in 1..=n {
+            let p = IterationParams {
+                radius: radius(r1, i, 0.7, Dim::Surface),
+                seed: iteration_seed(0, i),
+                photons,
+                kernel: Kernel::Box,
+                cancelled: &|| false,
+            };
+            let (t, c) = (Instant::now(), process_cpu_seconds());
+            let (_, s) = render(backend.world(), &p).unwrap();
+            wall += t.elapsed().as_secs_f64();
+            cpu += process_cpu_seconds() - c;
+            ph_cpu += s.photon_cpu_seconds;
+            ph_wall += s.photon_seconds;
+            eye_wall += s.eye_seconds;
+            eye += s.eye_samples;
+            deposits += s.photon_deposits;
+        }
+        let nf = n as f64;
+        println!("{name} (r1 = {r1:.4}):");
+        println!("  time per iteration           {:8.3} s wall, {:.3} s CPU", wall / nf, cpu / nf);
+        println!("  photon paths per CPU-second  {:8.0}   ({:.0} per wall-second; incl. splatting, {:.1} deposits/photon)", nf * photons as f64 / ph_cpu, nf * photons as f64 / ph_wall, deposits as f64 / (nf * photons as f64));
+        println!("  eye samples per second       {:8.0}   (wall)", eye as f64 / eye_wall);
+    }
+}

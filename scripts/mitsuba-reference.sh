@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Runs scripts/mitsuba_reference.py (Mitsuba 3 `path` reference renders) in the
+# venv that scripts/install-deps.sh creates at <repo>/.venv-mitsuba, with
+# Dr.Jit pointed at Debian's libLLVM 19 so that the llvm_ad_rgb variant works.
+# See the top of mitsuba_reference.py for the commands and options.
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+py="$repo/.venv-mitsuba/bin/python"
+if [ ! -x "$py" ]; then
+    echo "mitsuba-reference: $repo/.venv-mitsuba is missing; run scripts/install-deps.sh" >&2
+    exit 2
+fi
+if [ -z "${DRJIT_LIBLLVM_PATH:-}" ]; then
+    for so in /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 /usr/lib/x86_64-linux-gnu/libLLVM-19.so \
+              /usr/lib/llvm-19/lib/libLLVM.so.1 /usr/lib/llvm-19/lib/libLLVM-19.so; do
+        if [ -e "$so" ]; then export DRJIT_LIBLLVM_PATH="$so"; break; fi
+    done
+fi
+exec "$py" "$repo/scripts/mitsuba_reference.py" "$@"

@@ -1,0 +1,85 @@
+//! `--backend builtin`: the built-in photon mapper (`crate::builtin`) behind
+//! the backend interface. The scene is loaded and prepared once; each call
+//! renders one iteration in-process, parallel inside (so one job at a time).
+
+use super::{Backend, BackendError, Control, IterationSpec};
+use crate::builtin::render::{IterationParams, render};
+use crate::builtin::scene::Scene;
+use crate::builtin::world::World;
+use crate::builtin::xml::load_scene;
+use crate::image::Image;
+use std::path::Path;
+
+pub struct BuiltinBackend {
+    world: World,
+}
+
+/// Photons expected inside one gather disc on a uniformly lit surface at the
+/// default radius (the density-estimation rule r1 = sqrt(K A / (π M))).
+const PHOTONS_PER_GATHER: f64 = 40.0;
+
+impl BuiltinBackend {
+    /// Loads a Mitsuba 3 XML scene with `-D` parameters; `size` overrides
+    /// the film's width and height.
+    pub fn load(path: &Path, defines: &[(String, String)], size: Option<(usize, usize)>) -> Result<Self, String> {
+        let scene = load_scene(path, defines).map_err(|e| e.to_string())?;
+        for w in &scene.warnings {
+            eprintln!("warning: {w}");
+        }
+        Self::from_scene(scene, size)
+    }
+
+    pub fn from_scene(mut scene: Scene, size: Option<(usize, usize)>) -> Result<Self, String> {
+        if let Some((w, h)) = size {
+            scene.camera.width = w;
+            scene.camera.height = h;
+        }
+        Ok(BuiltinBackend { world: World::new(&scene)? })
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+}
+
+impl Backend for BuiltinBackend {
+    fn name(&self) -> &'static str {
+        "builtin"
+    }
+
+    fn identity(&self) -> String {
+        format!("ppm-drive builtin {}", env!("CARGO_PKG_VERSION"))
+    }
+
+    fn preflight(&self) -> Result<(), BackendError> {
+        Ok(())
+    }
+
+    fn default_jobs(&self) -> usize {
+        1
+    }
+
+    fn default_photons(&self) -> u64 {
+        1_000_000
+    }
+
+    /// `r1 = sqrt(K A / (π M))`: about K = 40 photons per gather disc if the
+    /// M photons spread evenly over the scene's diffuse area A; kept between
+    /// one pixel footprint (at the distance the image centre sees) and 5 % of
+    /// the scene's bounding radius.
+    fn default_radius(&self, photons: u64) -> Option<f64> {
+        let w = &self.world;
+        let r = (PHOTONS_PER_GATHER * w.diffuse_area.max(1e-12) / (std::f64::consts::PI * photons as f64)).sqrt();
+        let cam = &w.camera;
+        let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0);
+        let footprint = w.bvh.intersect(&centre, f32::INFINITY).map_or(0.0, |h| (h.t * cam.pixel_angle()) as f64);
+        let upper = 0.05 * w.bounds.1 as f64;
+        Some(r.min(upper).max(footprint.min(upper)))
+    }
+
+    fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
+        let cancelled = || ctl.is_cancelled();
+        let params = IterationParams { radius: spec.radius, seed: spec.seed, photons: spec.photons, kernel: spec.kernel, cancelled: &cancelled };
+        render(&self.world, &params).map(|(img, _)| img).map_err(|_| BackendError::Cancelled)
+    }
+}
