@@ -4,3 +4,4 @@
 
 pub mod math;
 pub mod scene;
+pub mod mesh;
