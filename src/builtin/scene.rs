@@ -65,8 +65,10 @@ pub struct Bsdf {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {
     pub positions: Vec<Vec3>,
-    /// Per-vertex shading normals (same length as `positions`), or `None` for
-    /// flat shading (`face_normals="true"`, or no normals in the file).
+    /// Per-vertex shading normals (same length as `positions`, unit), or
+    /// `None` for flat shading (`face_normals="true"`, and the built-in
+    /// rectangle, cube and disk). A mesh file without normals gets Mitsuba's
+    /// computed (angle-weighted) vertex normals, as in Mitsuba.
     pub normals: Option<Vec<Vec3>>,
     /// Counter-clockwise triangles: the geometric normal is
     /// `(p1 − p0) × (p2 − p0)`, flipped if `flip_normals`.
