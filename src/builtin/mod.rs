@@ -5,7 +5,9 @@
 pub mod bsdf;
 pub mod geometry;
 pub mod math;
+pub mod mesh;
 pub mod render;
 pub mod sampling;
 pub mod scene;
 pub mod world;
+pub mod xml;
