@@ -12,15 +12,18 @@ use std::path::Path;
 use std::time::Instant;
 
 fn main() {
-    let photons = 1_000_000;
+    // PPM_BENCH_PHOTONS / PPM_BENCH_RES / PPM_BENCH_ITERATIONS shrink the run (e.g. under callgrind).
+    let env = |k: &str, d: u64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+    let photons = env("PPM_BENCH_PHOTONS", 1_000_000);
+    let res = env("PPM_BENCH_RES", 512) as usize;
     let threads = rayon::current_num_threads();
-    println!("built-in renderer, 512x512, 1 spp, {photons} photons per iteration, {threads} threads");
+    println!("built-in renderer, {res}x{res}, 1 spp, {photons} photons per iteration, {threads} threads");
     for name in ["cornell-caustic", "light-fixture"] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name).join("scene.xml");
-        let backend = BuiltinBackend::load(&path, &[("spp".into(), "1".into())], Some((512, 512))).unwrap();
+        let backend = BuiltinBackend::load(&path, &[("spp".into(), "1".into())], Some((res, res))).unwrap();
         let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
         let (mut wall, mut cpu, mut ph_cpu, mut ph_wall, mut eye_wall, mut eye, mut deposits) = (0.0, 0.0, 0.0, 0.0, 0.0, 0u64, 0u64);
-        let n = 4;
+        let n = env("PPM_BENCH_ITERATIONS", 4);
         for i in 1..=n {
             let p = IterationParams {
                 radius: radius(r1, i, 0.7, Dim::Surface),

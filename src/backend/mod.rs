@@ -6,11 +6,12 @@
 //! image. It knows nothing of the schedule, averaging or other iterations:
 //! that is what makes the iterations independent (Sec. 4.3).
 
+pub mod builtin;
 pub mod command;
 
 use crate::image::Image;
 use crate::kernel::Kernel;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -161,13 +162,17 @@ impl BackendChoice {
         }
     }
 
-    /// Builds the backend, or says why it cannot be used.
-    pub fn create(&self) -> Result<Box<dyn Backend>, String> {
+    /// Builds the backend for `scene` (with `-D` parameters and an optional
+    /// forced image size), or says why it cannot be used.
+    pub fn create(
+        &self,
+        scene: &Path,
+        defines: &[(String, String)],
+        size: Option<(usize, usize)>,
+    ) -> Result<Box<dyn Backend>, String> {
         match self {
-            BackendChoice::Command { template } => {
-                Ok(Box::new(command::CommandBackend::new(template)?))
-            }
-            BackendChoice::Builtin => Err(not_yet("builtin", "issue #3")),
+            BackendChoice::Command { template } => Ok(Box::new(command::CommandBackend::new(template)?)),
+            BackendChoice::Builtin => Ok(Box::new(builtin::BuiltinBackend::load(scene, defines, size)?)),
             BackendChoice::Povray => Err(not_yet("povray", "issue #4")),
             BackendChoice::Mitsuba => Err(not_yet("mitsuba", "a later issue")),
         }

@@ -110,7 +110,10 @@ pub struct Bvh {
 }
 
 const BINS: usize = 12;
-const LEAF: usize = 4;
+/// Nodes with this many primitives or fewer always become leaves.
+const LEAF: usize = 2;
+/// Cost of visiting a node relative to one primitive test (SAH).
+const TRAVERSAL_COST: f32 = 0.3;
 
 fn area(min: Vec3, max: Vec3) -> f32 {
     let d = (max - min).max(Vec3::ZERO);
@@ -181,8 +184,10 @@ impl Bvh {
                 best = (cost, s);
             }
         }
-        let leaf_cost = area(bmin, bmax) * order.len() as f32;
-        if best.0 == f32::INFINITY || (order.len() <= 2 * LEAF && best.0 >= leaf_cost) {
+        // SAH: split if traversal plus the expected tests beat testing all here.
+        let leaf_cost = order.len() as f32;
+        let split_cost = TRAVERSAL_COST + best.0 / area(bmin, bmax).max(f32::MIN_POSITIVE);
+        if best.0 == f32::INFINITY || (order.len() <= 8 && split_cost >= leaf_cost) {
             return make_leaf(nodes);
         }
         // Partition (stable, for a build that does not depend on anything but the input).
@@ -212,14 +217,14 @@ impl Bvh {
         let inv = vec3(1.0 / ray.d.x, 1.0 / ray.d.y, 1.0 / ray.d.z);
         let mut best: Option<Hit> = None;
         let mut tbest = tmax;
-        let mut stack = [0u32; 64];
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let node = &self.nodes[stack[sp] as usize];
-            if slab(node, ray.o, inv) >= tbest {
-                continue;
-            }
+        // Nodes to visit with the distance at which the ray enters them.
+        let mut stack = [(0u32, 0.0f32); 64];
+        let mut sp = 0;
+        let mut node = &self.nodes[0];
+        if slab(node, ray.o, inv) == f32::INFINITY {
+            return None;
+        }
+        loop {
             if node.count > 0 {
                 for k in node.first..node.first + node.count {
                     if let Some((t, b1, b2)) = self.prims[k as usize].intersect(ray, tbest) {
@@ -228,21 +233,31 @@ impl Bvh {
                     }
                 }
             } else {
-                // Visit the nearer child first.
                 let (a, b) = (node.first, node.first + 1);
                 let (da, db) = (slab(&self.nodes[a as usize], ray.o, inv), slab(&self.nodes[b as usize], ray.o, inv));
                 let (near, far, dnear, dfar) = if da <= db { (a, b, da, db) } else { (b, a, db, da) };
-                if dfar < tbest {
-                    stack[sp] = far;
-                    sp += 1;
-                }
                 if dnear < tbest {
-                    stack[sp] = near;
-                    sp += 1;
+                    if dfar < tbest {
+                        stack[sp] = (far, dfar);
+                        sp += 1;
+                    }
+                    node = &self.nodes[near as usize];
+                    continue;
+                }
+            }
+            // Pop the next node the ray still reaches before the best hit.
+            loop {
+                if sp == 0 {
+                    return best;
+                }
+                sp -= 1;
+                let (n, d) = stack[sp];
+                if d < tbest {
+                    node = &self.nodes[n as usize];
+                    break;
                 }
             }
         }
-        best
     }
 }
 

@@ -20,7 +20,7 @@
 
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
 use super::geometry::{Ray, offset_origin};
-use super::math::{Vec3, vec3};
+use super::math::Vec3;
 use super::sampling::{Rng, cosine_hemisphere, stream};
 use super::scene::{BsdfKind, Rgb};
 use super::world::{SurfacePoint, World};
@@ -209,98 +209,135 @@ fn trace_eye(world: &World, mut ray: Ray, mut weight: Rgb, pixel: u32, rng: &mut
     emitted
 }
 
-/// Visible points in a hashed uniform grid, stored in bucket order.
+/// A visible point as the photon pass sees it, in bucket order.
+#[derive(Clone, Copy)]
+struct Entry {
+    p: Vec3,
+    n: Vec3,
+    depth: u32,
+    /// Index of the visible point.
+    vp: u32,
+}
+
+/// Visible points in a uniform grid with cells the size of the kernel
+/// support, sorted by cell; an open-addressing table maps each occupied
+/// cell (by its full coordinates, so distinct cells never share an entry) to
+/// its run of entries.
 struct Grid {
     origin: Vec3,
     inv_cell: f32,
-    mask: u32,
-    /// `starts[b]..starts[b+1]` are the entries of bucket `b`.
-    starts: Vec<u32>,
-    pos: Vec<Vec3>,
-    normal: Vec<Vec3>,
-    depth: Vec<u32>,
-    /// Index of the visible point of each entry.
-    vp: Vec<u32>,
+    /// Occupied cells: key, first entry, end of entries. `u64::MAX` = empty.
+    table: Vec<(u64, u32, u32)>,
+    mask: usize,
+    entries: Vec<Entry>,
     lo: Vec3,
     hi: Vec3,
 }
 
+/// Packs cell coordinates (each below 2^21 after offsetting) into a key.
 #[inline]
-fn hash_cell(x: i32, y: i32, z: i32) -> u32 {
-    (x as u32).wrapping_mul(73_856_093) ^ (y as u32).wrapping_mul(19_349_663) ^ (z as u32).wrapping_mul(83_492_791)
+fn cell_key(x: i32, y: i32, z: i32) -> u64 {
+    ((x as u64 & 0x1F_FFFF) << 42) | ((y as u64 & 0x1F_FFFF) << 21) | (z as u64 & 0x1F_FFFF)
 }
+
+#[inline]
+fn slot_of(key: u64, mask: usize) -> usize {
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & mask
+}
+
+/// Cosine between a visible point's normal and a photon's surface normal
+/// above which the photon counts: it must hit the same side of a surface of
+/// nearly the same orientation (no light through thin walls or around
+/// corners).
+const NORMAL_AGREEMENT: f32 = 0.8;
+
+/// A visible point counts only within this fraction of the support from the
+/// plane tangent to the photon's surface (a curved surface of curvature
+/// radius ρ stays inside while the support is below 1.2 ρ; parallel surfaces
+/// closer than the support, such as the two faces of a thin panel, do not
+/// share photons).
+const PLANE_TOLERANCE: f32 = 0.6;
 
 impl Grid {
     fn build(vps: &[VisiblePoint], support: f32) -> Grid {
-        let cell = 2.0 * support;
         let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         for v in vps {
             lo = lo.min(v.p);
             hi = hi.max(v.p);
         }
-        let buckets = (2 * vps.len()).next_power_of_two().max(2);
-        let mask = buckets as u32 - 1;
+        // Cells of the support's size, enlarged if the scene would need more
+        // than 2^20 per axis (keys hold 21 bits per axis, with room for the
+        // neighbours outside the bounds).
+        let cell = support.max((hi - lo).max_elem() / (1 << 20) as f32);
         let inv_cell = 1.0 / cell;
-        let key = |p: Vec3| {
-            let c = (p - lo) * inv_cell;
-            hash_cell(c.x.floor() as i32, c.y.floor() as i32, c.z.floor() as i32) & mask
+        let origin = lo - Vec3::splat(cell);
+        let key_of = |p: Vec3| {
+            let c = (p - origin) * inv_cell;
+            cell_key(c.x as i32, c.y as i32, c.z as i32)
         };
-        let keys: Vec<u32> = vps.iter().map(|v| key(v.p)).collect();
-        let mut starts = vec![0u32; buckets + 1];
-        for &k in &keys {
-            starts[k as usize + 1] += 1;
+        let mut keyed: Vec<(u64, u32)> = vps.iter().enumerate().map(|(i, v)| (key_of(v.p), i as u32)).collect();
+        keyed.sort_unstable();
+        let entries: Vec<Entry> = keyed
+            .iter()
+            .map(|&(_, i)| {
+                let v = &vps[i as usize];
+                Entry { p: v.p, n: v.n, depth: v.depth, vp: i }
+            })
+            .collect();
+        let cells = keyed.chunk_by(|a, b| a.0 == b.0).count();
+        let size = (2 * cells).next_power_of_two().max(2);
+        let mask = size - 1;
+        let mut table = vec![(u64::MAX, 0u32, 0u32); size];
+        let mut start = 0usize;
+        for run in keyed.chunk_by(|a, b| a.0 == b.0) {
+            let key = run[0].0;
+            let mut slot = slot_of(key, mask);
+            while table[slot].0 != u64::MAX {
+                slot = (slot + 1) & mask;
+            }
+            table[slot] = (key, start as u32, (start + run.len()) as u32);
+            start += run.len();
         }
-        for b in 0..buckets {
-            starts[b + 1] += starts[b];
-        }
-        let mut fill = starts.clone();
-        let mut order = vec![0u32; vps.len()];
-        for (i, &k) in keys.iter().enumerate() {
-            order[fill[k as usize] as usize] = i as u32;
-            fill[k as usize] += 1;
-        }
-        Grid {
-            origin: lo,
-            inv_cell,
-            mask,
-            starts,
-            pos: order.iter().map(|&i| vps[i as usize].p).collect(),
-            normal: order.iter().map(|&i| vps[i as usize].n).collect(),
-            depth: order.iter().map(|&i| vps[i as usize].depth).collect(),
-            vp: order,
-            lo: lo - Vec3::splat(support),
-            hi: hi + Vec3::splat(support),
+        Grid { origin, inv_cell, table, mask, entries, lo: lo - Vec3::splat(support), hi: hi + Vec3::splat(support) }
+    }
+
+    #[inline]
+    fn cell_entries(&self, x: i32, y: i32, z: i32) -> &[Entry] {
+        let key = cell_key(x, y, z);
+        let mut slot = slot_of(key, self.mask);
+        loop {
+            let (k, s, e) = self.table[slot];
+            if k == key {
+                return &self.entries[s as usize..e as usize];
+            }
+            if k == u64::MAX {
+                return &[];
+            }
+            slot = (slot + 1) & self.mask;
         }
     }
 
-    /// Calls `f(entry, d²)` for every visible point within `support` of `p`.
+    /// Calls `f(entry, d²)` for every visible point within `support` of `p`
+    /// that lies on a surface like the photon's: normal within
+    /// `NORMAL_AGREEMENT` of `n` (same side) and within
+    /// `PLANE_TOLERANCE · support` of the plane through `p` normal to `n`.
     #[inline]
-    fn for_each_near(&self, p: Vec3, support: f32, mut f: impl FnMut(usize, f32)) {
+    fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(&Entry, f32)) {
         if p.x < self.lo.x || p.y < self.lo.y || p.z < self.lo.z || p.x > self.hi.x || p.y > self.hi.y || p.z > self.hi.z {
             return;
         }
         let a = (p - Vec3::splat(support) - self.origin) * self.inv_cell;
         let b = (p + Vec3::splat(support) - self.origin) * self.inv_cell;
-        let (x0, y0, z0) = (a.x.floor() as i32, a.y.floor() as i32, a.z.floor() as i32);
-        let (x1, y1, z1) = (b.x.floor() as i32, b.y.floor() as i32, b.z.floor() as i32);
-        let mut seen = [u32::MAX; 27];
-        let mut n = 0;
         let r2 = support * support;
-        for x in x0..=x1 {
-            for y in y0..=y1 {
-                for z in z0..=z1 {
-                    let bucket = hash_cell(x, y, z) & self.mask;
-                    // Two cells may share a bucket: visit each bucket once.
-                    if seen[..n].contains(&bucket) {
-                        continue;
-                    }
-                    seen[n] = bucket;
-                    n += 1;
-                    let (s, e) = (self.starts[bucket as usize] as usize, self.starts[bucket as usize + 1] as usize);
-                    for k in s..e {
-                        let d2 = (self.pos[k] - p).length_squared();
-                        if d2 < r2 {
-                            f(k, d2);
+        let slab = PLANE_TOLERANCE * support;
+        for x in a.x as i32..=b.x as i32 {
+            for y in a.y as i32..=b.y as i32 {
+                for z in a.z as i32..=b.z as i32 {
+                    for entry in self.cell_entries(x, y, z) {
+                        let d = entry.p - p;
+                        let d2 = d.length_squared();
+                        if d2 < r2 && entry.n.dot(n) > NORMAL_AGREEMENT && n.dot(d).abs() <= slab {
+                            f(entry, d2);
                         }
                     }
                 }
@@ -309,11 +346,86 @@ impl Grid {
     }
 }
 
-/// Cosine between a visible point's normal and a photon's surface normal
-/// above which the photon counts: it must hit the same side of a surface of
-/// nearly the same orientation (no light through thin walls or around
-/// corners).
-const NORMAL_AGREEMENT: f32 = 0.8;
+/// `Kernel::eval2` specialised to one radius, in `f32`, pre-multiplied by a
+/// scale (the fixed-point unit).
+struct KernelWeight {
+    kernel: Kernel,
+    inv_r2: f32,
+    scale: f32,
+}
+
+impl KernelWeight {
+    fn new(kernel: Kernel, r: f64, scale: f64) -> KernelWeight {
+        KernelWeight { kernel, inv_r2: (1.0 / (r * r)) as f32, scale: (kernel.peak2(r) * scale) as f32 }
+    }
+
+    /// Weight at squared distance `d2`, which the caller keeps inside the support.
+    #[inline]
+    fn at(&self, d2: f32) -> f32 {
+        let u2 = d2 * self.inv_r2;
+        self.scale
+            * match self.kernel {
+                Kernel::Box => 1.0,
+                Kernel::Epanechnikov => 1.0 - u2,
+                Kernel::Biweight => (1.0 - u2) * (1.0 - u2),
+                Kernel::Gaussian => (-0.5 * u2).exp(),
+            }
+    }
+}
+
+/// Traces one photon from a light chosen by power and splats it into the
+/// visible points near each non-delta surface it meets.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn trace_photon(
+    world: &World,
+    grid: &Grid,
+    weight: &KernelWeight,
+    support: f32,
+    max_depth: u32,
+    photons: f64,
+    rng: &mut Rng,
+    acc: &mut [[u64; 3]],
+    deposits: &mut u64,
+) {
+    let (li, pl) = world.light_dist.sample(rng.f32());
+    let (mut ray, w0, _) = world.emitters[li].emit(rng);
+    let mut phi = w0 * (1.0 / (pl * photons) as f32);
+    for depth in 1..MAX_BOUNCES.min(max_depth) {
+        let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else { break };
+        let sp = world.surface(&ray, &hit);
+        match scatter(world, &sp, -ray.d, rng, Mode::Importance) {
+            Scatter::Diffuse { albedo, n } => {
+                grid.for_each_near(sp.p, n, support, |e, d2| {
+                    if e.depth + depth <= max_depth {
+                        let k = weight.at(d2);
+                        let a = &mut acc[e.vp as usize];
+                        a[0] += (k * phi.x + 0.5) as u64;
+                        a[1] += (k * phi.y + 0.5) as u64;
+                        a[2] += (k * phi.z + 0.5) as u64;
+                        *deposits += 1;
+                    }
+                });
+                // Diffuse bounce with Russian roulette on the albedo.
+                let q = albedo.max_elem().min(1.0);
+                if q <= 0.0 || rng.f32() >= q {
+                    break;
+                }
+                phi = phi.mul_elem(albedo) / q;
+                let dir = cosine_hemisphere(n, rng.f32x2());
+                ray = Ray { o: offset_origin(sp.p, n, dir), d: dir };
+            }
+            Scatter::Specular { dir, weight } => {
+                phi = phi.mul_elem(weight);
+                if phi.is_zero() {
+                    break;
+                }
+                ray = Ray { o: offset_origin(sp.p, sp.ng, dir), d: dir };
+            }
+            Scatter::Absorbed => break,
+        }
+    }
+}
 
 /// Renders one iteration.
 pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Cancelled> {
@@ -365,7 +477,6 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
 
     // 2. Grid over the visible points.
     let photon_timer = Timer::start();
-    let radius = it.radius as f32;
     let support = (it.kernel.support() * it.radius) as f32;
     let grid = Grid::build(&vps, support);
 
@@ -375,76 +486,50 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     // Fixed-point unit: the largest possible single splat maps to 2^32.
     let c_max = it.kernel.peak2(it.radius) * phi_max;
     let inv_unit = (1u64 << 32) as f64 / c_max;
-    let acc: Vec<[AtomicU64; 3]> = (0..vps.len()).map(|_| Default::default()).collect();
+    let weight = KernelWeight::new(it.kernel, it.radius, inv_unit);
     const BATCH: u64 = 4096;
     let batches = it.photons.div_ceil(BATCH);
     let max_depth = world.limits.max_depth.unwrap_or(u32::MAX);
-    let deposits = AtomicU64::new(0);
-    (0..batches).into_par_iter().try_for_each(|b| {
-        if (it.cancelled)() {
-            return Err(Cancelled);
-        }
-        let mut rng = Rng::new(it.seed, stream::PHOTON, b);
-        let mut local_deposits = 0u64;
-        for _ in b * BATCH..((b + 1) * BATCH).min(it.photons) {
-            let (li, pl) = world.light_dist.sample(rng.f32());
-            let (mut ray, w0, _) = world.emitters[li].emit(&mut rng);
-            let mut phi = w0 * (1.0 / (pl * m) as f32);
-            for depth in 1..MAX_BOUNCES.min(max_depth) {
-                let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else { break };
-                let sp = world.surface(&ray, &hit);
-                let wi = -ray.d;
-                match scatter(world, &sp, wi, &mut rng, Mode::Importance) {
-                    Scatter::Diffuse { albedo, n } => {
-                        grid.for_each_near(sp.p, support, |k, d2| {
-                            if grid.normal[k].dot(n) > NORMAL_AGREEMENT && grid.depth[k] + depth <= max_depth {
-                                let kr = it.kernel.eval2(d2 as f64, radius as f64) * inv_unit;
-                                let a = &acc[grid.vp[k] as usize];
-                                a[0].fetch_add((kr * phi.x as f64 + 0.5) as u64, Ordering::Relaxed);
-                                a[1].fetch_add((kr * phi.y as f64 + 0.5) as u64, Ordering::Relaxed);
-                                a[2].fetch_add((kr * phi.z as f64 + 0.5) as u64, Ordering::Relaxed);
-                                local_deposits += 1;
-                            }
-                        });
-                        // Diffuse bounce with Russian roulette on the albedo.
-                        let q = albedo.max_elem().min(1.0);
-                        if q <= 0.0 || rng.f32() >= q {
-                            break;
-                        }
-                        phi = phi.mul_elem(albedo) / q;
-                        let dir = cosine_hemisphere(n, rng.f32x2());
-                        ray = Ray { o: offset_origin(sp.p, n, dir), d: dir };
-                    }
-                    Scatter::Specular { dir, weight } => {
-                        phi = phi.mul_elem(weight);
-                        if phi.is_zero() {
-                            break;
-                        }
-                        ray = Ray { o: offset_origin(sp.p, sp.ng, dir), d: dir };
-                    }
-                    Scatter::Absorbed => break,
+    let next_batch = AtomicU64::new(0);
+    // One integer accumulator per worker; integer sums do not depend on which
+    // worker traced which batch, so the result is the same on any thread count.
+    let workers = rayon::current_num_threads().max(1);
+    let partials: Vec<(Vec<[u64; 3]>, u64)> = (0..workers)
+        .into_par_iter()
+        .map(|_| {
+            let mut acc = vec![[0u64; 3]; vps.len()];
+            let mut deposits = 0u64;
+            loop {
+                let b = next_batch.fetch_add(1, Ordering::Relaxed);
+                if b >= batches {
+                    break;
+                }
+                if (it.cancelled)() {
+                    return Err(Cancelled);
+                }
+                let mut rng = Rng::new(it.seed, stream::PHOTON, b);
+                for _ in b * BATCH..((b + 1) * BATCH).min(it.photons) {
+                    trace_photon(world, &grid, &weight, support, max_depth, m, &mut rng, &mut acc, &mut deposits);
                 }
             }
-        }
-        deposits.fetch_add(local_deposits, Ordering::Relaxed);
-        Ok(())
-    })?;
+            Ok((acc, deposits))
+        })
+        .collect::<Result<_, _>>()?;
     stats.photon_paths = it.photons;
-    stats.photon_deposits = deposits.into_inner();
-    (stats.photon_seconds, stats.photon_cpu_seconds) = photon_timer.stop();
 
     // 4. Resolve: L = weight · Σ k Φ.
     let unit = 1.0 / inv_unit;
-    for (v, a) in vps.iter().zip(&acc) {
-        let s = vec3(
-            (a[0].load(Ordering::Relaxed) as f64 * unit) as f32,
-            (a[1].load(Ordering::Relaxed) as f64 * unit) as f32,
-            (a[2].load(Ordering::Relaxed) as f64 * unit) as f32,
-        );
-        let i = 3 * v.pixel as usize;
-        image.data[i] += v.weight.x * s.x;
-        image.data[i + 1] += v.weight.y * s.y;
-        image.data[i + 2] += v.weight.z * s.z;
+    for (i, v) in vps.iter().enumerate() {
+        let mut s = [0u64; 3];
+        for (acc, _) in &partials {
+            (0..3).for_each(|c| s[c] += acc[i][c]);
+        }
+        let px = 3 * v.pixel as usize;
+        image.data[px] += v.weight.x * (s[0] as f64 * unit) as f32;
+        image.data[px + 1] += v.weight.y * (s[1] as f64 * unit) as f32;
+        image.data[px + 2] += v.weight.z * (s[2] as f64 * unit) as f32;
     }
+    stats.photon_deposits = partials.iter().map(|p| p.1).sum();
+    (stats.photon_seconds, stats.photon_cpu_seconds) = photon_timer.stop();
     Ok((image, stats))
 }
