@@ -13,16 +13,28 @@ use std::time::Instant;
 
 fn main() {
     // PPM_BENCH_PHOTONS / PPM_BENCH_RES / PPM_BENCH_ITERATIONS shrink the run (e.g. under callgrind).
-    let env = |k: &str, d: u64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+    let env = |k: &str, d: u64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
     let photons = env("PPM_BENCH_PHOTONS", 1_000_000);
     let res = env("PPM_BENCH_RES", 512) as usize;
     let threads = rayon::current_num_threads();
-    println!("built-in renderer, {res}x{res}, 1 spp, {photons} photons per iteration, {threads} threads");
+    println!(
+        "built-in renderer, {res}x{res}, 1 spp, {photons} photons per iteration, {threads} threads"
+    );
     for name in ["cornell-caustic", "light-fixture"] {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name).join("scene.xml");
-        let backend = BuiltinBackend::load(&path, &[("spp".into(), "1".into())], Some((res, res))).unwrap();
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("examples")
+            .join(name)
+            .join("scene.xml");
+        let backend =
+            BuiltinBackend::load(&path, &[("spp".into(), "1".into())], Some((res, res))).unwrap();
         let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
-        let (mut wall, mut cpu, mut ph_cpu, mut ph_wall, mut eye_wall, mut eye, mut deposits) = (0.0, 0.0, 0.0, 0.0, 0.0, 0u64, 0u64);
+        let (mut wall, mut cpu, mut ph_cpu, mut ph_wall, mut eye_wall, mut eye, mut deposits) =
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0u64, 0u64);
         let n = env("PPM_BENCH_ITERATIONS", 4);
         for i in 1..=n {
             let p = IterationParams {
@@ -44,8 +56,20 @@ fn main() {
         }
         let nf = n as f64;
         println!("{name} (r1 = {r1:.4}):");
-        println!("  time per iteration           {:8.3} s wall, {:.3} s CPU", wall / nf, cpu / nf);
-        println!("  photon paths per CPU-second  {:8.0}   ({:.0} per wall-second; incl. splatting, {:.1} deposits/photon)", nf * photons as f64 / ph_cpu, nf * photons as f64 / ph_wall, deposits as f64 / (nf * photons as f64));
-        println!("  eye samples per second       {:8.0}   (wall)", eye as f64 / eye_wall);
+        println!(
+            "  time per iteration           {:8.3} s wall, {:.3} s CPU",
+            wall / nf,
+            cpu / nf
+        );
+        println!(
+            "  photon paths per CPU-second  {:8.0}   ({:.0} per wall-second; incl. splatting, {:.1} deposits/photon)",
+            nf * photons as f64 / ph_cpu,
+            nf * photons as f64 / ph_wall,
+            deposits as f64 / (nf * photons as f64)
+        );
+        println!(
+            "  eye samples per second       {:8.0}   (wall)",
+            eye as f64 / eye_wall
+        );
     }
 }

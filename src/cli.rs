@@ -312,7 +312,10 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
 
 fn render(args: &RenderArgs) -> Result<(), DriveError> {
     let cfg = args.to_config()?;
-    let backend = cfg.backend.create(&cfg.scene, &cfg.defines, cfg.size).map_err(input)?;
+    let backend = cfg
+        .backend
+        .create(&cfg.scene, &cfg.defines, cfg.size)
+        .map_err(input)?;
     let interrupt = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         // A second signal while the first is being handled exits at once.

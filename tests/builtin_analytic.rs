@@ -12,15 +12,37 @@ use ppm_drive::kernel::Kernel;
 use ppm_drive::seed::iteration_seed;
 
 fn camera(to_world: Transform, fov: f64, size: usize) -> Camera {
-    Camera { to_world, fov, fov_axis: FovAxis::X, near_clip: 1e-3, width: size, height: size, samples_per_pixel: 1 }
+    Camera {
+        to_world,
+        fov,
+        fov_axis: FovAxis::X,
+        near_clip: 1e-3,
+        width: size,
+        height: size,
+        samples_per_pixel: 1,
+    }
 }
 
 fn diffuse(a: f32, two_sided: bool) -> Bsdf {
-    Bsdf { kind: BsdfKind::Diffuse { reflectance: Vec3::splat(a) }, two_sided }
+    Bsdf {
+        kind: BsdfKind::Diffuse {
+            reflectance: Vec3::splat(a),
+        },
+        two_sided,
+    }
 }
 
 fn sphere_shape(radius: f32, bsdf: Bsdf, emission: Option<Rgb>) -> Shape {
-    Shape { geometry: Geometry::Sphere { center: Vec3::ZERO, radius }, bsdf, emission, flip_normals: true, origin: "test".into() }
+    Shape {
+        geometry: Geometry::Sphere {
+            center: Vec3::ZERO,
+            radius,
+        },
+        bsdf,
+        emission,
+        flip_normals: true,
+        origin: "test".into(),
+    }
 }
 
 /// Renders `k` iterations; returns the per-iteration images.
@@ -28,7 +50,13 @@ fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kernel) 
     let world = World::new(scene).unwrap();
     (1..=k)
         .map(|i| {
-            let p = IterationParams { radius, seed: iteration_seed(11, i), photons, kernel, cancelled: &|| false };
+            let p = IterationParams {
+                radius,
+                seed: iteration_seed(11, i),
+                photons,
+                kernel,
+                cancelled: &|| false,
+            };
             render(&world, &p).unwrap().0
         })
         .collect()
@@ -44,14 +72,26 @@ fn stat(images: &[Image], f: impl Fn(&Image) -> f64) -> (f64, f64) {
 }
 
 fn image_mean(img: &Image, channel: usize) -> f64 {
-    img.data.iter().skip(channel).step_by(3).map(|&v| v as f64).sum::<f64>() / (img.width * img.height) as f64
+    img.data
+        .iter()
+        .skip(channel)
+        .step_by(3)
+        .map(|&v| v as f64)
+        .sum::<f64>()
+        / (img.width * img.height) as f64
 }
 
 fn check(name: &str, (mean, se): (f64, f64), want: f64, bias: f64) {
     let tol = 4.0 * se + bias * want.abs();
     eprintln!("{name}: {mean:.5} ± {se:.5} (want {want:.5}, tolerance {tol:.5})");
-    assert!((mean - want).abs() <= tol, "{name}: {mean} vs {want} (tolerance {tol})");
-    assert!(se < 0.05 * want.abs(), "{name}: too noisy to be a test (se {se})");
+    assert!(
+        (mean - want).abs() <= tol,
+        "{name}: {mean} vs {want} (tolerance {tol})"
+    );
+    assert!(
+        se < 0.05 * want.abs(),
+        "{name}: too noisy to be a test (se {se})"
+    );
 }
 
 #[test]
@@ -59,15 +99,27 @@ fn inside_a_diffuse_sphere_with_a_point_light_radiance_is_one() {
     // Albedo 0.5, intensity π, radius 1: L = (a/π) (I/R²) / (1 − a) = 1 (pbrt's integrator test).
     for kernel in Kernel::ALL {
         let scene = Scene {
-            camera: camera(Transform::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]).unwrap(), 90.0, 32),
+            camera: camera(
+                Transform::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]).unwrap(),
+                90.0,
+                32,
+            ),
             shapes: vec![sphere_shape(1.0, diffuse(0.5, false), None)],
-            lights: vec![Light::Point { position: Vec3::ZERO, intensity: Vec3::splat(std::f32::consts::PI) }],
+            lights: vec![Light::Point {
+                position: Vec3::ZERO,
+                intensity: Vec3::splat(std::f32::consts::PI),
+            }],
             limits: PathLimits::default(),
             warnings: vec![],
         };
         let imgs = iterations(&scene, 6, 0.05, 100_000, kernel);
         for c in 0..3 {
-            check(&format!("sphere {kernel} ch{c}"), stat(&imgs, |i| image_mean(i, c)), 1.0, 0.003);
+            check(
+                &format!("sphere {kernel} ch{c}"),
+                stat(&imgs, |i| image_mean(i, c)),
+                1.0,
+                0.003,
+            );
         }
     }
 }
@@ -76,10 +128,20 @@ fn inside_a_diffuse_sphere_with_a_point_light_radiance_is_one() {
 fn max_depth_two_keeps_only_direct_light() {
     // With max_depth 2 (camera → wall → light) the interreflections vanish: L = (a/π) I/R² = 0.5.
     let scene = Scene {
-        camera: camera(Transform::look_at([0.0; 3], [0.3, 0.2, 1.0], [0.0, 1.0, 0.0]).unwrap(), 60.0, 32),
+        camera: camera(
+            Transform::look_at([0.0; 3], [0.3, 0.2, 1.0], [0.0, 1.0, 0.0]).unwrap(),
+            60.0,
+            32,
+        ),
         shapes: vec![sphere_shape(2.0, diffuse(0.5, false), None)],
-        lights: vec![Light::Point { position: Vec3::ZERO, intensity: Vec3::splat(4.0 * std::f32::consts::PI) }],
-        limits: PathLimits { max_depth: Some(2), rr_depth: 5 },
+        lights: vec![Light::Point {
+            position: Vec3::ZERO,
+            intensity: Vec3::splat(4.0 * std::f32::consts::PI),
+        }],
+        limits: PathLimits {
+            max_depth: Some(2),
+            rr_depth: 5,
+        },
         warnings: vec![],
     };
     let imgs = iterations(&scene, 6, 0.1, 50_000, Kernel::Box);
@@ -90,7 +152,11 @@ fn max_depth_two_keeps_only_direct_light() {
 fn white_furnace_with_emitting_walls() {
     // An emitting sphere (L_e = 1 inward) of albedo 0.8: L = L_e / (1 − a) = 5, seen from inside.
     let scene = Scene {
-        camera: camera(Transform::look_at([0.1, 0.0, 0.0], [0.0, 1.0, 0.3], [0.0, 0.0, 1.0]).unwrap(), 70.0, 32),
+        camera: camera(
+            Transform::look_at([0.1, 0.0, 0.0], [0.0, 1.0, 0.3], [0.0, 0.0, 1.0]).unwrap(),
+            70.0,
+            32,
+        ),
         shapes: vec![sphere_shape(1.5, diffuse(0.8, false), Some(Vec3::ONE))],
         lights: vec![],
         limits: PathLimits::default(),
@@ -105,15 +171,29 @@ fn diffuse_plane_under_a_point_light_follows_inverse_square_and_cosine() {
     // L(x) = (a/π) I h / (h² + ρ²)^{3/2} on a plane at distance h below the light.
     let (h, intensity, albedo) = (1.0f32, 2.0f32, 0.7f32);
     let plane = Mesh {
-        positions: vec![vec3(-20.0, -20.0, 0.0), vec3(20.0, -20.0, 0.0), vec3(20.0, 20.0, 0.0), vec3(-20.0, 20.0, 0.0)],
+        positions: vec![
+            vec3(-20.0, -20.0, 0.0),
+            vec3(20.0, -20.0, 0.0),
+            vec3(20.0, 20.0, 0.0),
+            vec3(-20.0, 20.0, 0.0),
+        ],
         normals: None,
         triangles: vec![[0, 1, 2], [0, 2, 3]],
     };
     let to_world = Transform::look_at([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]).unwrap();
     let scene = Scene {
         camera: camera(to_world, 60.0, 32),
-        shapes: vec![Shape { geometry: Geometry::Mesh(plane), bsdf: diffuse(albedo, false), emission: None, flip_normals: false, origin: "t".into() }],
-        lights: vec![Light::Point { position: vec3(0.0, 0.0, h), intensity: Vec3::splat(intensity) }],
+        shapes: vec![Shape {
+            geometry: Geometry::Mesh(plane),
+            bsdf: diffuse(albedo, false),
+            emission: None,
+            flip_normals: false,
+            origin: "t".into(),
+        }],
+        lights: vec![Light::Point {
+            position: vec3(0.0, 0.0, h),
+            intensity: Vec3::splat(intensity),
+        }],
         limits: PathLimits::default(),
         warnings: vec![],
     };
@@ -143,23 +223,49 @@ fn diffuse_plane_under_a_point_light_follows_inverse_square_and_cosine() {
             (got / n, want / n)
         };
         let want = ring(&imgs[0]).1;
-        check(&format!("plane ring {r0}..{r1}"), stat(&imgs, |i| ring(i).0), want, 0.004);
+        check(
+            &format!("plane ring {r0}..{r1}"),
+            stat(&imgs, |i| ring(i).0),
+            want,
+            0.004,
+        );
     }
 }
 
 #[test]
 fn image_depends_on_the_seed_only_not_the_thread_count() {
     let scene = Scene {
-        camera: camera(Transform::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]).unwrap(), 90.0, 24),
+        camera: camera(
+            Transform::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]).unwrap(),
+            90.0,
+            24,
+        ),
         shapes: vec![sphere_shape(1.0, diffuse(0.5, false), None)],
-        lights: vec![Light::Point { position: Vec3::ZERO, intensity: Vec3::ONE }],
+        lights: vec![Light::Point {
+            position: Vec3::ZERO,
+            intensity: Vec3::ONE,
+        }],
         limits: PathLimits::default(),
         warnings: vec![],
     };
     let world = World::new(&scene).unwrap();
-    let p = IterationParams { radius: 0.05, seed: 5, photons: 30_000, kernel: Kernel::Gaussian, cancelled: &|| false };
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| render(&world, &p).unwrap().0);
-    let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap().install(|| render(&world, &p).unwrap().0);
+    let p = IterationParams {
+        radius: 0.05,
+        seed: 5,
+        photons: 30_000,
+        kernel: Kernel::Gaussian,
+        cancelled: &|| false,
+    };
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| render(&world, &p).unwrap().0);
+    let three = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap()
+        .install(|| render(&world, &p).unwrap().0);
     assert_eq!(one, three);
     let other = render(&world, &IterationParams { seed: 6, ..p }).unwrap().0;
     assert_ne!(one, other);

@@ -372,7 +372,10 @@ fn resume_with_a_different_parameter_is_refused_by_name() {
             Box::new(|c: &mut RenderConfig| c.radius = Some(0.25)),
         ),
         ("seed", Box::new(|c: &mut RenderConfig| c.seed = 1)),
-        ("photons", Box::new(|c: &mut RenderConfig| c.photons = Some(7))),
+        (
+            "photons",
+            Box::new(|c: &mut RenderConfig| c.photons = Some(7)),
+        ),
         (
             "kernel",
             Box::new(|c: &mut RenderConfig| c.kernel = Kernel::Gaussian),

@@ -20,7 +20,7 @@
 -->
 <scene version="3.0.0">
     <default name="res" value="256"/>
-    <default name="spp" value="64"/>
+    <default name="spp" value="1"/>
     <default name="max_depth" value="-1"/>
     <default name="rr_depth" value="5"/>
 

@@ -21,7 +21,11 @@ const PHOTONS_PER_GATHER: f64 = 40.0;
 impl BuiltinBackend {
     /// Loads a Mitsuba 3 XML scene with `-D` parameters; `size` overrides
     /// the film's width and height.
-    pub fn load(path: &Path, defines: &[(String, String)], size: Option<(usize, usize)>) -> Result<Self, String> {
+    pub fn load(
+        path: &Path,
+        defines: &[(String, String)],
+        size: Option<(usize, usize)>,
+    ) -> Result<Self, String> {
         let scene = load_scene(path, defines).map_err(|e| e.to_string())?;
         for w in &scene.warnings {
             eprintln!("warning: {w}");
@@ -34,7 +38,9 @@ impl BuiltinBackend {
             scene.camera.width = w;
             scene.camera.height = h;
         }
-        Ok(BuiltinBackend { world: World::new(&scene)? })
+        Ok(BuiltinBackend {
+            world: World::new(&scene)?,
+        })
     }
 
     pub fn world(&self) -> &World {
@@ -69,17 +75,30 @@ impl Backend for BuiltinBackend {
     /// the scene's bounding radius.
     fn default_radius(&self, photons: u64) -> Option<f64> {
         let w = &self.world;
-        let r = (PHOTONS_PER_GATHER * w.diffuse_area.max(1e-12) / (std::f64::consts::PI * photons as f64)).sqrt();
+        let r = (PHOTONS_PER_GATHER * w.diffuse_area.max(1e-12)
+            / (std::f64::consts::PI * photons as f64))
+            .sqrt();
         let cam = &w.camera;
         let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0);
-        let footprint = w.bvh.intersect(&centre, f32::INFINITY).map_or(0.0, |h| (h.t * cam.pixel_angle()) as f64);
+        let footprint = w
+            .bvh
+            .intersect(&centre, f32::INFINITY)
+            .map_or(0.0, |h| (h.t * cam.pixel_angle()) as f64);
         let upper = 0.05 * w.bounds.1 as f64;
         Some(r.min(upper).max(footprint.min(upper)))
     }
 
     fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
         let cancelled = || ctl.is_cancelled();
-        let params = IterationParams { radius: spec.radius, seed: spec.seed, photons: spec.photons, kernel: spec.kernel, cancelled: &cancelled };
-        render(&self.world, &params).map(|(img, _)| img).map_err(|_| BackendError::Cancelled)
+        let params = IterationParams {
+            radius: spec.radius,
+            seed: spec.seed,
+            photons: spec.photons,
+            kernel: spec.kernel,
+            cancelled: &cancelled,
+        };
+        render(&self.world, &params)
+            .map(|(img, _)| img)
+            .map_err(|_| BackendError::Cancelled)
     }
 }

@@ -171,8 +171,12 @@ impl BackendChoice {
         size: Option<(usize, usize)>,
     ) -> Result<Box<dyn Backend>, String> {
         match self {
-            BackendChoice::Command { template } => Ok(Box::new(command::CommandBackend::new(template)?)),
-            BackendChoice::Builtin => Ok(Box::new(builtin::BuiltinBackend::load(scene, defines, size)?)),
+            BackendChoice::Command { template } => {
+                Ok(Box::new(command::CommandBackend::new(template)?))
+            }
+            BackendChoice::Builtin => Ok(Box::new(builtin::BuiltinBackend::load(
+                scene, defines, size,
+            )?)),
             BackendChoice::Povray => Err(not_yet("povray", "issue #4")),
             BackendChoice::Mitsuba => Err(not_yet("mitsuba", "a later issue")),
         }

@@ -61,7 +61,11 @@ pub fn refract(wi: Vec3, n: Vec3, cos_t: f32, eta_ti: f32) -> Vec3 {
 /// (Mitsuba `thindielectric`): R' = R + T²R/(1 − R²).
 pub fn thin_reflectance(cos_i: f32, eta: f32) -> f32 {
     let (r, ..) = fresnel_dielectric(cos_i.abs(), eta);
-    if r < 1.0 { r + (1.0 - r) * (1.0 - r) * r / (1.0 - r * r) } else { 1.0 }
+    if r < 1.0 {
+        r + (1.0 - r) * (1.0 - r) * r / (1.0 - r * r)
+    } else {
+        1.0
+    }
 }
 
 #[cfg(test)]

@@ -16,8 +16,18 @@ pub struct Ray {
 /// and, for triangles, its index inside the shape's mesh.
 #[derive(Clone, Copy, Debug)]
 pub enum Prim {
-    Triangle { p0: Vec3, e1: Vec3, e2: Vec3, shape: u32, index: u32 },
-    Sphere { center: Vec3, radius: f32, shape: u32 },
+    Triangle {
+        p0: Vec3,
+        e1: Vec3,
+        e2: Vec3,
+        shape: u32,
+        index: u32,
+    },
+    Sphere {
+        center: Vec3,
+        radius: f32,
+        shape: u32,
+    },
 }
 
 impl Prim {
@@ -27,7 +37,9 @@ impl Prim {
                 let (p1, p2) = (p0 + e1, p0 + e2);
                 (p0.min(p1).min(p2), p0.max(p1).max(p2))
             }
-            Prim::Sphere { center, radius, .. } => (center - Vec3::splat(radius), center + Vec3::splat(radius)),
+            Prim::Sphere { center, radius, .. } => {
+                (center - Vec3::splat(radius), center + Vec3::splat(radius))
+            }
         }
     }
 
@@ -126,7 +138,12 @@ impl Bvh {
         let centroids: Vec<Vec3> = bounds.iter().map(|(a, b)| (*a + *b) * 0.5).collect();
         let mut order: Vec<u32> = (0..prims.len() as u32).collect();
         let mut nodes = Vec::with_capacity(2 * prims.len().max(1));
-        nodes.push(Node { min: Vec3::ZERO, max: Vec3::ZERO, first: 0, count: 0 });
+        nodes.push(Node {
+            min: Vec3::ZERO,
+            max: Vec3::ZERO,
+            first: 0,
+            count: 0,
+        });
         if !prims.is_empty() {
             Self::split(&mut nodes, 0, &mut order, 0, &bounds, &centroids);
         }
@@ -135,7 +152,14 @@ impl Bvh {
         Bvh { prims, nodes }
     }
 
-    fn split(nodes: &mut Vec<Node>, node: usize, order: &mut [u32], offset: usize, bounds: &[(Vec3, Vec3)], centroids: &[Vec3]) {
+    fn split(
+        nodes: &mut Vec<Node>,
+        node: usize,
+        order: &mut [u32],
+        offset: usize,
+        bounds: &[(Vec3, Vec3)],
+        centroids: &[Vec3],
+    ) {
         let (mut bmin, mut bmax) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         let (mut cmin, mut cmax) = (bmin, bmax);
         for &i in order.iter() {
@@ -156,12 +180,23 @@ impl Bvh {
         }
         // Binned SAH over the widest centroid axis.
         let ext = cmax - cmin;
-        let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+        let axis = if ext.x >= ext.y && ext.x >= ext.z {
+            0
+        } else if ext.y >= ext.z {
+            1
+        } else {
+            2
+        };
         if ext[axis] <= 0.0 {
             return make_leaf(nodes);
         }
-        let bin_of = |c: Vec3| (((c[axis] - cmin[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
-        let mut bins = [(Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY), 0usize); BINS];
+        let bin_of =
+            |c: Vec3| (((c[axis] - cmin[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
+        let mut bins = [(
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+            0usize,
+        ); BINS];
         for &i in order.iter() {
             let b = &mut bins[bin_of(centroids[i as usize])];
             b.0 = b.0.min(bounds[i as usize].0);
@@ -171,9 +206,20 @@ impl Bvh {
         let mut best = (f32::INFINITY, 0);
         for s in 1..BINS {
             let side = |range: std::ops::Range<usize>| {
-                range.fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY), 0usize), |acc, k| {
-                    (acc.0.min(bins[k].0), acc.1.max(bins[k].1), acc.2 + bins[k].2)
-                })
+                range.fold(
+                    (
+                        Vec3::splat(f32::INFINITY),
+                        Vec3::splat(f32::NEG_INFINITY),
+                        0usize,
+                    ),
+                    |acc, k| {
+                        (
+                            acc.0.min(bins[k].0),
+                            acc.1.max(bins[k].1),
+                            acc.2 + bins[k].2,
+                        )
+                    },
+                )
             };
             let (l, r) = (side(0..s), side(s..BINS));
             if l.2 == 0 || r.2 == 0 {
@@ -191,13 +237,25 @@ impl Bvh {
             return make_leaf(nodes);
         }
         // Partition (stable, for a build that does not depend on anything but the input).
-        let (mut left, mut right): (Vec<u32>, Vec<u32>) = order.iter().partition(|&&i| bin_of(centroids[i as usize]) < best.1);
+        let (mut left, mut right): (Vec<u32>, Vec<u32>) = order
+            .iter()
+            .partition(|&&i| bin_of(centroids[i as usize]) < best.1);
         let mid = left.len();
         left.append(&mut right);
         order.copy_from_slice(&left);
         let child = nodes.len();
-        nodes.push(Node { min: Vec3::ZERO, max: Vec3::ZERO, first: 0, count: 0 });
-        nodes.push(Node { min: Vec3::ZERO, max: Vec3::ZERO, first: 0, count: 0 });
+        nodes.push(Node {
+            min: Vec3::ZERO,
+            max: Vec3::ZERO,
+            first: 0,
+            count: 0,
+        });
+        nodes.push(Node {
+            min: Vec3::ZERO,
+            max: Vec3::ZERO,
+            first: 0,
+            count: 0,
+        });
         nodes[node].first = child as u32;
         let (lo, hi) = order.split_at_mut(mid);
         Self::split(nodes, child, lo, offset, bounds, centroids);
@@ -234,8 +292,15 @@ impl Bvh {
                 }
             } else {
                 let (a, b) = (node.first, node.first + 1);
-                let (da, db) = (slab(&self.nodes[a as usize], ray.o, inv), slab(&self.nodes[b as usize], ray.o, inv));
-                let (near, far, dnear, dfar) = if da <= db { (a, b, da, db) } else { (b, a, db, da) };
+                let (da, db) = (
+                    slab(&self.nodes[a as usize], ray.o, inv),
+                    slab(&self.nodes[b as usize], ray.o, inv),
+                );
+                let (near, far, dnear, dfar) = if da <= db {
+                    (a, b, da, db)
+                } else {
+                    (b, a, db, da)
+                };
                 if dnear < tbest {
                     if dfar < tbest {
                         stack[sp] = (far, dfar);
@@ -282,7 +347,11 @@ fn slab(node: &Node, o: Vec3, inv: Vec3) -> f32 {
 pub fn offset_origin(p: Vec3, n: Vec3, dir: Vec3) -> Vec3 {
     let mag = p.abs().max_elem().max(1.0);
     let eps = mag * 2e-5;
-    if dir.dot(n) >= 0.0 { p + n * eps } else { p - n * eps }
+    if dir.dot(n) >= 0.0 {
+        p + n * eps
+    } else {
+        p - n * eps
+    }
 }
 
 #[cfg(test)]
@@ -293,15 +362,31 @@ mod tests {
 
     fn random_scene(seed: u64, n: usize) -> Vec<Prim> {
         let mut r = Rng::new(seed, 0, 0);
-        let mut v = || vec3(r.f32() * 4.0 - 2.0, r.f32() * 4.0 - 2.0, r.f32() * 4.0 - 2.0);
+        let mut v = || {
+            vec3(
+                r.f32() * 4.0 - 2.0,
+                r.f32() * 4.0 - 2.0,
+                r.f32() * 4.0 - 2.0,
+            )
+        };
         (0..n)
             .map(|k| {
                 if k % 7 == 0 {
                     let c = v();
-                    Prim::Sphere { center: c, radius: 0.05 + (c.x.abs() * 0.1), shape: k as u32 }
+                    Prim::Sphere {
+                        center: c,
+                        radius: 0.05 + (c.x.abs() * 0.1),
+                        shape: k as u32,
+                    }
                 } else {
                     let p0 = v();
-                    Prim::Triangle { p0, e1: (v() - p0) * 0.3, e2: (v() - p0) * 0.3, shape: k as u32, index: 0 }
+                    Prim::Triangle {
+                        p0,
+                        e1: (v() - p0) * 0.3,
+                        e2: (v() - p0) * 0.3,
+                        shape: k as u32,
+                        index: 0,
+                    }
                 }
             })
             .collect()
@@ -330,10 +415,30 @@ mod tests {
 
     #[test]
     fn sphere_hits_from_outside_and_inside() {
-        let s = Prim::Sphere { center: vec3(0.0, 0.0, 5.0), radius: 1.0, shape: 0 };
-        let (t, ..) = s.intersect(&Ray { o: Vec3::ZERO, d: vec3(0.0, 0.0, 1.0) }, f32::INFINITY).unwrap();
+        let s = Prim::Sphere {
+            center: vec3(0.0, 0.0, 5.0),
+            radius: 1.0,
+            shape: 0,
+        };
+        let (t, ..) = s
+            .intersect(
+                &Ray {
+                    o: Vec3::ZERO,
+                    d: vec3(0.0, 0.0, 1.0),
+                },
+                f32::INFINITY,
+            )
+            .unwrap();
         assert!((t - 4.0).abs() < 1e-5);
-        let (t, ..) = s.intersect(&Ray { o: vec3(0.0, 0.0, 5.0), d: vec3(1.0, 0.0, 0.0) }, f32::INFINITY).unwrap();
+        let (t, ..) = s
+            .intersect(
+                &Ray {
+                    o: vec3(0.0, 0.0, 5.0),
+                    d: vec3(1.0, 0.0, 0.0),
+                },
+                f32::INFINITY,
+            )
+            .unwrap();
         assert!((t - 1.0).abs() < 1e-5);
     }
 
@@ -341,7 +446,13 @@ mod tests {
     fn offset_rays_do_not_rehit_their_surface() {
         // A large, far-away triangle hit at a point of magnitude ~1e3.
         let p0 = vec3(1000.0, -1000.0, -1000.0);
-        let tri = Prim::Triangle { p0, e1: vec3(0.0, 2000.0, 0.0), e2: vec3(0.0, 0.0, 2000.0), shape: 0, index: 0 };
+        let tri = Prim::Triangle {
+            p0,
+            e1: vec3(0.0, 2000.0, 0.0),
+            e2: vec3(0.0, 0.0, 2000.0),
+            shape: 0,
+            index: 0,
+        };
         let n = vec3(-1.0, 0.0, 0.0);
         let mut r = Rng::new(9, 0, 0);
         for _ in 0..10_000 {
@@ -351,7 +462,10 @@ mod tests {
                 d = -d;
             }
             let o = offset_origin(p, n, d);
-            assert!(tri.intersect(&Ray { o, d }, f32::INFINITY).is_none(), "self-hit at {p:?} dir {d:?}");
+            assert!(
+                tri.intersect(&Ray { o, d }, f32::INFINITY).is_none(),
+                "self-hit at {p:?} dir {d:?}"
+            );
         }
     }
 }

@@ -27,7 +27,11 @@ impl Vec3 {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
     pub fn cross(self, o: Vec3) -> Vec3 {
-        vec3(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
+        vec3(
+            self.y * o.z - self.z * o.y,
+            self.z * o.x - self.x * o.z,
+            self.x * o.y - self.y * o.x,
+        )
     }
     pub fn length_squared(self) -> f32 {
         self.dot(self)
@@ -69,7 +73,10 @@ impl Vec3 {
         let sign = 1.0f32.copysign(self.z);
         let a = -1.0 / (sign + self.z);
         let b = self.x * self.y * a;
-        (vec3(1.0 + sign * self.x * self.x * a, sign * b, -sign * self.x), vec3(b, sign + self.y * self.y * a, -self.y))
+        (
+            vec3(1.0 + sign * self.x * self.x * a, sign * b, -sign * self.x),
+            vec3(b, sign + self.y * self.y * a, -self.y),
+        )
     }
 }
 
@@ -138,8 +145,14 @@ impl Default for Transform {
 }
 
 impl Transform {
-    pub const IDENTITY: Transform =
-        Transform { m: [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]] };
+    pub const IDENTITY: Transform = Transform {
+        m: [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ],
+    };
 
     /// From 16 values in row-major order (Mitsuba's `<matrix value="..."/>`).
     pub fn from_rows(v: [f64; 16]) -> Transform {
@@ -183,13 +196,24 @@ impl Transform {
     /// view), and the local origin sits at `origin`.
     pub fn look_at(origin: [f64; 3], target: [f64; 3], up: [f64; 3]) -> Result<Transform, String> {
         let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-        let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let cross = |a: [f64; 3], b: [f64; 3]| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
         let norm = |a: [f64; 3]| {
             let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-            if l > 0.0 && l.is_finite() { Some(a.map(|v| v / l)) } else { None }
+            if l > 0.0 && l.is_finite() {
+                Some(a.map(|v| v / l))
+            } else {
+                None
+            }
         };
         let dir = norm(sub(target, origin)).ok_or("lookat: origin and target coincide")?;
-        let left = norm(cross(norm(up).ok_or("lookat: up is zero")?, dir)).ok_or("lookat: up is parallel to the view direction")?;
+        let left = norm(cross(norm(up).ok_or("lookat: up is zero")?, dir))
+            .ok_or("lookat: up is parallel to the view direction")?;
         let new_up = cross(dir, left);
         let mut m = Transform::IDENTITY.m;
         for i in 0..3 {
@@ -266,7 +290,8 @@ impl Transform {
     /// Determinant of the upper 3x3 block (negative: the transform mirrors).
     pub fn det3(&self) -> f64 {
         let m = &self.m;
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
             + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
     }
 }
@@ -281,13 +306,20 @@ mod tests {
 
     #[test]
     fn transforms_compose_and_invert() {
-        let t = Transform::translate([1.0, 2.0, 3.0]).then_after(&Transform::rotate([0.0, 0.0, 1.0], 90.0));
+        let t = Transform::translate([1.0, 2.0, 3.0])
+            .then_after(&Transform::rotate([0.0, 0.0, 1.0], 90.0));
         // rotate first: x -> y, then translate
         assert!(close(t.point(vec3(1.0, 0.0, 0.0)), vec3(1.0, 3.0, 3.0)));
         let inv = t.inverse().unwrap();
-        assert!(close(inv.point(t.point(vec3(0.3, -2.0, 5.0))), vec3(0.3, -2.0, 5.0)));
+        assert!(close(
+            inv.point(t.point(vec3(0.3, -2.0, 5.0))),
+            vec3(0.3, -2.0, 5.0)
+        ));
         let s = Transform::scale([2.0, 1.0, 1.0]);
-        assert!(close(s.normal(vec3(1.0, 1.0, 0.0)).normalize(), vec3(0.5, 1.0, 0.0).normalize()));
+        assert!(close(
+            s.normal(vec3(1.0, 1.0, 0.0)).normalize(),
+            vec3(0.5, 1.0, 0.0).normalize()
+        ));
     }
 
     #[test]
@@ -303,7 +335,12 @@ mod tests {
 
     #[test]
     fn basis_is_orthonormal() {
-        for n in [vec3(0.0, 0.0, 1.0), vec3(0.0, 0.0, -1.0), vec3(1.0, 2.0, 3.0).normalize(), vec3(-0.3, 0.1, -0.9).normalize()] {
+        for n in [
+            vec3(0.0, 0.0, 1.0),
+            vec3(0.0, 0.0, -1.0),
+            vec3(1.0, 2.0, 3.0).normalize(),
+            vec3(-0.3, 0.1, -0.9).normalize(),
+        ] {
             let (a, b) = n.basis();
             assert!(a.dot(n).abs() < 1e-6 && b.dot(n).abs() < 1e-6 && a.dot(b).abs() < 1e-6);
             assert!((a.length() - 1.0).abs() < 1e-6 && (b.length() - 1.0).abs() < 1e-6);

@@ -57,7 +57,10 @@ pub struct Stats {
 
 /// CPU time of the whole process so far, in seconds.
 pub fn process_cpu_seconds() -> f64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: clock_gettime writes into the timespec we own.
     unsafe {
         libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts);
@@ -73,7 +76,10 @@ impl Timer {
         Timer(std::time::Instant::now(), process_cpu_seconds())
     }
     fn stop(&self) -> (f64, f64) {
-        (self.0.elapsed().as_secs_f64(), process_cpu_seconds() - self.1)
+        (
+            self.0.elapsed().as_secs_f64(),
+            process_cpu_seconds() - self.1,
+        )
     }
 }
 
@@ -92,9 +98,15 @@ enum Mode {
 enum Scatter {
     /// A non-delta (diffuse) surface, with its albedo and the geometric
     /// normal on the side of the incoming direction.
-    Diffuse { albedo: Rgb, n: Vec3 },
+    Diffuse {
+        albedo: Rgb,
+        n: Vec3,
+    },
     /// A sampled delta lobe.
-    Specular { dir: Vec3, weight: Rgb },
+    Specular {
+        dir: Vec3,
+        weight: Rgb,
+    },
     Absorbed,
 }
 
@@ -108,17 +120,27 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
     let ns = if sp.ns.dot(ng) >= 0.0 { sp.ns } else { -sp.ns };
     let specular = |dir: Vec3, weight: Rgb, crosses: bool| {
         // Shading normals must not send a path through the wrong side.
-        if (dir.dot(ng) < 0.0) != crosses { Scatter::Absorbed } else { Scatter::Specular { dir, weight } }
+        if (dir.dot(ng) < 0.0) != crosses {
+            Scatter::Absorbed
+        } else {
+            Scatter::Specular { dir, weight }
+        }
     };
     match &bsdf.kind {
         BsdfKind::Diffuse { reflectance } => {
             if front || bsdf.two_sided {
-                Scatter::Diffuse { albedo: *reflectance, n: ng }
+                Scatter::Diffuse {
+                    albedo: *reflectance,
+                    n: ng,
+                }
             } else {
                 Scatter::Absorbed
             }
         }
-        BsdfKind::Conductor { specular_reflectance, eta_k } => {
+        BsdfKind::Conductor {
+            specular_reflectance,
+            eta_k,
+        } => {
             if !(front || bsdf.two_sided) {
                 return Scatter::Absorbed;
             }
@@ -128,19 +150,39 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
             };
             specular(reflect(wi, ns), specular_reflectance.mul_elem(f), false)
         }
-        BsdfKind::Dielectric { eta, specular_reflectance, specular_transmittance } => {
+        BsdfKind::Dielectric {
+            eta,
+            specular_reflectance,
+            specular_transmittance,
+        } => {
             // Orient by the true (unflipped-by-side) normal: outside is where sp.ns points.
-            let n = if sp.ns.dot(sp.ng) >= 0.0 { sp.ns } else { -sp.ns };
+            let n = if sp.ns.dot(sp.ng) >= 0.0 {
+                sp.ns
+            } else {
+                -sp.ns
+            };
             let cos_i = wi.dot(n);
             let (r, cos_t, eta_ti) = fresnel_dielectric(cos_i, *eta);
             if rng.f32() < r {
                 specular(reflect(wi, n), *specular_reflectance, false)
             } else {
-                let factor = if mode == Mode::Radiance { eta_ti * eta_ti } else { 1.0 };
-                specular(refract(wi, n, cos_t, eta_ti), *specular_transmittance * factor, true)
+                let factor = if mode == Mode::Radiance {
+                    eta_ti * eta_ti
+                } else {
+                    1.0
+                };
+                specular(
+                    refract(wi, n, cos_t, eta_ti),
+                    *specular_transmittance * factor,
+                    true,
+                )
             }
         }
-        BsdfKind::ThinDielectric { eta, specular_reflectance, specular_transmittance } => {
+        BsdfKind::ThinDielectric {
+            eta,
+            specular_reflectance,
+            specular_transmittance,
+        } => {
             if rng.f32() < thin_reflectance(wi.dot(ns), *eta) {
                 specular(reflect(wi, ns), *specular_reflectance, false)
             } else {
@@ -168,13 +210,22 @@ struct VisiblePoint {
 
 /// Traces one eye sample; pushes its visible point (if any) and returns the
 /// emission it saw directly or through specular chains.
-fn trace_eye(world: &World, mut ray: Ray, mut weight: Rgb, pixel: u32, rng: &mut Rng, vps: &mut Vec<VisiblePoint>) -> Rgb {
+fn trace_eye(
+    world: &World,
+    mut ray: Ray,
+    mut weight: Rgb,
+    pixel: u32,
+    rng: &mut Rng,
+    vps: &mut Vec<VisiblePoint>,
+) -> Rgb {
     let limits = world.limits;
     let max_depth = limits.max_depth.unwrap_or(u32::MAX);
     let mut emitted = Vec3::ZERO;
     let w0 = weight.max_elem().max(1e-30);
     for depth in 1..=MAX_BOUNCES.min(max_depth) {
-        let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else { break };
+        let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else {
+            break;
+        };
         let sp = world.surface(&ray, &hit);
         let wi = -ray.d;
         if let Some(l) = world.shapes[sp.shape as usize].emission
@@ -185,7 +236,13 @@ fn trace_eye(world: &World, mut ray: Ray, mut weight: Rgb, pixel: u32, rng: &mut
         match scatter(world, &sp, wi, rng, Mode::Radiance) {
             Scatter::Diffuse { albedo, n } => {
                 if depth < max_depth {
-                    vps.push(VisiblePoint { p: sp.p, n, weight: weight.mul_elem(albedo) * FRAC_1_PI, pixel, depth });
+                    vps.push(VisiblePoint {
+                        p: sp.p,
+                        n,
+                        weight: weight.mul_elem(albedo) * FRAC_1_PI,
+                        pixel,
+                        depth,
+                    });
                 }
                 break;
             }
@@ -201,7 +258,10 @@ fn trace_eye(world: &World, mut ray: Ray, mut weight: Rgb, pixel: u32, rng: &mut
                 if weight.is_zero() {
                     break;
                 }
-                ray = Ray { o: offset_origin(sp.p, sp.ng, dir), d: dir };
+                ray = Ray {
+                    o: offset_origin(sp.p, sp.ng, dir),
+                    d: dir,
+                };
             }
             Scatter::Absorbed => break,
         }
@@ -275,13 +335,22 @@ impl Grid {
             let c = (p - origin) * inv_cell;
             cell_key(c.x as i32, c.y as i32, c.z as i32)
         };
-        let mut keyed: Vec<(u64, u32)> = vps.iter().enumerate().map(|(i, v)| (key_of(v.p), i as u32)).collect();
+        let mut keyed: Vec<(u64, u32)> = vps
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (key_of(v.p), i as u32))
+            .collect();
         keyed.sort_unstable();
         let entries: Vec<Entry> = keyed
             .iter()
             .map(|&(_, i)| {
                 let v = &vps[i as usize];
-                Entry { p: v.p, n: v.n, depth: v.depth, vp: i }
+                Entry {
+                    p: v.p,
+                    n: v.n,
+                    depth: v.depth,
+                    vp: i,
+                }
             })
             .collect();
         let cells = keyed.chunk_by(|a, b| a.0 == b.0).count();
@@ -298,7 +367,15 @@ impl Grid {
             table[slot] = (key, start as u32, (start + run.len()) as u32);
             start += run.len();
         }
-        Grid { origin, inv_cell, table, mask, entries, lo: lo - Vec3::splat(support), hi: hi + Vec3::splat(support) }
+        Grid {
+            origin,
+            inv_cell,
+            table,
+            mask,
+            entries,
+            lo: lo - Vec3::splat(support),
+            hi: hi + Vec3::splat(support),
+        }
     }
 
     #[inline]
@@ -323,7 +400,13 @@ impl Grid {
     /// `PLANE_TOLERANCE · support` of the plane through `p` normal to `n`.
     #[inline]
     fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(&Entry, f32)) {
-        if p.x < self.lo.x || p.y < self.lo.y || p.z < self.lo.z || p.x > self.hi.x || p.y > self.hi.y || p.z > self.hi.z {
+        if p.x < self.lo.x
+            || p.y < self.lo.y
+            || p.z < self.lo.z
+            || p.x > self.hi.x
+            || p.y > self.hi.y
+            || p.z > self.hi.z
+        {
             return;
         }
         let a = (p - Vec3::splat(support) - self.origin) * self.inv_cell;
@@ -356,7 +439,11 @@ struct KernelWeight {
 
 impl KernelWeight {
     fn new(kernel: Kernel, r: f64, scale: f64) -> KernelWeight {
-        KernelWeight { kernel, inv_r2: (1.0 / (r * r)) as f32, scale: (kernel.peak2(r) * scale) as f32 }
+        KernelWeight {
+            kernel,
+            inv_r2: (1.0 / (r * r)) as f32,
+            scale: (kernel.peak2(r) * scale) as f32,
+        }
     }
 
     /// Weight at squared distance `d2`, which the caller keeps inside the support.
@@ -392,7 +479,9 @@ fn trace_photon(
     let (mut ray, w0, _) = world.emitters[li].emit(rng);
     let mut phi = w0 * (1.0 / (pl * photons) as f32);
     for depth in 1..MAX_BOUNCES.min(max_depth) {
-        let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else { break };
+        let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else {
+            break;
+        };
         let sp = world.surface(&ray, &hit);
         match scatter(world, &sp, -ray.d, rng, Mode::Importance) {
             Scatter::Diffuse { albedo, n } => {
@@ -413,14 +502,20 @@ fn trace_photon(
                 }
                 phi = phi.mul_elem(albedo) / q;
                 let dir = cosine_hemisphere(n, rng.f32x2());
-                ray = Ray { o: offset_origin(sp.p, n, dir), d: dir };
+                ray = Ray {
+                    o: offset_origin(sp.p, n, dir),
+                    d: dir,
+                };
             }
             Scatter::Specular { dir, weight } => {
                 phi = phi.mul_elem(weight);
                 if phi.is_zero() {
                     break;
                 }
-                ray = Ray { o: offset_origin(sp.p, sp.ng, dir), d: dir };
+                ray = Ray {
+                    o: offset_origin(sp.p, sp.ng, dir),
+                    d: dir,
+                };
             }
             Scatter::Absorbed => break,
         }
@@ -482,7 +577,12 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
 
     // 3. Photons, in fixed batches (each with its own random stream).
     let m = it.photons as f64;
-    let phi_max = world.emitters.iter().zip(0..).map(|(e, k)| e.max_weight() as f64 / (world.light_dist.pdf(k) * m)).fold(0.0, f64::max);
+    let phi_max = world
+        .emitters
+        .iter()
+        .zip(0..)
+        .map(|(e, k)| e.max_weight() as f64 / (world.light_dist.pdf(k) * m))
+        .fold(0.0, f64::max);
     // Fixed-point unit: the largest possible single splat maps to 2^32.
     let c_max = it.kernel.peak2(it.radius) * phi_max;
     let inv_unit = (1u64 << 32) as f64 / c_max;
@@ -509,7 +609,17 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
                 }
                 let mut rng = Rng::new(it.seed, stream::PHOTON, b);
                 for _ in b * BATCH..((b + 1) * BATCH).min(it.photons) {
-                    trace_photon(world, &grid, &weight, support, max_depth, m, &mut rng, &mut acc, &mut deposits);
+                    trace_photon(
+                        world,
+                        &grid,
+                        &weight,
+                        support,
+                        max_depth,
+                        m,
+                        &mut rng,
+                        &mut acc,
+                        &mut deposits,
+                    );
                 }
             }
             Ok((acc, deposits))

@@ -15,7 +15,9 @@ impl Rng {
     /// The generator for item `index` of `stream` in the iteration with seed
     /// `iteration_seed`.
     pub fn new(iteration_seed: u64, stream: u64, index: u64) -> Rng {
-        Rng(splitmix64(stream_seed(iteration_seed, stream) ^ splitmix64(index)))
+        Rng(splitmix64(
+            stream_seed(iteration_seed, stream) ^ splitmix64(index),
+        ))
     }
 
     pub fn next_u64(&mut self) -> u64 {
@@ -33,7 +35,10 @@ impl Rng {
 
     pub fn f32x2(&mut self) -> (f32, f32) {
         let v = self.next_u64();
-        ((v >> 40) as f32 * (1.0 / (1u64 << 24) as f32), ((v >> 16) & 0xFF_FFFF) as f32 * (1.0 / (1u64 << 24) as f32))
+        (
+            (v >> 40) as f32 * (1.0 / (1u64 << 24) as f32),
+            ((v >> 16) & 0xFF_FFFF) as f32 * (1.0 / (1u64 << 24) as f32),
+        )
     }
 }
 
@@ -74,7 +79,7 @@ pub fn uniform_cone(cos_max: f32, u: (f32, f32)) -> Vec3 {
 pub fn uniform_triangle(u: (f32, f32)) -> (f32, f32) {
     // Heitz 2019: a low-distortion square-to-triangle map.
     let (mut b0, mut b1) = (u.0 / 2.0, u.1 / 2.0);
-    let offset = u.1 - u.0;
+    let offset = b1 - b0;
     if offset > 0.0 {
         b1 += offset;
     } else {
@@ -116,7 +121,10 @@ impl Distribution {
     /// Index and its probability.
     pub fn sample(&self, u: f32) -> (usize, f64) {
         let target = u as f64 * self.total;
-        let i = self.cdf.partition_point(|&c| c <= target).min(self.cdf.len() - 1);
+        let i = self
+            .cdf
+            .partition_point(|&c| c <= target)
+            .min(self.cdf.len() - 1);
         (i, self.pdf(i))
     }
 
@@ -138,7 +146,10 @@ mod tests {
         let mean: f64 = (0..n).map(|_| r.f32() as f64).sum::<f64>() / n as f64;
         assert!((mean - 0.5).abs() < 0.005);
         assert_eq!(Rng::new(1, stream::EYE, 7).next_u64(), r2.next_u64());
-        assert_ne!(Rng::new(1, stream::EYE, 8).next_u64(), Rng::new(1, stream::EYE, 7).next_u64());
+        assert_ne!(
+            Rng::new(1, stream::EYE, 8).next_u64(),
+            Rng::new(1, stream::EYE, 7).next_u64()
+        );
     }
 
     #[test]
@@ -146,8 +157,30 @@ mod tests {
         let n = vec3(0.3, -0.4, 0.866).normalize();
         let mut r = Rng::new(2, 0, 0);
         let k = 200_000;
-        let mean: f64 = (0..k).map(|_| cosine_hemisphere(n, r.f32x2()).dot(n) as f64).sum::<f64>() / k as f64;
+        let mean: f64 = (0..k)
+            .map(|_| cosine_hemisphere(n, r.f32x2()).dot(n) as f64)
+            .sum::<f64>()
+            / k as f64;
         assert!((mean - 2.0 / 3.0).abs() < 0.003, "{mean}");
+    }
+
+    #[test]
+    fn triangle_samples_are_inside_and_uniform() {
+        let mut r = Rng::new(4, 0, 0);
+        let (mut m1, mut m2, mut below) = (0.0, 0.0, 0);
+        let n = 200_000;
+        for _ in 0..n {
+            let (b1, b2) = uniform_triangle(r.f32x2());
+            assert!(b1 >= 0.0 && b2 >= 0.0 && b1 + b2 <= 1.0, "{b1} {b2}");
+            m1 += b1 as f64;
+            m2 += b2 as f64;
+            // Uniform: the sub-triangle b1 + b2 < 1/2 holds a quarter of the area.
+            below += usize::from(b1 + b2 < 0.5);
+        }
+        assert!(
+            (m1 / n as f64 - 1.0 / 3.0).abs() < 0.003 && (m2 / n as f64 - 1.0 / 3.0).abs() < 0.003
+        );
+        assert!((below as f64 / n as f64 - 0.25).abs() < 0.005);
     }
 
     #[test]

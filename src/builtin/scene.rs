@@ -43,13 +43,24 @@ pub enum BsdfKind {
     Diffuse { reflectance: Rgb },
     /// Smooth mirror. `eta`/`k` are the complex IOR per channel; `None`
     /// means Mitsuba's `material="none"`: a perfect mirror (Fresnel = 1).
-    Conductor { specular_reflectance: Rgb, eta_k: Option<(Rgb, Rgb)> },
+    Conductor {
+        specular_reflectance: Rgb,
+        eta_k: Option<(Rgb, Rgb)>,
+    },
     /// Smooth glass boundary with Fresnel reflection and refraction;
     /// `eta = int_ior / ext_ior`.
-    Dielectric { eta: f32, specular_reflectance: Rgb, specular_transmittance: Rgb },
+    Dielectric {
+        eta: f32,
+        specular_reflectance: Rgb,
+        specular_transmittance: Rgb,
+    },
     /// Thin glass sheet: Fresnel reflection with interreflection inside the
     /// sheet, transmission without bending.
-    ThinDielectric { eta: f32, specular_reflectance: Rgb, specular_transmittance: Rgb },
+    ThinDielectric {
+        eta: f32,
+        specular_reflectance: Rgb,
+        specular_transmittance: Rgb,
+    },
 }
 
 /// A BSDF. Mitsuba's BSDFs (except dielectrics) are one-sided: seen from the
@@ -79,7 +90,10 @@ pub struct Mesh {
 pub enum Geometry {
     Mesh(Mesh),
     /// Analytic sphere; its normals point outwards (inwards if `flip_normals`).
-    Sphere { center: Vec3, radius: f32 },
+    Sphere {
+        center: Vec3,
+        radius: f32,
+    },
 }
 
 /// One `<shape>`.
@@ -102,7 +116,12 @@ pub enum Light {
     /// Mitsuba `spot`: `to_world` maps local +z to the spot axis; full
     /// intensity within `beam_width`, falling linearly in angle to zero at
     /// `cutoff_angle` (radians).
-    Spot { to_world: Transform, intensity: Rgb, cutoff_angle: f32, beam_width: f32 },
+    Spot {
+        to_world: Transform,
+        intensity: Rgb,
+        cutoff_angle: f32,
+        beam_width: f32,
+    },
     /// Parallel light travelling along `direction` (unit), `irradiance` W/m²
     /// on a surface facing it.
     Directional { direction: Vec3, irradiance: Rgb },
@@ -120,7 +139,10 @@ pub struct PathLimits {
 
 impl Default for PathLimits {
     fn default() -> Self {
-        PathLimits { max_depth: None, rr_depth: 5 }
+        PathLimits {
+            max_depth: None,
+            rr_depth: 5,
+        }
     }
 }
 

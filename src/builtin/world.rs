@@ -4,7 +4,9 @@
 
 use super::geometry::{Bvh, Hit, Prim, Ray};
 use super::math::{Transform, Vec3, vec3};
-use super::sampling::{Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle};
+use super::sampling::{
+    Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
+};
 use super::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
 use std::f32::consts::PI;
 
@@ -62,7 +64,11 @@ impl CameraModel {
         let m: &Transform = &c.to_world;
         CameraModel {
             origin: m.point(Vec3::ZERO),
-            axes: [m.vector(vec3(1.0, 0.0, 0.0)), m.vector(vec3(0.0, 1.0, 0.0)), m.vector(vec3(0.0, 0.0, 1.0))],
+            axes: [
+                m.vector(vec3(1.0, 0.0, 0.0)),
+                m.vector(vec3(0.0, 1.0, 0.0)),
+                m.vector(vec3(0.0, 0.0, 1.0)),
+            ],
             tan_x: tan_x as f32,
             tan_y: tan_y as f32,
             near: c.near_clip,
@@ -80,7 +86,10 @@ impl CameraModel {
         let d = self.axes[0] * lx + self.axes[1] * ly + self.axes[2];
         let len = d.length();
         // The ray starts on the near plane (local z = near_clip).
-        Ray { o: self.origin + d * (self.near / 1.0), d: d / len }
+        Ray {
+            o: self.origin + d * (self.near / 1.0),
+            d: d / len,
+        }
     }
 
     /// Width of one pixel at unit distance along the optical axis.
@@ -93,11 +102,36 @@ impl CameraModel {
 pub enum Emitter {
     /// Triangles of an emitting mesh, chosen by area; emission is cosine
     /// distributed on the normal side.
-    Mesh { tris: Vec<(Vec3, Vec3, Vec3, Vec3)>, dist: Distribution, radiance: Rgb, area: f32 },
-    Sphere { center: Vec3, radius: f32, inward: bool, radiance: Rgb },
-    Point { position: Vec3, intensity: Rgb },
-    Spot { origin: Vec3, axes: [Vec3; 3], intensity: Rgb, cos_cutoff: f32, cutoff: f32, beam: f32 },
-    Directional { direction: Vec3, irradiance: Rgb, center: Vec3, radius: f32 },
+    Mesh {
+        tris: Vec<(Vec3, Vec3, Vec3, Vec3)>,
+        dist: Distribution,
+        radiance: Rgb,
+        area: f32,
+    },
+    Sphere {
+        center: Vec3,
+        radius: f32,
+        inward: bool,
+        radiance: Rgb,
+    },
+    Point {
+        position: Vec3,
+        intensity: Rgb,
+    },
+    Spot {
+        origin: Vec3,
+        axes: [Vec3; 3],
+        intensity: Rgb,
+        cos_cutoff: f32,
+        cutoff: f32,
+        beam: f32,
+    },
+    Directional {
+        direction: Vec3,
+        irradiance: Rgb,
+        center: Vec3,
+        radius: f32,
+    },
 }
 
 /// Mitsuba's spot falloff: 1 inside the beam width, then linear in angle to
@@ -118,9 +152,16 @@ impl Emitter {
     pub fn power(&self) -> Rgb {
         match self {
             Emitter::Mesh { radiance, area, .. } => *radiance * (PI * area),
-            Emitter::Sphere { radius, radiance, .. } => *radiance * (PI * 4.0 * PI * radius * radius),
+            Emitter::Sphere {
+                radius, radiance, ..
+            } => *radiance * (PI * 4.0 * PI * radius * radius),
             Emitter::Point { intensity, .. } => *intensity * (4.0 * PI),
-            Emitter::Spot { intensity, cutoff, beam, .. } => {
+            Emitter::Spot {
+                intensity,
+                cutoff,
+                beam,
+                ..
+            } => {
                 // 2π ∫ falloff(θ) sin θ dθ by the midpoint rule.
                 let n = 4096;
                 let h = cutoff / n as f32;
@@ -134,7 +175,9 @@ impl Emitter {
                     * PI;
                 *intensity * solid
             }
-            Emitter::Directional { irradiance, radius, .. } => *irradiance * (PI * radius * radius),
+            Emitter::Directional {
+                irradiance, radius, ..
+            } => *irradiance * (PI * radius * radius),
         }
     }
 
@@ -142,37 +185,86 @@ impl Emitter {
     /// weight whose expectation is the emitter's power.
     pub fn emit(&self, rng: &mut Rng) -> (Ray, Rgb, Vec3) {
         match self {
-            Emitter::Mesh { tris, dist, radiance, area } => {
+            Emitter::Mesh {
+                tris,
+                dist,
+                radiance,
+                area,
+            } => {
                 let (i, _) = dist.sample(rng.f32());
                 let (p0, e1, e2, n) = tris[i];
                 let (b1, b2) = uniform_triangle(rng.f32x2());
                 let p = p0 + e1 * b1 + e2 * b2;
                 let d = cosine_hemisphere(n, rng.f32x2());
-                (Ray { o: super::geometry::offset_origin(p, n, d), d }, *radiance * (PI * area), n)
+                (
+                    Ray {
+                        o: super::geometry::offset_origin(p, n, d),
+                        d,
+                    },
+                    *radiance * (PI * area),
+                    n,
+                )
             }
-            Emitter::Sphere { center, radius, inward, radiance } => {
+            Emitter::Sphere {
+                center,
+                radius,
+                inward,
+                radiance,
+            } => {
                 let s = uniform_sphere(rng.f32x2());
                 let n = if *inward { -s } else { s };
                 let p = *center + s * *radius;
                 let d = cosine_hemisphere(n, rng.f32x2());
-                (Ray { o: super::geometry::offset_origin(p, n, d), d }, *radiance * (PI * 4.0 * PI * radius * radius), n)
+                (
+                    Ray {
+                        o: super::geometry::offset_origin(p, n, d),
+                        d,
+                    },
+                    *radiance * (PI * 4.0 * PI * radius * radius),
+                    n,
+                )
             }
-            Emitter::Point { position, intensity } => {
+            Emitter::Point {
+                position,
+                intensity,
+            } => {
                 let d = uniform_sphere(rng.f32x2());
                 (Ray { o: *position, d }, *intensity * (4.0 * PI), d)
             }
-            Emitter::Spot { origin, axes, intensity, cos_cutoff, cutoff, beam } => {
+            Emitter::Spot {
+                origin,
+                axes,
+                intensity,
+                cos_cutoff,
+                cutoff,
+                beam,
+            } => {
                 let l = uniform_cone(*cos_cutoff, rng.f32x2());
                 let d = (axes[0] * l.x + axes[1] * l.y + axes[2] * l.z).normalize();
                 let pdf = 1.0 / (2.0 * PI * (1.0 - cos_cutoff));
-                (Ray { o: *origin, d }, *intensity * (spot_falloff(l.z, *cutoff, *beam) / pdf), d)
+                (
+                    Ray { o: *origin, d },
+                    *intensity * (spot_falloff(l.z, *cutoff, *beam) / pdf),
+                    d,
+                )
             }
-            Emitter::Directional { direction, irradiance, center, radius } => {
+            Emitter::Directional {
+                direction,
+                irradiance,
+                center,
+                radius,
+            } => {
                 let (s, t) = direction.basis();
                 let (u, v) = rng.f32x2();
                 let (r, phi) = (u.sqrt() * radius, 2.0 * PI * v);
-                let o = *center - *direction * (2.0 * radius) + s * (r * phi.cos()) + t * (r * phi.sin());
-                (Ray { o, d: *direction }, *irradiance * (PI * radius * radius), *direction)
+                let o = *center - *direction * (2.0 * radius)
+                    + s * (r * phi.cos())
+                    + t * (r * phi.sin());
+                (
+                    Ray { o, d: *direction },
+                    *irradiance * (PI * radius * radius),
+                    *direction,
+                )
             }
         }
     }
@@ -180,7 +272,11 @@ impl Emitter {
     /// The largest weight `emit` can return (bounds the photon flux).
     pub fn max_weight(&self) -> f32 {
         match self {
-            Emitter::Spot { intensity, cos_cutoff, .. } => intensity.max_elem() * 2.0 * PI * (1.0 - cos_cutoff),
+            Emitter::Spot {
+                intensity,
+                cos_cutoff,
+                ..
+            } => intensity.max_elem() * 2.0 * PI * (1.0 - cos_cutoff),
             e => e.power().max_elem(),
         }
     }
@@ -221,7 +317,13 @@ impl World {
                     for (k, t) in m.triangles.iter().enumerate() {
                         let [a, b, c] = t.map(|i| m.positions[i as usize]);
                         let (e1, e2) = (b - a, c - a);
-                        prims.push(Prim::Triangle { p0: a, e1, e2, shape, index: k as u32 });
+                        prims.push(Prim::Triangle {
+                            p0: a,
+                            e1,
+                            e2,
+                            shape,
+                            index: k as u32,
+                        });
                         let area = tri_area(e1, e2);
                         if is_diffuse {
                             diffuse_area += area as f64;
@@ -233,25 +335,50 @@ impl World {
                         tris.push((a, e1, e2, n));
                     }
                     if let Some(ns) = &m.normals {
-                        normals = Some(m.triangles.iter().map(|t| t.map(|i| ns[i as usize].normalize())).collect());
+                        normals = Some(
+                            m.triangles
+                                .iter()
+                                .map(|t| t.map(|i| ns[i as usize].normalize()))
+                                .collect(),
+                        );
                     }
                     if let Some(l) = s.emission {
-                        let dist = Distribution::new(tris.iter().map(|t| tri_area(t.1, t.2) as f64));
+                        let dist =
+                            Distribution::new(tris.iter().map(|t| tri_area(t.1, t.2) as f64));
                         let area = dist.total() as f32;
-                        emitters.push(Emitter::Mesh { tris, dist, radiance: l, area });
+                        emitters.push(Emitter::Mesh {
+                            tris,
+                            dist,
+                            radiance: l,
+                            area,
+                        });
                     }
                 }
                 Geometry::Sphere { center, radius } => {
-                    prims.push(Prim::Sphere { center: *center, radius: *radius, shape });
+                    prims.push(Prim::Sphere {
+                        center: *center,
+                        radius: *radius,
+                        shape,
+                    });
                     if is_diffuse {
                         diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);
                     }
                     if let Some(l) = s.emission {
-                        emitters.push(Emitter::Sphere { center: *center, radius: *radius, inward: s.flip_normals, radiance: l });
+                        emitters.push(Emitter::Sphere {
+                            center: *center,
+                            radius: *radius,
+                            inward: s.flip_normals,
+                            radiance: l,
+                        });
                     }
                 }
             }
-            shapes.push(ShapeInfo { bsdf: s.bsdf.clone(), emission: s.emission, flip: s.flip_normals, normals });
+            shapes.push(ShapeInfo {
+                bsdf: s.bsdf.clone(),
+                emission: s.emission,
+                flip: s.flip_normals,
+                normals,
+            });
         }
         let bvh = Bvh::build(prims);
         let (lo, hi) = bvh.bounds();
@@ -259,9 +386,25 @@ impl World {
         let radius = ((hi - lo).length() * 0.5).max(1e-6);
         for l in &scene.lights {
             emitters.push(match l {
-                Light::Point { position, intensity } => Emitter::Point { position: *position, intensity: *intensity },
-                Light::Spot { to_world, intensity, cutoff_angle, beam_width } => {
-                    let axes = [vec3(1.0, 0.0, 0.0), vec3(0.0, 1.0, 0.0), vec3(0.0, 0.0, 1.0)].map(|a| to_world.vector(a).normalize());
+                Light::Point {
+                    position,
+                    intensity,
+                } => Emitter::Point {
+                    position: *position,
+                    intensity: *intensity,
+                },
+                Light::Spot {
+                    to_world,
+                    intensity,
+                    cutoff_angle,
+                    beam_width,
+                } => {
+                    let axes = [
+                        vec3(1.0, 0.0, 0.0),
+                        vec3(0.0, 1.0, 0.0),
+                        vec3(0.0, 0.0, 1.0),
+                    ]
+                    .map(|a| to_world.vector(a).normalize());
                     Emitter::Spot {
                         origin: to_world.point(Vec3::ZERO),
                         axes,
@@ -271,9 +414,15 @@ impl World {
                         beam: beam_width.min(*cutoff_angle),
                     }
                 }
-                Light::Directional { direction, irradiance } => {
-                    Emitter::Directional { direction: direction.normalize(), irradiance: *irradiance, center, radius }
-                }
+                Light::Directional {
+                    direction,
+                    irradiance,
+                } => Emitter::Directional {
+                    direction: direction.normalize(),
+                    irradiance: *irradiance,
+                    center,
+                    radius,
+                },
             });
         }
         let light_dist = Distribution::new(emitters.iter().map(|e| e.power().mean() as f64));
@@ -299,7 +448,9 @@ impl World {
         let shape = prim.shape();
         let info = &self.shapes[shape as usize];
         let (p, mut ng, mut ns) = match *prim {
-            Prim::Triangle { p0, e1, e2, index, .. } => {
+            Prim::Triangle {
+                p0, e1, e2, index, ..
+            } => {
                 let p = p0 + e1 * hit.b1 + e2 * hit.b2;
                 let ng = e1.cross(e2).normalize();
                 let ns = match &info.normals {

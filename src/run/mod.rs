@@ -136,7 +136,12 @@ pub fn check_image(img: &Image, expected: Option<(usize, usize)>) -> Result<u64,
 }
 
 /// The identity of the run `cfg` describes with `backend` and radius `r1`.
-fn identity(cfg: &RenderConfig, backend: &dyn Backend, r1: f64, photons: u64) -> Result<RunIdentity, DriveError> {
+fn identity(
+    cfg: &RenderConfig,
+    backend: &dyn Backend,
+    r1: f64,
+    photons: u64,
+) -> Result<RunIdentity, DriveError> {
     let bytes = std::fs::read(&cfg.scene)
         .map_err(|e| input(format!("cannot read scene {}: {e}", cfg.scene.display())))?;
     Ok(RunIdentity {
@@ -195,7 +200,10 @@ pub fn render(
                 ))
             })?;
             if !cfg.quiet {
-                eprintln!("using the {} backend's default reference radius r1 = {r:.6} (set it with --radius)", backend.name());
+                eprintln!(
+                    "using the {} backend's default reference radius r1 = {r:.6} (set it with --radius)",
+                    backend.name()
+                );
             }
             r
         }

@@ -1,0 +1,205 @@
+//! The built-in renderer against Mitsuba 3: the examples rendered by
+//! Mitsuba's `path` integrator at 65536 spp (scripts/mitsuba_reference.py;
+//! settings in tests/data/references/README.md) and by ppm-drive for a fixed
+//! number of iterations with the shrinking radius of Eq. 15. Checks the
+//! relative RMSE and the mean brightness.
+
+use ppm_drive::accum::Accumulator;
+use ppm_drive::backend::builtin::BuiltinBackend;
+use ppm_drive::builtin::render::{IterationParams, render};
+use ppm_drive::image::{Image, read_exr};
+use ppm_drive::kernel::Kernel;
+use ppm_drive::schedule::{Dim, radius};
+use ppm_drive::seed::iteration_seed;
+use std::path::Path;
+
+struct Comparison {
+    /// RMSE over pixels and channels of the values clamped to [0, 1] (the
+    /// display range, so that the light's own pixels, ~18 in the reference,
+    /// do not dominate), relative to the mean clamped reference.
+    rel_rmse: f64,
+    /// Ratio of the mean (unclamped) values.
+    brightness_ratio: f64,
+}
+
+fn compare(got: &Image, reference: &Image) -> Comparison {
+    assert_eq!((got.width, got.height), (reference.width, reference.height));
+    let n = got.data.len() as f64;
+    let clamp = |v: f32| (v as f64).clamp(0.0, 1.0);
+    let mean_ref = reference.data.iter().map(|&v| v as f64).sum::<f64>() / n;
+    let mean_got = got.data.iter().map(|&v| v as f64).sum::<f64>() / n;
+    let mean_ref_clamped = reference.data.iter().map(|&v| clamp(v)).sum::<f64>() / n;
+    let mse = got
+        .data
+        .iter()
+        .zip(&reference.data)
+        .map(|(&a, &b)| (clamp(a) - clamp(b)).powi(2))
+        .sum::<f64>()
+        / n;
+    Comparison {
+        rel_rmse: mse.sqrt() / mean_ref_clamped,
+        brightness_ratio: mean_got / mean_ref,
+    }
+}
+
+/// ppm-drive's average of `n` iterations of `scene` at 128x128.
+fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(scene)
+        .join("scene.xml");
+    let backend = BuiltinBackend::load(&path, &[("res".into(), "128".into())], None).unwrap();
+    let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
+    let mut acc = Accumulator::new(128, 128);
+    for i in 1..=n {
+        let p = IterationParams {
+            radius: radius(r1, i, alpha, Dim::Surface),
+            seed: iteration_seed(seed, i),
+            photons,
+            kernel: Kernel::Box,
+            cancelled: &|| false,
+        };
+        acc.add(&render(backend.world(), &p).unwrap().0);
+    }
+    acc.mean()
+}
+
+fn reference(scene: &str) -> Image {
+    read_exr(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/references")
+            .join(format!("{scene}.exr")),
+    )
+    .unwrap()
+}
+
+/// Checks a scene: the error against Mitsuba must be explained by the
+/// noise of the two renders (measured, not assumed) plus a small bias
+/// allowance, must fall with the iteration count, and the mean brightness
+/// must agree within 1 %.
+fn agrees_with_mitsuba(scene: &str, max_bias: f64) {
+    let reference = reference(scene);
+    let early = ppm(scene, 4, 250_000, 0.7, 1);
+    let a = ppm(scene, 32, 250_000, 0.7, 1);
+    let b = ppm(scene, 32, 250_000, 0.7, 2);
+    // Noise of one 32-iteration ppm-drive image, from two independent seeds.
+    let noise = compare(&a, &b).rel_rmse / std::f64::consts::SQRT_2;
+    let (e4, e32) = (compare(&early, &reference), compare(&a, &reference));
+    let explained = (noise * noise + max_bias * max_bias).sqrt();
+    eprintln!(
+        "{scene}: rel. RMSE vs Mitsuba {:.4} (4 it.) -> {:.4} (32 it.); ppm-drive noise {noise:.4}; bound {:.4}; brightness ratio {:.4}",
+        e4.rel_rmse,
+        e32.rel_rmse,
+        1.25 * explained,
+        e32.brightness_ratio
+    );
+    assert!(
+        (e32.brightness_ratio - 1.0).abs() < 0.01,
+        "mean brightness off by {:.2} %",
+        100.0 * (e32.brightness_ratio - 1.0)
+    );
+    assert!(
+        e32.rel_rmse < 0.8 * e4.rel_rmse,
+        "error must fall with iterations"
+    );
+    assert!(
+        e32.rel_rmse < 1.25 * explained,
+        "error {:.4} not explained by noise {noise:.4} and bias {max_bias}",
+        e32.rel_rmse
+    );
+}
+
+#[test]
+fn cornell_caustic_agrees_with_mitsuba() {
+    agrees_with_mitsuba("cornell-caustic", 0.05);
+}
+
+#[test]
+fn light_fixture_agrees_with_mitsuba() {
+    agrees_with_mitsuba("light-fixture", 0.05);
+}
+
+#[test]
+#[ignore]
+fn write_diff_images() {
+    for scene in ["cornell-caustic", "light-fixture"] {
+        let r = reference(scene);
+        let g = ppm(scene, 32, 250_000, 0.7, 1);
+        ppm_drive::image::write_png(Path::new(&format!("/tmp/{scene}-ppm.png")), &g, 0.0).unwrap();
+        ppm_drive::image::write_png(Path::new(&format!("/tmp/{scene}-ref.png")), &r, 0.0).unwrap();
+        let d = Image {
+            width: 128,
+            height: 128,
+            data: g
+                .data
+                .iter()
+                .zip(&r.data)
+                .map(|(a, b)| ((a - b) * 2.0).max(0.0))
+                .collect(),
+        };
+        let e = Image {
+            width: 128,
+            height: 128,
+            data: g
+                .data
+                .iter()
+                .zip(&r.data)
+                .map(|(a, b)| ((b - a) * 2.0).max(0.0))
+                .collect(),
+        };
+        ppm_drive::image::write_png(Path::new(&format!("/tmp/{scene}-brighter.png")), &d, 0.0)
+            .unwrap();
+        ppm_drive::image::write_png(Path::new(&format!("/tmp/{scene}-darker.png")), &e, 0.0)
+            .unwrap();
+        // Error without the light's own pixels.
+        let (mut se, mut n, mut sg, mut sr) = (0.0, 0.0, 0.0, 0.0);
+        for (a, b) in g.data.iter().zip(&r.data) {
+            if *b < 2.0 {
+                se += ((a - b) as f64).powi(2);
+                sg += *a as f64;
+                sr += *b as f64;
+                n += 1.0;
+            }
+        }
+        eprintln!(
+            "{scene}: without emitter pixels rel RMSE {:.4}, ratio {:.4}",
+            (se / n).sqrt() / (sr / n),
+            sg / sr
+        );
+    }
+}
+
+#[test]
+#[ignore]
+fn bias_against_radius() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/cornell-caustic/scene.xml");
+    let backend = BuiltinBackend::load(&path, &[("res".into(), "128".into())], None).unwrap();
+    let r = reference("cornell-caustic");
+    for scale in [2.0, 1.0, 0.5, 0.25] {
+        let r1 = 0.03 * scale;
+        let mut acc = Accumulator::new(128, 128);
+        for i in 1..=16u64 {
+            let p = IterationParams {
+                radius: r1,
+                seed: iteration_seed(3, i),
+                photons: 1_000_000,
+                kernel: Kernel::Box,
+                cancelled: &|| false,
+            };
+            acc.add(&render(backend.world(), &p).unwrap().0);
+        }
+        let g = acc.mean();
+        let (mut sg, mut sr) = (0.0, 0.0);
+        for (a, b) in g.data.iter().zip(&r.data) {
+            if *b < 2.0 {
+                sg += *a as f64;
+                sr += *b as f64;
+            }
+        }
+        eprintln!(
+            "fixed r = {r1:.4}: brightness ratio (no emitter pixels) {:.4}, all {:.4}",
+            sg / sr,
+            compare(&g, &r).brightness_ratio
+        );
+    }
+}
