@@ -1775,15 +1775,20 @@ impl<'a> Loader<'a> {
         m.normals = match m.normals.take() {
             Some(_) if face_normals => None,
             Some(ns) => {
-                if t.inverse().is_none() {
+                let Some(inv) = t.inverse() else {
                     return self.fail(
                         node,
                         "to_world is singular, so the mesh normals cannot be transformed",
                     );
-                }
+                };
+                // normals go by the inverse transpose (as Transform::normal,
+                // with the inverse computed once)
+                let m = inv.m;
                 let mut out = Vec::with_capacity(ns.len());
                 for (i, n) in ns.into_iter().enumerate() {
-                    let w = t.normal(n).normalize();
+                    let v = [n.x as f64, n.y as f64, n.z as f64];
+                    let r: [f64; 3] = std::array::from_fn(|j| (0..3).map(|k| m[k][j] * v[k]).sum());
+                    let w = vec3(r[0] as f32, r[1] as f32, r[2] as f32).normalize();
                     if !w.is_finite() {
                         return self.fail(
                             node,
