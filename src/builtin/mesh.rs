@@ -516,7 +516,8 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
                     }
                 }
                 has_normals = normal_idx.is_some();
-                mesh.positions.reserve(el.count);
+                // the header count is not trusted for allocation: a vertex takes at least a byte
+                mesh.positions.reserve(el.count.min(bytes.len()));
                 let mut vals = vec![0f64; el.props.len()];
                 for k in 0..el.count {
                     for (j, prop) in el.props.iter().enumerate() {
@@ -813,6 +814,9 @@ mod tests {
         .unwrap_err();
         assert!(e.0.contains("x, y, z"), "{e}");
         // binary truncated
+        // a header promising more than the file holds fails cleanly
+        let e = parse_ply(b"ply\nformat binary_little_endian 1.0\nelement vertex 1000000000000\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n").unwrap_err();
+        assert!(e.0.contains("ends inside element 'vertex' #0"), "{e}");
         let mut b = ply_bytes("binary_little_endian", false);
         b.truncate(b.len() - 10);
         assert!(parse_ply(&b).unwrap_err().0.contains("ends inside"));
