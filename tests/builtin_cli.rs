@@ -1,0 +1,99 @@
+//! `ppm-drive render` with the default (built-in) backend, end to end: the
+//! main example at tiny settings, the default radius, and scene errors that
+//! must name the file, line and element, exit 2 and write nothing.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_ppm-drive");
+
+fn run(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN).current_dir(dir).args(args).output().unwrap()
+}
+
+fn example(name: &str) -> String {
+    format!("{}/examples/{name}/scene.xml", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn renders_the_main_example_with_the_default_backend() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    let o = run(d.path(), &[
+        "render", &scene, "-D", "res=32", "-n", "3", "--photons", "20000", "--report", "r.json", "--preview", "p.png",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("default reference radius r1 ="), "{err}");
+    let img = ppm_drive::image::read_exr(&d.path().join("ppm-drive.exr")).unwrap();
+    assert_eq!((img.width, img.height), (32, 32));
+    let mean = img.data.iter().map(|&v| v as f64).sum::<f64>() / img.data.len() as f64;
+    assert!(mean > 0.1 && mean < 2.0, "mean radiance {mean}");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(report["parameters"]["backend"], "builtin");
+    assert_eq!(report["parameters"]["radius_source"], "backend default");
+    assert_eq!(report["parameters"]["photons"], 20000);
+    assert_eq!(report["parameters"]["jobs"], 1);
+    // --size overrides the film.
+    let o = run(d.path(), &["render", &scene, "--size", "20x10", "-n", "1", "--photons", "5000", "-o", "s.exr", "-q"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(ppm_drive::image::read_exr(&d.path().join("s.exr")).unwrap().width, 20);
+}
+
+#[test]
+fn scene_errors_name_file_line_and_element_and_write_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| std::fs::write(d.path().join(name), text).unwrap();
+    let light = r#"<emitter type="point"><point name="position" x="0" y="0" z="0"/></emitter>"#;
+    let sensor = r#"<sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>"#;
+    write("malformed.xml", "<scene version=\"3.0.0\">\n<shape type=\"sphere\">\n</scene>\n");
+    write("rough.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"sphere\">\n  <bsdf type=\"roughplastic\"/>\n</shape>\n</scene>\n"));
+    write("nomesh.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"obj\">\n<string name=\"filename\" value=\"missing.obj\"/>\n</shape>\n</scene>\n"));
+    write("nan.obj", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n");
+    write("nan.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"obj\">\n<string name=\"filename\" value=\"nan.obj\"/>\n</shape>\n</scene>\n"));
+    write("dark.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n<shape type=\"sphere\"/>\n</scene>\n"));
+    write("texture.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"sphere\"><bsdf type=\"diffuse\">\n<texture type=\"bitmap\" name=\"reflectance\"/></bsdf></shape>\n</scene>\n"));
+    let cases = [
+        ("malformed.xml", "malformed.xml:3:1"),
+        ("rough.xml", "rough.xml:5:3: <bsdf type=\"roughplastic\">"),
+        ("nomesh.xml", "missing.obj"),
+        ("nan.xml", "nan.obj"),
+        ("dark.xml", "no light"),
+        ("texture.xml", "texture"),
+    ];
+    for (file, want) in cases {
+        let o = run(d.path(), &["render", file, "-n", "1", "--photons", "1000"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(want), "{file}: expected '{want}' in {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{file}: one line: {err}");
+        assert!(!d.path().join("ppm-drive.exr").exists(), "{file} wrote an image");
+    }
+    let scene = example("cornell-caustic");
+    for (define, want) in [("res=0", "width must be positive"), ("nosuch=1", "unused parameter 'nosuch'")] {
+        let o = run(d.path(), &["render", &scene, "-D", define, "-n", "1"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{define}: {err}");
+        assert!(err.contains(want) && err.contains("scene.xml:"), "{define}: {err}");
+    }
+}
+
+#[test]
+fn degenerate_triangles_are_skipped_with_a_warning() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("m.obj"), "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv 2 2 0\nf 1 2 3\nf 1 1 2\nf 1 3 4\n").unwrap();
+    std::fs::write(
+        d.path().join("s.xml"),
+        r#"<scene version="3.0.0">
+<sensor type="perspective"><transform name="to_world"><lookat origin="0,0,3" target="0,0,0" up="0,1,0"/></transform>
+<film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/><rfilter type="box"/></film></sensor>
+<emitter type="point"><point name="position" x="0" y="0" z="1"/></emitter>
+<shape type="obj"><string name="filename" value="m.obj"/></shape>
+</scene>"#,
+    )
+    .unwrap();
+    let o = run(d.path(), &["render", "s.xml", "-n", "1", "--photons", "2000"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("warning:") && err.contains("degenerate"), "{err}");
+}
