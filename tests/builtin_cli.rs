@@ -97,3 +97,26 @@ fn degenerate_triangles_are_skipped_with_a_warning() {
     assert!(o.status.success(), "{err}");
     assert!(err.contains("warning:") && err.contains("degenerate"), "{err}");
 }
+
+/// Peak resident memory (kB) of one run of the binary.
+fn peak_rss_kb(dir: &Path, args: &[&str]) -> i64 {
+    let child = Command::new(BIN).current_dir(dir).args(args).spawn().unwrap();
+    let mut status = 0;
+    // SAFETY: wait4 on our own child, writing into locals we own.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut usage) };
+    assert_eq!(pid, child.id() as i32);
+    assert_eq!(status, 0, "{args:?} failed");
+    usage.ru_maxrss
+}
+
+#[test]
+fn memory_does_not_grow_with_the_photon_count() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    let base = ["render", scene.as_str(), "-D", "res=48", "-n", "1", "-q", "-o", "m.exr", "--photons"];
+    let few = peak_rss_kb(d.path(), &[&base[..], &["20000"]].concat());
+    let many = peak_rss_kb(d.path(), &[&base[..], &["2000000"]].concat());
+    eprintln!("peak RSS: {few} kB at 20k photons, {many} kB at 2M photons");
+    assert!((many as f64) < 1.25 * few as f64 + 2048.0, "memory grew with photons: {few} kB -> {many} kB");
+}

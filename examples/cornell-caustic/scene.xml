@@ -14,7 +14,7 @@
   Parameters (override with `mitsuba -D name=value` / mi.load_file(path, name=value)):
     res        image width = height in pixels           (default 256)
     spp        eye samples per pixel: per ppm-drive iteration, or in total for
-               Mitsuba (the reference script passes --spp) (default 1)
+               Mitsuba (the reference script sets its own count) (default 1)
     max_depth  longest path, Mitsuba `path` semantics,  (default -1 = infinite,
                -1 means unlimited (Russian roulette)     i.e. full global illumination)
     rr_depth   depth at which Russian roulette starts   (default 5)
