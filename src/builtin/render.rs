@@ -379,16 +379,17 @@ impl Grid {
     }
 
     #[inline]
-    fn cell_entries(&self, x: i32, y: i32, z: i32) -> &[Entry] {
+    /// The entries of one cell and the index of the first.
+    fn cell_entries(&self, x: i32, y: i32, z: i32) -> (usize, &[Entry]) {
         let key = cell_key(x, y, z);
         let mut slot = slot_of(key, self.mask);
         loop {
             let (k, s, e) = self.table[slot];
             if k == key {
-                return &self.entries[s as usize..e as usize];
+                return (s as usize, &self.entries[s as usize..e as usize]);
             }
             if k == u64::MAX {
-                return &[];
+                return (0, &[]);
             }
             slot = (slot + 1) & self.mask;
         }
@@ -399,7 +400,7 @@ impl Grid {
     /// `NORMAL_AGREEMENT` of `n` (same side) and within
     /// `PLANE_TOLERANCE · support` of the plane through `p` normal to `n`.
     #[inline]
-    fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(&Entry, f32)) {
+    fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(usize, &Entry, f32)) {
         if p.x < self.lo.x
             || p.y < self.lo.y
             || p.z < self.lo.z
@@ -409,18 +410,23 @@ impl Grid {
         {
             return;
         }
-        let a = (p - Vec3::splat(support) - self.origin) * self.inv_cell;
-        let b = (p + Vec3::splat(support) - self.origin) * self.inv_cell;
         let r2 = support * support;
         let slab = PLANE_TOLERANCE * support;
+        // A point d with |d| < support and |n·d| <= slab has, along axis i,
+        // |d_i| <= slab |n_i| + support sqrt(1 − n_i²): only those cells are visited.
+        let reach = |ni: f32| (slab * ni.abs() + support * (1.0 - ni * ni).max(0.0).sqrt()).min(support);
+        let ext = Vec3 { x: reach(n.x), y: reach(n.y), z: reach(n.z) };
+        let a = (p - ext - self.origin) * self.inv_cell;
+        let b = (p + ext - self.origin) * self.inv_cell;
         for x in a.x as i32..=b.x as i32 {
             for y in a.y as i32..=b.y as i32 {
                 for z in a.z as i32..=b.z as i32 {
-                    for entry in self.cell_entries(x, y, z) {
+                    let (start, run) = self.cell_entries(x, y, z);
+                    for (j, entry) in run.iter().enumerate() {
                         let d = entry.p - p;
                         let d2 = d.length_squared();
                         if d2 < r2 && entry.n.dot(n) > NORMAL_AGREEMENT && n.dot(d).abs() <= slab {
-                            f(entry, d2);
+                            f(start + j, entry, d2);
                         }
                     }
                 }
@@ -485,10 +491,11 @@ fn trace_photon(
         let sp = world.surface(&ray, &hit);
         match scatter(world, &sp, -ray.d, rng, Mode::Importance) {
             Scatter::Diffuse { albedo, n } => {
-                grid.for_each_near(sp.p, n, support, |e, d2| {
+                // Accumulators are in grid order, so neighbours write nearby memory.
+                grid.for_each_near(sp.p, n, support, |slot, e, d2| {
                     if e.depth + depth <= max_depth {
                         let k = weight.at(d2);
-                        let a = &mut acc[e.vp as usize];
+                        let a = &mut acc[slot];
                         a[0] += (k * phi.x + 0.5) as u64;
                         a[1] += (k * phi.y + 0.5) as u64;
                         a[2] += (k * phi.z + 0.5) as u64;
@@ -629,10 +636,11 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
 
     // 4. Resolve: L = weight · Σ k Φ.
     let unit = 1.0 / inv_unit;
-    for (i, v) in vps.iter().enumerate() {
+    for (slot, e) in grid.entries.iter().enumerate() {
+        let v = &vps[e.vp as usize];
         let mut s = [0u64; 3];
         for (acc, _) in &partials {
-            (0..3).for_each(|c| s[c] += acc[i][c]);
+            (0..3).for_each(|c| s[c] += acc[slot][c]);
         }
         let px = 3 * v.pixel as usize;
         image.data[px] += v.weight.x * (s[0] as f64 * unit) as f32;
