@@ -7,7 +7,8 @@
 #   python3        runs tests/fixtures/fake_renderer.py, the stand-in photon
 #                  mapper that the command-backend tests drive, and the
 #                  Mitsuba 3 reference script.
-#   python3-venv   (Debian only) lets python3 create the Mitsuba venv.
+#   python3-venv   (Debian, only if `python3 -m venv` fails) for the Mitsuba venv.
+#   libatomic1     runtime library the mitsuba/drjit wheels link against.
 #   libllvm19      the LLVM shared library that Mitsuba 3's vectorised
 #                  `llvm_ad_rgb` variant JIT-compiles with. Older LLVMs (14,
 #                  15) abort with "LLVM ERROR: Cannot select ... fminimum".
@@ -57,11 +58,17 @@ if [ "${PPM_DRIVE_SKIP_MITSUBA:-0}" = 1 ]; then
     exit 0
 fi
 
-# libllvm19 (Debian 12 main has 1:19.1.7-3~deb12u1).
+# Debian packages: libllvm19 (Debian 12 main has 1:19.1.7-3~deb12u1) and
+# libatomic1, which the mitsuba/drjit wheels link against and which a minimal
+# Debian image lacks.
 if command -v dpkg-query >/dev/null 2>&1; then
-    if ! have_deb "$LLVM_PKG"; then
-        echo "install-deps: installing $LLVM_PKG from Debian"
-        apt_install "$LLVM_PKG"
+    need_deb=()
+    for pkg in "$LLVM_PKG" libatomic1; do
+        have_deb "$pkg" || need_deb+=("$pkg")
+    done
+    if [ ${#need_deb[@]} -gt 0 ]; then
+        echo "install-deps: installing ${need_deb[*]} from Debian"
+        apt_install "${need_deb[@]}"
     fi
     llvm_so="$(dpkg -L "$LLVM_PKG" | grep -E '/libLLVM\.so\.19(\.[0-9]+)*$' | head -n1 || true)"
     echo "install-deps: $LLVM_PKG ${llvm_so:-(library not found)}"
@@ -69,7 +76,7 @@ else
     echo "install-deps: not a Debian system; install LLVM 19 yourself and set DRJIT_LIBLLVM_PATH"
 fi
 
-# The venv. A venv counts as complete only if it imports the pinned versions.
+# The venv. It counts as complete only if it imports the pinned versions.
 venv_ok() {
     [ -x "$venv/bin/python" ] && "$venv/bin/python" - "$MITSUBA_VERSION" "$DRJIT_VERSION" <<'PY' 2>/dev/null
 import sys, importlib.metadata as md
@@ -77,15 +84,19 @@ import numpy  # the reference script needs it
 sys.exit(0 if (md.version("mitsuba"), md.version("drjit")) == tuple(sys.argv[1:3]) else 1)
 PY
 }
+make_venv() {
+    rm -rf "$venv"
+    python3 -m venv "$venv" >/dev/null 2>&1
+}
 if ! venv_ok; then
-    if ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
-        # Debian splits venv/ensurepip out of python3.
+    echo "install-deps: creating $venv with mitsuba==$MITSUBA_VERSION drjit==$DRJIT_VERSION"
+    if [ ! -x "$venv/bin/pip" ] && ! make_venv; then
+        # Debian ships venv/ensurepip separately (python3.X-venv).
         pyver="$(python3 -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
         echo "install-deps: installing python${pyver}-venv from Debian"
         apt_install "python${pyver}-venv" || apt_install python3-venv
+        make_venv || { echo "install-deps: python3 -m venv failed" >&2; exit 1; }
     fi
-    echo "install-deps: creating $venv with mitsuba==$MITSUBA_VERSION drjit==$DRJIT_VERSION"
-    [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
     "$venv/bin/python" -m pip install -q --disable-pip-version-check \
         "mitsuba==$MITSUBA_VERSION" "drjit==$DRJIT_VERSION" numpy
     venv_ok || { echo "install-deps: the Mitsuba venv at $venv is broken" >&2; exit 1; }

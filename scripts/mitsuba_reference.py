@@ -79,10 +79,15 @@ def _set_variant(mi, wanted):
             mi.set_variant(v)
             if v.startswith("llvm"):
                 # Force the JIT back end to initialise now, so that a missing
-                # or too old libLLVM is detected here and not mid-render.
+                # or too old libLLVM is detected here and not mid-render
+                # (LLVM 14/15 abort with "Cannot select ... fminimum").
                 import drjit as dr
                 x = dr.llvm.Float([1.0, 2.0])
                 dr.eval(x + 1.0)
+                ver = dr.detail.llvm_version()
+                if ver[0] < 16:
+                    raise RuntimeError(f"libLLVM {ver[0]}.{ver[1]} is too old; install "
+                                       "libllvm19 and set DRJIT_LIBLLVM_PATH")
             return v
         except Exception as e:  # noqa: BLE001 - any failure means "try the next"
             last = e
@@ -117,10 +122,13 @@ def cmd_render(args):
     params = _parse_defines(args.define)
 
     t0 = time.time()
-    scene = mi.load_file(args.scene, **params)
+    try:
+        scene = mi.load_file(args.scene, **params)
+    except Exception as e:  # noqa: BLE001 - report Mitsuba's parser message plainly
+        sys.exit(f"mitsuba_reference: cannot load {args.scene}: {e}")
     integrator = scene.integrator()
-    iname = type(integrator).__name__
-    if "Path" not in iname and "path" not in str(integrator).split("[")[0].lower():
+    iname = str(integrator).split("[")[0].strip()
+    if iname != "PathIntegrator":
         sys.exit(f"mitsuba_reference: the scene's integrator is {iname}, expected `path`")
     sensor = scene.sensors()[0]
     film = sensor.film()

@@ -8,7 +8,11 @@ use std::process::{Command, Output};
 const BIN: &str = env!("CARGO_BIN_EXE_ppm-drive");
 
 fn run(dir: &Path, args: &[&str]) -> Output {
-    Command::new(BIN).current_dir(dir).args(args).output().unwrap()
+    Command::new(BIN)
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn example(name: &str) -> String {
@@ -19,9 +23,23 @@ fn example(name: &str) -> String {
 fn renders_the_main_example_with_the_default_backend() {
     let d = tempfile::tempdir().unwrap();
     let scene = example("cornell-caustic");
-    let o = run(d.path(), &[
-        "render", &scene, "-D", "res=32", "-n", "3", "--photons", "20000", "--report", "r.json", "--preview", "p.png",
-    ]);
+    let o = run(
+        d.path(),
+        &[
+            "render",
+            &scene,
+            "-D",
+            "res=32",
+            "-n",
+            "3",
+            "--photons",
+            "20000",
+            "--report",
+            "r.json",
+            "--preview",
+            "p.png",
+        ],
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("default reference radius r1 ="), "{err}");
@@ -29,15 +47,36 @@ fn renders_the_main_example_with_the_default_backend() {
     assert_eq!((img.width, img.height), (32, 32));
     let mean = img.data.iter().map(|&v| v as f64).sum::<f64>() / img.data.len() as f64;
     assert!(mean > 0.1 && mean < 2.0, "mean radiance {mean}");
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
     assert_eq!(report["parameters"]["backend"], "builtin");
     assert_eq!(report["parameters"]["radius_source"], "backend default");
     assert_eq!(report["parameters"]["photons"], 20000);
     assert_eq!(report["parameters"]["jobs"], 1);
     // --size overrides the film.
-    let o = run(d.path(), &["render", &scene, "--size", "20x10", "-n", "1", "--photons", "5000", "-o", "s.exr", "-q"]);
+    let o = run(
+        d.path(),
+        &[
+            "render",
+            &scene,
+            "--size",
+            "20x10",
+            "-n",
+            "1",
+            "--photons",
+            "5000",
+            "-o",
+            "s.exr",
+            "-q",
+        ],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(ppm_drive::image::read_exr(&d.path().join("s.exr")).unwrap().width, 20);
+    assert_eq!(
+        ppm_drive::image::read_exr(&d.path().join("s.exr"))
+            .unwrap()
+            .width,
+        20
+    );
 }
 
 #[test]
@@ -46,13 +85,39 @@ fn scene_errors_name_file_line_and_element_and_write_nothing() {
     let write = |name: &str, text: &str| std::fs::write(d.path().join(name), text).unwrap();
     let light = r#"<emitter type="point"><point name="position" x="0" y="0" z="0"/></emitter>"#;
     let sensor = r#"<sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>"#;
-    write("malformed.xml", "<scene version=\"3.0.0\">\n<shape type=\"sphere\">\n</scene>\n");
-    write("rough.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"sphere\">\n  <bsdf type=\"roughplastic\"/>\n</shape>\n</scene>\n"));
-    write("nomesh.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"obj\">\n<string name=\"filename\" value=\"missing.obj\"/>\n</shape>\n</scene>\n"));
+    write(
+        "malformed.xml",
+        "<scene version=\"3.0.0\">\n<shape type=\"sphere\">\n</scene>\n",
+    );
+    write(
+        "rough.xml",
+        &format!(
+            "<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"sphere\">\n  <bsdf type=\"roughplastic\"/>\n</shape>\n</scene>\n"
+        ),
+    );
+    write(
+        "nomesh.xml",
+        &format!(
+            "<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"obj\">\n<string name=\"filename\" value=\"missing.obj\"/>\n</shape>\n</scene>\n"
+        ),
+    );
     write("nan.obj", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n");
-    write("nan.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"obj\">\n<string name=\"filename\" value=\"nan.obj\"/>\n</shape>\n</scene>\n"));
-    write("dark.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n<shape type=\"sphere\"/>\n</scene>\n"));
-    write("texture.xml", &format!("<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"sphere\"><bsdf type=\"diffuse\">\n<texture type=\"bitmap\" name=\"reflectance\"/></bsdf></shape>\n</scene>\n"));
+    write(
+        "nan.xml",
+        &format!(
+            "<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"obj\">\n<string name=\"filename\" value=\"nan.obj\"/>\n</shape>\n</scene>\n"
+        ),
+    );
+    write(
+        "dark.xml",
+        &format!("<scene version=\"3.0.0\">\n{sensor}\n<shape type=\"sphere\"/>\n</scene>\n"),
+    );
+    write(
+        "texture.xml",
+        &format!(
+            "<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"sphere\"><bsdf type=\"diffuse\">\n<texture type=\"bitmap\" name=\"reflectance\"/></bsdf></shape>\n</scene>\n"
+        ),
+    );
     let cases = [
         ("malformed.xml", "malformed.xml:3:1"),
         ("rough.xml", "rough.xml:5:3: <bsdf type=\"roughplastic\">"),
@@ -67,21 +132,34 @@ fn scene_errors_name_file_line_and_element_and_write_nothing() {
         assert_eq!(o.status.code(), Some(2), "{file}: {err}");
         assert!(err.contains(want), "{file}: expected '{want}' in {err}");
         assert_eq!(err.trim_end().lines().count(), 1, "{file}: one line: {err}");
-        assert!(!d.path().join("ppm-drive.exr").exists(), "{file} wrote an image");
+        assert!(
+            !d.path().join("ppm-drive.exr").exists(),
+            "{file} wrote an image"
+        );
     }
     let scene = example("cornell-caustic");
-    for (define, want) in [("res=0", "width must be positive"), ("nosuch=1", "unused parameter 'nosuch'")] {
+    for (define, want) in [
+        ("res=0", "width must be positive"),
+        ("nosuch=1", "unused parameter 'nosuch'"),
+    ] {
         let o = run(d.path(), &["render", &scene, "-D", define, "-n", "1"]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{define}: {err}");
-        assert!(err.contains(want) && err.contains("scene.xml:"), "{define}: {err}");
+        assert!(
+            err.contains(want) && err.contains("scene.xml:"),
+            "{define}: {err}"
+        );
     }
 }
 
 #[test]
 fn degenerate_triangles_are_skipped_with_a_warning() {
     let d = tempfile::tempdir().unwrap();
-    std::fs::write(d.path().join("m.obj"), "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv 2 2 0\nf 1 2 3\nf 1 1 2\nf 1 3 4\n").unwrap();
+    std::fs::write(
+        d.path().join("m.obj"),
+        "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv 2 2 0\nf 1 2 3\nf 1 1 2\nf 1 3 4\n",
+    )
+    .unwrap();
     std::fs::write(
         d.path().join("s.xml"),
         r#"<scene version="3.0.0">
@@ -92,15 +170,25 @@ fn degenerate_triangles_are_skipped_with_a_warning() {
 </scene>"#,
     )
     .unwrap();
-    let o = run(d.path(), &["render", "s.xml", "-n", "1", "--photons", "2000"]);
+    let o = run(
+        d.path(),
+        &["render", "s.xml", "-n", "1", "--photons", "2000"],
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("warning:") && err.contains("degenerate"), "{err}");
+    assert!(
+        err.contains("warning:") && err.contains("degenerate"),
+        "{err}"
+    );
 }
 
 /// Peak resident memory (kB) of one run of the binary.
 fn peak_rss_kb(dir: &Path, args: &[&str]) -> i64 {
-    let child = Command::new(BIN).current_dir(dir).args(args).spawn().unwrap();
+    let child = Command::new(BIN)
+        .current_dir(dir)
+        .args(args)
+        .spawn()
+        .unwrap();
     let mut status = 0;
     // SAFETY: wait4 on our own child, writing into locals we own.
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
@@ -114,9 +202,23 @@ fn peak_rss_kb(dir: &Path, args: &[&str]) -> i64 {
 fn memory_does_not_grow_with_the_photon_count() {
     let d = tempfile::tempdir().unwrap();
     let scene = example("cornell-caustic");
-    let base = ["render", scene.as_str(), "-D", "res=48", "-n", "1", "-q", "-o", "m.exr", "--photons"];
+    let base = [
+        "render",
+        scene.as_str(),
+        "-D",
+        "res=48",
+        "-n",
+        "1",
+        "-q",
+        "-o",
+        "m.exr",
+        "--photons",
+    ];
     let few = peak_rss_kb(d.path(), &[&base[..], &["20000"]].concat());
     let many = peak_rss_kb(d.path(), &[&base[..], &["2000000"]].concat());
     eprintln!("peak RSS: {few} kB at 20k photons, {many} kB at 2M photons");
-    assert!((many as f64) < 1.25 * few as f64 + 2048.0, "memory grew with photons: {few} kB -> {many} kB");
+    assert!(
+        (many as f64) < 1.25 * few as f64 + 2048.0,
+        "memory grew with photons: {few} kB -> {many} kB"
+    );
 }

@@ -119,66 +119,18 @@ fn light_fixture_agrees_with_mitsuba() {
     agrees_with_mitsuba("light-fixture", 0.05);
 }
 
+/// With a fixed radius the expected error is the kernel bias, which the
+/// paper's analysis (Eq. 5) says vanishes as the radius shrinks: the mean
+/// brightness (without the light's own pixels) must approach Mitsuba's.
 #[test]
-#[ignore]
-fn write_diff_images() {
-    for scene in ["cornell-caustic", "light-fixture"] {
-        let r = reference(scene);
-        let g = ppm(scene, 32, 250_000, 0.7, 1);
-        ppm_drive::image::write_png(Path::new(&format!("/tmp/{scene}-ppm.png")), &g, 0.0).unwrap();
-        ppm_drive::image::write_png(Path::new(&format!("/tmp/{scene}-ref.png")), &r, 0.0).unwrap();
-        let d = Image {
-            width: 128,
-            height: 128,
-            data: g
-                .data
-                .iter()
-                .zip(&r.data)
-                .map(|(a, b)| ((a - b) * 2.0).max(0.0))
-                .collect(),
-        };
-        let e = Image {
-            width: 128,
-            height: 128,
-            data: g
-                .data
-                .iter()
-                .zip(&r.data)
-                .map(|(a, b)| ((b - a) * 2.0).max(0.0))
-                .collect(),
-        };
-        ppm_drive::image::write_png(Path::new(&format!("/tmp/{scene}-brighter.png")), &d, 0.0)
-            .unwrap();
-        ppm_drive::image::write_png(Path::new(&format!("/tmp/{scene}-darker.png")), &e, 0.0)
-            .unwrap();
-        // Error without the light's own pixels.
-        let (mut se, mut n, mut sg, mut sr) = (0.0, 0.0, 0.0, 0.0);
-        for (a, b) in g.data.iter().zip(&r.data) {
-            if *b < 2.0 {
-                se += ((a - b) as f64).powi(2);
-                sg += *a as f64;
-                sr += *b as f64;
-                n += 1.0;
-            }
-        }
-        eprintln!(
-            "{scene}: without emitter pixels rel RMSE {:.4}, ratio {:.4}",
-            (se / n).sqrt() / (sr / n),
-            sg / sr
-        );
-    }
-}
-
-#[test]
-#[ignore]
-fn bias_against_radius() {
+fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/cornell-caustic/scene.xml");
     let backend = BuiltinBackend::load(&path, &[("res".into(), "128".into())], None).unwrap();
     let r = reference("cornell-caustic");
-    for scale in [2.0, 1.0, 0.5, 0.25] {
-        let r1 = 0.03 * scale;
+    let mut ratios = vec![];
+    for r1 in [0.06, 0.02, 0.007] {
         let mut acc = Accumulator::new(128, 128);
-        for i in 1..=16u64 {
+        for i in 1..=8u64 {
             let p = IterationParams {
                 radius: r1,
                 seed: iteration_seed(3, i),
@@ -196,10 +148,18 @@ fn bias_against_radius() {
                 sr += *b as f64;
             }
         }
+        ratios.push(sg / sr);
         eprintln!(
-            "fixed r = {r1:.4}: brightness ratio (no emitter pixels) {:.4}, all {:.4}",
-            sg / sr,
-            compare(&g, &r).brightness_ratio
+            "fixed r = {r1}: brightness ratio without emitter pixels {:.4}",
+            sg / sr
         );
     }
+    assert!(
+        (1.0 - ratios[0]).abs() > (1.0 - ratios[2]).abs(),
+        "bias must shrink with the radius: {ratios:?}"
+    );
+    assert!(
+        (1.0 - ratios[2]).abs() < 0.005,
+        "bias at the smallest radius: {ratios:?}"
+    );
 }

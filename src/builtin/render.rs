@@ -414,8 +414,13 @@ impl Grid {
         let slab = PLANE_TOLERANCE * support;
         // A point d with |d| < support and |n·d| <= slab has, along axis i,
         // |d_i| <= slab |n_i| + support sqrt(1 − n_i²): only those cells are visited.
-        let reach = |ni: f32| (slab * ni.abs() + support * (1.0 - ni * ni).max(0.0).sqrt()).min(support);
-        let ext = Vec3 { x: reach(n.x), y: reach(n.y), z: reach(n.z) };
+        let reach =
+            |ni: f32| (slab * ni.abs() + support * (1.0 - ni * ni).max(0.0).sqrt()).min(support);
+        let ext = Vec3 {
+            x: reach(n.x),
+            y: reach(n.y),
+            z: reach(n.z),
+        };
         let a = (p - ext - self.origin) * self.inv_cell;
         let b = (p + ext - self.origin) * self.inv_cell;
         for x in a.x as i32..=b.x as i32 {
@@ -496,9 +501,9 @@ fn trace_photon(
                     if e.depth + depth <= max_depth {
                         let k = weight.at(d2);
                         let a = &mut acc[slot];
-                        a[0] += (k * phi.x + 0.5) as u64;
-                        a[1] += (k * phi.y + 0.5) as u64;
-                        a[2] += (k * phi.z + 0.5) as u64;
+                        a[0] += (k * phi.x + 0.5) as i64 as u64;
+                        a[1] += (k * phi.y + 0.5) as i64 as u64;
+                        a[2] += (k * phi.z + 0.5) as i64 as u64;
                         *deposits += 1;
                     }
                 });
