@@ -183,6 +183,7 @@ fn degenerate_triangles_are_skipped_with_a_warning() {
 }
 
 /// Peak resident memory (kB) of one run of the binary.
+#[allow(clippy::zombie_processes)] // reaped by wait4 below, which also reports its memory
 fn peak_rss_kb(dir: &Path, args: &[&str]) -> i64 {
     let child = Command::new(BIN)
         .current_dir(dir)
