@@ -271,12 +271,25 @@ fn trace_eye(
 
 /// A visible point as the photon pass sees it, in bucket order.
 #[derive(Clone, Copy)]
+/// 16 bytes, so that a cell's entries stream through the cache.
 struct Entry {
     p: Vec3,
-    n: Vec3,
-    depth: u32,
-    /// Index of the visible point.
-    vp: u32,
+    /// Unit normal quantised to 1/127 per component.
+    n: [i8; 3],
+    /// Path segments from the camera (saturated at 255, which exceeds
+    /// `MAX_BOUNCES` paths anyway).
+    depth: u8,
+}
+
+impl Entry {
+    #[inline]
+    fn normal(&self) -> Vec3 {
+        Vec3 {
+            x: self.n[0] as f32,
+            y: self.n[1] as f32,
+            z: self.n[2] as f32,
+        } * (1.0 / 127.0)
+    }
 }
 
 /// Visible points in a uniform grid with cells the size of the kernel
@@ -290,6 +303,8 @@ struct Grid {
     table: Vec<(u64, u32, u32)>,
     mask: usize,
     entries: Vec<Entry>,
+    /// The visible point of each entry.
+    entry_vp: Vec<u32>,
     lo: Vec3,
     hi: Vec3,
 }
@@ -345,14 +360,15 @@ impl Grid {
             .iter()
             .map(|&(_, i)| {
                 let v = &vps[i as usize];
+                let q = |c: f32| (c * 127.0).round().clamp(-127.0, 127.0) as i8;
                 Entry {
                     p: v.p,
-                    n: v.n,
-                    depth: v.depth,
-                    vp: i,
+                    n: [q(v.n.x), q(v.n.y), q(v.n.z)],
+                    depth: v.depth.min(255) as u8,
                 }
             })
             .collect();
+        let entry_vp = keyed.iter().map(|&(_, i)| i).collect();
         let cells = keyed.chunk_by(|a, b| a.0 == b.0).count();
         let size = (2 * cells).next_power_of_two().max(2);
         let mask = size - 1;
@@ -373,6 +389,7 @@ impl Grid {
             table,
             mask,
             entries,
+            entry_vp,
             lo: lo - Vec3::splat(support),
             hi: hi + Vec3::splat(support),
         }
@@ -430,7 +447,10 @@ impl Grid {
                     for (j, entry) in run.iter().enumerate() {
                         let d = entry.p - p;
                         let d2 = d.length_squared();
-                        if d2 < r2 && entry.n.dot(n) > NORMAL_AGREEMENT && n.dot(d).abs() <= slab {
+                        if d2 < r2
+                            && entry.normal().dot(n) > NORMAL_AGREEMENT
+                            && n.dot(d).abs() <= slab
+                        {
                             f(start + j, entry, d2);
                         }
                     }
@@ -498,7 +518,7 @@ fn trace_photon(
             Scatter::Diffuse { albedo, n } => {
                 // Accumulators are in grid order, so neighbours write nearby memory.
                 grid.for_each_near(sp.p, n, support, |slot, e, d2| {
-                    if e.depth + depth <= max_depth {
+                    if e.depth as u32 + depth <= max_depth {
                         let k = weight.at(d2);
                         let a = &mut acc[slot];
                         a[0] += (k * phi.x + 0.5) as i64 as u64;
@@ -641,8 +661,8 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
 
     // 4. Resolve: L = weight · Σ k Φ.
     let unit = 1.0 / inv_unit;
-    for (slot, e) in grid.entries.iter().enumerate() {
-        let v = &vps[e.vp as usize];
+    for (slot, &vp) in grid.entry_vp.iter().enumerate() {
+        let v = &vps[vp as usize];
         let mut s = [0u64; 3];
         for (acc, _) in &partials {
             (0..3).for_each(|c| s[c] += acc[slot][c]);
