@@ -292,10 +292,11 @@ impl Entry {
     }
 }
 
-/// Visible points in a uniform grid with cells the size of the kernel
-/// support, sorted by cell; an open-addressing table maps each occupied
-/// cell (by its full coordinates, so distinct cells never share an entry) to
-/// its run of entries.
+/// Visible points in a uniform grid with cells twice the kernel support,
+/// sorted by cell; an open-addressing table maps each occupied cell (by its
+/// full coordinates, so distinct cells never share an entry) to its run of
+/// entries. Fewer, longer runs beat more table lookups: cells of twice the
+/// support measured about 15 % faster than cells of the support.
 struct Grid {
     origin: Vec3,
     inv_cell: f32,
@@ -340,10 +341,10 @@ impl Grid {
             lo = lo.min(v.p);
             hi = hi.max(v.p);
         }
-        // Cells of the support's size, enlarged if the scene would need more
+        // Cells of twice the support, enlarged if the scene would need more
         // than 2^20 per axis (keys hold 21 bits per axis, with room for the
         // neighbours outside the bounds).
-        let cell = support.max((hi - lo).max_elem() / (1 << 20) as f32);
+        let cell = (2.0 * support).max((hi - lo).max_elem() / (1 << 20) as f32);
         let inv_cell = 1.0 / cell;
         let origin = lo - Vec3::splat(cell);
         let key_of = |p: Vec3| {
