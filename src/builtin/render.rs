@@ -396,8 +396,25 @@ impl Grid {
         }
     }
 
+    /// The cell key of a photon at `p`, or `None` if no visible point can be
+    /// within the support of it.
     #[inline]
+    fn key(&self, p: Vec3) -> Option<u64> {
+        if p.x < self.lo.x
+            || p.y < self.lo.y
+            || p.z < self.lo.z
+            || p.x > self.hi.x
+            || p.y > self.hi.y
+            || p.z > self.hi.z
+        {
+            return None;
+        }
+        let c = (p - self.origin) * self.inv_cell;
+        Some(cell_key(c.x as i32, c.y as i32, c.z as i32))
+    }
+
     /// The entries of one cell and the index of the first.
+    #[inline]
     fn cell_entries(&self, x: i32, y: i32, z: i32) -> (usize, &[Entry]) {
         let key = cell_key(x, y, z);
         let mut slot = slot_of(key, self.mask);
@@ -492,20 +509,57 @@ impl KernelWeight {
     }
 }
 
-/// Traces one photon from a light chosen by power and splats it into the
-/// visible points near each non-delta surface it meets.
+/// Where a photon met a non-delta surface near the visible points.
+struct PhotonHit {
+    p: Vec3,
+    /// Geometric normal on the side the photon came from.
+    n: Vec3,
+    phi: Rgb,
+    /// Photon path segments from the light to `p`.
+    depth: u32,
+    /// Grid cell of `p`, to splat a batch in cell order.
+    key: u64,
+}
+
+/// Splats a batch of photon hits in cell order (so that the grid table, the
+/// visible points and the accumulators are visited with locality); integer
+/// sums make the order irrelevant to the result.
+fn splat(
+    grid: &Grid,
+    weight: &KernelWeight,
+    support: f32,
+    max_depth: u32,
+    hits: &mut Vec<PhotonHit>,
+    acc: &mut [[u64; 3]],
+) -> u64 {
+    hits.sort_unstable_by_key(|h| h.key);
+    let mut deposits = 0u64;
+    for h in hits.drain(..) {
+        grid.for_each_near(h.p, h.n, support, |slot, e, d2| {
+            if e.depth as u32 + h.depth <= max_depth {
+                let k = weight.at(d2);
+                let a = &mut acc[slot];
+                a[0] += (k * h.phi.x + 0.5) as i64 as u64;
+                a[1] += (k * h.phi.y + 0.5) as i64 as u64;
+                a[2] += (k * h.phi.z + 0.5) as i64 as u64;
+                deposits += 1;
+            }
+        });
+    }
+    deposits
+}
+
+/// Traces one photon from a light chosen by power and records where it
+/// meets non-delta surfaces near the visible points.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn trace_photon(
     world: &World,
     grid: &Grid,
-    weight: &KernelWeight,
-    support: f32,
     max_depth: u32,
     photons: f64,
     rng: &mut Rng,
-    acc: &mut [[u64; 3]],
-    deposits: &mut u64,
+    hits: &mut Vec<PhotonHit>,
 ) {
     let (li, pl) = world.light_dist.sample(rng.f32());
     let (mut ray, w0, _) = world.emitters[li].emit(rng);
@@ -517,17 +571,15 @@ fn trace_photon(
         let sp = world.surface(&ray, &hit);
         match scatter(world, &sp, -ray.d, rng, Mode::Importance) {
             Scatter::Diffuse { albedo, n } => {
-                // Accumulators are in grid order, so neighbours write nearby memory.
-                grid.for_each_near(sp.p, n, support, |slot, e, d2| {
-                    if e.depth as u32 + depth <= max_depth {
-                        let k = weight.at(d2);
-                        let a = &mut acc[slot];
-                        a[0] += (k * phi.x + 0.5) as i64 as u64;
-                        a[1] += (k * phi.y + 0.5) as i64 as u64;
-                        a[2] += (k * phi.z + 0.5) as i64 as u64;
-                        *deposits += 1;
-                    }
-                });
+                if let Some(key) = grid.key(sp.p) {
+                    hits.push(PhotonHit {
+                        p: sp.p,
+                        n,
+                        phi,
+                        depth,
+                        key,
+                    });
+                }
                 // Diffuse bounce with Russian roulette on the albedo.
                 let q = albedo.max_elem().min(1.0);
                 if q <= 0.0 || rng.f32() >= q {
@@ -631,6 +683,7 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
         .into_par_iter()
         .map(|_| {
             let mut acc = vec![[0u64; 3]; vps.len()];
+            let mut hits = Vec::with_capacity(4 * BATCH as usize);
             let mut deposits = 0u64;
             loop {
                 let b = next_batch.fetch_add(1, Ordering::Relaxed);
@@ -642,18 +695,9 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
                 }
                 let mut rng = Rng::new(it.seed, stream::PHOTON, b);
                 for _ in b * BATCH..((b + 1) * BATCH).min(it.photons) {
-                    trace_photon(
-                        world,
-                        &grid,
-                        &weight,
-                        support,
-                        max_depth,
-                        m,
-                        &mut rng,
-                        &mut acc,
-                        &mut deposits,
-                    );
+                    trace_photon(world, &grid, max_depth, m, &mut rng, &mut hits);
                 }
+                deposits += splat(&grid, &weight, support, max_depth, &mut hits, &mut acc);
             }
             Ok((acc, deposits))
         })
