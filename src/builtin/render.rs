@@ -11,12 +11,14 @@
 //!    traced through specular chains with Russian roulette, and at each
 //!    non-delta hit are splatted into the visible points within the kernel
 //!    support: Eq. 1, `L ≈ Σ_j k_r(x_j − x) γ_j`, with `γ_j = f_r Φ_j` and the
-//!    photon flux `Φ_j` already divided by the photon count M. No photon is
-//!    stored.
+//!    photon flux `Φ_j` already divided by the photon count M. Photons are
+//!    traced in batches of 4096 whose hits are sorted by grid cell before
+//!    splatting; no photon outlives its batch, so memory does not depend on
+//!    the photon count.
 //!
-//! Splats are summed in 64-bit fixed point with atomic adds: integer sums do
-//! not depend on the order, so the image depends only on the seed, never on
-//! the thread count.
+//! Splats are summed in 64-bit fixed point, one accumulator per worker:
+//! integer sums do not depend on the order, so the image depends only on the
+//! seed, never on the thread count.
 
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
 use super::geometry::{Ray, offset_origin};
