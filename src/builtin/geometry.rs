@@ -12,6 +12,18 @@ pub struct Ray {
     pub d: Vec3,
 }
 
+impl Ray {
+    /// The ray leaving surface point `p` (geometric normal `n`) in
+    /// direction `d`, its origin moved off the surface by [`offset_origin`].
+    #[inline]
+    pub fn leaving(p: Vec3, n: Vec3, d: Vec3) -> Ray {
+        Ray {
+            o: offset_origin(p, n, d),
+            d,
+        }
+    }
+}
+
 /// A primitive: a triangle (`p0`, edges) or a sphere, tagged with its shape
 /// and, for triangles, its index inside the shape's mesh.
 #[derive(Clone, Copy, Debug)]

@@ -21,7 +21,7 @@
 //! seed, never on the thread count.
 
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
-use super::geometry::{Ray, offset_origin};
+use super::geometry::Ray;
 use super::math::Vec3;
 use super::sampling::{Rng, cosine_hemisphere, stream};
 use super::scene::{BsdfKind, Rgb};
@@ -260,10 +260,7 @@ fn trace_eye(
                 if weight.is_zero() {
                     break;
                 }
-                ray = Ray {
-                    o: offset_origin(sp.p, sp.ng, dir),
-                    d: dir,
-                };
+                ray = Ray::leaving(sp.p, sp.ng, dir);
             }
             Scatter::Absorbed => break,
         }
@@ -564,7 +561,7 @@ fn trace_photon(
     hits: &mut Vec<PhotonHit>,
 ) {
     let (li, pl) = world.light_dist.sample(rng.f32());
-    let (mut ray, w0, _) = world.emitters[li].emit(rng);
+    let (mut ray, w0) = world.emitters[li].emit(rng);
     let mut phi = w0 * (1.0 / (pl * photons) as f32);
     for depth in 1..MAX_BOUNCES.min(max_depth) {
         let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else {
@@ -589,20 +586,14 @@ fn trace_photon(
                 }
                 phi = phi.mul_elem(albedo) / q;
                 let dir = cosine_hemisphere(n, rng.f32x2());
-                ray = Ray {
-                    o: offset_origin(sp.p, n, dir),
-                    d: dir,
-                };
+                ray = Ray::leaving(sp.p, n, dir);
             }
             Scatter::Specular { dir, weight } => {
                 phi = phi.mul_elem(weight);
                 if phi.is_zero() {
                     break;
                 }
-                ray = Ray {
-                    o: offset_origin(sp.p, sp.ng, dir),
-                    d: dir,
-                };
+                ray = Ray::leaving(sp.p, sp.ng, dir);
             }
             Scatter::Absorbed => break,
         }

@@ -87,7 +87,7 @@ impl CameraModel {
         let len = d.length();
         // The ray starts on the near plane (local z = near_clip).
         Ray {
-            o: self.origin + d * (self.near / 1.0),
+            o: self.origin + d * self.near,
             d: d / len,
         }
     }
@@ -183,7 +183,7 @@ impl Emitter {
 
     /// Samples an emitted ray: origin (already offset), direction, and a
     /// weight whose expectation is the emitter's power.
-    pub fn emit(&self, rng: &mut Rng) -> (Ray, Rgb, Vec3) {
+    pub fn emit(&self, rng: &mut Rng) -> (Ray, Rgb) {
         match self {
             Emitter::Mesh {
                 tris,
@@ -196,14 +196,7 @@ impl Emitter {
                 let (b1, b2) = uniform_triangle(rng.f32x2());
                 let p = p0 + e1 * b1 + e2 * b2;
                 let d = cosine_hemisphere(n, rng.f32x2());
-                (
-                    Ray {
-                        o: super::geometry::offset_origin(p, n, d),
-                        d,
-                    },
-                    *radiance * (PI * area),
-                    n,
-                )
+                (Ray::leaving(p, n, d), *radiance * (PI * area))
             }
             Emitter::Sphere {
                 center,
@@ -216,12 +209,8 @@ impl Emitter {
                 let p = *center + s * *radius;
                 let d = cosine_hemisphere(n, rng.f32x2());
                 (
-                    Ray {
-                        o: super::geometry::offset_origin(p, n, d),
-                        d,
-                    },
+                    Ray::leaving(p, n, d),
                     *radiance * (PI * 4.0 * PI * radius * radius),
-                    n,
                 )
             }
             Emitter::Point {
@@ -229,7 +218,7 @@ impl Emitter {
                 intensity,
             } => {
                 let d = uniform_sphere(rng.f32x2());
-                (Ray { o: *position, d }, *intensity * (4.0 * PI), d)
+                (Ray { o: *position, d }, *intensity * (4.0 * PI))
             }
             Emitter::Spot {
                 origin,
@@ -245,7 +234,6 @@ impl Emitter {
                 (
                     Ray { o: *origin, d },
                     *intensity * (spot_falloff(l.z, *cutoff, *beam) / pdf),
-                    d,
                 )
             }
             Emitter::Directional {
@@ -263,7 +251,6 @@ impl Emitter {
                 (
                     Ray { o, d: *direction },
                     *irradiance * (PI * radius * radius),
-                    *direction,
                 )
             }
         }
