@@ -8,7 +8,7 @@ use common::{Behaviour, H, TestBackend, W, expected_image};
 use ppm_drive::backend::BackendChoice;
 use ppm_drive::error::DriveError;
 use ppm_drive::kernel::Kernel;
-use ppm_drive::run::budget::{AtDeadline, ManualClock, Stop, SystemClock};
+use ppm_drive::run::budget::{AtDeadline, Clock, ManualClock, Stop, SystemClock};
 use ppm_drive::run::config::{CheckpointConfig, RenderConfig};
 use ppm_drive::run::state::Status;
 use ppm_drive::run::{self, Outcome, RunEnv};
@@ -40,12 +40,20 @@ fn config(dir: &Path, n: u64) -> RenderConfig {
 }
 
 fn go(cfg: &RenderConfig, backend: &TestBackend) -> Result<Outcome, DriveError> {
-    let clock = SystemClock::start();
+    go_on(cfg, backend, &SystemClock::start())
+}
+
+/// `go` on a given clock (a `ManualClock` drives time budgets by hand).
+fn go_on(
+    cfg: &RenderConfig,
+    backend: &TestBackend,
+    clock: &dyn Clock,
+) -> Result<Outcome, DriveError> {
     run::render(
         cfg,
         backend,
         &RunEnv {
-            clock: &clock,
+            clock,
             interrupt: &AtomicBool::new(false),
         },
     )
@@ -238,15 +246,7 @@ fn time_budget_starts_iterations_while_time_is_not_up() {
         tick: Duration::from_secs(1),
         ..Default::default()
     };
-    let out = run::render(
-        &cfg,
-        &backend,
-        &RunEnv {
-            clock: clock.as_ref(),
-            interrupt: &AtomicBool::new(false),
-        },
-    )
-    .unwrap();
+    let out = go_on(&cfg, &backend, clock.as_ref()).unwrap();
     // Starts at t = 0, 1, ..., 5 (each takes 1 s); at t = 6 the budget is spent.
     assert_eq!(out.totals.averaged, 6);
     assert_close(&mean_of(&out), &expected_mean(&cfg, 1..=6), 1e-12);
@@ -267,15 +267,7 @@ fn at_the_deadline_running_iterations_are_dropped_never_half_counted() {
         rules: [(4, Behaviour::Hang)].into(),
         ..Default::default()
     };
-    let out = run::render(
-        &cfg,
-        &backend,
-        &RunEnv {
-            clock: clock.as_ref(),
-            interrupt: &AtomicBool::new(false),
-        },
-    )
-    .unwrap();
+    let out = go_on(&cfg, &backend, clock.as_ref()).unwrap();
     assert_eq!(out.totals.averaged, 3);
     assert_eq!(out.totals.dropped, 1);
     let rec = out.state.records.iter().find(|r| r.index == 4).unwrap();
