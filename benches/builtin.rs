@@ -4,7 +4,10 @@
 //! Prints figures; never fails on time.
 
 use ppm_drive::backend::builtin::BuiltinBackend;
+use ppm_drive::builtin::geometry::Ray;
 use ppm_drive::builtin::render::{IterationParams, process_cpu_seconds, render};
+use ppm_drive::builtin::sampling::{Rng, uniform_sphere};
+use ppm_drive::builtin::world::World;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
@@ -12,7 +15,8 @@ use std::path::Path;
 use std::time::Instant;
 
 fn main() {
-    // PPM_BENCH_PHOTONS / PPM_BENCH_RES / PPM_BENCH_ITERATIONS shrink the run (e.g. under callgrind).
+    // PPM_BENCH_PHOTONS / PPM_BENCH_RES / PPM_BENCH_ITERATIONS shrink the run (e.g. under a
+    // profiler); PPM_BENCH_SCENES=cornell-caustic picks the examples.
     let env = |k: &str, d: u64| {
         std::env::var(k)
             .ok()
@@ -25,7 +29,9 @@ fn main() {
     println!(
         "built-in renderer, {res}x{res}, 1 spp, {photons} photons per iteration, {threads} threads"
     );
-    for name in ["cornell-caustic", "light-fixture"] {
+    let scenes =
+        std::env::var("PPM_BENCH_SCENES").unwrap_or("cornell-caustic,light-fixture".into());
+    for name in scenes.split(',') {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("examples")
             .join(name)
@@ -71,5 +77,30 @@ fn main() {
             "  eye samples per second       {:8.0}   (wall)",
             eye as f64 / eye_wall
         );
+        println!(
+            "  rays per second, one thread  {:8.0}   (nearest hit, random rays inside the scene)",
+            ray_rate(backend.world())
+        );
     }
+}
+
+/// Nearest-hit queries per second on one thread: rays from random points in
+/// the scene's bounding sphere in uniformly random directions (what photon
+/// paths look like to the BVH).
+fn ray_rate(world: &World) -> f64 {
+    let (centre, radius) = world.bounds;
+    let mut rng = Rng::new(7, 0, 0);
+    let rays: Vec<Ray> = (0..1 << 20)
+        .map(|_| Ray {
+            o: centre + uniform_sphere(rng.f32x2()) * (radius * rng.f32().cbrt()),
+            d: uniform_sphere(rng.f32x2()),
+        })
+        .collect();
+    let t = Instant::now();
+    let hits = rays
+        .iter()
+        .filter(|r| world.bvh.intersect(r, f32::INFINITY).is_some())
+        .count();
+    std::hint::black_box(hits);
+    rays.len() as f64 / t.elapsed().as_secs_f64()
 }

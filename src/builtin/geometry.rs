@@ -288,7 +288,8 @@ impl Bvh {
         let mut best: Option<Hit> = None;
         let mut tbest = tmax;
         // Nodes to visit with the distance at which the ray enters them.
-        let mut stack = [(0u32, 0.0f32); 64];
+        // Not zero-filled: only entries below `sp` are ever read.
+        let mut stack = [std::mem::MaybeUninit::<(u32, f32)>::uninit(); 64];
         let mut sp = 0;
         let mut node = &self.nodes[0];
         if slab(node, ray.o, inv) == f32::INFINITY {
@@ -315,7 +316,7 @@ impl Bvh {
                 };
                 if dnear < tbest {
                     if dfar < tbest {
-                        stack[sp] = (far, dfar);
+                        stack[sp].write((far, dfar));
                         sp += 1;
                     }
                     node = &self.nodes[near as usize];
@@ -328,7 +329,8 @@ impl Bvh {
                     return best;
                 }
                 sp -= 1;
-                let (n, d) = stack[sp];
+                // SAFETY: entries below the stack pointer were written before.
+                let (n, d) = unsafe { stack[sp].assume_init() };
                 if d < tbest {
                     node = &self.nodes[n as usize];
                     break;
@@ -339,15 +341,32 @@ impl Bvh {
 }
 
 /// Entry distance of the ray into the node's box, or +∞ if it misses.
+///
+/// Plain comparisons instead of `f32::min`/`max`, which pay for NaN
+/// handling: a NaN slab distance (0 · ∞, a ray lying exactly in a face's
+/// plane) makes the comparison choose the other operand; such a grazing ray
+/// may then miss the box, exactly as with the NaN-ignoring forms.
 #[inline]
 fn slab(node: &Node, o: Vec3, inv: Vec3) -> f32 {
+    #[inline(always)]
+    fn lt_min(a: f32, b: f32) -> f32 {
+        if a < b { a } else { b }
+    }
+    #[inline(always)]
+    fn gt_max(a: f32, b: f32) -> f32 {
+        if a > b { a } else { b }
+    }
     let t0 = (node.min - o).mul_elem(inv);
     let t1 = (node.max - o).mul_elem(inv);
-    let tmin = t0.min(t1);
-    let tmax = t0.max(t1);
-    let enter = tmin.x.max(tmin.y).max(tmin.z).max(0.0);
+    let enter = gt_max(
+        gt_max(lt_min(t0.x, t1.x), lt_min(t0.y, t1.y)),
+        gt_max(lt_min(t0.z, t1.z), 0.0),
+    );
     // Slightly widened exit so rays grazing a face are not lost to rounding.
-    let exit = tmax.x.min(tmax.y).min(tmax.z) * (1.0 + 4.0 * f32::EPSILON);
+    let exit = lt_min(
+        lt_min(gt_max(t0.x, t1.x), gt_max(t0.y, t1.y)),
+        gt_max(t0.z, t1.z),
+    ) * (1.0 + 4.0 * f32::EPSILON);
     if enter <= exit { enter } else { f32::INFINITY }
 }
 

@@ -12,9 +12,10 @@
 //!    non-delta hit are splatted into the visible points within the kernel
 //!    support: Eq. 1, `L ≈ Σ_j k_r(x_j − x) γ_j`, with `γ_j = f_r Φ_j` and the
 //!    photon flux `Φ_j` already divided by the photon count M. Photons are
-//!    traced in batches of 4096 whose hits are sorted by grid cell before
-//!    splatting; no photon outlives its batch, so memory does not depend on
-//!    the photon count.
+//!    traced in batches of 4096 (one random stream each); a worker collects
+//!    hits until it holds about one per visible point, sorts them by grid
+//!    cell and splats them. The buffer is bounded by the image size, so
+//!    memory does not depend on the photon count.
 //!
 //! Splats are summed in 64-bit fixed point, one accumulator per worker:
 //! integer sums do not depend on the order, so the image depends only on the
@@ -291,14 +292,16 @@ impl Entry {
     }
 }
 
-/// Visible points in a uniform grid with cells twice the kernel support,
-/// sorted by cell; an open-addressing table maps each occupied cell (by its
+/// Visible points in a uniform grid with cells of at least twice the kernel
+/// support (a whole number per axis across the points' bounds), sorted by
+/// cell; an open-addressing table maps each occupied cell (by its
 /// full coordinates, so distinct cells never share an entry) to its run of
 /// entries. Fewer, longer runs beat more table lookups: cells of twice the
 /// support measured about 15 % faster than cells of the support.
 struct Grid {
     origin: Vec3,
-    inv_cell: f32,
+    /// Reciprocal cell size per axis.
+    inv_cell: Vec3,
     /// Occupied cells: key, first entry, end of entries. `u64::MAX` = empty.
     table: Vec<(u64, u32, u32)>,
     mask: usize,
@@ -340,14 +343,30 @@ impl Grid {
             lo = lo.min(v.p);
             hi = hi.max(v.p);
         }
-        // Cells of twice the support, enlarged if the scene would need more
-        // than 2^20 per axis (keys hold 21 bits per axis, with room for the
-        // neighbours outside the bounds).
-        let cell = (2.0 * support).max((hi - lo).max_elem() / (1 << 20) as f32);
-        let inv_cell = 1.0 / cell;
-        let origin = lo - Vec3::splat(cell);
+        // Cells of at least twice the support, enlarged if the scene would
+        // need more than 2^20 per axis (keys hold 21 bits per axis, with room
+        // for the neighbours outside the bounds). Each axis gets a whole
+        // number of cells across the bounds, offset by half a cell, so that
+        // planes at the bounds (floors, walls) lie mid-cell: a photon on such
+        // a plane then looks up one layer of cells, not two.
+        let min_cell = (2.0 * support).max((hi - lo).max_elem() / (1 << 20) as f32);
+        let fit = |extent: f32| {
+            let n = (extent / min_cell).floor().max(1.0);
+            (extent / n).max(min_cell)
+        };
+        let cell = Vec3 {
+            x: fit(hi.x - lo.x),
+            y: fit(hi.y - lo.y),
+            z: fit(hi.z - lo.z),
+        };
+        let inv_cell = Vec3 {
+            x: 1.0 / cell.x,
+            y: 1.0 / cell.y,
+            z: 1.0 / cell.z,
+        };
+        let origin = lo - cell * 1.5;
         let key_of = |p: Vec3| {
-            let c = (p - origin) * inv_cell;
+            let c = (p - origin).mul_elem(inv_cell);
             cell_key(c.x as i32, c.y as i32, c.z as i32)
         };
         let mut keyed: Vec<(u64, u32)> = vps
@@ -408,7 +427,7 @@ impl Grid {
         {
             return None;
         }
-        let c = (p - self.origin) * self.inv_cell;
+        let c = (p - self.origin).mul_elem(self.inv_cell);
         Some(cell_key(c.x as i32, c.y as i32, c.z as i32))
     }
 
@@ -455,8 +474,8 @@ impl Grid {
             y: reach(n.y),
             z: reach(n.z),
         };
-        let a = (p - ext - self.origin) * self.inv_cell;
-        let b = (p + ext - self.origin) * self.inv_cell;
+        let a = (p - ext - self.origin).mul_elem(self.inv_cell);
+        let b = (p + ext - self.origin).mul_elem(self.inv_cell);
         for x in a.x as i32..=b.x as i32 {
             for y in a.y as i32..=b.y as i32 {
                 for z in a.z as i32..=b.z as i32 {
@@ -669,6 +688,12 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     let batches = it.photons.div_ceil(BATCH);
     let max_depth = world.limits.max_depth.unwrap_or(u32::MAX);
     let next_batch = AtomicU64::new(0);
+    // Hits are splatted once a worker holds about as many as there are
+    // visible points: then each grid cell has several hits per splat and
+    // its entries and accumulators are loaded once for all of them (about
+    // 10 % faster than splatting every 4096-photon batch). The buffer is
+    // bounded by the image, not by the photon count.
+    let window = vps.len().max(BATCH as usize);
     // One integer accumulator per worker; integer sums do not depend on which
     // worker traced which batch, so the result is the same on any thread count.
     let workers = rayon::current_num_threads().max(1);
@@ -676,7 +701,7 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
         .into_par_iter()
         .map(|_| {
             let mut acc = vec![[0u64; 3]; vps.len()];
-            let mut hits = Vec::with_capacity(4 * BATCH as usize);
+            let mut hits = Vec::with_capacity(window + 4 * BATCH as usize);
             let mut deposits = 0u64;
             loop {
                 let b = next_batch.fetch_add(1, Ordering::Relaxed);
@@ -690,8 +715,11 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
                 for _ in b * BATCH..((b + 1) * BATCH).min(it.photons) {
                     trace_photon(world, &grid, max_depth, m, &mut rng, &mut hits);
                 }
-                deposits += splat(&grid, &weight, support, max_depth, &mut hits, &mut acc);
+                if hits.len() >= window {
+                    deposits += splat(&grid, &weight, support, max_depth, &mut hits, &mut acc);
+                }
             }
+            deposits += splat(&grid, &weight, support, max_depth, &mut hits, &mut acc);
             Ok((acc, deposits))
         })
         .collect::<Result<_, _>>()?;
