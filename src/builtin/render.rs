@@ -269,11 +269,10 @@ fn trace_eye(
     emitted
 }
 
-/// A visible point as the photon pass sees it, in bucket order.
+/// What the photon pass needs of a visible point besides its position
+/// (positions are kept apart, one array per axis, for 4-wide tests).
 #[derive(Clone, Copy)]
-/// 16 bytes, so that a cell's entries stream through the cache.
-struct Entry {
-    p: Vec3,
+struct Meta {
     /// Unit normal quantised to 1/127 per component.
     n: [i8; 3],
     /// Path segments from the camera (saturated at 255, which exceeds
@@ -281,7 +280,7 @@ struct Entry {
     depth: u8,
 }
 
-impl Entry {
+impl Meta {
     #[inline]
     fn normal(&self) -> Vec3 {
         Vec3 {
@@ -291,6 +290,10 @@ impl Entry {
         } * (1.0 / 127.0)
     }
 }
+
+/// Lanes of the position test; the position arrays carry this many
+/// padding entries past the end so that a run's last group can be loaded whole.
+const LANES: usize = 4;
 
 /// Visible points in a uniform grid with cells of at least twice the kernel
 /// support (a whole number per axis across the points' bounds), sorted by
@@ -305,7 +308,11 @@ struct Grid {
     /// Occupied cells: key, first entry, end of entries. `u64::MAX` = empty.
     table: Vec<(u64, u32, u32)>,
     mask: usize,
-    entries: Vec<Entry>,
+    /// Entry positions, in cell order, plus `LANES` far-away pads.
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    meta: Vec<Meta>,
     /// The visible point of each entry.
     entry_vp: Vec<u32>,
     lo: Vec3,
@@ -375,13 +382,21 @@ impl Grid {
             .map(|(i, v)| (key_of(v.p), i as u32))
             .collect();
         keyed.sort_unstable();
-        let entries: Vec<Entry> = keyed
+        let pad = std::iter::repeat_n(f32::INFINITY, LANES);
+        let axis = |c: fn(Vec3) -> f32| -> Vec<f32> {
+            keyed
+                .iter()
+                .map(|&(_, i)| c(vps[i as usize].p))
+                .chain(pad.clone())
+                .collect()
+        };
+        let (xs, ys, zs) = (axis(|p| p.x), axis(|p| p.y), axis(|p| p.z));
+        let q = |c: f32| (c * 127.0).round().clamp(-127.0, 127.0) as i8;
+        let meta = keyed
             .iter()
             .map(|&(_, i)| {
                 let v = &vps[i as usize];
-                let q = |c: f32| (c * 127.0).round().clamp(-127.0, 127.0) as i8;
-                Entry {
-                    p: v.p,
+                Meta {
                     n: [q(v.n.x), q(v.n.y), q(v.n.z)],
                     depth: v.depth.min(255) as u8,
                 }
@@ -407,7 +422,10 @@ impl Grid {
             inv_cell,
             table,
             mask,
-            entries,
+            xs,
+            ys,
+            zs,
+            meta,
             entry_vp,
             lo: lo - Vec3::splat(support),
             hi: hi + Vec3::splat(support),
@@ -431,29 +449,29 @@ impl Grid {
         Some(cell_key(c.x as i32, c.y as i32, c.z as i32))
     }
 
-    /// The entries of one cell and the index of the first.
+    /// The range of entries of one cell.
     #[inline]
-    fn cell_entries(&self, x: i32, y: i32, z: i32) -> (usize, &[Entry]) {
+    fn cell_entries(&self, x: i32, y: i32, z: i32) -> std::ops::Range<usize> {
         let key = cell_key(x, y, z);
         let mut slot = slot_of(key, self.mask);
         loop {
             let (k, s, e) = self.table[slot];
             if k == key {
-                return (s as usize, &self.entries[s as usize..e as usize]);
+                return s as usize..e as usize;
             }
             if k == u64::MAX {
-                return (0, &[]);
+                return 0..0;
             }
             slot = (slot + 1) & self.mask;
         }
     }
 
-    /// Calls `f(entry, d²)` for every visible point within `support` of `p`
-    /// that lies on a surface like the photon's: normal within
+    /// Calls `f(entry, meta, d²)` for every visible point within `support`
+    /// of `p` that lies on a surface like the photon's: normal within
     /// `NORMAL_AGREEMENT` of `n` (same side) and within
     /// `PLANE_TOLERANCE · support` of the plane through `p` normal to `n`.
     #[inline]
-    fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(usize, &Entry, f32)) {
+    fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(usize, Meta, f32)) {
         if p.x < self.lo.x
             || p.y < self.lo.y
             || p.z < self.lo.z
@@ -479,19 +497,79 @@ impl Grid {
         for x in a.x as i32..=b.x as i32 {
             for y in a.y as i32..=b.y as i32 {
                 for z in a.z as i32..=b.z as i32 {
-                    let (start, run) = self.cell_entries(x, y, z);
-                    for (j, entry) in run.iter().enumerate() {
-                        let d = entry.p - p;
-                        let d2 = d.length_squared();
-                        if d2 < r2
-                            && entry.normal().dot(n) > NORMAL_AGREEMENT
-                            && n.dot(d).abs() <= slab
-                        {
-                            f(start + j, entry, d2);
+                    let run = self.cell_entries(x, y, z);
+                    for j in (run.start..run.end).step_by(LANES) {
+                        // Lanes past the run's end are masked off.
+                        let mut hits = self.near4(j, p, n, r2, slab)
+                            & ((1u32 << (run.end - j).min(LANES)) - 1);
+                        while hits != 0 {
+                            let e = j + hits.trailing_zeros() as usize;
+                            hits &= hits - 1;
+                            let m = self.meta[e];
+                            if m.normal().dot(n) > NORMAL_AGREEMENT {
+                                let d = Vec3 {
+                                    x: self.xs[e] - p.x,
+                                    y: self.ys[e] - p.y,
+                                    z: self.zs[e] - p.z,
+                                };
+                                f(e, m, d.length_squared());
+                            }
                         }
                     }
                 }
             }
+        }
+    }
+
+    /// Bit `l` set if entry `j + l` (l < `LANES`) is within `r2` of `p` and
+    /// within `slab` of the plane through `p` normal to `n`. Entries past
+    /// the end are the infinitely far pads.
+    #[inline]
+    fn near4(&self, j: usize, p: Vec3, n: Vec3, r2: f32, slab: f32) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            // SAFETY: SSE is part of every x86_64 target; the loads read
+            // LANES floats at j, inside the arrays because a run's start is
+            // below the entry count and LANES pads follow it.
+            unsafe {
+                assert!(j + LANES <= self.xs.len());
+                let dx = _mm_sub_ps(_mm_loadu_ps(self.xs.as_ptr().add(j)), _mm_set1_ps(p.x));
+                let dy = _mm_sub_ps(_mm_loadu_ps(self.ys.as_ptr().add(j)), _mm_set1_ps(p.y));
+                let dz = _mm_sub_ps(_mm_loadu_ps(self.zs.as_ptr().add(j)), _mm_set1_ps(p.z));
+                let d2 = _mm_add_ps(
+                    _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)),
+                    _mm_mul_ps(dz, dz),
+                );
+                let h = _mm_add_ps(
+                    _mm_add_ps(
+                        _mm_mul_ps(dx, _mm_set1_ps(n.x)),
+                        _mm_mul_ps(dy, _mm_set1_ps(n.y)),
+                    ),
+                    _mm_mul_ps(dz, _mm_set1_ps(n.z)),
+                );
+                let abs_h = _mm_andnot_ps(_mm_set1_ps(-0.0), h);
+                let ok = _mm_and_ps(
+                    _mm_cmplt_ps(d2, _mm_set1_ps(r2)),
+                    _mm_cmple_ps(abs_h, _mm_set1_ps(slab)),
+                );
+                _mm_movemask_ps(ok) as u32
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let mut bits = 0;
+            for l in 0..LANES {
+                let d = Vec3 {
+                    x: self.xs[j + l] - p.x,
+                    y: self.ys[j + l] - p.y,
+                    z: self.zs[j + l] - p.z,
+                };
+                if d.length_squared() < r2 && n.dot(d).abs() <= slab {
+                    bits |= 1 << l;
+                }
+            }
+            bits
         }
     }
 }
@@ -741,4 +819,90 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     stats.photon_deposits = partials.iter().map(|p| p.1).sum();
     (stats.photon_seconds, stats.photon_cpu_seconds) = photon_timer.stop();
     Ok((image, stats))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin::math::vec3;
+    use crate::builtin::sampling::uniform_sphere;
+    use proptest::prelude::{ProptestConfig, prop_assert_eq, proptest};
+
+    /// Visible points on three planes (two axis-aligned, at the bounds, and
+    /// one tilted) and scattered on a sphere, as a scene's would lie.
+    fn visible_points(seed: u64, n: usize) -> Vec<VisiblePoint> {
+        let mut r = Rng::new(seed, 0, 0);
+        (0..n)
+            .map(|i| {
+                let (u, v) = r.f32x2();
+                let (p, normal) = match i % 4 {
+                    0 => (
+                        vec3(u * 2.0 - 1.0, -1.0, v * 2.0 - 1.0),
+                        vec3(0.0, 1.0, 0.0),
+                    ),
+                    1 => (
+                        vec3(-1.0, u * 2.0 - 1.0, v * 2.0 - 1.0),
+                        vec3(1.0, 0.0, 0.0),
+                    ),
+                    2 => {
+                        let t = vec3(0.6, 0.8, 0.0);
+                        (vec3(u, v, u * 0.5) - t * vec3(u, v, 0.0).dot(t), t)
+                    }
+                    _ => {
+                        let d = uniform_sphere((u, v));
+                        (d * 0.5, d)
+                    }
+                };
+                VisiblePoint {
+                    p,
+                    n: normal,
+                    weight: Vec3::ONE,
+                    pixel: i as u32,
+                    depth: 1 + i as u32 % 3,
+                }
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        /// The grid finds exactly the visible points a brute-force scan
+        /// with the same criteria finds, with the same squared distances.
+        #[test]
+        fn grid_queries_agree_with_brute_force(seed in 0u64..10_000, n in 1usize..3000, support in 0.005f32..0.4) {
+            let vps = visible_points(seed, n);
+            let grid = Grid::build(&vps, support);
+            let mut r = Rng::new(seed, 1, 0);
+            for q in 0..300 {
+                // Photons near the visible points (on their surfaces) and anywhere.
+                let (p, normal) = if q % 3 == 0 {
+                    (vec3(r.f32() * 3.0 - 1.5, r.f32() * 3.0 - 1.5, r.f32() * 3.0 - 1.5), uniform_sphere(r.f32x2()))
+                } else {
+                    let v = &vps[(r.f32() * n as f32) as usize % n];
+                    (v.p + uniform_sphere(r.f32x2()) * (support * r.f32()), v.n)
+                };
+                let mut got = Vec::new();
+                grid.for_each_near(p, normal, support, |slot, m, d2| {
+                    got.push((grid.entry_vp[slot], m.depth, d2.to_bits()));
+                });
+                got.sort_unstable();
+                let slab = PLANE_TOLERANCE * support;
+                let mut want: Vec<_> = (0..n)
+                    .filter_map(|i| {
+                        let v = &vps[i];
+                        let d = v.p - p;
+                        // The grid keeps normals to 1/127 (same rounding as Meta::normal).
+                        let q = |c: f32| (c * 127.0).round().clamp(-127.0, 127.0) * (1.0 / 127.0);
+                        let nq = vec3(q(v.n.x), q(v.n.y), q(v.n.z));
+                        (d.length_squared() < support * support
+                            && nq.dot(normal) > NORMAL_AGREEMENT
+                            && normal.dot(d).abs() <= slab)
+                            .then_some((i as u32, v.depth as u8, d.length_squared().to_bits()))
+                    })
+                    .collect();
+                want.sort_unstable();
+                prop_assert_eq!(got, want);
+            }
+        }
+    }
 }
