@@ -127,10 +127,29 @@ pub struct Hit {
     pub b2: f32,
 }
 
-/// The acceleration structure over a scene's primitives.
+/// A node of the 4-wide tree that rays traverse: the boxes of up to four
+/// children, one array per axis and side, tested against a ray at once.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+struct Node4 {
+    /// `min[axis][child]`, `max[axis][child]`.
+    min: [[f32; 4]; 3],
+    max: [[f32; 4]; 3],
+    /// Interior child: its node index; leaf child: its first primitive.
+    child: [u32; 4],
+    /// Primitives of a leaf child; 0 for an interior child.
+    count: [u32; 4],
+    /// Bit k set if child k exists.
+    valid: u32,
+}
+
+/// The acceleration structure over a scene's primitives: built as a binary
+/// SAH tree, then collapsed into 4-wide nodes for traversal.
 pub struct Bvh {
     pub prims: Vec<Prim>,
+    /// The binary tree (node 0 is the root's box, for `bounds`).
     nodes: Vec<Node>,
+    wide: Vec<Node4>,
 }
 
 const BINS: usize = 12;
@@ -161,7 +180,62 @@ impl Bvh {
         }
         let sorted = order.iter().map(|&i| prims[i as usize]).collect();
         prims = sorted;
-        Bvh { prims, nodes }
+        let mut wide = Vec::new();
+        if !prims.is_empty() {
+            Self::collapse(&nodes, 0, &mut wide);
+        }
+        Bvh { prims, nodes, wide }
+    }
+
+    /// Turns the binary subtree at `node` into 4-wide nodes: children are
+    /// opened, largest surface area first, until four remain. Returns the
+    /// index of the wide node.
+    fn collapse(nodes: &[Node], node: usize, wide: &mut Vec<Node4>) -> u32 {
+        let mut kids: Vec<usize> = if nodes[node].count > 0 {
+            vec![node]
+        } else {
+            vec![nodes[node].first as usize, nodes[node].first as usize + 1]
+        };
+        while kids.len() < 4 {
+            let open = kids
+                .iter()
+                .enumerate()
+                .filter(|(_, k)| nodes[**k].count == 0)
+                .max_by(|a, b| {
+                    let area_of = |k: usize| area(nodes[k].min, nodes[k].max);
+                    area_of(*a.1).total_cmp(&area_of(*b.1))
+                })
+                .map(|(i, _)| i);
+            let Some(i) = open else { break };
+            let k = kids.swap_remove(i);
+            kids.push(nodes[k].first as usize);
+            kids.push(nodes[k].first as usize + 1);
+        }
+        let index = wide.len();
+        wide.push(Node4 {
+            min: [[f32::INFINITY; 4]; 3],
+            max: [[f32::NEG_INFINITY; 4]; 3],
+            child: [0; 4],
+            count: [0; 4],
+            valid: 0,
+        });
+        for (slot, &k) in kids.iter().enumerate() {
+            let n = nodes[k];
+            let (child, count) = if n.count > 0 {
+                (n.first, n.count)
+            } else {
+                (Self::collapse(nodes, k, wide), 0)
+            };
+            let w = &mut wide[index];
+            for axis in 0..3 {
+                w.min[axis][slot] = n.min[axis];
+                w.max[axis][slot] = n.max[axis];
+            }
+            w.child[slot] = child;
+            w.count[slot] = count;
+            w.valid |= 1 << slot;
+        }
+        index as u32
     }
 
     fn split(
@@ -287,65 +361,129 @@ impl Bvh {
         let inv = vec3(1.0 / ray.d.x, 1.0 / ray.d.y, 1.0 / ray.d.z);
         let mut best: Option<Hit> = None;
         let mut tbest = tmax;
-        // Nodes to visit with the distance at which the ray enters them.
-        // Not zero-filled: only entries below `sp` are ever read.
-        let mut stack = [std::mem::MaybeUninit::<(u32, f32)>::uninit(); 64];
+        // Children still to visit: (node or first primitive, primitive count
+        // (0 = interior), distance at which the ray enters its box). Not
+        // zero-filled: only entries below `sp` are ever read.
+        let mut stack = [std::mem::MaybeUninit::<(u32, u32, f32)>::uninit(); 64];
         let mut sp = 0;
-        let mut node = &self.nodes[0];
-        if slab(node, ray.o, inv) == f32::INFINITY {
-            return None;
-        }
+        let mut node = 0u32;
         loop {
-            if node.count > 0 {
-                for k in node.first..node.first + node.count {
-                    if let Some((t, b1, b2)) = self.prims[k as usize].intersect(ray, tbest) {
-                        tbest = t;
-                        best = Some(Hit { t, prim: k, b1, b2 });
-                    }
+            let w = &self.wide[node as usize];
+            let (mask, enter) = slab4(w, ray.o, inv, tbest);
+            // The children hit, nearest first (at most four: insertion sort).
+            let mut near = [(0u32, 0u32, 0.0f32); 4];
+            let mut n = 0;
+            let mut bits = mask;
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let item = (w.child[k], w.count[k], enter[k]);
+                let mut j = n;
+                while j > 0 && near[j - 1].2 > item.2 {
+                    near[j] = near[j - 1];
+                    j -= 1;
                 }
-            } else {
-                let (a, b) = (node.first, node.first + 1);
-                let (da, db) = (
-                    slab(&self.nodes[a as usize], ray.o, inv),
-                    slab(&self.nodes[b as usize], ray.o, inv),
-                );
-                let (near, far, dnear, dfar) = if da <= db {
-                    (a, b, da, db)
-                } else {
-                    (b, a, db, da)
-                };
-                if dnear < tbest {
-                    if dfar < tbest {
-                        stack[sp].write((far, dfar));
-                        sp += 1;
-                    }
-                    node = &self.nodes[near as usize];
-                    continue;
-                }
+                near[j] = item;
+                n += 1;
             }
-            // Pop the next node the ray still reaches before the best hit.
+            // Farthest first onto the stack, so the nearest is popped first.
+            for &item in near[..n].iter().rev() {
+                stack[sp].write(item);
+                sp += 1;
+            }
+            // Pop until an interior node the ray still reaches before the
+            // best hit; leaves are intersected on the way.
             loop {
                 if sp == 0 {
                     return best;
                 }
                 sp -= 1;
                 // SAFETY: entries below the stack pointer were written before.
-                let (n, d) = unsafe { stack[sp].assume_init() };
-                if d < tbest {
-                    node = &self.nodes[n as usize];
+                let (c, count, d) = unsafe { stack[sp].assume_init() };
+                if d >= tbest {
+                    continue;
+                }
+                if count == 0 {
+                    node = c;
                     break;
+                }
+                for k in c..c + count {
+                    if let Some((t, b1, b2)) = self.prims[k as usize].intersect(ray, tbest) {
+                        tbest = t;
+                        best = Some(Hit { t, prim: k, b1, b2 });
+                    }
                 }
             }
         }
     }
 }
 
+/// Which of a wide node's children the ray enters before `tmax` (bit k for
+/// child k), and where it enters each.
+///
+/// A NaN slab distance (0 · ∞, a ray lying exactly in a face's plane) makes
+/// min/max choose the other operand; such a grazing ray may miss the box,
+/// as a NaN-ignoring test would too.
+#[inline]
+fn slab4(w: &Node4, o: Vec3, inv: Vec3, tmax: f32) -> (u32, [f32; 4]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE is part of every x86_64 target; Node4 is 16-byte
+        // aligned with 16-byte rows, so the aligned loads are in bounds.
+        unsafe {
+            let axis = |k: usize, o: f32, inv: f32| {
+                let (o, inv) = (_mm_set1_ps(o), _mm_set1_ps(inv));
+                let t0 = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(w.min[k].as_ptr()), o), inv);
+                let t1 = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(w.max[k].as_ptr()), o), inv);
+                (_mm_min_ps(t0, t1), _mm_max_ps(t0, t1))
+            };
+            let (nx, fx) = axis(0, o.x, inv.x);
+            let (ny, fy) = axis(1, o.y, inv.y);
+            let (nz, fz) = axis(2, o.z, inv.z);
+            let enter = _mm_max_ps(_mm_max_ps(nx, ny), _mm_max_ps(nz, _mm_setzero_ps()));
+            // Slightly widened exit so rays grazing a face are not lost to rounding.
+            let exit = _mm_mul_ps(
+                _mm_min_ps(_mm_min_ps(fx, fy), fz),
+                _mm_set1_ps(1.0 + 4.0 * f32::EPSILON),
+            );
+            let hit = _mm_and_ps(
+                _mm_cmple_ps(enter, exit),
+                _mm_cmplt_ps(enter, _mm_set1_ps(tmax)),
+            );
+            let mut e = [0.0f32; 4];
+            _mm_storeu_ps(e.as_mut_ptr(), enter);
+            (_mm_movemask_ps(hit) as u32 & w.valid, e)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let mut e = [0.0f32; 4];
+        let mut mask = 0;
+        for k in 0..4 {
+            let node = Node {
+                min: vec3(w.min[0][k], w.min[1][k], w.min[2][k]),
+                max: vec3(w.max[0][k], w.max[1][k], w.max[2][k]),
+                first: 0,
+                count: 0,
+            };
+            e[k] = slab(&node, o, inv);
+            if e[k] < tmax {
+                mask |= 1 << k;
+            }
+        }
+        (mask & w.valid, e)
+    }
+}
+
 /// Entry distance of the ray into the node's box, or +∞ if it misses.
 ///
+/// The portable form of [`slab4`]'s test (and its reference in tests).
 /// Plain comparisons instead of `f32::min`/`max`, which pay for NaN
 /// handling: a NaN slab distance (0 · ∞, a ray lying exactly in a face's
 /// plane) makes the comparison choose the other operand; such a grazing ray
 /// may then miss the box, exactly as with the NaN-ignoring forms.
+#[cfg(any(test, not(target_arch = "x86_64")))]
 #[inline]
 fn slab(node: &Node, o: Vec3, inv: Vec3) -> f32 {
     #[inline(always)]
@@ -439,6 +577,62 @@ mod tests {
                     (None, None) => {}
                     (Some(a), Some(b)) => prop_assert!(a.1 == b.1 || (a.0 - b.0).abs() < 1e-5, "{:?} vs {:?}", a, b),
                     other => prop_assert!(false, "mismatch {:?}", other),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn four_wide_box_test_matches_the_scalar_one() {
+        let mut r = Rng::new(3, 0, 0);
+        let v = |r: &mut Rng, s: f32| {
+            vec3(
+                r.f32() * s - s / 2.0,
+                r.f32() * s - s / 2.0,
+                r.f32() * s - s / 2.0,
+            )
+        };
+        for _ in 0..20_000 {
+            let mut w = Node4 {
+                min: [[0.0; 4]; 3],
+                max: [[0.0; 4]; 3],
+                child: [0; 4],
+                count: [0; 4],
+                valid: 0b1011,
+            };
+            let mut boxes = Vec::new();
+            for k in 0..4 {
+                let (a, b) = (v(&mut r, 4.0), v(&mut r, 4.0));
+                // Some boxes flat along an axis, as a wall's triangles are.
+                let (mut lo, hi) = (a.min(b), a.max(b));
+                if k == 2 {
+                    lo.y = hi.y;
+                }
+                for axis in 0..3 {
+                    w.min[axis][k] = lo[axis];
+                    w.max[axis][k] = hi[axis];
+                }
+                boxes.push(Node {
+                    min: lo,
+                    max: hi,
+                    first: 0,
+                    count: 0,
+                });
+            }
+            let o = v(&mut r, 6.0);
+            let mut d = v(&mut r, 2.0);
+            if r.f32() < 0.2 {
+                d.x = 0.0; // axis-parallel rays: infinite reciprocals
+            }
+            let inv = vec3(1.0 / d.x, 1.0 / d.y, 1.0 / d.z);
+            let tmax = r.f32() * 8.0;
+            let (mask, enter) = slab4(&w, o, inv, tmax);
+            for (k, b) in boxes.iter().enumerate() {
+                let e = slab(b, o, inv);
+                let want = e < tmax && w.valid & (1 << k) != 0;
+                assert_eq!(mask & (1 << k) != 0, want, "box {k} {b:?} o {o:?} d {d:?}");
+                if want {
+                    assert_eq!(enter[k], e);
                 }
             }
         }
