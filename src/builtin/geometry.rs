@@ -1,5 +1,6 @@
 //! Ray intersection: triangles and analytic spheres under one bounding
-//! volume hierarchy (binned SAH, 12 bins, up to 4 primitives per leaf), in
+//! volume hierarchy (binned SAH, 12 bins, built binary and collapsed into
+//! 4-wide nodes whose four child boxes a ray tests at once), in
 //! `f32`, with hit points offset along the geometric normal by an amount
 //! scaled to their magnitude so that continuing rays do not hit their own
 //! surface.

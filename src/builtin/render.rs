@@ -269,30 +269,21 @@ fn trace_eye(
     emitted
 }
 
-/// What the photon pass needs of a visible point besides its position
-/// (positions are kept apart, one array per axis, for 4-wide tests).
-#[derive(Clone, Copy)]
-struct Meta {
-    /// Unit normal quantised to 1/127 per component.
-    n: [i8; 3],
-    /// Path segments from the camera (saturated at 255, which exceeds
-    /// `MAX_BOUNCES` paths anyway).
-    depth: u8,
+/// Quantises a unit-normal component to 1/127 (what the grid keeps).
+#[inline]
+fn quantise(c: f32) -> i8 {
+    (c * 127.0).round().clamp(-127.0, 127.0) as i8
 }
 
-impl Meta {
-    #[inline]
-    fn normal(&self) -> Vec3 {
-        Vec3 {
-            x: self.n[0] as f32,
-            y: self.n[1] as f32,
-            z: self.n[2] as f32,
-        } * (1.0 / 127.0)
-    }
+/// The normal component a quantised one stands for.
+#[cfg(any(test, not(target_arch = "x86_64")))]
+#[inline]
+fn dequantise(q: i8) -> f32 {
+    q as f32 * (1.0 / 127.0)
 }
 
-/// Lanes of the position test; the position arrays carry this many
-/// padding entries past the end so that a run's last group can be loaded whole.
+/// Entries tested at once; the per-entry arrays carry this many padding
+/// entries past the end so that a run's last group can be loaded whole.
 const LANES: usize = 4;
 
 /// Visible points in a uniform grid with cells of at least twice the kernel
@@ -308,11 +299,17 @@ struct Grid {
     /// Occupied cells: key, first entry, end of entries. `u64::MAX` = empty.
     table: Vec<(u64, u32, u32)>,
     mask: usize,
-    /// Entry positions, in cell order, plus `LANES` far-away pads.
+    /// Entry positions, in cell order, plus `LANES` infinitely far pads.
     xs: Vec<f32>,
     ys: Vec<f32>,
     zs: Vec<f32>,
-    meta: Vec<Meta>,
+    /// Entry normals (on the viewer's side), quantised, plus zero pads.
+    nx: Vec<i8>,
+    ny: Vec<i8>,
+    nz: Vec<i8>,
+    /// Path segments from the camera to each entry (saturated at 255, which
+    /// exceeds `MAX_BOUNCES` anyway).
+    depth: Vec<u8>,
     /// The visible point of each entry.
     entry_vp: Vec<u32>,
     lo: Vec3,
@@ -382,25 +379,27 @@ impl Grid {
             .map(|(i, v)| (key_of(v.p), i as u32))
             .collect();
         keyed.sort_unstable();
-        let pad = std::iter::repeat_n(f32::INFINITY, LANES);
         let axis = |c: fn(Vec3) -> f32| -> Vec<f32> {
+            let pad = std::iter::repeat_n(f32::INFINITY, LANES);
             keyed
                 .iter()
                 .map(|&(_, i)| c(vps[i as usize].p))
-                .chain(pad.clone())
+                .chain(pad)
                 .collect()
         };
         let (xs, ys, zs) = (axis(|p| p.x), axis(|p| p.y), axis(|p| p.z));
-        let q = |c: f32| (c * 127.0).round().clamp(-127.0, 127.0) as i8;
-        let meta = keyed
+        let normal = |c: fn(Vec3) -> f32| -> Vec<i8> {
+            let pad = std::iter::repeat_n(0, LANES);
+            keyed
+                .iter()
+                .map(|&(_, i)| quantise(c(vps[i as usize].n)))
+                .chain(pad)
+                .collect()
+        };
+        let (nx, ny, nz) = (normal(|n| n.x), normal(|n| n.y), normal(|n| n.z));
+        let depth = keyed
             .iter()
-            .map(|&(_, i)| {
-                let v = &vps[i as usize];
-                Meta {
-                    n: [q(v.n.x), q(v.n.y), q(v.n.z)],
-                    depth: v.depth.min(255) as u8,
-                }
-            })
+            .map(|&(_, i)| vps[i as usize].depth.min(255) as u8)
             .collect();
         let entry_vp = keyed.iter().map(|&(_, i)| i).collect();
         let cells = keyed.chunk_by(|a, b| a.0 == b.0).count();
@@ -425,7 +424,10 @@ impl Grid {
             xs,
             ys,
             zs,
-            meta,
+            nx,
+            ny,
+            nz,
+            depth,
             entry_vp,
             lo: lo - Vec3::splat(support),
             hi: hi + Vec3::splat(support),
@@ -466,12 +468,12 @@ impl Grid {
         }
     }
 
-    /// Calls `f(entry, meta, d²)` for every visible point within `support`
+    /// Calls `f(entry, depth, d²)` for every visible point within `support`
     /// of `p` that lies on a surface like the photon's: normal within
     /// `NORMAL_AGREEMENT` of `n` (same side) and within
     /// `PLANE_TOLERANCE · support` of the plane through `p` normal to `n`.
     #[inline]
-    fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(usize, Meta, f32)) {
+    fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(usize, u8, f32)) {
         if p.x < self.lo.x
             || p.y < self.lo.y
             || p.z < self.lo.z
@@ -494,26 +496,19 @@ impl Grid {
         };
         let a = (p - ext - self.origin).mul_elem(self.inv_cell);
         let b = (p + ext - self.origin).mul_elem(self.inv_cell);
+        let query = Query { p, n, r2, slab };
         for x in a.x as i32..=b.x as i32 {
             for y in a.y as i32..=b.y as i32 {
                 for z in a.z as i32..=b.z as i32 {
                     let run = self.cell_entries(x, y, z);
                     for j in (run.start..run.end).step_by(LANES) {
+                        let (bits, d2) = self.near4(j, &query);
                         // Lanes past the run's end are masked off.
-                        let mut hits = self.near4(j, p, n, r2, slab)
-                            & ((1u32 << (run.end - j).min(LANES)) - 1);
-                        while hits != 0 {
-                            let e = j + hits.trailing_zeros() as usize;
-                            hits &= hits - 1;
-                            let m = self.meta[e];
-                            if m.normal().dot(n) > NORMAL_AGREEMENT {
-                                let d = Vec3 {
-                                    x: self.xs[e] - p.x,
-                                    y: self.ys[e] - p.y,
-                                    z: self.zs[e] - p.z,
-                                };
-                                f(e, m, d.length_squared());
-                            }
+                        let mut bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
+                        while bits != 0 {
+                            let l = bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            f(j + l, self.depth[j + l], d2[l]);
                         }
                     }
                 }
@@ -521,57 +516,107 @@ impl Grid {
         }
     }
 
-    /// Bit `l` set if entry `j + l` (l < `LANES`) is within `r2` of `p` and
-    /// within `slab` of the plane through `p` normal to `n`. Entries past
-    /// the end are the infinitely far pads.
+    /// Tests entries `j .. j + LANES` against a query: bit `l` is set if
+    /// entry `j + l` is within `r2` of `p`, within `slab` of the plane
+    /// through `p` normal to `n` and has a normal within
+    /// `NORMAL_AGREEMENT` of `n`; also returns the squared distances.
+    /// Entries past the end are the infinitely far, normal-less pads.
     #[inline]
-    fn near4(&self, j: usize, p: Vec3, n: Vec3, r2: f32, slab: f32) -> u32 {
+    fn near4(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::*;
-            // SAFETY: SSE is part of every x86_64 target; the loads read
-            // LANES floats at j, inside the arrays because a run's start is
-            // below the entry count and LANES pads follow it.
+            assert!(j + LANES <= self.xs.len());
+            // SAFETY: SSE2 is part of every x86_64 target; the loads read
+            // LANES entries at j, inside the arrays (asserted above: a
+            // run's start is below the entry count and LANES pads follow).
             unsafe {
-                assert!(j + LANES <= self.xs.len());
-                let dx = _mm_sub_ps(_mm_loadu_ps(self.xs.as_ptr().add(j)), _mm_set1_ps(p.x));
-                let dy = _mm_sub_ps(_mm_loadu_ps(self.ys.as_ptr().add(j)), _mm_set1_ps(p.y));
-                let dz = _mm_sub_ps(_mm_loadu_ps(self.zs.as_ptr().add(j)), _mm_set1_ps(p.z));
+                let at =
+                    |v: &[f32], c: f32| _mm_sub_ps(_mm_loadu_ps(v.as_ptr().add(j)), _mm_set1_ps(c));
+                let (dx, dy, dz) = (
+                    at(&self.xs, q.p.x),
+                    at(&self.ys, q.p.y),
+                    at(&self.zs, q.p.z),
+                );
+                let dot = |x: __m128, y: __m128, z: __m128, c: Vec3| {
+                    _mm_add_ps(
+                        _mm_add_ps(
+                            _mm_mul_ps(x, _mm_set1_ps(c.x)),
+                            _mm_mul_ps(y, _mm_set1_ps(c.y)),
+                        ),
+                        _mm_mul_ps(z, _mm_set1_ps(c.z)),
+                    )
+                };
                 let d2 = _mm_add_ps(
                     _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)),
                     _mm_mul_ps(dz, dz),
                 );
-                let h = _mm_add_ps(
-                    _mm_add_ps(
-                        _mm_mul_ps(dx, _mm_set1_ps(n.x)),
-                        _mm_mul_ps(dy, _mm_set1_ps(n.y)),
-                    ),
-                    _mm_mul_ps(dz, _mm_set1_ps(n.z)),
-                );
-                let abs_h = _mm_andnot_ps(_mm_set1_ps(-0.0), h);
+                let h = _mm_andnot_ps(_mm_set1_ps(-0.0), dot(dx, dy, dz, q.n));
+                // Four i8 normal components to f32 (SSE2: widen by
+                // unpacking, then sign-extend with an arithmetic shift).
+                let normal = |v: &[i8]| {
+                    let raw = _mm_cvtsi32_si128(std::ptr::read_unaligned(
+                        v.as_ptr().add(j).cast::<i32>(),
+                    ));
+                    let w = _mm_unpacklo_epi16(
+                        _mm_unpacklo_epi8(raw, raw),
+                        _mm_unpacklo_epi8(raw, raw),
+                    );
+                    _mm_mul_ps(
+                        _mm_cvtepi32_ps(_mm_srai_epi32(w, 24)),
+                        _mm_set1_ps(1.0 / 127.0),
+                    )
+                };
+                let agree = dot(normal(&self.nx), normal(&self.ny), normal(&self.nz), q.n);
                 let ok = _mm_and_ps(
-                    _mm_cmplt_ps(d2, _mm_set1_ps(r2)),
-                    _mm_cmple_ps(abs_h, _mm_set1_ps(slab)),
+                    _mm_and_ps(
+                        _mm_cmplt_ps(d2, _mm_set1_ps(q.r2)),
+                        _mm_cmple_ps(h, _mm_set1_ps(q.slab)),
+                    ),
+                    _mm_cmpgt_ps(agree, _mm_set1_ps(NORMAL_AGREEMENT)),
                 );
-                _mm_movemask_ps(ok) as u32
+                let mut out = [0.0f32; LANES];
+                _mm_storeu_ps(out.as_mut_ptr(), d2);
+                (_mm_movemask_ps(ok) as u32, out)
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        {
-            let mut bits = 0;
-            for l in 0..LANES {
-                let d = Vec3 {
-                    x: self.xs[j + l] - p.x,
-                    y: self.ys[j + l] - p.y,
-                    z: self.zs[j + l] - p.z,
-                };
-                if d.length_squared() < r2 && n.dot(d).abs() <= slab {
-                    bits |= 1 << l;
-                }
-            }
-            bits
-        }
+        self.near4_scalar(j, q)
     }
+
+    /// The portable form of [`Grid::near4`] (and its reference in tests).
+    #[cfg(any(test, not(target_arch = "x86_64")))]
+    fn near4_scalar(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+        let mut bits = 0;
+        let mut out = [0.0f32; LANES];
+        for (l, d2) in out.iter_mut().enumerate() {
+            let e = j + l;
+            let d = Vec3 {
+                x: self.xs[e] - q.p.x,
+                y: self.ys[e] - q.p.y,
+                z: self.zs[e] - q.p.z,
+            };
+            let m = Vec3 {
+                x: dequantise(self.nx[e]),
+                y: dequantise(self.ny[e]),
+                z: dequantise(self.nz[e]),
+            };
+            *d2 = d.length_squared();
+            if *d2 < q.r2 && q.n.dot(d).abs() <= q.slab && m.dot(q.n) > NORMAL_AGREEMENT {
+                bits |= 1 << l;
+            }
+        }
+        (bits, out)
+    }
+}
+
+/// A photon's query of the grid.
+struct Query {
+    p: Vec3,
+    /// The photon's surface normal (unit).
+    n: Vec3,
+    r2: f32,
+    slab: f32,
 }
 
 /// `Kernel::eval2` specialised to one radius, in `f32`, pre-multiplied by a
@@ -630,14 +675,29 @@ fn splat(
 ) -> u64 {
     hits.sort_unstable_by_key(|h| h.key);
     let mut deposits = 0u64;
+    let fixed = |k: f32, phi: Rgb| {
+        [
+            (k * phi.x + 0.5) as i64 as u64,
+            (k * phi.y + 0.5) as i64 as u64,
+            (k * phi.z + 0.5) as i64 as u64,
+        ]
+    };
+    let box_kernel = matches!(weight.kernel, Kernel::Box);
     for h in hits.drain(..) {
-        grid.for_each_near(h.p, h.n, support, |slot, e, d2| {
-            if e.depth as u32 + h.depth <= max_depth {
-                let k = weight.at(d2);
+        // The box kernel's weight is the same everywhere in its support:
+        // one fixed-point conversion per photon, not per deposit.
+        let flat = fixed(weight.at(0.0), h.phi);
+        grid.for_each_near(h.p, h.n, support, |slot, depth, d2| {
+            if depth as u32 + h.depth <= max_depth {
+                let add = if box_kernel {
+                    flat
+                } else {
+                    fixed(weight.at(d2), h.phi)
+                };
                 let a = &mut acc[slot];
-                a[0] += (k * h.phi.x + 0.5) as i64 as u64;
-                a[1] += (k * h.phi.y + 0.5) as i64 as u64;
-                a[2] += (k * h.phi.z + 0.5) as i64 as u64;
+                a[0] += add[0];
+                a[1] += add[1];
+                a[2] += add[2];
                 deposits += 1;
             }
         });
@@ -882,17 +942,24 @@ mod tests {
                     (v.p + uniform_sphere(r.f32x2()) * (support * r.f32()), v.n)
                 };
                 let mut got = Vec::new();
-                grid.for_each_near(p, normal, support, |slot, m, d2| {
-                    got.push((grid.entry_vp[slot], m.depth, d2.to_bits()));
+                grid.for_each_near(p, normal, support, |slot, depth, d2| {
+                    got.push((grid.entry_vp[slot], depth, d2.to_bits()));
                 });
+                let query = Query { p, n: normal, r2: support * support, slab: PLANE_TOLERANCE * support };
+                for j in (0..n).step_by(LANES) {
+                    let (fast, d2) = grid.near4(j, &query);
+                    let (slow, d2_slow) = grid.near4_scalar(j, &query);
+                    prop_assert_eq!(fast, slow);
+                    prop_assert_eq!(d2.map(f32::to_bits), d2_slow.map(f32::to_bits));
+                }
                 got.sort_unstable();
                 let slab = PLANE_TOLERANCE * support;
                 let mut want: Vec<_> = (0..n)
                     .filter_map(|i| {
                         let v = &vps[i];
                         let d = v.p - p;
-                        // The grid keeps normals to 1/127 (same rounding as Meta::normal).
-                        let q = |c: f32| (c * 127.0).round().clamp(-127.0, 127.0) * (1.0 / 127.0);
+                        // The grid keeps normals to 1/127.
+                        let q = |c: f32| dequantise(quantise(c));
                         let nq = vec3(q(v.n.x), q(v.n.y), q(v.n.z));
                         (d.length_squared() < support * support
                             && nq.dot(normal) > NORMAL_AGREEMENT
