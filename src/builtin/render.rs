@@ -269,19 +269,6 @@ fn trace_eye(
     emitted
 }
 
-/// Quantises a unit-normal component to 1/127 (what the grid keeps).
-#[inline]
-fn quantise(c: f32) -> i8 {
-    (c * 127.0).round().clamp(-127.0, 127.0) as i8
-}
-
-/// The normal component a quantised one stands for.
-#[cfg(any(test, not(target_arch = "x86_64")))]
-#[inline]
-fn dequantise(q: i8) -> f32 {
-    q as f32 * (1.0 / 127.0)
-}
-
 /// Entries tested at once; the per-entry arrays carry this many padding
 /// entries past the end so that a run's last group can be loaded whole.
 const LANES: usize = 4;
@@ -309,10 +296,10 @@ struct Grid {
     xs: Vec<f32>,
     ys: Vec<f32>,
     zs: Vec<f32>,
-    /// Entry normals (on the viewer's side), quantised, plus zero pads.
-    nx: Vec<i8>,
-    ny: Vec<i8>,
-    nz: Vec<i8>,
+    /// Entry normals (on the viewer's side), plus zero pads.
+    nx: Vec<f32>,
+    ny: Vec<f32>,
+    nz: Vec<f32>,
     /// Path segments from the camera to each entry (saturated at 255, which
     /// exceeds `MAX_BOUNCES` anyway).
     depth: Vec<u8>,
@@ -385,24 +372,25 @@ impl Grid {
             .map(|(i, v)| (key_of(v.p), i as u32))
             .collect();
         keyed.sort_unstable();
-        let axis = |c: fn(Vec3) -> f32| -> Vec<f32> {
-            let pad = std::iter::repeat_n(f32::INFINITY, LANES);
+        // One array per component, in entry order, then `LANES` pads.
+        let column = |c: &dyn Fn(&VisiblePoint) -> f32, pad: f32| -> Vec<f32> {
             keyed
                 .iter()
-                .map(|&(_, i)| c(vps[i as usize].p))
-                .chain(pad)
+                .map(|&(_, i)| c(&vps[i as usize]))
+                .chain(std::iter::repeat_n(pad, LANES))
                 .collect()
         };
-        let (xs, ys, zs) = (axis(|p| p.x), axis(|p| p.y), axis(|p| p.z));
-        let normal = |c: fn(Vec3) -> f32| -> Vec<i8> {
-            let pad = std::iter::repeat_n(0, LANES);
-            keyed
-                .iter()
-                .map(|&(_, i)| quantise(c(vps[i as usize].n)))
-                .chain(pad)
-                .collect()
-        };
-        let (nx, ny, nz) = (normal(|n| n.x), normal(|n| n.y), normal(|n| n.z));
+        let far = f32::INFINITY;
+        let (xs, ys, zs) = (
+            column(&|v| v.p.x, far),
+            column(&|v| v.p.y, far),
+            column(&|v| v.p.z, far),
+        );
+        let (nx, ny, nz) = (
+            column(&|v| v.n.x, 0.0),
+            column(&|v| v.n.y, 0.0),
+            column(&|v| v.n.z, 0.0),
+        );
         let depth = keyed
             .iter()
             .map(|&(_, i)| vps[i as usize].depth.min(255) as u8)
@@ -560,22 +548,12 @@ impl Grid {
                     _mm_mul_ps(dz, dz),
                 );
                 let h = _mm_andnot_ps(_mm_set1_ps(-0.0), dot(dx, dy, dz, q.n));
-                // Four i8 normal components to f32 (SSE2: widen by
-                // unpacking, then sign-extend with an arithmetic shift).
-                let normal = |v: &[i8]| {
-                    let raw = _mm_cvtsi32_si128(std::ptr::read_unaligned(
-                        v.as_ptr().add(j).cast::<i32>(),
-                    ));
-                    let w = _mm_unpacklo_epi16(
-                        _mm_unpacklo_epi8(raw, raw),
-                        _mm_unpacklo_epi8(raw, raw),
-                    );
-                    _mm_mul_ps(
-                        _mm_cvtepi32_ps(_mm_srai_epi32(w, 24)),
-                        _mm_set1_ps(1.0 / 127.0),
-                    )
-                };
-                let agree = dot(normal(&self.nx), normal(&self.ny), normal(&self.nz), q.n);
+                let agree = dot(
+                    _mm_loadu_ps(self.nx.as_ptr().add(j)),
+                    _mm_loadu_ps(self.ny.as_ptr().add(j)),
+                    _mm_loadu_ps(self.nz.as_ptr().add(j)),
+                    q.n,
+                );
                 let ok = _mm_and_ps(
                     _mm_and_ps(
                         _mm_cmplt_ps(d2, _mm_set1_ps(q.r2)),
@@ -605,9 +583,9 @@ impl Grid {
                 z: self.zs[e] - q.p.z,
             };
             let m = Vec3 {
-                x: dequantise(self.nx[e]),
-                y: dequantise(self.ny[e]),
-                z: dequantise(self.nz[e]),
+                x: self.nx[e],
+                y: self.ny[e],
+                z: self.nz[e],
             };
             *d2 = d.length_squared();
             if *d2 < q.r2 && q.n.dot(d).abs() <= q.slab && m.dot(q.n) > NORMAL_AGREEMENT {
@@ -966,11 +944,8 @@ mod tests {
                     .filter_map(|i| {
                         let v = &vps[i];
                         let d = v.p - p;
-                        // The grid keeps normals to 1/127.
-                        let q = |c: f32| dequantise(quantise(c));
-                        let nq = vec3(q(v.n.x), q(v.n.y), q(v.n.z));
                         (d.length_squared() < support * support
-                            && nq.dot(normal) > NORMAL_AGREEMENT
+                            && v.n.dot(normal) > NORMAL_AGREEMENT
                             && normal.dot(d).abs() <= slab)
                             .then_some((i as u32, v.depth as u8, d.length_squared().to_bits()))
                     })
