@@ -195,6 +195,9 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
     }
 }
 
+/// Photons per random stream: a worker traces a whole batch.
+const BATCH: u64 = 4096;
+
 /// Longest specular chain followed when the scene sets no `max_depth`.
 const MAX_BOUNCES: u32 = 256;
 
@@ -428,10 +431,11 @@ impl Grid {
         }
     }
 
-    /// The cell key of a photon at `p`, or `None` if no visible point can be
-    /// within the support of it.
+    /// The splatting bucket of a photon at `p`: the first entry of its
+    /// cell, or the entry count if its cell holds none (neighbouring cells
+    /// may). `None` if no visible point can be within the support of it.
     #[inline]
-    fn key(&self, p: Vec3) -> Option<u64> {
+    fn bucket(&self, p: Vec3) -> Option<u32> {
         if p.x < self.lo.x
             || p.y < self.lo.y
             || p.z < self.lo.z
@@ -442,7 +446,12 @@ impl Grid {
             return None;
         }
         let c = (p - self.origin).mul_elem(self.inv_cell);
-        Some(cell_key(c.x as i32, c.y as i32, c.z as i32))
+        let run = self.cell_entries(c.x as i32, c.y as i32, c.z as i32);
+        Some(if run.is_empty() {
+            self.entry_vp.len() as u32
+        } else {
+            run.start as u32
+        })
     }
 
     /// The range of entries of one cell.
@@ -637,6 +646,7 @@ impl KernelWeight {
 }
 
 /// Where a photon met a non-delta surface near the visible points.
+#[derive(Clone, Copy, Default)]
 struct PhotonHit {
     p: Vec3,
     /// Geometric normal on the side the photon came from.
@@ -644,51 +654,85 @@ struct PhotonHit {
     phi: Rgb,
     /// Photon path segments from the light to `p`.
     depth: u32,
-    /// Grid cell of `p`, to splat a batch in cell order.
-    key: u64,
+    /// [`Grid::bucket`] of `p`, to splat in cell order.
+    bucket: u32,
 }
 
-/// Splats a batch of photon hits in cell order (so that the grid table, the
-/// visible points and the accumulators are visited with locality); integer
-/// sums make the order irrelevant to the result.
-fn splat(
-    grid: &Grid,
-    weight: &KernelWeight,
-    support: f32,
-    max_depth: u32,
-    hits: &mut Vec<PhotonHit>,
-    acc: &mut [[u64; 3]],
-) -> u64 {
-    hits.sort_unstable_by_key(|h| h.key);
-    let mut deposits = 0u64;
-    let fixed = |k: f32, phi: Rgb| {
-        [
-            (k * phi.x + 0.5) as i64 as u64,
-            (k * phi.y + 0.5) as i64 as u64,
-            (k * phi.z + 0.5) as i64 as u64,
-        ]
-    };
-    let box_kernel = matches!(weight.kernel, Kernel::Box);
-    for h in hits.drain(..) {
-        // The box kernel's weight is the same everywhere in its support:
-        // one fixed-point conversion per photon, not per deposit.
-        let flat = fixed(weight.at(0.0), h.phi);
-        grid.for_each_near(h.p, h.n, support, |slot, depth, d2| {
-            if depth as u32 + h.depth <= max_depth {
-                let add = if box_kernel {
-                    flat
-                } else {
-                    fixed(weight.at(d2), h.phi)
-                };
-                let a = &mut acc[slot];
-                a[0] += add[0];
-                a[1] += add[1];
-                a[2] += add[2];
-                deposits += 1;
-            }
-        });
+/// One worker's photon hits and splat sums.
+struct Splatter {
+    /// Hits not yet splatted.
+    hits: Vec<PhotonHit>,
+    /// Scratch for the counting sort: per-bucket offsets and sorted hits.
+    offsets: Vec<u32>,
+    sorted: Vec<PhotonHit>,
+    /// Fixed-point sums per grid entry.
+    acc: Vec<[u64; 3]>,
+    deposits: u64,
+}
+
+impl Splatter {
+    fn new(entries: usize, window: usize) -> Splatter {
+        Splatter {
+            hits: Vec::with_capacity(window + 4 * BATCH as usize),
+            offsets: Vec::new(),
+            sorted: Vec::new(),
+            acc: vec![[0u64; 3]; entries],
+            deposits: 0,
+        }
     }
-    deposits
+
+    /// Splats the pending hits in cell order (so that the grid table, the
+    /// entries and the accumulators are visited with locality; a counting
+    /// sort by bucket, in linear time); integer sums make the order
+    /// irrelevant to the result.
+    fn flush(&mut self, grid: &Grid, weight: &KernelWeight, support: f32, max_depth: u32) {
+        let buckets = grid.entry_vp.len() + 1;
+        self.offsets.clear();
+        self.offsets.resize(buckets + 1, 0);
+        for h in &self.hits {
+            self.offsets[h.bucket as usize + 1] += 1;
+        }
+        for b in 1..=buckets {
+            self.offsets[b] += self.offsets[b - 1];
+        }
+        if self.sorted.len() < self.hits.len() {
+            self.sorted.resize(self.hits.len(), PhotonHit::default());
+        }
+        for h in &self.hits {
+            let at = &mut self.offsets[h.bucket as usize];
+            self.sorted[*at as usize] = *h;
+            *at += 1;
+        }
+        let fixed = |k: f32, phi: Rgb| {
+            [
+                (k * phi.x + 0.5) as i64 as u64,
+                (k * phi.y + 0.5) as i64 as u64,
+                (k * phi.z + 0.5) as i64 as u64,
+            ]
+        };
+        let box_kernel = matches!(weight.kernel, Kernel::Box);
+        let (acc, deposits) = (&mut self.acc, &mut self.deposits);
+        for h in &self.sorted[..self.hits.len()] {
+            // The box kernel's weight is the same everywhere in its support:
+            // one fixed-point conversion per photon, not per deposit.
+            let flat = fixed(weight.at(0.0), h.phi);
+            grid.for_each_near(h.p, h.n, support, |slot, depth, d2| {
+                if depth as u32 + h.depth <= max_depth {
+                    let add = if box_kernel {
+                        flat
+                    } else {
+                        fixed(weight.at(d2), h.phi)
+                    };
+                    let a = &mut acc[slot];
+                    a[0] += add[0];
+                    a[1] += add[1];
+                    a[2] += add[2];
+                    *deposits += 1;
+                }
+            });
+        }
+        self.hits.clear();
+    }
 }
 
 /// Traces one photon from a light chosen by power and records where it
@@ -713,13 +757,13 @@ fn trace_photon(
         let sp = world.surface(&ray, &hit);
         match scatter(world, &sp, -ray.d, rng, Mode::Importance) {
             Scatter::Diffuse { albedo, n } => {
-                if let Some(key) = grid.key(sp.p) {
+                if let Some(bucket) = grid.bucket(sp.p) {
                     hits.push(PhotonHit {
                         p: sp.p,
                         n,
                         phi,
                         depth,
-                        key,
+                        bucket,
                     });
                 }
                 // Diffuse bounce with Russian roulette on the albedo.
@@ -808,7 +852,6 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     let c_max = it.kernel.peak2(it.radius) * phi_max;
     let inv_unit = (1u64 << 32) as f64 / c_max;
     let weight = KernelWeight::new(it.kernel, it.radius, inv_unit);
-    const BATCH: u64 = 4096;
     let batches = it.photons.div_ceil(BATCH);
     let max_depth = world.limits.max_depth.unwrap_or(u32::MAX);
     let next_batch = AtomicU64::new(0);
@@ -821,12 +864,10 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     // One integer accumulator per worker; integer sums do not depend on which
     // worker traced which batch, so the result is the same on any thread count.
     let workers = rayon::current_num_threads().max(1);
-    let partials: Vec<(Vec<[u64; 3]>, u64)> = (0..workers)
+    let partials: Vec<Splatter> = (0..workers)
         .into_par_iter()
         .map(|_| {
-            let mut acc = vec![[0u64; 3]; vps.len()];
-            let mut hits = Vec::with_capacity(window + 4 * BATCH as usize);
-            let mut deposits = 0u64;
+            let mut w = Splatter::new(vps.len(), window);
             loop {
                 let b = next_batch.fetch_add(1, Ordering::Relaxed);
                 if b >= batches {
@@ -837,14 +878,14 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
                 }
                 let mut rng = Rng::new(it.seed, stream::PHOTON, b);
                 for _ in b * BATCH..((b + 1) * BATCH).min(it.photons) {
-                    trace_photon(world, &grid, max_depth, m, &mut rng, &mut hits);
+                    trace_photon(world, &grid, max_depth, m, &mut rng, &mut w.hits);
                 }
-                if hits.len() >= window {
-                    deposits += splat(&grid, &weight, support, max_depth, &mut hits, &mut acc);
+                if w.hits.len() >= window {
+                    w.flush(&grid, &weight, support, max_depth);
                 }
             }
-            deposits += splat(&grid, &weight, support, max_depth, &mut hits, &mut acc);
-            Ok((acc, deposits))
+            w.flush(&grid, &weight, support, max_depth);
+            Ok(w)
         })
         .collect::<Result<_, _>>()?;
     stats.photon_paths = it.photons;
@@ -854,15 +895,15 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     for (slot, &vp) in grid.entry_vp.iter().enumerate() {
         let v = &vps[vp as usize];
         let mut s = [0u64; 3];
-        for (acc, _) in &partials {
-            (0..3).for_each(|c| s[c] += acc[slot][c]);
+        for w in &partials {
+            (0..3).for_each(|c| s[c] += w.acc[slot][c]);
         }
         let px = 3 * v.pixel as usize;
         image.data[px] += v.weight.x * (s[0] as f64 * unit) as f32;
         image.data[px + 1] += v.weight.y * (s[1] as f64 * unit) as f32;
         image.data[px + 2] += v.weight.z * (s[2] as f64 * unit) as f32;
     }
-    stats.photon_deposits = partials.iter().map(|p| p.1).sum();
+    stats.photon_deposits = partials.iter().map(|w| w.deposits).sum();
     (stats.photon_seconds, stats.photon_cpu_seconds) = photon_timer.stop();
     Ok((image, stats))
 }
