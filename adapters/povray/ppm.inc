@@ -1,0 +1,147 @@
+// ppm.inc: makes a POV-Ray 3.7 scene one iteration of memoryless
+// progressive photon mapping (Knaus & Zwicker 2011), driven by
+//
+//     ppm-drive render scene.pov --backend povray --radius R1 [options]
+//
+// ppm-drive writes a header per iteration (passed with +HI, parsed before the
+// scene) that #declares, at full double precision:
+//
+//   PPM_Radius        the global gather radius r_i of this iteration (Eq. 16),
+//                     scene units; it shrinks as (i+alpha)/(i+1) per step (Eq. 15)
+//   PPM_Seed          the iteration's seed, an integer in [0, 2^31) (exact in
+//                     a POV-Ray float; seed() takes 31 bits)
+//   PPM_Iteration     the 1-based iteration index
+//   PPM_Photons       --photons: photons shot at each target from each light
+//   PPM_PhotonSpacing sqrt(pi / PPM_Photons): the photon spacing for a target
+//                     whose bounding sphere has radius 1 (see PPM_Target)
+//   PPM_GatherMax     the per-point photon cap (default 8 * PPM_Photons);
+//                     ppm-drive fails an iteration that stores more photons,
+//                     because then the cap could shrink a gather disc (bias)
+//   and each -D NAME=VALUE as `#declare NAME = VALUE;`
+//
+// Including this file sets the global photons block: a fixed gather radius
+// PPM_Radius (a box kernel: POV-Ray sums photon power / (pi r^2)),
+// `gather 0, PPM_GatherMax` and `expand_thresholds 0, 0` so the radius never
+// adapts, `spacing PPM_PhotonSpacing` and `autostop PPM_Autostop` (default 0:
+// stop a light's photon spiral after a full ring misses the target; -D
+// PPM_Autostop=1 for targets with holes seen from the light, such as a ring).
+// Do not write a photons block of your own in global_settings.
+//
+// Macros
+// ------
+// PPM_Target(Obj)
+//   Obj as a photon target whose photon distribution changes with PPM_Seed.
+//   POV-Ray's photon shooting has no seed (every render is identical), so
+//   averaging would remove no noise. POV-Ray aims each light's photon
+//   spiral at the centre of the target's bounding box; the macro adds two
+//   invisible 1e-6 specks just outside that box at seeded random offsets
+//   (0 .. 0.3 x the bounding radius per axis) inside `union { ...
+//   split_union off }`, which moves the centre, so the photon grid lands at
+//   a new random offset on the object each iteration. The photon spacing is
+//   PPM_PhotonSpacing times the target's own bounding radius, so about
+//   PPM_Photons photons are shot at it from each light. Give Obj the photon
+//   flags it needs (`photons { refraction on reflection on }` for glass,
+//   `photons { reflection on }` for a mirror); the macro adds `target`.
+//
+//     #include "ppm.inc"
+//     PPM_Target(
+//       sphere { <0.42, -0.66, 0.28>, 0.34
+//         pigment { rgbf 1 } interior { ior 1.5 }
+//         photons { refraction on reflection on } } )
+//
+// PPM_Camera(Location, LookAt, Angle)
+//   A perspective camera (horizontal field of view Angle, degrees; square
+//   pixels; up is +y) whose pixel grid is shifted by a seeded uniform
+//   sub-pixel offset in [-1/2, 1/2)^2 pixels each iteration (progressive
+//   antialiasing): the average of N iterations converges to the box-filtered
+//   image, also in the ray-traced part, which is otherwise identical in every
+//   iteration. Use it instead of a `camera { }` and render without +A.
+//
+//     PPM_Camera(<0, 0, 3.9>, <0, 0, 0>, 39.3)
+//
+//   Declaring PPM_PixelShift = <dx, dy> (pixels, +x right, +y up) fixes the
+//   shift instead. POV-Ray warns that the camera vectors are not
+//   perpendicular: that is intended (the window is sheared, not rotated).
+//
+// PPM_Rand()
+//   The next number in [0, 1) of this iteration's stream (seeded from
+//   PPM_Seed), for anything else a scene wants to vary per iteration.
+
+#ifndef (PPM_Inc_Temp)
+#declare PPM_Inc_Temp = version;
+#version 3.7;
+
+#ifndef (PPM_Radius)
+  #error "ppm.inc: PPM_Radius is not declared. Render this scene with `ppm-drive render scene.pov --backend povray`, which declares it (and PPM_Seed, PPM_Photons, ...) in a header passed with +HI."
+#end
+#ifndef (PPM_Seed)        #declare PPM_Seed = 0;                        #end
+#ifndef (PPM_Iteration)   #declare PPM_Iteration = 1;                   #end
+#ifndef (PPM_Photons)     #declare PPM_Photons = 100000;                #end
+#ifndef (PPM_PhotonSpacing) #declare PPM_PhotonSpacing = sqrt(pi / PPM_Photons); #end
+#ifndef (PPM_GatherMax)   #declare PPM_GatherMax = 8 * PPM_Photons;     #end
+#ifndef (PPM_Autostop)    #declare PPM_Autostop = 0;                    #end
+
+// One stream for the whole scene; the macros draw from it in parse order.
+#declare PPM_Stream = seed(PPM_Seed);
+
+#macro PPM_Rand()
+  rand(PPM_Stream)
+#end
+
+global_settings {
+  photons {
+    spacing PPM_PhotonSpacing
+    radius PPM_Radius, 1
+    gather 0, PPM_GatherMax
+    expand_thresholds 0, 0
+    autostop PPM_Autostop
+  }
+}
+
+#macro PPM_Target(Obj)
+  #local PPM_Lo = min_extent(Obj);
+  #local PPM_Hi = max_extent(Obj);
+  #local PPM_R = vlength(PPM_Hi - PPM_Lo) / 2;
+  #local PPM_D = 0.3 * PPM_R;
+  #local PPM_A = <PPM_Rand(), PPM_Rand(), PPM_Rand()>;
+  #local PPM_B = <PPM_Rand(), PPM_Rand(), PPM_Rand()>;
+  union {
+    object { Obj }
+    // Each speck lies outside the box (offsets > 0), so the box grows.
+    sphere { PPM_Lo - PPM_D * PPM_A - 1e-5, 1e-6
+      pigment { rgbt 1 } no_image no_shadow no_reflection no_radiosity
+      photons { collect off } }
+    sphere { PPM_Hi + PPM_D * PPM_B + 1e-5, 1e-6
+      pigment { rgbt 1 } no_image no_shadow no_reflection no_radiosity
+      photons { collect off } }
+    split_union off
+    photons { target PPM_R }
+  }
+#end
+
+#macro PPM_Camera(PPM_Location, PPM_LookAt, PPM_Angle)
+  #local PPM_Fwd = vnormalize(PPM_LookAt - PPM_Location);
+  #local PPM_Right = vnormalize(vcross(y, PPM_Fwd));
+  #local PPM_Up = vcross(PPM_Fwd, PPM_Right);
+  // Image plane at distance 1: the window is 2 tan(angle/2) wide.
+  #local PPM_W = 2 * tan(radians(PPM_Angle) / 2);
+  #local PPM_H = PPM_W * image_height / image_width;
+  #ifdef (PPM_PixelShift)
+    #local PPM_Dx = PPM_PixelShift.u;
+    #local PPM_Dy = PPM_PixelShift.v;
+  #else
+    #local PPM_Dx = PPM_Rand() - 0.5;
+    #local PPM_Dy = PPM_Rand() - 0.5;
+  #end
+  camera {
+    perspective
+    location PPM_Location
+    direction PPM_Fwd + (PPM_Dx / image_width) * PPM_W * PPM_Right
+                      + (PPM_Dy / image_height) * PPM_H * PPM_Up
+    right PPM_W * PPM_Right
+    up PPM_H * PPM_Up
+  }
+#end
+
+#version PPM_Inc_Temp;
+#end
