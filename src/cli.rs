@@ -40,18 +40,23 @@ pub enum Command {
     Schedule(ScheduleArgs),
     /// Combine partial accumulators (--partial) of one distributed run.
     Merge(MergeArgs),
+    /// Say which backends can run here, and how to install the missing ones.
+    Doctor,
 }
 
 #[derive(Args, Debug)]
 #[command(after_help = "Examples:
   ppm-drive render scene.xml --radius 0.05 --iterations 100 --preview out.png
+  ppm-drive render examples/cornell-caustic/scene.pov --backend povray --radius 0.05 --photons 20000 -n 50
   ppm-drive render scene.pov --backend command --radius 0.1 --time 10m \\
       --command 'myrenderer {scene} --radius {radius} --seed {seed} -o {output}'
   ppm-drive render scene.xml --radius 0.05 --iterations 1000 --range 101..200 --partial part-2.ppmacc")]
 pub struct RenderArgs {
     /// Scene file, passed to the backend.
     pub scene: PathBuf,
-    /// Renderer: builtin, command, povray or mitsuba.
+    /// Renderer: builtin, command, povray or mitsuba. povray renders a
+    /// POV-Ray 3.7 scene that includes ppm.inc (adapters/povray) at
+    /// --size (default 256x256); `ppm-drive doctor` says what is installed.
     #[arg(long, short = 'b', default_value = "builtin", value_name = "NAME")]
     pub backend: String,
     /// Command template for --backend command. Placeholders: {scene} {radius}
@@ -307,6 +312,10 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
         Command::Render(args) => render(&args),
         Command::Schedule(args) => print_schedule(&args),
         Command::Merge(args) => merge_parts(&args),
+        Command::Doctor => {
+            print!("{}", doctor());
+            Ok(())
+        }
     }
 }
 
@@ -385,6 +394,21 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
         eprintln!("wrote {}", written.join(", "));
     }
     Ok(())
+}
+
+/// One line per backend: whether it can run on this machine, and if not,
+/// how to make it.
+pub fn doctor() -> String {
+    let povray = match crate::backend::povray::probe() {
+        Ok(v) => format!("available: {v}"),
+        Err(e) => format!("not available: {e}"),
+    };
+    format!(
+        "builtin  available: built into ppm-drive\n\
+         command  available: runs the program given with --command\n\
+         povray   {povray}\n\
+         mitsuba  not yet in this build (planned in a later issue)\n"
+    )
 }
 
 fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {

@@ -89,6 +89,7 @@
 #end
 
 global_settings {
+  assumed_gamma 1  // linear, as the EXR output is; a scene may override it
   photons {
     spacing PPM_PhotonSpacing
     radius PPM_Radius, 1

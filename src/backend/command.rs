@@ -25,7 +25,8 @@ use crate::image::{Image, read_exr};
 use std::fs::{self, File};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Command, ExitStatus, Stdio};
+use std::time::Instant;
 
 /// Names a template may use.
 const PLACEHOLDERS: [&str; 11] = [
@@ -190,7 +191,7 @@ pub fn install_hint(program: &str) -> Option<&'static str> {
 }
 
 /// The last few lines of a child's log, for an error message.
-fn log_tail(log: &Path) -> String {
+pub fn log_tail(log: &Path) -> String {
     let text = fs::read_to_string(log).unwrap_or_default();
     let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
     let tail = lines[lines.len().saturating_sub(4)..].join(" | ");
@@ -232,38 +233,21 @@ impl Backend for CommandBackend {
         let log = spec.work_dir.join(format!("iteration-{}.log", spec.index));
         let _ = fs::remove_file(&output);
         let argv = self.argv(spec, &output);
-        let log_file = File::create(&log)
-            .map_err(|e| BackendError::Failed(format!("cannot create {}: {e}", log.display())))?;
-        let log_err = log_file
-            .try_clone()
-            .map_err(|e| BackendError::Failed(e.to_string()))?;
-        let mut child = Command::new(&argv[0])
-            .args(&argv[1..])
-            .stdin(Stdio::null())
-            .stdout(log_file)
-            .stderr(log_err)
-            .process_group(0)
-            .spawn()
-            .map_err(|e| BackendError::Unavailable(format!("cannot start '{}': {e}", argv[0])))?;
-        ctl.register_child(child.id());
-        let status = child.wait();
-        ctl.clear_child();
+        let mut cmd = Command::new(&argv[0]);
+        cmd.args(&argv[1..]);
         let cleanup = || {
             let _ = fs::remove_file(&output);
             let _ = fs::remove_file(&log);
         };
-        if ctl.is_cancelled() {
-            cleanup();
-            return Err(BackendError::Cancelled);
-        }
-        let status =
-            status.map_err(|e| BackendError::Failed(format!("waiting for '{}': {e}", argv[0])))?;
+        let status = run_logged(cmd, &argv[0], &log, ctl);
+        let status = match status {
+            Ok(s) => s,
+            Err(e) => {
+                cleanup();
+                return Err(e);
+            }
+        };
         if !status.success() {
-            let how = match (status.code(), status.signal()) {
-                (Some(c), _) => format!("exited with status {c}"),
-                (None, Some(s)) => format!("was killed by signal {s}"),
-                _ => "failed".to_string(),
-            };
             let tail = log_tail(&log);
             cleanup();
             let tail = if tail.is_empty() {
@@ -271,7 +255,11 @@ impl Backend for CommandBackend {
             } else {
                 format!(": {tail}")
             };
-            return Err(BackendError::Failed(format!("'{}' {how}{tail}", argv[0])));
+            return Err(BackendError::Failed(format!(
+                "'{}' {}{tail}",
+                argv[0],
+                describe_exit(status)
+            )));
         }
         let image = read_exr(&output).map_err(|e| {
             let tail = log_tail(&log);
@@ -283,6 +271,50 @@ impl Backend for CommandBackend {
         });
         cleanup();
         image
+    }
+}
+
+/// Runs `cmd` (named `program` in messages) as the leader of its own
+/// process group, with stdin closed and stdout and stderr both going to
+/// `log`; registers it with `ctl` so that a cancel kills the group. Returns
+/// how it exited, [`BackendError::Cancelled`] if it was cancelled, or
+/// [`BackendError::Unavailable`] if it could not start. Also records the
+/// child's wall time with [`Control::set_renderer_seconds`].
+pub fn run_logged(
+    mut cmd: Command,
+    program: &str,
+    log: &Path,
+    ctl: &Control,
+) -> Result<ExitStatus, BackendError> {
+    let log_file = File::create(log)
+        .map_err(|e| BackendError::Failed(format!("cannot create {}: {e}", log.display())))?;
+    let log_err = log_file
+        .try_clone()
+        .map_err(|e| BackendError::Failed(e.to_string()))?;
+    let t0 = Instant::now();
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(log_file)
+        .stderr(log_err)
+        .process_group(0)
+        .spawn()
+        .map_err(|e| BackendError::Unavailable(format!("cannot start '{program}': {e}")))?;
+    ctl.register_child(child.id());
+    let status = child.wait();
+    ctl.clear_child();
+    ctl.set_renderer_seconds(t0.elapsed().as_secs_f64());
+    if ctl.is_cancelled() {
+        return Err(BackendError::Cancelled);
+    }
+    status.map_err(|e| BackendError::Failed(format!("waiting for '{program}': {e}")))
+}
+
+/// "exited with status 3", "was killed by signal 11".
+pub fn describe_exit(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exited with status {c}"),
+        (None, Some(s)) => format!("was killed by signal {s}"),
+        _ => "failed".to_string(),
     }
 }
 
@@ -302,6 +334,7 @@ mod tests {
             defines: vec![],
             size: None,
             work_dir: "/tmp".into(),
+            threads: 1,
         }
     }
 

@@ -8,6 +8,7 @@
 
 pub mod builtin;
 pub mod command;
+pub mod povray;
 
 use crate::image::Image;
 use crate::kernel::Kernel;
@@ -38,6 +39,9 @@ pub struct IterationSpec {
     pub size: Option<(usize, usize)>,
     /// A scratch directory private to the run; backends put temporary files here.
     pub work_dir: PathBuf,
+    /// CPU threads this iteration may use: the machine's cores divided by
+    /// the iterations in flight (`--jobs`), at least 1.
+    pub threads: usize,
 }
 
 /// Why an iteration did not produce an image.
@@ -88,6 +92,7 @@ pub trait Backend: Send + Sync {
 pub struct Control {
     cancelled: AtomicBool,
     child: Mutex<Option<u32>>,
+    renderer_seconds: Mutex<Option<f64>>,
 }
 
 impl Control {
@@ -116,6 +121,18 @@ impl Control {
 
     pub fn clear_child(&self) {
         *self.child.lock().unwrap() = None;
+    }
+
+    /// Records the external renderer's own time for this iteration (its
+    /// process's wall time), which the report shows apart from the time
+    /// the backend spent around it (headers, reading the image).
+    pub fn set_renderer_seconds(&self, seconds: f64) {
+        *self.renderer_seconds.lock().unwrap() = Some(seconds);
+    }
+
+    /// What [`Control::set_renderer_seconds`] recorded, if anything.
+    pub fn renderer_seconds(&self) -> Option<f64> {
+        *self.renderer_seconds.lock().unwrap()
     }
 }
 
@@ -177,7 +194,9 @@ impl BackendChoice {
             BackendChoice::Builtin => Ok(Box::new(builtin::BuiltinBackend::load(
                 scene, defines, size,
             )?)),
-            BackendChoice::Povray => Err(not_yet("povray", "issue #4")),
+            BackendChoice::Povray => Ok(Box::new(povray::PovrayBackend::new(
+                scene, defines, size,
+            )?)),
             BackendChoice::Mitsuba => Err(not_yet("mitsuba", "a later issue")),
         }
     }

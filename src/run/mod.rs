@@ -88,6 +88,7 @@ struct Finished {
     index: u64,
     result: Result<Image, BackendError>,
     seconds: f64,
+    renderer_seconds: Option<f64>,
 }
 
 /// Checks an iteration's image before it may touch the average: size, and
@@ -269,6 +270,7 @@ pub fn render(
         .tempdir()
         .map_err(|e| DriveError::Runtime(format!("cannot create a scratch directory: {e}")))?;
     let jobs = cfg.jobs.unwrap_or_else(|| backend.default_jobs()).max(1);
+    let threads = (std::thread::available_parallelism().map_or(1, |n| n.get()) / jobs).max(1);
 
     let mut attempted = state.done.clone();
     attempted.union(&state.failed);
@@ -296,6 +298,7 @@ pub fn render(
         defines: id.defines.clone(),
         size: cfg.size,
         work_dir: work.path().to_path_buf(),
+        threads,
     };
     let session_start = env.clock.elapsed();
     let prior_elapsed = state.elapsed;
@@ -342,6 +345,7 @@ pub fn render(
                             index,
                             result,
                             seconds,
+                            renderer_seconds: ctl.renderer_seconds(),
                         })
                         .is_err()
                     {
@@ -403,6 +407,7 @@ pub fn render(
                 radius: spec.radius,
                 radius3: spec.radius3,
                 seconds: f.seconds,
+                renderer_seconds: f.renderer_seconds,
                 status: Status::Failed,
                 reason: None,
                 negative_values: 0,

@@ -15,6 +15,11 @@ pub struct Totals {
     pub wall_seconds: f64,
     /// Sum of the backend's own time over attempted iterations.
     pub backend_seconds: f64,
+    /// Of `backend_seconds`, the external renderer's own process time
+    /// (POV-Ray), if the backend runs one; the rest is the backend's
+    /// overhead around it (header, EXR decode, clean-up).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub renderer_seconds: Option<f64>,
     /// Time the driver spent reading, checking, averaging and saving.
     pub driver_seconds: f64,
     pub driver_seconds_per_iteration: f64,
@@ -64,6 +69,11 @@ pub fn totals(state: &RunState, rms_std_error: f64, size: Option<(usize, usize)>
         negative_values: state.negative_values(),
         wall_seconds: state.elapsed,
         backend_seconds: state.records.iter().map(|r| r.seconds).sum(),
+        renderer_seconds: state
+            .records
+            .iter()
+            .filter_map(|r| r.renderer_seconds)
+            .reduce(|a, b| a + b),
         driver_seconds: state.driver_seconds,
         driver_seconds_per_iteration: state.driver_seconds / averaged.max(1) as f64,
         iterations_per_second: averaged as f64 / state.elapsed.max(1e-9),

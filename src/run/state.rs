@@ -231,6 +231,10 @@ pub struct IterationRecord {
     pub radius3: f64,
     /// Seconds the backend took.
     pub seconds: f64,
+    /// Of those, the seconds the external renderer's process ran, for
+    /// backends that run one (povray).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub renderer_seconds: Option<f64>,
     pub status: Status,
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub reason: Option<String>,

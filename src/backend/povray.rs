@@ -1,0 +1,509 @@
+//! `--backend povray`: POV-Ray 3.7's photon mapping as a black-box
+//! iteration renderer, as the paper did with PBRT (Sec. 5, Fig. 13).
+//!
+//! ```text
+//! ppm-drive render scene.pov --backend povray --radius 0.05 --photons 20000 -n 50
+//! ```
+//!
+//! The scene includes `ppm.inc` (`adapters/povray/ppm.inc`, built into the
+//! binary and put on POV-Ray's library path with `+L`), which sets a fixed
+//! gather radius and provides `PPM_Target(...)` and `PPM_Camera(...)`:
+//!
+//! ```text
+//! #version 3.7;
+//! #include "ppm.inc"
+//! PPM_Camera(<0, 0, 3.9>, <0, 0, 0>, 39.3)
+//! light_source { <0, 0.9, 0> rgb 4 photons { refraction on } }
+//! PPM_Target(sphere { 0, 0.3 pigment { rgbf 1 } interior { ior 1.5 }
+//!                     photons { refraction on reflection on } })
+//! ```
+//!
+//! For iteration i the backend writes a header of full-precision
+//! `#declare`s ([`header`]: `PPM_Radius` = r_i of Eq. 16, `PPM_Seed`,
+//! `PPM_Iteration`, `PPM_Photons`, `PPM_PhotonSpacing`, `PPM_GatherMax`,
+//! then every `-D NAME=VALUE`), passes it with `+HI`, and runs
+//! `HOME= povray +I... +HI... +O... +FE +W +H -D -V -GR -GD +WT<threads>`
+//! ([`PovrayBackend::argv`]) in the scratch directory, in its own process
+//! group (so `--iteration-timeout` and Ctrl-C kill it). POV-Ray's statistics
+//! stream stays on: it carries the number of photons stored, which must not
+//! exceed the per-point gather cap, or the cap could silently shrink a
+//! gather disc.
+//!
+//! `--photons M` is the number of photons shot at each `PPM_Target` from
+//! each light: ppm.inc sets POV-Ray's `spacing` to the target's bounding
+//! radius times `sqrt(pi / M)`, and POV-Ray shoots a spiral of that angular
+//! spacing over the target's bounding disc (π R² / spacing² = M photons).
+//!
+//! An iteration fails, and is never averaged, when POV-Ray exits non-zero
+//! (the message quotes its `File '...' line N: Parse Error` lines), writes
+//! no image, stores more photons than `PPM_GatherMax`, or writes a pixel at
+//! the half-float maximum 65504 (a saturated EXR). A scene that does not
+//! include `ppm.inc` is refused before anything runs.
+
+use super::command::{describe_exit, find_program, install_hint, log_tail, run_logged};
+use super::{Backend, BackendError, Control, IterationSpec};
+use crate::image::{Image, read_exr};
+use crate::run::state::content_hash;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The include a scene uses; the copy in `adapters/povray` is the source.
+pub const PPM_INC: &str = include_str!("../../adapters/povray/ppm.inc");
+
+/// Image size when `--size` is not given (POV-Ray scenes cannot set one).
+pub const DEFAULT_SIZE: (usize, usize) = (256, 256);
+
+/// Per-point gather cap, in units of `--photons`, unless `-D PPM_GatherMax`.
+/// POV-Ray allocates 16 bytes per unit per shading point, so it is not free.
+pub const GATHER_MAX_PER_PHOTON: u64 = 8;
+
+/// Largest finite half float: POV-Ray's EXR writer saturates here.
+pub const HALF_MAX: f32 = 65504.0;
+
+/// Names the driver declares itself, with the option that sets each.
+const DRIVER_NAMES: [(&str, &str); 5] = [
+    ("PPM_Radius", "--radius"),
+    ("PPM_Seed", "--seed"),
+    ("PPM_Iteration", "the iteration index"),
+    ("PPM_Photons", "--photons"),
+    ("PPM_PhotonSpacing", "--photons"),
+];
+
+#[derive(Debug)]
+pub struct PovrayBackend {
+    scene: PathBuf,
+    defines: Vec<(String, String)>,
+    size: (usize, usize),
+}
+
+impl PovrayBackend {
+    /// Checks the `-D` names (POV-Ray identifiers, not one the driver sets).
+    pub fn new(
+        scene: &Path,
+        defines: &[(String, String)],
+        size: Option<(usize, usize)>,
+    ) -> Result<Self, String> {
+        for (name, value) in defines {
+            let ident = name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+                && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+            if !ident {
+                return Err(format!(
+                    "-D {name}=...: POV-Ray identifiers are letters, digits and _, starting with a letter"
+                ));
+            }
+            if let Some((_, flag)) = DRIVER_NAMES.iter().find(|(n, _)| n == name) {
+                return Err(format!(
+                    "-D {name} is declared by ppm-drive for each iteration; set it with {flag}"
+                ));
+            }
+            if value.trim().is_empty() {
+                return Err(format!("-D {name}= needs a value"));
+            }
+        }
+        let scene = std::path::absolute(scene)
+            .map_err(|e| format!("cannot resolve {}: {e}", scene.display()))?;
+        Ok(PovrayBackend {
+            scene,
+            defines: defines.to_vec(),
+            size: size.unwrap_or(DEFAULT_SIZE),
+        })
+    }
+
+    /// The gather cap the header declares: `-D PPM_GatherMax`, or
+    /// [`GATHER_MAX_PER_PHOTON`] times the photon count.
+    pub fn gather_max(&self, photons: u64) -> f64 {
+        self.defines
+            .iter()
+            .find(|(n, _)| n == "PPM_GatherMax")
+            .and_then(|(_, v)| v.trim().parse().ok())
+            .unwrap_or((GATHER_MAX_PER_PHOTON * photons.max(1)) as f64)
+    }
+
+    /// The POV-Ray command line for one iteration (run in `spec.work_dir`,
+    /// with `HOME` empty so no user configuration is read).
+    pub fn argv(&self, spec: &IterationSpec, header: &Path, output: &Path) -> Vec<String> {
+        let mut argv = vec![
+            "povray".to_string(),
+            format!("+I{}", self.scene.display()),
+            format!("+HI{}", header.display()),
+            format!("+O{}", output.display()),
+            "+FE".into(),
+            format!("+W{}", self.size.0),
+            format!("+H{}", self.size.1),
+            // No display; no banner; keep the statistics (photons stored)
+            // and the warning and fatal streams; no render or debug stream.
+            "-D".into(),
+            "-V".into(),
+            "-GR".into(),
+            "-GD".into(),
+            format!("+WT{}", spec.threads.max(1)),
+            // The built-in ppm.inc first, then the scene's own directory.
+            format!("+L{}", spec.work_dir.display()),
+        ];
+        if let Some(dir) = self.scene.parent() {
+            argv.push(format!("+L{}", dir.display()));
+        }
+        argv
+    }
+}
+
+/// The per-iteration header: full-precision `#declare`s (Rust's shortest
+/// round-trip form of each `f64`, which POV-Ray reads back as the same
+/// double), then the `-D` parameters verbatim.
+pub fn header(spec: &IterationSpec, gather_max: f64, defines: &[(String, String)]) -> String {
+    let photons = spec.photons.max(1);
+    let mut h = format!(
+        "#version 3.7;\n\
+         // ppm-drive iteration {i}: the global radius r_i of Eq. 16 and this iteration's seed.\n\
+         #declare PPM_Radius = {r:?};\n\
+         #declare PPM_Radius3 = {r3:?};\n\
+         #declare PPM_Seed = {s};\n\
+         #declare PPM_Iteration = {i};\n\
+         #declare PPM_Photons = {photons};\n\
+         #declare PPM_PhotonSpacing = {sp:?};\n\
+         #declare PPM_GatherMax = {g:?};\n",
+        i = spec.index,
+        r = spec.radius,
+        r3 = spec.radius3,
+        s = povray_seed(spec.seed),
+        sp = (std::f64::consts::PI / photons as f64).sqrt(),
+        g = gather_max,
+    );
+    for (name, value) in defines {
+        h.push_str(&format!("#declare {name} = {value};\n"));
+    }
+    h
+}
+
+/// The 31 high bits of a 64-bit iteration seed: an integer that a POV-Ray
+/// float holds exactly and that `seed()` takes whole.
+pub fn povray_seed(seed: u64) -> u64 {
+    seed >> 33
+}
+
+/// POV-Ray's error message in a log: the `File '...' line N: ... Error`
+/// line with its wrapped continuation, or else the lines that say `Error`.
+pub fn error_lines(log: &str) -> Option<String> {
+    let lines: Vec<&str> = log.lines().collect();
+    let is_error = |l: &str| {
+        (l.contains("Error") || l.contains("error"))
+            && !l.starts_with("Possible")
+            && !l.starts_with("Fatal error in")
+    };
+    let start = lines
+        .iter()
+        .position(|l| l.starts_with("File '") && is_error(l))
+        .or_else(|| lines.iter().position(|l| is_error(l)))?;
+    let mut msg = lines[start].trim().to_string();
+    for l in &lines[start + 1..] {
+        let t = l.trim();
+        if t.is_empty()
+            || t.starts_with("Fatal error")
+            || t.starts_with("Render failed")
+            || t.starts_with("File '")
+            || t.starts_with("---")
+            || t.starts_with("===")
+        {
+            break;
+        }
+        msg.push(' ');
+        msg.push_str(t);
+    }
+    Some(msg)
+}
+
+/// Photons POV-Ray stored (surface plus media), from its statistics.
+pub fn photons_stored(log: &str) -> Option<u64> {
+    let counts: Vec<u64> = log
+        .lines()
+        .filter(|l| l.contains("photons stored:"))
+        .filter_map(|l| l.rsplit(':').next()?.trim().parse().ok())
+        .collect();
+    (!counts.is_empty()).then(|| counts.iter().sum())
+}
+
+/// Fails an image with a value at the half-float maximum (or infinite): a
+/// saturated pixel whose true value is unknown.
+pub fn check_saturation(img: &Image) -> Result<(), String> {
+    let saturated = |v: &f32| v.abs() >= HALF_MAX;
+    let Some(k) = img.data.iter().position(saturated) else {
+        return Ok(());
+    };
+    let count = img.data.iter().filter(|v| saturated(v)).count();
+    let p = k / 3;
+    Err(format!(
+        "{count} EXR values reached the half-float maximum 65504 (first at pixel ({}, {})): \
+         POV-Ray's output saturated (a very sharp caustic?); not averaged. \
+         Use a larger --radius or a dimmer light",
+        p % img.width,
+        p / img.width
+    ))
+}
+
+/// Whether `scene` includes `ppm.inc`, directly or through an include it
+/// names that exists next to it (searched to a depth of 4).
+pub fn includes_ppm_inc(scene: &Path) -> Result<bool, String> {
+    let text = fs::read_to_string(scene)
+        .map_err(|e| format!("cannot read scene {}: {e}", scene.display()))?;
+    let dir = scene.parent().unwrap_or(Path::new("."));
+    Ok(search_includes(&text, dir, 4))
+}
+
+fn search_includes(text: &str, dir: &Path, depth: u32) -> bool {
+    included_names(text).iter().any(|name| {
+        if Path::new(name).file_name().is_some_and(|f| f == "ppm.inc") {
+            return true;
+        }
+        let path = dir.join(name);
+        depth > 0
+            && fs::read_to_string(&path).is_ok_and(|t| {
+                search_includes(&t, path.parent().unwrap_or(dir), depth - 1)
+            })
+    })
+}
+
+/// The file names of the `#include "..."` directives outside `//` comments.
+fn included_names(text: &str) -> Vec<String> {
+    text.lines()
+        .map(|l| l.split("//").next().unwrap_or(""))
+        .flat_map(|l| l.split("#include").skip(1))
+        .filter_map(|rest| {
+            let rest = rest.trim_start().strip_prefix('"')?;
+            Some(rest.split('"').next()?.to_string())
+        })
+        .collect()
+}
+
+/// `Ok("POV-Ray 3.7.0.10 at /usr/bin/povray")` if POV-Ray is installed and
+/// writes OpenEXR, else what is wrong and how to fix it (for `doctor`).
+pub fn probe() -> Result<String, String> {
+    let hint = install_hint("povray").unwrap_or("apt-get install povray");
+    let Some(path) = find_program("povray") else {
+        return Err(format!(
+            "povray is not installed or not on PATH; install with: {hint}"
+        ));
+    };
+    let out = Command::new(&path)
+        .arg("--version")
+        .env("HOME", "")
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", path.display()))?;
+    let text = String::from_utf8_lossy(&out.stderr).into_owned()
+        + &String::from_utf8_lossy(&out.stdout);
+    let version = text
+        .lines()
+        .find(|l| l.starts_with("POV-Ray "))
+        .unwrap_or("POV-Ray (unknown version)")
+        .trim();
+    let exr = text
+        .lines()
+        .any(|l| l.contains("Supported image formats") && l.contains("openexr"));
+    if !exr {
+        return Err(format!(
+            "{version} at {} was built without OpenEXR output; install Debian's build with: {hint}",
+            path.display()
+        ));
+    }
+    Ok(format!("{version} at {}", path.display()))
+}
+
+impl Backend for PovrayBackend {
+    fn name(&self) -> &'static str {
+        "povray"
+    }
+
+    /// The include's contents and the image size determine the images (the
+    /// thread count does not: POV-Ray's photon shooting is deterministic).
+    fn identity(&self) -> String {
+        format!(
+            "povray ppm.inc {} {}x{}",
+            content_hash(PPM_INC.as_bytes()),
+            self.size.0,
+            self.size.1
+        )
+    }
+
+    fn preflight(&self) -> Result<(), BackendError> {
+        if find_program("povray").is_none() {
+            return Err(BackendError::Unavailable(
+                "povray is not installed or not on PATH; install with: apt-get install povray \
+                 (or run scripts/install-deps.sh); `ppm-drive doctor` checks the backends"
+                    .into(),
+            ));
+        }
+        if !includes_ppm_inc(&self.scene).map_err(BackendError::Unavailable)? {
+            return Err(BackendError::Unavailable(format!(
+                "{} does not include ppm.inc, so POV-Ray would ignore the driver's radius and seed: \
+                 add `#include \"ppm.inc\"` after `#version 3.7;` and wrap each photon target in \
+                 PPM_Target(...) (see adapters/povray/ppm.inc)",
+                self.scene.display()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Two single-threaded POV-Ray processes hide each other's fixed
+    /// start-up (parsing, photon shooting run on one thread anyway).
+    fn default_jobs(&self) -> usize {
+        2
+    }
+
+    fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
+        let dir = &spec.work_dir;
+        let fail = |what: String| BackendError::Failed(what);
+        let inc = dir.join("ppm.inc");
+        if !inc.exists() {
+            // A temporary name per iteration: jobs may get here at once.
+            let tmp = dir.join(format!("ppm.inc.{}.tmp", spec.index));
+            fs::write(&tmp, PPM_INC)
+                .and_then(|()| fs::rename(&tmp, &inc))
+                .map_err(|e| fail(format!("cannot write {}: {e}", inc.display())))?;
+        }
+        let stem = format!("povray-{}", spec.index);
+        let hdr = dir.join(format!("{stem}.inc"));
+        let output = dir.join(format!("{stem}.exr"));
+        let log = dir.join(format!("{stem}.log"));
+        let cleanup = || {
+            for p in [&hdr, &output, &log] {
+                let _ = fs::remove_file(p);
+            }
+        };
+        let _ = fs::remove_file(&output);
+        let gather_max = self.gather_max(spec.photons);
+        fs::write(&hdr, header(spec, gather_max, &self.defines))
+            .map_err(|e| fail(format!("cannot write {}: {e}", hdr.display())))?;
+        let argv = self.argv(spec, &hdr, &output);
+        let mut cmd = Command::new(&argv[0]);
+        cmd.args(&argv[1..]).env("HOME", "").current_dir(dir);
+        let result = (|| {
+            let status = run_logged(cmd, "povray", &log, ctl)?;
+            let text = fs::read_to_string(&log).unwrap_or_default();
+            if !status.success() {
+                let why = error_lines(&text).unwrap_or_else(|| log_tail(&log));
+                return Err(fail(format!("POV-Ray {}: {why}", describe_exit(status))));
+            }
+            if let Some(n) = photons_stored(&text)
+                && n as f64 > gather_max
+            {
+                return Err(fail(format!(
+                    "POV-Ray stored {n} photons but the per-point gather cap PPM_GatherMax is {gather_max}: \
+                     a gather disc holding more would be shrunk (bias); raise it with -D PPM_GatherMax={}",
+                    2 * n
+                )));
+            }
+            let img = read_exr(&output).map_err(|e| {
+                let why = error_lines(&text).unwrap_or_else(|| log_tail(&log));
+                fail(format!("{e} (POV-Ray said: {why})"))
+            })?;
+            check_saturation(&img).map_err(fail)?;
+            Ok(img)
+        })();
+        cleanup();
+        result
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> IterationSpec {
+        IterationSpec {
+            index: 3,
+            radius: 0.1 + 0.2,
+            radius3: 1e-20,
+            seed: u64::MAX,
+            photons: 20_000,
+            kernel: crate::kernel::Kernel::Box,
+            scene: "scene.pov".into(),
+            defines: vec![],
+            size: None,
+            work_dir: "/w".into(),
+            threads: 2,
+        }
+    }
+
+    #[test]
+    fn header_snapshot() {
+        let d = vec![("res".to_string(), "<1, 2, 3>".to_string())];
+        assert_eq!(
+            header(&spec(), 160000.0, &d),
+            "#version 3.7;\n\
+             // ppm-drive iteration 3: the global radius r_i of Eq. 16 and this iteration's seed.\n\
+             #declare PPM_Radius = 0.30000000000000004;\n\
+             #declare PPM_Radius3 = 1e-20;\n\
+             #declare PPM_Seed = 2147483647;\n\
+             #declare PPM_Iteration = 3;\n\
+             #declare PPM_Photons = 20000;\n\
+             #declare PPM_PhotonSpacing = 0.012533141373155003;\n\
+             #declare PPM_GatherMax = 160000.0;\n\
+             #declare res = <1, 2, 3>;\n"
+        );
+        assert!(povray_seed(u64::MAX) < 1 << 31);
+    }
+
+    #[test]
+    fn argv_snapshot() {
+        let b = PovrayBackend::new(Path::new("/s/scene.pov"), &[], Some((64, 48))).unwrap();
+        let a = b.argv(&spec(), Path::new("/w/h.inc"), Path::new("/w/o.exr"));
+        assert_eq!(
+            a.join(" "),
+            "povray +I/s/scene.pov +HI/w/h.inc +O/w/o.exr +FE +W64 +H48 -D -V -GR -GD +WT2 +L/w +L/s"
+        );
+    }
+
+    #[test]
+    fn defines_are_checked() {
+        let d = |n: &str, v: &str| vec![(n.to_string(), v.to_string())];
+        let s = Path::new("s.pov");
+        assert!(PovrayBackend::new(s, &d("PPM_Radius", "1"), None).unwrap_err().contains("--radius"));
+        assert!(PovrayBackend::new(s, &d("1x", "1"), None).unwrap_err().contains("identifiers"));
+        assert!(PovrayBackend::new(s, &d("x", " "), None).is_err());
+        let b = PovrayBackend::new(s, &d("PPM_GatherMax", "5e6"), None).unwrap();
+        assert_eq!(b.gather_max(10), 5e6);
+        assert_eq!(PovrayBackend::new(s, &[], None).unwrap().gather_max(10), 80.0);
+    }
+
+    #[test]
+    fn povray_messages_are_extracted() {
+        let log = "==== [Parsing...] ====\n\
+                   Possible Parse Error: assumed_gamma not specified\n\
+                   File '/s/bad.pov' line 3: Parse Error: No matching } in 'sphere', undeclared\n \
+                   identifier 'pigmnt' found instead\n\
+                   Fatal error in parser: Cannot parse input.\nRender failed\n";
+        assert_eq!(
+            error_lines(log).unwrap(),
+            "File '/s/bad.pov' line 3: Parse Error: No matching } in 'sphere', undeclared identifier 'pigmnt' found instead"
+        );
+        assert_eq!(error_lines("all good\n"), None);
+        let stats = "Number of photons shot:            8623\n\
+                     Surface photons stored:           14589\n";
+        assert_eq!(photons_stored(stats), Some(14589));
+        assert_eq!(photons_stored("nothing"), None);
+    }
+
+    #[test]
+    fn include_detection() {
+        assert_eq!(
+            included_names("#include \"colors.inc\" // #include \"x.inc\"\n  #include  \"ppm.inc\"\n// #include \"y\""),
+            ["colors.inc", "ppm.inc"]
+        );
+        let d = tempfile::tempdir().unwrap();
+        let scene = d.path().join("s.pov");
+        fs::write(d.path().join("mine.inc"), "#include \"ppm.inc\"\n").unwrap();
+        fs::write(&scene, "#include \"mine.inc\"\n").unwrap();
+        assert!(includes_ppm_inc(&scene).unwrap());
+        fs::write(&scene, "#include \"colors.inc\"\n// #include \"ppm.inc\"\n").unwrap();
+        assert!(!includes_ppm_inc(&scene).unwrap());
+    }
+
+    #[test]
+    fn saturated_pixels_fail() {
+        let mut img = Image::new(4, 2);
+        assert!(check_saturation(&img).is_ok());
+        img.data[3 * 5 + 1] = HALF_MAX;
+        let e = check_saturation(&img).unwrap_err();
+        assert!(e.contains("65504") && e.contains("(1, 1)"), "{e}");
+    }
+}
