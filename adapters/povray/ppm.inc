@@ -49,6 +49,18 @@
 //         pigment { rgbf 1 } interior { ior 1.5 }
 //         photons { refraction on reflection on } } )
 //
+// PPM_TargetAround(Obj, LightPosition)
+//   The same for a target that encloses a light (a lamp's glass), where
+//   POV-Ray shoots photons in all directions at an angular spacing set by
+//   the distance from the light to the target's box centre: the specks move
+//   that centre, which turns the photon grid; about PPM_Photons photons are
+//   shot from the light. The light must not be a child of Obj.
+//
+//     #declare Lamp = <0, 0.42, 0.25>;
+//     light_source { Lamp, rgb 1 photons { refraction on } }
+//     PPM_TargetAround(sphere { Lamp, 0.28 pigment { rgbf 1 } interior { ior 1.5 }
+//                               photons { refraction on reflection on } }, Lamp)
+//
 // PPM_Camera(Location, LookAt, Angle)
 //   A perspective camera (horizontal field of view Angle, degrees; square
 //   pixels; up is +y) whose pixel grid is shifted by a seeded uniform
@@ -99,25 +111,47 @@ global_settings {
   }
 }
 
-#macro PPM_Target(Obj)
-  #local PPM_Lo = min_extent(Obj);
-  #local PPM_Hi = max_extent(Obj);
-  #local PPM_R = vlength(PPM_Hi - PPM_Lo) / 2;
+// The two speck corners for Obj: just outside its bounding box, each
+// axis pushed out by a seeded 0 .. 0.3 x the bounding radius.
+#macro PPM_Specks(Obj)
+  #declare PPM_Lo = min_extent(Obj);
+  #declare PPM_Hi = max_extent(Obj);
+  #declare PPM_R = vlength(PPM_Hi - PPM_Lo) / 2;
   #local PPM_D = 0.3 * PPM_R;
   #local PPM_A = <PPM_Rand(), PPM_Rand(), PPM_Rand()>;
   #local PPM_B = <PPM_Rand(), PPM_Rand(), PPM_Rand()>;
+  #declare PPM_SpeckLo = PPM_Lo - PPM_D * PPM_A - 1e-5;
+  #declare PPM_SpeckHi = PPM_Hi + PPM_D * PPM_B + 1e-5;
+#end
+
+// Obj with the specks, as one photon target of spacing multiplier Mult.
+#macro PPM_Specked(Obj, Mult)
   union {
     object { Obj }
-    // Each speck lies outside the box (offsets > 0), so the box grows.
-    sphere { PPM_Lo - PPM_D * PPM_A - 1e-5, 1e-6
+    sphere { PPM_SpeckLo, 1e-6
       pigment { rgbt 1 } no_image no_shadow no_reflection no_radiosity
       photons { collect off } }
-    sphere { PPM_Hi + PPM_D * PPM_B + 1e-5, 1e-6
+    sphere { PPM_SpeckHi, 1e-6
       pigment { rgbt 1 } no_image no_shadow no_reflection no_radiosity
       photons { collect off } }
     split_union off
-    photons { target PPM_R }
+    photons { target Mult }
   }
+#end
+
+#macro PPM_Target(Obj)
+  PPM_Specks(Obj)
+  // A light outside: a spiral over the bounding disc, pi R^2 / spacing^2 photons.
+  PPM_Specked(Obj, PPM_R)
+#end
+
+#macro PPM_TargetAround(Obj, PPM_Light)
+  PPM_Specks(Obj)
+  // A light inside: POV-Ray shoots every direction at the angular spacing
+  // spacing / d, d = distance from the light to the (specked) box centre,
+  // so spacing 2 d sqrt(pi / M) gives 4 pi / (spacing / d)^2 = M photons.
+  #local PPM_Dist = vlength(PPM_Light - (PPM_SpeckLo + PPM_SpeckHi) / 2);
+  PPM_Specked(Obj, 2 * PPM_Dist)
 #end
 
 #macro PPM_Camera(PPM_Location, PPM_LookAt, PPM_Angle)
