@@ -26,6 +26,8 @@
 // stop a light's photon spiral after a full ring misses the target; -D
 // PPM_Autostop=1 for targets with holes seen from the light, such as a ring).
 // Do not write a photons block of your own in global_settings.
+// -D PPM_Decorrelate=0 leaves the specks out of PPM_Target (every iteration
+// then shoots the same photons): for measuring what the specks change.
 //
 // Macros
 // ------
@@ -92,6 +94,7 @@
 #ifndef (PPM_PhotonSpacing) #declare PPM_PhotonSpacing = sqrt(pi / PPM_Photons); #end
 #ifndef (PPM_GatherMax)   #declare PPM_GatherMax = 8 * PPM_Photons;     #end
 #ifndef (PPM_Autostop)    #declare PPM_Autostop = 0;                    #end
+#ifndef (PPM_Decorrelate) #declare PPM_Decorrelate = 1;                 #end
 
 // One stream for the whole scene; the macros draw from it in parse order.
 #declare PPM_Stream = seed(PPM_Seed);
@@ -128,12 +131,14 @@ global_settings {
 #macro PPM_Specked(Obj, Mult)
   union {
     object { Obj }
+    #if (PPM_Decorrelate)
     sphere { PPM_SpeckLo, 1e-6
       pigment { rgbt 1 } no_image no_shadow no_reflection no_radiosity
       photons { collect off } }
     sphere { PPM_SpeckHi, 1e-6
       pigment { rgbt 1 } no_image no_shadow no_reflection no_radiosity
       photons { collect off } }
+    #end
     split_union off
     photons { target Mult }
   }

@@ -188,7 +188,7 @@ pub fn error_lines(log: &str) -> Option<String> {
     let lines: Vec<&str> = log.lines().collect();
     let is_error = |l: &str| {
         (l.contains("Error") || l.contains("error"))
-            && !l.starts_with("Possible")
+            && !l.contains("Possible Parse Error")
             && !l.starts_with("Fatal error in")
     };
     let start = lines

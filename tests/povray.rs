@@ -1,0 +1,530 @@
+//! `--backend povray` against the real POV-Ray 3.7 (Debian's `povray`),
+//! with small images and few photons. Every test starts with `have("povray")`,
+//! which skips visibly when POV-Ray is missing (and fails instead under
+//! `PPM_DRIVE_NO_SKIP=1`, as in `.ci/run`).
+//!
+//! What is measured (numbers in the assertions' comments and the README):
+//! seeds change the caustic and repeat it exactly; the average of N
+//! fixed-radius iterations has about 1/N of one iteration's variance in the
+//! caustic (the error correlation between iterations is bounded); with the
+//! shrinking radius of Eq. 15 the error against a high-photon reference
+//! falls with N; the bounding-box specks leave the mean caustic brightness
+//! unbiased; the sub-pixel camera shift converges to the box-filtered image;
+//! and every failure mode gives its message, a non-zero exit and no output.
+
+mod common;
+
+use common::have;
+use ppm_drive::backend::povray::PovrayBackend;
+use ppm_drive::backend::{Backend, Control, IterationSpec};
+use ppm_drive::image::{Image, read_exr};
+use ppm_drive::kernel::Kernel;
+use ppm_drive::schedule::{self, Dim};
+use ppm_drive::seed::iteration_seed;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_ppm-drive");
+const INSTALL: &str = "apt-get install povray";
+const SIZE: usize = 64;
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/povray")
+        .join(name)
+}
+
+fn backend(scene: &str, defines: &[(&str, &str)], size: usize) -> PovrayBackend {
+    let d: Vec<(String, String)> = defines
+        .iter()
+        .map(|(n, v)| (n.to_string(), v.to_string()))
+        .collect();
+    let b = PovrayBackend::new(&fixture(scene), &d, Some((size, size))).unwrap();
+    b.preflight().unwrap();
+    b
+}
+
+/// One iteration spec: seed, radius and photons as given.
+fn spec(work: &Path, index: u64, seed: u64, radius: f64, photons: u64, threads: usize) -> IterationSpec {
+    IterationSpec {
+        index,
+        radius,
+        radius3: radius,
+        seed,
+        photons,
+        kernel: Kernel::Box,
+        scene: PathBuf::new(),
+        defines: vec![],
+        size: None,
+        work_dir: work.to_path_buf(),
+        threads,
+    }
+}
+
+/// Renders the specs two at a time (one POV-Ray thread each).
+fn render_all(b: &PovrayBackend, specs: &[IterationSpec]) -> Vec<Image> {
+    let mut out: Vec<Option<Image>> = vec![None; specs.len()];
+    for (pair, slots) in specs.chunks(2).zip(out.chunks_mut(2)) {
+        std::thread::scope(|s| {
+            for (sp, slot) in pair.iter().zip(slots.iter_mut()) {
+                s.spawn(move || {
+                    *slot = Some(b.render(sp, &Control::default()).expect("POV-Ray renders"));
+                });
+            }
+        });
+    }
+    out.into_iter().map(Option::unwrap).collect()
+}
+
+/// Luminance-like sum of the channels per pixel.
+fn values(img: &Image) -> Vec<f64> {
+    img.data
+        .chunks(3)
+        .map(|p| p.iter().map(|&v| v as f64).sum())
+        .collect()
+}
+
+fn mean_of(imgs: &[Vec<f64>]) -> Vec<f64> {
+    let n = imgs.len() as f64;
+    (0..imgs[0].len())
+        .map(|k| imgs.iter().map(|v| v[k]).sum::<f64>() / n)
+        .collect()
+}
+
+/// Pixels lit by photons: those that differ between any of the images
+/// (the ray-traced part is identical in every iteration).
+fn photon_mask(imgs: &[Vec<f64>]) -> Vec<bool> {
+    (0..imgs[0].len())
+        .map(|k| imgs.iter().any(|v| v[k] != imgs[0][k]))
+        .collect()
+}
+
+/// Mean over masked pixels of (a - r1)(a - r2): with two references
+/// independent of each other and of `a`, an unbiased estimate of the mean
+/// squared error of `a` around their common expectation, free of the
+/// references' own noise.
+fn cross_mse(a: &[f64], r1: &[f64], r2: &[f64], mask: &[bool]) -> f64 {
+    let (mut s, mut n) = (0.0, 0.0);
+    for k in 0..a.len() {
+        if mask[k] {
+            s += (a[k] - r1[k]) * (a[k] - r2[k]);
+            n += 1.0;
+        }
+    }
+    s / n
+}
+
+fn masked_mean(a: &[f64], mask: &[bool]) -> f64 {
+    let (s, n) = a
+        .iter()
+        .zip(mask)
+        .filter(|(_, m)| **m)
+        .fold((0.0, 0.0), |(s, n), (v, _)| (s + v, n + 1.0));
+    s / n
+}
+
+#[test]
+fn seeds_change_the_caustic_and_the_same_seed_repeats_it() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let work = tempfile::tempdir().unwrap();
+    let b = backend("caustic.pov", &[], SIZE);
+    let r = 0.05;
+    let imgs = render_all(
+        &b,
+        &[
+            spec(work.path(), 1, 11 << 33, r, 5000, 1),
+            spec(work.path(), 2, 11 << 33, r, 5000, 2),
+            spec(work.path(), 3, 12 << 33, r, 5000, 1),
+        ],
+    );
+    let v: Vec<Vec<f64>> = imgs.iter().map(values).collect();
+    // Same seed: the same pixels, bit for bit, whatever the thread count.
+    assert_eq!(imgs[0].data, imgs[1].data);
+    let differ = v[0].iter().zip(&v[2]).filter(|(a, b)| a != b).count();
+    let lit = v[0].iter().filter(|&&x| x > 0.0).count();
+    eprintln!("pixels changed by the seed: {differ} of {lit} lit");
+    assert!(differ > 100, "a new seed changed only {differ} pixels");
+    // Only photon-lit pixels change: the direct light is ray traced.
+    assert!(differ < lit / 2, "{differ} of {lit} lit pixels changed");
+    // Without the specks every seed shoots the same photons.
+    let plain = backend("caustic.pov", &[("PPM_Decorrelate", "0")], SIZE);
+    let p = render_all(
+        &plain,
+        &[
+            spec(work.path(), 4, 11 << 33, r, 5000, 1),
+            spec(work.path(), 5, 12 << 33, r, 5000, 1),
+        ],
+    );
+    assert_eq!(p[0].data, p[1].data);
+    // The work directory is left empty but for the built-in ppm.inc.
+    let left: Vec<String> = std::fs::read_dir(work.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left, ["ppm.inc"]);
+}
+
+#[test]
+fn fixed_radius_average_has_one_nth_of_the_variance() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let work = tempfile::tempdir().unwrap();
+    let b = backend("caustic.pov", &[], SIZE);
+    let (r, m, n) = (0.04, 4000u64, 8usize);
+    let refs_m = 16 * m;
+    let mut specs: Vec<IterationSpec> = (0..n as u64)
+        .map(|i| spec(work.path(), i + 1, iteration_seed(7, i + 1), r, m, 1))
+        .collect();
+    specs.push(spec(work.path(), 101, iteration_seed(8, 1), r, refs_m, 1));
+    specs.push(spec(work.path(), 102, iteration_seed(8, 2), r, refs_m, 1));
+    let imgs: Vec<Vec<f64>> = render_all(&b, &specs).iter().map(values).collect();
+    let (its, refs) = imgs.split_at(n);
+    let mask = photon_mask(its);
+    let lit = mask.iter().filter(|&&x| x).count();
+    let single: f64 = its
+        .iter()
+        .map(|v| cross_mse(v, &refs[0], &refs[1], &mask))
+        .sum::<f64>()
+        / n as f64;
+    let avg = cross_mse(&mean_of(its), &refs[0], &refs[1], &mask);
+    let ratio = avg / single;
+    // Var(mean of N) / Var(one) = (1 + (N-1) rho) / N for a mean pairwise
+    // error correlation rho between iterations.
+    let rho = (ratio * n as f64 - 1.0) / (n as f64 - 1.0);
+    eprintln!(
+        "photon-lit pixels {lit}; MSE(mean of {n}) / MSE(one) = {ratio:.4} (ideal {:.4}), error correlation rho = {rho:+.4}",
+        1.0 / n as f64
+    );
+    assert!(lit > 200, "only {lit} photon-lit pixels");
+    // Measured: ratio 0.117, rho -0.009. The cross-MSE of an average of 8
+    // has a relative standard error of roughly 20 % over a thousand
+    // spatially correlated pixels, so 0.2 (rho < 0.09) is a loose but real
+    // bound: without the specks the ratio is exactly 1.
+    assert!(ratio < 0.2, "variance ratio {ratio} (rho {rho})");
+    assert!(ratio > 0.05, "variance ratio {ratio} suspiciously small");
+}
+
+/// Sum over pixels of `a - base`: the photon-mapped light in the image.
+fn photon_sum(a: &[f64], base: &[f64]) -> f64 {
+    a.iter().zip(base).map(|(x, b)| x - b).sum()
+}
+
+fn mean_and_se(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
+}
+
+#[test]
+fn the_specks_leave_the_mean_caustic_brightness_unbiased() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    // POV-Ray's photons sit on a fixed grid, whose total light on the
+    // caustic swings by +-15 % as the spacing changes (measured over photon
+    // counts 50k..79k: 1444 to 1937, a beat between grid and sphere). The
+    // reference is the other decorrelation trick of the notes: the plain
+    // target (no specks) at 24 spacings stratified over [1, 1.25) x base,
+    // about four periods of the swing at 64k photons, six points each.
+    let work = tempfile::tempdir().unwrap();
+    let (r, m, k, kp) = (0.04, 64000u64, 12u64, 24u64);
+    let b = backend("caustic.pov", &[], SIZE);
+    let plain = backend("caustic.pov", &[("PPM_Decorrelate", "0")], SIZE);
+    let specked: Vec<IterationSpec> = (1..=k)
+        .map(|i| spec(work.path(), i, iteration_seed(9, i), r, m, 1))
+        .collect();
+    let mut spaced: Vec<IterationSpec> = (0..kp)
+        .map(|j| {
+            let f = 1.0 + 0.25 * (j as f64 + 0.5) / kp as f64;
+            let mj = (m as f64 / (f * f)).round() as u64;
+            spec(work.path(), 100 + j, 0, r, mj, 1)
+        })
+        .collect();
+    // One photon: the ray-traced part alone.
+    spaced.push(spec(work.path(), 200, 0, r, 1, 1));
+    let a: Vec<Vec<f64>> = render_all(&b, &specked).iter().map(values).collect();
+    let p: Vec<Vec<f64>> = render_all(&plain, &spaced).iter().map(values).collect();
+    let base = &p[kp as usize];
+    let sums = |imgs: &[Vec<f64>]| imgs.iter().map(|v| photon_sum(v, base)).collect::<Vec<f64>>();
+    let (ms, ses) = mean_and_se(&sums(&a));
+    let (mp, sep) = mean_and_se(&sums(&p[..kp as usize]));
+    let bias = ms / mp - 1.0;
+    let se = (ses * ses + sep * sep).sqrt() / mp;
+    eprintln!(
+        "photon light in the image: specks {ms:.1} +- {ses:.1}, plain over spacings {mp:.1} +- {sep:.1}: bias {bias:+.4} +- {se:.4}"
+    );
+    // Measured: specks 1668 +- 8 and 1692 +- 15 (two sets of 12 seeds);
+    // plain over 24 spacings 1671 +- 31 (photon counts 50k..79k). The se of
+    // the plain mean overstates its error, as the spacings are stratified. 3 % is twice the largest difference seen and would catch the
+    // +-15 % of a grid that the specks failed to move or a photon power
+    // scaled wrongly with the moved cone.
+    assert!(bias.abs() < 0.03, "bias {bias} +- {se}");
+}
+
+#[test]
+fn with_the_shrinking_radius_the_error_falls_with_n() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let work = tempfile::tempdir().unwrap();
+    let b = backend("caustic.pov", &[], SIZE);
+    let (r1, alpha, m, n) = (0.08, 0.7, 3000u64, 16u64);
+    let mut specs: Vec<IterationSpec> = (1..=n)
+        .map(|i| {
+            let r = schedule::radius(r1, i, alpha, Dim::Surface);
+            spec(work.path(), i, iteration_seed(3, i), r, m, 1)
+        })
+        .collect();
+    let its: Vec<Vec<f64>> = render_all(&b, &specs).iter().map(values).collect();
+    // Reference: r = r1/4 with 2M photons, a seed of its own: its variance
+    // is (3000 r1^2) / (2e6 r1^2/16) = 2.4 % and its bias 1/16 of
+    // iteration 1's (Eq. 5: bias ~ r^2).
+    let rb = backend("caustic.pov", &[("PPM_GatherMax", "4e6")], SIZE);
+    let reference = &values(&render_all(&rb, &[spec(work.path(), 1000, iteration_seed(4, 1), r1 / 4.0, 2_000_000, 2)])[0]);
+    let mask = photon_mask(&its);
+    let rmse = |k: usize| {
+        let avg = mean_of(&its[..k]);
+        let (mut s, mut c) = (0.0, 0.0);
+        for p in 0..avg.len() {
+            if mask[p] {
+                s += (avg[p] - reference[p]).powi(2);
+                c += 1.0;
+            }
+        }
+        (s / c).sqrt()
+    };
+    let e: Vec<f64> = [1, 2, 4, 8, 16].iter().map(|&k| rmse(k)).collect();
+    let peak = |v: &[f64]| v.iter().zip(&mask).filter(|(_, m)| **m).map(|(x, _)| *x).fold(0.0, f64::max);
+    eprintln!(
+        "RMSE vs reference at N = 1, 2, 4, 8, 16: {:?}; caustic peak N=1 {:.3}, mean of 16 {:.3}, reference {:.3}",
+        e,
+        peak(&its[0]),
+        peak(&mean_of(&its)),
+        peak(reference)
+    );
+    // Measured: 4.28, 4.00, 3.78, 3.60, 3.51 and the peak 156 -> 183
+    // (reference 234). The error is mostly bias at the sharp caustic edge,
+    // which falls slowly at alpha = 0.7 (Eq. 18/19: O(N^(alpha-1)) for
+    // large N); it must fall at every doubling we check and by 10 % overall,
+    // and the caustic must sharpen.
+    assert!(e[4] < e[2] && e[2] < e[0] && e[4] < 0.9 * e[0], "RMSE did not fall: {e:?}");
+    assert!(peak(&mean_of(&its)) > 1.05 * peak(&its[0]), "the caustic did not sharpen");
+}
+
+#[test]
+fn the_sub_pixel_camera_shift_converges_to_the_box_filtered_image() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let work = tempfile::tempdir().unwrap();
+    let n = 16u64;
+    let b = backend("checker.pov", &[], SIZE);
+    let specs: Vec<IterationSpec> = (1..=n)
+        .map(|i| spec(work.path(), i, iteration_seed(5, i), 0.05, 100, 1))
+        .collect();
+    let its: Vec<Vec<f64>> = render_all(&b, &specs).iter().map(values).collect();
+    // The box-filtered image: 4x the resolution, unshifted, averaged 4x4.
+    let k = 4;
+    let hi = backend("checker.pov", &[("PPM_PixelShift", "<0, 0>")], k * SIZE);
+    let fine = values(&render_all(&hi, &[spec(work.path(), 99, 0, 0.05, 100, 2)])[0]);
+    let reference: Vec<f64> = (0..SIZE * SIZE)
+        .map(|p| {
+            let (x, y) = (p % SIZE, p / SIZE);
+            let mut s = 0.0;
+            for dy in 0..k {
+                for dx in 0..k {
+                    s += fine[(k * y + dy) * k * SIZE + k * x + dx];
+                }
+            }
+            s / (k * k) as f64
+        })
+        .collect();
+    let centred = backend("checker.pov", &[("PPM_PixelShift", "<0, 0>")], SIZE);
+    let one = values(&render_all(&centred, &[spec(work.path(), 98, 0, 0.05, 100, 2)])[0]);
+    let rms = |a: &[f64]| {
+        (a.iter().zip(&reference).map(|(x, r)| (x - r).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
+    };
+    let mean = |a: &[f64]| a.iter().sum::<f64>() / a.len() as f64;
+    let avg = mean_of(&its);
+    let bias = mean(&avg) / mean(&reference) - 1.0;
+    eprintln!(
+        "RMS error vs box-filtered reference: unshifted {:.5}, one shifted {:.5}, mean of {n} shifted {:.5}; mean brightness bias {bias:+.5}",
+        rms(&one),
+        rms(&its[0]),
+        rms(&avg)
+    );
+    // Measured: RMS error 0.509 unshifted, 0.581 for one shifted
+    // iteration, 0.247 for the mean of 16 (16 independent shifts divide the
+    // single-shift error by ~4, down to the reference's own 4x4 quadrature
+    // error), and mean brightness bias -0.1 %.
+    assert!(rms(&avg) < 0.6 * rms(&one), "{} vs {}", rms(&avg), rms(&one));
+    // Unbiased: a uniform shift keeps the image mean (up to edge pixels).
+    assert!(bias.abs() < 0.01, "mean brightness bias {bias}");
+}
+
+// --- failure modes, through the binary ---------------------------------------
+
+fn run(dir: &Path, args: &[&str], path_env: Option<&str>) -> Output {
+    let mut c = Command::new(BIN);
+    c.current_dir(dir).args(args).stdin(Stdio::null());
+    if let Some(p) = path_env {
+        c.env("PATH", p);
+    }
+    c.output().unwrap()
+}
+
+fn render_scene(dir: &Path, scene_text: &str, extra: &[&str]) -> Output {
+    std::fs::write(dir.join("scene.pov"), scene_text).unwrap();
+    let mut args = vec![
+        "render", "scene.pov", "--backend", "povray", "--radius", "0.05", "--photons", "2000",
+        "--size", "32x32", "-n", "2", "-o", "out.exr", "--max-failures", "2",
+    ];
+    args.extend_from_slice(extra);
+    run(dir, &args, None)
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+const GOOD: &str = "#version 3.7;\n#include \"ppm.inc\"\ncamera { location <0, 1, -3> look_at 0 }\n\
+                    light_source { <0, 3, -2>, rgb 1 }\nplane { y, -1 pigment { rgb 0.5 } }\n";
+
+#[test]
+fn a_good_scene_renders_through_the_cli_with_its_times() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let o = render_scene(d.path(), GOOD, &["--report", "run.json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = read_exr(&d.path().join("out.exr")).unwrap();
+    assert_eq!((img.width, img.height), (32, 32));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("run.json")).unwrap()).unwrap();
+    let t = &report["totals"];
+    let pov = t["renderer_seconds"].as_f64().unwrap();
+    assert!(pov > 0.0 && pov <= t["backend_seconds"].as_f64().unwrap());
+}
+
+#[test]
+fn a_parse_error_shows_povrays_file_and_line() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let bad = GOOD.replace("pigment { rgb 0.5 }", "pigmnt { rgb 0.5 }");
+    let o = render_scene(d.path(), &bad, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("scene.pov' line 5: Parse Error"), "{e}");
+    assert!(e.contains("pigmnt"), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+}
+
+#[test]
+fn a_missing_include_is_named() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let o = render_scene(d.path(), &format!("{GOOD}#include \"no-such-file.inc\"\n"), &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("Cannot open include file no-such-file.inc"), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+}
+
+#[test]
+fn a_scene_without_ppm_inc_is_refused_up_front() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let o = render_scene(d.path(), &GOOD.replace("#include \"ppm.inc\"\n", ""), &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("does not include ppm.inc") && e.contains("#include \"ppm.inc\""), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+}
+
+#[test]
+fn a_timeout_kills_povray_and_fails_the_iteration() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    // POV-Ray's start-up alone takes longer than 50 ms.
+    let o = render_scene(d.path(), GOOD, &["--iteration-timeout", "50ms"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("timed out after") && e.contains("--iteration-timeout"), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+}
+
+#[test]
+fn a_saturated_exr_is_not_averaged() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let o = render_scene(d.path(), &GOOD.replace("rgb 1 }", "rgb 1e6 }"), &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("half-float maximum 65504"), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+}
+
+#[test]
+fn too_many_stored_photons_for_the_gather_cap_fail_the_iteration() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let scene = std::fs::read_to_string(fixture("caustic.pov")).unwrap();
+    let o = render_scene(d.path(), &scene, &["-D", "PPM_GatherMax=10"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("gather cap PPM_GatherMax is 10"), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+}
+
+#[test]
+fn missing_povray_is_reported_with_the_install_command() {
+    // No `have`: this test needs no POV-Ray, it hides it.
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("scene.pov"), GOOD).unwrap();
+    let empty = d.path().join("empty-path");
+    std::fs::create_dir(&empty).unwrap();
+    let path = empty.to_str().unwrap();
+    let o = run(
+        d.path(),
+        &["render", "scene.pov", "--backend", "povray", "--radius", "0.05", "-o", "out.exr"],
+        Some(path),
+    );
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("install with: apt-get install povray"), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+    let doc = run(d.path(), &["doctor"], Some(path));
+    let text = String::from_utf8_lossy(&doc.stdout);
+    assert!(doc.status.success());
+    assert!(text.contains("povray   not available") && text.contains("apt-get install povray"), "{text}");
+    assert!(text.contains("builtin  available"), "{text}");
+}
+
+#[test]
+fn doctor_finds_povray() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let o = run(d.path(), &["doctor"], None);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("povray   available: POV-Ray 3.7"), "{text}");
+    assert!(text.contains("mitsuba  not yet in this build"), "{text}");
+}
