@@ -7,6 +7,8 @@
 #   python3        runs tests/fixtures/fake_renderer.py, the stand-in photon
 #                  mapper that the command-backend tests drive, and the
 #                  Mitsuba 3 reference script.
+#   povray         POV-Ray 3.7 (Debian's build, with OpenEXR output), the
+#                  renderer of `--backend povray` and of tests/povray.rs.
 #   python3-venv   (Debian, only if `python3 -m venv` fails) for the Mitsuba venv.
 #   libatomic1     runtime library the mitsuba/drjit wheels link against.
 #   libllvm19      the LLVM shared library that Mitsuba 3's vectorised
@@ -42,15 +44,17 @@ have_deb() {
     dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q '^install ok installed$'
 }
 
-# --- python3 -----------------------------------------------------------------
+# --- python3, povray ---------------------------------------------------------
 need_apt=()
 command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
+command -v povray >/dev/null 2>&1 || need_apt+=(povray)
 
 if [ ${#need_apt[@]} -gt 0 ]; then
     echo "install-deps: installing ${need_apt[*]} from Debian"
     apt_install "${need_apt[@]}"
 fi
 echo "install-deps: python3 $(python3 -c 'import sys; print(sys.version.split()[0])')"
+echo "install-deps: $(HOME= povray --version 2>&1 | grep -m1 '^POV-Ray')"
 
 # --- Mitsuba 3 (reference renders) --------------------------------------------
 if [ "${PPM_DRIVE_SKIP_MITSUBA:-0}" = 1 ]; then

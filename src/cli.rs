@@ -101,8 +101,10 @@ pub struct RenderArgs {
     /// Density-estimation kernel: box, gaussian, epanechnikov, biweight.
     #[arg(long, default_value = "box")]
     pub kernel: Kernel,
-    /// Iterations in flight at once [default: one per core for subprocess
-    /// backends, 1 for the built-in renderer, which is parallel inside].
+    /// Iterations in flight at once [default: one per core for --backend
+    /// command, two per core for povray (single-threaded processes whose
+    /// start-up mostly waits), 1 for the built-in renderer, which is
+    /// parallel inside]. Each process gets cores / jobs threads.
     #[arg(long, short = 'j')]
     pub jobs: Option<usize>,
     /// Scene parameter for backends that take them (repeatable).
@@ -374,6 +376,16 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
             radius(last),
             last.unwrap_or(0)
         );
+        if let Some(pov) = t.renderer_seconds {
+            let n = st.records.len().max(1) as f64;
+            eprintln!(
+                "per iteration: {} {:.3} s, backend overhead {:.3} s, driver {:.4} s",
+                st.identity.backend,
+                pov / n,
+                (t.backend_seconds - pov) / n,
+                t.driver_seconds / n
+            );
+        }
         if t.negative_values > 0 {
             eprintln!(
                 "note: kept {} negative pixel values in the average",

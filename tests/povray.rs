@@ -166,21 +166,17 @@ fn seeds_change_the_caustic_and_the_same_seed_repeats_it() {
     assert_eq!(left, ["ppm.inc"]);
 }
 
-#[test]
-fn fixed_radius_average_has_one_nth_of_the_variance() {
-    if !have("povray", INSTALL) {
-        return;
-    }
+/// MSE(mean of n) / MSE(one) over the photon-lit pixels of `b`'s images
+/// at a fixed radius, against two references with 16x the photons, and the
+/// number of photon-lit pixels.
+fn variance_ratio(b: &PovrayBackend, r: f64, m: u64, n: usize) -> (f64, usize) {
     let work = tempfile::tempdir().unwrap();
-    let b = backend("caustic.pov", &[], SIZE);
-    let (r, m, n) = (0.04, 4000u64, 8usize);
-    let refs_m = 16 * m;
     let mut specs: Vec<IterationSpec> = (0..n as u64)
         .map(|i| spec(work.path(), i + 1, iteration_seed(7, i + 1), r, m, 1))
         .collect();
-    specs.push(spec(work.path(), 101, iteration_seed(8, 1), r, refs_m, 1));
-    specs.push(spec(work.path(), 102, iteration_seed(8, 2), r, refs_m, 1));
-    let imgs: Vec<Vec<f64>> = render_all(&b, &specs).iter().map(values).collect();
+    specs.push(spec(work.path(), 101, iteration_seed(8, 1), r, 16 * m, 1));
+    specs.push(spec(work.path(), 102, iteration_seed(8, 2), r, 16 * m, 1));
+    let imgs: Vec<Vec<f64>> = render_all(b, &specs).iter().map(values).collect();
     let (its, refs) = imgs.split_at(n);
     let mask = photon_mask(its);
     let lit = mask.iter().filter(|&&x| x).count();
@@ -190,12 +186,25 @@ fn fixed_radius_average_has_one_nth_of_the_variance() {
         .sum::<f64>()
         / n as f64;
     let avg = cross_mse(&mean_of(its), &refs[0], &refs[1], &mask);
-    let ratio = avg / single;
-    // Var(mean of N) / Var(one) = (1 + (N-1) rho) / N for a mean pairwise
-    // error correlation rho between iterations.
-    let rho = (ratio * n as f64 - 1.0) / (n as f64 - 1.0);
+    (avg / single, lit)
+}
+
+/// The mean pairwise error correlation between iterations that gives
+/// Var(mean of N) / Var(one) = (1 + (N-1) rho) / N.
+fn correlation(ratio: f64, n: usize) -> f64 {
+    (ratio * n as f64 - 1.0) / (n as f64 - 1.0)
+}
+
+#[test]
+fn fixed_radius_average_has_one_nth_of_the_variance() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let n = 8;
+    let (ratio, lit) = variance_ratio(&backend("caustic.pov", &[], SIZE), 0.04, 4000, n);
+    let rho = correlation(ratio, n);
     eprintln!(
-        "photon-lit pixels {lit}; MSE(mean of {n}) / MSE(one) = {ratio:.4} (ideal {:.4}), error correlation rho = {rho:+.4}",
+        "caustic: photon-lit pixels {lit}; MSE(mean of {n}) / MSE(one) = {ratio:.4} (ideal {:.4}), error correlation rho = {rho:+.4}",
         1.0 / n as f64
     );
     assert!(lit > 200, "only {lit} photon-lit pixels");
@@ -205,6 +214,27 @@ fn fixed_radius_average_has_one_nth_of_the_variance() {
     // bound: without the specks the ratio is exactly 1.
     assert!(ratio < 0.2, "variance ratio {ratio} (rho {rho})");
     assert!(ratio > 0.05, "variance ratio {ratio} suspiciously small");
+}
+
+#[test]
+fn a_light_inside_its_target_is_decorrelated_too() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    // examples/light-fixture: the light sits inside the glass, where
+    // PPM_TargetAround moves the photon grid; every room pixel is photon lit.
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/light-fixture/scene.pov");
+    // The camera shift is fixed: its own noise is tested separately.
+    let d = [("PPM_PixelShift".to_string(), "<0, 0>".to_string())];
+    let b = PovrayBackend::new(&scene, &d, Some((48, 48))).unwrap();
+    b.preflight().unwrap();
+    let n = 8;
+    let (ratio, lit) = variance_ratio(&b, 0.06, 20000, n);
+    let rho = correlation(ratio, n);
+    eprintln!("light-fixture: photon-lit pixels {lit}; MSE(mean of {n}) / MSE(one) = {ratio:.4}, rho = {rho:+.4}");
+    assert!(lit > 1000, "only {lit} photon-lit pixels");
+    // Same bound as for the caustic (measured: see the README).
+    assert!(ratio < 0.2 && ratio > 0.05, "variance ratio {ratio} (rho {rho})");
 }
 
 /// Sum over pixels of `a - base`: the photon-mapped light in the image.

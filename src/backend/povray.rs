@@ -343,10 +343,13 @@ impl Backend for PovrayBackend {
         Ok(())
     }
 
-    /// Two single-threaded POV-Ray processes hide each other's fixed
-    /// start-up (parsing, photon shooting run on one thread anyway).
+    /// Two single-threaded POV-Ray processes per core. An empty scene takes
+    /// 0.69 s of wall time at no CPU time (POV-Ray's front end waits), so
+    /// more processes than cores pay: on 2 cores, 256x256 cornell-caustic at
+    /// 20k photons ran 0.75 it/s with 1 job (+WT2), 1.43 with 2 and 1.8-1.9
+    /// with 4 (+WT1).
     fn default_jobs(&self) -> usize {
-        2
+        2 * std::thread::available_parallelism().map_or(1, |n| n.get())
     }
 
     fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
