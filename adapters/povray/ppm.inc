@@ -83,9 +83,17 @@
 // PPM_Rand()
 //   The next number in [0, 1) of this iteration's stream (seeded from
 //   PPM_Seed), for anything else a scene wants to vary per iteration.
+//
+// Measured caveat: with few photons per target POV-Ray's caustic comes out
+// darker at the same radius, and averaging iterations does not remove that.
+// In tests/fixtures/povray/caustic.pov at r = 0.04 the photon light in the
+// image was 12 % low at 4k photons, 2.5 % at 16k, and within 0.5 % at 64k
+// and 256k (which agree); in examples/light-fixture 1.2 % low at 5k, 0.4 %
+// at 20k, 0.1 % at 80k against 320k. Prefer --photons 64000 or more.
 
-#ifndef (PPM_Inc_Temp)
-#declare PPM_Inc_Temp = version;
+#ifndef (PPM_Included)
+#declare PPM_Included = 1;
+#declare PPM_Scene_Version = version;
 #version 3.7;
 
 #ifndef (PPM_Radius)
@@ -190,5 +198,5 @@ global_settings {
   }
 #end
 
-#version PPM_Inc_Temp;
+#version PPM_Scene_Version;
 #end
