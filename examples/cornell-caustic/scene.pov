@@ -2,7 +2,9 @@
 // POV-Ray allows, rendered by
 //
 //   ppm-drive render examples/cornell-caustic/scene.pov --backend povray \
-//       --radius 0.03 --photons 20000 -n 20 --preview result-povray.png
+//       --radius 0.03 -n 20 --preview result-povray.png
+//
+// (256x256 by default, 100k photons per target per iteration.)
 //
 // The Cornell box spans [-1, 1]^3 with white/red/green diffuse walls, a glass
 // sphere (IOR 1.5) that focuses the ceiling light into a caustic on the floor,

@@ -2,7 +2,7 @@
 // glass, rendered by
 //
 //   ppm-drive render examples/light-fixture/scene.pov --backend povray \
-//       --radius 0.05 --photons 100000 -n 20 --preview result-povray.png
+//       --radius 0.05 -n 20 --preview result-povray.png
 //
 // A closed diffuse room [-1, 1]^3 with a pendant lamp: a small emitter inside
 // a solid glass ball (IOR 1.5, radius 0.28) hanging on a cord. POV-Ray gives
