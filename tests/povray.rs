@@ -524,6 +524,19 @@ fn too_many_stored_photons_for_the_gather_cap_fail_the_iteration() {
 }
 
 #[test]
+fn a_kernel_povray_lacks_is_refused() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let o = render_scene(d.path(), GOOD, &["--kernel", "gaussian"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("box kernel") && e.contains("--kernel gaussian"), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+}
+
+#[test]
 fn missing_povray_is_reported_with_the_install_command() {
     // No `have`: this test needs no POV-Ray, it hides it.
     let d = tempfile::tempdir().unwrap();

@@ -43,6 +43,7 @@
 use super::command::{describe_exit, find_program, install_hint, log_tail, run_logged};
 use super::{Backend, BackendError, Control, IterationSpec};
 use crate::image::{Image, read_exr};
+use crate::kernel::Kernel;
 use crate::run::state::content_hash;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -353,6 +354,13 @@ impl Backend for PovrayBackend {
     }
 
     fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
+        if spec.kernel != Kernel::Box {
+            return Err(BackendError::Unavailable(format!(
+                "POV-Ray's photon estimate is a box kernel (a uniform disc); \
+                 --kernel {} is not possible with --backend povray",
+                spec.kernel
+            )));
+        }
         let dir = &spec.work_dir;
         let fail = |what: String| BackendError::Failed(what);
         let inc = dir.join("ppm.inc");
