@@ -45,7 +45,14 @@ fn backend(scene: &str, defines: &[(&str, &str)], size: usize) -> PovrayBackend 
 }
 
 /// One iteration spec: seed, radius and photons as given.
-fn spec(work: &Path, index: u64, seed: u64, radius: f64, photons: u64, threads: usize) -> IterationSpec {
+fn spec(
+    work: &Path,
+    index: u64,
+    seed: u64,
+    radius: f64,
+    photons: u64,
+    threads: usize,
+) -> IterationSpec {
     IterationSpec {
         index,
         radius,
@@ -111,15 +118,6 @@ fn cross_mse(a: &[f64], r1: &[f64], r2: &[f64], mask: &[bool]) -> f64 {
             n += 1.0;
         }
     }
-    s / n
-}
-
-fn masked_mean(a: &[f64], mask: &[bool]) -> f64 {
-    let (s, n) = a
-        .iter()
-        .zip(mask)
-        .filter(|(_, m)| **m)
-        .fold((0.0, 0.0), |(s, n), (v, _)| (s + v, n + 1.0));
     s / n
 }
 
@@ -231,10 +229,15 @@ fn a_light_inside_its_target_is_decorrelated_too() {
     let n = 8;
     let (ratio, lit) = variance_ratio(&b, 0.06, 20000, n);
     let rho = correlation(ratio, n);
-    eprintln!("light-fixture: photon-lit pixels {lit}; MSE(mean of {n}) / MSE(one) = {ratio:.4}, rho = {rho:+.4}");
+    eprintln!(
+        "light-fixture: photon-lit pixels {lit}; MSE(mean of {n}) / MSE(one) = {ratio:.4}, rho = {rho:+.4}"
+    );
     assert!(lit > 1000, "only {lit} photon-lit pixels");
     // Same bound as for the caustic (measured: see the README).
-    assert!(ratio < 0.2 && ratio > 0.05, "variance ratio {ratio} (rho {rho})");
+    assert!(
+        ratio < 0.2 && ratio > 0.05,
+        "variance ratio {ratio} (rho {rho})"
+    );
 }
 
 /// Sum over pixels of `a - base`: the photon-mapped light in the image.
@@ -279,7 +282,11 @@ fn the_specks_leave_the_mean_caustic_brightness_unbiased() {
     let a: Vec<Vec<f64>> = render_all(&b, &specked).iter().map(values).collect();
     let p: Vec<Vec<f64>> = render_all(&plain, &spaced).iter().map(values).collect();
     let base = &p[kp as usize];
-    let sums = |imgs: &[Vec<f64>]| imgs.iter().map(|v| photon_sum(v, base)).collect::<Vec<f64>>();
+    let sums = |imgs: &[Vec<f64>]| {
+        imgs.iter()
+            .map(|v| photon_sum(v, base))
+            .collect::<Vec<f64>>()
+    };
     let (ms, ses) = mean_and_se(&sums(&a));
     let (mp, sep) = mean_and_se(&sums(&p[..kp as usize]));
     let bias = ms / mp - 1.0;
@@ -303,7 +310,7 @@ fn with_the_shrinking_radius_the_error_falls_with_n() {
     let work = tempfile::tempdir().unwrap();
     let b = backend("caustic.pov", &[], SIZE);
     let (r1, alpha, m, n) = (0.08, 0.7, 3000u64, 16u64);
-    let mut specs: Vec<IterationSpec> = (1..=n)
+    let specs: Vec<IterationSpec> = (1..=n)
         .map(|i| {
             let r = schedule::radius(r1, i, alpha, Dim::Surface);
             spec(work.path(), i, iteration_seed(3, i), r, m, 1)
@@ -314,7 +321,19 @@ fn with_the_shrinking_radius_the_error_falls_with_n() {
     // is (3000 r1^2) / (2e6 r1^2/16) = 2.4 % and its bias 1/16 of
     // iteration 1's (Eq. 5: bias ~ r^2).
     let rb = backend("caustic.pov", &[("PPM_GatherMax", "4e6")], SIZE);
-    let reference = &values(&render_all(&rb, &[spec(work.path(), 1000, iteration_seed(4, 1), r1 / 4.0, 2_000_000, 2)])[0]);
+    let reference = &values(
+        &render_all(
+            &rb,
+            &[spec(
+                work.path(),
+                1000,
+                iteration_seed(4, 1),
+                r1 / 4.0,
+                2_000_000,
+                2,
+            )],
+        )[0],
+    );
     let mask = photon_mask(&its);
     let rmse = |k: usize| {
         let avg = mean_of(&its[..k]);
@@ -328,7 +347,13 @@ fn with_the_shrinking_radius_the_error_falls_with_n() {
         (s / c).sqrt()
     };
     let e: Vec<f64> = [1, 2, 4, 8, 16].iter().map(|&k| rmse(k)).collect();
-    let peak = |v: &[f64]| v.iter().zip(&mask).filter(|(_, m)| **m).map(|(x, _)| *x).fold(0.0, f64::max);
+    let peak = |v: &[f64]| {
+        v.iter()
+            .zip(&mask)
+            .filter(|(_, m)| **m)
+            .map(|(x, _)| *x)
+            .fold(0.0, f64::max)
+    };
     eprintln!(
         "RMSE vs reference at N = 1, 2, 4, 8, 16: {:?}; caustic peak N=1 {:.3}, mean of 16 {:.3}, reference {:.3}",
         e,
@@ -341,8 +366,14 @@ fn with_the_shrinking_radius_the_error_falls_with_n() {
     // which falls slowly at alpha = 0.7 (Eq. 18/19: O(N^(alpha-1)) for
     // large N); it must fall at every doubling we check and by 10 % overall,
     // and the caustic must sharpen.
-    assert!(e[4] < e[2] && e[2] < e[0] && e[4] < 0.9 * e[0], "RMSE did not fall: {e:?}");
-    assert!(peak(&mean_of(&its)) > 1.05 * peak(&its[0]), "the caustic did not sharpen");
+    assert!(
+        e[4] < e[2] && e[2] < e[0] && e[4] < 0.9 * e[0],
+        "RMSE did not fall: {e:?}"
+    );
+    assert!(
+        peak(&mean_of(&its)) > 1.05 * peak(&its[0]),
+        "the caustic did not sharpen"
+    );
 }
 
 #[test]
@@ -376,7 +407,12 @@ fn the_sub_pixel_camera_shift_converges_to_the_box_filtered_image() {
     let centred = backend("checker.pov", &[("PPM_PixelShift", "<0, 0>")], SIZE);
     let one = values(&render_all(&centred, &[spec(work.path(), 98, 0, 0.05, 100, 2)])[0]);
     let rms = |a: &[f64]| {
-        (a.iter().zip(&reference).map(|(x, r)| (x - r).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
+        (a.iter()
+            .zip(&reference)
+            .map(|(x, r)| (x - r).powi(2))
+            .sum::<f64>()
+            / a.len() as f64)
+            .sqrt()
     };
     let mean = |a: &[f64]| a.iter().sum::<f64>() / a.len() as f64;
     let avg = mean_of(&its);
@@ -391,7 +427,12 @@ fn the_sub_pixel_camera_shift_converges_to_the_box_filtered_image() {
     // iteration, 0.247 for the mean of 16 (16 independent shifts divide the
     // single-shift error by ~4, down to the reference's own 4x4 quadrature
     // error), and mean brightness bias -0.1 %.
-    assert!(rms(&avg) < 0.6 * rms(&one), "{} vs {}", rms(&avg), rms(&one));
+    assert!(
+        rms(&avg) < 0.6 * rms(&one),
+        "{} vs {}",
+        rms(&avg),
+        rms(&one)
+    );
     // Unbiased: a uniform shift keeps the image mean (up to edge pixels).
     assert!(bias.abs() < 0.01, "mean brightness bias {bias}");
 }
@@ -410,8 +451,22 @@ fn run(dir: &Path, args: &[&str], path_env: Option<&str>) -> Output {
 fn render_scene(dir: &Path, scene_text: &str, extra: &[&str]) -> Output {
     std::fs::write(dir.join("scene.pov"), scene_text).unwrap();
     let mut args = vec![
-        "render", "scene.pov", "--backend", "povray", "--radius", "0.05", "--photons", "2000",
-        "--size", "32x32", "-n", "2", "-o", "out.exr", "--max-failures", "2",
+        "render",
+        "scene.pov",
+        "--backend",
+        "povray",
+        "--radius",
+        "0.05",
+        "--photons",
+        "2000",
+        "--size",
+        "32x32",
+        "-n",
+        "2",
+        "-o",
+        "out.exr",
+        "--max-failures",
+        "2",
     ];
     args.extend_from_slice(extra);
     run(dir, &args, None)
@@ -462,10 +517,17 @@ fn a_missing_include_is_named() {
         return;
     }
     let d = tempfile::tempdir().unwrap();
-    let o = render_scene(d.path(), &format!("{GOOD}#include \"no-such-file.inc\"\n"), &[]);
+    let o = render_scene(
+        d.path(),
+        &format!("{GOOD}#include \"no-such-file.inc\"\n"),
+        &[],
+    );
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("Cannot open include file no-such-file.inc"), "{e}");
+    assert!(
+        e.contains("Cannot open include file no-such-file.inc"),
+        "{e}"
+    );
     assert!(!d.path().join("out.exr").exists());
 }
 
@@ -478,7 +540,10 @@ fn a_scene_without_ppm_inc_is_refused_up_front() {
     let o = render_scene(d.path(), &GOOD.replace("#include \"ppm.inc\"\n", ""), &[]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(e.contains("does not include ppm.inc") && e.contains("#include \"ppm.inc\""), "{e}");
+    assert!(
+        e.contains("does not include ppm.inc") && e.contains("#include \"ppm.inc\""),
+        "{e}"
+    );
     assert!(!d.path().join("out.exr").exists());
 }
 
@@ -492,7 +557,10 @@ fn a_timeout_kills_povray_and_fails_the_iteration() {
     let o = render_scene(d.path(), GOOD, &["--iteration-timeout", "50ms"]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("timed out after") && e.contains("--iteration-timeout"), "{e}");
+    assert!(
+        e.contains("timed out after") && e.contains("--iteration-timeout"),
+        "{e}"
+    );
     assert!(!d.path().join("out.exr").exists());
 }
 
@@ -532,7 +600,10 @@ fn a_kernel_povray_lacks_is_refused() {
     let o = render_scene(d.path(), GOOD, &["--kernel", "gaussian"]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(e.contains("box kernel") && e.contains("--kernel gaussian"), "{e}");
+    assert!(
+        e.contains("box kernel") && e.contains("--kernel gaussian"),
+        "{e}"
+    );
     assert!(!d.path().join("out.exr").exists());
 }
 
@@ -546,7 +617,16 @@ fn missing_povray_is_reported_with_the_install_command() {
     let path = empty.to_str().unwrap();
     let o = run(
         d.path(),
-        &["render", "scene.pov", "--backend", "povray", "--radius", "0.05", "-o", "out.exr"],
+        &[
+            "render",
+            "scene.pov",
+            "--backend",
+            "povray",
+            "--radius",
+            "0.05",
+            "-o",
+            "out.exr",
+        ],
         Some(path),
     );
     let e = stderr(&o);
@@ -556,7 +636,10 @@ fn missing_povray_is_reported_with_the_install_command() {
     let doc = run(d.path(), &["doctor"], Some(path));
     let text = String::from_utf8_lossy(&doc.stdout);
     assert!(doc.status.success());
-    assert!(text.contains("povray   not available") && text.contains("apt-get install povray"), "{text}");
+    assert!(
+        text.contains("povray   not available") && text.contains("apt-get install povray"),
+        "{text}"
+    );
     assert!(text.contains("builtin  available"), "{text}");
 }
 

@@ -194,9 +194,9 @@ impl BackendChoice {
             BackendChoice::Builtin => Ok(Box::new(builtin::BuiltinBackend::load(
                 scene, defines, size,
             )?)),
-            BackendChoice::Povray => Ok(Box::new(povray::PovrayBackend::new(
-                scene, defines, size,
-            )?)),
+            BackendChoice::Povray => {
+                Ok(Box::new(povray::PovrayBackend::new(scene, defines, size)?))
+            }
             BackendChoice::Mitsuba => Err(not_yet("mitsuba", "a later issue")),
         }
     }

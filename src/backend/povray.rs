@@ -86,7 +86,10 @@ impl PovrayBackend {
         size: Option<(usize, usize)>,
     ) -> Result<Self, String> {
         for (name, value) in defines {
-            let ident = name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            let ident = name
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
                 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
             if !ident {
                 return Err(format!(
@@ -258,9 +261,8 @@ fn search_includes(text: &str, dir: &Path, depth: u32) -> bool {
         }
         let path = dir.join(name);
         depth > 0
-            && fs::read_to_string(&path).is_ok_and(|t| {
-                search_includes(&t, path.parent().unwrap_or(dir), depth - 1)
-            })
+            && fs::read_to_string(&path)
+                .is_ok_and(|t| search_includes(&t, path.parent().unwrap_or(dir), depth - 1))
     })
 }
 
@@ -290,8 +292,8 @@ pub fn probe() -> Result<String, String> {
         .env("HOME", "")
         .output()
         .map_err(|e| format!("cannot run {}: {e}", path.display()))?;
-    let text = String::from_utf8_lossy(&out.stderr).into_owned()
-        + &String::from_utf8_lossy(&out.stdout);
+    let text =
+        String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout);
     let version = text
         .lines()
         .find(|l| l.starts_with("POV-Ray "))
@@ -468,12 +470,23 @@ mod tests {
     fn defines_are_checked() {
         let d = |n: &str, v: &str| vec![(n.to_string(), v.to_string())];
         let s = Path::new("s.pov");
-        assert!(PovrayBackend::new(s, &d("PPM_Radius", "1"), None).unwrap_err().contains("--radius"));
-        assert!(PovrayBackend::new(s, &d("1x", "1"), None).unwrap_err().contains("identifiers"));
+        assert!(
+            PovrayBackend::new(s, &d("PPM_Radius", "1"), None)
+                .unwrap_err()
+                .contains("--radius")
+        );
+        assert!(
+            PovrayBackend::new(s, &d("1x", "1"), None)
+                .unwrap_err()
+                .contains("identifiers")
+        );
         assert!(PovrayBackend::new(s, &d("x", " "), None).is_err());
         let b = PovrayBackend::new(s, &d("PPM_GatherMax", "5e6"), None).unwrap();
         assert_eq!(b.gather_max(10), 5e6);
-        assert_eq!(PovrayBackend::new(s, &[], None).unwrap().gather_max(10), 80.0);
+        assert_eq!(
+            PovrayBackend::new(s, &[], None).unwrap().gather_max(10),
+            80.0
+        );
     }
 
     #[test]
@@ -497,7 +510,9 @@ mod tests {
     #[test]
     fn include_detection() {
         assert_eq!(
-            included_names("#include \"colors.inc\" // #include \"x.inc\"\n  #include  \"ppm.inc\"\n// #include \"y\""),
+            included_names(
+                "#include \"colors.inc\" // #include \"x.inc\"\n  #include  \"ppm.inc\"\n// #include \"y\""
+            ),
             ["colors.inc", "ppm.inc"]
         );
         let d = tempfile::tempdir().unwrap();
