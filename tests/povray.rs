@@ -496,115 +496,86 @@ fn a_good_scene_renders_through_the_cli_with_its_times() {
     assert!(pov > 0.0 && pov <= t["backend_seconds"].as_f64().unwrap());
 }
 
+/// Renders `scene_text` through the CLI and checks that it fails with exit
+/// `code`, that stderr holds every one of `says`, and that no image was
+/// written.
+fn fails_with(scene_text: &str, extra: &[&str], code: i32, says: &[&str]) {
+    let d = tempfile::tempdir().unwrap();
+    let o = render_scene(d.path(), scene_text, extra);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(code), "{e}");
+    for s in says {
+        assert!(e.contains(s), "expected {s:?} in: {e}");
+    }
+    assert!(!d.path().join("out.exr").exists(), "an image was written");
+}
+
 #[test]
 fn a_parse_error_shows_povrays_file_and_line() {
-    if !have("povray", INSTALL) {
-        return;
+    if have("povray", INSTALL) {
+        let bad = GOOD.replace("pigment { rgb 0.5 }", "pigmnt { rgb 0.5 }");
+        fails_with(&bad, &[], 1, &["scene.pov' line 5: Parse Error", "pigmnt"]);
     }
-    let d = tempfile::tempdir().unwrap();
-    let bad = GOOD.replace("pigment { rgb 0.5 }", "pigmnt { rgb 0.5 }");
-    let o = render_scene(d.path(), &bad, &[]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("scene.pov' line 5: Parse Error"), "{e}");
-    assert!(e.contains("pigmnt"), "{e}");
-    assert!(!d.path().join("out.exr").exists());
 }
 
 #[test]
 fn a_missing_include_is_named() {
-    if !have("povray", INSTALL) {
-        return;
+    if have("povray", INSTALL) {
+        let scene = format!("{GOOD}#include \"no-such-file.inc\"\n");
+        fails_with(
+            &scene,
+            &[],
+            1,
+            &["Cannot open include file no-such-file.inc"],
+        );
     }
-    let d = tempfile::tempdir().unwrap();
-    let o = render_scene(
-        d.path(),
-        &format!("{GOOD}#include \"no-such-file.inc\"\n"),
-        &[],
-    );
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(
-        e.contains("Cannot open include file no-such-file.inc"),
-        "{e}"
-    );
-    assert!(!d.path().join("out.exr").exists());
 }
 
 #[test]
 fn a_scene_without_ppm_inc_is_refused_up_front() {
-    if !have("povray", INSTALL) {
-        return;
+    if have("povray", INSTALL) {
+        let scene = GOOD.replace("#include \"ppm.inc\"\n", "");
+        fails_with(
+            &scene,
+            &[],
+            2,
+            &["does not include ppm.inc", "#include \"ppm.inc\""],
+        );
     }
-    let d = tempfile::tempdir().unwrap();
-    let o = render_scene(d.path(), &GOOD.replace("#include \"ppm.inc\"\n", ""), &[]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(
-        e.contains("does not include ppm.inc") && e.contains("#include \"ppm.inc\""),
-        "{e}"
-    );
-    assert!(!d.path().join("out.exr").exists());
 }
 
 #[test]
 fn a_timeout_kills_povray_and_fails_the_iteration() {
-    if !have("povray", INSTALL) {
-        return;
+    if have("povray", INSTALL) {
+        // POV-Ray's start-up alone takes longer than 50 ms.
+        let t = ["--iteration-timeout", "50ms"];
+        fails_with(GOOD, &t, 1, &["timed out after", "--iteration-timeout"]);
     }
-    let d = tempfile::tempdir().unwrap();
-    // POV-Ray's start-up alone takes longer than 50 ms.
-    let o = render_scene(d.path(), GOOD, &["--iteration-timeout", "50ms"]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(
-        e.contains("timed out after") && e.contains("--iteration-timeout"),
-        "{e}"
-    );
-    assert!(!d.path().join("out.exr").exists());
 }
 
 #[test]
 fn a_saturated_exr_is_not_averaged() {
-    if !have("povray", INSTALL) {
-        return;
+    if have("povray", INSTALL) {
+        let bright = GOOD.replace("rgb 1 }", "rgb 1e6 }");
+        fails_with(&bright, &[], 1, &["half-float maximum 65504"]);
     }
-    let d = tempfile::tempdir().unwrap();
-    let o = render_scene(d.path(), &GOOD.replace("rgb 1 }", "rgb 1e6 }"), &[]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("half-float maximum 65504"), "{e}");
-    assert!(!d.path().join("out.exr").exists());
 }
 
 #[test]
 fn too_many_stored_photons_for_the_gather_cap_fail_the_iteration() {
-    if !have("povray", INSTALL) {
-        return;
+    if have("povray", INSTALL) {
+        let scene = std::fs::read_to_string(fixture("caustic.pov")).unwrap();
+        let d = ["-D", "PPM_GatherMax=10"];
+        fails_with(&scene, &d, 1, &["gather cap PPM_GatherMax is 10"]);
     }
-    let d = tempfile::tempdir().unwrap();
-    let scene = std::fs::read_to_string(fixture("caustic.pov")).unwrap();
-    let o = render_scene(d.path(), &scene, &["-D", "PPM_GatherMax=10"]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("gather cap PPM_GatherMax is 10"), "{e}");
-    assert!(!d.path().join("out.exr").exists());
 }
 
 #[test]
 fn a_kernel_povray_lacks_is_refused() {
-    if !have("povray", INSTALL) {
-        return;
+    if have("povray", INSTALL) {
+        let k = ["--kernel", "gaussian"];
+        fails_with(GOOD, &k, 2, &["box kernel", "--kernel gaussian"]);
     }
-    let d = tempfile::tempdir().unwrap();
-    let o = render_scene(d.path(), GOOD, &["--kernel", "gaussian"]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(
-        e.contains("box kernel") && e.contains("--kernel gaussian"),
-        "{e}"
-    );
-    assert!(!d.path().join("out.exr").exists());
 }
 
 #[test]
