@@ -578,6 +578,64 @@ fn a_kernel_povray_lacks_is_refused() {
     }
 }
 
+/// The pid of a `povray` process whose parent is `parent`, if one runs.
+fn povray_child(parent: u32) -> Option<i32> {
+    std::fs::read_dir("/proc").ok()?.find_map(|e| {
+        let pid: i32 = e.ok()?.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        // "pid (comm) state ppid ...": comm may hold spaces, so split at ')'.
+        let (head, tail) = stat.rsplit_once(')')?;
+        let ppid: u32 = tail.split_whitespace().nth(1)?.parse().ok()?;
+        (head.ends_with("(povray") && ppid == parent).then_some(pid)
+    })
+}
+
+#[test]
+fn a_povray_crash_fails_the_iteration_with_the_signal() {
+    if !have("povray", INSTALL) {
+        return;
+    }
+    // A real POV-Ray, killed with SIGKILL while it renders (as a crash
+    // would end it): the iteration fails and nothing is averaged.
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("scene.pov"), GOOD).unwrap();
+    let mut child = Command::new(BIN)
+        .current_dir(d.path())
+        .args([
+            "render",
+            "scene.pov",
+            "--backend",
+            "povray",
+            "--radius",
+            "0.05",
+            "--size",
+            "32x32",
+            "-n",
+            "1",
+            "-o",
+            "out.exr",
+        ])
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    let pid = loop {
+        if let Some(p) = povray_child(child.id()) {
+            break p;
+        }
+        assert!(start.elapsed().as_secs() < 30, "POV-Ray never started");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    // SAFETY: kill(2) on the pid of the POV-Ray process this test started.
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("POV-Ray was killed by signal 9"), "{e}");
+    assert!(!d.path().join("out.exr").exists());
+}
+
 #[test]
 fn missing_povray_is_reported_with_the_install_command() {
     // No `have`: this test needs no POV-Ray, it hides it.
