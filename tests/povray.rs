@@ -599,7 +599,7 @@ fn a_povray_crash_fails_the_iteration_with_the_signal() {
     // would end it): the iteration fails and nothing is averaged.
     let d = tempfile::tempdir().unwrap();
     std::fs::write(d.path().join("scene.pov"), GOOD).unwrap();
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .current_dir(d.path())
         .args([
             "render",
