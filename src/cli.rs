@@ -92,7 +92,8 @@ pub struct RenderArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub radius3: Option<f64>,
     /// Photons emitted per iteration [default: 1000000 for the built-in
-    /// renderer, 100000 for the others].
+    /// renderer, 100000 for the others]. With povray: the photons each light
+    /// shoots at each PPM_Target.
     #[arg(long, short = 'm')]
     pub photons: Option<u64>,
     /// Master seed; iteration i uses SplitMix64(seed, i).

@@ -312,6 +312,7 @@ fn with_the_shrinking_radius_the_error_falls_with_n() {
     let (r1, alpha, m, n) = (0.08, 0.7, 3000u64, 16u64);
     let specs: Vec<IterationSpec> = (1..=n)
         .map(|i| {
+            // r_i of Eq. 16: r^2 shrinks by (i + alpha)/(i + 1) a step (Eq. 15).
             let r = schedule::radius(r1, i, alpha, Dim::Surface);
             spec(work.path(), i, iteration_seed(3, i), r, m, 1)
         })
