@@ -485,13 +485,16 @@ fn a_good_scene_renders_through_the_cli_with_its_times() {
     if !have("povray", INSTALL) {
         return;
     }
-    let d = tempfile::tempdir().unwrap();
-    let o = render_scene(d.path(), GOOD, &["--report", "run.json"]);
+    // A space in the path: POV-Ray splits unquoted option values at spaces.
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path().join("a scene dir");
+    std::fs::create_dir(&d).unwrap();
+    let o = render_scene(&d, GOOD, &["--report", "run.json"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let img = read_exr(&d.path().join("out.exr")).unwrap();
+    let img = read_exr(&d.join("out.exr")).unwrap();
     assert_eq!((img.width, img.height), (32, 32));
     let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(d.path().join("run.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(d.join("run.json")).unwrap()).unwrap();
     let t = &report["totals"];
     let pov = t["renderer_seconds"].as_f64().unwrap();
     assert!(pov > 0.0 && pov <= t["backend_seconds"].as_f64().unwrap());

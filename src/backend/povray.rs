@@ -107,6 +107,12 @@ impl PovrayBackend {
         }
         let scene = std::path::absolute(scene)
             .map_err(|e| format!("cannot resolve {}: {e}", scene.display()))?;
+        if scene.to_string_lossy().contains('"') {
+            return Err(format!(
+                "{}: POV-Ray cannot take a path with a double quote in it; rename or move the scene",
+                scene.display()
+            ));
+        }
         Ok(PovrayBackend {
             scene,
             defines: defines.to_vec(),
@@ -129,9 +135,9 @@ impl PovrayBackend {
     pub fn argv(&self, spec: &IterationSpec, header: &Path, output: &Path) -> Vec<String> {
         let mut argv = vec![
             "povray".to_string(),
-            format!("+I{}", self.scene.display()),
-            format!("+HI{}", header.display()),
-            format!("+O{}", output.display()),
+            format!("+I{}", quoted(&self.scene)),
+            format!("+HI{}", quoted(header)),
+            format!("+O{}", quoted(output)),
             "+FE".into(),
             format!("+W{}", self.size.0),
             format!("+H{}", self.size.1),
@@ -143,13 +149,19 @@ impl PovrayBackend {
             "-GD".into(),
             format!("+WT{}", spec.threads.max(1)),
             // The built-in ppm.inc first, then the scene's own directory.
-            format!("+L{}", spec.work_dir.display()),
+            format!("+L{}", quoted(&spec.work_dir)),
         ];
         if let Some(dir) = self.scene.parent() {
-            argv.push(format!("+L{}", dir.display()));
+            argv.push(format!("+L{}", quoted(dir)));
         }
         argv
     }
+}
+
+/// A path as a POV-Ray option value: in double quotes, because POV-Ray
+/// splits an option at spaces even when it is one argument.
+fn quoted(path: &Path) -> String {
+    format!("\"{}\"", path.display())
 }
 
 /// The per-iteration header: full-precision `#declare`s (Rust's shortest
@@ -462,7 +474,7 @@ mod tests {
         let a = b.argv(&spec(), Path::new("/w/h.inc"), Path::new("/w/o.exr"));
         assert_eq!(
             a.join(" "),
-            "povray +I/s/scene.pov +HI/w/h.inc +O/w/o.exr +FE +W64 +H48 -D -V -GR -GD +WT2 +L/w +L/s"
+            "povray +I\"/s/scene.pov\" +HI\"/w/h.inc\" +O\"/w/o.exr\" +FE +W64 +H48 -D -V -GR -GD +WT2 +L\"/w\" +L\"/s\""
         );
     }
 
