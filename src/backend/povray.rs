@@ -22,7 +22,7 @@
 //! `#declare`s ([`header`]: `PPM_Radius` = r_i of Eq. 16, `PPM_Seed`,
 //! `PPM_Iteration`, `PPM_Photons`, `PPM_PhotonSpacing`, `PPM_GatherMax`,
 //! then every `-D NAME=VALUE`), passes it with `+HI`, and runs
-//! `HOME= povray +I... +HI... +O... +FE +W +H -D -V -GR -GD +WT<threads>`
+//! `HOME= povray +I"..." +HI"..." +O"..." +FE +W +H -D -V -GR -GD +WT<threads>`
 //! ([`PovrayBackend::argv`]) in the scratch directory, in its own process
 //! group (so `--iteration-timeout` and Ctrl-C kill it). POV-Ray's statistics
 //! stream stays on: it carries the number of photons stored, which must not
