@@ -295,10 +295,13 @@ fn the_specks_leave_the_mean_caustic_brightness_unbiased() {
         "photon light in the image: specks {ms:.1} +- {ses:.1}, plain over spacings {mp:.1} +- {sep:.1}: bias {bias:+.4} +- {se:.4}"
     );
     // Measured: specks 1668 +- 8 and 1692 +- 15 (two sets of 12 seeds);
-    // plain over 24 spacings 1671 +- 31 (photon counts 50k..79k). The se of
-    // the plain mean overstates its error, as the spacings are stratified. 3 % is twice the largest difference seen and would catch the
-    // +-15 % of a grid that the specks failed to move or a photon power
-    // scaled wrongly with the moved cone.
+    // plain over 24 spacings 1671 +- 31 (photon counts 50k..79k) and, as
+    // here, 1685 +- 35: bias +0.46 % +- 2.2 %. Both agree with 256k photons
+    // (1678 +- 4). The se of the plain mean overstates its error, as the
+    // spacings are stratified. 3 % is twice the largest difference seen and
+    // would catch the +-15 % of a grid that the specks failed to move, or a
+    // photon power scaled wrongly with the moved cone. (At 4k photons the
+    // specked mean is 11 % low: see the caveat in ppm.inc.)
     assert!(bias.abs() < 0.03, "bias {bias} +- {se}");
 }
 
