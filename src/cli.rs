@@ -40,18 +40,23 @@ pub enum Command {
     Schedule(ScheduleArgs),
     /// Combine partial accumulators (--partial) of one distributed run.
     Merge(MergeArgs),
+    /// Say which backends can run here, and how to install the missing ones.
+    Doctor,
 }
 
 #[derive(Args, Debug)]
 #[command(after_help = "Examples:
   ppm-drive render scene.xml --radius 0.05 --iterations 100 --preview out.png
+  ppm-drive render examples/cornell-caustic/scene.pov --backend povray --radius 0.05 --photons 20000 -n 50
   ppm-drive render scene.pov --backend command --radius 0.1 --time 10m \\
       --command 'myrenderer {scene} --radius {radius} --seed {seed} -o {output}'
   ppm-drive render scene.xml --radius 0.05 --iterations 1000 --range 101..200 --partial part-2.ppmacc")]
 pub struct RenderArgs {
     /// Scene file, passed to the backend.
     pub scene: PathBuf,
-    /// Renderer: builtin, command, povray or mitsuba.
+    /// Renderer: builtin, command, povray or mitsuba. povray renders a
+    /// POV-Ray 3.7 scene that includes ppm.inc (adapters/povray) at
+    /// --size (default 256x256); `ppm-drive doctor` says what is installed.
     #[arg(long, short = 'b', default_value = "builtin", value_name = "NAME")]
     pub backend: String,
     /// Command template for --backend command. Placeholders: {scene} {radius}
@@ -87,7 +92,8 @@ pub struct RenderArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub radius3: Option<f64>,
     /// Photons emitted per iteration [default: 1000000 for the built-in
-    /// renderer, 100000 for the others].
+    /// renderer, 100000 for the others]. With povray: the photons each light
+    /// shoots at each PPM_Target.
     #[arg(long, short = 'm')]
     pub photons: Option<u64>,
     /// Master seed; iteration i uses SplitMix64(seed, i).
@@ -96,8 +102,10 @@ pub struct RenderArgs {
     /// Density-estimation kernel: box, gaussian, epanechnikov, biweight.
     #[arg(long, default_value = "box")]
     pub kernel: Kernel,
-    /// Iterations in flight at once [default: one per core for subprocess
-    /// backends, 1 for the built-in renderer, which is parallel inside].
+    /// Iterations in flight at once [default: one per core for --backend
+    /// command, two per core for povray (single-threaded processes whose
+    /// start-up mostly waits), 1 for the built-in renderer, which is
+    /// parallel inside]. Each process gets cores / jobs threads.
     #[arg(long, short = 'j')]
     pub jobs: Option<usize>,
     /// Scene parameter for backends that take them (repeatable).
@@ -307,6 +315,10 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
         Command::Render(args) => render(&args),
         Command::Schedule(args) => print_schedule(&args),
         Command::Merge(args) => merge_parts(&args),
+        Command::Doctor => {
+            print!("{}", doctor());
+            Ok(())
+        }
     }
 }
 
@@ -365,6 +377,16 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
             radius(last),
             last.unwrap_or(0)
         );
+        if let Some(pov) = t.renderer_seconds {
+            let n = st.records.len().max(1) as f64;
+            eprintln!(
+                "per iteration: {} {:.3} s, backend overhead {:.3} s, driver {:.4} s",
+                st.identity.backend,
+                pov / n,
+                (t.backend_seconds - pov) / n,
+                t.driver_seconds / n
+            );
+        }
         if t.negative_values > 0 {
             eprintln!(
                 "note: kept {} negative pixel values in the average",
@@ -385,6 +407,21 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
         eprintln!("wrote {}", written.join(", "));
     }
     Ok(())
+}
+
+/// One line per backend: whether it can run on this machine, and if not,
+/// how to make it.
+pub fn doctor() -> String {
+    let povray = match crate::backend::povray::probe() {
+        Ok(v) => format!("available: {v}"),
+        Err(e) => format!("not available: {e}"),
+    };
+    format!(
+        "builtin  available: built into ppm-drive\n\
+         command  available: runs the program given with --command\n\
+         povray   {povray}\n\
+         mitsuba  not yet in this build (planned in a later issue)\n"
+    )
 }
 
 fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {
