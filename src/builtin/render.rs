@@ -272,9 +272,11 @@ fn trace_eye(
     emitted
 }
 
-/// Entries tested at once; the per-entry arrays carry this many padding
-/// entries past the end so that a run's last group can be loaded whole.
-const LANES: usize = 4;
+/// Entries tested at once (one AVX register, or two SSE ones); the
+/// per-entry arrays carry this many padding entries past the end so that a
+/// run's last group can be loaded whole. Runs average about 7 entries, so
+/// 8 lanes test most runs in one step.
+const LANES: usize = 8;
 
 /// Smallest grid cell, in kernel supports. Per photon, cells of 1.5
 /// supports cost 12 % fewer instructions in the splat than cells of 2 (more
@@ -288,6 +290,7 @@ const CELL_SIZE: f32 = 1.5;
 /// sorted by cell; an open-addressing table maps each occupied cell (by its
 /// full coordinates, so distinct cells never share an entry) to its run of
 /// entries.
+#[derive(Clone)]
 struct Grid {
     origin: Vec3,
     /// Reciprocal cell size per axis.
@@ -308,6 +311,9 @@ struct Grid {
     depth: Vec<u8>,
     /// The visible point of each entry.
     entry_vp: Vec<u32>,
+    /// Whether the CPU has AVX (8-lane entry tests).
+    #[cfg(target_arch = "x86_64")]
+    avx: bool,
     lo: Vec3,
     hi: Vec3,
 }
@@ -426,6 +432,8 @@ impl Grid {
             nz,
             depth,
             entry_vp,
+            #[cfg(target_arch = "x86_64")]
+            avx: std::arch::is_x86_feature_detected!("avx"),
             lo: lo - Vec3::splat(support),
             hi: hi + Vec3::splat(support),
         }
@@ -506,7 +514,7 @@ impl Grid {
                     let run = self.cell_entries(x, y, z);
                     let mut j = run.start;
                     while j < run.end {
-                        let (bits, d2) = self.near4(j, &query);
+                        let (bits, d2) = self.near(j, &query);
                         // Lanes past the run's end are masked off.
                         let mut bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
                         while bits != 0 {
@@ -526,62 +534,126 @@ impl Grid {
     /// through `p` normal to `n` and has a normal within
     /// `NORMAL_AGREEMENT` of `n`; also returns the squared distances.
     /// Entries past the end are the infinitely far, normal-less pads.
+    /// All forms compute the same operations in the same order (no fused
+    /// multiply-add), so they agree bit for bit.
     #[inline]
-    fn near4(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+    fn near(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+        assert!(j + LANES <= self.xs.len());
         #[cfg(target_arch = "x86_64")]
         {
-            use std::arch::x86_64::*;
-            assert!(j + LANES <= self.xs.len());
-            // SAFETY: SSE2 is part of every x86_64 target; the loads read
-            // LANES entries at j, inside the arrays (asserted above: a
-            // run's start is below the entry count and LANES pads follow).
-            unsafe {
-                let at =
-                    |v: &[f32], c: f32| _mm_sub_ps(_mm_loadu_ps(v.as_ptr().add(j)), _mm_set1_ps(c));
-                let (dx, dy, dz) = (
-                    at(&self.xs, q.p.x),
-                    at(&self.ys, q.p.y),
-                    at(&self.zs, q.p.z),
-                );
-                let dot = |x: __m128, y: __m128, z: __m128, c: Vec3| {
-                    _mm_add_ps(
-                        _mm_add_ps(
-                            _mm_mul_ps(x, _mm_set1_ps(c.x)),
-                            _mm_mul_ps(y, _mm_set1_ps(c.y)),
-                        ),
-                        _mm_mul_ps(z, _mm_set1_ps(c.z)),
-                    )
-                };
-                let d2 = _mm_add_ps(
-                    _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)),
-                    _mm_mul_ps(dz, dz),
-                );
-                let h = _mm_andnot_ps(_mm_set1_ps(-0.0), dot(dx, dy, dz, q.n));
-                let agree = dot(
-                    _mm_loadu_ps(self.nx.as_ptr().add(j)),
-                    _mm_loadu_ps(self.ny.as_ptr().add(j)),
-                    _mm_loadu_ps(self.nz.as_ptr().add(j)),
-                    q.n,
-                );
-                let ok = _mm_and_ps(
-                    _mm_and_ps(
-                        _mm_cmplt_ps(d2, _mm_set1_ps(q.r2)),
-                        _mm_cmple_ps(h, _mm_set1_ps(q.slab)),
-                    ),
-                    _mm_cmpgt_ps(agree, _mm_set1_ps(NORMAL_AGREEMENT)),
-                );
-                let mut out = [0.0f32; LANES];
-                _mm_storeu_ps(out.as_mut_ptr(), d2);
-                (_mm_movemask_ps(ok) as u32, out)
+            if self.avx {
+                // SAFETY: AVX was detected at run time; the entries read
+                // are in bounds (asserted above).
+                unsafe { self.near_avx(j, q) }
+            } else {
+                // SAFETY: SSE2 is part of every x86_64 target; in bounds.
+                let (lo, d_lo) = unsafe { self.near_sse(j, q) };
+                let (hi, d_hi) = unsafe { self.near_sse(j + 4, q) };
+                let mut d2 = [0.0f32; LANES];
+                d2[..4].copy_from_slice(&d_lo);
+                d2[4..].copy_from_slice(&d_hi);
+                (lo | hi << 4, d2)
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        self.near4_scalar(j, q)
+        self.near_scalar(j, q)
     }
 
-    /// The portable form of [`Grid::near4`] (and its reference in tests).
+    /// [`Grid::near`] for entries `j .. j + 8` with AVX.
+    ///
+    /// # Safety
+    /// The CPU must support AVX and `j + 8` must not exceed the arrays' length.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn near_avx(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+        use std::arch::x86_64::*;
+        // SAFETY: the caller guarantees AVX and that 8 entries at j exist.
+        unsafe {
+            let load = |v: &[f32]| _mm256_loadu_ps(v.as_ptr().add(j));
+            let dx = _mm256_sub_ps(load(&self.xs), _mm256_set1_ps(q.p.x));
+            let dy = _mm256_sub_ps(load(&self.ys), _mm256_set1_ps(q.p.y));
+            let dz = _mm256_sub_ps(load(&self.zs), _mm256_set1_ps(q.p.z));
+            let (nx, ny, nz) = (
+                _mm256_set1_ps(q.n.x),
+                _mm256_set1_ps(q.n.y),
+                _mm256_set1_ps(q.n.z),
+            );
+            let d2 = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+                _mm256_mul_ps(dz, dz),
+            );
+            let h = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(dx, nx), _mm256_mul_ps(dy, ny)),
+                _mm256_mul_ps(dz, nz),
+            );
+            let h = _mm256_andnot_ps(_mm256_set1_ps(-0.0), h);
+            let agree = _mm256_add_ps(
+                _mm256_add_ps(
+                    _mm256_mul_ps(load(&self.nx), nx),
+                    _mm256_mul_ps(load(&self.ny), ny),
+                ),
+                _mm256_mul_ps(load(&self.nz), nz),
+            );
+            let ok = _mm256_and_ps(
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(q.r2)),
+                    _mm256_cmp_ps::<_CMP_LE_OQ>(h, _mm256_set1_ps(q.slab)),
+                ),
+                _mm256_cmp_ps::<_CMP_GT_OQ>(agree, _mm256_set1_ps(NORMAL_AGREEMENT)),
+            );
+            let mut out = [0.0f32; LANES];
+            _mm256_storeu_ps(out.as_mut_ptr(), d2);
+            (_mm256_movemask_ps(ok) as u32, out)
+        }
+    }
+
+    /// [`Grid::near`] for entries `j .. j + 4` with SSE.
+    ///
+    /// # Safety
+    /// `j + 4` must not exceed the arrays' length.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn near_sse(&self, j: usize, q: &Query) -> (u32, [f32; 4]) {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of every x86_64 target; the caller
+        // guarantees that 4 entries at j exist.
+        unsafe {
+            let load = |v: &[f32]| _mm_loadu_ps(v.as_ptr().add(j));
+            let dx = _mm_sub_ps(load(&self.xs), _mm_set1_ps(q.p.x));
+            let dy = _mm_sub_ps(load(&self.ys), _mm_set1_ps(q.p.y));
+            let dz = _mm_sub_ps(load(&self.zs), _mm_set1_ps(q.p.z));
+            let (nx, ny, nz) = (_mm_set1_ps(q.n.x), _mm_set1_ps(q.n.y), _mm_set1_ps(q.n.z));
+            let d2 = _mm_add_ps(
+                _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)),
+                _mm_mul_ps(dz, dz),
+            );
+            let h = _mm_add_ps(
+                _mm_add_ps(_mm_mul_ps(dx, nx), _mm_mul_ps(dy, ny)),
+                _mm_mul_ps(dz, nz),
+            );
+            let h = _mm_andnot_ps(_mm_set1_ps(-0.0), h);
+            let agree = _mm_add_ps(
+                _mm_add_ps(
+                    _mm_mul_ps(load(&self.nx), nx),
+                    _mm_mul_ps(load(&self.ny), ny),
+                ),
+                _mm_mul_ps(load(&self.nz), nz),
+            );
+            let ok = _mm_and_ps(
+                _mm_and_ps(
+                    _mm_cmplt_ps(d2, _mm_set1_ps(q.r2)),
+                    _mm_cmple_ps(h, _mm_set1_ps(q.slab)),
+                ),
+                _mm_cmpgt_ps(agree, _mm_set1_ps(NORMAL_AGREEMENT)),
+            );
+            let mut out = [0.0f32; 4];
+            _mm_storeu_ps(out.as_mut_ptr(), d2);
+            (_mm_movemask_ps(ok) as u32, out)
+        }
+    }
+
+    /// The portable form of [`Grid::near`] (and its reference in tests).
     #[cfg(any(test, not(target_arch = "x86_64")))]
-    fn near4_scalar(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+    fn near_scalar(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
         let mut bits = 0;
         let mut out = [0.0f32; LANES];
         for (l, d2) in out.iter_mut().enumerate() {
@@ -959,6 +1031,14 @@ mod tests {
         fn grid_queries_agree_with_brute_force(seed in 0u64..10_000, n in 1usize..3000, support in 0.005f32..0.4) {
             let vps = visible_points(seed, n);
             let grid = Grid::build(&vps, support);
+            // Every SIMD form this CPU can run (SSE always, AVX if present).
+            #[cfg(target_arch = "x86_64")]
+            let forms: Vec<Grid> = [false, std::arch::is_x86_feature_detected!("avx")]
+                .iter()
+                .map(|&avx| Grid { avx, ..grid.clone() })
+                .collect();
+            #[cfg(not(target_arch = "x86_64"))]
+            let forms = [grid.clone()];
             let mut r = Rng::new(seed, 1, 0);
             for q in 0..300 {
                 // Photons near the visible points (on their surfaces) and anywhere.
@@ -974,10 +1054,12 @@ mod tests {
                 });
                 let query = Query { p, n: normal, r2: support * support, slab: PLANE_TOLERANCE * support };
                 for j in (0..n).step_by(LANES) {
-                    let (fast, d2) = grid.near4(j, &query);
-                    let (slow, d2_slow) = grid.near4_scalar(j, &query);
-                    prop_assert_eq!(fast, slow);
-                    prop_assert_eq!(d2.map(f32::to_bits), d2_slow.map(f32::to_bits));
+                    let slow = grid.near_scalar(j, &query);
+                    for g in &forms {
+                        let fast = g.near(j, &query);
+                        prop_assert_eq!(fast.0, slow.0);
+                        prop_assert_eq!(fast.1.map(f32::to_bits), slow.1.map(f32::to_bits));
+                    }
                 }
                 got.sort_unstable();
                 let slab = PLANE_TOLERANCE * support;
