@@ -364,32 +364,31 @@ impl Bvh {
         let mut tbest = tmax;
         // Children still to visit: (node or first primitive, primitive count
         // (0 = interior), distance at which the ray enters its box). Not
-        // zero-filled: only entries below `sp` are ever read.
-        let mut stack = [std::mem::MaybeUninit::<(u32, u32, f32)>::uninit(); 64];
+        // zero-filled: only entries below `sp` are ever read. A wide node
+        // pushes at most 4 (and pops 1), so 128 entries cover trees 42 wide
+        // levels deep, beyond what a binned SAH build makes.
+        let mut stack = [std::mem::MaybeUninit::<(u32, u32, f32)>::uninit(); 128];
         let mut sp = 0;
         let mut node = 0u32;
         loop {
             let w = &self.wide[node as usize];
             let (mask, enter) = slab4(w, ray.o, inv, tbest);
-            // The children hit, nearest first (at most four: insertion sort).
-            let mut near = [(0u32, 0u32, 0.0f32); 4];
-            let mut n = 0;
+            // Push the children hit so that this node's part of the stack
+            // runs from farthest to nearest (insertion in place: at most
+            // four), and the nearest is popped first.
+            let base = sp;
             let mut bits = mask;
             while bits != 0 {
                 let k = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 let item = (w.child[k], w.count[k], enter[k]);
-                let mut j = n;
-                while j > 0 && near[j - 1].2 > item.2 {
-                    near[j] = near[j - 1];
+                let mut j = sp;
+                // SAFETY: entries base..sp were written by this loop.
+                while j > base && unsafe { stack[j - 1].assume_init() }.2 < item.2 {
+                    stack[j] = stack[j - 1];
                     j -= 1;
                 }
-                near[j] = item;
-                n += 1;
-            }
-            // Farthest first onto the stack, so the nearest is popped first.
-            for &item in near[..n].iter().rev() {
-                stack[sp].write(item);
+                stack[j].write(item);
                 sp += 1;
             }
             // Pop until an interior node the ray still reaches before the
