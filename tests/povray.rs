@@ -494,6 +494,12 @@ fn a_good_scene_renders_through_the_cli_with_its_times() {
     std::fs::create_dir(&d).unwrap();
     let o = render_scene(&d, GOOD, &["--report", "run.json"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // 2000 photons per target: below what was measured unbiased.
+    assert!(
+        stderr(&o).contains("warning: --photons 2000 is below 64000"),
+        "{}",
+        stderr(&o)
+    );
     let img = read_exr(&d.join("out.exr")).unwrap();
     assert_eq!((img.width, img.height), (32, 32));
     let report: serde_json::Value =

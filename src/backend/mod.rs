@@ -76,6 +76,11 @@ pub trait Backend: Send + Sync {
     fn default_photons(&self) -> u64 {
         100_000
     }
+    /// Warnings about a configuration that renders, but less well than it
+    /// could (printed once before the run).
+    fn warnings(&self, _photons: u64) -> Vec<String> {
+        Vec::new()
+    }
     /// A reference radius r1 for `photons` photons per iteration when the
     /// user gives none (`--radius`), if the backend can choose one.
     fn default_radius(&self, _photons: u64) -> Option<f64> {

@@ -59,6 +59,10 @@ pub const DEFAULT_SIZE: (usize, usize) = (256, 256);
 /// POV-Ray allocates 16 bytes per unit per shading point, so it is not free.
 pub const GATHER_MAX_PER_PHOTON: u64 = 8;
 
+/// Photons per target from which the mean caustic was measured unbiased
+/// (within 0.5 %); fewer get a warning.
+pub const FEW_PHOTONS: u64 = 64_000;
+
 /// Largest finite half float: POV-Ray's EXR writer saturates here.
 pub const HALF_MAX: f32 = 65504.0;
 
@@ -339,6 +343,20 @@ impl Backend for PovrayBackend {
         )
     }
 
+    /// Below [`FEW_PHOTONS`] photons per target the mean caustic was
+    /// measured too dark (see the caveat in ppm.inc), so say so.
+    fn warnings(&self, photons: u64) -> Vec<String> {
+        if photons < FEW_PHOTONS {
+            vec![format!(
+                "--photons {photons} is below {FEW_PHOTONS}: with POV-Ray, few photons per target \
+                 were measured to darken the mean caustic (11 % at 4000, 2.5 % at 16000), and \
+                 averaging does not remove that; use --photons {FEW_PHOTONS} or more"
+            )]
+        } else {
+            Vec::new()
+        }
+    }
+
     fn preflight(&self) -> Result<(), BackendError> {
         if find_program("povray").is_none() {
             return Err(BackendError::Unavailable(
@@ -534,6 +552,17 @@ mod tests {
         assert!(includes_ppm_inc(&scene).unwrap());
         fs::write(&scene, "#include \"colors.inc\"\n// #include \"ppm.inc\"\n").unwrap();
         assert!(!includes_ppm_inc(&scene).unwrap());
+    }
+
+    #[test]
+    fn few_photons_are_warned_about() {
+        let b = PovrayBackend::new(Path::new("s.pov"), &[], None).unwrap();
+        assert!(b.warnings(FEW_PHOTONS).is_empty());
+        let w = b.warnings(4000);
+        assert!(
+            w.len() == 1 && w[0].contains("--photons 64000 or more"),
+            "{w:?}"
+        );
     }
 
     #[test]

@@ -209,6 +209,9 @@ pub fn render(
             r
         }
     };
+    for w in backend.warnings(photons) {
+        eprintln!("warning: {w}");
+    }
     let id = identity(cfg, backend, r1, photons)?;
     let (lo, hi) = cfg.index_range();
     let run_length = match cfg.stop {
