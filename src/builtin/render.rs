@@ -12,9 +12,10 @@
 //!    non-delta hit are splatted into the visible points within the kernel
 //!    support: Eq. 1, `L ≈ Σ_j k_r(x_j − x) γ_j`, with `γ_j = f_r Φ_j` and the
 //!    photon flux `Φ_j` already divided by the photon count M. Photons are
-//!    traced in batches of 4096 (one random stream each); a worker collects
-//!    hits until it holds about one per visible point, sorts them by grid
-//!    cell and splats them. The buffer is bounded by the image size, so
+//!    traced in batches of 4096 (one random stream each); a hit in a cell
+//!    with no visible point within one cell is dropped at once (it could
+//!    not deposit), the others are collected until a worker holds about
+//!    one per visible point, sorted by grid cell and splatted. The buffer is bounded by the image size, so
 //!    memory does not depend on the photon count.
 //!
 //! Splats are summed in 64-bit fixed point, one accumulator per worker:
@@ -311,11 +312,60 @@ struct Grid {
     depth: Vec<u8>,
     /// The visible point of each entry.
     entry_vp: Vec<u32>,
+    /// The cells within one cell of an occupied one, unless the grid has
+    /// more than `NEAR_CELLS_MAX` cells (then no hit is dropped early).
+    near: Option<CellSet>,
     /// Whether the CPU has AVX (8-lane entry tests).
     #[cfg(target_arch = "x86_64")]
     avx: bool,
     lo: Vec3,
     hi: Vec3,
+}
+
+/// Largest grid (in cells) for which [`Grid::near`] is kept: 16 MiB of bits.
+const NEAR_CELLS_MAX: usize = 1 << 27;
+
+/// A set of cells of a `dims` grid, one bit each.
+#[derive(Clone)]
+struct CellSet {
+    dims: [usize; 3],
+    bits: Vec<u64>,
+}
+
+impl CellSet {
+    fn new(dims: [usize; 3]) -> CellSet {
+        CellSet {
+            dims,
+            bits: vec![0; dims.iter().product::<usize>().div_ceil(64)],
+        }
+    }
+
+    fn index(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+    }
+
+    /// Adds cell `c` and its 26 neighbours (those inside the grid).
+    fn insert_around(&mut self, c: [usize; 3]) {
+        let span = |k: usize| c[k].saturating_sub(1)..=(c[k] + 1).min(self.dims[k] - 1);
+        for x in span(0) {
+            for y in span(1) {
+                for z in span(2) {
+                    let i = self.index([x, y, z]);
+                    self.bits[i / 64] |= 1 << (i % 64);
+                }
+            }
+        }
+    }
+
+    /// Whether cell `c` is in the set (cells outside the grid are not).
+    #[inline]
+    fn contains(&self, c: [usize; 3]) -> bool {
+        if (0..3).any(|k| c[k] >= self.dims[k]) {
+            return false;
+        }
+        let i = self.index(c);
+        self.bits[i / 64] >> (i % 64) & 1 != 0
+    }
 }
 
 /// Packs cell coordinates (each below 2^21 after offsetting) into a key.
@@ -419,7 +469,21 @@ impl Grid {
             table[slot] = (key, start as u32, (start + run.len()) as u32);
             start += run.len();
         }
+        // Cells a photon may deposit from: the occupied ones and their
+        // neighbours (a query reaches one support, under a cell, so at most
+        // one cell further). Hits in any other cell are dropped as traced.
+        let top = (hi + Vec3::splat(support) - origin).mul_elem(inv_cell);
+        let dims = [top.x as usize + 2, top.y as usize + 2, top.z as usize + 2];
+        let near = (dims.iter().product::<usize>() <= NEAR_CELLS_MAX).then(|| {
+            let mut set = CellSet::new(dims);
+            for run in keyed.chunk_by(|a, b| a.0 == b.0) {
+                let c = |shift: u32| (run[0].0 >> shift & 0x1F_FFFF) as usize;
+                set.insert_around([c(42), c(21), c(0)]);
+            }
+            set
+        });
         Grid {
+            near,
             origin,
             inv_cell,
             table,
@@ -454,12 +518,15 @@ impl Grid {
             return None;
         }
         let c = (p - self.origin).mul_elem(self.inv_cell);
-        let run = self.cell_entries(c.x as i32, c.y as i32, c.z as i32);
-        Some(if run.is_empty() {
-            self.entry_vp.len() as u32
-        } else {
-            run.start as u32
-        })
+        let (x, y, z) = (c.x as i32, c.y as i32, c.z as i32);
+        let run = self.cell_entries(x, y, z);
+        if !run.is_empty() {
+            return Some(run.start as u32);
+        }
+        match &self.near {
+            Some(set) if !set.contains([x as usize, y as usize, z as usize]) => None,
+            _ => Some(self.entry_vp.len() as u32),
+        }
     }
 
     /// The range of entries of one cell.
@@ -985,7 +1052,7 @@ mod tests {
     use super::*;
     use crate::builtin::math::vec3;
     use crate::builtin::sampling::uniform_sphere;
-    use proptest::prelude::{ProptestConfig, prop_assert_eq, proptest};
+    use proptest::prelude::{ProptestConfig, prop_assert, prop_assert_eq, proptest};
 
     /// Visible points on three planes (two axis-aligned, at the bounds, and
     /// one tilted) and scattered on a sphere, as a scene's would lie.
@@ -1074,6 +1141,10 @@ mod tests {
                     })
                     .collect();
                 want.sort_unstable();
+                // A photon dropped as traced (no bucket) has nothing near it.
+                if grid.bucket(p).is_none() {
+                    prop_assert!(want.is_empty(), "dropped a photon with {} points near", want.len());
+                }
                 prop_assert_eq!(got, want);
             }
         }
