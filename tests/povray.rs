@@ -301,7 +301,7 @@ fn the_specks_leave_the_mean_caustic_brightness_unbiased() {
     // spacings are stratified. 3 % is twice the largest difference seen and
     // would catch the +-15 % of a grid that the specks failed to move, or a
     // photon power scaled wrongly with the moved cone. (At 4k photons the
-    // specked mean is 11 % low: see the caveat in ppm.inc.)
+    // specked mean is about 4 % low: see the caveat in ppm.inc.)
     assert!(bias.abs() < 0.03, "bias {bias} +- {se}");
 }
 

@@ -87,12 +87,12 @@
 // Measured caveat: with few photons per target the mean caustic comes out
 // darker at the same radius, and averaging iterations does not remove that.
 // In tests/fixtures/povray/caustic.pov at r = 0.04 the photon light in the
-// image (mean over seeds) was 11 % low at 4k photons (two sets of 12 seeds,
-// 5 standard errors), 2.5 % at 16k, and within 0.5 % at 64k and 256k (which
-// agree); in examples/light-fixture 1.2 % low at 5k, 0.4 % at 20k, 0.1 % at
-// 80k against 320k. The plain target averaged over 60 spacings at 3k-5k
-// photons was not measurably low (1 % +- 6 %), so the specks may share the
-// blame; that is not settled. Prefer --photons 64000 or more.
+// image (mean over seeds) was 3.9 % +- 1.3 % low at 4k photons (288 seeds;
+// a first 24 read 11 % low), 1 to 2.5 % at 16k, and within 0.5 % at 64k
+// and 256k (which agree); in examples/light-fixture 1.2 % low at 5k, 0.4 %
+// at 20k, 0.1 % at 80k against 320k. The plain target at 240 spacings of
+// 4.0k-5.7k photons read 1.4 % +- 2.7 % low, so whether the specks share
+// the blame is not settled. Prefer --photons 64000 or more.
 
 #ifndef (PPM_Included)
 #declare PPM_Included = 1;

@@ -349,7 +349,7 @@ impl Backend for PovrayBackend {
         if photons < FEW_PHOTONS {
             vec![format!(
                 "--photons {photons} is below {FEW_PHOTONS}: with POV-Ray, few photons per target \
-                 were measured to darken the mean caustic (11 % at 4000, 2.5 % at 16000), and \
+                 were measured to darken the mean caustic (about 4 % at 4000, up to 2.5 % at 16000), and \
                  averaging does not remove that; use --photons {FEW_PHOTONS} or more"
             )]
         } else {
