@@ -778,65 +778,62 @@ impl<'a> Loader<'a> {
         )
     }
 
-    fn get_float(&self, obj: &Obj<'a>, name: &str) -> R<Option<f64>> {
-        let Some(p) = obj.find(name) else {
-            return Ok(None);
-        };
-        match p.val {
-            Val::Float(v) => Ok(Some(v)),
-            Val::Int(v) => Ok(Some(v as f64)),
-            _ => Err(self.wrong(p, "a float")),
+    /// Property `name` of `obj` as `pick` reads it, `None` if absent; an
+    /// error saying it must be `want` if `pick` refuses its type.
+    fn get_as<T>(
+        &self,
+        obj: &Obj<'a>,
+        name: &str,
+        want: &str,
+        pick: impl Fn(&Prop<'a>) -> Option<T>,
+    ) -> R<Option<T>> {
+        match obj.find(name) {
+            None => Ok(None),
+            Some(p) => pick(p).map(Some).ok_or_else(|| self.wrong(p, want)),
         }
+    }
+
+    fn get_float(&self, obj: &Obj<'a>, name: &str) -> R<Option<f64>> {
+        self.get_as(obj, name, "a float", |p| match p.val {
+            Val::Float(v) => Some(v),
+            Val::Int(v) => Some(v as f64),
+            _ => None,
+        })
     }
 
     fn get_int(&self, obj: &Obj<'a>, name: &str) -> R<Option<i64>> {
-        let Some(p) = obj.find(name) else {
-            return Ok(None);
-        };
-        match p.val {
-            Val::Int(v) => Ok(Some(v)),
-            _ => Err(self.wrong(p, "an integer")),
-        }
+        self.get_as(obj, name, "an integer", |p| match p.val {
+            Val::Int(v) => Some(v),
+            _ => None,
+        })
     }
 
     fn get_bool(&self, obj: &Obj<'a>, name: &str) -> R<Option<bool>> {
-        let Some(p) = obj.find(name) else {
-            return Ok(None);
-        };
-        match p.val {
-            Val::Bool(v) => Ok(Some(v)),
-            _ => Err(self.wrong(p, "a boolean")),
-        }
+        self.get_as(obj, name, "a boolean", |p| match p.val {
+            Val::Bool(v) => Some(v),
+            _ => None,
+        })
     }
 
     fn get_string(&self, obj: &Obj<'a>, name: &str) -> R<Option<String>> {
-        let Some(p) = obj.find(name) else {
-            return Ok(None);
-        };
-        match &p.val {
-            Val::Str(v) => Ok(Some(v.clone())),
-            _ => Err(self.wrong(p, "a string")),
-        }
+        self.get_as(obj, name, "a string", |p| match &p.val {
+            Val::Str(v) => Some(v.clone()),
+            _ => None,
+        })
     }
 
     fn get_xyz(&self, obj: &Obj<'a>, name: &str) -> R<Option<[f64; 3]>> {
-        let Some(p) = obj.find(name) else {
-            return Ok(None);
-        };
-        match p.val {
-            Val::Xyz(v) => Ok(Some(v)),
-            _ => Err(self.wrong(p, "a point or vector")),
-        }
+        self.get_as(obj, name, "a point or vector", |p| match p.val {
+            Val::Xyz(v) => Some(v),
+            _ => None,
+        })
     }
 
     fn get_transform(&self, obj: &Obj<'a>, name: &str) -> R<Option<(Transform, Node<'a, 'a>)>> {
-        let Some(p) = obj.find(name) else {
-            return Ok(None);
-        };
-        match p.val {
-            Val::Transform(t) => Ok(Some((t, p.node))),
-            _ => Err(self.wrong(p, "a <transform>")),
-        }
+        self.get_as(obj, name, "a <transform>", |p| match p.val {
+            Val::Transform(t) => Some((t, p.node)),
+            _ => None,
+        })
     }
 
     fn to_world(&self, obj: &Obj<'a>) -> R<Transform> {
