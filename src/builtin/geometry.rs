@@ -148,8 +148,8 @@ struct Node4 {
 /// SAH tree, then collapsed into 4-wide nodes for traversal.
 pub struct Bvh {
     pub prims: Vec<Prim>,
-    /// The binary tree (node 0 is the root's box, for `bounds`).
-    nodes: Vec<Node>,
+    /// The box around every primitive.
+    bounds: (Vec3, Vec3),
     wide: Vec<Node4>,
 }
 
@@ -185,7 +185,12 @@ impl Bvh {
         if !prims.is_empty() {
             Self::collapse(&nodes, 0, &mut wide);
         }
-        Bvh { prims, nodes, wide }
+        let bounds = (nodes[0].min, nodes[0].max);
+        Bvh {
+            prims,
+            bounds,
+            wide,
+        }
     }
 
     /// Turns the binary subtree at `node` into 4-wide nodes: children are
@@ -351,7 +356,7 @@ impl Bvh {
 
     /// The bounds of the whole scene.
     pub fn bounds(&self) -> (Vec3, Vec3) {
-        (self.nodes[0].min, self.nodes[0].max)
+        self.bounds
     }
 
     /// The nearest hit along `ray` closer than `tmax`.

@@ -455,6 +455,13 @@ impl Grid {
             .map(|&(_, i)| vps[i as usize].depth.min(255) as u8)
             .collect();
         let entry_vp = keyed.iter().map(|&(_, i)| i).collect();
+        // Cells a photon may deposit from: the occupied ones and their
+        // neighbours (a query reaches one support, under a cell, so at most
+        // one cell further). Hits in any other cell are dropped as traced.
+        let top = (hi + Vec3::splat(support) - origin).mul_elem(inv_cell);
+        let dims = [top.x as usize + 2, top.y as usize + 2, top.z as usize + 2];
+        let mut near =
+            (dims.iter().product::<usize>() <= NEAR_CELLS_MAX).then(|| CellSet::new(dims));
         let cells = keyed.chunk_by(|a, b| a.0 == b.0).count();
         let size = (2 * cells).next_power_of_two().max(2);
         let mask = size - 1;
@@ -468,20 +475,11 @@ impl Grid {
             }
             table[slot] = (key, start as u32, (start + run.len()) as u32);
             start += run.len();
-        }
-        // Cells a photon may deposit from: the occupied ones and their
-        // neighbours (a query reaches one support, under a cell, so at most
-        // one cell further). Hits in any other cell are dropped as traced.
-        let top = (hi + Vec3::splat(support) - origin).mul_elem(inv_cell);
-        let dims = [top.x as usize + 2, top.y as usize + 2, top.z as usize + 2];
-        let near = (dims.iter().product::<usize>() <= NEAR_CELLS_MAX).then(|| {
-            let mut set = CellSet::new(dims);
-            for run in keyed.chunk_by(|a, b| a.0 == b.0) {
-                let c = |shift: u32| (run[0].0 >> shift & 0x1F_FFFF) as usize;
+            if let Some(set) = &mut near {
+                let c = |shift: u32| (key >> shift & 0x1F_FFFF) as usize;
                 set.insert_around([c(42), c(21), c(0)]);
             }
-            set
-        });
+        }
         Grid {
             near,
             origin,
@@ -503,18 +501,24 @@ impl Grid {
         }
     }
 
+    /// Whether a visible point can be within the support of `p` as far as
+    /// the points' bounds tell.
+    #[inline]
+    fn reaches(&self, p: Vec3) -> bool {
+        p.x >= self.lo.x
+            && p.y >= self.lo.y
+            && p.z >= self.lo.z
+            && p.x <= self.hi.x
+            && p.y <= self.hi.y
+            && p.z <= self.hi.z
+    }
+
     /// The splatting bucket of a photon at `p`: the first entry of its
     /// cell, or the entry count if its cell holds none (neighbouring cells
     /// may). `None` if no visible point can be within the support of it.
     #[inline]
     fn bucket(&self, p: Vec3) -> Option<u32> {
-        if p.x < self.lo.x
-            || p.y < self.lo.y
-            || p.z < self.lo.z
-            || p.x > self.hi.x
-            || p.y > self.hi.y
-            || p.z > self.hi.z
-        {
+        if !self.reaches(p) {
             return None;
         }
         let c = (p - self.origin).mul_elem(self.inv_cell);
@@ -552,13 +556,7 @@ impl Grid {
     /// `PLANE_TOLERANCE · support` of the plane through `p` normal to `n`.
     #[inline]
     fn for_each_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl FnMut(usize, u8, f32)) {
-        if p.x < self.lo.x
-            || p.y < self.lo.y
-            || p.z < self.lo.z
-            || p.x > self.hi.x
-            || p.y > self.hi.y
-            || p.z > self.hi.z
-        {
+        if !self.reaches(p) {
             return;
         }
         let r2 = support * support;
