@@ -347,18 +347,12 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
     if !cfg.quiet {
         let t = &out.totals;
         let st = &out.state;
-        let first = st
+        let averaged = st
             .records
             .iter()
             .filter(|r| r.status == run::state::Status::Averaged)
-            .map(|r| r.index)
-            .min();
-        let last = st
-            .records
-            .iter()
-            .filter(|r| r.status == run::state::Status::Averaged)
-            .map(|r| r.index)
-            .max();
+            .map(|r| r.index);
+        let (first, last) = (averaged.clone().min(), averaged.max());
         let radius = |i: Option<u64>| {
             i.map_or(0.0, |i| {
                 schedule::radius(st.identity.radius, i, st.identity.alpha, Dim::Surface)

@@ -294,14 +294,25 @@ fn included_names(text: &str) -> Vec<String> {
         .collect()
 }
 
+/// How to install POV-Ray (the one hint the command backend also gives).
+fn install() -> &'static str {
+    install_hint("povray").expect("povray has an install hint")
+}
+
+/// The message for a missing `povray`.
+fn not_installed() -> String {
+    format!(
+        "povray is not installed or not on PATH; install with: {}",
+        install()
+    )
+}
+
 /// `Ok("POV-Ray 3.7.0.10 at /usr/bin/povray")` if POV-Ray is installed and
 /// writes OpenEXR, else what is wrong and how to fix it (for `doctor`).
 pub fn probe() -> Result<String, String> {
-    let hint = install_hint("povray").unwrap_or("apt-get install povray");
+    let hint = install();
     let Some(path) = find_program("povray") else {
-        return Err(format!(
-            "povray is not installed or not on PATH; install with: {hint}"
-        ));
+        return Err(not_installed());
     };
     let out = Command::new(&path)
         .arg("--version")
@@ -359,11 +370,10 @@ impl Backend for PovrayBackend {
 
     fn preflight(&self) -> Result<(), BackendError> {
         if find_program("povray").is_none() {
-            return Err(BackendError::Unavailable(
-                "povray is not installed or not on PATH; install with: apt-get install povray \
-                 (or run scripts/install-deps.sh); `ppm-drive doctor` checks the backends"
-                    .into(),
-            ));
+            return Err(BackendError::Unavailable(format!(
+                "{} (or run scripts/install-deps.sh); `ppm-drive doctor` checks the backends",
+                not_installed()
+            )));
         }
         if !includes_ppm_inc(&self.scene).map_err(BackendError::Unavailable)? {
             return Err(BackendError::Unavailable(format!(
