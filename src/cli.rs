@@ -3,6 +3,7 @@
 //! ([`RenderConfig`]); nothing downstream re-reads flags.
 
 use crate::backend::BackendChoice;
+use crate::backend::mitsuba::{self, MitsubaOptions};
 use crate::error::{DriveError, input};
 use crate::kernel::Kernel;
 use crate::merge;
@@ -42,6 +43,28 @@ pub enum Command {
     Merge(MergeArgs),
     /// Say which backends can run here, and how to install the missing ones.
     Doctor,
+    /// Install what a backend needs: `setup mitsuba` creates (or updates) the
+    /// Python virtual environment with the pinned Mitsuba 3 and Dr.Jit.
+    Setup(SetupArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct SetupArgs {
+    /// What to set up (only `mitsuba` needs it).
+    #[arg(value_enum)]
+    pub what: SetupTarget,
+    /// The virtual environment to create or update [default:
+    /// $PPM_DRIVE_MITSUBA_VENV, else $XDG_DATA_HOME/ppm-drive/mitsuba-venv,
+    /// else ~/.local/share/ppm-drive/mitsuba-venv]. It needs python3 with
+    /// its venv module and access to PyPI; Debian's libllvm19 makes the
+    /// fast llvm_ad_rgb variant work.
+    #[arg(long, value_name = "DIR")]
+    pub venv: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SetupTarget {
+    Mitsuba,
 }
 
 #[derive(Args, Debug)]
@@ -56,7 +79,9 @@ pub struct RenderArgs {
     pub scene: PathBuf,
     /// Renderer: builtin, command, povray or mitsuba. povray renders a
     /// POV-Ray 3.7 scene that includes ppm.inc (adapters/povray) at
-    /// --size (default 256x256); `ppm-drive doctor` says what is installed.
+    /// --size (default 256x256); mitsuba renders a Mitsuba 3 XML scene with
+    /// Mitsuba's own loader and a photon-mapping integrator (after
+    /// `ppm-drive setup mitsuba`); `ppm-drive doctor` says what is installed.
     #[arg(long, short = 'b', default_value = "builtin", value_name = "NAME")]
     pub backend: String,
     /// Command template for --backend command. Placeholders: {scene} {radius}
@@ -141,6 +166,8 @@ pub struct RenderArgs {
     /// Write the exact f64 accumulator of this (partial) run, for merge.
     #[arg(long, value_name = "FILE")]
     pub partial: Option<PathBuf>,
+    #[command(flatten)]
+    pub mitsuba: MitsubaArgs,
     /// Kill and fail an iteration that runs longer than this.
     #[arg(long, value_name = "DURATION")]
     pub iteration_timeout: Option<String>,
@@ -150,6 +177,47 @@ pub struct RenderArgs {
     /// No progress bar and no summary.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+}
+
+/// The options of `--backend mitsuba`.
+#[derive(Args, Debug)]
+pub struct MitsubaArgs {
+    /// Mitsuba variant [default: llvm_ad_rgb, or scalar_rgb with a warning
+    /// when no LLVM library is found]; cuda_ad_rgb on an NVIDIA GPU.
+    #[arg(long, value_name = "VARIANT")]
+    pub mitsuba_variant: Option<String>,
+    /// The virtual environment made by `ppm-drive setup mitsuba` [default:
+    /// $PPM_DRIVE_MITSUBA_VENV, else $XDG_DATA_HOME/ppm-drive/mitsuba-venv,
+    /// else ~/.local/share/ppm-drive/mitsuba-venv].
+    #[arg(long, value_name = "DIR")]
+    pub mitsuba_venv: Option<PathBuf>,
+    /// Your own Mitsuba integrator module: imported by the worker, it must
+    /// call mi.register_integrator(TYPE, ...), and TYPE gets the properties
+    /// radius, seed, photons and iteration (see adapters/mitsuba/example_plugin.py).
+    #[arg(long, value_name = "FILE.py", requires = "mitsuba_integrator")]
+    pub mitsuba_plugin: Option<PathBuf>,
+    /// The integrator type that --mitsuba-plugin registers.
+    #[arg(long, value_name = "TYPE", requires = "mitsuba_plugin")]
+    pub mitsuba_integrator: Option<String>,
+}
+
+impl MitsubaArgs {
+    fn options(&self) -> MitsubaOptions {
+        MitsubaOptions {
+            variant: self.mitsuba_variant.clone(),
+            venv: self.mitsuba_venv.clone(),
+            plugin: self
+                .mitsuba_plugin
+                .clone()
+                .zip(self.mitsuba_integrator.clone()),
+        }
+    }
+
+    fn given(&self) -> bool {
+        self.mitsuba_variant.is_some()
+            || self.mitsuba_venv.is_some()
+            || self.mitsuba_plugin.is_some()
+    }
 }
 
 /// Images written next to the averaged EXR, by `render` and `merge` alike.
@@ -232,8 +300,18 @@ pub struct MergeArgs {
 impl RenderArgs {
     /// Turns the flags into a validated configuration.
     pub fn to_config(&self) -> Result<RenderConfig, DriveError> {
-        let backend =
+        let mut backend =
             BackendChoice::parse(&self.backend, self.command.as_deref()).map_err(input)?;
+        match &mut backend {
+            BackendChoice::Mitsuba(options) => *options = self.mitsuba.options(),
+            _ if self.mitsuba.given() => {
+                return Err(input(format!(
+                    "the --mitsuba-* options are only used with --backend mitsuba, not with --backend {}",
+                    self.backend
+                )));
+            }
+            _ => {}
+        }
         let duration =
             |flag: &str, t: &str| parse_duration(t).map_err(|e| input(format!("{flag}: {e}")));
         let stop = match (&self.time, self.iterations) {
@@ -318,6 +396,10 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
         Command::Doctor => {
             print!("{}", doctor());
             Ok(())
+        }
+        Command::Setup(args) => {
+            let venv = args.venv.clone().unwrap_or_else(mitsuba::venv::default_venv);
+            mitsuba::venv::setup(&venv, &mut std::io::stderr()).map_err(DriveError::Runtime)
         }
     }
 }
@@ -410,11 +492,16 @@ pub fn doctor() -> String {
         Ok(v) => format!("available: {v}"),
         Err(e) => format!("not available: {e}"),
     };
+    let venv = mitsuba::venv::default_venv();
+    let mitsuba = match mitsuba::probe(&venv) {
+        Ok(v) => format!("available: {v}"),
+        Err(e) => format!("not available: {e}"),
+    };
     format!(
         "builtin  available: built into ppm-drive\n\
          command  available: runs the program given with --command\n\
          povray   {povray}\n\
-         mitsuba  not yet in this build (planned in a later issue)\n"
+         mitsuba  {mitsuba}\n"
     )
 }
 

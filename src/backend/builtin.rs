@@ -2,7 +2,7 @@
 //! the backend interface. The scene is loaded and prepared once; each call
 //! renders one iteration in-process, parallel inside (so one job at a time).
 
-use super::{Backend, BackendError, Control, IterationSpec};
+use super::{Backend, BackendError, Control, IterationSpec, default_reference_radius};
 use crate::builtin::render::{IterationParams, render};
 use crate::builtin::scene::Scene;
 use crate::builtin::world::World;
@@ -13,10 +13,6 @@ use std::path::Path;
 pub struct BuiltinBackend {
     world: World,
 }
-
-/// Photons expected inside one gather disc on a uniformly lit surface at the
-/// default radius (the density-estimation rule r1 = sqrt(K A / (π M))).
-const PHOTONS_PER_GATHER: f64 = 40.0;
 
 impl BuiltinBackend {
     /// Loads a Mitsuba 3 XML scene with `-D` parameters; `size` overrides
@@ -69,23 +65,21 @@ impl Backend for BuiltinBackend {
         1_000_000
     }
 
-    /// `r1 = sqrt(K A / (π M))`: about K = 40 photons per gather disc if the
-    /// M photons spread evenly over the scene's diffuse area A; kept between
-    /// one pixel footprint (at the distance the image centre sees) and 5 % of
-    /// the scene's bounding radius.
+    /// [`default_reference_radius`] with the scene's diffuse area.
     fn default_radius(&self, photons: u64) -> Option<f64> {
         let w = &self.world;
-        let r = (PHOTONS_PER_GATHER * w.diffuse_area.max(1e-12)
-            / (std::f64::consts::PI * photons as f64))
-            .sqrt();
         let cam = &w.camera;
         let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0);
         let footprint = w
             .bvh
             .intersect(&centre, f32::INFINITY)
             .map_or(0.0, |h| (h.t * cam.pixel_angle()) as f64);
-        let upper = 0.05 * w.bounds.1 as f64;
-        Some(r.min(upper).max(footprint.min(upper)))
+        Some(default_reference_radius(
+            w.diffuse_area,
+            footprint,
+            w.bounds.1 as f64,
+            photons,
+        ))
     }
 
     fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {

@@ -8,6 +8,7 @@
 
 pub mod builtin;
 pub mod command;
+pub mod mitsuba;
 pub mod povray;
 
 use crate::image::Image;
@@ -141,12 +142,36 @@ impl Control {
     }
 }
 
-fn kill_group(pid: u32) {
+/// Kills the process group that `pid` leads.
+pub(crate) fn kill_group(pid: u32) {
     // SAFETY: kill(2) with a negative pid signals the process group the
     // backend created for its child; it has no memory-safety preconditions.
     unsafe {
         libc::kill(-(pid as libc::pid_t), libc::SIGKILL);
     }
+}
+
+/// Photons expected inside one gather disc on a uniformly lit surface at the
+/// default radius.
+pub const PHOTONS_PER_GATHER: f64 = 40.0;
+
+/// The default reference radius of the backends that can look at their
+/// scene: `r1 = sqrt(K A / (π M))`, about K = [`PHOTONS_PER_GATHER`] photons
+/// per gather disc if the M photons of an iteration spread evenly over the
+/// area A of the surfaces that gather (a bandwidth rule in the spirit of
+/// Eq. 4), kept between the footprint of the centre pixel (where its ray first
+/// hits) and 5 % of the scene's bounding radius.
+pub fn default_reference_radius(
+    gather_area: f64,
+    centre_footprint: f64,
+    bounding_radius: f64,
+    photons: u64,
+) -> f64 {
+    let r = (PHOTONS_PER_GATHER * gather_area.max(1e-12)
+        / (std::f64::consts::PI * photons.max(1) as f64))
+        .sqrt();
+    let upper = 0.05 * bounding_radius;
+    r.min(upper).max(centre_footprint.min(upper))
 }
 
 /// The backends this build knows, for `--backend`.
@@ -158,7 +183,7 @@ pub enum BackendChoice {
     Command { template: String },
     Builtin,
     Povray,
-    Mitsuba,
+    Mitsuba(mitsuba::MitsubaOptions),
 }
 
 impl BackendChoice {
@@ -176,7 +201,7 @@ impl BackendChoice {
             )),
             ("builtin", None) => Ok(BackendChoice::Builtin),
             ("povray", None) => Ok(BackendChoice::Povray),
-            ("mitsuba", None) => Ok(BackendChoice::Mitsuba),
+            ("mitsuba", None) => Ok(BackendChoice::Mitsuba(Default::default())),
             (other, _) => Err(format!(
                 "unknown backend '{other}' (known: {})",
                 NAMES.join(", ")
@@ -202,14 +227,9 @@ impl BackendChoice {
             BackendChoice::Povray => {
                 Ok(Box::new(povray::PovrayBackend::new(scene, defines, size)?))
             }
-            BackendChoice::Mitsuba => Err(not_yet("mitsuba", "a later issue")),
+            BackendChoice::Mitsuba(options) => Ok(Box::new(mitsuba::MitsubaBackend::new(
+                scene, defines, size, options,
+            )?)),
         }
     }
-}
-
-fn not_yet(name: &str, plan: &str) -> String {
-    format!(
-        "the {name} backend is not part of this build yet (planned in {plan}); \
-         use --backend command --command '...' to drive any photon mapper that writes EXR"
-    )
 }

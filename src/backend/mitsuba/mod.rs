@@ -1,0 +1,444 @@
+//! `--backend mitsuba`: memoryless progressive photon mapping inside
+//! Mitsuba 3, which has no photon mapper of its own.
+//!
+//! ```text
+//! ppm-drive setup mitsuba                      # once: the virtual environment
+//! ppm-drive render scene.xml --backend mitsuba -n 64
+//! ```
+//!
+//! Each job slot has one long-lived Python worker
+//! (`adapters/mitsuba/ppm_worker.py`, [`worker`]) in the environment that
+//! `ppm-drive setup mitsuba` makes ([`venv`]). It loads the scene once with
+//! Mitsuba's own loader (`mi.load_file(path, **defines)`, so every Mitsuba
+//! BSDF, emitter, shape and texture works) and then renders one iteration per
+//! request with the `ppm_direct` integrator (`adapters/mitsuba/ppm_direct.py`:
+//! Dr.Jit photon tracing, a hash grid, and eye paths through delta BSDFs to a
+//! fixed-radius gather at the driver's r_i, Eq. 15/16), or with a user's own
+//! integrator (`--mitsuba-plugin FILE.py --mitsuba-integrator TYPE`), which
+//! gets `radius`, `seed`, `photons` and `iteration` as properties.
+//!
+//! The adapter files are built into the binary and written to a scratch
+//! directory, so the binary works anywhere. A worker that dies is started
+//! again and its iteration retried once; a cancel kills its process group.
+//! The variant is `llvm_ad_rgb` unless `--mitsuba-variant` says otherwise;
+//! with no LLVM library it falls back to `scalar_rgb`, with a warning.
+
+pub mod venv;
+pub mod worker;
+
+use super::{Backend, BackendError, Control, IterationSpec, default_reference_radius};
+use crate::image::{Image, read_exr};
+use crate::kernel::Kernel;
+use crate::run::state::content_hash;
+use serde::Deserialize;
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock};
+use worker::{Launch, Worker, WorkerError};
+
+/// The worker and the integrator; the copies in `adapters/mitsuba` are the source.
+pub const WORKER_PY: &str = include_str!("../../../adapters/mitsuba/ppm_worker.py");
+pub const DIRECT_PY: &str = include_str!("../../../adapters/mitsuba/ppm_direct.py");
+
+/// The variant used unless `--mitsuba-variant` names another.
+pub const DEFAULT_VARIANT: &str = "llvm_ad_rgb";
+/// The variant used when no LLVM library can be found.
+pub const FALLBACK_VARIANT: &str = "scalar_rgb";
+
+/// What the user chose for the mitsuba backend (validated CLI input).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MitsubaOptions {
+    /// `--mitsuba-variant`; `None` = [`DEFAULT_VARIANT`] with the fallback.
+    pub variant: Option<String>,
+    /// `--mitsuba-venv`; `None` = [`venv::default_venv`].
+    pub venv: Option<PathBuf>,
+    /// `--mitsuba-plugin FILE.py` with `--mitsuba-integrator TYPE`.
+    pub plugin: Option<(PathBuf, String)>,
+}
+
+/// What a worker says after loading the scene.
+#[derive(Clone, Debug, Deserialize)]
+pub struct SceneInfo {
+    pub variant: String,
+    pub mitsuba: String,
+    pub drjit: String,
+    pub width: usize,
+    pub height: usize,
+    /// Eye samples per pixel per iteration (the sensor's `sample_count`).
+    pub spp: u32,
+    /// The scene integrator's `max_depth` (-1: unlimited) and `rr_depth`.
+    pub max_depth: i64,
+    pub rr_depth: i64,
+    /// Area of the surfaces with a smooth BSDF lobe (where gathers happen).
+    pub diffuse_area: f64,
+    /// Footprint of the centre pixel where its ray first hits the scene.
+    pub footprint: f64,
+    pub bounding_radius: f64,
+    pub warnings: Vec<String>,
+}
+
+struct Ready {
+    launch: Launch,
+    info: SceneInfo,
+    warnings: Vec<String>,
+}
+
+pub struct MitsubaBackend {
+    scene: PathBuf,
+    defines: Vec<(String, String)>,
+    size: Option<(usize, usize)>,
+    options: MitsubaOptions,
+    venv: PathBuf,
+    /// The adapter files and the workers' logs.
+    scratch: tempfile::TempDir,
+    ready: OnceLock<Ready>,
+    idle: Mutex<Vec<Worker>>,
+    started: AtomicUsize,
+}
+
+impl MitsubaBackend {
+    pub fn new(
+        scene: &Path,
+        defines: &[(String, String)],
+        size: Option<(usize, usize)>,
+        options: &MitsubaOptions,
+    ) -> Result<Self, String> {
+        let absolute = |p: &Path| {
+            std::path::absolute(p).map_err(|e| format!("cannot resolve {}: {e}", p.display()))
+        };
+        let mut options = options.clone();
+        if let Some((file, ty)) = &options.plugin {
+            if !file.is_file() {
+                return Err(format!(
+                    "--mitsuba-plugin {}: no such file",
+                    file.display()
+                ));
+            }
+            if ty.is_empty() || !ty.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                return Err(format!(
+                    "--mitsuba-integrator '{ty}' is not a plugin name (letters, digits and _)"
+                ));
+            }
+            options.plugin = Some((absolute(file)?, ty.clone()));
+        }
+        let venv = match &options.venv {
+            Some(v) => absolute(v)?,
+            None => venv::default_venv(),
+        };
+        let scratch = tempfile::Builder::new()
+            .prefix("ppm-drive-mitsuba-")
+            .tempdir()
+            .map_err(|e| format!("cannot create a scratch directory: {e}"))?;
+        for (name, text) in [("ppm_worker.py", WORKER_PY), ("ppm_direct.py", DIRECT_PY)] {
+            let p = scratch.path().join(name);
+            std::fs::write(&p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        }
+        Ok(MitsubaBackend {
+            scene: absolute(scene)?,
+            defines: defines.to_vec(),
+            size,
+            options,
+            venv,
+            scratch,
+            ready: OnceLock::new(),
+            idle: Mutex::new(Vec::new()),
+            started: AtomicUsize::new(0),
+        })
+    }
+
+    /// The scene as the worker loaded it (after [`Backend::preflight`]).
+    pub fn scene_info(&self) -> Option<&SceneInfo> {
+        self.ready.get().map(|r| &r.info)
+    }
+
+    /// The environment this backend runs in.
+    pub fn venv(&self) -> &Path {
+        &self.venv
+    }
+
+    fn launch(&self, variant: &str, llvm: &venv::Llvm) -> Launch {
+        let defines: serde_json::Map<String, Value> = self
+            .defines
+            .iter()
+            .map(|(k, v)| (k.clone(), Value::String(v.clone())))
+            .collect();
+        let (plugin, integrator) = match &self.options.plugin {
+            Some((f, t)) => (json!(f.display().to_string()), json!(t)),
+            None => (Value::Null, Value::Null),
+        };
+        Launch {
+            python: venv::python(&self.venv),
+            script: self.scratch.path().join("ppm_worker.py"),
+            env: llvm
+                .path()
+                .map(|p| ("DRJIT_LIBLLVM_PATH".to_string(), p.display().to_string()))
+                .into_iter()
+                .collect(),
+            load: json!({
+                "cmd": "load",
+                "scene": self.scene.display().to_string(),
+                "defines": defines,
+                "variant": variant,
+                "threads": 0,
+                "size": self.size.map(|(w, h)| vec![w, h]),
+                "plugin": plugin,
+                "integrator": integrator,
+            }),
+        }
+    }
+
+    fn start(&self, launch: &Launch) -> Result<(Worker, Value), WorkerError> {
+        let n = self.started.fetch_add(1, Ordering::SeqCst);
+        let log = self.scratch.path().join(format!("worker-{n}.log"));
+        Worker::start(launch, &log)
+    }
+
+    /// Starts the first worker: finds the variant that runs here, loads the
+    /// scene, and learns what the driver needs from it.
+    fn prepare(&self) -> Result<Ready, BackendError> {
+        let unavailable = BackendError::Unavailable;
+        if !venv::python(&self.venv).is_file() {
+            let (m, _) = venv::pinned_versions();
+            return Err(unavailable(format!(
+                "no Mitsuba environment at {}: run `{}` first (it installs Mitsuba {m} from PyPI \
+                 into that virtual environment), or scripts/install-deps.sh",
+                self.venv.display(),
+                venv::setup_command(&self.venv)
+            )));
+        }
+        let explicit = self.options.variant.as_deref();
+        let llvm = venv::find_llvm();
+        let mut warnings = Vec::new();
+        let mut variant = explicit.unwrap_or(DEFAULT_VARIANT).to_string();
+        if variant.starts_with("llvm") && llvm.path().is_none() {
+            if explicit.is_some() {
+                return Err(unavailable(format!(
+                    "--mitsuba-variant {variant} needs an LLVM library: {}",
+                    llvm.missing_reason()
+                )));
+            }
+            warnings.push(fallback_warning(&llvm.missing_reason()));
+            variant = FALLBACK_VARIANT.to_string();
+        }
+        let mut launch = self.launch(&variant, &llvm);
+        let first = match self.start(&launch) {
+            Err(e @ (WorkerError::Died(_) | WorkerError::Refused { .. }))
+                if explicit.is_none()
+                    && variant.starts_with("llvm")
+                    && is_variant_failure(&e) =>
+            {
+                warnings.push(fallback_warning(&format!(
+                    "{variant} could not start ({e})"
+                )));
+                launch = self.launch(FALLBACK_VARIANT, &llvm);
+                self.start(&launch)
+            }
+            other => other,
+        };
+        let (w, reply) = first.map_err(|e| match e {
+            WorkerError::Refused { message, .. } => unavailable(message),
+            WorkerError::Died(m) => unavailable(format!(
+                "the Mitsuba worker could not load the scene: {m}"
+            )),
+        })?;
+        let info: SceneInfo = serde_json::from_value(reply).map_err(|e| {
+            unavailable(format!("the Mitsuba worker's load reply is not understood: {e}"))
+        })?;
+        self.idle.lock().unwrap().push(w);
+        Ok(Ready {
+            launch,
+            info,
+            warnings,
+        })
+    }
+
+    fn ready(&self) -> Result<&Ready, BackendError> {
+        if let Some(r) = self.ready.get() {
+            return Ok(r);
+        }
+        let r = self.prepare()?;
+        Ok(self.ready.get_or_init(|| r))
+    }
+
+    /// An idle worker, or a new one.
+    fn take(&self, ready: &Ready) -> Result<Worker, WorkerError> {
+        if let Some(w) = self.idle.lock().unwrap().pop() {
+            return Ok(w);
+        }
+        self.start(&ready.launch).map(|(w, _)| w)
+    }
+}
+
+fn fallback_warning(why: &str) -> String {
+    format!(
+        "{why}; rendering with {FALLBACK_VARIANT}, which is about a hundred times slower than {DEFAULT_VARIANT}"
+    )
+}
+
+/// Whether a failure to start says the variant itself cannot run (no or a
+/// broken LLVM library), rather than that the scene is wrong.
+fn is_variant_failure(e: &WorkerError) -> bool {
+    match e {
+        WorkerError::Died(_) => true,
+        WorkerError::Refused { kind, .. } => kind == "variant",
+    }
+}
+
+impl Backend for MitsubaBackend {
+    fn name(&self) -> &'static str {
+        "mitsuba"
+    }
+
+    /// The variant, the Mitsuba and Dr.Jit versions, the adapters, a user
+    /// plugin and the image size determine the images.
+    fn identity(&self) -> String {
+        let (variant, versions, size) = match self.ready.get() {
+            Some(r) => (
+                r.info.variant.clone(),
+                format!("mitsuba {} drjit {}", r.info.mitsuba, r.info.drjit),
+                format!("{}x{}", r.info.width, r.info.height),
+            ),
+            None => {
+                let (m, d) = venv::pinned_versions();
+                (
+                    self.options
+                        .variant
+                        .clone()
+                        .unwrap_or(DEFAULT_VARIANT.into()),
+                    format!("mitsuba {m} drjit {d}"),
+                    self.size
+                        .map_or("scene".into(), |(w, h)| format!("{w}x{h}")),
+                )
+            }
+        };
+        let adapters = content_hash(format!("{WORKER_PY}{DIRECT_PY}").as_bytes());
+        let plugin = match &self.options.plugin {
+            Some((f, t)) => format!(
+                " plugin {t} {}",
+                std::fs::read(f).map_or("unreadable".into(), |b| content_hash(&b))
+            ),
+            None => String::new(),
+        };
+        format!("mitsuba {variant} {versions} adapters {adapters}{plugin} {size}")
+    }
+
+    fn preflight(&self) -> Result<(), BackendError> {
+        self.ready().map(|_| ())
+    }
+
+    /// One worker: Dr.Jit uses every core inside it.
+    fn default_jobs(&self) -> usize {
+        1
+    }
+
+    fn default_photons(&self) -> u64 {
+        1_000_000
+    }
+
+    fn warnings(&self, _photons: u64) -> Vec<String> {
+        self.ready
+            .get()
+            .map(|r| r.warnings.iter().chain(&r.info.warnings).cloned().collect())
+            .unwrap_or_default()
+    }
+
+    /// The built-in backend's rule, from the scene as Mitsuba loaded it.
+    fn default_radius(&self, photons: u64) -> Option<f64> {
+        let i = &self.ready.get()?.info;
+        Some(default_reference_radius(
+            i.diffuse_area,
+            i.footprint,
+            i.bounding_radius,
+            photons,
+        ))
+    }
+
+    fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
+        let ready = self.ready()?;
+        if self.options.plugin.is_some() && spec.kernel != Kernel::Box {
+            return Err(BackendError::Unavailable(format!(
+                "--kernel {}: a --mitsuba-plugin integrator gets only radius, seed, photons and \
+                 iteration, so it chooses its own kernel; leave --kernel at box",
+                spec.kernel
+            )));
+        }
+        let output = spec.work_dir.join(format!("mitsuba-{}.exr", spec.index));
+        let request = json!({
+            "cmd": "render",
+            "iteration": spec.index,
+            // Mitsuba's integer properties are signed 64-bit.
+            "seed": spec.seed & (i64::MAX as u64),
+            "radius": spec.radius,
+            "photons": spec.photons,
+            "kernel": spec.kernel.name(),
+            "threads": spec.threads,
+            "output": output.display().to_string(),
+        });
+        let mut died = String::new();
+        for _attempt in 0..2 {
+            if ctl.is_cancelled() {
+                return Err(BackendError::Cancelled);
+            }
+            let mut w = match self.take(ready) {
+                Ok(w) => w,
+                Err(e) => {
+                    died = e.to_string();
+                    continue;
+                }
+            };
+            match w.request(&request, Some(ctl)) {
+                Ok(reply) => {
+                    self.idle.lock().unwrap().push(w);
+                    if let Some(s) = reply.get("seconds").and_then(Value::as_f64) {
+                        ctl.set_renderer_seconds(s);
+                    }
+                    let image = read_exr(&output).map_err(|e| {
+                        BackendError::Failed(format!("the Mitsuba worker's image: {e}"))
+                    });
+                    let _ = std::fs::remove_file(&output);
+                    return image;
+                }
+                Err(WorkerError::Refused { message, .. }) => {
+                    self.idle.lock().unwrap().push(w);
+                    let _ = std::fs::remove_file(&output);
+                    return Err(BackendError::Failed(message));
+                }
+                Err(WorkerError::Died(m)) => {
+                    let _ = std::fs::remove_file(&output);
+                    if ctl.is_cancelled() {
+                        return Err(BackendError::Cancelled);
+                    }
+                    died = m;
+                }
+            }
+        }
+        Err(BackendError::Failed(format!(
+            "{died} (a new worker was started and the iteration retried once)"
+        )))
+    }
+}
+
+/// `doctor`'s line: the environment, the versions and the variant a run
+/// would use, or what is missing and the command that fixes it.
+pub fn probe(venv_dir: &Path) -> Result<String, String> {
+    let (m, d) = venv::installed_versions(venv_dir)?;
+    let (pm, pd) = venv::pinned_versions();
+    let stale = if (m.as_str(), d.as_str()) != (pm.as_str(), pd.as_str()) {
+        format!(
+            " (this build pins mitsuba {pm}, drjit {pd}: run `{}`)",
+            venv::setup_command(venv_dir)
+        )
+    } else {
+        String::new()
+    };
+    let llvm = venv::find_llvm();
+    let variant = match llvm.path() {
+        Some(p) => format!("{DEFAULT_VARIANT} with {}", p.display()),
+        None => format!("{FALLBACK_VARIANT} ({})", llvm.missing_reason()),
+    };
+    Ok(format!(
+        "Mitsuba {m}, Dr.Jit {d} in {}{stale}; variant {variant}",
+        venv_dir.display()
+    ))
+}
