@@ -119,11 +119,7 @@ fn assert_image_close(path: &Path, want: &[f64], tol: f64) {
     }
 }
 
-#[test]
 fn renders_the_average_of_the_black_box_iterations() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let d = Dir::new();
     let o = d.render(
         "",
@@ -179,11 +175,7 @@ fn renders_the_average_of_the_black_box_iterations() {
     );
 }
 
-#[test]
 fn reads_half_float_and_rgba_exr() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let d = Dir::new();
     let o = d.render("--half --rgba", &["-n", "3", "-o", "h.exr", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -195,11 +187,7 @@ fn reads_half_float_and_rgba_exr() {
     assert_image_close(&d.p("h.exr"), &expected_mean(3, 0, 0.1, 0.7, true), 1e-6);
 }
 
-#[test]
 fn job_count_does_not_change_the_sums() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let d = Dir::new();
     for j in ["1", "3"] {
         let o = d.render(
@@ -223,11 +211,7 @@ fn job_count_does_not_change_the_sums() {
     }
 }
 
-#[test]
 fn failed_iterations_are_reported_and_the_run_goes_on() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let d = Dir::new();
     let o = d.render("--mode fail-on:2", &["-n", "4", "--report", "r.json"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -262,11 +246,7 @@ fn failed_iterations_are_reported_and_the_run_goes_on() {
     assert!(r.contains("1 NaN and 0 infinite values"), "{r}");
 }
 
-#[test]
 fn every_iteration_failing_exits_1_and_writes_nothing() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     for mode in ["noout", "crash", "wrong-size-always"] {
         let d = Dir::new();
         let extra = if mode == "wrong-size-always" {
@@ -285,11 +265,7 @@ fn every_iteration_failing_exits_1_and_writes_nothing() {
     }
 }
 
-#[test]
 fn bad_input_gets_one_line_exit_2_and_no_output() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let good = template("");
     let base = |extra: &[&str]| -> Vec<String> {
         let mut v: Vec<String> = [
@@ -480,11 +456,7 @@ fn bad_input_gets_one_line_exit_2_and_no_output() {
     }
 }
 
-#[test]
 fn merge_checks_its_parts() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let d = Dir::new();
     for (range, part) in [
         ("1..4", "a.ppmacc"),
@@ -598,11 +570,7 @@ fn signal(child: &std::process::Child, sig: i32) {
     }
 }
 
-#[test]
 fn sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let d = Dir::new();
     let t = template("--mode sleep:0.15");
     let args = |ck: &str| -> Vec<String> {
@@ -686,11 +654,7 @@ fn sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image() {
     assert!(stderr(&o).contains("already holds a checkpoint"));
 }
 
-#[test]
 fn time_budget_and_iteration_timeout() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let d = Dir::new();
     let t0 = Instant::now();
     let o = d.render(
@@ -739,7 +703,6 @@ fn time_budget_and_iteration_timeout() {
     assert!(r.contains("timed out after 1.0 s"), "{r}");
 }
 
-#[test]
 fn schedule_prints_the_predicted_convergence() {
     let d = Dir::new();
     let o = d.run(&[
@@ -793,7 +756,6 @@ fn schedule_prints_the_predicted_convergence() {
     assert_eq!(o.status.code(), Some(2));
 }
 
-#[test]
 fn help_explains_the_flags() {
     let o = Command::new(BIN)
         .args(["render", "--help"])
@@ -818,11 +780,7 @@ fn help_explains_the_flags() {
     }
 }
 
-#[test]
 fn a_full_disk_is_reported_and_the_iterations_are_kept() {
-    if !common::have("python3", "apt-get install python3") {
-        return;
-    }
     let d = Dir::new();
     let full = d.p("full");
     std::fs::create_dir(&full).unwrap();
@@ -880,4 +838,25 @@ fn a_full_disk_is_reported_and_the_iterations_are_kept() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(read_exr(&d.p("recovered.exr")).unwrap().width, 128);
+}
+
+fn main() -> std::process::ExitCode {
+    let python = common::Need::program("python3", "apt-get install python3");
+    let mut all = trials!(&python;
+        renders_the_average_of_the_black_box_iterations,
+        reads_half_float_and_rgba_exr,
+        job_count_does_not_change_the_sums,
+        failed_iterations_are_reported_and_the_run_goes_on,
+        every_iteration_failing_exits_1_and_writes_nothing,
+        bad_input_gets_one_line_exit_2_and_no_output,
+        merge_checks_its_parts,
+        sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image,
+        time_budget_and_iteration_timeout,
+        a_full_disk_is_reported_and_the_iterations_are_kept,
+    );
+    all.extend(trials!(&common::Need::nothing();
+        schedule_prints_the_predicted_convergence,
+        help_explains_the_flags,
+    ));
+    common::run(all)
 }

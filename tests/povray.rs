@@ -1,7 +1,8 @@
 //! `--backend povray` against the real POV-Ray 3.7 (Debian's `povray`),
-//! with small images and few photons. Every test starts with `have("povray")`,
-//! which skips visibly when POV-Ray is missing (and fails instead under
-//! `PPM_DRIVE_NO_SKIP=1`, as in `.ci/run`).
+//! with small images and few photons. The file runs with `harness = false`:
+//! `main` lists the tests, which show as `ignored (SKIPPED: ...)` where
+//! POV-Ray is missing (and fail instead under `PPM_DRIVE_NO_SKIP=1`, as in
+//! `.ci/run`).
 //!
 //! What is measured (numbers in the assertions' comments and the README):
 //! seeds change the caustic and repeat it exactly; the average of N
@@ -14,7 +15,6 @@
 
 mod common;
 
-use common::have;
 use ppm_drive::backend::povray::PovrayBackend;
 use ppm_drive::backend::{Backend, Control, IterationSpec};
 use ppm_drive::image::{Image, read_exr};
@@ -121,11 +121,7 @@ fn cross_mse(a: &[f64], r1: &[f64], r2: &[f64], mask: &[bool]) -> f64 {
     s / n
 }
 
-#[test]
 fn seeds_change_the_caustic_and_the_same_seed_repeats_it() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     let work = tempfile::tempdir().unwrap();
     let b = backend("caustic.pov", &[], SIZE);
     let r = 0.05;
@@ -193,11 +189,7 @@ fn correlation(ratio: f64, n: usize) -> f64 {
     (ratio * n as f64 - 1.0) / (n as f64 - 1.0)
 }
 
-#[test]
 fn fixed_radius_average_has_one_nth_of_the_variance() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     let n = 8;
     let (ratio, lit) = variance_ratio(&backend("caustic.pov", &[], SIZE), 0.04, 4000, n);
     let rho = correlation(ratio, n);
@@ -214,11 +206,7 @@ fn fixed_radius_average_has_one_nth_of_the_variance() {
     assert!(ratio > 0.05, "variance ratio {ratio} suspiciously small");
 }
 
-#[test]
 fn a_light_inside_its_target_is_decorrelated_too() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     // examples/light-fixture: the light sits inside the glass, where
     // PPM_TargetAround moves the photon grid; every room pixel is photon lit.
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/light-fixture/scene.pov");
@@ -252,11 +240,7 @@ fn mean_and_se(v: &[f64]) -> (f64, f64) {
     (m, (var / n).sqrt())
 }
 
-#[test]
 fn the_specks_leave_the_mean_caustic_brightness_unbiased() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     // POV-Ray's photons sit on a fixed grid, whose total light on the
     // caustic swings by +-15 % as the spacing changes (measured over photon
     // counts 50k..79k: 1444 to 1937, a beat between grid and sphere). The
@@ -305,11 +289,7 @@ fn the_specks_leave_the_mean_caustic_brightness_unbiased() {
     assert!(bias.abs() < 0.03, "bias {bias} +- {se}");
 }
 
-#[test]
 fn with_the_shrinking_radius_the_error_falls_with_n() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     let work = tempfile::tempdir().unwrap();
     let b = backend("caustic.pov", &[], SIZE);
     let (r1, alpha, m, n) = (0.08, 0.7, 3000u64, 16u64);
@@ -380,11 +360,7 @@ fn with_the_shrinking_radius_the_error_falls_with_n() {
     );
 }
 
-#[test]
 fn the_sub_pixel_camera_shift_converges_to_the_box_filtered_image() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     let work = tempfile::tempdir().unwrap();
     let n = 16u64;
     let b = backend("checker.pov", &[], SIZE);
@@ -483,11 +459,7 @@ fn stderr(o: &Output) -> String {
 const GOOD: &str = "#version 3.7;\n#include \"ppm.inc\"\ncamera { location <0, 1, -3> look_at 0 }\n\
                     light_source { <0, 3, -2>, rgb 1 }\nplane { y, -1 pigment { rgb 0.5 } }\n";
 
-#[test]
 fn a_good_scene_renders_through_the_cli_with_its_times() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     // A space in the path: POV-Ray splits unquoted option values at spaces.
     let t = tempfile::tempdir().unwrap();
     let d = t.path().join("a scene dir");
@@ -523,72 +495,51 @@ fn fails_with(scene_text: &str, extra: &[&str], code: i32, says: &[&str]) {
     assert!(!d.path().join("out.exr").exists(), "an image was written");
 }
 
-#[test]
 fn a_parse_error_shows_povrays_file_and_line() {
-    if have("povray", INSTALL) {
-        let bad = GOOD.replace("pigment { rgb 0.5 }", "pigmnt { rgb 0.5 }");
-        fails_with(&bad, &[], 1, &["scene.pov' line 5: Parse Error", "pigmnt"]);
-    }
+    let bad = GOOD.replace("pigment { rgb 0.5 }", "pigmnt { rgb 0.5 }");
+    fails_with(&bad, &[], 1, &["scene.pov' line 5: Parse Error", "pigmnt"]);
 }
 
-#[test]
 fn a_missing_include_is_named() {
-    if have("povray", INSTALL) {
-        let scene = format!("{GOOD}#include \"no-such-file.inc\"\n");
-        fails_with(
-            &scene,
-            &[],
-            1,
-            &["Cannot open include file no-such-file.inc"],
-        );
-    }
+    let scene = format!("{GOOD}#include \"no-such-file.inc\"\n");
+    fails_with(
+        &scene,
+        &[],
+        1,
+        &["Cannot open include file no-such-file.inc"],
+    );
 }
 
-#[test]
 fn a_scene_without_ppm_inc_is_refused_up_front() {
-    if have("povray", INSTALL) {
-        let scene = GOOD.replace("#include \"ppm.inc\"\n", "");
-        fails_with(
-            &scene,
-            &[],
-            2,
-            &["does not include ppm.inc", "#include \"ppm.inc\""],
-        );
-    }
+    let scene = GOOD.replace("#include \"ppm.inc\"\n", "");
+    fails_with(
+        &scene,
+        &[],
+        2,
+        &["does not include ppm.inc", "#include \"ppm.inc\""],
+    );
 }
 
-#[test]
 fn a_timeout_kills_povray_and_fails_the_iteration() {
-    if have("povray", INSTALL) {
-        // POV-Ray's start-up alone takes longer than 50 ms.
-        let t = ["--iteration-timeout", "50ms"];
-        fails_with(GOOD, &t, 1, &["timed out after", "--iteration-timeout"]);
-    }
+    // POV-Ray's start-up alone takes longer than 50 ms.
+    let t = ["--iteration-timeout", "50ms"];
+    fails_with(GOOD, &t, 1, &["timed out after", "--iteration-timeout"]);
 }
 
-#[test]
 fn a_saturated_exr_is_not_averaged() {
-    if have("povray", INSTALL) {
-        let bright = GOOD.replace("rgb 1 }", "rgb 1e6 }");
-        fails_with(&bright, &[], 1, &["half-float maximum 65504"]);
-    }
+    let bright = GOOD.replace("rgb 1 }", "rgb 1e6 }");
+    fails_with(&bright, &[], 1, &["half-float maximum 65504"]);
 }
 
-#[test]
 fn too_many_stored_photons_for_the_gather_cap_fail_the_iteration() {
-    if have("povray", INSTALL) {
-        let scene = std::fs::read_to_string(fixture("caustic.pov")).unwrap();
-        let d = ["-D", "PPM_GatherMax=10"];
-        fails_with(&scene, &d, 1, &["gather cap PPM_GatherMax is 10"]);
-    }
+    let scene = std::fs::read_to_string(fixture("caustic.pov")).unwrap();
+    let d = ["-D", "PPM_GatherMax=10"];
+    fails_with(&scene, &d, 1, &["gather cap PPM_GatherMax is 10"]);
 }
 
-#[test]
 fn a_kernel_povray_lacks_is_refused() {
-    if have("povray", INSTALL) {
-        let k = ["--kernel", "gaussian"];
-        fails_with(GOOD, &k, 2, &["box kernel", "--kernel gaussian"]);
-    }
+    let k = ["--kernel", "gaussian"];
+    fails_with(GOOD, &k, 2, &["box kernel", "--kernel gaussian"]);
 }
 
 /// The pid of a `povray` process whose parent is `parent`, if one runs.
@@ -603,11 +554,7 @@ fn povray_child(parent: u32) -> Option<i32> {
     })
 }
 
-#[test]
 fn a_povray_crash_fails_the_iteration_with_the_signal() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     // A real POV-Ray, killed with SIGKILL while it renders (as a crash
     // would end it): the iteration fails and nothing is averaged.
     let d = tempfile::tempdir().unwrap();
@@ -649,7 +596,6 @@ fn a_povray_crash_fails_the_iteration_with_the_signal() {
     assert!(!d.path().join("out.exr").exists());
 }
 
-#[test]
 fn missing_povray_is_reported_with_the_install_command() {
     // No `have`: this test needs no POV-Ray, it hides it.
     let d = tempfile::tempdir().unwrap();
@@ -685,14 +631,35 @@ fn missing_povray_is_reported_with_the_install_command() {
     assert!(text.contains("builtin  available"), "{text}");
 }
 
-#[test]
 fn doctor_finds_povray() {
-    if !have("povray", INSTALL) {
-        return;
-    }
     let d = tempfile::tempdir().unwrap();
     let o = run(d.path(), &["doctor"], None);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("povray   available: POV-Ray 3.7"), "{text}");
-    assert!(text.contains("mitsuba  not yet in this build"), "{text}");
+    assert!(text.contains("mitsuba  "), "{text}");
+}
+
+fn main() -> std::process::ExitCode {
+    let povray = common::Need::program("povray", INSTALL);
+    let mut all = trials!(&povray;
+        seeds_change_the_caustic_and_the_same_seed_repeats_it,
+        fixed_radius_average_has_one_nth_of_the_variance,
+        a_light_inside_its_target_is_decorrelated_too,
+        the_specks_leave_the_mean_caustic_brightness_unbiased,
+        with_the_shrinking_radius_the_error_falls_with_n,
+        the_sub_pixel_camera_shift_converges_to_the_box_filtered_image,
+        a_good_scene_renders_through_the_cli_with_its_times,
+        a_parse_error_shows_povrays_file_and_line,
+        a_missing_include_is_named,
+        a_scene_without_ppm_inc_is_refused_up_front,
+        a_timeout_kills_povray_and_fails_the_iteration,
+        a_saturated_exr_is_not_averaged,
+        too_many_stored_photons_for_the_gather_cap_fail_the_iteration,
+        a_kernel_povray_lacks_is_refused,
+        a_povray_crash_fails_the_iteration_with_the_signal,
+        doctor_finds_povray,
+    );
+    // This one needs no POV-Ray: it hides it.
+    all.extend(trials!(&common::Need::nothing(); missing_povray_is_reported_with_the_install_command));
+    common::run(all)
 }

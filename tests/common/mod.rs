@@ -115,20 +115,74 @@ impl Backend for TestBackend {
     }
 }
 
-/// Whether an external program the test needs is installed. If not, prints a
-/// visible notice and returns false (the test then skips), unless
-/// `PPM_DRIVE_NO_SKIP=1` is set (as `.ci/run` does), which makes a missing
-/// program a failure.
-pub fn have(program: &str, install: &str) -> bool {
-    if ppm_drive::backend::command::find_program(program).is_some() {
-        return true;
+/// What a group of tests needs from the machine: an external program, or
+/// Mitsuba's environment. Files with such tests run with `harness = false`
+/// (libtest-mimic) so that a missing program shows in the test summary as
+/// `ignored (SKIPPED: ...)` with the install command, and under
+/// `PPM_DRIVE_NO_SKIP=1` (as `.ci/run` sets) fails instead.
+pub struct Need {
+    missing: Option<String>,
+}
+
+impl Need {
+    /// Nothing beyond the build.
+    pub fn nothing() -> Need {
+        Need { missing: None }
     }
-    let msg = format!(
-        "'{program}' is not installed (install with: {install}, or run scripts/install-deps.sh)"
-    );
-    if std::env::var("PPM_DRIVE_NO_SKIP").is_ok_and(|v| v == "1") {
-        panic!("PPM_DRIVE_NO_SKIP=1 but {msg}");
+
+    /// `program` on PATH, installed with `install`.
+    pub fn program(program: &str, install: &str) -> Need {
+        Need {
+            missing: ppm_drive::backend::command::find_program(program).is_none().then(|| {
+                format!(
+                    "'{program}' is not installed (install with: {install}, or run scripts/install-deps.sh)"
+                )
+            }),
+        }
     }
-    eprintln!("SKIPPED: {msg}");
-    false
+
+    /// The Mitsuba environment that `ppm-drive setup mitsuba` makes.
+    pub fn mitsuba() -> Need {
+        let venv = ppm_drive::backend::mitsuba::venv::default_venv();
+        Need {
+            missing: ppm_drive::backend::mitsuba::venv::installed_versions(&venv).err(),
+        }
+    }
+}
+
+fn no_skip() -> bool {
+    std::env::var("PPM_DRIVE_NO_SKIP").is_ok_and(|v| v == "1")
+}
+
+/// One test, run if `need` is met; otherwise skipped visibly (or failed
+/// under `PPM_DRIVE_NO_SKIP=1`).
+pub fn trial(name: &str, need: &Need, test: fn()) -> libtest_mimic::Trial {
+    use libtest_mimic::{Completion, Trial};
+    match &need.missing {
+        None => Trial::test(name, move || {
+            test();
+            Ok(())
+        }),
+        Some(why) if no_skip() => {
+            let msg = format!("PPM_DRIVE_NO_SKIP=1 but {why}");
+            Trial::test(name, move || Err(msg.into()))
+        }
+        Some(why) => {
+            let msg = format!("SKIPPED: {why}");
+            Trial::ignorable_test(name, move || Ok(Completion::ignored_with(msg)))
+        }
+    }
+}
+
+/// `trials!(need; test_a, test_b)`: the [`trial`]s of the named test functions.
+#[macro_export]
+macro_rules! trials {
+    ($need:expr; $($test:ident),* $(,)?) => {
+        vec![$(common::trial(stringify!($test), $need, $test)),*]
+    };
+}
+
+/// Runs a `harness = false` test file's trials with libtest's flags.
+pub fn run(trials: Vec<libtest_mimic::Trial>) -> std::process::ExitCode {
+    libtest_mimic::run(&libtest_mimic::Arguments::from_args(), trials).exit_code()
 }
