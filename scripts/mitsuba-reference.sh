@@ -5,7 +5,7 @@
 # See the top of mitsuba_reference.py for the commands and options.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-py="$repo/.venv-mitsuba/bin/python"
+py="${PPM_DRIVE_MITSUBA_VENV:-${XDG_DATA_HOME:-$HOME/.local/share}/ppm-drive/mitsuba-venv}/bin/python"
 if [ ! -x "$py" ]; then
     echo "mitsuba-reference: $repo/.venv-mitsuba is missing; run scripts/install-deps.sh" >&2
     exit 2

@@ -398,7 +398,10 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
             Ok(())
         }
         Command::Setup(args) => {
-            let venv = args.venv.clone().unwrap_or_else(mitsuba::venv::default_venv);
+            let venv = args
+                .venv
+                .clone()
+                .unwrap_or_else(mitsuba::venv::default_venv);
             mitsuba::venv::setup(&venv, &mut std::io::stderr()).map_err(DriveError::Runtime)
         }
     }

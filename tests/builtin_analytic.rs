@@ -3,6 +3,9 @@
 //! within 4 standard errors of that average (the standard error measured from
 //! the spread of the K iteration means), plus a stated bias allowance.
 
+mod common;
+
+use common::{check, image_mean, stat};
 use ppm_drive::builtin::math::{Transform, Vec3, vec3};
 use ppm_drive::builtin::render::{IterationParams, render};
 use ppm_drive::builtin::scene::*;
@@ -60,38 +63,6 @@ fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kernel) 
             render(&world, &p).unwrap().0
         })
         .collect()
-}
-
-/// Mean and standard error (over iterations) of `f(image)`.
-fn stat(images: &[Image], f: impl Fn(&Image) -> f64) -> (f64, f64) {
-    let v: Vec<f64> = images.iter().map(f).collect();
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
-}
-
-fn image_mean(img: &Image, channel: usize) -> f64 {
-    img.data
-        .iter()
-        .skip(channel)
-        .step_by(3)
-        .map(|&v| v as f64)
-        .sum::<f64>()
-        / (img.width * img.height) as f64
-}
-
-fn check(name: &str, (mean, se): (f64, f64), want: f64, bias: f64) {
-    let tol = 4.0 * se + bias * want.abs();
-    eprintln!("{name}: {mean:.5} ± {se:.5} (want {want:.5}, tolerance {tol:.5})");
-    assert!(
-        (mean - want).abs() <= tol,
-        "{name}: {mean} vs {want} (tolerance {tol})"
-    );
-    assert!(
-        se < 0.05 * want.abs(),
-        "{name}: too noisy to be a test (se {se})"
-    );
 }
 
 #[test]

@@ -4,43 +4,17 @@
 //! number of iterations with the shrinking radius of Eq. 15. Checks the
 //! relative RMSE and the mean brightness.
 
+mod common;
+
+use common::{compare, reference};
 use ppm_drive::accum::Accumulator;
 use ppm_drive::backend::builtin::BuiltinBackend;
 use ppm_drive::builtin::render::{IterationParams, render};
-use ppm_drive::image::{Image, read_exr};
+use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
-
-struct Comparison {
-    /// RMSE over pixels and channels of the values clamped to [0, 1] (the
-    /// display range, so that the light's own pixels, ~18 in the reference,
-    /// do not dominate), relative to the mean clamped reference.
-    rel_rmse: f64,
-    /// Ratio of the mean (unclamped) values.
-    brightness_ratio: f64,
-}
-
-fn compare(got: &Image, reference: &Image) -> Comparison {
-    assert_eq!((got.width, got.height), (reference.width, reference.height));
-    let n = got.data.len() as f64;
-    let clamp = |v: f32| (v as f64).clamp(0.0, 1.0);
-    let mean_ref = reference.data.iter().map(|&v| v as f64).sum::<f64>() / n;
-    let mean_got = got.data.iter().map(|&v| v as f64).sum::<f64>() / n;
-    let mean_ref_clamped = reference.data.iter().map(|&v| clamp(v)).sum::<f64>() / n;
-    let mse = got
-        .data
-        .iter()
-        .zip(&reference.data)
-        .map(|(&a, &b)| (clamp(a) - clamp(b)).powi(2))
-        .sum::<f64>()
-        / n;
-    Comparison {
-        rel_rmse: mse.sqrt() / mean_ref_clamped,
-        brightness_ratio: mean_got / mean_ref,
-    }
-}
 
 /// ppm-drive's average of `n` iterations of `scene` at 128x128.
 fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
@@ -62,15 +36,6 @@ fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
         acc.add(&render(backend.world(), &p).unwrap().0);
     }
     acc.mean()
-}
-
-fn reference(scene: &str) -> Image {
-    read_exr(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("tests/data/references")
-            .join(format!("{scene}.exr")),
-    )
-    .unwrap()
 }
 
 /// Checks a scene: the error against Mitsuba must be explained by the

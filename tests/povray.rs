@@ -660,6 +660,8 @@ fn main() -> std::process::ExitCode {
         doctor_finds_povray,
     );
     // This one needs no POV-Ray: it hides it.
-    all.extend(trials!(&common::Need::nothing(); missing_povray_is_reported_with_the_install_command));
+    all.extend(
+        trials!(&common::Need::nothing(); missing_povray_is_reported_with_the_install_command),
+    );
     common::run(all)
 }

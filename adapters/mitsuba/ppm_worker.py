@@ -17,8 +17,14 @@ Requests and replies:
           "diffuse_area": A, "footprint": F, "bounding_radius": B,
           "warnings": [...]}
     {"cmd": "render", "iteration": I, "radius": R, "seed": S, "photons": M,
-     "kernel": K, "output": PATH}
-      -> {"ok": true, "seconds": T, "stats": {...}}   (the EXR is at PATH)
+     "kernel": K, "output": PATH, "threads": N, "capacity": C}
+      -> {"ok": true, "seconds": T, "width": W, "height": H, "stats": {...}}
+         (PATH holds W*H*3 little-endian float32 RGB values, rows from the top)
+
+"threads" (optional) sets Dr.Jit's thread count; "capacity" (optional) is
+the photon-hit buffer to start with, which otherwise follows the last
+iteration's count (the image does not depend on it: a full buffer is grown
+and the photon pass redone).
     {"cmd": "quit"}
 
 Every failure is {"ok": false, "error": MESSAGE, "kind": KIND}, where KIND is
@@ -209,12 +215,16 @@ class Worker:
 
     def render(self, req):
         mi, dr = self.mi, self.dr
+        threads = int(req.get("threads") or 0)
+        if threads > 0 and not mi.variant().startswith("scalar") and threads != dr.thread_count():
+            dr.set_thread_count(threads)
         props = {"type": self.integrator_type, "radius": float(req["radius"]),
                  "seed": int(req["seed"]), "photons": int(req["photons"]),
                  "iteration": int(req["iteration"])}
         if not self.user_plugin:
+            capacity = req.get("capacity") or (int(self.last_hits * 1.25) + 1024 if self.last_hits else 0)
             props.update(kernel=req["kernel"], max_depth=self.max_depth, rr_depth=self.rr_depth,
-                         capacity=int(self.last_hits * 1.25) + 1024 if self.last_hits else 0)
+                         capacity=int(capacity))
         t0 = time.perf_counter()
         integrator = mi.load_dict(props)
         if self.user_plugin:
@@ -232,9 +242,11 @@ class Worker:
             image = image[:, :, :3]
         stats = dict(getattr(integrator, "stats", {}) or {})
         self.last_hits = int(stats.get("photon_hits", 0))
-        bitmap = mi.Bitmap(image, pixel_format=mi.Bitmap.PixelFormat.RGB)
-        bitmap.write(req["output"])
-        return {"seconds": seconds, "stats": stats}
+        # Raw little-endian float32 RGB, rows from the top (mi.Bitmap.write
+        # deadlocks after dr.set_thread_count(1), and raw is all the driver needs).
+        import numpy as np
+        np.ascontiguousarray(np.asarray(image, dtype="<f4")).tofile(req["output"])
+        return {"seconds": seconds, "width": self.size[0], "height": self.size[1], "stats": stats}
 
 
 def main():

@@ -115,6 +115,82 @@ impl Backend for TestBackend {
     }
 }
 
+// ---- Checks of averages against analytic answers -------------------------
+
+/// Mean and standard error (over iterations) of `f(image)`.
+pub fn stat(images: &[Image], f: impl Fn(&Image) -> f64) -> (f64, f64) {
+    let v: Vec<f64> = images.iter().map(f).collect();
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+pub fn image_mean(img: &Image, channel: usize) -> f64 {
+    img.data
+        .iter()
+        .skip(channel)
+        .step_by(3)
+        .map(|&v| v as f64)
+        .sum::<f64>()
+        / (img.width * img.height) as f64
+}
+
+pub fn check(name: &str, (mean, se): (f64, f64), want: f64, bias: f64) {
+    let tol = 4.0 * se + bias * want.abs();
+    eprintln!("{name}: {mean:.5} ± {se:.5} (want {want:.5}, tolerance {tol:.5})");
+    assert!(
+        (mean - want).abs() <= tol,
+        "{name}: {mean} vs {want} (tolerance {tol})"
+    );
+    assert!(
+        se < 0.05 * want.abs(),
+        "{name}: too noisy to be a test (se {se})"
+    );
+}
+
+/// How an image compares with a reference.
+pub struct Comparison {
+    /// RMSE over pixels and channels of the values clamped to [0, 1] (the
+    /// display range, so that the light's own pixels, ~18 in the reference,
+    /// do not dominate), relative to the mean clamped reference.
+    pub rel_rmse: f64,
+    /// Ratio of the mean (unclamped) values.
+    pub brightness_ratio: f64,
+}
+
+pub fn compare(got: &Image, reference: &Image) -> Comparison {
+    assert_eq!((got.width, got.height), (reference.width, reference.height));
+    let n = got.data.len() as f64;
+    let clamp = |v: f32| (v as f64).clamp(0.0, 1.0);
+    let mean_ref = reference.data.iter().map(|&v| v as f64).sum::<f64>() / n;
+    let mean_got = got.data.iter().map(|&v| v as f64).sum::<f64>() / n;
+    let mean_ref_clamped = reference.data.iter().map(|&v| clamp(v)).sum::<f64>() / n;
+    let mse = got
+        .data
+        .iter()
+        .zip(&reference.data)
+        .map(|(&a, &b)| (clamp(a) - clamp(b)).powi(2))
+        .sum::<f64>()
+        / n;
+    Comparison {
+        rel_rmse: mse.sqrt() / mean_ref_clamped,
+        brightness_ratio: mean_got / mean_ref,
+    }
+}
+
+/// A stored Mitsuba 3 `path` reference (tests/data/references).
+pub fn reference(scene: &str) -> Image {
+    ppm_drive::image::read_exr(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/references")
+            .join(format!("{scene}.exr")),
+    )
+    .unwrap()
+}
+
+// ---- What tests need from the machine ------------------------------------
+
 /// What a group of tests needs from the machine: an external program, or
 /// Mitsuba's environment. Files with such tests run with `harness = false`
 /// (libtest-mimic) so that a missing program shows in the test summary as

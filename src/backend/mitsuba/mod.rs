@@ -27,7 +27,7 @@ pub mod venv;
 pub mod worker;
 
 use super::{Backend, BackendError, Control, IterationSpec, default_reference_radius};
-use crate::image::{Image, read_exr};
+use crate::image::Image;
 use crate::kernel::Kernel;
 use crate::run::state::content_hash;
 use serde::Deserialize;
@@ -110,10 +110,7 @@ impl MitsubaBackend {
         let mut options = options.clone();
         if let Some((file, ty)) = &options.plugin {
             if !file.is_file() {
-                return Err(format!(
-                    "--mitsuba-plugin {}: no such file",
-                    file.display()
-                ));
+                return Err(format!("--mitsuba-plugin {}: no such file", file.display()));
             }
             if ty.is_empty() || !ty.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
                 return Err(format!(
@@ -224,9 +221,7 @@ impl MitsubaBackend {
         let mut launch = self.launch(&variant, &llvm);
         let first = match self.start(&launch) {
             Err(e @ (WorkerError::Died(_) | WorkerError::Refused { .. }))
-                if explicit.is_none()
-                    && variant.starts_with("llvm")
-                    && is_variant_failure(&e) =>
+                if explicit.is_none() && variant.starts_with("llvm") && is_variant_failure(&e) =>
             {
                 warnings.push(fallback_warning(&format!(
                     "{variant} could not start ({e})"
@@ -238,12 +233,14 @@ impl MitsubaBackend {
         };
         let (w, reply) = first.map_err(|e| match e {
             WorkerError::Refused { message, .. } => unavailable(message),
-            WorkerError::Died(m) => unavailable(format!(
-                "the Mitsuba worker could not load the scene: {m}"
-            )),
+            WorkerError::Died(m) => {
+                unavailable(format!("the Mitsuba worker could not load the scene: {m}"))
+            }
         })?;
         let info: SceneInfo = serde_json::from_value(reply).map_err(|e| {
-            unavailable(format!("the Mitsuba worker's load reply is not understood: {e}"))
+            unavailable(format!(
+                "the Mitsuba worker's load reply is not understood: {e}"
+            ))
         })?;
         self.idle.lock().unwrap().push(w);
         Ok(Ready {
@@ -363,7 +360,7 @@ impl Backend for MitsubaBackend {
                 spec.kernel
             )));
         }
-        let output = spec.work_dir.join(format!("mitsuba-{}.exr", spec.index));
+        let output = spec.work_dir.join(format!("mitsuba-{}.rgb", spec.index));
         let request = json!({
             "cmd": "render",
             "iteration": spec.index,
@@ -393,7 +390,7 @@ impl Backend for MitsubaBackend {
                     if let Some(s) = reply.get("seconds").and_then(Value::as_f64) {
                         ctl.set_renderer_seconds(s);
                     }
-                    let image = read_exr(&output).map_err(|e| {
+                    let image = read_raw_rgb(&output, &reply).map_err(|e| {
                         BackendError::Failed(format!("the Mitsuba worker's image: {e}"))
                     });
                     let _ = std::fs::remove_file(&output);
@@ -417,6 +414,34 @@ impl Backend for MitsubaBackend {
             "{died} (a new worker was started and the iteration retried once)"
         )))
     }
+}
+
+/// Reads the raw image a worker wrote: `width * height * 3` little-endian
+/// `f32`, with the size from its reply, checked against the file's length
+/// before anything is allocated.
+fn read_raw_rgb(path: &Path, reply: &Value) -> Result<Image, String> {
+    let dim = |k: &str| reply.get(k).and_then(Value::as_u64).unwrap_or(0);
+    let (w, h) = (dim("width"), dim("height"));
+    let len = std::fs::metadata(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?
+        .len();
+    let want = w.checked_mul(h).and_then(|p| p.checked_mul(12));
+    if w == 0 || h == 0 || want != Some(len) {
+        return Err(format!(
+            "{} holds {len} bytes, not the {w}x{h} RGB float image the worker announced",
+            path.display()
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let data = bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    Ok(Image {
+        width: w as usize,
+        height: h as usize,
+        data,
+    })
 }
 
 /// `doctor`'s line: the environment, the versions and the variant a run

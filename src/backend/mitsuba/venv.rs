@@ -37,7 +37,11 @@ pub fn pinned_versions() -> (String, String) {
 
 /// The environment used when no option names one.
 pub fn default_venv() -> PathBuf {
-    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty()).map(PathBuf::from);
+    let var = |k: &str| {
+        std::env::var_os(k)
+            .filter(|v| !v.is_empty())
+            .map(PathBuf::from)
+    };
     if let Some(p) = var("PPM_DRIVE_MITSUBA_VENV") {
         return p;
     }
@@ -90,10 +94,9 @@ impl Llvm {
              or point DRJIT_LIBLLVM_PATH at libLLVM.so of LLVM 19 or newer"
         );
         match self {
-            Llvm::EnvMissing(p) => format!(
-                "DRJIT_LIBLLVM_PATH={} does not exist; {fix}",
-                p.display()
-            ),
+            Llvm::EnvMissing(p) => {
+                format!("DRJIT_LIBLLVM_PATH={} does not exist; {fix}", p.display())
+            }
             _ => format!("no LLVM 19+ library found; {fix}"),
         }
     }
@@ -192,7 +195,10 @@ pub fn setup(venv: &Path, log: &mut dyn Write) -> Result<(), String> {
                 std::fs::create_dir_all(parent)
                     .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
             }
-            say(log, format!("creating the virtual environment {}", venv.display()));
+            say(
+                log,
+                format!("creating the virtual environment {}", venv.display()),
+            );
             let out = Command::new(&python3)
                 .args(["-m", "venv"])
                 .arg(venv)
@@ -217,7 +223,14 @@ pub fn setup(venv: &Path, log: &mut dyn Write) -> Result<(), String> {
             format!("installing mitsuba {mitsuba} and drjit {drjit} from PyPI"),
         );
         let status = Command::new(&py)
-            .args(["-m", "pip", "install", "--disable-pip-version-check", "-q", "-r"])
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--disable-pip-version-check",
+                "-q",
+                "-r",
+            ])
             .arg(&req)
             .stdin(Stdio::null())
             .status()
@@ -245,7 +258,10 @@ pub fn setup(venv: &Path, log: &mut dyn Write) -> Result<(), String> {
     match find_llvm() {
         Llvm::FromEnv(p) => say(
             log,
-            format!("llvm_ad_rgb will use {} (from DRJIT_LIBLLVM_PATH)", p.display()),
+            format!(
+                "llvm_ad_rgb will use {} (from DRJIT_LIBLLVM_PATH)",
+                p.display()
+            ),
         ),
         Llvm::Found(p) => say(
             log,

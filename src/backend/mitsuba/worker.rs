@@ -4,8 +4,8 @@
 //! quoted when it fails. The worker leads its own process group, so a cancel
 //! ([`Control::cancel`]) kills it and whatever it started.
 
-use crate::backend::{Control, kill_group};
 use crate::backend::command::{describe_exit, log_tail};
+use crate::backend::{Control, kill_group};
 use serde_json::Value;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
@@ -68,10 +68,7 @@ impl Worker {
             .stderr(log_file)
             .process_group(0);
         let mut child = cmd.spawn().map_err(|e| {
-            WorkerError::Died(format!(
-                "cannot start {}: {e}",
-                launch.python.display()
-            ))
+            WorkerError::Died(format!("cannot start {}: {e}", launch.python.display()))
         })?;
         let stdin = child.stdin.take().expect("piped stdin");
         let stdout = BufReader::new(child.stdout.take().expect("piped stdout"));
