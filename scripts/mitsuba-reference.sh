@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
 # Runs scripts/mitsuba_reference.py (Mitsuba 3 `path` reference renders) in the
-# venv that scripts/install-deps.sh creates at <repo>/.venv-mitsuba, with
-# Dr.Jit pointed at Debian's libLLVM 19 so that the llvm_ad_rgb variant works.
+# Mitsuba environment that `ppm-drive setup mitsuba` (or scripts/install-deps.sh)
+# creates: $PPM_DRIVE_MITSUBA_VENV, else $XDG_DATA_HOME/ppm-drive/mitsuba-venv,
+# else ~/.local/share/ppm-drive/mitsuba-venv. Dr.Jit is pointed at Debian's
+# libLLVM 19 so that the llvm_ad_rgb variant works.
 # See the top of mitsuba_reference.py for the commands and options.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-py="${PPM_DRIVE_MITSUBA_VENV:-${XDG_DATA_HOME:-$HOME/.local/share}/ppm-drive/mitsuba-venv}/bin/python"
+data="${XDG_DATA_HOME:-$HOME/.local/share}"
+venv="${PPM_DRIVE_MITSUBA_VENV:-$data/ppm-drive/mitsuba-venv}"
+py="$venv/bin/python"
 if [ ! -x "$py" ]; then
-    echo "mitsuba-reference: $repo/.venv-mitsuba is missing; run scripts/install-deps.sh" >&2
+    echo "mitsuba-reference: no Mitsuba environment at $venv; run \`ppm-drive setup mitsuba\` or scripts/install-deps.sh" >&2
     exit 2
 fi
 if [ -z "${DRJIT_LIBLLVM_PATH:-}" ]; then

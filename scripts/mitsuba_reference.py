@@ -2,8 +2,8 @@
 """Render a Mitsuba 3 scene with Mitsuba's own `path` integrator: the ground
 truth that ppm-drive's built-in photon mapper is compared against.
 
-Usage (normally through scripts/mitsuba-reference.sh, which picks the venv made
-by scripts/install-deps.sh and sets DRJIT_LIBLLVM_PATH):
+Usage (normally through scripts/mitsuba-reference.sh, which picks the Mitsuba
+environment made by `ppm-drive setup mitsuba` and sets DRJIT_LIBLLVM_PATH):
 
     mitsuba-reference.sh render SCENE.xml -o OUT.exr [--spp N] [--pass-spp P]
                          [--seed S] [--variant V] [-D name=value ...]
@@ -43,6 +43,8 @@ has the timings and measured noise):
         -o tests/data/references/cornell-caustic.exr -D res=128 --spp 65536 --seed 1
     scripts/mitsuba-reference.sh render examples/light-fixture/scene.xml \
         -o tests/data/references/light-fixture.exr -D res=128 --spp 65536 --seed 1
+    scripts/mitsuba-reference.sh render examples/mitsuba-materials/scene.xml \
+        -o tests/data/references/mitsuba-materials.exr --spp 65536 --seed 1
 
 and the second-seed renders for the noise estimate (kept out of the repo):
 

@@ -342,7 +342,10 @@ fn a_scene_the_builtin_backend_refuses_matches_its_path_reference() {
     let refused = BuiltinBackend::load(&path, &[], None)
         .err()
         .expect("the built-in backend refuses it");
-    assert!(refused.contains("<path>"), "refused for another reason: {refused}");
+    assert!(
+        refused.contains("<path>"),
+        "refused for another reason: {refused}"
+    );
     agrees_with_the_reference("mitsuba-materials", 0.05, 0.02);
 }
 

@@ -117,9 +117,18 @@ class BufferFull(Exception):
         self.needed = needed
 
 
-# Hit record fields: float ones, then integer ones.
-FLOAT_FIELDS = ("px", "py", "pz", "wx", "wy", "wz", "nx", "ny", "nz", "fr", "fg", "fb")
-INT_FIELDS = ("path", "depth")
+# A photon hit is one 64-byte record of four Vector4f, so that the reorder
+# into cell order and the gather read one cache line per hit:
+#   (px, py, pz, depth), (wx, wy, wz, 0), (nx, ny, nz, 0), (Phi_r, Phi_g, Phi_b, 0)
+# with w the direction towards where the photon came from and n the
+# geometric normal on that side. Path index and depth are also kept apart as
+# integers, for the sort key.
+RECORD = 4
+
+
+def hit_record(p, depth, w, n, phi):
+    return [mi.Vector4f(p.x, p.y, p.z, mi.Float(depth)), mi.Vector4f(w.x, w.y, w.z, 0),
+            mi.Vector4f(n.x, n.y, n.z, 0), mi.Vector4f(phi.x, phi.y, phi.z, 0)]
 
 
 class JitOps:
@@ -141,6 +150,10 @@ class JitOps:
     def gather(self, kind, buf, index, active):
         return dr.gather(kind, buf, index, active)
 
+    def record(self, buf, index, active):
+        """The four Vector4f of hit `index` (one cache line)."""
+        return [dr.gather(mi.Vector4f, buf, index * RECORD + k, active) for k in range(RECORD)]
+
     def const(self, kind, value):
         """A per-iteration constant as an opaque variable, so that a new
         radius or seed does not make Dr.Jit compile the kernels again."""
@@ -158,19 +171,20 @@ class JitStore:
     def __init__(self, capacity):
         self.capacity = capacity
         self.counter = dr.zeros(mi.UInt32, 1)
-        self.f = {k: dr.zeros(mi.Float, capacity) for k in FLOAT_FIELDS}
-        self.i = {k: dr.zeros(mi.UInt32, capacity) for k in INT_FIELDS}
+        self.buf = dr.zeros(mi.Float, capacity * RECORD * 4)
+        self.path = dr.zeros(mi.UInt32, capacity)
+        self.depth = dr.zeros(mi.UInt32, capacity)
 
-    def put(self, active, values):
+    def put(self, active, record, path, depth):
         slot = dr.scatter_inc(self.counter, mi.UInt32(0), active)
         ok = active & (slot < dr.opaque(mi.UInt32, self.capacity))
-        for k in FLOAT_FIELDS:
-            dr.scatter(self.f[k], values[k], slot, ok)
-        for k in INT_FIELDS:
-            dr.scatter(self.i[k], values[k], slot, ok)
+        for k, v in enumerate(record):
+            dr.scatter(self.buf, v, slot * RECORD + k, ok)
+        dr.scatter(self.path, path, slot, ok)
+        dr.scatter(self.depth, depth, slot, ok)
 
     def finish(self):
-        dr.eval(self.counter, *self.f.values(), *self.i.values())
+        dr.eval(self.counter, self.buf, self.path, self.depth)
         n = int(self.counter[0])
         if n > self.capacity:
             raise BufferFull(n)
@@ -193,6 +207,9 @@ class ScalarOps:
     def gather(self, kind, buf, index, active):
         return kind(buf[index]) if active else kind(0)
 
+    def record(self, buf, index, active):
+        return buf[index] if active else [mi.Vector4f(0)] * RECORD
+
     def const(self, kind, value):
         return kind(value)
 
@@ -206,18 +223,16 @@ class ScalarOps:
 
 class ScalarStore:
     def __init__(self):
-        self.f = {k: [] for k in FLOAT_FIELDS}
-        self.i = {k: [] for k in INT_FIELDS}
+        self.buf, self.path, self.depth = [], [], []
 
-    def put(self, active, values):
+    def put(self, active, record, path, depth):
         if active:
-            for k in FLOAT_FIELDS:
-                self.f[k].append(float(values[k]))
-            for k in INT_FIELDS:
-                self.i[k].append(int(values[k]))
+            self.buf.append(record)
+            self.path.append(int(path))
+            self.depth.append(int(depth))
 
     def finish(self):
-        return len(self.i["path"])
+        return len(self.buf)
 
 
 def lnot(mask):
@@ -295,13 +310,8 @@ class PPMDirect(mi.SamplingIntegrator):
                 flags = bsdf.flags()
                 wi = -ray.d
                 n = oriented(si.n, wi)
-                store.put(active & mi.has_flag(flags, mi.BSDFFlags.Smooth) & (depth < max_depth), {
-                    "px": si.p.x, "py": si.p.y, "pz": si.p.z,
-                    "wx": wi.x, "wy": wi.y, "wz": wi.z,
-                    "nx": n.x, "ny": n.y, "nz": n.z,
-                    "fr": phi.x, "fg": phi.y, "fb": phi.z,
-                    "path": mi.UInt32(lane), "depth": depth,
-                })
+                store.put(active & mi.has_flag(flags, mi.BSDFFlags.Smooth) & (depth < max_depth),
+                          hit_record(si.p, depth, wi, n, phi), mi.UInt32(lane), depth)
                 s1 = rng.next_float32()
                 s2 = mi.Point2f(rng.next_float32(), rng.next_float32())
                 bs, bw = bsdf.sample(ctx, si, s1, s2, active)
@@ -356,39 +366,41 @@ class PPMDirect(mi.SamplingIntegrator):
                 f"{max(hi[k] - lo[k] for k in range(3)):.3g} (more than 2^30 cells per axis); use a larger --radius")
         origin = mi.Point3f(*(ops.const(mi.Float, lo[k] - support) for k in range(3)))
         inv_cell = ops.const(mi.Float, 1.0 / support)
-        size = 1 << max(1, min(24, (2 * max(n, 1) - 1).bit_length()))
+        # About four hits per occupied cell face: a table of n/4 buckets keeps
+        # collisions (which only cost time: a hit counts only in its own cell) rare.
+        size = 1 << max(10, min(24, (max(n // 4, 1) - 1).bit_length()))
         mask = ops.const(mi.UInt32, size - 1)
         grid = {"origin": origin, "inv_cell": inv_cell, "mask": mask, "support": support, "n": n}
-        if self.ops.scalar:
+        if ops.scalar:
             return self.build_grid_scalar(store, n, grid, size)
-        f, i = store.f, store.i
-        f = {k: dr.gather(mi.Float, v, dr.arange(mi.UInt32, n)) for k, v in f.items()} if n else f
-        i = {k: dr.gather(mi.UInt32, v, dr.arange(mi.UInt32, n)) for k, v in i.items()} if n else i
         if n == 0:
             grid["start"] = dr.zeros(mi.UInt32, size)
             grid["count"] = dr.zeros(mi.UInt32, size)
             return grid
-        p = mi.Point3f(f["px"], f["py"], f["pz"])
+        idx = dr.arange(mi.UInt32, n)
+        p = mi.Point3f(dr.gather(mi.Vector4f, store.buf, idx * RECORD).xyz)
         bucket = cell_hash(cell_of(p, origin, inv_cell), mask)
-        key = (mi.UInt64(bucket) << 40) | (mi.UInt64(i["path"]) << 8) | mi.UInt64(i["depth"])
+        path = dr.gather(mi.UInt32, store.path, idx)
+        depth = dr.gather(mi.UInt32, store.depth, idx)
+        key = (mi.UInt64(bucket) << 40) | (mi.UInt64(path) << 8) | mi.UInt64(depth)
         perm = dr.argsort(key)
-        grid["f"] = {k: dr.gather(mi.Float, v, perm) for k, v in f.items()}
-        grid["i"] = {k: dr.gather(mi.UInt32, v, perm) for k, v in i.items()}
+        buf = dr.zeros(mi.Float, n * RECORD * 4)
+        for k in range(RECORD):
+            dr.scatter(buf, dr.gather(mi.Vector4f, store.buf, perm * RECORD + k), idx * RECORD + k)
         count = dr.zeros(mi.UInt32, size)
         dr.scatter_reduce(dr.ReduceOp.Add, count, mi.UInt32(1), bucket)
+        grid["buf"] = buf
         grid["start"] = dr.prefix_sum(count)
         grid["count"] = count
-        dr.eval(grid["start"], grid["count"], *grid["f"].values(), *grid["i"].values())
+        dr.eval(grid["start"], grid["count"], grid["buf"])
         return grid
 
     def build_grid_scalar(self, store, n, grid, size):
-        f, i = store.f, store.i
         origin, inv_cell, mask = grid["origin"], grid["inv_cell"], grid["mask"]
-        buckets = [cell_hash(cell_of(mi.Point3f(f["px"][j], f["py"][j], f["pz"][j]), origin, inv_cell), mask)
-                   for j in range(n)]
-        order = sorted(range(n), key=lambda j: (buckets[j], i["path"][j], i["depth"][j]))
-        grid["f"] = {k: [v[j] for j in order] for k, v in f.items()}
-        grid["i"] = {k: [v[j] for j in order] for k, v in i.items()}
+        buckets = [cell_hash(cell_of(mi.Point3f(r[0].x, r[0].y, r[0].z), origin, inv_cell), mask)
+                   for r in store.buf]
+        order = sorted(range(n), key=lambda j: (buckets[j], store.path[j], store.depth[j]))
+        grid["buf"] = [store.buf[j] for j in order]
         count = [0] * size
         for b in buckets:
             count[b] += 1
@@ -405,7 +417,7 @@ class PPMDirect(mi.SamplingIntegrator):
         ops = self.ops
         r, support = ops.const(mi.Float, self.radius), grid["support"]
         origin, inv_cell, mask = grid["origin"], grid["inv_cell"], grid["mask"]
-        f, i = grid["f"], grid["i"]
+        buf = grid["buf"]
         ctx = mi.BSDFContext(mi.TransportMode.Radiance)
         q = si.p
         ne = oriented(si.n, si.to_world(si.wi))
@@ -414,6 +426,13 @@ class PPMDirect(mi.SamplingIntegrator):
         kernel = self.kernel
         r2 = ops.const(mi.Float, support * support)
         slab = ops.const(mi.Float, PLANE_TOLERANCE * support)
+
+        # A purely diffuse BSDF has the same value for every photon
+        # direction: sum k_r * Phi, and evaluate the BSDF once, afterwards.
+        flags = bsdf.flags()
+        lambertian = (mi.has_flag(flags, mi.BSDFFlags.DiffuseReflection)
+                      & lnot(mi.has_flag(flags, mi.BSDFFlags.Glossy))
+                      & lnot(mi.has_flag(flags, mi.BSDFFlags.DiffuseTransmission)))
 
         def body(k, j, end, cell, acc, active):
             fetch = active & (j >= end)
@@ -425,12 +444,12 @@ class PPMDirect(mi.SamplingIntegrator):
             s = ops.gather(mi.UInt32, grid["start"], b, fetch)
             cnt = ops.gather(mi.UInt32, grid["count"], b, fetch)
             # This hit.
-            g = lambda key: ops.gather(mi.Float, f[key], j, test)  # noqa: E731
-            p = mi.Point3f(g("px"), g("py"), g("pz"))
-            n = mi.Vector3f(g("nx"), g("ny"), g("nz"))
-            w = mi.Vector3f(g("wx"), g("wy"), g("wz"))
-            phi = mi.Color3f(g("fr"), g("fg"), g("fb"))
-            depth = ops.gather(mi.UInt32, i["depth"], j, test)
+            h_pd, h_w, h_n, h_phi = ops.record(buf, j, test)
+            p = mi.Point3f(h_pd.x, h_pd.y, h_pd.z)
+            depth = mi.UInt32(h_pd.w)
+            w = mi.Vector3f(h_w.x, h_w.y, h_w.z)
+            n = mi.Vector3f(h_n.x, h_n.y, h_n.z)
+            phi = mi.Color3f(h_phi.x, h_phi.y, h_phi.z)
             own = cell_of(p, origin, inv_cell)
             same = (own.x == cell.x) & (own.y == cell.y) & (own.z == cell.z)
             d = p - q
@@ -438,10 +457,13 @@ class PPMDirect(mi.SamplingIntegrator):
             ok = (test & same & (d2 < r2) & (dr.dot(ne, n) > NORMAL_AGREEMENT)
                   & (dr.abs(dr.dot(n, d)) <= slab) & (depth_e + depth <= max_depth))
             wo = si.to_local(w)
-            cos = dr.abs(mi.Frame3f.cos_theta(wo))
-            ok &= cos > 1e-7
-            fv = bsdf.eval(ctx, si, wo, ok)
-            contrib = fv * phi * (kernel_weight(kernel, d2, r) / dr.maximum(cos, 1e-7))
+            cos = mi.Frame3f.cos_theta(wo)
+            ok &= dr.abs(cos) > 1e-7
+            glossy = ok & lnot(lambertian)
+            fv = bsdf.eval(ctx, si, wo, glossy) / dr.maximum(dr.abs(cos), 1e-7)
+            # Lambertian: the photon must arrive above the shading horizon.
+            fv = dr.select(lambertian, dr.select(cos > 0, mi.Color3f(1), mi.Color3f(0)), fv)
+            contrib = fv * phi * kernel_weight(kernel, d2, r)
             acc = dr.select(ok, acc + contrib, acc)
             j = dr.select(fetch, s, dr.select(test, j + 1, j))
             end = dr.select(fetch, s + cnt, end)
@@ -454,7 +476,9 @@ class PPMDirect(mi.SamplingIntegrator):
             return mi.Color3f(0)
         state = (mi.UInt32(0), mi.UInt32(0), mi.UInt32(0), mi.Vector3i(c0), mi.Color3f(0), mi.Bool(active))
         out = dr.while_loop(state, lambda k, j, end, cell, acc, active: active, body, label="ppm_gather")
-        return out[4]
+        # The diffuse value f = eval(wo = n) / cos(n) = albedo / pi.
+        f_n = bsdf.eval(ctx, si, mi.Vector3f(0, 0, 1), active & lambertian)
+        return dr.select(lambertian, out[4] * f_n, out[4])
 
     def trace_eye(self, scene, sensor, grid, size, spp):
         ops = self.ops
@@ -531,14 +555,19 @@ class PPMDirect(mi.SamplingIntegrator):
             sensor = scene.sensors()[sensor]
         spp = spp or sensor.sampler().sample_count()
         size = tuple(size or sensor.film().crop_size())
+        # Dr.Jit launches kernels asynchronously: sync before each clock read.
+        sync = (lambda: None) if self.ops.scalar else dr.sync_thread
         t0 = _time.perf_counter()
         store, n, grown = self.photon_pass(scene)
+        sync()
         t1 = _time.perf_counter()
         grid = self.build_grid(scene, store, n)
         del store
+        sync()
         t2 = _time.perf_counter()
         radiance = self.trace_eye(scene, sensor, grid, size, spp)
         image = self.to_image(radiance, size, spp)
+        sync()
         t3 = _time.perf_counter()
         self.stats = {
             "photons": self.photons, "photon_hits": n, "buffer_grown": grown,

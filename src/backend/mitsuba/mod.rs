@@ -419,7 +419,7 @@ impl Backend for MitsubaBackend {
 /// Reads the raw image a worker wrote: `width * height * 3` little-endian
 /// `f32`, with the size from its reply, checked against the file's length
 /// before anything is allocated.
-fn read_raw_rgb(path: &Path, reply: &Value) -> Result<Image, String> {
+pub fn read_raw_rgb(path: &Path, reply: &Value) -> Result<Image, String> {
     let dim = |k: &str| reply.get(k).and_then(Value::as_u64).unwrap_or(0);
     let (w, h) = (dim("width"), dim("height"));
     let len = std::fs::metadata(path)
