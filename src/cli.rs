@@ -71,6 +71,7 @@ pub enum SetupTarget {
 #[command(after_help = "Examples:
   ppm-drive render scene.xml --radius 0.05 --iterations 100 --preview out.png
   ppm-drive render examples/cornell-caustic/scene.pov --backend povray --radius 0.05 --photons 20000 -n 50
+  ppm-drive setup mitsuba && ppm-drive render examples/mitsuba-materials/scene.xml --backend mitsuba -n 64
   ppm-drive render scene.pov --backend command --radius 0.1 --time 10m \\
       --command 'myrenderer {scene} --radius {radius} --seed {seed} -o {output}'
   ppm-drive render scene.xml --radius 0.05 --iterations 1000 --range 101..200 --partial part-2.ppmacc")]
@@ -117,8 +118,8 @@ pub struct RenderArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub radius3: Option<f64>,
     /// Photons emitted per iteration [default: 1000000 for the built-in
-    /// renderer, 100000 for the others]. With povray: the photons each light
-    /// shoots at each PPM_Target.
+    /// renderer and mitsuba, 100000 for the others]. With povray: the
+    /// photons each light shoots at each PPM_Target.
     #[arg(long, short = 'm')]
     pub photons: Option<u64>,
     /// Master seed; iteration i uses SplitMix64(seed, i).
@@ -129,11 +130,13 @@ pub struct RenderArgs {
     pub kernel: Kernel,
     /// Iterations in flight at once [default: one per core for --backend
     /// command, two per core for povray (single-threaded processes whose
-    /// start-up mostly waits), 1 for the built-in renderer, which is
-    /// parallel inside]. Each process gets cores / jobs threads.
+    /// start-up mostly waits), 1 for the built-in renderer and for mitsuba
+    /// (one worker), which are parallel inside]. Each process gets
+    /// cores / jobs threads.
     #[arg(long, short = 'j')]
     pub jobs: Option<usize>,
-    /// Scene parameter for backends that take them (repeatable).
+    /// Scene parameter for backends that take them (repeatable): a Mitsuba
+    /// scene's <default name=...>, or a POV-Ray #declare.
     #[arg(short = 'D', long = "define", value_name = "NAME=VALUE")]
     pub defines: Vec<String>,
     /// Required image size WxH; other sizes fail the iteration.

@@ -8,7 +8,9 @@
 //!
 //! * [`schedule`] and [`special`]: radii and predicted convergence (Eqs. 12–20).
 //! * [`seed`]: seeds from (master seed, iteration, stream).
-//! * [`backend`]: the one renderer interface and the `command` backend.
+//! * [`backend`]: the one renderer interface and the backends (`command`,
+//!   `builtin`, `povray`, `mitsuba`).
+//! * [`builtin`]: the built-in photon mapper.
 //! * [`accum`]: the constant-memory average and accumulator files.
 //! * [`image`]: EXR/PNG input and output.
 //! * [`run`]: the driver (budget, checkpoints, progress, report).
