@@ -373,6 +373,24 @@ fn workers_of(parent: u32) -> Vec<i32> {
     .collect()
 }
 
+/// Waits until none of `pids` runs any more (a zombie counts as gone).
+fn assert_gone(pids: &[i32]) {
+    let alive = |p: &i32| {
+        std::fs::read_to_string(format!("/proc/{p}/stat")).is_ok_and(|s| {
+            s.rsplit_once(')')
+                .is_some_and(|(_, t)| !t.trim_start().starts_with('Z'))
+        })
+    };
+    let start = Instant::now();
+    while pids.iter().any(alive) {
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "a worker outlived the run: {pids:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 fn a_worker_killed_mid_run_is_restarted_and_the_run_completes() {
     let d = tempfile::tempdir().unwrap();
     let scene = example("cornell-caustic");
@@ -669,13 +687,70 @@ fn a_timeout_kills_the_worker_and_leaves_none_behind() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let pid = child.id();
+    let mut child = child;
+    let mut seen = vec![];
+    while child.try_wait().unwrap().is_none() {
+        seen.extend(workers_of(child.id()));
+        std::thread::sleep(Duration::from_millis(2));
+    }
     let o = child.wait_with_output().unwrap();
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("timed out"), "{e}");
-    assert!(workers_of(pid).is_empty());
+    assert!(!seen.is_empty(), "no worker was seen");
+    assert_gone(&seen);
     assert!(!d.path().join("out.exr").exists());
+}
+
+fn ctrl_c_kills_the_worker_and_keeps_the_finished_iterations() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    let child = Command::new(BIN)
+        .current_dir(d.path())
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--backend",
+            "mitsuba",
+            "-D",
+            "res=64",
+            "--photons",
+            "400000",
+            "-n",
+            "100",
+            "-o",
+            "out.exr",
+            "--checkpoint",
+            "ck",
+            "--checkpoint-every",
+            "1",
+        ])
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !d.path().join("ck/checkpoint.ppmacc").exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no iteration finished"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let pid = child.id();
+    let workers = workers_of(pid);
+    assert_eq!(workers.len(), 1, "{workers:?}");
+    // SAFETY: kill(2) on the ppm-drive this test started.
+    unsafe { libc::kill(pid as i32, libc::SIGINT) };
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{e}");
+    assert!(e.contains("--resume --checkpoint ck"), "{e}");
+    assert_gone(&workers);
+    assert!(
+        d.path().join("out.exr").exists(),
+        "the average so far is written"
+    );
 }
 
 fn the_cli_renders_at_another_size_and_doctor_reports_the_environment() {
@@ -734,6 +809,7 @@ fn main() -> std::process::ExitCode {
         mitsuba_errors_stop_the_run_before_it_starts,
         the_example_plugin_wraps_mitsubas_path_tracer,
         a_timeout_kills_the_worker_and_leaves_none_behind,
+        ctrl_c_kills_the_worker_and_keeps_the_finished_iterations,
         the_cli_renders_at_another_size_and_doctor_reports_the_environment,
     );
     all.extend(trials!(&Need::nothing(); a_missing_environment_is_exit_2_with_the_setup_command));
