@@ -21,7 +21,9 @@ Properties (all passed by the driver for each iteration):
 
 One iteration:
 
-1. Photons. M paths leave the emitters (``Scene.sample_emitter_ray``), are
+1. Photons. M paths leave the emitters, each chosen in proportion to its
+   power (estimated once per iteration from a fixed set of its own rays,
+   ``Emitter.sample_ray``), are
    traced with BSDF sampling in importance mode and Russian roulette, and
    leave a hit (position, incident direction, geometric normal, flux Phi/M,
    path index, depth) at every surface whose BSDF has a smooth (non-delta)
@@ -73,6 +75,9 @@ MAX_BOUNCES = 255
 # Random streams (the driver's (master seed, iteration, stream) rule).
 STREAM_EYE = 1
 STREAM_PHOTON = 2
+STREAM_POWER = 3
+# Rays per emitter for its power estimate.
+EMITTER_SAMPLES = 1 << 12
 MASK64 = (1 << 64) - 1
 
 
@@ -283,20 +288,53 @@ class PPMDirect(mi.SamplingIntegrator):
         self.stats = {}
 
     # ---- 1. photons ---------------------------------------------------------
+    def emitter_powers(self, scene):
+        """Each emitter's power (mean RGB flux), from EMITTER_SAMPLES rays of
+        its own with fixed random numbers: the same for every iteration, so
+        it only shapes the variance, never the mean."""
+        ops, powers = self.ops, []
+        for k, emitter in enumerate(scene.emitters()):
+            if ops.scalar:
+                total = 0.0
+                for lane in range(EMITTER_SAMPLES):
+                    rng = ops.rng(stream_state(k, STREAM_POWER), lane)
+                    u = [rng.next_float32() for _ in range(5)]
+                    _, w = emitter.sample_ray(0.0, u[0], mi.Point2f(u[1], u[2]), mi.Point2f(u[3], u[4]))
+                    total += sum(w) / 3.0
+                powers.append(total / EMITTER_SAMPLES)
+            else:
+                rng = ops.rng(stream_state(k, STREAM_POWER), dr.arange(mi.UInt32, EMITTER_SAMPLES))
+                u = [rng.next_float32() for _ in range(5)]
+                _, w = emitter.sample_ray(0.0, u[0], mi.Point2f(u[1], u[2]), mi.Point2f(u[3], u[4]))
+                powers.append(float(dr.mean(w.x + w.y + w.z)[0]) / 3.0)
+        return powers
+
     def trace_photons(self, scene, store):
         ops, m = self.ops, self.photons
         state = stream_state(self.seed, STREAM_PHOTON)
         ctx = mi.BSDFContext(mi.TransportMode.Importance)
         max_depth = min(self.max_depth, MAX_BOUNCES)
         inv_m = ops.const(mi.Float, 1.0 / m)
+        powers = self.emitter_powers(scene)
+        if not powers or not sum(p for p in powers if math.isfinite(p)) > 0:
+            return store.finish()
+        powers = [p if math.isfinite(p) and p > 0 else 0.0 for p in powers]
+        if ops.scalar:
+            pick = mi.DiscreteDistribution(powers)
+            emitters = scene.emitters()
+        else:
+            pick = mi.DiscreteDistribution(mi.Float(powers))
+            emitters = scene.emitters_dr()
 
         def lane_fn(lane):
             rng = ops.rng(state, lane)
+            index, _, pmf = pick.sample_reuse_pmf(rng.next_float32())
+            emitter = emitters[index] if ops.scalar else dr.gather(mi.EmitterPtr, emitters, index)
             u = rng.next_float32()
             s2 = mi.Point2f(rng.next_float32(), rng.next_float32())
             s3 = mi.Point2f(rng.next_float32(), rng.next_float32())
-            ray, weight, _ = scene.sample_emitter_ray(0.0, u, s2, s3, True)
-            phi = mi.Color3f(weight) * inv_m
+            ray, weight = emitter.sample_ray(0.0, u, s2, s3, True)
+            phi = mi.Color3f(weight) * (inv_m / pmf)
             phi_max0 = dr.max(phi)
             active = mi.Bool(phi_max0 > 0)
 
