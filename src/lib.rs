@@ -10,7 +10,9 @@
 //! * [`seed`]: seeds from (master seed, iteration, stream).
 //! * [`backend`]: the one renderer interface and the backends (`command`,
 //!   `builtin`, `povray`, `mitsuba`).
-//! * [`builtin`]: the built-in photon mapper.
+//! * [`scene`]: the scene description and its Mitsuba 3 XML loader.
+//! * [`render`]: the built-in photon mapper, over [`scene`].
+//! * [`math`]: vectors and transforms, shared by the two.
 //! * [`accum`]: the constant-memory average and accumulator files.
 //! * [`image`]: EXR/PNG input and output.
 //! * [`run`]: the driver (budget, checkpoints, progress, report).
@@ -19,14 +21,16 @@
 
 pub mod accum;
 pub mod backend;
-pub mod builtin;
 pub mod cli;
 pub mod error;
 pub mod fsutil;
 pub mod image;
 pub mod kernel;
+pub mod math;
 pub mod merge;
+pub mod render;
 pub mod run;
+pub mod scene;
 pub mod schedule;
 pub mod seed;
 pub mod special;

@@ -6,12 +6,12 @@
 mod common;
 
 use common::{check, image_mean, stat};
-use ppm_drive::builtin::math::{Transform, Vec3, vec3};
-use ppm_drive::builtin::render::{IterationParams, render};
-use ppm_drive::builtin::scene::*;
-use ppm_drive::builtin::world::World;
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
+use ppm_drive::math::{Transform, Vec3, vec3};
+use ppm_drive::render::world::World;
+use ppm_drive::render::{IterationParams, render};
+use ppm_drive::scene::*;
 use ppm_drive::seed::iteration_seed;
 
 fn camera(to_world: Transform, fov: f64, size: usize) -> Camera {

@@ -3,11 +3,11 @@
 //! renders one iteration in-process, parallel inside (so one job at a time).
 
 use super::{Backend, BackendError, Control, IterationSpec, default_reference_radius};
-use crate::builtin::render::{IterationParams, render};
-use crate::builtin::scene::Scene;
-use crate::builtin::world::World;
-use crate::builtin::xml::load_scene;
 use crate::image::Image;
+use crate::render::world::World;
+use crate::render::{IterationParams, render};
+use crate::scene::Scene;
+use crate::scene::load_scene;
 use std::path::Path;
 
 pub struct BuiltinBackend {

@@ -2,7 +2,7 @@
 //! is seeded from (iteration seed, stream, index), so images depend only on
 //! the seed, never on the thread count or scheduling.
 
-use super::math::{Vec3, vec3};
+use crate::math::{Vec3, vec3};
 use crate::seed::{splitmix64, stream_seed};
 use std::f32::consts::PI;
 

@@ -42,11 +42,11 @@ use std::path::{Path, PathBuf};
 
 use roxmltree::{Document, Node, NodeType};
 
-use super::math::{Transform, Vec3, vec3};
 use super::mesh;
-use super::scene::{
+use super::{
     Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, Mesh, PathLimits, Rgb, Scene, Shape,
 };
+use crate::math::{Transform, Vec3, vec3};
 
 /// Why a scene could not be loaded: where (`file:line:col`, 1-based, of the
 /// element at fault) and what. Displayed as one line.

@@ -5,7 +5,7 @@
 //! scaled to their magnitude so that continuing rays do not hit their own
 //! surface.
 
-use super::math::{Vec3, vec3};
+use crate::math::{Vec3, vec3};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Ray {
@@ -531,7 +531,7 @@ pub fn offset_origin(p: Vec3, n: Vec3, dir: Vec3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::builtin::sampling::{Rng, uniform_sphere};
+    use crate::render::sampling::{Rng, uniform_sphere};
     use proptest::prelude::*;
 
     fn random_scene(seed: u64, n: usize) -> Vec<Prim> {

@@ -2,12 +2,12 @@
 //! materials and shading normals, the camera model, and the emitters with
 //! their power (for choosing which light emits each photon).
 
-use super::geometry::{Bvh, Hit, Prim, Ray};
-use super::math::{Transform, Vec3, vec3};
+use super::bvh::{Bvh, Hit, Prim, Ray};
 use super::sampling::{
     Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
 };
-use super::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
+use crate::math::{Transform, Vec3, vec3};
+use crate::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
 use std::f32::consts::PI;
 
 /// Per-shape data the integrator needs at a hit.

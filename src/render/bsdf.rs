@@ -1,8 +1,8 @@
 //! Delta (specular) scattering and Fresnel terms with Mitsuba 3's
 //! conventions. Directions point away from the surface; `cos_i = wi·n`.
 
-use super::math::{Vec3, vec3};
-use super::scene::Rgb;
+use crate::math::{Vec3, vec3};
+use crate::scene::Rgb;
 
 /// Fresnel reflectance of a smooth dielectric boundary with relative index
 /// `eta` = inside/outside, for the cosine `cos_i` of the incident direction

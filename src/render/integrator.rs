@@ -23,13 +23,13 @@
 //! seed, never on the thread count.
 
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
-use super::geometry::Ray;
-use super::math::Vec3;
+use super::bvh::Ray;
 use super::sampling::{Rng, cosine_hemisphere, stream};
-use super::scene::{BsdfKind, Rgb};
 use super::world::{SurfacePoint, World};
 use crate::image::Image;
 use crate::kernel::Kernel;
+use crate::math::Vec3;
+use crate::scene::{BsdfKind, Rgb};
 use rayon::prelude::*;
 use std::f32::consts::FRAC_1_PI;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -1048,8 +1048,8 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::builtin::math::vec3;
-    use crate::builtin::sampling::uniform_sphere;
+    use crate::math::vec3;
+    use crate::render::sampling::uniform_sphere;
     use proptest::prelude::{ProptestConfig, prop_assert, prop_assert_eq, proptest};
 
     /// Visible points on three planes (two axis-aligned, at the bounds, and

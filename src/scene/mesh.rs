@@ -10,8 +10,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use super::math::{Vec3, vec3};
-use super::scene::Mesh;
+use super::Mesh;
+use crate::math::{Vec3, vec3};
 
 /// Why a mesh file could not be read. The message is one line and says
 /// where in the file (OBJ: `line N`; PLY: header line or element index).

@@ -1,10 +1,15 @@
 //! The scene the built-in renderer draws, in world space, as the Mitsuba 3
-//! XML loader (`xml`) produces it. Every quantity has Mitsuba 3's meaning and
+//! XML loader ([`mitsuba`]) produces it. Every quantity has Mitsuba 3's meaning and
 //! units: radiance in W/(m² sr) per RGB channel, point/spot intensity in
 //! W/sr, directional irradiance in W/m², angles in degrees in the file and
 //! radians here, distances in scene units.
 
-use super::math::{Transform, Vec3};
+pub mod mesh;
+pub mod mitsuba;
+
+pub use mitsuba::{SceneError, load_scene, load_scene_str};
+
+use crate::math::{Transform, Vec3};
 
 /// An RGB triple (linear sRGB primaries, as Mitsuba's `rgb` variants).
 pub type Rgb = Vec3;
