@@ -5,10 +5,11 @@
 
 use ppm_drive::backend::builtin::BuiltinBackend;
 use ppm_drive::kernel::Kernel;
+use ppm_drive::os::process_cpu_seconds;
 use ppm_drive::render::bvh::Ray;
 use ppm_drive::render::sampling::{Rng, uniform_sphere};
 use ppm_drive::render::world::World;
-use ppm_drive::render::{IterationParams, process_cpu_seconds, render};
+use ppm_drive::render::{IterationParams, render};
 use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;

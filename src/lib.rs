@@ -13,6 +13,7 @@
 //! * [`scene`]: the scene description and its Mitsuba 3 XML loader.
 //! * [`render`]: the built-in photon mapper, over [`scene`].
 //! * [`math`]: vectors and transforms, shared by the two.
+//! * [`os`]: process groups and CPU time (the libc calls).
 //! * [`accum`]: the constant-memory average and accumulator files.
 //! * [`image`]: EXR/PNG input and output.
 //! * [`run`]: the driver (budget, checkpoints, progress, report).
@@ -28,6 +29,7 @@ pub mod image;
 pub mod kernel;
 pub mod math;
 pub mod merge;
+pub mod os;
 pub mod render;
 pub mod run;
 pub mod scene;

@@ -13,6 +13,7 @@ pub mod povray;
 
 use crate::image::Image;
 use crate::kernel::Kernel;
+pub(crate) use crate::os::kill_group;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -139,15 +140,6 @@ impl Control {
     /// What [`Control::set_renderer_seconds`] recorded, if anything.
     pub fn renderer_seconds(&self) -> Option<f64> {
         *self.renderer_seconds.lock().unwrap()
-    }
-}
-
-/// Kills the process group that `pid` leads.
-pub(crate) fn kill_group(pid: u32) {
-    // SAFETY: kill(2) with a negative pid signals the process group the
-    // backend created for its child; it has no memory-safety preconditions.
-    unsafe {
-        libc::kill(-(pid as libc::pid_t), libc::SIGKILL);
     }
 }
 

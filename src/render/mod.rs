@@ -7,12 +7,19 @@
 //! * [`bvh`]: rays and the 4-wide bounding volume hierarchy.
 //! * [`bsdf`]: Fresnel terms, reflection and refraction.
 //! * [`sampling`]: random numbers and warps.
-//! * [`integrator`]: one iteration: eye pass, visible-point grid, photon pass.
+//! * [`integrator`]: one iteration: eye pass, then the photon pass.
+//! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
+//! * [`splat`]: the kernel weight and the splatting of photon hits.
+//!
+//! `unsafe` code lives only in `bvh` and `grid`, each block with its SAFETY
+//! comment.
 
 pub mod bsdf;
 pub mod bvh;
+mod grid;
 pub mod integrator;
 pub mod sampling;
+mod splat;
 pub mod world;
 
-pub use integrator::{Cancelled, IterationParams, Stats, process_cpu_seconds, render};
+pub use integrator::{Cancelled, IterationParams, Stats, render};

@@ -1,0 +1,572 @@
+//! The visible points of an iteration in a hashed uniform grid, and the
+//! photon queries against it (paper Eq. 1's range search, reversed: each
+//! photon hit finds the visible points within the kernel support).
+//!
+//! Cells are at least [`CELL_SIZE`] kernel supports wide, a whole number per
+//! axis across the points' bounds; entries are stored in cell order as
+//! per-axis columns, and a query tests [`LANES`] entries at once with SSE
+//! (or a portable loop elsewhere; both agree bit for bit). The grid also
+//! knows which cells are near an occupied one, so that a photon hit far from
+//! every visible point is dropped as it is traced.
+//!
+//! The only `unsafe` code is the SSE block of [`Grid::near`], whose
+//! bounds are asserted for every column before it runs.
+
+use crate::math::Vec3;
+use crate::scene::Rgb;
+
+/// A visible point: where an eye sample first meets a non-delta surface.
+#[derive(Clone, Copy)]
+pub(super) struct VisiblePoint {
+    pub(super) p: Vec3,
+    /// Geometric normal on the viewer's side.
+    pub(super) n: Vec3,
+    /// Eye-path throughput times the BRDF value (albedo/π) and 1/spp.
+    pub(super) weight: Rgb,
+    pub(super) pixel: u32,
+    /// Path segments from the camera to `p`.
+    pub(super) depth: u32,
+}
+
+/// Entries tested at once (two SSE registers); the
+/// per-entry arrays carry this many padding entries past the end so that a
+/// run's last group can be loaded whole. Runs average about 7 entries, so
+/// 8 lanes test most runs in one step.
+const LANES: usize = 8;
+
+/// Smallest grid cell, in kernel supports. Per photon, cells of 1.5
+/// supports cost 12 % fewer instructions in the splat than cells of 2 (more
+/// lookups, fewer entries tested), and cells of 1 cost 15 % more. Above 1.2
+/// a plane lying mid-cell is one layer of cells for a photon on it (the
+/// query reaches 0.6 supports off the plane).
+const CELL_SIZE: f32 = 1.5;
+
+/// Visible points in a uniform grid with cells of at least `CELL_SIZE`
+/// kernel supports (a whole number per axis across the points' bounds),
+/// sorted by cell; an open-addressing table maps each occupied cell (by its
+/// full coordinates, so distinct cells never share an entry) to its run of
+/// entries.
+#[derive(Clone)]
+pub(super) struct Grid {
+    origin: Vec3,
+    /// Reciprocal cell size per axis.
+    inv_cell: Vec3,
+    /// Occupied cells: key, first entry, end of entries. `u64::MAX` = empty.
+    table: Vec<(u64, u32, u32)>,
+    mask: usize,
+    /// Entry positions, in cell order, plus `LANES` infinitely far pads.
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    /// Entry normals (on the viewer's side), plus zero pads.
+    nx: Vec<f32>,
+    ny: Vec<f32>,
+    nz: Vec<f32>,
+    /// Path segments from the camera to each entry (saturated at 255, which
+    /// exceeds `MAX_BOUNCES` anyway).
+    depth: Vec<u8>,
+    /// The visible point of each entry.
+    pub(super) entry_vp: Vec<u32>,
+    /// The cells within one cell of an occupied one, unless the grid has
+    /// more than `NEAR_CELLS_MAX` cells (then no hit is dropped early).
+    near: Option<CellSet>,
+    lo: Vec3,
+    hi: Vec3,
+}
+
+/// Largest grid (in cells) for which [`Grid::near`] is kept: 16 MiB of bits.
+const NEAR_CELLS_MAX: usize = 1 << 27;
+
+/// A set of cells of a `dims` grid, one bit each.
+#[derive(Clone)]
+struct CellSet {
+    dims: [usize; 3],
+    bits: Vec<u64>,
+}
+
+impl CellSet {
+    fn new(dims: [usize; 3]) -> CellSet {
+        CellSet {
+            dims,
+            bits: vec![0; dims.iter().product::<usize>().div_ceil(64)],
+        }
+    }
+
+    fn index(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+    }
+
+    /// Adds cell `c` and its 26 neighbours (those inside the grid).
+    fn insert_around(&mut self, c: [usize; 3]) {
+        let span = |k: usize| c[k].saturating_sub(1)..=(c[k] + 1).min(self.dims[k] - 1);
+        for x in span(0) {
+            for y in span(1) {
+                for z in span(2) {
+                    let i = self.index([x, y, z]);
+                    self.bits[i / 64] |= 1 << (i % 64);
+                }
+            }
+        }
+    }
+
+    /// Whether cell `c` is in the set (cells outside the grid are not).
+    #[inline]
+    fn contains(&self, c: [usize; 3]) -> bool {
+        if (0..3).any(|k| c[k] >= self.dims[k]) {
+            return false;
+        }
+        let i = self.index(c);
+        self.bits[i / 64] >> (i % 64) & 1 != 0
+    }
+}
+
+/// The cell size per axis for points within `lo..hi`: at least
+/// [`CELL_SIZE`] supports, enlarged if the scene would need more than 2^20
+/// cells per axis (keys hold 21 bits per axis, with room for the neighbours
+/// outside the bounds). Each axis gets a whole number of cells across the
+/// bounds, offset by half a cell, so that planes at the bounds (floors,
+/// walls) lie mid-cell: a photon on such a plane then looks up one layer of
+/// cells, not two.
+fn fit_cells(lo: Vec3, hi: Vec3, support: f32) -> Vec3 {
+    let min_cell = (CELL_SIZE * support).max((hi - lo).max_elem() / (1 << 20) as f32);
+    let fit = |extent: f32| {
+        let n = (extent / min_cell).floor().max(1.0);
+        (extent / n).max(min_cell)
+    };
+    Vec3 {
+        x: fit(hi.x - lo.x),
+        y: fit(hi.y - lo.y),
+        z: fit(hi.z - lo.z),
+    }
+}
+
+/// The open-addressing table of the occupied cells of `keyed` (entries
+/// sorted by cell key): each slot holds a cell's key and its run of
+/// entries; `u64::MAX` marks an empty slot. Also marks each occupied cell's
+/// neighbourhood in `near`. Returns the table and its index mask.
+fn cell_table(
+    keyed: &[(u64, u32)],
+    mut near: Option<&mut CellSet>,
+) -> (Vec<(u64, u32, u32)>, usize) {
+    let cells = keyed.chunk_by(|a, b| a.0 == b.0).count();
+    let size = (2 * cells).next_power_of_two().max(2);
+    let mask = size - 1;
+    let mut table = vec![(u64::MAX, 0u32, 0u32); size];
+    let mut start = 0usize;
+    for run in keyed.chunk_by(|a, b| a.0 == b.0) {
+        let key = run[0].0;
+        let mut slot = slot_of(key, mask);
+        while table[slot].0 != u64::MAX {
+            slot = (slot + 1) & mask;
+        }
+        table[slot] = (key, start as u32, (start + run.len()) as u32);
+        start += run.len();
+        if let Some(set) = near.as_deref_mut() {
+            let c = |shift: u32| (key >> shift & 0x1F_FFFF) as usize;
+            set.insert_around([c(42), c(21), c(0)]);
+        }
+    }
+    (table, mask)
+}
+
+/// Packs cell coordinates (each below 2^21 after offsetting) into a key.
+#[inline]
+fn cell_key(x: i32, y: i32, z: i32) -> u64 {
+    ((x as u64 & 0x1F_FFFF) << 42) | ((y as u64 & 0x1F_FFFF) << 21) | (z as u64 & 0x1F_FFFF)
+}
+
+#[inline]
+fn slot_of(key: u64, mask: usize) -> usize {
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & mask
+}
+
+/// Cosine between a visible point's normal and a photon's surface normal
+/// above which the photon counts: it must hit the same side of a surface of
+/// nearly the same orientation (no light through thin walls or around
+/// corners).
+const NORMAL_AGREEMENT: f32 = 0.8;
+
+/// A visible point counts only within this fraction of the support from the
+/// plane tangent to the photon's surface (a curved surface of curvature
+/// radius ρ stays inside while the support is below 1.2 ρ; parallel surfaces
+/// closer than the support, such as the two faces of a thin panel, do not
+/// share photons).
+const PLANE_TOLERANCE: f32 = 0.6;
+
+impl Grid {
+    pub(super) fn build(vps: &[VisiblePoint], support: f32) -> Grid {
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for v in vps {
+            lo = lo.min(v.p);
+            hi = hi.max(v.p);
+        }
+        let cell = fit_cells(lo, hi, support);
+        let inv_cell = Vec3 {
+            x: 1.0 / cell.x,
+            y: 1.0 / cell.y,
+            z: 1.0 / cell.z,
+        };
+        let origin = lo - cell * 1.5;
+        let key_of = |p: Vec3| {
+            let c = (p - origin).mul_elem(inv_cell);
+            cell_key(c.x as i32, c.y as i32, c.z as i32)
+        };
+        let mut keyed: Vec<(u64, u32)> = vps
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (key_of(v.p), i as u32))
+            .collect();
+        keyed.sort_unstable();
+        // One array per component, in entry order, then `LANES` pads.
+        let column = |c: &dyn Fn(&VisiblePoint) -> f32, pad: f32| -> Vec<f32> {
+            keyed
+                .iter()
+                .map(|&(_, i)| c(&vps[i as usize]))
+                .chain(std::iter::repeat_n(pad, LANES))
+                .collect()
+        };
+        let far = f32::INFINITY;
+        let (xs, ys, zs) = (
+            column(&|v| v.p.x, far),
+            column(&|v| v.p.y, far),
+            column(&|v| v.p.z, far),
+        );
+        let (nx, ny, nz) = (
+            column(&|v| v.n.x, 0.0),
+            column(&|v| v.n.y, 0.0),
+            column(&|v| v.n.z, 0.0),
+        );
+        let depth = keyed
+            .iter()
+            .map(|&(_, i)| vps[i as usize].depth.min(255) as u8)
+            .collect();
+        let entry_vp = keyed.iter().map(|&(_, i)| i).collect();
+        // Cells a photon may deposit from: the occupied ones and their
+        // neighbours (a query reaches one support, under a cell, so at most
+        // one cell further). Hits in any other cell are dropped as traced.
+        let top = (hi + Vec3::splat(support) - origin).mul_elem(inv_cell);
+        let dims = [top.x as usize + 2, top.y as usize + 2, top.z as usize + 2];
+        let mut near =
+            (dims.iter().product::<usize>() <= NEAR_CELLS_MAX).then(|| CellSet::new(dims));
+        let (table, mask) = cell_table(&keyed, near.as_mut());
+        Grid {
+            near,
+            origin,
+            inv_cell,
+            table,
+            mask,
+            xs,
+            ys,
+            zs,
+            nx,
+            ny,
+            nz,
+            depth,
+            entry_vp,
+            lo: lo - Vec3::splat(support),
+            hi: hi + Vec3::splat(support),
+        }
+    }
+
+    /// Whether a visible point can be within the support of `p` as far as
+    /// the points' bounds tell.
+    #[inline]
+    fn reaches(&self, p: Vec3) -> bool {
+        p.x >= self.lo.x
+            && p.y >= self.lo.y
+            && p.z >= self.lo.z
+            && p.x <= self.hi.x
+            && p.y <= self.hi.y
+            && p.z <= self.hi.z
+    }
+
+    /// The splatting bucket of a photon at `p`: the first entry of its
+    /// cell, or the entry count if its cell holds none (neighbouring cells
+    /// may). `None` if no visible point can be within the support of it.
+    #[inline]
+    pub(super) fn bucket(&self, p: Vec3) -> Option<u32> {
+        if !self.reaches(p) {
+            return None;
+        }
+        let c = (p - self.origin).mul_elem(self.inv_cell);
+        let (x, y, z) = (c.x as i32, c.y as i32, c.z as i32);
+        let run = self.cell_entries(x, y, z);
+        if !run.is_empty() {
+            return Some(run.start as u32);
+        }
+        match &self.near {
+            Some(set) if !set.contains([x as usize, y as usize, z as usize]) => None,
+            _ => Some(self.entry_vp.len() as u32),
+        }
+    }
+
+    /// The range of entries of one cell.
+    #[inline]
+    fn cell_entries(&self, x: i32, y: i32, z: i32) -> std::ops::Range<usize> {
+        let key = cell_key(x, y, z);
+        let mut slot = slot_of(key, self.mask);
+        loop {
+            let (k, s, e) = self.table[slot];
+            if k == key {
+                return s as usize..e as usize;
+            }
+            if k == u64::MAX {
+                return 0..0;
+            }
+            slot = (slot + 1) & self.mask;
+        }
+    }
+
+    /// Calls `f(entry, depth, d²)` for every visible point within `support`
+    /// of `p` that lies on a surface like the photon's: normal within
+    /// `NORMAL_AGREEMENT` of `n` (same side) and within
+    /// `PLANE_TOLERANCE · support` of the plane through `p` normal to `n`.
+    #[inline]
+    pub(super) fn for_each_near(
+        &self,
+        p: Vec3,
+        n: Vec3,
+        support: f32,
+        mut f: impl FnMut(usize, u8, f32),
+    ) {
+        if !self.reaches(p) {
+            return;
+        }
+        let r2 = support * support;
+        let slab = PLANE_TOLERANCE * support;
+        // A point d with |d| < support and |n·d| <= slab has, along axis i,
+        // |d_i| <= slab |n_i| + support sqrt(1 − n_i²): only those cells are visited.
+        let reach =
+            |ni: f32| (slab * ni.abs() + support * (1.0 - ni * ni).max(0.0).sqrt()).min(support);
+        let ext = Vec3 {
+            x: reach(n.x),
+            y: reach(n.y),
+            z: reach(n.z),
+        };
+        let a = (p - ext - self.origin).mul_elem(self.inv_cell);
+        let b = (p + ext - self.origin).mul_elem(self.inv_cell);
+        let query = Query { p, n, r2, slab };
+        for x in a.x as i32..=b.x as i32 {
+            for y in a.y as i32..=b.y as i32 {
+                for z in a.z as i32..=b.z as i32 {
+                    let run = self.cell_entries(x, y, z);
+                    let mut j = run.start;
+                    while j < run.end {
+                        let (bits, d2) = self.near(j, &query);
+                        // Lanes past the run's end are masked off.
+                        let mut bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
+                        while bits != 0 {
+                            let l = bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            f(j + l, self.depth[j + l], d2[l]);
+                        }
+                        j += LANES;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Tests entries `j .. j + LANES` against a query: bit `l` is set if
+    /// entry `j + l` is within `r2` of `p`, within `slab` of the plane
+    /// through `p` normal to `n` and has a normal within
+    /// `NORMAL_AGREEMENT` of `n`; also returns the squared distances.
+    /// Entries past the end are the infinitely far, normal-less pads.
+    /// All forms compute the same operations in the same order (no fused
+    /// multiply-add), so they agree bit for bit.
+    #[inline]
+    fn near(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+        let end = j + LANES;
+        assert!(
+            [&self.xs, &self.ys, &self.zs, &self.nx, &self.ny, &self.nz]
+                .iter()
+                .all(|c| end <= c.len()),
+            "grid columns shorter than entry {end}"
+        );
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: SSE2 is part of every x86_64 target; entries j..j+8
+            // exist in every column (asserted above).
+            let (lo, d_lo) = unsafe { self.near_sse(j, q) };
+            let (hi, d_hi) = unsafe { self.near_sse(j + 4, q) };
+            let mut d2 = [0.0f32; LANES];
+            d2[..4].copy_from_slice(&d_lo);
+            d2[4..].copy_from_slice(&d_hi);
+            (lo | hi << 4, d2)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.near_scalar(j, q)
+    }
+
+    /// [`Grid::near`] for entries `j .. j + 4` with SSE.
+    ///
+    /// # Safety
+    /// `j + 4` must not exceed the arrays' length.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn near_sse(&self, j: usize, q: &Query) -> (u32, [f32; 4]) {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of every x86_64 target; the caller
+        // guarantees that 4 entries at j exist.
+        unsafe {
+            let load = |v: &[f32]| _mm_loadu_ps(v.as_ptr().add(j));
+            let dx = _mm_sub_ps(load(&self.xs), _mm_set1_ps(q.p.x));
+            let dy = _mm_sub_ps(load(&self.ys), _mm_set1_ps(q.p.y));
+            let dz = _mm_sub_ps(load(&self.zs), _mm_set1_ps(q.p.z));
+            let (nx, ny, nz) = (_mm_set1_ps(q.n.x), _mm_set1_ps(q.n.y), _mm_set1_ps(q.n.z));
+            let d2 = _mm_add_ps(
+                _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)),
+                _mm_mul_ps(dz, dz),
+            );
+            let h = _mm_add_ps(
+                _mm_add_ps(_mm_mul_ps(dx, nx), _mm_mul_ps(dy, ny)),
+                _mm_mul_ps(dz, nz),
+            );
+            let h = _mm_andnot_ps(_mm_set1_ps(-0.0), h);
+            let agree = _mm_add_ps(
+                _mm_add_ps(
+                    _mm_mul_ps(load(&self.nx), nx),
+                    _mm_mul_ps(load(&self.ny), ny),
+                ),
+                _mm_mul_ps(load(&self.nz), nz),
+            );
+            let ok = _mm_and_ps(
+                _mm_and_ps(
+                    _mm_cmplt_ps(d2, _mm_set1_ps(q.r2)),
+                    _mm_cmple_ps(h, _mm_set1_ps(q.slab)),
+                ),
+                _mm_cmpgt_ps(agree, _mm_set1_ps(NORMAL_AGREEMENT)),
+            );
+            let mut out = [0.0f32; 4];
+            _mm_storeu_ps(out.as_mut_ptr(), d2);
+            (_mm_movemask_ps(ok) as u32, out)
+        }
+    }
+
+    /// The portable form of [`Grid::near`] (and its reference in tests).
+    #[cfg(any(test, not(target_arch = "x86_64")))]
+    fn near_scalar(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+        let mut bits = 0;
+        let mut out = [0.0f32; LANES];
+        for (l, d2) in out.iter_mut().enumerate() {
+            let e = j + l;
+            let d = Vec3 {
+                x: self.xs[e] - q.p.x,
+                y: self.ys[e] - q.p.y,
+                z: self.zs[e] - q.p.z,
+            };
+            let m = Vec3 {
+                x: self.nx[e],
+                y: self.ny[e],
+                z: self.nz[e],
+            };
+            *d2 = d.length_squared();
+            if *d2 < q.r2 && q.n.dot(d).abs() <= q.slab && m.dot(q.n) > NORMAL_AGREEMENT {
+                bits |= 1 << l;
+            }
+        }
+        (bits, out)
+    }
+}
+
+/// A photon's query of the grid.
+struct Query {
+    p: Vec3,
+    /// The photon's surface normal (unit).
+    n: Vec3,
+    r2: f32,
+    slab: f32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::vec3;
+    use crate::render::sampling::{Rng, uniform_sphere};
+    use proptest::prelude::{ProptestConfig, prop_assert, prop_assert_eq, proptest};
+
+    /// Visible points on three planes (two axis-aligned, at the bounds, and
+    /// one tilted) and scattered on a sphere, as a scene's would lie.
+    fn visible_points(seed: u64, n: usize) -> Vec<VisiblePoint> {
+        let mut r = Rng::new(seed, 0, 0);
+        (0..n)
+            .map(|i| {
+                let (u, v) = r.f32x2();
+                let (p, normal) = match i % 4 {
+                    0 => (
+                        vec3(u * 2.0 - 1.0, -1.0, v * 2.0 - 1.0),
+                        vec3(0.0, 1.0, 0.0),
+                    ),
+                    1 => (
+                        vec3(-1.0, u * 2.0 - 1.0, v * 2.0 - 1.0),
+                        vec3(1.0, 0.0, 0.0),
+                    ),
+                    2 => {
+                        let t = vec3(0.6, 0.8, 0.0);
+                        (vec3(u, v, u * 0.5) - t * vec3(u, v, 0.0).dot(t), t)
+                    }
+                    _ => {
+                        let d = uniform_sphere((u, v));
+                        (d * 0.5, d)
+                    }
+                };
+                VisiblePoint {
+                    p,
+                    n: normal,
+                    weight: Vec3::ONE,
+                    pixel: i as u32,
+                    depth: 1 + i as u32 % 3,
+                }
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        /// The grid finds exactly the visible points a brute-force scan
+        /// with the same criteria finds, with the same squared distances.
+        #[test]
+        fn grid_queries_agree_with_brute_force(seed in 0u64..10_000, n in 1usize..3000, support in 0.005f32..0.4) {
+            let vps = visible_points(seed, n);
+            let grid = Grid::build(&vps, support);
+            let mut r = Rng::new(seed, 1, 0);
+            for q in 0..300 {
+                // Photons near the visible points (on their surfaces) and anywhere.
+                let (p, normal) = if q % 3 == 0 {
+                    (vec3(r.f32() * 3.0 - 1.5, r.f32() * 3.0 - 1.5, r.f32() * 3.0 - 1.5), uniform_sphere(r.f32x2()))
+                } else {
+                    let v = &vps[(r.f32() * n as f32) as usize % n];
+                    (v.p + uniform_sphere(r.f32x2()) * (support * r.f32()), v.n)
+                };
+                let mut got = Vec::new();
+                grid.for_each_near(p, normal, support, |slot, depth, d2| {
+                    got.push((grid.entry_vp[slot], depth, d2.to_bits()));
+                });
+                let query = Query { p, n: normal, r2: support * support, slab: PLANE_TOLERANCE * support };
+                for j in (0..n).step_by(LANES) {
+                    let slow = grid.near_scalar(j, &query);
+                    let fast = grid.near(j, &query);
+                    prop_assert_eq!(fast.0, slow.0);
+                    prop_assert_eq!(fast.1.map(f32::to_bits), slow.1.map(f32::to_bits));
+                }
+                got.sort_unstable();
+                let slab = PLANE_TOLERANCE * support;
+                let mut want: Vec<_> = (0..n)
+                    .filter_map(|i| {
+                        let v = &vps[i];
+                        let d = v.p - p;
+                        (d.length_squared() < support * support
+                            && v.n.dot(normal) > NORMAL_AGREEMENT
+                            && normal.dot(d).abs() <= slab)
+                            .then_some((i as u32, v.depth as u8, d.length_squared().to_bits()))
+                    })
+                    .collect();
+                want.sort_unstable();
+                // A photon dropped as traced (no bucket) has nothing near it.
+                if grid.bucket(p).is_none() {
+                    prop_assert!(want.is_empty(), "dropped a photon with {} points near", want.len());
+                }
+                prop_assert_eq!(got, want);
+            }
+        }
+    }
+}

@@ -1,0 +1,138 @@
+//! Splatting photon hits into the visible points near them (paper Eq. 1:
+//! `(1/M) Σ_j k_r(x_j − x) γ_j`, with the photon flux already divided by M):
+//! the kernel weight at one radius, and a worker's buffer of hits that is
+//! sorted by grid cell (a linear counting sort) and splatted in 64-bit
+//! fixed point, so that the sums do not depend on the order or the thread
+//! count.
+
+use super::grid::Grid;
+use crate::kernel::Kernel;
+use crate::math::Vec3;
+use crate::scene::Rgb;
+
+/// `Kernel::eval2` specialised to one radius, in `f32`, pre-multiplied by a
+/// scale (the fixed-point unit).
+pub(super) struct KernelWeight {
+    kernel: Kernel,
+    inv_r2: f32,
+    scale: f32,
+}
+
+impl KernelWeight {
+    pub(super) fn new(kernel: Kernel, r: f64, scale: f64) -> KernelWeight {
+        KernelWeight {
+            kernel,
+            inv_r2: (1.0 / (r * r)) as f32,
+            scale: (kernel.peak2(r) * scale) as f32,
+        }
+    }
+
+    /// Weight at squared distance `d2`, which the caller keeps inside the support.
+    #[inline]
+    fn at(&self, d2: f32) -> f32 {
+        let u2 = d2 * self.inv_r2;
+        self.scale
+            * match self.kernel {
+                Kernel::Box => 1.0,
+                Kernel::Epanechnikov => 1.0 - u2,
+                Kernel::Biweight => (1.0 - u2) * (1.0 - u2),
+                Kernel::Gaussian => (-0.5 * u2).exp(),
+            }
+    }
+}
+
+/// Where a photon met a non-delta surface near the visible points.
+#[derive(Clone, Copy, Default)]
+pub(super) struct PhotonHit {
+    pub(super) p: Vec3,
+    /// Geometric normal on the side the photon came from.
+    pub(super) n: Vec3,
+    pub(super) phi: Rgb,
+    /// Photon path segments from the light to `p`.
+    pub(super) depth: u32,
+    /// [`Grid::bucket`] of `p`, to splat in cell order.
+    pub(super) bucket: u32,
+}
+
+/// One worker's photon hits and splat sums.
+pub(super) struct Splatter {
+    /// Hits not yet splatted.
+    pub(super) hits: Vec<PhotonHit>,
+    /// Scratch for the counting sort: per-bucket offsets and sorted hits.
+    offsets: Vec<u32>,
+    sorted: Vec<PhotonHit>,
+    /// Fixed-point sums per grid entry.
+    pub(super) acc: Vec<[u64; 3]>,
+    pub(super) deposits: u64,
+}
+
+impl Splatter {
+    pub(super) fn new(entries: usize, capacity: usize) -> Splatter {
+        Splatter {
+            hits: Vec::with_capacity(capacity),
+            offsets: Vec::new(),
+            sorted: Vec::new(),
+            acc: vec![[0u64; 3]; entries],
+            deposits: 0,
+        }
+    }
+
+    /// Splats the pending hits in cell order (so that the grid table, the
+    /// entries and the accumulators are visited with locality; a counting
+    /// sort by bucket, in linear time); integer sums make the order
+    /// irrelevant to the result.
+    pub(super) fn flush(
+        &mut self,
+        grid: &Grid,
+        weight: &KernelWeight,
+        support: f32,
+        max_depth: u32,
+    ) {
+        let buckets = grid.entry_vp.len() + 1;
+        self.offsets.clear();
+        self.offsets.resize(buckets + 1, 0);
+        for h in &self.hits {
+            self.offsets[h.bucket as usize + 1] += 1;
+        }
+        for b in 1..=buckets {
+            self.offsets[b] += self.offsets[b - 1];
+        }
+        if self.sorted.len() < self.hits.len() {
+            self.sorted.resize(self.hits.len(), PhotonHit::default());
+        }
+        for h in &self.hits {
+            let at = &mut self.offsets[h.bucket as usize];
+            self.sorted[*at as usize] = *h;
+            *at += 1;
+        }
+        let fixed = |k: f32, phi: Rgb| {
+            [
+                (k * phi.x + 0.5) as i64 as u64,
+                (k * phi.y + 0.5) as i64 as u64,
+                (k * phi.z + 0.5) as i64 as u64,
+            ]
+        };
+        let box_kernel = matches!(weight.kernel, Kernel::Box);
+        let (acc, deposits) = (&mut self.acc, &mut self.deposits);
+        for h in &self.sorted[..self.hits.len()] {
+            // The box kernel's weight is the same everywhere in its support:
+            // one fixed-point conversion per photon, not per deposit.
+            let flat = fixed(weight.at(0.0), h.phi);
+            grid.for_each_near(h.p, h.n, support, |slot, depth, d2| {
+                if depth as u32 + h.depth <= max_depth {
+                    let add = if box_kernel {
+                        flat
+                    } else {
+                        fixed(weight.at(d2), h.phi)
+                    };
+                    let a = &mut acc[slot];
+                    a[0] += add[0];
+                    a[1] += add[1];
+                    a[2] += add[2];
+                    *deposits += 1;
+                }
+            });
+        }
+        self.hits.clear();
+    }
+}
