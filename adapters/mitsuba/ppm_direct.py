@@ -245,6 +245,17 @@ def lnot(mask):
     return dr.select(mask, mi.Bool(False), mi.Bool(True))
 
 
+def russian_roulette(rng, throughput, start, roulette):
+    """Russian roulette where `roulette` holds: the path survives with
+    probability min(max(throughput) / start, 0.95) and is reweighted by its
+    inverse. Returns the throughput and whether the path goes on. Draws one
+    random number whether or not the lane plays."""
+    q = dr.minimum(dr.max(throughput) / start, 0.95)
+    survive = rng.next_float32() < q
+    throughput = dr.select(roulette, throughput / dr.maximum(q, 1e-12), throughput)
+    return throughput, lnot(roulette) | survive
+
+
 def oriented(n, w):
     """The normal n flipped to the side of direction w."""
     return dr.select(dr.dot(n, w) >= 0, n, -n)
@@ -353,14 +364,8 @@ class PPMDirect(mi.SamplingIntegrator):
                 s1 = rng.next_float32()
                 s2 = mi.Point2f(rng.next_float32(), rng.next_float32())
                 bs, bw = bsdf.sample(ctx, si, s1, s2, active)
-                phi = phi * bw
-                # Russian roulette on the throughput (relative to the start).
-                q = dr.minimum(dr.max(phi) / phi_max0, 0.95)
-                rr = active & (depth >= self.rr_depth)
-                survive = rng.next_float32() < q
-                phi = dr.select(rr, phi / dr.maximum(q, 1e-12), phi)
-                active &= lnot(rr) | survive
-                active &= (depth + 1 < max_depth) & (dr.max(phi) > 0)
+                phi, survive = russian_roulette(rng, phi * bw, phi_max0, active & (depth >= self.rr_depth))
+                active &= survive & (depth + 1 < max_depth) & (dr.max(phi) > 0)
                 ray = si.spawn_ray(si.to_world(bs.wo))
                 return ray, phi, depth, active, rng
 
@@ -561,12 +566,8 @@ class PPMDirect(mi.SamplingIntegrator):
                 s2 = mi.Point2f(rng.next_float32(), rng.next_float32())
                 onward = active & (mi.has_flag(flags, mi.BSDFFlags.Delta) | mi.has_flag(flags, mi.BSDFFlags.Null))
                 bs, bw = bsdf.sample(ctx_delta, si, s1, s2, onward)
-                beta = beta * bw
-                q = dr.minimum(dr.max(beta) / beta0, 0.95)
-                rr = onward & (depth >= self.rr_depth)
-                survive = rng.next_float32() < q
-                beta = dr.select(rr, beta / dr.maximum(q, 1e-12), beta)
-                active = onward & (lnot(rr) | survive) & (depth < max_depth) & (dr.max(beta) > 0)
+                beta, survive = russian_roulette(rng, beta * bw, beta0, onward & (depth >= self.rr_depth))
+                active = onward & survive & (depth < max_depth) & (dr.max(beta) > 0)
                 ray = si.spawn_ray(si.to_world(bs.wo))
                 return ray, beta, result, depth, active, rng
 
