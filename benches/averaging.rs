@@ -44,11 +44,11 @@ fn main() {
     let rounds = 3;
 
     // Warm the page cache.
-    paths.iter().for_each(|p| drop(read_exr(p).unwrap()));
+    paths.iter().for_each(|p| drop(read_exr(p, None).unwrap()));
     let t = Instant::now();
     for _ in 0..rounds {
         for p in &paths {
-            std::hint::black_box(read_exr(p).unwrap());
+            std::hint::black_box(read_exr(p, None).unwrap());
         }
     }
     let decode = (rounds * FILES) as f64 * mp / t.elapsed().as_secs_f64();
@@ -57,7 +57,7 @@ fn main() {
     let t = Instant::now();
     for _ in 0..rounds {
         for p in &paths {
-            let img = read_exr(p).unwrap();
+            let img = read_exr(p, None).unwrap();
             check_image(&img, Some((W, H))).unwrap();
             acc.add(&img);
         }

@@ -226,6 +226,7 @@ fn speed(name: &str, photons: u64, res: u64, n: u64) {
 fn reference(name: &str) -> Image {
     read_exr(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/references/{name}.exr")),
+        None,
     )
     .unwrap()
 }

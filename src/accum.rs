@@ -162,9 +162,14 @@ impl Accumulator {
     }
 
     /// Loads an accumulator file, returning it with its header. Truncated or
-    /// corrupt files are refused.
+    /// corrupt files are refused, and every size the file states is checked
+    /// against the file's length before anything is allocated.
     pub fn load(path: &Path) -> Result<(Accumulator, Vec<u8>), String> {
         let file = File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+        let length = file
+            .metadata()
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?
+            .len();
         let bad = |why: &str| {
             format!(
                 "{} is not a valid ppm-drive accumulator file ({why})",
@@ -180,19 +185,32 @@ impl Accumulator {
         if &magic != MAGIC {
             return Err(bad("wrong magic number"));
         }
-        let hlen = r.u64().map_err(|_| bad("truncated"))? as usize;
-        if hlen > 1 << 30 {
-            return Err(bad("header too large"));
+        let hlen = r.u64().map_err(|_| bad("truncated"))?;
+        // magic, header length, header, width, height, count, checksum.
+        if hlen > 1 << 30 || hlen.saturating_add(8 + 8 + 24 + 8) > length {
+            return Err(bad(&format!(
+                "its header claims {hlen} bytes, more than the file's {length}"
+            )));
         }
-        let mut header = vec![0u8; hlen];
+        let mut header = vec![0u8; hlen as usize];
         r.get(&mut header).map_err(|_| bad("truncated header"))?;
         let (w, h, count) = (r.u64(), r.u64(), r.u64());
         let (w, h, count) = match (w, h, count) {
-            (Ok(w), Ok(h), Ok(c)) if w.checked_mul(h).is_some_and(|p| p < 1 << 32) => {
-                (w as usize, h as usize, c)
-            }
-            _ => return Err(bad("bad dimensions")),
+            (Ok(w), Ok(h), Ok(c)) => (w, h, c),
+            _ => return Err(bad("truncated")),
         };
+        // Two f64 sums per pixel and channel follow, then the checksum.
+        let want = w
+            .checked_mul(h)
+            .filter(|&p| p > 0 && p <= crate::image::MAX_PIXELS as u64)
+            .and_then(|p| p.checked_mul(2 * 3 * 8))
+            .and_then(|d| d.checked_add(8 + 8 + hlen + 24 + 8));
+        if want != Some(length) {
+            return Err(bad(&format!(
+                "it claims a {w}x{h} image, which does not match its length of {length} bytes: truncated or crafted"
+            )));
+        }
+        let (w, h) = (w as usize, h as usize);
         let mut acc = Accumulator::new(w, h);
         acc.count = count;
         let mut buf = vec![0u8; 8 * 4096];
@@ -344,5 +362,27 @@ mod tests {
         assert!(Accumulator::load(&p).unwrap_err().contains("checksum"));
         std::fs::write(&p, &bytes[..mid]).unwrap();
         assert!(Accumulator::load(&p).unwrap_err().contains("truncated"));
+    }
+
+    /// A small file whose header claims a huge image or a huge header is
+    /// refused from its length, before anything is allocated.
+    #[test]
+    fn crafted_sizes_are_refused_before_allocating() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.ppmacc");
+        let acc = Accumulator::new(2, 2);
+        acc.save(&p, b"{}").unwrap();
+        let good = std::fs::read(&p).unwrap();
+        // Width sits after the magic (8), the header length (8) and the header (2).
+        let mut huge = good.clone();
+        huge[18..26].copy_from_slice(&(1u64 << 31).to_le_bytes());
+        std::fs::write(&p, &huge).unwrap();
+        let e = Accumulator::load(&p).unwrap_err();
+        assert!(e.contains("claims a 2147483648x2 image"), "{e}");
+        let mut header = good.clone();
+        header[8..16].copy_from_slice(&(1u64 << 29).to_le_bytes());
+        std::fs::write(&p, &header).unwrap();
+        let e = Accumulator::load(&p).unwrap_err();
+        assert!(e.contains("header claims 536870912 bytes"), "{e}");
     }
 }

@@ -56,6 +56,22 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     })
 }
 
+/// The last `max` bytes of a file as text (lossy UTF-8), or "" if it cannot
+/// be read: a log may be far larger than what a message should hold in memory.
+pub fn read_tail(path: &Path, max: u64) -> String {
+    use std::io::{Read, Seek, SeekFrom};
+    let Ok(mut f) = File::open(path) else {
+        return String::new();
+    };
+    let len = f.metadata().map_or(0, |m| m.len());
+    if f.seek(SeekFrom::Start(len.saturating_sub(max))).is_err() {
+        return String::new();
+    }
+    let mut bytes = Vec::new();
+    let _ = f.take(max).read_to_end(&mut bytes);
+    String::from_utf8_lossy(&bytes).into_owned()
+}
+
 /// Checks, before any rendering starts, that `path` can be written: its
 /// directory exists and accepts a new file, and `path` is not a directory.
 /// Leaves nothing behind.

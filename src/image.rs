@@ -47,9 +47,46 @@ impl Image {
     }
 }
 
+/// The most pixels an image may have (the `--size` limit): 2^28, 3 GiB of
+/// RGB `f32`.
+pub const MAX_PIXELS: usize = 1 << 28;
+
+/// Checks the sizes an OpenEXR file's headers claim, before any pixel is
+/// allocated: each layer must fit `expected` (width and height) when it is
+/// known, and [`MAX_PIXELS`] always.
+fn check_exr_header(path: &Path, expected: Option<(usize, usize)>) -> Result<(), String> {
+    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| match e {
+        xr::Error::Io(e) if e.kind() == io::ErrorKind::NotFound => {
+            format!("{} was not written", path.display())
+        }
+        e => format!(
+            "{} is not a readable RGB OpenEXR image: {e}",
+            path.display()
+        ),
+    })?;
+    for h in &meta.headers {
+        let (w, hh) = (h.layer_size.width(), h.layer_size.height());
+        let too_big = w.checked_mul(hh).is_none_or(|p| p > MAX_PIXELS);
+        let wrong = expected.is_some_and(|(ew, eh)| w > ew || hh > eh);
+        if too_big || wrong {
+            let want = expected.map_or(format!("at most {MAX_PIXELS} pixels"), |(ew, eh)| {
+                format!("{ew}x{eh}")
+            });
+            return Err(format!(
+                "{}: its header claims a {w}x{hh} image, expected {want}; not read",
+                path.display()
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Reads the first RGB(A) layer of an OpenEXR file; f16, f32 and u32
-/// channels are converted to `f32`, alpha is ignored.
-pub fn read_exr(path: &Path) -> Result<Image, String> {
+/// channels are converted to `f32`, alpha is ignored. The header is checked
+/// first ([`check_exr_header`]), so a file that claims a huge image is
+/// refused without allocating it.
+pub fn read_exr(path: &Path, expected: Option<(usize, usize)>) -> Result<Image, String> {
+    check_exr_header(path, expected)?;
     let result = xr::read()
         .no_deep_data()
         .largest_resolution_level()
@@ -149,7 +186,7 @@ mod tests {
         let p = d.path().join("x.exr");
         let img = Image::from_fn(7, 5, |x, y| [x as f32 * 0.1, -(y as f32), 1e30]);
         write_exr(&p, &img).unwrap();
-        assert_eq!(read_exr(&p).unwrap(), img);
+        assert_eq!(read_exr(&p, None).unwrap(), img);
     }
 
     #[test]
@@ -171,8 +208,49 @@ mod tests {
     fn missing_and_garbage_files_are_named() {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("none.exr");
-        assert!(read_exr(&p).unwrap_err().contains("was not written"));
+        assert!(read_exr(&p, None).unwrap_err().contains("was not written"));
         std::fs::write(&p, b"not an exr").unwrap();
-        assert!(read_exr(&p).unwrap_err().contains("not a readable"));
+        assert!(read_exr(&p, None).unwrap_err().contains("not a readable"));
+    }
+
+    /// Rewrites the data and display windows of an EXR file to claim a
+    /// `w`x`h` image, leaving the (small) pixel data as it was.
+    fn claim_size(path: &Path, w: i32, h: i32) {
+        let mut bytes = std::fs::read(path).unwrap();
+        for name in [&b"dataWindow\0box2i\0"[..], &b"displayWindow\0box2i\0"[..]] {
+            let at = bytes
+                .windows(name.len())
+                .position(|x| x == name)
+                .expect("the attribute is in the header")
+                + name.len()
+                + 4;
+            let window = [0i32, 0, w - 1, h - 1];
+            for (k, v) in window.iter().enumerate() {
+                bytes[at + 4 * k..at + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+            }
+        }
+        std::fs::write(path, bytes).unwrap();
+    }
+
+    #[test]
+    fn a_header_claiming_a_huge_image_is_refused_before_allocating() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("huge.exr");
+        write_exr(&p, &Image::new(4, 4)).unwrap();
+        claim_size(&p, 65535, 65535);
+        let e = read_exr(&p, None).unwrap_err();
+        assert!(e.contains("claims a 65535x65535 image"), "{e}");
+        let e = read_exr(&p, Some((4, 4))).unwrap_err();
+        assert!(e.contains("expected 4x4"), "{e}");
+        // A smaller claim than expected passes the header check (the driver
+        // then refuses the wrong size), a larger one does not.
+        let q = d.path().join("eight.exr");
+        write_exr(&q, &Image::new(8, 8)).unwrap();
+        assert!(read_exr(&q, Some((8, 8))).is_ok());
+        assert!(
+            read_exr(&q, Some((4, 8)))
+                .unwrap_err()
+                .contains("expected 4x8")
+        );
     }
 }

@@ -43,7 +43,7 @@ fn renders_the_main_example_with_the_default_backend() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("default reference radius r1 ="), "{err}");
-    let img = ppm_drive::image::read_exr(&d.path().join("ppm-drive.exr")).unwrap();
+    let img = ppm_drive::image::read_exr(&d.path().join("ppm-drive.exr"), None).unwrap();
     assert_eq!((img.width, img.height), (32, 32));
     let mean = img.data.iter().map(|&v| v as f64).sum::<f64>() / img.data.len() as f64;
     assert!(mean > 0.1 && mean < 2.0, "mean radiance {mean}");
@@ -72,7 +72,7 @@ fn renders_the_main_example_with_the_default_backend() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(
-        ppm_drive::image::read_exr(&d.path().join("s.exr"))
+        ppm_drive::image::read_exr(&d.path().join("s.exr"), None)
             .unwrap()
             .width,
         20

@@ -112,7 +112,7 @@ fn expected_mean(n: u64, master: u64, r1: f64, alpha: f64, half: bool) -> Vec<f6
 }
 
 fn assert_image_close(path: &Path, want: &[f64], tol: f64) {
-    let img = read_exr(path).unwrap();
+    let img = read_exr(path, None).unwrap();
     assert_eq!((img.width, img.height), (16, 12));
     for (k, (&g, &w)) in img.data.iter().zip(want).enumerate() {
         assert!(((g as f64 - w) / w).abs() < tol, "value {k}: {g} vs {w}");
@@ -144,7 +144,7 @@ fn renders_the_average_of_the_black_box_iterations() {
         &expected_mean(6, 5, 0.1, 0.6, false),
         1e-6,
     );
-    let se = read_exr(&d.p("se.exr")).unwrap();
+    let se = read_exr(&d.p("se.exr"), None).unwrap();
     // Uniform noise of width 1: the standard error of 6 samples is about 1/sqrt(12*6) = 0.118.
     let mean_se: f64 = se.data.iter().map(|&v| v as f64).sum::<f64>() / se.data.len() as f64;
     assert!(
@@ -837,7 +837,7 @@ fn a_full_disk_is_reported_and_the_iterations_are_kept() {
         "recovered.exr",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(read_exr(&d.p("recovered.exr")).unwrap().width, 128);
+    assert_eq!(read_exr(&d.p("recovered.exr"), None).unwrap().width, 128);
 }
 
 fn main() -> std::process::ExitCode {

@@ -129,7 +129,7 @@ fn records_seed_and_radius_of_every_iteration() {
     assert_eq!(report["totals"]["averaged"], 7);
     assert_eq!(out.totals.averaged, 7);
     // The EXR holds the f32 rounding of the mean.
-    let img = ppm_drive::image::read_exr(&d.path().join("out.exr")).unwrap();
+    let img = ppm_drive::image::read_exr(&d.path().join("out.exr"), None).unwrap();
     assert_close(
         &img.data.iter().map(|&v| v as f64).collect::<Vec<_>>(),
         &mean_of(&out),

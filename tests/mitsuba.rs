@@ -488,7 +488,7 @@ fn without_llvm_the_scalar_variant_renders_with_a_warning() {
         "the identity names the variant: {report}"
     );
     // The closed form holds in the scalar variant too (radiance 1).
-    let img = read_exr(&d.path().join("out.exr")).unwrap();
+    let img = read_exr(&d.path().join("out.exr"), None).unwrap();
     let m = image_mean(&img, 1);
     assert!((m - 1.0).abs() < 0.1, "scalar_rgb sphere radiance {m}");
 }
@@ -612,7 +612,7 @@ fn the_example_plugin_wraps_mitsubas_path_tracer() {
     let o = run(d.path(), &args, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     // The 64x64 average against the 128x128 reference, 2x2-averaged.
-    let got = read_exr(&d.path().join("out.exr")).unwrap();
+    let got = read_exr(&d.path().join("out.exr"), None).unwrap();
     let r = reference("cornell-caustic");
     let down = Image::from_fn(64, 64, |x, y| {
         let mut p = [0.0f32; 3];
@@ -635,7 +635,7 @@ fn the_example_plugin_wraps_mitsubas_path_tracer() {
         cmp.brightness_ratio
     );
     // Each iteration had its own seed: the iterations differ.
-    let se = read_exr(&d.path().join("se.exr")).unwrap();
+    let se = read_exr(&d.path().join("se.exr"), None).unwrap();
     assert!(image_mean(&se, 1) > 0.0);
     let report = std::fs::read_to_string(d.path().join("run.json")).unwrap();
     assert!(report.contains("plugin example_path"), "{report}");
@@ -782,7 +782,7 @@ fn the_cli_renders_at_another_size_and_doctor_reports_the_environment() {
         e.contains("default reference radius") && e.contains("per iteration: mitsuba"),
         "{e}"
     );
-    let img = read_exr(&d.path().join("out.exr")).unwrap();
+    let img = read_exr(&d.path().join("out.exr"), None).unwrap();
     assert_eq!((img.width, img.height), (40, 40));
     let doc = run(d.path(), &["doctor"], &[]);
     let text = String::from_utf8_lossy(&doc.stdout);

@@ -472,7 +472,7 @@ fn a_good_scene_renders_through_the_cli_with_its_times() {
         "{}",
         stderr(&o)
     );
-    let img = read_exr(&d.join("out.exr")).unwrap();
+    let img = read_exr(&d.join("out.exr"), None).unwrap();
     assert_eq!((img.width, img.height), (32, 32));
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("run.json")).unwrap()).unwrap();

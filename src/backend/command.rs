@@ -190,9 +190,13 @@ pub fn install_hint(program: &str) -> Option<&'static str> {
     }
 }
 
+/// The end of a child's log, at most this many bytes of it: a child may
+/// write gigabytes.
+pub const LOG_TAIL_BYTES: u64 = 1 << 16;
+
 /// The last few lines of a child's log, for an error message.
 pub fn log_tail(log: &Path) -> String {
-    let text = fs::read_to_string(log).unwrap_or_default();
+    let text = crate::fsutil::read_tail(log, LOG_TAIL_BYTES);
     let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
     let tail = lines[lines.len().saturating_sub(4)..].join(" | ");
     if tail.len() > 600 {
@@ -261,7 +265,7 @@ impl Backend for CommandBackend {
                 describe_exit(status)
             )));
         }
-        let image = read_exr(&output).map_err(|e| {
+        let image = read_exr(&output, spec.size).map_err(|e| {
             let tail = log_tail(&log);
             BackendError::Failed(if tail.is_empty() {
                 e
@@ -292,6 +296,7 @@ pub fn run_logged(
         .try_clone()
         .map_err(|e| BackendError::Failed(e.to_string()))?;
     let t0 = Instant::now();
+    crate::os::die_with_parent(&mut cmd);
     let mut child = cmd
         .stdin(Stdio::null())
         .stdout(log_file)
@@ -300,8 +305,12 @@ pub fn run_logged(
         .spawn()
         .map_err(|e| BackendError::Unavailable(format!("cannot start '{program}': {e}")))?;
     ctl.register_child(child.id());
-    let status = child.wait();
+    let exited = crate::os::wait_exited(&child);
     ctl.clear_child();
+    // The leader is a zombie until reaped, so its group id is still ours:
+    // end whatever it left running, then reap it.
+    crate::os::kill_group(child.id());
+    let status = exited.and_then(|()| child.wait());
     ctl.set_renderer_seconds(t0.elapsed().as_secs_f64());
     if ctl.is_cancelled() {
         return Err(BackendError::Cancelled);

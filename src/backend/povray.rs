@@ -431,7 +431,8 @@ impl Backend for PovrayBackend {
         cmd.args(&argv[1..]).env("HOME", "").current_dir(dir);
         let result = (|| {
             let status = run_logged(cmd, "povray", &log, ctl)?;
-            let text = fs::read_to_string(&log).unwrap_or_default();
+            // POV-Ray's error and its statistics come at the end of its log.
+            let text = crate::fsutil::read_tail(&log, 1 << 20);
             if !status.success() {
                 let why = error_lines(&text).unwrap_or_else(|| log_tail(&log));
                 return Err(fail(format!("POV-Ray {}: {why}", describe_exit(status))));
@@ -445,7 +446,7 @@ impl Backend for PovrayBackend {
                     2 * n
                 )));
             }
-            let img = read_exr(&output).map_err(|e| {
+            let img = read_exr(&output, Some(self.size)).map_err(|e| {
                 let why = error_lines(&text).unwrap_or_else(|| log_tail(&log));
                 fail(format!("{e} (POV-Ray said: {why})"))
             })?;

@@ -185,6 +185,7 @@ pub fn reference(scene: &str) -> Image {
         &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("tests/data/references")
             .join(format!("{scene}.exr")),
+        None,
     )
     .unwrap()
 }

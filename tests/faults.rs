@@ -1,0 +1,227 @@
+//! Hostile input and faults, end to end: whatever a backend writes or a
+//! file claims, the driver survives with a clear message, allocates nothing
+//! huge and leaves no process behind. The backend here is the `command`
+//! backend running `sh` and `cp` (always installed), so no renderer is
+//! needed.
+
+use ppm_drive::image::{Image, write_exr};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_ppm-drive");
+
+struct Dir(tempfile::TempDir);
+
+impl Dir {
+    fn new() -> Dir {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("scene.txt"), "scene").unwrap();
+        write_exr(
+            &d.path().join("good.exr"),
+            &Image::from_fn(4, 3, |x, y| [x as f32, y as f32, 1.0]),
+        )
+        .unwrap();
+        Dir(d)
+    }
+    fn p(&self, name: &str) -> PathBuf {
+        self.0.path().join(name)
+    }
+    fn cmd(&self, template: &str, args: &[&str]) -> Command {
+        let mut c = Command::new(BIN);
+        c.current_dir(self.0.path())
+            .args([
+                "render",
+                "scene.txt",
+                "--backend",
+                "command",
+                "--radius",
+                "0.1",
+                "--command",
+                template,
+            ])
+            .args(args)
+            .stdin(Stdio::null());
+        c
+    }
+    fn render(&self, template: &str, args: &[&str]) -> Output {
+        self.cmd(template, args).output().unwrap()
+    }
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Rewrites an EXR file's data and display windows to claim `w`x`h`.
+fn claim_size(path: &Path, w: i32, h: i32) {
+    let mut bytes = std::fs::read(path).unwrap();
+    for name in [&b"dataWindow\0box2i\0"[..], &b"displayWindow\0box2i\0"[..]] {
+        let at = bytes.windows(name.len()).position(|x| x == name).unwrap() + name.len() + 4;
+        for (k, v) in [0i32, 0, w - 1, h - 1].iter().enumerate() {
+            bytes[at + 4 * k..at + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+        }
+    }
+    std::fs::write(path, bytes).unwrap();
+}
+
+/// Whether a process runs (a zombie does not count).
+fn alive(pid: i32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
+        s.rsplit_once(')')
+            .is_some_and(|(_, t)| !t.trim_start().starts_with('Z'))
+    })
+}
+
+fn wait_gone(pid: i32) -> bool {
+    let start = Instant::now();
+    while alive(pid) {
+        if start.elapsed() > Duration::from_secs(5) {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    true
+}
+
+fn wait_for_file(p: &Path) -> String {
+    let start = Instant::now();
+    loop {
+        if let Ok(s) = std::fs::read_to_string(p)
+            && s.ends_with('\n')
+        {
+            return s;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "{} never appeared",
+            p.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn an_iteration_image_claiming_65535x65535_fails_its_iteration_only() {
+    let d = Dir::new();
+    write_exr(&d.p("huge.exr"), &Image::new(4, 3)).unwrap();
+    claim_size(&d.p("huge.exr"), 65535, 65535);
+    let t =
+        "sh -c 'if [ {iteration} = 2 ]; then cp huge.exr {output}; else cp good.exr {output}; fi'";
+    let o = d.render(t, &["-n", "4", "-o", "out.exr", "--report", "run.json"]);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(
+        e.contains("iteration 2 failed") && e.contains("claims a 65535x65535 image"),
+        "{e}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.p("run.json")).unwrap()).unwrap();
+    assert_eq!(report["totals"]["averaged"], 3);
+    // The size is known from --size: a larger claim fails before reading.
+    let o = d.render(
+        "cp huge.exr {output}",
+        &["-n", "1", "--size", "4x3", "-o", "x.exr"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("expected 4x3"), "{}", stderr(&o));
+    assert!(!d.p("x.exr").exists());
+}
+
+#[test]
+fn a_crafted_checkpoint_or_part_is_refused_without_allocating() {
+    let d = Dir::new();
+    let o = d.render(
+        "cp good.exr {output}",
+        &["-n", "2", "--range", "1..2", "--partial", "part.ppmacc"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut bytes = std::fs::read(d.p("part.ppmacc")).unwrap();
+    let hlen = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
+    let at = 16 + hlen;
+    bytes[at..at + 8].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    std::fs::write(d.p("crafted.ppmacc"), &bytes).unwrap();
+    let m = Command::new(BIN)
+        .current_dir(d.0.path())
+        .args(["merge", "crafted.ppmacc", "-o", "m.exr"])
+        .output()
+        .unwrap();
+    let e = stderr(&m);
+    assert_eq!(m.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("claims a 1099511627776x3 image") && e.contains("does not match its length"),
+        "{e}"
+    );
+    std::fs::create_dir(d.p("ck")).unwrap();
+    std::fs::copy(d.p("crafted.ppmacc"), d.p("ck/checkpoint.ppmacc")).unwrap();
+    let r = d.render(
+        "cp good.exr {output}",
+        &["-n", "2", "--checkpoint", "ck", "--resume", "-o", "r.exr"],
+    );
+    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+    assert!(
+        stderr(&r).contains("does not match its length"),
+        "{}",
+        stderr(&r)
+    );
+    assert!(!d.p("m.exr").exists() && !d.p("r.exr").exists());
+}
+
+#[test]
+fn what_a_successful_iteration_leaves_running_is_killed() {
+    let d = Dir::new();
+    let t = "sh -c 'sleep 60 & echo $! > bg.pid; cp good.exr {output}'";
+    let o = d.render(t, &["-n", "1", "-o", "out.exr"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let pid: i32 = std::fs::read_to_string(d.p("bg.pid"))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(
+        wait_gone(pid),
+        "the iteration's background process {pid} survived it"
+    );
+}
+
+#[test]
+fn a_renderer_dies_with_a_driver_killed_with_sigkill() {
+    let d = Dir::new();
+    let t = "sh -c 'echo $$ > leader.pid; exec sleep 60' {output}";
+    let mut child = d
+        .cmd(t, &["-n", "1", "-o", "out.exr"])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid: i32 = wait_for_file(&d.p("leader.pid")).trim().parse().unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(wait_gone(pid), "the renderer {pid} outlived the driver");
+}
+
+#[test]
+fn a_huge_failing_log_is_quoted_from_its_tail_only() {
+    let d = Dir::new();
+    // 256 MiB of output, then a last line and a failure.
+    let t = "sh -c 'head -c 268435456 /dev/zero | tr \"\\0\" x; echo; echo the last words; exit 3' {output}";
+    let o = d.render(t, &["-n", "1", "-o", "out.exr"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        e.contains("exited with status 3") && e.contains("the last words"),
+        "{}",
+        &e[e.len().saturating_sub(300)..]
+    );
+    assert!(e.len() < 20_000, "the message quotes {} bytes", e.len());
+    // The driver's peak memory stayed far below the log's size.
+    // SAFETY: getrusage writes into the struct we own.
+    let peak_kib = unsafe {
+        let mut u: libc::rusage = std::mem::zeroed();
+        libc::getrusage(libc::RUSAGE_CHILDREN, &mut u);
+        u.ru_maxrss
+    };
+    assert!(
+        peak_kib < 128 * 1024,
+        "a child's peak RSS was {peak_kib} KiB"
+    );
+}
