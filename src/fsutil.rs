@@ -1,6 +1,11 @@
 //! File-system helpers shared by every writer: atomic replacement (temp file
 //! in the same directory + fsync + rename) and up-front writability checks,
 //! so that a failed or interrupted run never leaves a corrupt or partial file.
+//!
+//! An output that is a symbolic link is written through to the file it
+//! names (the link stays a link). An output that exists and is not a
+//! regular file (a device such as `/dev/null`, a FIFO, a socket, a
+//! directory) is refused: renaming a new file over it would replace it.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
@@ -23,14 +28,76 @@ fn parent_dir(path: &Path) -> &Path {
     }
 }
 
+/// Symbolic links followed at most, as the kernel does (ELOOP).
+const MAX_LINKS: usize = 40;
+
+/// The file `path` names once its symbolic links are followed (the path
+/// itself if it is not a link, or does not exist).
+pub fn resolve_links(path: &Path) -> io::Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        match fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let target = fs::read_link(&p)?;
+                p = if target.is_absolute() {
+                    target
+                } else {
+                    parent_dir(&p).join(target)
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(io::Error::other(format!(
+        "{} is a loop of symbolic links",
+        path.display()
+    )))
+}
+
+/// What an existing `path` is, if it is something other than a regular file.
+fn not_regular(path: &Path) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    let t = fs::symlink_metadata(path).ok()?.file_type();
+    if t.is_file() {
+        None
+    } else if t.is_dir() {
+        Some("a directory")
+    } else if t.is_char_device() {
+        Some("a character device")
+    } else if t.is_block_device() {
+        Some("a block device")
+    } else if t.is_fifo() {
+        Some("a FIFO")
+    } else if t.is_socket() {
+        Some("a socket")
+    } else {
+        Some("not a regular file")
+    }
+}
+
+/// The refusal for an output that exists and is not a regular file.
+fn not_regular_error(path: &Path, what: &str) -> String {
+    format!(
+        "{} is {what}, not a regular file; ppm-drive writes its outputs as new files \
+         renamed into place, which would replace it: name a regular file",
+        path.display()
+    )
+}
+
 /// Writes a file atomically: `fill` writes into a temporary file next to
-/// `path`, which is flushed to disk and renamed over `path` only if `fill`
-/// succeeded. On any error the temporary file is removed and `path` is left
-/// as it was.
+/// `path` (or next to the file a symbolic link `path` names), which is
+/// flushed to disk and renamed over it only if `fill` succeeded. On any
+/// error the temporary file is removed and `path` is left as it was. An
+/// existing `path` that is not a regular file is refused untouched.
 pub fn write_atomic<F>(path: &Path, fill: F) -> io::Result<()>
 where
     F: FnOnce(&Path) -> io::Result<()>,
 {
+    let target = resolve_links(path)?;
+    if let Some(what) = not_regular(&target) {
+        return Err(io::Error::other(not_regular_error(&target, what)));
+    }
+    let path = target.as_path();
     let tmp = temp_sibling(path);
     let result = fill(&tmp).and_then(|()| {
         File::open(&tmp)?.sync_all()?;
@@ -76,8 +143,12 @@ pub fn read_tail(path: &Path, max: u64) -> String {
 /// directory exists and accepts a new file, and `path` is not a directory.
 /// Leaves nothing behind.
 pub fn check_writable(path: &Path) -> Result<(), String> {
+    let path = &resolve_links(path).map_err(|e| e.to_string())?;
     if path.is_dir() {
         return Err(format!("{} is a directory, not a file", path.display()));
+    }
+    if let Some(what) = not_regular(path) {
+        return Err(not_regular_error(path, what));
     }
     let dir = parent_dir(path);
     if !dir.is_dir() {
@@ -111,6 +182,7 @@ pub fn check_dir_writable(dir: &Path) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::FileTypeExt;
 
     #[test]
     fn failed_fill_leaves_old_file_and_no_temp() {
@@ -124,6 +196,40 @@ mod tests {
         assert!(err.is_err());
         assert_eq!(fs::read(&p).unwrap(), b"first");
         assert_eq!(fs::read_dir(d.path()).unwrap().count(), 1);
+    }
+
+    /// Devices and FIFOs are refused (never replaced); a symbolic link is
+    /// written through to its target and stays a link.
+    #[test]
+    fn special_files_are_refused_and_links_followed() {
+        let d = tempfile::tempdir().unwrap();
+        let fifo = d.path().join("fifo");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo reads the NUL-terminated path we own.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0);
+        assert!(check_writable(&fifo).unwrap_err().contains("is a FIFO"));
+        let e = write_bytes_atomic(&fifo, b"x").unwrap_err().to_string();
+        assert!(e.contains("is a FIFO"), "{e}");
+        assert!(fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+        // Only checked, never written: this may run as root.
+        assert!(
+            check_writable(Path::new("/dev/null"))
+                .unwrap_err()
+                .contains("is a character device")
+        );
+        let real = d.path().join("real.exr");
+        let link = d.path().join("link.exr");
+        std::os::unix::fs::symlink("real.exr", &link).unwrap();
+        assert!(check_writable(&link).is_ok());
+        write_bytes_atomic(&link, b"through").unwrap();
+        assert_eq!(fs::read(&real).unwrap(), b"through");
+        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        let to_fifo = d.path().join("to-fifo");
+        std::os::unix::fs::symlink(&fifo, &to_fifo).unwrap();
+        assert!(check_writable(&to_fifo).unwrap_err().contains("is a FIFO"));
+        let looped = d.path().join("loop");
+        std::os::unix::fs::symlink("loop", &looped).unwrap();
+        assert!(check_writable(&looped).unwrap_err().contains("loop of symbolic links"));
     }
 
     #[test]

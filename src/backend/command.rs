@@ -80,6 +80,21 @@ impl CommandBackend {
         })
     }
 
+    /// Refuses `{width}`/`{height}` without a size to fill them with.
+    pub fn check_size(&self, size: Option<(usize, usize)>) -> Result<(), String> {
+        let uses = |name: &str| {
+            self.words
+                .iter()
+                .any(|w| placeholder_names(w).is_ok_and(|n| n.iter().any(|n| n == name)))
+        };
+        match ["width", "height"].into_iter().find(|n| uses(n)) {
+            Some(name) if size.is_none() => Err(format!(
+                "--command uses {{{name}}}, which is filled from --size: give --size WxH"
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// The argument vector for one iteration.
     pub fn argv(&self, spec: &IterationSpec, output: &Path) -> Vec<String> {
         let value = |name: &str| -> String {
@@ -394,6 +409,10 @@ mod tests {
                 .contains("program name")
         );
         assert!(CommandBackend::new("").is_err());
+        let sized = CommandBackend::new("r -w {width} {output}").unwrap();
+        assert!(sized.check_size(None).unwrap_err().contains("give --size"));
+        assert!(sized.check_size(Some((4, 4))).is_ok());
+        assert!(CommandBackend::new("r {output}").unwrap().check_size(None).is_ok());
     }
 
     #[test]

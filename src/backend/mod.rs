@@ -211,7 +211,9 @@ impl BackendChoice {
     ) -> Result<Box<dyn Backend>, String> {
         match self {
             BackendChoice::Command { template } => {
-                Ok(Box::new(command::CommandBackend::new(template)?))
+                let b = command::CommandBackend::new(template)?;
+                b.check_size(size)?;
+                Ok(Box::new(b))
             }
             BackendChoice::Builtin => Ok(Box::new(builtin::BuiltinBackend::load(
                 scene, defines, size,
