@@ -223,13 +223,22 @@ mod tests {
         assert!(check_writable(&link).is_ok());
         write_bytes_atomic(&link, b"through").unwrap();
         assert_eq!(fs::read(&real).unwrap(), b"through");
-        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert!(
+            fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
         let to_fifo = d.path().join("to-fifo");
         std::os::unix::fs::symlink(&fifo, &to_fifo).unwrap();
         assert!(check_writable(&to_fifo).unwrap_err().contains("is a FIFO"));
         let looped = d.path().join("loop");
         std::os::unix::fs::symlink("loop", &looped).unwrap();
-        assert!(check_writable(&looped).unwrap_err().contains("loop of symbolic links"));
+        assert!(
+            check_writable(&looped)
+                .unwrap_err()
+                .contains("loop of symbolic links")
+        );
     }
 
     #[test]

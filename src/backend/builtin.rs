@@ -2,7 +2,9 @@
 //! the backend interface. The scene is loaded and prepared once; each call
 //! renders one iteration in-process, parallel inside (so one job at a time).
 
-use super::{Backend, BackendError, Control, IterationSpec, default_reference_radius};
+use super::{
+    Backend, BackendError, Control, IterationSpec, check_radius_scale, default_reference_radius,
+};
 use crate::image::Image;
 use crate::render::world::World;
 use crate::render::{IterationParams, render};
@@ -63,6 +65,13 @@ impl Backend for BuiltinBackend {
 
     fn default_photons(&self) -> u64 {
         1_000_000
+    }
+
+    /// The kernel support against the scene's f32 resolution and size.
+    fn check_radius(&self, radius: f64) -> Result<Vec<String>, String> {
+        let (centre, r) = self.world.bounds;
+        let reach = centre.abs().max_elem() as f64 + r as f64;
+        check_radius_scale(radius, reach, r as f64)
     }
 
     /// [`default_reference_radius`] with the scene's diffuse area.

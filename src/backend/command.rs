@@ -412,7 +412,12 @@ mod tests {
         let sized = CommandBackend::new("r -w {width} {output}").unwrap();
         assert!(sized.check_size(None).unwrap_err().contains("give --size"));
         assert!(sized.check_size(Some((4, 4))).is_ok());
-        assert!(CommandBackend::new("r {output}").unwrap().check_size(None).is_ok());
+        assert!(
+            CommandBackend::new("r {output}")
+                .unwrap()
+                .check_size(None)
+                .is_ok()
+        );
     }
 
     #[test]

@@ -83,6 +83,13 @@ pub trait Backend: Send + Sync {
     fn warnings(&self, _photons: u64) -> Vec<String> {
         Vec::new()
     }
+    /// Checks a gather radius against the scene's scale, if the backend
+    /// knows it: `Err` when the renderer cannot resolve it (the image would
+    /// be black or wrong), `Ok` with warnings when it is merely far from
+    /// useful.
+    fn check_radius(&self, _radius: f64) -> Result<Vec<String>, String> {
+        Ok(Vec::new())
+    }
     /// A reference radius r1 for `photons` photons per iteration when the
     /// user gives none (`--radius`), if the backend can choose one.
     fn default_radius(&self, _photons: u64) -> Option<f64> {
@@ -166,6 +173,37 @@ pub fn default_reference_radius(
     r.min(upper).max(centre_footprint.min(upper))
 }
 
+/// f32 units in the last place a gather radius must span at least: below
+/// that, photon and eye-point positions (stored in f32) no longer resolve
+/// the kernel.
+pub const RADIUS_ULPS: f64 = 128.0;
+
+/// [`Backend::check_radius`] for a scene whose coordinates reach
+/// `max_coordinate` in magnitude and whose bounding sphere has radius
+/// `bounding_radius`, both in scene units.
+pub fn check_radius_scale(
+    radius: f64,
+    max_coordinate: f64,
+    bounding_radius: f64,
+) -> Result<Vec<String>, String> {
+    let ulp = max_coordinate.abs().max(f64::MIN_POSITIVE) * f64::from(f32::EPSILON) / 2.0;
+    if !(radius.is_finite() && radius >= RADIUS_ULPS * ulp) {
+        return Err(format!(
+            "the radius {radius:e} is below what the renderer's f32 coordinates resolve in this \
+             scene (coordinates up to {max_coordinate:.3e}, so radii of at least {:.3e}); \
+             the image would be black or wrong: use a larger --radius",
+            RADIUS_ULPS * ulp
+        ));
+    }
+    if radius > bounding_radius {
+        return Ok(vec![format!(
+            "the radius {radius:e} exceeds the scene's bounding radius {bounding_radius:.3e}: \
+             every gather covers the whole scene, so the image is a blur of its light"
+        )]);
+    }
+    Ok(Vec::new())
+}
+
 /// The backends this build knows, for `--backend`.
 pub const NAMES: [&str; 4] = ["builtin", "command", "povray", "mitsuba"];
 
@@ -225,5 +263,31 @@ impl BackendChoice {
                 scene, defines, size, options,
             )?)),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn radii_are_checked_against_the_scene_scale() {
+        // A unit scene: 1e-3 is fine, 1e-6 is below 128 f32 ulps of 1.7.
+        assert!(check_radius_scale(1e-3, 1.7, 1.7).unwrap().is_empty());
+        let e = check_radius_scale(1e-6, 1.7, 1.7).unwrap_err();
+        assert!(
+            e.contains("below what the renderer's f32 coordinates resolve"),
+            "{e}"
+        );
+        assert!(check_radius_scale(f64::NAN, 1.7, 1.7).is_err());
+        assert!(check_radius_scale(f64::INFINITY, 1.7, 1.7).is_err());
+        // The same relative radius at scale 1e4 is fine; far out it is not.
+        assert!(check_radius_scale(10.0, 1.7e4, 1.7e4).unwrap().is_empty());
+        assert!(check_radius_scale(1e-3, 1e6, 1e3).is_err());
+        let w = check_radius_scale(5.0, 1.7, 1.7).unwrap();
+        assert!(
+            w[0].contains("exceeds the scene's bounding radius"),
+            "{w:?}"
+        );
     }
 }
