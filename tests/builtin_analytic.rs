@@ -5,65 +5,13 @@
 
 mod common;
 
-use common::{check, image_mean, stat};
+use common::{camera, check, diffuse, image_mean, iterations, sphere_shape, stat};
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3, vec3};
 use ppm_drive::render::world::World;
 use ppm_drive::render::{IterationParams, render};
 use ppm_drive::scene::*;
-use ppm_drive::seed::iteration_seed;
-
-fn camera(to_world: Transform, fov: f64, size: usize) -> Camera {
-    Camera {
-        to_world,
-        fov,
-        fov_axis: FovAxis::X,
-        near_clip: 1e-3,
-        width: size,
-        height: size,
-        samples_per_pixel: 1,
-    }
-}
-
-fn diffuse(a: f32, two_sided: bool) -> Bsdf {
-    Bsdf {
-        kind: BsdfKind::Diffuse {
-            reflectance: Vec3::splat(a),
-        },
-        two_sided,
-    }
-}
-
-fn sphere_shape(radius: f32, bsdf: Bsdf, emission: Option<Rgb>) -> Shape {
-    Shape {
-        geometry: Geometry::Sphere {
-            center: Vec3::ZERO,
-            radius,
-        },
-        bsdf,
-        emission,
-        flip_normals: true,
-        origin: "test".into(),
-    }
-}
-
-/// Renders `k` iterations; returns the per-iteration images.
-fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kernel) -> Vec<Image> {
-    let world = World::new(scene).unwrap();
-    (1..=k)
-        .map(|i| {
-            let p = IterationParams {
-                radius,
-                seed: iteration_seed(11, i),
-                photons,
-                kernel,
-                cancelled: &|| false,
-            };
-            render(&world, &p).unwrap().0
-        })
-        .collect()
-}
 
 #[test]
 fn inside_a_diffuse_sphere_with_a_point_light_radiance_is_one() {
