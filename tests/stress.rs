@@ -144,8 +144,8 @@ fn values_from_1e_minus_6_to_1e6_in_one_frame_average_without_loss() {
     for i in 0..n {
         let f = frame(i);
         acc.add(&f);
-        for x in 0..13 {
-            exact[x] += f.pixel(x, 0)[0] as f64;
+        for (x, e) in exact.iter_mut().enumerate() {
+            *e += f.pixel(x, 0)[0] as f64;
         }
     }
     let mean = acc.mean();
