@@ -53,7 +53,8 @@ pub const MAX_PIXELS: usize = 1 << 28;
 
 /// Checks the sizes an OpenEXR file's headers claim, before any pixel is
 /// allocated: each layer must fit `expected` (width and height) when it is
-/// known, and [`MAX_PIXELS`] always.
+/// known, [`MAX_PIXELS`] always, and, when nothing is expected, the memory
+/// the machine has available.
 fn check_exr_header(path: &Path, expected: Option<(usize, usize)>) -> Result<(), String> {
     let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| match e {
         xr::Error::Io(e) if e.kind() == io::ErrorKind::NotFound => {
@@ -66,8 +67,22 @@ fn check_exr_header(path: &Path, expected: Option<(usize, usize)>) -> Result<(),
     })?;
     for h in &meta.headers {
         let (w, hh) = (h.layer_size.width(), h.layer_size.height());
-        let too_big = w.checked_mul(hh).is_none_or(|p| p > MAX_PIXELS);
+        let pixels = w.checked_mul(hh);
+        let too_big = pixels.is_none_or(|p| p > MAX_PIXELS);
         let wrong = expected.is_some_and(|(ew, eh)| w > ew || hh > eh);
+        let bytes = pixels.map_or(u64::MAX, |p| p as u64 * 12);
+        if expected.is_none()
+            && let Some(free) = crate::os::available_memory()
+            && bytes > free / 2
+        {
+            return Err(format!(
+                "{}: its header claims a {w}x{hh} image ({:.1} GB of pixels), more than half \
+                 the memory available ({:.1} GB); not read",
+                path.display(),
+                bytes as f64 / 1e9,
+                free as f64 / 1e9
+            ));
+        }
         if too_big || wrong {
             let want = expected.map_or(format!("at most {MAX_PIXELS} pixels"), |(ew, eh)| {
                 format!("{ew}x{eh}")
@@ -252,5 +267,15 @@ mod tests {
                 .unwrap_err()
                 .contains("expected 4x8")
         );
+    }
+
+    /// Found by `cargo fuzz run exr_image`: a 300-byte file that claims 2^28
+    /// pixels. With the run's size known it is refused from its header.
+    #[test]
+    fn fuzz_regression_huge_claim() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/fuzz/exr-oom-claims-2p28-pixels.exr");
+        let e = read_exr(&p, Some((512, 512))).unwrap_err();
+        assert!(e.contains("its header claims"), "{e}");
     }
 }

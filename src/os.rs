@@ -71,3 +71,12 @@ pub fn die_with_parent(cmd: &mut Command) {
         });
     }
 }
+
+/// The memory the kernel says is available for new allocations
+/// (`MemAvailable` in /proc/meminfo), in bytes, if it says.
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    kib.checked_mul(1024)
+}
