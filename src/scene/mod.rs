@@ -3,9 +3,15 @@
 //! units: radiance in W/(m² sr) per RGB channel, point/spot intensity in
 //! W/sr, directional irradiance in W/m², angles in degrees in the file and
 //! radians here, distances in scene units.
+//!
+//! This file holds the description types; [`mitsuba`] reads a scene file
+//! into them ([`load_scene`], [`load_scene_str`], [`SceneError`] are its),
+//! [`mesh`] reads OBJ and PLY mesh files and [`shapes`] makes the built-in
+//! shapes and puts meshes into world space.
 
 pub mod mesh;
 pub mod mitsuba;
+pub mod shapes;
 
 pub use mitsuba::{SceneError, load_scene, load_scene_str};
 

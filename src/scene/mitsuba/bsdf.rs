@@ -1,0 +1,392 @@
+//! `<bsdf>` → [`Bsdf`], and Mitsuba's table of named indices of refraction.
+//!
+//! * `diffuse`: `reflectance` (default 0.5).
+//! * `conductor`: `specular_reflectance`; `eta` and `k` as colours (`k`
+//!   defaults to 1, `eta` to 0), or `material="none"` (the default: a
+//!   perfect mirror); named materials are not supported.
+//! * `dielectric`, `thindielectric`: `int_ior` (default "bk7"), `ext_ior`
+//!   (default "air"), each a number or a name from [`lookup_ior`]'s table;
+//!   `specular_reflectance`, `specular_transmittance`.
+//! * `twosided`: one nested BSDF (not a dielectric), used on both sides.
+//!
+//! Rough, glossy and layered BSDFs are errors naming them.
+
+use roxmltree::Node;
+
+use super::props::{Element, Value};
+use super::{Loader, SceneError};
+use crate::scene::{Bsdf, BsdfKind};
+
+const SUPPORTED_BSDFS: &str = "diffuse, conductor, dielectric, thindielectric, twosided";
+/// Mitsuba 3 BSDFs this renderer does not draw yet.
+const UNSUPPORTED_BSDFS: &[&str] = &[
+    "roughconductor",
+    "roughdielectric",
+    "plastic",
+    "roughplastic",
+    "principled",
+    "principledthin",
+    "blendbsdf",
+    "mask",
+    "bumpmap",
+    "normalmap",
+    "hair",
+    "measured",
+    "pplastic",
+    "polarizer",
+    "retarder",
+    "circular",
+    "null",
+];
+
+/// Named indices of refraction, from Mitsuba 3's include/mitsuba/render/ior.h
+/// (Hecht, Optics; 0–20 °C at ~589 nm).
+const IOR_TABLE: &[(&str, f64)] = &[
+    ("vacuum", 1.0),
+    ("helium", 1.000036),
+    ("hydrogen", 1.000132),
+    ("air", 1.000277),
+    ("carbon dioxide", 1.00045),
+    ("water", 1.3330),
+    ("acetone", 1.36),
+    ("ethanol", 1.361),
+    ("carbon tetrachloride", 1.461),
+    ("glycerol", 1.4729),
+    ("benzene", 1.501),
+    ("silicone oil", 1.52045),
+    ("bromine", 1.661),
+    ("water ice", 1.31),
+    ("fused quartz", 1.458),
+    ("pyrex", 1.470),
+    ("acrylic glass", 1.49),
+    ("polypropylene", 1.49),
+    ("bk7", 1.5046),
+    ("sodium chloride", 1.544),
+    ("amber", 1.55),
+    ("pet", 1.5750),
+    ("diamond", 2.419),
+];
+
+/// Looks up a named IOR (case-insensitive), as Mitsuba's `lookup_ior`.
+pub fn lookup_ior(name: &str) -> Option<f64> {
+    let lower = name.trim().to_lowercase();
+    IOR_TABLE.iter().find(|(n, _)| *n == lower).map(|&(_, v)| v)
+}
+
+impl<'a> Loader<'a> {
+    pub(super) fn bsdf(&mut self, node: Node<'a, 'a>) -> Result<Bsdf, SceneError> {
+        let ty = self.required_attr(node, "type")?;
+        if UNSUPPORTED_BSDFS.contains(&ty.as_str()) {
+            return self.fail(
+                node,
+                format!("unsupported BSDF type '{ty}' (supported: {SUPPORTED_BSDFS}); rough, glossy and layered BSDFs are not supported yet"),
+            );
+        }
+        if ![
+            "diffuse",
+            "conductor",
+            "dielectric",
+            "thindielectric",
+            "twosided",
+        ]
+        .contains(&ty.as_str())
+        {
+            return self.fail(
+                node,
+                format!("unknown BSDF type '{ty}' (supported: {SUPPORTED_BSDFS})"),
+            );
+        }
+        let el = self.element(node)?;
+        if ty != "twosided"
+            && let Some(c) = el.nested.first()
+        {
+            return self.fail(*c, format!("a '{ty}' BSDF has no nested objects"));
+        }
+        let kind = match ty.as_str() {
+            "diffuse" => {
+                let reflectance = el.get_rgb("reflectance", 0.5, true)?;
+                el.reject_unused("reflectance")?;
+                BsdfKind::Diffuse { reflectance }
+            }
+            "conductor" => conductor(&el)?,
+            "dielectric" | "thindielectric" => dielectric(&el, &ty)?,
+            _ => return self.twosided(&el),
+        };
+        Ok(Bsdf {
+            kind,
+            two_sided: false,
+        })
+    }
+
+    fn twosided(&mut self, el: &Element<'a>) -> Result<Bsdf, SceneError> {
+        el.reject_unused("one nested BSDF")?;
+        let inner = match el.nested.as_slice() {
+            [] => return self.fail(el.node, "a twosided BSDF needs one nested BSDF"),
+            [one] => *one,
+            [_, second, ..] => {
+                return self.fail(*second, "different front and back BSDFs are not supported");
+            }
+        };
+        let inner = self.resolve(inner)?;
+        if inner.tag_name().name() != "bsdf" {
+            return self.fail(inner, "a twosided BSDF can only contain a BSDF");
+        }
+        let b = self.bsdf(inner)?;
+        if matches!(
+            b.kind,
+            BsdfKind::Dielectric { .. } | BsdfKind::ThinDielectric { .. }
+        ) {
+            // Mitsuba (src/bsdfs/twosided.cpp): "Only materials without
+            // a transmission component can be nested!"
+            return self.fail(
+                el.node,
+                "twosided cannot wrap a dielectric (it transmits; Mitsuba rejects it too)",
+            );
+        }
+        Ok(Bsdf {
+            kind: b.kind,
+            two_sided: true,
+        })
+    }
+}
+
+fn conductor(el: &Element) -> Result<BsdfKind, SceneError> {
+    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+    let material = el.get_string("material")?;
+    let has_eta_k = el.has("eta") || el.has("k");
+    // Mitsuba (src/bsdfs/conductor.cpp): material defaults to
+    // "none"; then eta defaults to 0 and k to 1, a perfect mirror.
+    match material.as_deref() {
+        None | Some("none") => {}
+        Some(m) if has_eta_k => {
+            return el.fail_at_property(
+                "material",
+                format!("give either material '{m}' or eta/k, not both"),
+            );
+        }
+        Some(m) => {
+            return el.fail_at_property(
+                "material",
+                format!(
+                    "named conductor materials ('{m}') are not supported; give eta and k as <rgb>"
+                ),
+            );
+        }
+    }
+    let eta_k = if has_eta_k {
+        Some((el.get_rgb("eta", 0.0, true)?, el.get_rgb("k", 1.0, true)?))
+    } else {
+        None
+    };
+    el.reject_unused("material, eta, k, specular_reflectance")?;
+    Ok(BsdfKind::Conductor {
+        specular_reflectance,
+        eta_k,
+    })
+}
+
+/// `dielectric` or (`ty` "thindielectric") `thindielectric`.
+fn dielectric(el: &Element, ty: &str) -> Result<BsdfKind, SceneError> {
+    // Mitsuba (src/bsdfs/dielectric.cpp): int_ior "bk7", ext_ior "air".
+    let int_ior = ior(el, "int_ior", "bk7")?;
+    let ext_ior = ior(el, "ext_ior", "air")?;
+    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+    let specular_transmittance = el.get_rgb("specular_transmittance", 1.0, true)?;
+    el.reject_unused("int_ior, ext_ior, specular_reflectance, specular_transmittance")?;
+    let eta = (int_ior / ext_ior) as f32;
+    Ok(if ty == "dielectric" {
+        BsdfKind::Dielectric {
+            eta,
+            specular_reflectance,
+            specular_transmittance,
+        }
+    } else {
+        BsdfKind::ThinDielectric {
+            eta,
+            specular_reflectance,
+            specular_transmittance,
+        }
+    })
+}
+
+/// An index of refraction: a number or a name from Mitsuba's table.
+fn ior(el: &Element, name: &str, default: &str) -> Result<f64, SceneError> {
+    let (v, node) = match el.query(name) {
+        None => (
+            lookup_ior(default).expect("default IOR is in the table"),
+            el.node,
+        ),
+        Some(p) => {
+            let v = match &p.value {
+                Value::Float(v) => *v,
+                Value::Int(v) => *v as f64,
+                Value::Str(s) => match lookup_ior(s).or_else(|| s.trim().parse::<f64>().ok()) {
+                    Some(v) => v,
+                    None => {
+                        let names: Vec<&str> = IOR_TABLE.iter().map(|(n, _)| *n).collect();
+                        return el.fail(
+                            p.node,
+                            format!("unknown IOR '{s}' (named ones: {})", names.join(", ")),
+                        );
+                    }
+                },
+                _ => return Err(el.type_mismatch(p, "a number or an IOR name")),
+            };
+            (v, p.node)
+        }
+    };
+    if !(v > 0.0 && v.is_finite()) {
+        return el.fail(node, format!("'{name}' must be positive, not {v}"));
+    }
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::*;
+    use super::{IOR_TABLE, lookup_ior};
+
+    #[test]
+    fn bsdfs() {
+        let kind = |bsdf: &str| -> Bsdf {
+            let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
+            s.shapes[0].bsdf.clone()
+        };
+        let b = kind(
+            r#"<bsdf type="conductor"><rgb name="eta" value="0.2, 0.9, 1.1"/><rgb name="k" value="3.9, 2.4, 2.2"/><rgb name="specular_reflectance" value="0.9"/></bsdf>"#,
+        );
+        assert_eq!(
+            b.kind,
+            BsdfKind::Conductor {
+                specular_reflectance: Vec3::splat(0.9),
+                eta_k: Some((vec3(0.2, 0.9, 1.1), vec3(3.9, 2.4, 2.2)))
+            }
+        );
+        // only eta given: k takes Mitsuba's default 1
+        let b = kind(
+            r#"<bsdf type="conductor"><string name="material" value="none"/><float name="eta" value="2"/></bsdf>"#,
+        );
+        assert_eq!(
+            b.kind,
+            BsdfKind::Conductor {
+                specular_reflectance: Vec3::ONE,
+                eta_k: Some((Vec3::splat(2.0), Vec3::ONE))
+            }
+        );
+        let b = kind(r#"<bsdf type="dielectric"/>"#);
+        let BsdfKind::Dielectric {
+            eta,
+            specular_reflectance,
+            specular_transmittance,
+        } = b.kind
+        else {
+            panic!()
+        };
+        assert!(
+            (eta - (1.5046 / 1.000277) as f32).abs() < 1e-7
+                && specular_reflectance == Vec3::ONE
+                && specular_transmittance == Vec3::ONE
+        );
+        let b = kind(
+            r#"<bsdf type="dielectric"><string name="int_ior" value="Water"/><string name="ext_ior" value="vacuum"/></bsdf>"#,
+        );
+        assert_eq!(
+            b.kind,
+            BsdfKind::Dielectric {
+                eta: 1.333,
+                specular_reflectance: Vec3::ONE,
+                specular_transmittance: Vec3::ONE
+            }
+        );
+        let b = kind(
+            r#"<bsdf type="thindielectric"><float name="int_ior" value="1.5"/><float name="ext_ior" value="1.25"/><rgb name="specular_transmittance" value="0.5"/></bsdf>"#,
+        );
+        assert_eq!(
+            b.kind,
+            BsdfKind::ThinDielectric {
+                eta: 1.2,
+                specular_reflectance: Vec3::ONE,
+                specular_transmittance: Vec3::splat(0.5)
+            }
+        );
+        assert_eq!(lookup_ior("diamond"), Some(2.419));
+        assert_eq!(lookup_ior("BK7"), Some(1.5046));
+        assert_eq!(IOR_TABLE.len(), 23);
+        let b = kind(r#"<bsdf type="twosided"><bsdf type="diffuse"/></bsdf>"#);
+        assert!(b.two_sided && matches!(b.kind, BsdfKind::Diffuse { .. }));
+        let b = kind(r#"<bsdf type="twosided"><bsdf type="conductor"/></bsdf>"#);
+        assert!(b.two_sided && matches!(b.kind, BsdfKind::Conductor { eta_k: None, .. }));
+
+        let xml = with(
+            r#"<shape type="cube">
+<bsdf type="roughplastic"/></shape>"#,
+        );
+        let e = fails(&xml);
+        let line = line_of(&xml, "roughplastic");
+        assert!(
+            e.to_string().starts_with(&format!(
+                "scene.xml:{line}:1: <bsdf type=\"roughplastic\">: unsupported BSDF type 'roughplastic' (supported: diffuse, conductor, dielectric, thindielectric, twosided)"
+            )),
+            "{e}"
+        );
+        assert!(e.message.contains("not supported yet"));
+        for ty in [
+            "roughconductor",
+            "roughdielectric",
+            "plastic",
+            "principled",
+            "blendbsdf",
+            "mask",
+            "bumpmap",
+            "normalmap",
+        ] {
+            let e = fails_with(
+                &format!("<shape type=\"cube\"><bsdf type=\"{ty}\"/></shape>"),
+                "not supported yet",
+            );
+            assert!(e.message.contains(&format!("'{ty}'")));
+        }
+        fails_with(
+            r#"<shape type="cube"><bsdf type="lambert"/></shape>"#,
+            "unknown BSDF type 'lambert'",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="twosided"><bsdf type="dielectric"/></bsdf></shape>"#,
+            "cannot wrap a dielectric",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="twosided"/></shape>"#,
+            "needs one nested BSDF",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="twosided"><bsdf type="diffuse"/><bsdf type="conductor"/></bsdf></shape>"#,
+            "different front and back",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="conductor"><string name="material" value="Au"/></bsdf></shape>"#,
+            "give eta and k as <rgb>",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="conductor"><string name="material" value="Au"/><rgb name="eta" value="1"/></bsdf></shape>"#,
+            "not both",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="dielectric"><string name="int_ior" value="unobtainium"/></bsdf></shape>"#,
+            "unknown IOR 'unobtainium'",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="dielectric"><float name="int_ior" value="-1"/></bsdf></shape>"#,
+            "must be positive",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="diffuse"><texture name="reflectance" type="bitmap"/></bsdf></shape>"#,
+            "textures are not supported; use an rgb value",
+        );
+        fails_with(
+            r#"<texture type="checkerboard" id="t"/>"#,
+            "textures are not supported",
+        );
+        // an unused top-level BSDF is still checked
+        fails_with(r#"<bsdf type="plastic" id="unused"/>"#, "'plastic'");
+    }
+}

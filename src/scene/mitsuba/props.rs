@@ -1,0 +1,692 @@
+//! Element and property values: a plugin element (`<bsdf type="...">`
+//! etc.) read into an [`Element`] with its typed properties and nested
+//! objects, the typed getters that element files read them with (each
+//! marks the property as queried), transforms, and the report of
+//! properties nobody queried ([`Element::reject_unused`] as an error,
+//! [`Loader::warn_unused`] as warnings), as Mitsuba 3's `Properties` and
+//! pbrt-v4's `ReportUnused` do.
+//!
+//! Uses the document pass ([`Loader`]: `$name` substitution, name upgrades,
+//! attribute checks) and [`Source`] for positions in messages; knows nothing
+//! of any element kind.
+
+use std::cell::Cell;
+use std::fmt;
+
+use roxmltree::Node;
+
+use super::{Loader, SceneError, Source, describe};
+use crate::math::{Transform, Vec3, vec3};
+use crate::scene::Rgb;
+
+/// Tags of property elements.
+pub(super) const PROPERTY_TAGS: &[&str] = &[
+    "integer",
+    "float",
+    "boolean",
+    "string",
+    "rgb",
+    "spectrum",
+    "point",
+    "vector",
+    "transform",
+];
+/// Tags of plugin elements, which nest as objects.
+pub(super) const OBJECT_TAGS: &[&str] = &[
+    "bsdf",
+    "emitter",
+    "shape",
+    "sensor",
+    "film",
+    "sampler",
+    "rfilter",
+    "integrator",
+];
+
+/// The value of a property element.
+#[derive(Clone, Debug)]
+pub(super) enum Value {
+    Int(i64),
+    Float(f64),
+    Bool(bool),
+    Str(String),
+    Rgb([f64; 3]),
+    /// A constant `<spectrum value="v"/>`: gray.
+    Spectrum(f64),
+    /// `<point>` or `<vector>`.
+    Xyz([f64; 3]),
+    Transform(Transform),
+}
+
+impl Value {
+    fn kind(&self) -> &'static str {
+        match self {
+            Value::Int(_) => "an integer",
+            Value::Float(_) => "a float",
+            Value::Bool(_) => "a boolean",
+            Value::Str(_) => "a string",
+            Value::Rgb(_) => "an rgb colour",
+            Value::Spectrum(_) => "a spectrum",
+            Value::Xyz(_) => "a point/vector",
+            Value::Transform(_) => "a transform",
+        }
+    }
+}
+
+/// One property of an element, and whether a getter has queried it.
+pub(super) struct Property<'a> {
+    pub name: String,
+    pub value: Value,
+    pub node: Node<'a, 'a>,
+    used: Cell<bool>,
+}
+
+/// One plugin element (`<bsdf type="...">` etc.) with its properties and
+/// nested objects (`ref`s not yet resolved).
+pub(super) struct Element<'a> {
+    pub node: Node<'a, 'a>,
+    properties: Vec<Property<'a>>,
+    pub nested: Vec<Node<'a, 'a>>,
+    src: Source<'a>,
+}
+
+impl<'a> Element<'a> {
+    /// Property `name`, marked as queried.
+    pub fn query(&self, name: &str) -> Option<&Property<'a>> {
+        let p = self.properties.iter().find(|p| p.name == name)?;
+        p.used.set(true);
+        Some(p)
+    }
+
+    /// Whether property `name` is given (without marking it queried).
+    pub fn has(&self, name: &str) -> bool {
+        self.properties.iter().any(|p| p.name == name)
+    }
+
+    /// Marks properties as accepted (and ignored).
+    pub fn ignore(&self, names: &[&str]) {
+        for n in names {
+            self.query(n);
+        }
+    }
+
+    pub fn err(&self, node: Node, msg: impl fmt::Display) -> SceneError {
+        self.src.err(node, msg)
+    }
+
+    pub fn fail<T>(&self, node: Node, msg: impl fmt::Display) -> Result<T, SceneError> {
+        Err(self.err(node, msg))
+    }
+
+    /// An error at property `name`, which must be present.
+    pub fn fail_at_property<T>(&self, name: &str, msg: impl fmt::Display) -> Result<T, SceneError> {
+        let p = self.query(name).expect("present");
+        self.fail(p.node, msg)
+    }
+
+    /// Fails on the first property that no getter queried; `takes` lists
+    /// the ones the plugin takes.
+    pub fn reject_unused(&self, takes: &str) -> Result<(), SceneError> {
+        if let Some(p) = self.unused().next() {
+            return self.fail(
+                p.node,
+                format!(
+                    "{} has no property '{}' (it takes: {takes})",
+                    describe(self.node),
+                    p.name
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    fn unused(&self) -> impl Iterator<Item = &Property<'a>> {
+        self.properties.iter().filter(|p| !p.used.get())
+    }
+
+    // --- typed getters ---------------------------------------------------
+
+    /// The error for property `p` given as the wrong type.
+    pub fn type_mismatch(&self, p: &Property, want: &str) -> SceneError {
+        self.err(
+            p.node,
+            format!("'{}' must be {want}, not {}", p.name, p.value.kind()),
+        )
+    }
+
+    /// Property `name` as `pick` reads it, `None` if absent; an error
+    /// saying it must be `want` if `pick` refuses its type.
+    fn get_as<T>(
+        &self,
+        name: &str,
+        want: &str,
+        pick: impl Fn(&Property<'a>) -> Option<T>,
+    ) -> Result<Option<T>, SceneError> {
+        match self.query(name) {
+            None => Ok(None),
+            Some(p) => pick(p).map(Some).ok_or_else(|| self.type_mismatch(p, want)),
+        }
+    }
+
+    pub fn get_float(&self, name: &str) -> Result<Option<f64>, SceneError> {
+        self.get_as(name, "a float", |p| match p.value {
+            Value::Float(v) => Some(v),
+            Value::Int(v) => Some(v as f64),
+            _ => None,
+        })
+    }
+
+    pub fn get_int(&self, name: &str) -> Result<Option<i64>, SceneError> {
+        self.get_as(name, "an integer", |p| match p.value {
+            Value::Int(v) => Some(v),
+            _ => None,
+        })
+    }
+
+    pub fn get_bool(&self, name: &str) -> Result<Option<bool>, SceneError> {
+        self.get_as(name, "a boolean", |p| match p.value {
+            Value::Bool(v) => Some(v),
+            _ => None,
+        })
+    }
+
+    pub fn get_string(&self, name: &str) -> Result<Option<String>, SceneError> {
+        self.get_as(name, "a string", |p| match &p.value {
+            Value::Str(v) => Some(v.clone()),
+            _ => None,
+        })
+    }
+
+    pub fn get_xyz(&self, name: &str) -> Result<Option<[f64; 3]>, SceneError> {
+        self.get_as(name, "a point or vector", |p| match p.value {
+            Value::Xyz(v) => Some(v),
+            _ => None,
+        })
+    }
+
+    /// A `<transform>` property with its element (for messages about it).
+    pub fn get_transform(
+        &self,
+        name: &str,
+    ) -> Result<Option<(Transform, Node<'a, 'a>)>, SceneError> {
+        self.get_as(name, "a <transform>", |p| match p.value {
+            Value::Transform(t) => Some((t, p.node)),
+            _ => None,
+        })
+    }
+
+    /// The `to_world` transform, identity if absent.
+    pub fn to_world(&self) -> Result<Transform, SceneError> {
+        Ok(self
+            .get_transform("to_world")?
+            .map_or(Transform::IDENTITY, |(t, _)| t))
+    }
+
+    /// A colour: `rgb`, constant `spectrum`, or a plain number (gray), as
+    /// Mitsuba's `props.texture(...)` accepts. `non_negative` rejects
+    /// negative channels (albedos, emission).
+    pub fn get_rgb(&self, name: &str, default: f64, non_negative: bool) -> Result<Rgb, SceneError> {
+        let Some(p) = self.query(name) else {
+            return Ok(Vec3::splat(default as f32));
+        };
+        let c = match p.value {
+            Value::Rgb(c) => c,
+            Value::Spectrum(v) | Value::Float(v) => [v; 3],
+            Value::Int(v) => [v as f64; 3],
+            _ => return Err(self.type_mismatch(p, "a colour (<rgb> or a constant <spectrum>)")),
+        };
+        if non_negative && c.iter().any(|&v| v < 0.0) {
+            return self.fail(p.node, format!("'{name}' must not be negative"));
+        }
+        Ok(vec3(c[0] as f32, c[1] as f32, c[2] as f32))
+    }
+}
+
+/// Splits a list of numbers on commas and whitespace.
+fn number_tokens(s: &str) -> Vec<&str> {
+    s.split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|t| !t.is_empty())
+        .collect()
+}
+
+impl<'a> Loader<'a> {
+    /// Parses a plugin element's properties and collects its nested objects.
+    pub(super) fn element(&self, node: Node<'a, 'a>) -> Result<Element<'a>, SceneError> {
+        self.check_attrs(node, &["type", "id", "name"])?;
+        self.required_attr(node, "type")?;
+        let mut el = Element {
+            node,
+            properties: Vec::new(),
+            nested: Vec::new(),
+            src: self.src,
+        };
+        for c in self.child_elements(node)? {
+            let tag = self.tag(c);
+            if PROPERTY_TAGS.contains(&tag.as_str()) {
+                let (name, value) = self.property(c, &tag)?;
+                if let Some(prev) = el.properties.iter().find(|p| p.name == name) {
+                    let (l, col) = self.src.pos(prev.node);
+                    return self.fail(
+                        c,
+                        format!("property '{name}' is already set at line {l}:{col}"),
+                    );
+                }
+                el.properties.push(Property {
+                    name,
+                    value,
+                    node: c,
+                    used: Cell::new(false),
+                });
+            } else if OBJECT_TAGS.contains(&tag.as_str()) || tag == "ref" {
+                el.nested.push(c);
+            } else if tag == "default" {
+                // gathered up front
+            } else {
+                self.unexpected(c, &tag, Some(node))?;
+            }
+        }
+        Ok(el)
+    }
+
+    /// Warns about every property not queried (plugins whose type is ignored).
+    pub(super) fn warn_unused(&mut self, el: &Element<'a>) {
+        for p in el.unused() {
+            let msg = format!(
+                "property '{}' of {} is ignored by ppm-drive",
+                p.name,
+                describe(el.node)
+            );
+            self.warn(p.node, msg);
+        }
+    }
+
+    fn property(&self, node: Node<'a, 'a>, tag: &str) -> Result<(String, Value), SceneError> {
+        if tag == "spectrum" && node.has_attribute("type") {
+            return self.fail(node, "spectrum plugins are not supported; use a constant <spectrum value=\"v\"/> or <rgb>");
+        }
+        let allowed: &[&str] = match tag {
+            "point" | "vector" => &["name", "value", "x", "y", "z"],
+            "spectrum" => &["name", "value", "filename"],
+            "transform" => &["name"],
+            _ => &["name", "value"],
+        };
+        self.check_attrs(node, allowed)?;
+        let name = self.property_name(node)?;
+        if tag != "transform" && !self.child_elements(node)?.is_empty() {
+            return self.fail(node, "a property element cannot have children");
+        }
+        let value = match tag {
+            "point" | "vector" => Value::Xyz(self.xyz(node, 0.0)?),
+            "transform" => Value::Transform(self.transform(node)?),
+            "spectrum" if node.has_attribute("filename") => {
+                return self.fail(node, "spectra from files are not supported; use <rgb>");
+            }
+            _ => self.scalar_value(node, tag, &self.required_attr(node, "value")?)?,
+        };
+        Ok((name, value))
+    }
+
+    /// The value of a property element other than a point, vector or
+    /// transform, from its `value` attribute `v`.
+    fn scalar_value(&self, node: Node, tag: &str, v: &str) -> Result<Value, SceneError> {
+        Ok(match tag {
+            "integer" => Value::Int(
+                v.trim()
+                    .parse()
+                    .map_err(|_| self.err(node, format!("'{v}' is not an integer")))?,
+            ),
+            "float" => Value::Float(self.number(node, v)?),
+            "boolean" => match v.trim().to_lowercase().as_str() {
+                "true" => Value::Bool(true),
+                "false" => Value::Bool(false),
+                v => return self.fail(node, format!("'{v}' is not a boolean (true or false)")),
+            },
+            "string" => Value::Str(v.to_string()),
+            "rgb" => match self.numbers(node, v)?.as_slice() {
+                [g] => Value::Rgb([*g; 3]),
+                [r, g, b] => Value::Rgb([*r, *g, *b]),
+                _ => return self.fail(node, format!("rgb needs 1 or 3 numbers, not \"{v}\"")),
+            },
+            "spectrum" => {
+                let t = number_tokens(v);
+                if t.len() != 1 || t[0].contains(':') {
+                    return self.fail(
+                        node,
+                        "only a constant spectrum (one value) is supported; use <rgb> for colours",
+                    );
+                }
+                Value::Spectrum(self.number(node, t[0])?)
+            }
+            _ => unreachable!("not a property tag: {tag}"),
+        })
+    }
+
+    // --- numbers ---------------------------------------------------------
+
+    fn number(&self, node: Node, s: &str) -> Result<f64, SceneError> {
+        match s.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => self.fail(node, format!("'{s}' is not a finite number")),
+        }
+    }
+
+    fn numbers(&self, node: Node, s: &str) -> Result<Vec<f64>, SceneError> {
+        number_tokens(s)
+            .into_iter()
+            .map(|t| self.number(node, t))
+            .collect()
+    }
+
+    /// `x`/`y`/`z` attributes (missing ones take `default`) or `value` with
+    /// one number (all three) or three (Mitsuba's `expand_value_to_xyz`).
+    fn xyz(&self, node: Node, default: f64) -> Result<[f64; 3], SceneError> {
+        if let Some(v) = self.attr(node, "value")? {
+            if ["x", "y", "z"].iter().any(|k| node.has_attribute(*k)) {
+                return self.fail(node, "can't mix 'value' with 'x'/'y'/'z'");
+            }
+            return match self.numbers(node, &v)?.as_slice() {
+                [a] => Ok([*a; 3]),
+                [a, b, c] => Ok([*a, *b, *c]),
+                _ => self.fail(
+                    node,
+                    format!("'value' must have 1 or 3 numbers, not \"{v}\""),
+                ),
+            };
+        }
+        let mut out = [default; 3];
+        for (k, key) in ["x", "y", "z"].iter().enumerate() {
+            if let Some(s) = self.attr(node, key)? {
+                out[k] = self.number(node, &s)?;
+            }
+        }
+        Ok(out)
+    }
+
+    /// Attribute `key` as exactly three numbers.
+    fn triple_attr(&self, node: Node, key: &str) -> Result<[f64; 3], SceneError> {
+        let s = self.required_attr(node, key)?;
+        match self.numbers(node, &s)?.as_slice() {
+            [a, b, c] => Ok([*a, *b, *c]),
+            _ => self.fail(node, format!("'{key}' must have 3 numbers, not \"{s}\"")),
+        }
+    }
+
+    // --- transforms --------------------------------------------------------
+
+    fn transform(&self, node: Node<'a, 'a>) -> Result<Transform, SceneError> {
+        let mut t = Transform::IDENTITY;
+        for op in self.child_elements(node)? {
+            let m = self.transform_op(op)?;
+            // Mitsuba composes in file order: each operation is applied
+            // after the previous ones (xml.cpp: `transform = op * transform`).
+            t = m.then_after(&t);
+        }
+        Ok(t)
+    }
+
+    /// One operation inside a `<transform>`.
+    fn transform_op(&self, op: Node) -> Result<Transform, SceneError> {
+        Ok(match self.tag(op).as_str() {
+            "translate" => {
+                self.check_attrs(op, &["x", "y", "z", "value"])?;
+                Transform::translate(self.xyz(op, 0.0)?)
+            }
+            "scale" => {
+                self.check_attrs(op, &["x", "y", "z", "value"])?;
+                Transform::scale(self.xyz(op, 1.0)?)
+            }
+            "rotate" => {
+                self.check_attrs(op, &["x", "y", "z", "value", "angle"])?;
+                let axis = self.xyz(op, 0.0)?;
+                let angle = self.required_attr(op, "angle")?;
+                let angle = self.number(op, &angle)?;
+                if axis == [0.0; 3] {
+                    return self.fail(op, "the rotation axis is zero");
+                }
+                Transform::rotate(axis, angle)
+            }
+            "matrix" => {
+                self.check_attrs(op, &["value"])?;
+                let v = self.numbers(op, &self.required_attr(op, "value")?)?;
+                match v.len() {
+                    16 => Transform::from_rows(v.try_into().unwrap()),
+                    9 => {
+                        let mut m = Transform::IDENTITY;
+                        (0..9).for_each(|k| m.m[k / 3][k % 3] = v[k]);
+                        m
+                    }
+                    n => return self.fail(op, format!("expected 16 or 9 numbers, found {n}")),
+                }
+            }
+            "lookat" => self.look_at(op)?,
+            _ => {
+                return self.fail(
+                    op,
+                    "a <transform> may only contain translate, rotate, scale, matrix and lookat",
+                );
+            }
+        })
+    }
+
+    fn look_at(&self, op: Node) -> Result<Transform, SceneError> {
+        self.check_attrs(op, &["origin", "target", "up"])?;
+        let origin = self.triple_attr(op, "origin")?;
+        let target = self.triple_attr(op, "target")?;
+        let mut up = if op.has_attribute("up") {
+            self.triple_attr(op, "up")?
+        } else {
+            [0.0; 3]
+        };
+        if up == [0.0; 3] {
+            // Mitsuba (xml.cpp): a missing or zero `up` becomes the
+            // first vector of coordinate_system(dir).
+            let d = [
+                target[0] - origin[0],
+                target[1] - origin[1],
+                target[2] - origin[2],
+            ];
+            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if l > 0.0 {
+                let [x, y, z] = d.map(|c| c / l);
+                let sign = 1f64.copysign(z);
+                let a = -1.0 / (sign + z);
+                let b = x * y * a;
+                up = [1.0 + sign * x * x * a, sign * b, -sign * x];
+            }
+        }
+        Transform::look_at(origin, target, up).map_err(|e| self.err(op, e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::*;
+
+    #[test]
+    fn transforms_compose_in_file_order() {
+        // scale x2, then rotate 90° about z, then translate z+3
+        let s = ok(r#"<shape type="rectangle"><transform name="to_world">
+            <scale x="2"/><rotate z="1" angle="90"/><translate value="0, 0, 3"/>
+        </transform></shape>"#);
+        let m = mesh(&s.shapes[0]);
+        // (1,1,0) -> (2,1,0) -> (-1,2,0) -> (-1,2,3); (-1,-1,0) -> (-2,-1,0) -> (1,-2,0) -> (1,-2,3)
+        assert!(
+            m.positions.iter().any(|&p| close(p, vec3(-1.0, 2.0, 3.0))),
+            "{:?}",
+            m.positions
+        );
+        assert!(
+            m.positions.iter().any(|&p| close(p, vec3(1.0, -2.0, 3.0))),
+            "{:?}",
+            m.positions
+        );
+        assert!(m.positions.iter().all(|p| (p.z - 3.0).abs() < 1e-6));
+        for &t in &m.triangles {
+            assert!(winding_normal(m, t).normalize().dot(vec3(0.0, 0.0, 1.0)) > 0.999);
+        }
+        // translate first, then rotate: the rotation moves the translation too
+        let s = ok(&format!(
+            r#"{RECT}<emitter type="point"><transform name="to_world"><translate x="1"/><rotate value="0 0 1" angle="90"/></transform></emitter>"#
+        ));
+        let Light::Point { position, .. } = s.lights[1] else {
+            panic!()
+        };
+        assert!(close(position, vec3(0.0, 1.0, 0.0)), "{position:?}");
+        // matrix: 16 numbers row-major, or 9 for the linear part
+        let s = ok(&format!(
+            r#"{RECT}<emitter type="point"><transform name="to_world"><matrix value="1 0 0 4  0 1 0 5  0 0 1 6  0 0 0 1"/></transform></emitter>
+                      <emitter type="point"><transform name="to_world"><matrix value="0 -1 0 1 0 0 0 0 1"/><translate x="1"/></transform></emitter>"#
+        ));
+        let Light::Point { position: p1, .. } = s.lights[1] else {
+            panic!()
+        };
+        let Light::Point { position: p2, .. } = s.lights[2] else {
+            panic!()
+        };
+        assert!(close(p1, vec3(4.0, 5.0, 6.0)) && close(p2, vec3(1.0, 0.0, 0.0)));
+        // lookat without up: a perpendicular up is chosen
+        let s = ok(&format!(
+            r#"{RECT}<emitter type="spot"><transform name="to_world"><lookat origin="1, 2, 3" target="1, 2, 10"/></transform></emitter>"#
+        ));
+        let Light::Spot { to_world, .. } = s.lights[1] else {
+            panic!()
+        };
+        assert!(close(
+            to_world.vector(vec3(0.0, 0.0, 1.0)),
+            vec3(0.0, 0.0, 1.0)
+        ));
+        assert!(close(to_world.point(Vec3::ZERO), vec3(1.0, 2.0, 3.0)));
+        for (body, needle) in [
+            (
+                r#"<shape type="cube"><transform name="to_world"><matrix value="1 2 3"/></transform></shape>"#,
+                "16 or 9",
+            ),
+            (
+                r#"<shape type="cube"><transform name="to_world"><rotate angle="30"/></transform></shape>"#,
+                "axis is zero",
+            ),
+            (
+                r#"<shape type="cube"><transform name="to_world"><rotate x="1"/></transform></shape>"#,
+                "missing attribute 'angle'",
+            ),
+            (
+                r#"<shape type="cube"><transform name="to_world"><translate value="1 2"/></transform></shape>"#,
+                "1 or 3 numbers",
+            ),
+            (
+                r#"<shape type="cube"><transform name="to_world"><translate value="1" x="2"/></transform></shape>"#,
+                "can't mix",
+            ),
+            (
+                r#"<shape type="cube"><transform name="to_world"><lookat origin="0,0,0" target="0,0,0"/></transform></shape>"#,
+                "coincide",
+            ),
+            (
+                r#"<shape type="cube"><transform name="to_world"><float name="x" value="1"/></transform></shape>"#,
+                "may only contain",
+            ),
+            (
+                r#"<shape type="cube"><translate x="1"/></shape>"#,
+                "only occur inside a <transform>",
+            ),
+            (
+                r#"<shape type="cube"><transform name="to_world"><translate x="abc"/></transform></shape>"#,
+                "'abc' is not a finite number",
+            ),
+        ] {
+            fails_with(body, needle);
+        }
+    }
+
+    #[test]
+    fn property_forms_and_mistakes() {
+        let s = ok(
+            r#"<shape type="cube"><bsdf type="diffuse"><rgb name="reflectance" value="0.1, 0.2, 0.3"/></bsdf></shape>
+                      <shape type="cube"><bsdf type="diffuse"><rgb name="reflectance" value="0.1 0.2 0.3"/></bsdf></shape>
+                      <shape type="cube"><bsdf type="diffuse"><rgb name="reflectance" value="0.4"/></bsdf></shape>
+                      <shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="0.6"/></bsdf></shape>
+                      <shape type="cube"><bsdf type="diffuse"><float name="reflectance" value="0.7"/></bsdf></shape>
+                      <shape type="sphere"><point name="center" y="2"/></shape>"#,
+        );
+        let refl: Vec<Vec3> = s.shapes[..5]
+            .iter()
+            .map(|sh| match sh.bsdf.kind {
+                BsdfKind::Diffuse { reflectance } => reflectance,
+                _ => panic!(),
+            })
+            .collect();
+        assert_eq!(refl[0], vec3(0.1, 0.2, 0.3));
+        assert_eq!(refl[1], vec3(0.1, 0.2, 0.3));
+        assert_eq!(refl[2], Vec3::splat(0.4));
+        assert_eq!(refl[3], Vec3::splat(0.6));
+        assert_eq!(refl[4], Vec3::splat(0.7));
+        assert_eq!(
+            s.shapes[5].geometry,
+            Geometry::Sphere {
+                center: vec3(0.0, 2.0, 0.0),
+                radius: 1.0
+            }
+        );
+
+        let e = fails_with(
+            r#"<shape type="sphere"><float name="radus" value="2"/></shape>"#,
+            "has no property 'radus'",
+        );
+        assert!(
+            e.message
+                .starts_with("<float name=\"radus\">: <shape type=\"sphere\">"),
+            "{e}"
+        );
+        fails_with(
+            r#"<shape type="sphere"><string name="radius" value="2"/></shape>"#,
+            "'radius' must be a float, not a string",
+        );
+        fails_with(
+            r#"<shape type="sphere"><boolean name="flip_normals" value="yes"/></shape>"#,
+            "not a boolean",
+        );
+        fails_with(
+            r#"<shape type="sphere"><integer name="x" value="1.5"/></shape>"#,
+            "not an integer",
+        );
+        fails_with(
+            r#"<shape type="sphere"><float name="radius" value="1"/><float name="radius" value="2"/></shape>"#,
+            "already set",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="400:0.5, 500:0.6"/></bsdf></shape>"#,
+            "only a constant spectrum",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="diffuse"><rgb name="reflectance" value="1 2"/></bsdf></shape>"#,
+            "1 or 3 numbers",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="diffuse"><rgb name="reflectance" value="-1"/></bsdf></shape>"#,
+            "negative",
+        );
+        fails_with(
+            r#"<shape type="cube"><float name="radius" value="1" unit="m"/></shape>"#,
+            "unexpected attribute 'unit'",
+        );
+        fails_with(
+            r#"<shape type="cube"><float value="1"/></shape>"#,
+            "missing attribute 'name'",
+        );
+        fails_with(
+            r#"<shape><float name="radius" value="1"/></shape>"#,
+            "missing attribute 'type'",
+        );
+    }
+
+    #[test]
+    fn errors_carry_the_position_of_the_element() {
+        let xml = "<scene version=\"3.0.0\">\n  <sensor type=\"perspective\"/>\n  <shape type=\"cube\">\n      <bsdf type=\"diffuse\">\n        <float name=\"roughness\" value=\"1\"/>\n      </bsdf>\n  </shape>\n</scene>\n";
+        let e = fails(xml);
+        assert_eq!((e.line, e.col), (5, 9), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "scene.xml:5:9: <float name=\"roughness\">: <bsdf type=\"diffuse\"> has no property 'roughness' (it takes: reflectance)"
+        );
+    }
+}

@@ -1,0 +1,310 @@
+//! `<sensor type="perspective">` and its `<sampler>` → [`Camera`].
+//!
+//! Sensor properties: `to_world` (no scale, as Mitsuba), `fov` with
+//! `fov_axis` (x, y, smaller, larger, diagonal) or `focal_length` (35 mm
+//! equivalent, default 50mm, over the diagonal), `near_clip`, `far_clip`;
+//! `focus_distance`, `shutter_open`, `shutter_close` are accepted and
+//! ignored; a non-zero `principal_point_offset_x`/`_y` is an error. Nested:
+//! one `<film>` ([`super::film`]) and one `<sampler>`, any type, of which
+//! only `sample_count` is read (`seed` is ignored; anything else is a
+//! warning).
+
+use roxmltree::Node;
+
+use super::props::Element;
+use super::{Loader, SceneError};
+use crate::math::Transform;
+use crate::scene::{Camera, FovAxis};
+
+impl<'a> Loader<'a> {
+    pub(super) fn sensor(&mut self, node: Node<'a, 'a>) -> Result<Camera, SceneError> {
+        self.type_among(node, "sensor", &["perspective"])?;
+        let el = self.element(node)?;
+        let to_world = camera_to_world(&el)?;
+        let (fov, fov_axis) = field_of_view(&el)?;
+        let near_clip = el.get_float("near_clip")?.unwrap_or(1e-2);
+        let far_clip = el.get_float("far_clip")?.unwrap_or(1e4);
+        if near_clip <= 0.0 {
+            return self.fail(node, "near_clip must be greater than zero");
+        }
+        if near_clip >= far_clip {
+            return self.fail(node, "near_clip must be smaller than far_clip");
+        }
+        for key in ["principal_point_offset_x", "principal_point_offset_y"] {
+            if let Some(v) = el.get_float(key)?
+                && v != 0.0
+            {
+                return el.fail_at_property(key, "a principal point offset is not supported");
+            }
+        }
+        el.ignore(&["focus_distance", "shutter_open", "shutter_close"]);
+        el.reject_unused(
+            "to_world, fov, fov_axis, focal_length, near_clip, far_clip, focus_distance, shutter_open, shutter_close",
+        )?;
+
+        let (mut width, mut height, mut spp) = (768usize, 576usize, 4u32);
+        let (mut film_seen, mut sampler_seen) = (false, false);
+        for c in el.nested.iter().copied() {
+            let c = self.resolve(c)?;
+            match c.tag_name().name() {
+                "film" if !film_seen => {
+                    film_seen = true;
+                    (width, height) = self.film(c)?;
+                }
+                "sampler" if !sampler_seen => {
+                    sampler_seen = true;
+                    spp = self.sampler(c)?;
+                }
+                "film" | "sampler" => return self.fail(c, "the sensor already has one"),
+                _ => return self.fail(c, "a <sensor> may only contain a <film> and a <sampler>"),
+            }
+        }
+        Ok(Camera {
+            to_world,
+            fov,
+            fov_axis,
+            near_clip: near_clip as f32,
+            width,
+            height,
+            samples_per_pixel: spp,
+        })
+    }
+
+    /// The sampler's `sample_count` (eye samples per pixel per iteration).
+    fn sampler(&mut self, node: Node<'a, 'a>) -> Result<u32, SceneError> {
+        let el = self.element(node)?;
+        if let Some(c) = el.nested.first() {
+            return self.fail(*c, "a <sampler> has no nested objects");
+        }
+        let spp = el.get_int("sample_count")?.unwrap_or(4);
+        if spp <= 0 || spp > u32::MAX as i64 {
+            return el.fail_at_property(
+                "sample_count",
+                format!("sample_count must be positive, not {spp}"),
+            );
+        }
+        el.ignore(&["seed"]);
+        self.warn_unused(&el);
+        Ok(spp as u32)
+    }
+}
+
+/// The sensor's `to_world`, which must not scale.
+fn camera_to_world(el: &Element) -> Result<Transform, SceneError> {
+    let Some((t, tnode)) = el.get_transform("to_world")? else {
+        return Ok(Transform::IDENTITY);
+    };
+    // Mitsuba's perspective sensor: "Scale factors in the
+    // camera-to-world transformation are not allowed!"
+    let scaled = (0..3).any(|j| {
+        let n2: f64 = (0..3).map(|i| t.m[i][j] * t.m[i][j]).sum();
+        (n2 - 1.0).abs() > 1e-3
+    });
+    if scaled {
+        return el.fail(
+            tnode,
+            "the camera's to_world must not scale (Mitsuba rejects it too)",
+        );
+    }
+    Ok(t)
+}
+
+/// The field of view in degrees and its axis, from `fov` and `fov_axis` or
+/// from `focal_length`.
+fn field_of_view(el: &Element) -> Result<(f64, FovAxis), SceneError> {
+    let fov_given = el.get_float("fov")?;
+    let focal = el.get_string("focal_length")?;
+    let axis_given = el.get_string("fov_axis")?;
+    let (fov, fov_axis) = match (fov_given, focal) {
+        (Some(_), Some(_)) => {
+            return el.fail(el.node, "give either 'fov' or 'focal_length', not both");
+        }
+        (Some(fov), None) => (fov, fov_axis(el, axis_given.as_deref())?),
+        (None, focal) => {
+            if axis_given.is_some() {
+                return el.fail_at_property(
+                    "fov_axis",
+                    "fov_axis needs 'fov' (with focal_length the axis is the diagonal)",
+                );
+            }
+            (focal_length_fov(el, focal)?, FovAxis::Diagonal)
+        }
+    };
+    if !(fov > 0.0 && fov < 180.0) {
+        return el.fail(
+            el.node,
+            format!("the field of view must be between 0 and 180 degrees, not {fov}"),
+        );
+    }
+    Ok((fov, fov_axis))
+}
+
+fn fov_axis(el: &Element, given: Option<&str>) -> Result<FovAxis, SceneError> {
+    Ok(match given.map(|s| s.trim().to_lowercase()).as_deref() {
+        None | Some("x") => FovAxis::X,
+        Some("y") => FovAxis::Y,
+        Some("smaller") => FovAxis::Smaller,
+        Some("larger") => FovAxis::Larger,
+        Some("diagonal") => FovAxis::Diagonal,
+        Some(other) => {
+            return el.fail_at_property(
+                "fov_axis",
+                format!("fov_axis '{other}' is not one of x, y, smaller, larger, diagonal"),
+            );
+        }
+    })
+}
+
+/// The diagonal field of view of a `focal_length` such as "50mm".
+fn focal_length_fov(el: &Element, focal: Option<String>) -> Result<f64, SceneError> {
+    // Mitsuba (src/render/sensor.cpp parse_fov): a 35 mm film
+    // equivalent focal length, default 50mm, over the diagonal.
+    let f = focal.unwrap_or_else(|| "50mm".into());
+    let mm = f.trim().strip_suffix("mm").unwrap_or(f.trim());
+    let value: f64 = match mm.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() => v,
+        _ => {
+            return el.fail(
+                el.node,
+                format!("cannot read focal_length '{f}' (expected e.g. 50mm)"),
+            );
+        }
+    };
+    Ok(2.0
+        * ((36.0f64 * 36.0 + 24.0 * 24.0).sqrt() / (2.0 * value))
+            .atan()
+            .to_degrees())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::*;
+
+    #[test]
+    fn sensor_film_sampler_and_filter() {
+        let xml = r#"<scene version="3.0.0">
+            <sensor type="perspective">
+                <float name="fov" value="30"/>
+                <string name="fov_axis" value="smaller"/>
+                <float name="near_clip" value="0.5"/>
+                <float name="far_clip" value="100"/>
+                <transform name="to_world"><lookat origin="0, 0, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
+                <film type="hdrfilm">
+                    <integer name="width" value="64"/><integer name="height" value="32"/>
+                    <string name="pixel_format" value="rgb"/>
+                    <rfilter type="gaussian"><float name="stddev" value="0.3"/></rfilter>
+                </film>
+                <sampler type="independent"><integer name="sample_count" value="16"/><integer name="seed" value="3"/></sampler>
+            </sensor>
+            <shape type="rectangle"><emitter type="area"/></shape>
+        </scene>"#;
+        let s = load(xml).unwrap();
+        let c = &s.camera;
+        assert_eq!(
+            (c.fov, c.fov_axis, c.width, c.height, c.samples_per_pixel),
+            (30.0, FovAxis::Smaller, 64, 32, 16)
+        );
+        assert_eq!(c.near_clip, 0.5);
+        assert!(close(c.to_world.point(Vec3::ZERO), vec3(0.0, 0.0, 5.0)));
+        assert!(close(
+            c.to_world.vector(vec3(0.0, 0.0, 1.0)),
+            vec3(0.0, 0.0, -1.0)
+        ));
+        assert_eq!(s.warnings.len(), 1);
+        assert!(
+            s.warnings[0].contains("box jitter") && s.warnings[0].contains("gaussian"),
+            "{:?}",
+            s.warnings
+        );
+        // the area emitter counts as the light; radiance defaults to 1
+        assert_eq!(s.shapes[0].emission, Some(Vec3::ONE));
+        assert!(s.lights.is_empty());
+    }
+
+    #[test]
+    fn focal_length_and_fov_axes() {
+        let scene =
+            |sensor: &str| format!("<scene version=\"3.0.0\">{sensor}{LIGHT}{RECT}</scene>");
+        // no fov: focal_length 50mm over the 36x24 mm diagonal
+        let s = load(&scene(r#"<sensor type="perspective"/>"#)).unwrap();
+        let want = 2.0 * (1872f64.sqrt() / 100.0).atan().to_degrees();
+        assert!((s.camera.fov - want).abs() < 1e-9 && s.camera.fov_axis == FovAxis::Diagonal);
+        assert!((s.camera.fov - 46.79).abs() < 0.01, "{}", s.camera.fov);
+        let s = load(&scene(
+            r#"<sensor type="perspective"><string name="focal_length" value="35mm"/></sensor>"#,
+        ))
+        .unwrap();
+        assert!((s.camera.fov - 2.0 * (1872f64.sqrt() / 70.0).atan().to_degrees()).abs() < 1e-9);
+        for (name, axis) in [
+            ("x", FovAxis::X),
+            ("y", FovAxis::Y),
+            ("larger", FovAxis::Larger),
+            ("diagonal", FovAxis::Diagonal),
+        ] {
+            let s = load(&scene(&format!(
+                r#"<sensor type="perspective"><float name="fov" value="40"/><string name="fov_axis" value="{name}"/></sensor>"#
+            )))
+            .unwrap();
+            assert_eq!(s.camera.fov_axis, axis);
+        }
+        let e = fails(&scene(
+            r#"<sensor type="perspective"><float name="fov" value="40"/><string name="fov_axis" value="z"/></sensor>"#,
+        ));
+        assert!(e.message.contains("fov_axis 'z'"), "{e}");
+        let e = fails(&scene(
+            r#"<sensor type="perspective"><float name="fov" value="40"/><string name="focal_length" value="20mm"/></sensor>"#,
+        ));
+        assert!(e.message.contains("not both"), "{e}");
+        let e = fails(&scene(
+            r#"<sensor type="perspective"><float name="fov" value="180"/></sensor>"#,
+        ));
+        assert!(e.message.contains("between 0 and 180"), "{e}");
+    }
+
+    #[test]
+    fn sensor_errors() {
+        let scene =
+            |sensor: &str| format!("<scene version=\"3.0.0\">\n{LIGHT}{RECT}\n{sensor}\n</scene>");
+        let e = fails(&scene(
+            r#"<sensor type="perspective"><transform name="to_world"><scale value="2"/></transform></sensor>"#,
+        ));
+        assert!(e.message.contains("must not scale"), "{e}");
+        let e = fails(&scene(r#"<sensor type="thinlens"/>"#));
+        assert!(
+            e.message.contains("unsupported sensor type 'thinlens'"),
+            "{e}"
+        );
+        let e = fails(&scene(
+            r#"<sensor type="perspective"><sampler type="stratified"><integer name="sample_count" value="0"/></sampler></sensor>"#,
+        ));
+        assert!(e.message.contains("sample_count must be positive"), "{e}");
+        let e = fails(&scene(
+            r#"<sensor type="perspective"><float name="near_clip" value="0"/></sensor>"#,
+        ));
+        assert!(e.message.contains("near_clip"), "{e}");
+        let e = fails(&scene(
+            r#"<sensor type="perspective"><float name="fvo" value="30"/></sensor>"#,
+        ));
+        assert!(e.message.contains("has no property 'fvo'"), "{e}");
+        let e = fails(&format!("<scene version=\"3.0.0\">{LIGHT}{RECT}</scene>"));
+        assert!(e.message.contains("no <sensor>"), "{e}");
+        // a box filter of another radius and unknown sampler properties are warnings
+        let s = load(&scene(
+            r#"<sensor type="perspective"><film type="hdrfilm"><rfilter type="box"><float name="radius" value="1"/></rfilter></film><sampler type="multijitter"><boolean name="jitter" value="true"/></sampler></sensor>"#,
+        ))
+        .unwrap();
+        assert_eq!(s.warnings.len(), 2, "{:?}", s.warnings);
+        assert!(s.warnings.iter().any(|w| w.contains("'jitter'")));
+    }
+
+    #[test]
+    fn fov_out_of_range_from_a_parameter_is_an_error() {
+        let xml = r#"<scene version="3.0.0"><default name="f" value="400"/>
+            <sensor type="perspective"><float name="fov" value="$f"/></sensor>"#
+            .to_string()
+            + LIGHT
+            + RECT
+            + "</scene>";
+        assert!(fails(&xml).message.contains("between 0 and 180"));
+    }
+}

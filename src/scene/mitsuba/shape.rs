@@ -1,0 +1,457 @@
+//! `<shape>` → [`Shape`]: its geometry, its BSDF (nested or a `<ref>`;
+//! default diffuse 0.5) and its nested `area` emitter.
+//!
+//! Every shape takes `to_world` and `flip_normals`.
+//! * `rectangle`, `cube`, `disk`: Mitsuba's, tessellated and flat
+//!   ([`crate::scene::shapes`]).
+//! * `sphere`: `center`, `radius` (default 1); `to_world` may only rotate,
+//!   translate and scale uniformly. A mirrored sphere gets its normals
+//!   flipped, as Mitsuba's does (src/shapes/sphere.cpp: a negative
+//!   polar-decomposition scale toggles `flip_normals`).
+//! * `obj`, `ply`: `filename` (relative to the scene file), `face_normals`;
+//!   `flip_tex_coords` is accepted and ignored. Files without normals get
+//!   Mitsuba's angle-weighted vertex normals unless `face_normals` is true.
+//!
+//! A mesh `to_world` with a negative determinant (a mirror) reverses every
+//! triangle so that the winding normal stays the transformed outward normal
+//! (what Mitsuba's analytic rectangle and disk do).
+
+use std::path::{Path, PathBuf};
+
+use roxmltree::Node;
+
+use super::props::Element;
+use super::{Loader, SceneError};
+use crate::math::{Transform, Vec3};
+use crate::scene::{Bsdf, BsdfKind, Geometry, Mesh, Rgb, Shape, mesh, shapes};
+
+const SHAPE_TYPES: &[&str] = &["rectangle", "cube", "disk", "sphere", "obj", "ply"];
+
+impl<'a> Loader<'a> {
+    pub(super) fn shape(&mut self, node: Node<'a, 'a>) -> Result<Shape, SceneError> {
+        let ty = self.type_among(node, "shape", SHAPE_TYPES)?;
+        let el = self.element(node)?;
+        let to_world = el.to_world()?;
+        let mut flip_normals = el.get_bool("flip_normals")?.unwrap_or(false);
+        let (bsdf, emission) = self.shape_children(&el)?;
+        let geometry = match ty.as_str() {
+            "sphere" => {
+                let (sphere, mirrored) = sphere(&el, &to_world)?;
+                // mirror or negative radius: Mitsuba flips the normals
+                flip_normals ^= mirrored;
+                sphere
+            }
+            "obj" | "ply" => Geometry::Mesh(self.mesh_file(&el, &ty, &to_world)?),
+            builtin => {
+                el.reject_unused("to_world, flip_normals")?;
+                let local = match builtin {
+                    "rectangle" => shapes::rectangle(),
+                    "cube" => shapes::cube(),
+                    _ => shapes::disk(),
+                };
+                Geometry::Mesh(self.world_mesh(node, local, &to_world, true)?)
+            }
+        };
+        Ok(Shape {
+            geometry,
+            bsdf: bsdf.unwrap_or(Bsdf {
+                kind: BsdfKind::Diffuse {
+                    reflectance: Vec3::splat(0.5),
+                },
+                two_sided: false,
+            }),
+            emission,
+            flip_normals,
+            origin: self.origin(node),
+        })
+    }
+
+    /// The shape's BSDF and area emission, each at most once.
+    fn shape_children(
+        &mut self,
+        el: &Element<'a>,
+    ) -> Result<(Option<Bsdf>, Option<Rgb>), SceneError> {
+        let mut bsdf = None;
+        let mut emission = None;
+        for c in el.nested.iter().copied() {
+            let target = self.resolve(c)?;
+            match target.tag_name().name() {
+                "bsdf" => {
+                    if bsdf.is_some() {
+                        return self.fail(c, "the shape already has a BSDF");
+                    }
+                    bsdf = Some(self.bsdf(target)?);
+                }
+                "emitter" if c == target => {
+                    if emission.is_some() {
+                        return self.fail(c, "the shape already has an emitter");
+                    }
+                    emission = Some(self.area_emitter(c)?);
+                }
+                _ => return self.fail(
+                    c,
+                    "a <shape> may only contain a <bsdf> (or a <ref> to one) and an area <emitter>",
+                ),
+            }
+        }
+        Ok((bsdf, emission))
+    }
+
+    /// An `obj` or `ply` mesh file, in world space.
+    fn mesh_file(
+        &mut self,
+        el: &Element<'a>,
+        ty: &str,
+        to_world: &Transform,
+    ) -> Result<Mesh, SceneError> {
+        let node = el.node;
+        let Some(filename) = el.get_string("filename")? else {
+            return self.fail(node, "missing property 'filename'");
+        };
+        let face_normals = el.get_bool("face_normals")?.unwrap_or(false);
+        el.ignore(&["flip_tex_coords"]);
+        el.reject_unused("filename, face_normals, flip_tex_coords, to_world, flip_normals")?;
+        let path = if Path::new(&filename).is_absolute() {
+            PathBuf::from(&filename)
+        } else {
+            self.dir.join(&filename)
+        };
+        if !path.is_file() {
+            return self.fail(
+                node,
+                format!(
+                    "mesh file '{filename}' not found (looked for {})",
+                    path.display()
+                ),
+            );
+        }
+        let raw = if ty == "obj" {
+            mesh::load_obj(&path)
+        } else {
+            mesh::load_ply(&path)
+        }
+        .map_err(|e| self.err(node, format!("{}: {e}", path.display())))?;
+        self.world_mesh(node, raw, to_world, face_normals)
+    }
+
+    /// [`shapes::world_mesh`], its errors at `node` and its dropped
+    /// triangles a warning.
+    fn world_mesh(
+        &mut self,
+        node: Node,
+        local: Mesh,
+        to_world: &Transform,
+        face_normals: bool,
+    ) -> Result<Mesh, SceneError> {
+        let before = local.triangles.len();
+        let (mesh, dropped) =
+            shapes::world_mesh(local, to_world, face_normals).map_err(|msg| self.err(node, msg))?;
+        if dropped > 0 {
+            self.warn(
+                node,
+                format!("dropped {dropped} degenerate (zero-area) triangles of {before}"),
+            );
+        }
+        Ok(mesh)
+    }
+}
+
+/// The sphere in world space, and whether `to_world` mirrors it.
+fn sphere(el: &Element, to_world: &Transform) -> Result<(Geometry, bool), SceneError> {
+    let center = el.get_xyz("center")?.unwrap_or([0.0; 3]);
+    let radius = el.get_float("radius")?.unwrap_or(1.0);
+    el.reject_unused("center, radius, to_world, flip_normals")?;
+    // Mitsuba (src/shapes/sphere.cpp): to_world · translate(center) · scale(radius)
+    let t = to_world
+        .then_after(&Transform::translate(center))
+        .then_after(&Transform::scale([radius; 3]));
+    let col = |j: usize| [t.m[0][j], t.m[1][j], t.m[2][j]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let (c0, c1, c2) = (col(0), col(1), col(2));
+    let l = [dot(c0, c0).sqrt(), dot(c1, c1).sqrt(), dot(c2, c2).sqrt()];
+    let tol = 1e-4 * l[0];
+    let similar = l.iter().all(|&x| (x - l[0]).abs() <= tol)
+        && [dot(c0, c1), dot(c0, c2), dot(c1, c2)]
+            .iter()
+            .all(|d| d.abs() <= tol * l[0]);
+    if l[0] <= 0.0 || !l[0].is_finite() {
+        return el.fail(el.node, "the sphere has zero radius");
+    }
+    if !similar {
+        return el.fail(
+            el.node,
+            "to_world scales the sphere non-uniformly (or shears it); only uniform scale, rotation and translation are supported",
+        );
+    }
+    let sphere = Geometry::Sphere {
+        center: t.point(Vec3::ZERO),
+        radius: l[0] as f32,
+    };
+    Ok((sphere, t.det3() < 0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::*;
+    use crate::scene::shapes::DISK_SEGMENTS;
+
+    #[test]
+    fn cube_is_closed_and_outward_even_when_mirrored() {
+        for tf in [
+            "",
+            r#"<transform name="to_world"><scale x="-1" y="2"/><translate x="5"/></transform>"#,
+        ] {
+            let s = ok(&format!("<shape type=\"cube\">{tf}</shape>"));
+            let m = mesh(&s.shapes[0]);
+            assert_eq!((m.positions.len(), m.triangles.len()), (8, 12));
+            assert!(m.normals.is_none());
+            let center = m.positions.iter().fold(Vec3::ZERO, |a, &p| a + p) / 8.0;
+            let mut area_normal = Vec3::ZERO;
+            for &t in &m.triangles {
+                let p = t.map(|i| m.positions[i as usize]);
+                let centroid = (p[0] + p[1] + p[2]) / 3.0;
+                let n = winding_normal(m, t);
+                assert!(
+                    n.dot(centroid - center) > 0.0,
+                    "inward triangle {t:?} with {tf}"
+                );
+                // a face normal is axis-aligned
+                assert_eq!(n.abs().max_elem(), n.length());
+                area_normal += n;
+            }
+            assert!(area_normal.length() < 1e-4, "not closed: {area_normal:?}");
+        }
+    }
+
+    #[test]
+    fn rectangle_and_disk() {
+        let s = ok(
+            r#"<shape type="disk"/><shape type="rectangle"><boolean name="flip_normals" value="true"/></shape>
+                      <shape type="rectangle"><transform name="to_world"><scale z="-1"/></transform></shape>"#,
+        );
+        let d = mesh(&s.shapes[0]);
+        assert_eq!(d.triangles.len(), DISK_SEGMENTS);
+        let area: f32 = d
+            .triangles
+            .iter()
+            .map(|&t| winding_normal(d, t).z * 0.5)
+            .sum();
+        assert!(
+            (area as f64 - std::f64::consts::PI).abs() < 2e-4 * std::f64::consts::PI,
+            "{area}"
+        );
+        assert!(
+            d.positions
+                .iter()
+                .all(|p| p.z == 0.0 && p.length() <= 1.0 + 1e-6)
+        );
+        let r = mesh(&s.shapes[1]);
+        assert!(s.shapes[1].flip_normals);
+        let area: f32 = r
+            .triangles
+            .iter()
+            .map(|&t| winding_normal(r, t).z * 0.5)
+            .sum();
+        assert!((area - 4.0).abs() < 1e-6);
+        // mirrored in z: the normal follows the mirror, as Mitsuba's rectangle does
+        let m = mesh(&s.shapes[2]);
+        assert!(m.triangles.iter().all(|&t| winding_normal(m, t).z < 0.0));
+    }
+
+    #[test]
+    fn spheres() {
+        let s = ok(
+            r#"<shape type="sphere"><point name="center" value="1, 0, 0"/><float name="radius" value="2"/></shape>
+                      <shape type="sphere"><transform name="to_world"><scale value="3"/><rotate y="1" angle="30"/><translate value="0, 1, 2"/></transform><float name="radius" value="0.5"/></shape>
+                      <shape type="sphere"><transform name="to_world"><scale value="2"/><translate x="1"/></transform><point name="center" x="1"/></shape>
+                      <shape type="sphere"><transform name="to_world"><scale x="-1"/></transform></shape>"#,
+        );
+        assert_eq!(
+            s.shapes[0].geometry,
+            Geometry::Sphere {
+                center: vec3(1.0, 0.0, 0.0),
+                radius: 2.0
+            }
+        );
+        let Geometry::Sphere { center, radius } = s.shapes[1].geometry else {
+            panic!()
+        };
+        assert!(close(center, vec3(0.0, 1.0, 2.0)) && (radius - 1.5).abs() < 1e-6);
+        // the center is transformed too: (1,0,0) -> scale 2 -> (2,0,0) -> +x -> (3,0,0)
+        let Geometry::Sphere { center, radius } = s.shapes[2].geometry else {
+            panic!()
+        };
+        assert!(close(center, vec3(3.0, 0.0, 0.0)) && radius == 2.0);
+        // mirrored: Mitsuba flips the sphere's normals
+        assert!(!s.shapes[0].flip_normals && s.shapes[3].flip_normals);
+        fails_with(
+            r#"<shape type="sphere"><transform name="to_world"><scale x="2"/></transform></shape>"#,
+            "non-uniformly",
+        );
+        fails_with(
+            r#"<shape type="sphere"><float name="radius" value="0"/></shape>"#,
+            "zero radius",
+        );
+    }
+
+    #[test]
+    fn obj_meshes_through_the_scene() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("meshes")).unwrap();
+        // a quad with normals (+z), written with negative indices
+        write(
+            dir.path(),
+            "meshes/quad.obj",
+            b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf -4//1 -3//1 -2//1 -1//1\n",
+        );
+        // a tetrahedron without normals, plus a degenerate triangle
+        write(
+            dir.path(),
+            "tet.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\nf 1 1 2\n",
+        );
+        let xml = with(
+            r#"<shape type="obj"><string name="filename" value="meshes/quad.obj"/>
+                 <transform name="to_world"><scale x="2"/><rotate x="1" angle="90"/></transform></shape>
+               <shape type="obj"><string name="filename" value="meshes/quad.obj"/><boolean name="face_normals" value="true"/></shape>
+               <shape type="obj"><string name="filename" value="tet.obj"/></shape>
+               <shape type="obj"><string name="filename" value="tet.obj"/><transform name="to_world"><scale z="-1"/></transform></shape>"#,
+        );
+        let s = load_in(dir.path(), &xml, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let q = mesh(&s.shapes[0]);
+        assert_eq!(q.triangles.len(), 2);
+        // rotating +z by 90° about x gives -y; the normals are unit
+        assert!(
+            q.normals
+                .as_ref()
+                .unwrap()
+                .iter()
+                .all(|&n| close(n, vec3(0.0, -1.0, 0.0)))
+        );
+        assert!(
+            q.positions.iter().any(|&p| close(p, vec3(2.0, 0.0, 1.0))),
+            "{:?}",
+            q.positions
+        );
+        assert!(
+            q.triangles
+                .iter()
+                .all(|&t| winding_normal(q, t).normalize().dot(vec3(0.0, -1.0, 0.0)) > 0.999)
+        );
+        assert!(mesh(&s.shapes[1]).normals.is_none());
+        // computed (angle-weighted) normals point away from the tetrahedron
+        for sh in &s.shapes[2..] {
+            let t = mesh(sh);
+            assert_eq!(t.triangles.len(), 4);
+            let center = t.positions.iter().fold(Vec3::ZERO, |a, &p| a + p) / 4.0;
+            for (p, n) in t.positions.iter().zip(t.normals.as_ref().unwrap()) {
+                assert!(
+                    (n.length() - 1.0).abs() < 1e-5 && n.dot(*p - center) > 0.0,
+                    "{p:?} {n:?}"
+                );
+            }
+            for &tri in &t.triangles {
+                let p = tri.map(|i| t.positions[i as usize]);
+                assert!(winding_normal(t, tri).dot((p[0] + p[1] + p[2]) / 3.0 - center) > 0.0);
+            }
+        }
+        let degenerate: Vec<&String> = s
+            .warnings
+            .iter()
+            .filter(|w| w.contains("degenerate"))
+            .collect();
+        assert_eq!(degenerate.len(), 2, "{:?}", s.warnings);
+        assert!(
+            degenerate[0].contains("dropped 1 degenerate")
+                && degenerate[0].starts_with("scene.xml:")
+        );
+        // the vertex normal of the origin corner is the angle-weighted mean of the three
+        // axis-aligned faces meeting there (each with a 90° angle): -(1,1,1)/√3
+        let t = mesh(&s.shapes[2]);
+        let i = t.positions.iter().position(|p| *p == Vec3::ZERO).unwrap();
+        assert!(close(
+            t.normals.as_ref().unwrap()[i],
+            vec3(-1.0, -1.0, -1.0).normalize()
+        ));
+    }
+
+    #[test]
+    fn mesh_file_errors_name_the_file_and_the_element() {
+        let dir = tempfile::tempdir().unwrap();
+        write(
+            dir.path(),
+            "nan.obj",
+            b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n",
+        );
+        write(dir.path(), "empty.obj", b"# nothing\nv 0 0 0\n");
+        write(
+            dir.path(),
+            "flat.obj",
+            b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n",
+        );
+        write(dir.path(), "points.ply", b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n");
+        let case = |shape: &str, needles: &[&str]| {
+            let xml = with(&format!("\n\n{shape}"));
+            let e = load_in(dir.path(), &xml, &[]).expect_err(shape);
+            assert_eq!(e.line, line_of(&xml, "<shape"), "{e}");
+            for n in needles {
+                assert!(e.to_string().contains(n), "expected '{n}' in: {e}");
+            }
+        };
+        case(
+            r#"<shape type="obj"><string name="filename" value="nan.obj"/></shape>"#,
+            &["nan.obj", "line 2", "not finite"],
+        );
+        case(
+            r#"<shape type="obj"><string name="filename" value="missing.obj"/></shape>"#,
+            &["'missing.obj' not found", "missing.obj)"],
+        );
+        case(
+            r#"<shape type="obj"><string name="filename" value="empty.obj"/></shape>"#,
+            &["no faces"],
+        );
+        case(
+            r#"<shape type="obj"><string name="filename" value="flat.obj"/></shape>"#,
+            &["all 1 triangles", "degenerate"],
+        );
+        case(
+            r#"<shape type="ply"><string name="filename" value="points.ply"/></shape>"#,
+            &["no faces"],
+        );
+        case(
+            r#"<shape type="ply"><string name="filename" value="nan.obj"/></shape>"#,
+            &["not a PLY"],
+        );
+        case(r#"<shape type="obj"/>"#, &["missing property 'filename'"]);
+    }
+
+    #[test]
+    fn ply_meshes_through_the_scene() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut b = b"ply\nformat binary_big_endian 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face 1\nproperty list uchar uint vertex_indices\nend_header\n".to_vec();
+        for p in [
+            [0.0f64, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ] {
+            p.iter().for_each(|c| b.extend(c.to_be_bytes()));
+            [0.0f32, 0.0, 3.0]
+                .iter()
+                .for_each(|c| b.extend(c.to_be_bytes()));
+        }
+        b.push(4);
+        [0u32, 1, 2, 3]
+            .iter()
+            .for_each(|i| b.extend(i.to_be_bytes()));
+        write(dir.path(), "quad.ply", &b);
+        let xml = with(
+            r#"<shape type="ply"><string name="filename" value="quad.ply"/><transform name="to_world"><translate z="1"/></transform></shape>"#,
+        );
+        let s = load_in(dir.path(), &xml, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let m = mesh(&s.shapes[0]);
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(m.positions[2], vec3(1.0, 1.0, 1.0));
+        assert_eq!(m.normals.as_ref().unwrap()[0], vec3(0.0, 0.0, 1.0));
+    }
+}

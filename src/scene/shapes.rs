@@ -1,0 +1,212 @@
+//! Mitsuba's built-in shapes as object-space meshes ([`rectangle`],
+//! [`cube`], [`disk`]; flat, `normals: None`, as Mitsuba's are), and any
+//! mesh put into world space ([`world_mesh`]): transformed, mirrored
+//! windings reversed, degenerate triangles dropped, and Mitsuba's
+//! angle-weighted vertex normals for mesh files without normals
+//! ([`vertex_normals`], as `Mesh::recompute_vertex_normals` in
+//! src/render/mesh.cpp).
+//!
+//! Knows nothing of XML: errors are plain messages for the loader to place.
+
+use super::Mesh;
+use crate::math::{Transform, Vec3, vec3};
+
+/// The disk is tessellated into this many triangles. The fan's area is
+/// `n/2 · sin(2π/n)` = π·(1 − 1.0e-4): 1e-4 below Mitsuba's analytic disk.
+pub const DISK_SEGMENTS: usize = 256;
+
+/// Mitsuba's rectangle: [-1, 1]² in the z = 0 plane, normal +z.
+pub fn rectangle() -> Mesh {
+    Mesh {
+        positions: vec![
+            vec3(-1.0, -1.0, 0.0),
+            vec3(1.0, -1.0, 0.0),
+            vec3(1.0, 1.0, 0.0),
+            vec3(-1.0, 1.0, 0.0),
+        ],
+        normals: None,
+        triangles: vec![[0, 1, 2], [0, 2, 3]],
+    }
+}
+
+/// Mitsuba's cube: [-1, 1]³, outward-facing, 12 triangles, flat.
+pub fn cube() -> Mesh {
+    // corner k has x = +1 if k & 1, y = +1 if k & 2, z = +1 if k & 4
+    let positions = (0..8)
+        .map(|k| {
+            let s = |bit: u32| if k & bit != 0 { 1.0 } else { -1.0 };
+            vec3(s(1), s(2), s(4))
+        })
+        .collect();
+    // each face counter-clockwise seen from outside
+    let faces = [
+        [1, 3, 7, 5],
+        [0, 4, 6, 2],
+        [2, 6, 7, 3],
+        [0, 1, 5, 4],
+        [4, 5, 7, 6],
+        [0, 2, 3, 1],
+    ];
+    let triangles = faces
+        .iter()
+        .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
+        .collect();
+    Mesh {
+        positions,
+        normals: None,
+        triangles,
+    }
+}
+
+/// Mitsuba's disk: unit radius in the z = 0 plane, normal +z, as a fan of
+/// [`DISK_SEGMENTS`] triangles (Mitsuba's is analytic; the fan's area is
+/// π·(1 − 1.0e-4)).
+pub fn disk() -> Mesh {
+    let n = DISK_SEGMENTS;
+    let mut positions = vec![Vec3::ZERO];
+    positions.extend((0..n).map(|i| {
+        let (s, c) = (std::f64::consts::TAU * i as f64 / n as f64).sin_cos();
+        vec3(c as f32, s as f32, 0.0)
+    }));
+    let triangles = (0..n as u32)
+        .map(|i| [0, i + 1, (i + 1) % n as u32 + 1])
+        .collect();
+    Mesh {
+        positions,
+        normals: None,
+        triangles,
+    }
+}
+
+/// Object space to world space: positions by `point`, the mesh's normals by
+/// `normal` (renormalised; dropped if `face_normals`), winding reversed for
+/// mirrors, degenerate triangles dropped, and — for a mesh without normals
+/// unless `face_normals` — Mitsuba's angle-weighted vertex normals. Returns
+/// the mesh and how many degenerate triangles were dropped.
+pub fn world_mesh(mut m: Mesh, t: &Transform, face_normals: bool) -> Result<(Mesh, usize), String> {
+    if m.triangles.is_empty() {
+        return Err("the mesh has no faces".into());
+    }
+    for (i, p) in m.positions.iter_mut().enumerate() {
+        *p = t.point(*p);
+        if !p.is_finite() {
+            return Err(format!("vertex {i} is not finite after to_world"));
+        }
+    }
+    m.normals = match m.normals.take() {
+        Some(_) if face_normals => None,
+        Some(ns) => Some(world_normals(ns, t)?),
+        None => None,
+    };
+    if t.det3() < 0.0 {
+        for tri in &mut m.triangles {
+            tri.swap(1, 2);
+        }
+    }
+    let before = m.triangles.len();
+    let pos = &m.positions;
+    m.triangles.retain(|&[a, b, c]| {
+        let (p0, p1, p2) = (pos[a as usize], pos[b as usize], pos[c as usize]);
+        let n = (p1 - p0).cross(p2 - p0);
+        n.length_squared() > 0.0 && n.is_finite()
+    });
+    if m.triangles.is_empty() {
+        return Err(format!(
+            "all {before} triangles of the mesh are degenerate (zero area)"
+        ));
+    }
+    if !face_normals && m.normals.is_none() {
+        m.normals = Some(vertex_normals(&m));
+    }
+    let dropped = before - m.triangles.len();
+    Ok((m, dropped))
+}
+
+/// Normals by the inverse transpose of `t` (as [`Transform::normal`], with
+/// the inverse computed once), renormalised.
+fn world_normals(ns: Vec<Vec3>, t: &Transform) -> Result<Vec<Vec3>, String> {
+    let Some(inv) = t.inverse() else {
+        return Err("to_world is singular, so the mesh normals cannot be transformed".into());
+    };
+    let m = inv.m;
+    let mut out = Vec::with_capacity(ns.len());
+    for (i, n) in ns.into_iter().enumerate() {
+        let v = [n.x as f64, n.y as f64, n.z as f64];
+        let r: [f64; 3] = std::array::from_fn(|j| (0..3).map(|k| m[k][j] * v[k]).sum());
+        let w = vec3(r[0] as f32, r[1] as f32, r[2] as f32).normalize();
+        if !w.is_finite() {
+            return Err(format!("the normal of vertex {i} is zero or not finite"));
+        }
+        out.push(w);
+    }
+    Ok(out)
+}
+
+/// Angle-weighted vertex normals (Thürmer & Wüthrich 1998), as Mitsuba's
+/// `Mesh::recompute_vertex_normals`. A vertex whose weighted sum vanishes
+/// takes the normal of one of its triangles; an unused vertex gets +z.
+pub fn vertex_normals(m: &Mesh) -> Vec<Vec3> {
+    let mut sum = vec![Vec3::ZERO; m.positions.len()];
+    let mut any = vec![None; m.positions.len()];
+    for tri in &m.triangles {
+        let p = tri.map(|i| m.positions[i as usize]);
+        let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
+        for k in 0..3 {
+            let a = (p[(k + 1) % 3] - p[k]).normalize();
+            let b = (p[(k + 2) % 3] - p[k]).normalize();
+            let angle = a.dot(b).clamp(-1.0, 1.0).acos();
+            let v = tri[k] as usize;
+            if angle.is_finite() {
+                sum[v] += n * angle;
+            }
+            any[v].get_or_insert(n);
+        }
+    }
+    sum.iter()
+        .zip(any)
+        .map(|(&s, fallback)| {
+            let n = s.normalize();
+            if n.is_finite() {
+                n
+            } else {
+                fallback.unwrap_or(vec3(0.0, 0.0, 1.0))
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn world_mesh_drops_degenerate_triangles_and_computes_normals() {
+        let m = Mesh {
+            positions: vec![
+                vec3(0.0, 0.0, 0.0),
+                vec3(1.0, 0.0, 0.0),
+                vec3(0.0, 1.0, 0.0),
+                vec3(2.0, 0.0, 0.0),
+            ],
+            normals: None,
+            triangles: vec![[0, 1, 2], [0, 1, 3]],
+        };
+        let (w, dropped) = world_mesh(m.clone(), &Transform::IDENTITY, false).unwrap();
+        assert_eq!((w.triangles.len(), dropped), (1, 1));
+        let n = w.normals.unwrap();
+        assert_eq!(n[2], vec3(0.0, 0.0, 1.0));
+        // vertex 3 lies only on the dropped triangle: it gets the +z fallback
+        assert_eq!(n[3], vec3(0.0, 0.0, 1.0));
+        let (flat, _) = world_mesh(m, &Transform::scale([1.0, 1.0, -1.0]), true).unwrap();
+        assert!(flat.normals.is_none());
+        assert_eq!(flat.triangles, vec![[0, 2, 1]]);
+        let e = world_mesh(Mesh::default(), &Transform::IDENTITY, true).unwrap_err();
+        assert_eq!(e, "the mesh has no faces");
+        let normals = Mesh {
+            normals: Some(vec![Vec3::ZERO; 3]),
+            ..rectangle()
+        };
+        let e = world_mesh(normals, &Transform::scale([0.0, 1.0, 1.0]), false).unwrap_err();
+        assert!(e.contains("singular"), "{e}");
+    }
+}
