@@ -3,7 +3,9 @@
 
 use super::config::RenderConfig;
 use super::state::{RunState, Status};
+use crate::error::DriveError;
 use serde::Serialize;
+use std::path::Path;
 
 #[derive(Serialize)]
 pub struct Totals {
@@ -128,4 +130,23 @@ pub fn render(
     let mut out = serde_json::to_vec_pretty(&report).expect("report serialises");
     out.push(b'\n');
     out
+}
+
+/// Writes the report of the run to `path`, atomically.
+pub fn write(
+    path: &Path,
+    cfg: &RenderConfig,
+    state: &RunState,
+    totals: &Totals,
+    jobs: usize,
+    interrupted: bool,
+) -> Result<(), DriveError> {
+    let radius_source = if cfg.radius.is_some() {
+        "--radius"
+    } else {
+        "backend default"
+    };
+    let bytes = render(cfg, state, totals, jobs, radius_source, interrupted);
+    crate::fsutil::write_bytes_atomic(path, &bytes)
+        .map_err(|e| DriveError::Runtime(format!("cannot write report {}: {e}", path.display())))
 }

@@ -1,0 +1,220 @@
+//! Starting a run: the backend's preflight, the reference radius (the
+//! backend's default or `--radius`), the run's identity, and either a fresh
+//! run state or the one of the checkpoint to resume (refused when the run
+//! differs); then the checkpoint and scratch directories and the job count.
+//! [`IterationPlan`] turns the identity into each iteration's
+//! [`IterationSpec`] (Eq. 15/16 and Eq. 20 radii, per-iteration seeds).
+//!
+//! Uses the backend interface, the configuration, the schedule, the seeds and
+//! [`super::outputs::load_accumulator`].
+
+use super::budget::Stop;
+use super::config::RenderConfig;
+use super::outputs::load_accumulator;
+use super::state::{RangeSet, RunIdentity, RunState, content_hash};
+use crate::accum::Accumulator;
+use crate::backend::{Backend, IterationSpec};
+use crate::error::{DriveError, input};
+use crate::schedule::{self, Dim};
+use crate::seed::iteration_seed;
+use std::path::PathBuf;
+use tempfile::TempDir;
+
+/// What every iteration of a run shares; [`IterationPlan::spec`] adds what
+/// is its own. Holds the scratch directory the backends write into, which
+/// is removed when the plan is dropped.
+pub(super) struct IterationPlan {
+    pub identity: RunIdentity,
+    scene: PathBuf,
+    size: Option<(usize, usize)>,
+    work: TempDir,
+    /// Threads each backend process may use.
+    threads: usize,
+}
+
+impl IterationPlan {
+    /// A plan for `identity` with a fresh scratch directory.
+    pub fn new(
+        identity: RunIdentity,
+        cfg: &RenderConfig,
+        threads: usize,
+    ) -> Result<Self, DriveError> {
+        let work = tempfile::Builder::new()
+            .prefix("ppm-drive-")
+            .tempdir()
+            .map_err(|e| DriveError::Runtime(format!("cannot create a scratch directory: {e}")))?;
+        Ok(IterationPlan {
+            identity,
+            scene: cfg.scene.clone(),
+            size: cfg.size,
+            work,
+            threads,
+        })
+    }
+
+    /// What the backend gets for iteration `index`.
+    pub fn spec(&self, index: u64) -> IterationSpec {
+        let id = &self.identity;
+        IterationSpec {
+            index,
+            radius: schedule::radius(id.radius, index, id.alpha, Dim::Surface),
+            radius3: schedule::radius(id.radius3, index, id.alpha, Dim::Volume),
+            seed: iteration_seed(id.seed, index),
+            photons: id.photons,
+            kernel: id.kernel,
+            scene: self.scene.clone(),
+            defines: id.defines.clone(),
+            size: self.size,
+            work_dir: self.work.path().to_path_buf(),
+            threads: self.threads,
+        }
+    }
+}
+
+/// A run ready to go: its plan, what is already averaged (on a resume) and
+/// the number of iterations in flight at once.
+pub(super) struct Start {
+    pub plan: IterationPlan,
+    pub acc: Option<Accumulator>,
+    pub state: RunState,
+    pub jobs: usize,
+}
+
+impl Start {
+    /// Checks `cfg` and the backend and sets up the run, fresh or resumed.
+    pub fn prepare(cfg: &RenderConfig, backend: &dyn Backend) -> Result<Self, DriveError> {
+        cfg.validate()?;
+        backend.preflight().map_err(|e| input(e.to_string()))?;
+        let photons = cfg.photons.unwrap_or_else(|| backend.default_photons());
+        let r1 = reference_radius(cfg, backend, photons)?;
+        for w in backend.warnings(photons) {
+            eprintln!("warning: {w}");
+        }
+        let id = identity(cfg, backend, r1, photons)?;
+        let (acc, state) = match (&cfg.checkpoint, cfg.resume) {
+            (Some(c), true) => resume(cfg, &id, load_accumulator(&c.file())?)?,
+            _ => (None, fresh_state(cfg, &id)),
+        };
+        if let Some(c) = &cfg.checkpoint {
+            std::fs::create_dir_all(&c.dir).map_err(|e| {
+                input(format!(
+                    "cannot create checkpoint directory {}: {e}",
+                    c.dir.display()
+                ))
+            })?;
+        }
+        let jobs = cfg.jobs.unwrap_or_else(|| backend.default_jobs()).max(1);
+        let threads = (std::thread::available_parallelism().map_or(1, |n| n.get()) / jobs).max(1);
+        Ok(Start {
+            plan: IterationPlan::new(id, cfg, threads)?,
+            acc,
+            state,
+            jobs,
+        })
+    }
+}
+
+/// The reference radius r1: `--radius`, or the backend's default (said
+/// unless `--quiet`); an input error for backends that have none.
+fn reference_radius(
+    cfg: &RenderConfig,
+    backend: &dyn Backend,
+    photons: u64,
+) -> Result<f64, DriveError> {
+    if let Some(r) = cfg.radius {
+        return Ok(r);
+    }
+    let r = backend.default_radius(photons).ok_or_else(|| {
+        input(format!(
+            "--radius is required with --backend {} (give the reference radius r1 in scene units)",
+            backend.name()
+        ))
+    })?;
+    if !cfg.quiet {
+        eprintln!(
+            "using the {} backend's default reference radius r1 = {r:.6} (set it with --radius)",
+            backend.name()
+        );
+    }
+    Ok(r)
+}
+
+/// The identity of the run `cfg` describes with `backend` and radius `r1`.
+fn identity(
+    cfg: &RenderConfig,
+    backend: &dyn Backend,
+    r1: f64,
+    photons: u64,
+) -> Result<RunIdentity, DriveError> {
+    let bytes = std::fs::read(&cfg.scene)
+        .map_err(|e| input(format!("cannot read scene {}: {e}", cfg.scene.display())))?;
+    Ok(RunIdentity {
+        scene: cfg.scene.display().to_string(),
+        scene_hash: content_hash(&bytes),
+        backend: backend.name().to_string(),
+        backend_config: backend.identity(),
+        alpha: cfg.alpha,
+        radius: r1,
+        radius3: cfg.radius3.unwrap_or(r1),
+        seed: cfg.seed,
+        photons,
+        kernel: cfg.kernel,
+        defines: cfg.defines.clone(),
+    })
+}
+
+/// `--iterations`, if the run is a count rather than a time budget.
+fn run_length(cfg: &RenderConfig) -> Option<u64> {
+    match cfg.stop {
+        Stop::Iterations(n) => Some(n),
+        Stop::Time(_) => None,
+    }
+}
+
+/// The state of a run that has not rendered anything yet.
+fn fresh_state(cfg: &RenderConfig, id: &RunIdentity) -> RunState {
+    RunState {
+        identity: id.clone(),
+        run_length: run_length(cfg),
+        range: cfg.index_range(),
+        done: RangeSet::default(),
+        failed: RangeSet::default(),
+        records: Vec::new(),
+        elapsed: 0.0,
+        driver_seconds: 0.0,
+    }
+}
+
+/// Continues the checkpointed run `saved` if it is the run `cfg` describes:
+/// same identity, same `--range` (when given) and same `--size` (when given).
+fn resume(
+    cfg: &RenderConfig,
+    id: &RunIdentity,
+    saved: (Accumulator, RunState),
+) -> Result<(Option<Accumulator>, RunState), DriveError> {
+    let (acc, mut state) = saved;
+    let (lo, hi) = cfg.index_range();
+    if let Some((what, was, now)) = state.identity.difference(id) {
+        return Err(input(format!(
+            "cannot resume: {what} differs (checkpoint: {was}, command line: {now}); rerun with the original value or start a new --checkpoint directory"
+        )));
+    }
+    if cfg.range.is_some() && state.range != (lo, hi) {
+        return Err(input(format!(
+            "cannot resume: --range differs (checkpoint: {}..{}, command line: {lo}..{hi})",
+            state.range.0, state.range.1
+        )));
+    }
+    state.range = (lo, hi);
+    state.run_length = run_length(cfg).or(state.run_length);
+    let acc = Some(acc).filter(|a| a.count > 0);
+    if let (Some(a), Some(size)) = (&acc, cfg.size)
+        && (a.width, a.height) != size
+    {
+        return Err(input(format!(
+            "cannot resume: --size differs (checkpoint: {}x{})",
+            a.width, a.height
+        )));
+    }
+    Ok((acc, state))
+}
