@@ -1,17 +1,19 @@
 //! The command line. Flags are parsed with clap here and nowhere else, and
 //! turned once into the validated configurations the library consumes
-//! ([`RenderConfig`]); nothing downstream re-reads flags.
+//! ([`RenderConfig`], [`schedule::Table`], the merge's [`Outputs`]); nothing
+//! downstream re-reads flags. What the commands print is made next to what
+//! it describes (`run::report::summary`, `schedule::Table`,
+//! `merge::summary`, `doctor`); here it is only passed to stdout or stderr.
 
 use crate::backend::BackendChoice;
 use crate::backend::mitsuba::{self, MitsubaOptions};
 use crate::error::{DriveError, input};
 use crate::kernel::Kernel;
-use crate::merge;
 use crate::run::budget::{AtDeadline, Stop, SystemClock, parse_duration};
 use crate::run::config::{self, CheckpointConfig, Outputs, RenderConfig};
-use crate::run::state::format_ranges;
 use crate::run::{self, RunEnv};
-use crate::schedule::{self, Dim};
+use crate::schedule::{self, Dim, TableFormat};
+use crate::{doctor, merge};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -300,6 +302,25 @@ pub struct MergeArgs {
     pub complete: bool,
 }
 
+impl ExtraImages {
+    /// The outputs of a command that writes `image` and these companions.
+    fn outputs(
+        &self,
+        image: Option<PathBuf>,
+        report: Option<PathBuf>,
+        partial: Option<PathBuf>,
+    ) -> Outputs {
+        Outputs {
+            image,
+            preview: self.preview.clone(),
+            exposure: self.exposure,
+            std_error: self.std_error.clone(),
+            report,
+            partial,
+        }
+    }
+}
+
 impl RenderArgs {
     /// Turns the flags into a validated configuration.
     pub fn to_config(&self) -> Result<RenderConfig, DriveError> {
@@ -355,14 +376,9 @@ impl RenderArgs {
                 .map(|t| duration("--iteration-timeout", t))
                 .transpose()?,
             max_consecutive_failures: self.max_failures.max(1),
-            outputs: Outputs {
-                image,
-                preview: self.extra.preview.clone(),
-                exposure: self.extra.exposure,
-                std_error: self.extra.std_error.clone(),
-                report: self.report.clone(),
-                partial: self.partial.clone(),
-            },
+            outputs: self
+                .extra
+                .outputs(image, self.report.clone(), self.partial.clone()),
             checkpoint: match &self.checkpoint {
                 Some(dir) => Some(CheckpointConfig {
                     dir: dir.clone(),
@@ -376,6 +392,41 @@ impl RenderArgs {
         };
         cfg.validate()?;
         Ok(cfg)
+    }
+}
+
+impl ScheduleArgs {
+    /// Turns the flags into the table to print, refusing what it cannot show.
+    pub fn to_table(&self) -> Result<schedule::Table, DriveError> {
+        config::check_alpha(self.alpha)?;
+        config::check_radius("--radius", self.radius)?;
+        if self.iterations == 0 || self.iterations >= schedule::MAX_INDEX {
+            return Err(input(format!(
+                "--iterations must be between 1 and 2^53 (got {})",
+                self.iterations
+            )));
+        }
+        if self.all && self.iterations > 1_000_000 {
+            return Err(input(
+                "--all prints one line per iteration; use it with at most 1000000 iterations",
+            ));
+        }
+        Ok(schedule::Table {
+            alpha: self.alpha,
+            radius: self.radius,
+            dim: if self.dim == 3 {
+                Dim::Volume
+            } else {
+                Dim::Surface
+            },
+            iterations: self.iterations,
+            all: self.all,
+            format: match self.format {
+                Format::Table => TableFormat::Table,
+                Format::Csv => TableFormat::Csv,
+                Format::Json => TableFormat::Json,
+            },
+        })
     }
 }
 
@@ -394,10 +445,18 @@ pub fn main() -> i32 {
 fn dispatch(cli: Cli) -> Result<(), DriveError> {
     match cli.command {
         Command::Render(args) => render(&args),
-        Command::Schedule(args) => print_schedule(&args),
-        Command::Merge(args) => merge_parts(&args),
+        Command::Schedule(args) => {
+            print!("{}", args.to_table()?.text());
+            Ok(())
+        }
+        Command::Merge(args) => {
+            let outputs = args
+                .extra
+                .outputs(Some(args.output.clone()), None, args.partial.clone());
+            merge::merge_and_write(&args.parts, &outputs, args.complete)
+        }
         Command::Doctor => {
-            print!("{}", doctor());
+            print!("{}", doctor::doctor());
             Ok(())
         }
         Command::Setup(args) => {
@@ -410,6 +469,7 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
     }
 }
 
+/// `render`: the backend, the signal handlers, the run, and its summary.
 fn render(args: &RenderArgs) -> Result<(), DriveError> {
     let cfg = args.to_config()?;
     let backend = cfg
@@ -433,201 +493,7 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
         },
     )?;
     if !cfg.quiet {
-        let t = &out.totals;
-        let st = &out.state;
-        let averaged = st
-            .records
-            .iter()
-            .filter(|r| r.status == run::state::Status::Averaged)
-            .map(|r| r.index);
-        let (first, last) = (averaged.clone().min(), averaged.max());
-        let radius = |i: Option<u64>| {
-            i.map_or(0.0, |i| {
-                schedule::radius(st.identity.radius, i, st.identity.alpha, Dim::Surface)
-            })
-        };
-        eprintln!(
-            "averaged {} iterations ({} failed, {} dropped) in {:.2} s with {} job(s), {:.3} it/s; radius {:.6} (iteration {}) .. {:.6} (iteration {})",
-            t.averaged,
-            t.failed,
-            t.dropped,
-            t.wall_seconds,
-            out.jobs,
-            t.iterations_per_second,
-            radius(first),
-            first.unwrap_or(0),
-            radius(last),
-            last.unwrap_or(0)
-        );
-        if let Some(pov) = t.renderer_seconds {
-            let n = st.records.len().max(1) as f64;
-            eprintln!(
-                "per iteration: {} {:.3} s, backend overhead {:.3} s, driver {:.4} s",
-                st.identity.backend,
-                pov / n,
-                (t.backend_seconds - pov) / n,
-                t.driver_seconds / n
-            );
-        }
-        if t.negative_values > 0 {
-            eprintln!(
-                "note: kept {} negative pixel values in the average",
-                t.negative_values
-            );
-        }
-        let written: Vec<String> = [
-            &cfg.outputs.image,
-            &cfg.outputs.preview,
-            &cfg.outputs.std_error,
-            &cfg.outputs.partial,
-            &cfg.outputs.report,
-        ]
-        .into_iter()
-        .flatten()
-        .map(|p| p.display().to_string())
-        .collect();
-        eprintln!("wrote {}", written.join(", "));
-    }
-    Ok(())
-}
-
-/// One line per backend: whether it can run on this machine, and if not,
-/// how to make it.
-pub fn doctor() -> String {
-    let povray = match crate::backend::povray::probe() {
-        Ok(v) => format!("available: {v}"),
-        Err(e) => format!("not available: {e}"),
-    };
-    let venv = mitsuba::venv::default_venv();
-    let mitsuba = match mitsuba::probe(&venv) {
-        Ok(v) => format!("available: {v}"),
-        Err(e) => format!("not available: {e}"),
-    };
-    format!(
-        "builtin  available: built into ppm-drive\n\
-         command  available: runs the program given with --command\n\
-         povray   {povray}\n\
-         mitsuba  {mitsuba}\n"
-    )
-}
-
-fn print_schedule(args: &ScheduleArgs) -> Result<(), DriveError> {
-    config::check_alpha(args.alpha)?;
-    config::check_radius("--radius", args.radius)?;
-    if args.iterations == 0 || args.iterations >= schedule::MAX_INDEX {
-        return Err(input(format!(
-            "--iterations must be between 1 and 2^53 (got {})",
-            args.iterations
-        )));
-    }
-    if args.all && args.iterations > 1_000_000 {
-        return Err(input(
-            "--all prints one line per iteration; use it with at most 1000000 iterations",
-        ));
-    }
-    let dim = if args.dim == 3 {
-        Dim::Volume
-    } else {
-        Dim::Surface
-    };
-    let rows: Vec<schedule::Row> = schedule::table_indices(args.iterations, args.all)
-        .into_iter()
-        .map(|i| schedule::row(i, args.radius, args.alpha, dim))
-        .collect();
-    let mut out = String::new();
-    match args.format {
-        Format::Json => {
-            let doc = serde_json::json!({
-                "alpha": args.alpha, "radius": args.radius, "dim": args.dim, "iterations": args.iterations, "rows": rows,
-            });
-            out = serde_json::to_string_pretty(&doc).expect("json") + "\n";
-        }
-        Format::Csv => {
-            out.push_str("iteration,radius,var_ratio,mean_var_ratio,bias_ratio,mean_bias_ratio,n_pow_minus_alpha,n_pow_alpha_minus_1\n");
-            for r in &rows {
-                out.push_str(&format!(
-                    "{},{:?},{:?},{:?},{:?},{:?},{:?},{:?}\n",
-                    r.iteration,
-                    r.radius,
-                    r.var_ratio,
-                    r.mean_var_ratio,
-                    r.bias_ratio,
-                    r.mean_bias_ratio,
-                    r.order_var,
-                    r.order_bias
-                ));
-            }
-        }
-        Format::Table => {
-            out.push_str(&format!(
-                "# alpha = {}, r1 = {}, {} (r^{} shrinks by (i+alpha)/(i+1) per iteration, Eq. {})\n",
-                args.alpha,
-                args.radius,
-                if dim == Dim::Surface { "surfaces" } else { "volumes" },
-                dim.exponent(),
-                if dim == Dim::Surface { 15 } else { 20 }
-            ));
-            out.push_str("# Var_i, E_i: variance and expected error of iteration i (Eq. 12, 17), relative to iteration 1\n");
-            out.push_str("# Var_avg, E_avg: of the average of iterations 1..i (Eq. 13, 18); asymptotically N^-alpha and N^(alpha-1)\n");
-            out.push_str(&format!(
-                "{:>16} {:>14} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12}\n",
-                "iteration",
-                "radius",
-                "Var_i",
-                "Var_avg",
-                "E_i",
-                "E_avg",
-                "N^-alpha",
-                "N^(alpha-1)"
-            ));
-            for r in &rows {
-                out.push_str(&format!(
-                    "{:>16} {:>14.8e} {:>12.5e} {:>12.5e} {:>12.5e} {:>12.5e} {:>12.5e} {:>12.5e}\n",
-                    r.iteration, r.radius, r.var_ratio, r.mean_var_ratio, r.bias_ratio, r.mean_bias_ratio, r.order_var, r.order_bias
-                ));
-            }
-        }
-    }
-    print!("{out}");
-    Ok(())
-}
-
-fn merge_parts(args: &MergeArgs) -> Result<(), DriveError> {
-    let outputs = Outputs {
-        image: Some(args.output.clone()),
-        preview: args.extra.preview.clone(),
-        exposure: args.extra.exposure,
-        std_error: args.extra.std_error.clone(),
-        report: None,
-        partial: args.partial.clone(),
-    };
-    outputs.check_writable()?;
-    let m = merge::merge(&args.parts)?;
-    if args.complete && !m.missing.is_empty() {
-        return Err(input(format!(
-            "the parts do not cover the run: iterations {} are missing",
-            format_ranges(&m.missing)
-        )));
-    }
-    run::write_images(&outputs, &m.acc).map_err(|(what, p, e)| {
-        DriveError::Runtime(format!("cannot write {what} {}: {e}", p.display()))
-    })?;
-    if let Some(p) = &outputs.partial {
-        run::save_accumulator(p, &m.acc, &m.state)?;
-    }
-    eprintln!(
-        "merged {} parts: {} averaged iterations ({}), {} failed; wrote {}",
-        args.parts.len(),
-        m.acc.count,
-        format_ranges(m.state.done.ranges()),
-        m.state.failed.len(),
-        args.output.display()
-    );
-    if !m.missing.is_empty() {
-        eprintln!(
-            "warning: iterations {} of the run are missing from the parts",
-            format_ranges(&m.missing)
-        );
+        eprint!("{}", run::report::summary(&cfg, &out));
     }
     Ok(())
 }

@@ -17,11 +17,13 @@
 //! * [`image`]: EXR/PNG input and output.
 //! * [`run`]: the driver (budget, checkpoints, progress, report).
 //! * [`merge`]: combining partial accumulators of a distributed run.
+//! * [`doctor`]: which backends can run here.
 //! * [`cli`]: the command line, turned into validated configurations.
 
 pub mod accum;
 pub mod backend;
 pub mod cli;
+pub mod doctor;
 pub mod error;
 pub mod fsutil;
 pub mod image;

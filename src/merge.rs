@@ -2,12 +2,18 @@
 //! in pieces (`--range A..B --partial FILE`) on any number of machines. Since
 //! iterations are independent (Sec. 4.3), the merged sums are exactly those
 //! of a single run over the union of the pieces.
+//!
+//! [`merge`] combines the parts; [`merge_and_write`] is the whole command:
+//! it also writes the outputs and prints what it did.
+//!
+//! Uses the accumulator files, the run state and the run's output writers.
 
 use crate::accum::Accumulator;
 use crate::error::{DriveError, input};
-use crate::run::load_accumulator;
+use crate::run::config::Outputs;
 use crate::run::state::{RunState, format_ranges};
-use std::path::PathBuf;
+use crate::run::{load_accumulator, save_accumulator, write_images};
+use std::path::{Path, PathBuf};
 
 /// The combination of several partial accumulators.
 pub struct Merged {
@@ -86,4 +92,50 @@ pub fn merge(parts: &[PathBuf]) -> Result<Merged, DriveError> {
         state,
         missing,
     })
+}
+
+/// `ppm-drive merge`: merges `parts` and writes `outputs` (the image, its
+/// companions and, if asked, the merged accumulator); with `complete`, fails
+/// when some iterations of the run are missing. Prints a summary on stderr.
+pub fn merge_and_write(
+    parts: &[PathBuf],
+    outputs: &Outputs,
+    complete: bool,
+) -> Result<(), DriveError> {
+    outputs.check_writable()?;
+    let m = merge(parts)?;
+    if complete && !m.missing.is_empty() {
+        return Err(input(format!(
+            "the parts do not cover the run: iterations {} are missing",
+            format_ranges(&m.missing)
+        )));
+    }
+    write_images(outputs, &m.acc).map_err(|(what, p, e)| {
+        DriveError::Runtime(format!("cannot write {what} {}: {e}", p.display()))
+    })?;
+    if let Some(p) = &outputs.partial {
+        save_accumulator(p, &m.acc, &m.state)?;
+    }
+    let image = outputs.image.as_deref().unwrap_or(Path::new(""));
+    eprint!("{}", summary(parts.len(), &m, image));
+    Ok(())
+}
+
+/// What `merge` prints when it is done: the parts, the iterations, the
+/// output, and a warning when some iterations are missing.
+pub fn summary(parts: usize, m: &Merged, image: &Path) -> String {
+    let mut out = format!(
+        "merged {parts} parts: {} averaged iterations ({}), {} failed; wrote {}\n",
+        m.acc.count,
+        format_ranges(m.state.done.ranges()),
+        m.state.failed.len(),
+        image.display()
+    );
+    if !m.missing.is_empty() {
+        out.push_str(&format!(
+            "warning: iterations {} of the run are missing from the parts\n",
+            format_ranges(&m.missing)
+        ));
+    }
+    out
 }

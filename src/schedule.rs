@@ -11,6 +11,9 @@
 //!   [`mean_variance_ratio`] `Var[ε̄_N]/Var[ε_1]` (Eq. 13).
 //! * [`bias_ratio`] `E[ε_i]/E[ε_1] = R(i)` (Eq. 17) and [`mean_bias_ratio`]
 //!   `E[ε̄_N]/E[ε_1]` (Eq. 18, closed form of Appendices F and H).
+//!
+//! [`Table`] is the table `ppm-drive schedule` prints of them (aligned
+//! text, CSV or JSON).
 
 use crate::special::{ln_gamma_1p, ln_gamma_ratio};
 
@@ -123,6 +126,21 @@ pub struct Row {
     pub order_bias: f64,
 }
 
+impl Row {
+    /// The row's numbers in column order, after the iteration.
+    fn values(&self) -> [f64; 7] {
+        [
+            self.radius,
+            self.var_ratio,
+            self.mean_var_ratio,
+            self.bias_ratio,
+            self.mean_bias_ratio,
+            self.order_var,
+            self.order_bias,
+        ]
+    }
+}
+
 /// The table row for iteration `n`.
 pub fn row(n: u64, r1: f64, alpha: f64, dim: Dim) -> Row {
     let nf = n as f64;
@@ -159,6 +177,91 @@ pub fn table_indices(n: u64, all: bool) -> Vec<u64> {
         decade = next;
     }
     out.push(n);
+    out
+}
+
+/// How `ppm-drive schedule` prints its table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TableFormat {
+    /// Aligned columns under a commented header.
+    Table,
+    Csv,
+    Json,
+}
+
+/// The predicted-convergence table of `ppm-drive schedule`: the [`row`]s of
+/// [`table_indices`]`(iterations, all)`.
+#[derive(Clone, Debug)]
+pub struct Table {
+    pub alpha: f64,
+    /// The reference radius r1.
+    pub radius: f64,
+    pub dim: Dim,
+    pub iterations: u64,
+    pub all: bool,
+    pub format: TableFormat,
+}
+
+impl Table {
+    /// The table as printed, ending in a newline.
+    pub fn text(&self) -> String {
+        let rows: Vec<Row> = table_indices(self.iterations, self.all)
+            .into_iter()
+            .map(|i| row(i, self.radius, self.alpha, self.dim))
+            .collect();
+        match self.format {
+            TableFormat::Json => self.json(&rows),
+            TableFormat::Csv => csv(&rows),
+            TableFormat::Table => self.aligned(&rows),
+        }
+    }
+
+    fn json(&self, rows: &[Row]) -> String {
+        let doc = serde_json::json!({
+            "alpha": self.alpha, "radius": self.radius, "dim": self.dim.exponent(), "iterations": self.iterations, "rows": rows,
+        });
+        serde_json::to_string_pretty(&doc).expect("json") + "\n"
+    }
+
+    fn aligned(&self, rows: &[Row]) -> String {
+        let surface = self.dim == Dim::Surface;
+        let mut out = format!(
+            "# alpha = {}, r1 = {}, {} (r^{} shrinks by (i+alpha)/(i+1) per iteration, Eq. {})\n",
+            self.alpha,
+            self.radius,
+            if surface { "surfaces" } else { "volumes" },
+            self.dim.exponent(),
+            if surface { 15 } else { 20 }
+        );
+        out.push_str("# Var_i, E_i: variance and expected error of iteration i (Eq. 12, 17), relative to iteration 1\n");
+        out.push_str("# Var_avg, E_avg: of the average of iterations 1..i (Eq. 13, 18); asymptotically N^-alpha and N^(alpha-1)\n");
+        out.push_str(&format!(
+            "{:>16} {:>14} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12}\n",
+            "iteration", "radius", "Var_i", "Var_avg", "E_i", "E_avg", "N^-alpha", "N^(alpha-1)"
+        ));
+        for r in rows {
+            let [radius, ratios @ ..] = r.values();
+            out.push_str(&format!("{:>16} {radius:>14.8e}", r.iteration));
+            for v in ratios {
+                out.push_str(&format!(" {v:>12.5e}"));
+            }
+            out.push('\n');
+        }
+        out
+    }
+}
+
+fn csv(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "iteration,radius,var_ratio,mean_var_ratio,bias_ratio,mean_bias_ratio,n_pow_minus_alpha,n_pow_alpha_minus_1\n",
+    );
+    for r in rows {
+        out.push_str(&r.iteration.to_string());
+        for v in r.values() {
+            out.push_str(&format!(",{v:?}"));
+        }
+        out.push('\n');
+    }
     out
 }
 

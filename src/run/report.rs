@@ -1,9 +1,15 @@
-//! The JSON report of a run (`--report`): every parameter, one record per
-//! iteration, and the totals.
+//! What a run says about itself: the totals, the JSON report (`--report`:
+//! every parameter, one record per iteration, the totals), and the summary
+//! `render` prints on stderr when it is done.
+//!
+//! Uses the configuration, the run state and the schedule (for the radii in
+//! the summary).
 
+use super::Outcome;
 use super::config::RenderConfig;
 use super::state::{RunState, Status};
 use crate::error::DriveError;
+use crate::schedule::{self, Dim};
 use serde::Serialize;
 use std::path::Path;
 
@@ -149,4 +155,60 @@ pub fn write(
     let bytes = render(cfg, state, totals, jobs, radius_source, interrupted);
     crate::fsutil::write_bytes_atomic(path, &bytes)
         .map_err(|e| DriveError::Runtime(format!("cannot write report {}: {e}", path.display())))
+}
+
+/// The lines `render` prints when it is done (unless `--quiet`): what was
+/// averaged, at which radii and how fast, where the time went, and the
+/// files written.
+pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
+    let t = &out.totals;
+    let st = &out.state;
+    let averaged = st
+        .records
+        .iter()
+        .filter(|r| r.status == Status::Averaged)
+        .map(|r| r.index);
+    let (first, last) = (averaged.clone().min(), averaged.max());
+    let radius = |i: Option<u64>| {
+        i.map_or(0.0, |i| {
+            schedule::radius(st.identity.radius, i, st.identity.alpha, Dim::Surface)
+        })
+    };
+    let mut lines = vec![format!(
+        "averaged {} iterations ({} failed, {} dropped) in {:.2} s with {} job(s), {:.3} it/s; radius {:.6} (iteration {}) .. {:.6} (iteration {})",
+        t.averaged,
+        t.failed,
+        t.dropped,
+        t.wall_seconds,
+        out.jobs,
+        t.iterations_per_second,
+        radius(first),
+        first.unwrap_or(0),
+        radius(last),
+        last.unwrap_or(0)
+    )];
+    if let Some(renderer) = t.renderer_seconds {
+        let n = st.records.len().max(1) as f64;
+        lines.push(format!(
+            "per iteration: {} {:.3} s, backend overhead {:.3} s, driver {:.4} s",
+            st.identity.backend,
+            renderer / n,
+            (t.backend_seconds - renderer) / n,
+            t.driver_seconds / n
+        ));
+    }
+    if t.negative_values > 0 {
+        lines.push(format!(
+            "note: kept {} negative pixel values in the average",
+            t.negative_values
+        ));
+    }
+    let o = &cfg.outputs;
+    let written: Vec<String> = [&o.image, &o.preview, &o.std_error, &o.partial, &o.report]
+        .into_iter()
+        .flatten()
+        .map(|p| p.display().to_string())
+        .collect();
+    lines.push(format!("wrote {}", written.join(", ")));
+    lines.iter().map(|l| format!("{l}\n")).collect()
 }
