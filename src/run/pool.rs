@@ -206,3 +206,98 @@ impl<'a> Pool<'a> {
             .and_then(|r| r.why)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::BackendChoice;
+    use crate::run::budget::ManualClock;
+    use crate::run::start::{fresh_state, test_identity};
+
+    fn config(stop: Stop) -> RenderConfig {
+        let mut cfg = RenderConfig::new(
+            "scene.txt".into(),
+            BackendChoice::Command {
+                template: "unused {output}".into(),
+            },
+        );
+        cfg.stop = stop;
+        cfg
+    }
+
+    fn state_with(cfg: &RenderConfig, done: &[u64], failed: &[u64], elapsed: f64) -> RunState {
+        let mut state = fresh_state(cfg, &test_identity(cfg));
+        done.iter().for_each(|&i| state.done.insert(i));
+        failed.iter().for_each(|&i| state.failed.insert(i));
+        state.elapsed = elapsed;
+        state
+    }
+
+    fn start(pool: &Pool, index: u64, started: Instant) -> Arc<Control> {
+        let control = Arc::new(Control::default());
+        let running = Running {
+            control: control.clone(),
+            started,
+            why: None,
+        };
+        pool.running.lock().unwrap().insert(index, running);
+        control
+    }
+
+    #[test]
+    fn the_dispatcher_skips_attempted_iterations_and_stops_when_told() {
+        let cfg = config(Stop::Iterations(6));
+        let state = state_with(&cfg, &[1, 3], &[4], 0.0);
+        let (clock, interrupt) = (ManualClock::default(), AtomicBool::new(false));
+        let pool = Pool::new(&cfg, &state, &clock, &interrupt);
+        let next = || pool.dispatcher.lock().unwrap().next(&clock);
+        assert_eq!((next(), next(), next()), (Some(2), Some(5), Some(6)));
+        assert_eq!(next(), None);
+        let pool = Pool::new(&cfg, &state, &clock, &interrupt);
+        pool.stop_all(CancelWhy::Stop);
+        assert_eq!(pool.dispatcher.lock().unwrap().next(&clock), None);
+    }
+
+    #[test]
+    fn the_deadline_counts_the_time_of_earlier_sessions() {
+        let mut cfg = config(Stop::Time(Duration::from_secs(10)));
+        cfg.at_deadline = AtDeadline::Drop;
+        let state = state_with(&cfg, &[], &[], 4.0);
+        let (clock, interrupt) = (ManualClock::default(), AtomicBool::new(false));
+        let pool = Pool::new(&cfg, &state, &clock, &interrupt);
+        let control = start(&pool, 1, Instant::now());
+        clock.advance(Duration::from_secs(5));
+        pool.watch(&mut false);
+        assert!(!control.is_cancelled());
+        assert_eq!(pool.dispatcher.lock().unwrap().next(&clock), Some(1));
+        clock.advance(Duration::from_secs(1));
+        pool.watch(&mut false);
+        assert!(control.is_cancelled(), "dropped at the deadline");
+        assert_eq!(pool.dispatcher.lock().unwrap().next(&clock), None);
+        assert_eq!(pool.take(1), Some(CancelWhy::Stop));
+    }
+
+    #[test]
+    fn timeouts_and_interrupts_cancel_running_iterations_and_say_why() {
+        let mut cfg = config(Stop::Iterations(5));
+        cfg.iteration_timeout = Some(Duration::from_secs(30));
+        let state = state_with(&cfg, &[], &[], 0.0);
+        let (clock, interrupt) = (ManualClock::default(), AtomicBool::new(false));
+        let pool = Pool::new(&cfg, &state, &clock, &interrupt);
+        let long_ago = Instant::now().checked_sub(Duration::from_secs(31)).unwrap();
+        let (slow, fresh) = (start(&pool, 1, long_ago), start(&pool, 2, Instant::now()));
+        let mut interrupted = false;
+        pool.watch(&mut interrupted);
+        assert!(slow.is_cancelled() && !fresh.is_cancelled() && !interrupted);
+        interrupt.store(true, Ordering::SeqCst);
+        pool.watch(&mut interrupted);
+        assert!(fresh.is_cancelled() && interrupted);
+        assert_eq!(
+            pool.take(1),
+            Some(CancelWhy::Timeout),
+            "the first reason stays"
+        );
+        assert_eq!(pool.take(2), Some(CancelWhy::Stop));
+        assert_eq!(pool.take(2), None);
+    }
+}

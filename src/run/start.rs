@@ -172,7 +172,7 @@ fn run_length(cfg: &RenderConfig) -> Option<u64> {
 }
 
 /// The state of a run that has not rendered anything yet.
-fn fresh_state(cfg: &RenderConfig, id: &RunIdentity) -> RunState {
+pub(super) fn fresh_state(cfg: &RenderConfig, id: &RunIdentity) -> RunState {
     RunState {
         identity: id.clone(),
         run_length: run_length(cfg),
@@ -217,4 +217,23 @@ fn resume(
         )));
     }
     Ok((acc, state))
+}
+
+/// The identity of a run of `cfg` with the command backend, radius 0.5 and
+/// 1000 photons, for unit tests that need no backend.
+#[cfg(test)]
+pub(super) fn test_identity(cfg: &RenderConfig) -> RunIdentity {
+    RunIdentity {
+        scene: cfg.scene.display().to_string(),
+        scene_hash: content_hash(b"a scene"),
+        backend: "command".into(),
+        backend_config: "unused {output}".into(),
+        alpha: cfg.alpha,
+        radius: 0.5,
+        radius3: 0.5,
+        seed: cfg.seed,
+        photons: 1000,
+        kernel: cfg.kernel,
+        defines: vec![],
+    }
 }
