@@ -6,7 +6,8 @@
 //! Eq. 15/16 with its own seed; the average of N such renders converges to the
 //! exact image (Sec. 4). The crate is laid out by what each module owns:
 //!
-//! * [`schedule`] and [`special`]: radii and predicted convergence (Eqs. 12–20).
+//! * [`schedule`] and [`special`]: radii and predicted convergence (Eqs. 12–20),
+//!   and the table `ppm-drive schedule` prints.
 //! * [`seed`]: seeds from (master seed, iteration, stream).
 //! * [`backend`]: the one renderer interface and the backends (`command`,
 //!   `builtin`, `povray`, `mitsuba`).
@@ -15,8 +16,10 @@
 //! * [`math`]: vectors and transforms, shared by the two.
 //! * [`accum`]: the constant-memory average and accumulator files.
 //! * [`image`]: EXR/PNG input and output.
-//! * [`run`]: the driver (budget, checkpoints, progress, report).
-//! * [`merge`]: combining partial accumulators of a distributed run.
+//! * [`run`]: the driver (start and resume, worker pool, per-iteration
+//!   verdicts, checkpoints, output files, budget, progress, report, summary).
+//! * [`merge`]: combining partial accumulators of a distributed run, and the
+//!   `merge` command.
 //! * [`doctor`]: which backends can run here.
 //! * [`cli`]: the command line, turned into validated configurations.
 

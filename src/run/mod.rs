@@ -7,7 +7,7 @@
 //! independent and may run `--jobs` at a time in any order; the average does
 //! not depend on the order beyond floating-point summation.
 //!
-//! This file holds the entry point [`render`], the [`Run`] object (the state
+//! This file holds the entry point [`render`], the `Run` object (the state
 //! of one session: the average, the run state, the counters) and its event
 //! loop. Starting a run is in `start`, the worker threads in `pool`, the
 //! verdict on each finished iteration and the checkpoint rule in `verdict`,
@@ -78,8 +78,8 @@ pub fn render(
     let mut run = Run::new(cfg, &plan, acc, state, jobs, env.clock);
     let pool = Pool::new(cfg, &run.state, env.clock, env.interrupt);
     std::thread::scope(|scope| {
-        let finished = pool.spawn(scope, jobs, backend, &plan);
-        run.drive(&pool, &finished);
+        let results = pool.spawn(scope, jobs, backend, &plan);
+        run.drive(&pool, &results);
     });
     run.finish()
 }
@@ -141,12 +141,12 @@ impl<'a> Run<'a> {
 
     /// The event loop: absorbs finished iterations as they come until every
     /// worker is done, and enforces the limits in between.
-    fn drive(&mut self, pool: &Pool, finished: &Receiver<Finished>) {
+    fn drive(&mut self, pool: &Pool, results: &Receiver<Finished>) {
         loop {
-            let message = finished.recv_timeout(TICK);
+            let message = results.recv_timeout(TICK);
             pool.watch(&mut self.interrupted);
             match message {
-                Ok(f) => self.on_finished(pool, f),
+                Ok(finished) => self.on_finished(pool, finished),
                 Err(RecvTimeoutError::Timeout) => self.show_progress(),
                 Err(RecvTimeoutError::Disconnected) => break,
             }

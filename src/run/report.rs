@@ -161,9 +161,8 @@ pub fn write(
 /// averaged, at which radii and how fast, where the time went, and the
 /// files written.
 pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
-    let t = &out.totals;
-    let st = &out.state;
-    let averaged = st
+    let (t, state) = (&out.totals, &out.state);
+    let averaged = state
         .records
         .iter()
         .filter(|r| r.status == Status::Averaged)
@@ -171,7 +170,7 @@ pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
     let (first, last) = (averaged.clone().min(), averaged.max());
     let radius = |i: Option<u64>| {
         i.map_or(0.0, |i| {
-            schedule::radius(st.identity.radius, i, st.identity.alpha, Dim::Surface)
+            schedule::radius(state.identity.radius, i, state.identity.alpha, Dim::Surface)
         })
     };
     let mut lines = vec![format!(
@@ -188,10 +187,10 @@ pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
         last.unwrap_or(0)
     )];
     if let Some(renderer) = t.renderer_seconds {
-        let n = st.records.len().max(1) as f64;
+        let n = state.records.len().max(1) as f64;
         lines.push(format!(
             "per iteration: {} {:.3} s, backend overhead {:.3} s, driver {:.4} s",
-            st.identity.backend,
+            state.identity.backend,
             renderer / n,
             (t.backend_seconds - renderer) / n,
             t.driver_seconds / n
