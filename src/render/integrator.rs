@@ -259,7 +259,6 @@ fn trace_eye(
 
 /// Traces one photon from a light chosen by power and records where it
 /// meets non-delta surfaces near the visible points.
-#[allow(clippy::too_many_arguments)]
 #[inline]
 fn trace_photon(
     world: &World,
