@@ -131,7 +131,7 @@ impl<'a> Loader<'a> {
         if inner.tag_name().name() != "bsdf" {
             return self.fail(inner, "a twosided BSDF can only contain a BSDF");
         }
-        let b = self.bsdf(inner)?;
+        let b = self.nested(inner, Self::bsdf)?;
         if matches!(
             b.kind,
             BsdfKind::Dielectric { .. } | BsdfKind::ThinDielectric { .. }

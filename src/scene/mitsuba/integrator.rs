@@ -51,7 +51,7 @@ impl<'a> Loader<'a> {
                 rr_depth: rr_depth as u32,
             }),
             // aov, moment, ...: the innermost integrator traces the paths
-            [one] => self.integrator(*one),
+            [one] => self.nested(*one, Self::integrator),
             [_, second, ..] => self.fail(
                 *second,
                 "more than one nested integrator; ppm-drive cannot tell whose max_depth to use",

@@ -122,8 +122,14 @@ pub fn load_scene_str(
             message: format!("malformed XML: {msg}"),
         }
     })?;
+    let starts = line_starts(text);
     let mut loader = Loader {
-        src: Source { file, doc: &doc },
+        src: Source {
+            file,
+            doc: &doc,
+            line_starts: &starts,
+        },
+        nesting: Vec::new(),
         dir: dir.to_path_buf(),
         params: Vec::new(),
         ids: HashMap::new(),
@@ -132,6 +138,9 @@ pub fn load_scene_str(
     };
     loader.scene(defines)
 }
+
+/// Nested BSDFs or integrators read at most this deep.
+const MAX_NESTING: usize = 32;
 
 const TRANSFORM_OPS: &[&str] = &["translate", "rotate", "scale", "matrix", "lookat"];
 const MEDIA_TAGS: &[&str] = &["medium", "volume", "phase"];
@@ -142,13 +151,31 @@ const MEDIA_TAGS: &[&str] = &["medium", "volume", "phase"];
 struct Source<'a> {
     file: &'a str,
     doc: &'a Document<'a>,
+    /// Byte offset of the start of each line, for positions in O(log n)
+    /// (roxmltree's `text_pos_at` scans from the start: quadratic over a
+    /// file with many elements).
+    line_starts: &'a [usize],
+}
+
+/// Byte offsets at which the lines of `text` start.
+fn line_starts(text: &str) -> Vec<usize> {
+    std::iter::once(0)
+        .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+        .collect()
 }
 
 impl Source<'_> {
-    /// 1-based line and column where `node` starts.
+    /// 1-based line and column (in characters) where `node` starts.
     fn pos(&self, node: Node) -> (u32, u32) {
-        let p = self.doc.text_pos_at(node.range().start);
-        (p.row, p.col)
+        let at = node.range().start;
+        let line = self.line_starts.partition_point(|&s| s <= at).max(1);
+        let start = self.line_starts[line - 1];
+        let text = self.doc.input_text();
+        let col = text
+            .get(start..at)
+            .map_or(at - start, |t| t.chars().count())
+            + 1;
+        (line as u32, col as u32)
     }
 
     /// An error at `node`, its message starting with the element.
@@ -184,6 +211,9 @@ struct Loader<'a> {
     /// Parameters (`<default>`s overridden by defines).
     params: Vec<(String, String)>,
     ids: HashMap<String, Node<'a, 'a>>,
+    /// The elements being read that contain the one being read now (nested
+    /// BSDFs and integrators), to stop `<ref>` cycles and deep nesting.
+    nesting: Vec<Node<'a, 'a>>,
     /// The file is older than version 2.0.0: camelCase names are upgraded.
     upgrade_names: bool,
     warnings: Vec<String>,
@@ -364,6 +394,33 @@ impl<'a> Loader<'a> {
         Ok(out)
     }
 
+    /// Runs `read` on `node`, nested inside the elements being read: refuses
+    /// a `<ref>` cycle (an element that contains itself) and nesting deeper
+    /// than [`MAX_NESTING`] instead of recursing without bound.
+    fn nested<T>(
+        &mut self,
+        node: Node<'a, 'a>,
+        read: impl FnOnce(&mut Self, Node<'a, 'a>) -> Result<T, SceneError>,
+    ) -> Result<T, SceneError> {
+        if let Some(outer) = self.nesting.iter().find(|n| n.id() == node.id()) {
+            let (line, _) = self.src.pos(*outer);
+            return self.fail(
+                node,
+                format!("a <ref> cycle: this element contains itself (through line {line})"),
+            );
+        }
+        if self.nesting.len() >= MAX_NESTING {
+            return self.fail(
+                node,
+                format!("elements nested more than {MAX_NESTING} deep; flatten the scene"),
+            );
+        }
+        self.nesting.push(node);
+        let result = read(self, node);
+        self.nesting.pop();
+        result
+    }
+
     /// The element a `<ref>` names (any other element is itself).
     fn resolve(&self, node: Node<'a, 'a>) -> Result<Node<'a, 'a>, SceneError> {
         if node.tag_name().name() != "ref" {
@@ -438,13 +495,13 @@ impl<'a> Loader<'a> {
                     if limits.is_some() {
                         return self.fail(c, "the scene has more than one <integrator>");
                     }
-                    limits = Some(self.integrator(c)?);
+                    limits = Some(self.nested(c, Self::integrator)?);
                 }
                 "shape" => shapes.push(self.shape(c)?),
                 "emitter" => lights.push(self.emitter(c)?),
                 "bsdf" => {
                     // declared for <ref>; parsed now so that errors show even if unused
-                    self.bsdf(c)?;
+                    self.nested(c, Self::bsdf)?;
                 }
                 "film" | "sampler" | "rfilter" => {
                     return self.fail(c, format!("<{tag}> must be nested inside the <sensor>"));

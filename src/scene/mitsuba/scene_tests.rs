@@ -158,3 +158,47 @@ fn a_typical_mitsuba_3_scene_loads() {
     );
     assert!(matches!(s.shapes[4].bsdf.kind, BsdfKind::Dielectric { .. }));
 }
+
+/// `<ref>` cycles of one and two elements, an integrator inside itself,
+/// and 30,000 nested BSDFs: each a one-line error, never a stack
+/// overflow.
+#[test]
+fn ref_cycles_and_deep_nesting_are_errors() {
+    let e = fails_with(
+        r#"<bsdf type="twosided" id="a"><ref id="a"/></bsdf>"#,
+        "a <ref> cycle",
+    );
+    assert!(e.to_string().contains("<bsdf type=\"twosided\">"), "{e}");
+    fails_with(
+        r#"<bsdf type="twosided" id="a"><ref id="b"/></bsdf>
+           <bsdf type="twosided" id="b"><ref id="a"/></bsdf>"#,
+        "a <ref> cycle",
+    );
+    fails_with(
+        r#"<integrator type="aov" id="i"><ref id="i"/></integrator>"#,
+        "a <ref> cycle",
+    );
+    let deep = format!(
+        r#"<shape type="sphere">{}<bsdf type="diffuse"/>{}</shape>"#,
+        r#"<bsdf type="twosided">"#.repeat(30_000),
+        "</bsdf>".repeat(30_000)
+    );
+    fails_with(&deep, "nested more than 32 deep");
+}
+
+/// Positions come from a line index: 20,000 shapes load in linear time
+/// (the error on the last one still names its line).
+#[test]
+fn many_shapes_load_and_report_their_lines() {
+    let n = 20_000;
+    let mut body = String::new();
+    for _ in 0..n {
+        body.push_str("<shape type=\"sphere\"/>\n");
+    }
+    body.push_str("<shape type=\"nosuch\"/>\n");
+    let xml = with(&body);
+    let t = std::time::Instant::now();
+    let e = fails(&xml);
+    assert_eq!(e.line, line_of(&xml, "nosuch"));
+    eprintln!("{n} shapes: {:.3} s", t.elapsed().as_secs_f64());
+}

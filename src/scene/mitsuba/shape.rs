@@ -80,7 +80,7 @@ impl<'a> Loader<'a> {
                     if bsdf.is_some() {
                         return self.fail(c, "the shape already has a BSDF");
                     }
-                    bsdf = Some(self.bsdf(target)?);
+                    bsdf = Some(self.nested(target, Self::bsdf)?);
                 }
                 "emitter" if c == target => {
                     if emission.is_some() {
