@@ -72,11 +72,44 @@ pub fn die_with_parent(cmd: &mut Command) {
     }
 }
 
-/// The memory the kernel says is available for new allocations
-/// (`MemAvailable` in /proc/meminfo), in bytes, if it says.
+/// The memory this process may still allocate, in bytes: the least of
+/// what the kernel says is available (`MemAvailable`), what is left under
+/// the address-space limit (`ulimit -v`) and what is left under the cgroup's
+/// `memory.max` (containers), as far as each is known.
 pub fn available_memory() -> Option<u64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    kib.checked_mul(1024)
+    let kib = |text: &str, key: &str| -> Option<u64> {
+        let line = text.lines().find(|l| l.starts_with(key))?;
+        line.split_whitespace()
+            .nth(1)?
+            .parse::<u64>()
+            .ok()?
+            .checked_mul(1024)
+    };
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok();
+    let mut limits: Vec<u64> = meminfo
+        .as_deref()
+        .and_then(|m| kib(m, "MemAvailable:"))
+        .into_iter()
+        .collect();
+    let mut rl = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit writes into the struct we own.
+    if unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut rl) } == 0
+        && rl.rlim_cur != libc::RLIM_INFINITY
+    {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        let used = kib(&status, "VmSize:").unwrap_or(0);
+        limits.push(rl.rlim_cur.saturating_sub(used));
+    }
+    let cgroup = |f: &str| {
+        std::fs::read_to_string(format!("/sys/fs/cgroup/{f}"))
+            .ok()
+            .and_then(|t| t.trim().parse::<u64>().ok())
+    };
+    if let (Some(max), Some(current)) = (cgroup("memory.max"), cgroup("memory.current")) {
+        limits.push(max.saturating_sub(current));
+    }
+    limits.into_iter().min()
 }

@@ -225,3 +225,86 @@ fn a_huge_failing_log_is_quoted_from_its_tail_only() {
         "a child's peak RSS was {peak_kib} KiB"
     );
 }
+
+/// Runs the built-in backend on the main example with `args`.
+fn builtin(args: &[&str]) -> Output {
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/cornell-caustic/scene.xml"
+    );
+    let d = tempfile::tempdir().unwrap();
+    let o = Command::new(BIN)
+        .current_dir(d.path())
+        .args(["render", scene, "-n", "1", "-o", "out.exr"])
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(o.status.code() != Some(0) || d.path().join("out.exr").exists());
+    if o.status.code() == Some(2) {
+        assert!(!d.path().join("out.exr").exists(), "exit 2 wrote an image");
+    }
+    o
+}
+
+/// Sizes that pass the parsers but not the machine: refused up front, with
+/// the memory figure, instead of an abort on allocation. Each runs under an
+/// address-space limit of 4 GB (`ulimit -v`), so the outcome does not depend
+/// on the machine's memory.
+#[test]
+fn runs_too_big_for_the_memory_are_refused_before_rendering() {
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/cornell-caustic/scene.xml"
+    );
+    for args in [
+        "--size 16384x16384",
+        "-D spp=4294967295",
+        "-D res=100000",
+        "-D res=5000",
+    ] {
+        let d = tempfile::tempdir().unwrap();
+        let o = Command::new("sh")
+            .current_dir(d.path())
+            .arg("-c")
+            .arg(format!(
+                "ulimit -v 4000000 && exec {BIN} render {scene} {args} -n 1 -o out.exr"
+            ))
+            .output()
+            .unwrap();
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args}: {e}");
+        assert!(
+            e.contains("this run needs about") && e.contains("GB are available"),
+            "{args}: {e}"
+        );
+        assert!(!d.path().join("out.exr").exists());
+    }
+}
+
+#[test]
+fn jobs_and_radii_outside_what_the_machine_resolves() {
+    let o = builtin(&["--jobs", "100000"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("at most 1024 iterations can run at once"),
+        "{}",
+        stderr(&o)
+    );
+    for r in ["1e-300", "1e-9"] {
+        let o = builtin(&["--radius", r]);
+        assert_eq!(o.status.code(), Some(2), "{r}");
+        assert!(
+            stderr(&o).contains("below what the renderer's f32 coordinates resolve"),
+            "{}",
+            stderr(&o)
+        );
+    }
+    let o = builtin(&["--radius", "1e30", "--photons", "1000", "-D", "res=8"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("exceeds the scene's bounding radius"),
+        "{}",
+        stderr(&o)
+    );
+}

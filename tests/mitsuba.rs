@@ -68,6 +68,7 @@ fn spec(work: &Path, index: u64, seed: u64, r: f64, photons: u64, kernel: Kernel
         scene: PathBuf::new(),
         defines: vec![],
         size: None,
+        expect_size: None,
         work_dir: work.to_path_buf(),
         threads: 2,
     }

@@ -63,6 +63,7 @@ fn spec(
         scene: PathBuf::new(),
         defines: vec![],
         size: None,
+        expect_size: None,
         work_dir: work.to_path_buf(),
         threads,
     }

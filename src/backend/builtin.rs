@@ -67,6 +67,20 @@ impl Backend for BuiltinBackend {
         1_000_000
     }
 
+    fn image_size(&self) -> Option<(usize, usize)> {
+        let c = &self.world.camera;
+        Some((c.width, c.height))
+    }
+
+    /// About 155 bytes per visible point (the point, its grid entry and
+    /// table slot, the splat sums of two workers, the sort) and 24 per
+    /// pixel; memory does not grow with the photon count.
+    fn memory_needed(&self, _photons: u64) -> Option<u64> {
+        let c = &self.world.camera;
+        let pixels = c.width as u64 * c.height as u64;
+        Some(pixels.saturating_mul(u64::from(c.spp).saturating_mul(155).saturating_add(24)))
+    }
+
     /// The kernel support against the scene's f32 resolution and size.
     fn check_radius(&self, radius: f64) -> Result<Vec<String>, String> {
         let (centre, r) = self.world.bounds;

@@ -280,7 +280,7 @@ impl Backend for CommandBackend {
                 describe_exit(status)
             )));
         }
-        let image = read_exr(&output, spec.size).map_err(|e| {
+        let image = read_exr(&output, spec.expect_size).map_err(|e| {
             let tail = log_tail(&log);
             BackendError::Failed(if tail.is_empty() {
                 e
@@ -357,6 +357,7 @@ mod tests {
             scene: "my scene.xml".into(),
             defines: vec![],
             size: None,
+            expect_size: None,
             work_dir: "/tmp".into(),
             threads: 1,
         }

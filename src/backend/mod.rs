@@ -39,6 +39,10 @@ pub struct IterationSpec {
     pub defines: Vec<(String, String)>,
     /// Requested image size, if the user gave one.
     pub size: Option<(usize, usize)>,
+    /// The image size the run expects, once it is known (from `--size`, a
+    /// resumed checkpoint or the first averaged image): backends check an
+    /// image file's header against it before reading its pixels.
+    pub expect_size: Option<(usize, usize)>,
     /// A scratch directory private to the run; backends put temporary files here.
     pub work_dir: PathBuf,
     /// CPU threads this iteration may use: the machine's cores divided by
@@ -82,6 +86,16 @@ pub trait Backend: Send + Sync {
     /// could (printed once before the run).
     fn warnings(&self, _photons: u64) -> Vec<String> {
         Vec::new()
+    }
+    /// The size of the images it will render, if the backend knows it
+    /// before rendering.
+    fn image_size(&self) -> Option<(usize, usize)> {
+        None
+    }
+    /// Bytes of memory one iteration in flight needs, if the backend can
+    /// tell (the driver adds its own average and images).
+    fn memory_needed(&self, _photons: u64) -> Option<u64> {
+        None
     }
     /// Checks a gather radius against the scene's scale, if the backend
     /// knows it: `Err` when the renderer cannot resolve it (the image would

@@ -368,6 +368,10 @@ impl Backend for PovrayBackend {
         }
     }
 
+    fn image_size(&self) -> Option<(usize, usize)> {
+        Some(self.size)
+    }
+
     fn preflight(&self) -> Result<(), BackendError> {
         if find_program("povray").is_none() {
             return Err(BackendError::Unavailable(format!(
@@ -473,6 +477,7 @@ mod tests {
             scene: "scene.pov".into(),
             defines: vec![],
             size: None,
+            expect_size: None,
             work_dir: "/w".into(),
             threads: 2,
         }

@@ -135,6 +135,14 @@ impl RenderConfig {
     }
 }
 
+/// The most iterations in flight at once (`--jobs`).
+pub const MAX_JOBS: usize = 1024;
+
+/// The machine's cores, as the thread pool sees them.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// Checks α ∈ (0, 1) (Eq. 11 requires it).
 pub fn check_alpha(alpha: f64) -> Result<(), DriveError> {
     if alpha.is_finite() && alpha > 0.0 && alpha < 1.0 {
@@ -215,6 +223,14 @@ impl RenderConfig {
         }
         if self.jobs == Some(0) {
             return Err(input("--jobs must be at least 1"));
+        }
+        if let Some(j) = self.jobs
+            && j > MAX_JOBS
+        {
+            return Err(input(format!(
+                "--jobs {j}: at most {MAX_JOBS} iterations can run at once (this machine has {} cores)",
+                cores()
+            )));
         }
         match self.stop {
             Stop::Iterations(0) => return Err(input("--iterations must be at least 1")),

@@ -18,6 +18,7 @@ use crate::error::{DriveError, input};
 use crate::schedule::{self, Dim};
 use crate::seed::iteration_seed;
 use std::path::PathBuf;
+use std::sync::OnceLock;
 use tempfile::TempDir;
 
 /// What every iteration of a run shares; [`IterationPlan::spec`] adds what
@@ -27,6 +28,9 @@ pub(super) struct IterationPlan {
     pub identity: RunIdentity,
     scene: PathBuf,
     size: Option<(usize, usize)>,
+    /// The image size, once known: `--size`, the resumed average's, or the
+    /// first averaged image's ([`IterationPlan::learn_size`]).
+    expect_size: OnceLock<(usize, usize)>,
     work: TempDir,
     /// Threads each backend process may use.
     threads: usize,
@@ -43,13 +47,23 @@ impl IterationPlan {
             .prefix("ppm-drive-")
             .tempdir()
             .map_err(|e| DriveError::Runtime(format!("cannot create a scratch directory: {e}")))?;
+        let expect_size = OnceLock::new();
+        if let Some(s) = cfg.size {
+            let _ = expect_size.set(s);
+        }
         Ok(IterationPlan {
             identity,
             scene: cfg.scene.clone(),
             size: cfg.size,
+            expect_size,
             work,
             threads,
         })
+    }
+
+    /// Records the run's image size (the first one known wins).
+    pub fn learn_size(&self, width: usize, height: usize) {
+        let _ = self.expect_size.set((width, height));
     }
 
     /// What the backend gets for iteration `index`.
@@ -65,6 +79,7 @@ impl IterationPlan {
             scene: self.scene.clone(),
             defines: id.defines.clone(),
             size: self.size,
+            expect_size: self.expect_size.get().copied(),
             work_dir: self.work.path().to_path_buf(),
             threads: self.threads,
         }
@@ -87,7 +102,9 @@ impl Start {
         backend.preflight().map_err(|e| input(e.to_string()))?;
         let photons = cfg.photons.unwrap_or_else(|| backend.default_photons());
         let r1 = reference_radius(cfg, backend, photons)?;
-        for w in backend.warnings(photons) {
+        let mut warnings = backend.warnings(photons);
+        warnings.extend(check_radii(cfg, backend, r1)?);
+        for w in warnings {
             eprintln!("warning: {w}");
         }
         let id = identity(cfg, backend, r1, photons)?;
@@ -104,9 +121,25 @@ impl Start {
             })?;
         }
         let jobs = cfg.jobs.unwrap_or_else(|| backend.default_jobs()).max(1);
-        let threads = (std::thread::available_parallelism().map_or(1, |n| n.get()) / jobs).max(1);
+        let cores = super::config::cores();
+        if jobs > 4 * cores && !cfg.quiet {
+            eprintln!(
+                "warning: --jobs {jobs} runs {} times as many iterations at once as this machine has cores ({cores}); \
+                 beyond a few per core they only compete for them",
+                jobs / cores
+            );
+        }
+        let size = (acc.as_ref().map(|a| (a.width, a.height)))
+            .or(cfg.size)
+            .or_else(|| backend.image_size());
+        check_memory(backend, photons, jobs, size)?;
+        let threads = (cores / jobs).max(1);
+        let plan = IterationPlan::new(id, cfg, threads)?;
+        if let Some((w, h)) = size {
+            plan.learn_size(w, h);
+        }
         Ok(Start {
-            plan: IterationPlan::new(id, cfg, threads)?,
+            plan,
             acc,
             state,
             jobs,
@@ -137,6 +170,75 @@ fn reference_radius(
         );
     }
     Ok(r)
+}
+
+/// Checks the reference radius (a backend's default as strictly as a
+/// user's) and, for a run of N iterations, the last radius r_N against the
+/// scene's scale; returns the warnings.
+fn check_radii(
+    cfg: &RenderConfig,
+    backend: &dyn Backend,
+    r1: f64,
+) -> Result<Vec<String>, DriveError> {
+    let flag = if cfg.radius.is_some() {
+        "--radius"
+    } else {
+        "the backend's default radius"
+    };
+    super::config::check_radius(flag, r1)?;
+    let mut warnings = backend.check_radius(r1).map_err(input)?;
+    if let Stop::Iterations(n) = cfg.stop
+        && n > 1
+    {
+        let last = schedule::radius(r1, n, cfg.alpha, Dim::Surface);
+        backend.check_radius(last).map_err(|e| {
+            input(format!(
+                "by iteration {n} the radius shrinks to {last:e}: {e}; use fewer iterations or a larger alpha"
+            ))
+        })?;
+    }
+    if let Some(r3) = cfg.radius3 {
+        warnings.extend(backend.check_radius(r3).map_err(input)?);
+    }
+    Ok(warnings)
+}
+
+/// The memory the driver holds per pixel: the f64 sums and squared
+/// deviations (48 bytes) and the mean written at the end (12).
+const DRIVER_BYTES_PER_PIXEL: u64 = 60;
+/// An iteration image in flight, per pixel (RGB f32).
+const IMAGE_BYTES_PER_PIXEL: u64 = 12;
+
+/// Refuses a run that would need more memory than the machine has: the
+/// backend's estimate for each job, plus the driver's average and images.
+fn check_memory(
+    backend: &dyn Backend,
+    photons: u64,
+    jobs: usize,
+    size: Option<(usize, usize)>,
+) -> Result<(), DriveError> {
+    let Some(free) = crate::os::available_memory() else {
+        return Ok(());
+    };
+    let pixels = size.map_or(0, |(w, h)| w as u64 * h as u64);
+    let per_job = backend
+        .memory_needed(photons)
+        .unwrap_or(0)
+        .saturating_add(pixels.saturating_mul(IMAGE_BYTES_PER_PIXEL));
+    let need = per_job
+        .saturating_mul(jobs as u64)
+        .saturating_add(pixels.saturating_mul(DRIVER_BYTES_PER_PIXEL));
+    if need > free {
+        return Err(input(format!(
+            "this run needs about {:.1} GB of memory ({jobs} job(s) of {:.1} GB and the average), \
+             but {:.1} GB are available; use a smaller image (--size or the scene's film), fewer \
+             samples per pixel, fewer --photons or fewer --jobs",
+            need as f64 / 1e9,
+            per_job as f64 / 1e9,
+            free as f64 / 1e9
+        )));
+    }
+    Ok(())
 }
 
 /// The identity of the run `cfg` describes with `backend` and radius `r1`.

@@ -170,7 +170,10 @@ impl Run<'_> {
             .or(self.cfg.size);
         let negative_values = check_image(img, expected)?;
         self.acc
-            .get_or_insert_with(|| Accumulator::new(img.width, img.height))
+            .get_or_insert_with(|| {
+                self.plan.learn_size(img.width, img.height);
+                Accumulator::new(img.width, img.height)
+            })
             .add(img);
         Ok(negative_values)
     }

@@ -340,6 +340,22 @@ impl Backend for MitsubaBackend {
             .unwrap_or_default()
     }
 
+    fn image_size(&self) -> Option<(usize, usize)> {
+        self.ready.get().map(|r| (r.info.width, r.info.height))
+    }
+
+    /// The worker's buffers: 64 bytes per eye sample, and per photon about
+    /// four hits of 96 bytes (the record, sort keys and permutation).
+    fn memory_needed(&self, photons: u64) -> Option<u64> {
+        let i = &self.ready.get()?.info;
+        let samples = i.width as u64 * i.height as u64 * u64::from(i.spp);
+        Some(
+            samples
+                .saturating_mul(64)
+                .saturating_add(photons.saturating_mul(4 * 96)),
+        )
+    }
+
     /// The built-in backend's rule, from the scene as Mitsuba loaded it.
     fn default_radius(&self, photons: u64) -> Option<f64> {
         let i = &self.ready.get()?.info;
