@@ -85,8 +85,9 @@ pub struct RenderArgs {
     /// --size (default 256x256); mitsuba renders a Mitsuba 3 XML scene with
     /// Mitsuba's own loader and a photon-mapping integrator (after
     /// `ppm-drive setup mitsuba`); `ppm-drive doctor` says what is installed.
-    #[arg(long, short = 'b', default_value = "builtin", value_name = "NAME")]
-    pub backend: String,
+    /// [default: povray for a .pov scene, else builtin]
+    #[arg(long, short = 'b', value_name = "NAME")]
+    pub backend: Option<String>,
     /// Command template for --backend command. Placeholders: {scene} {radius}
     /// {radius3} {seed} {seed32} {iteration} {photons} {kernel} {output}
     /// {width} {height}; the program must write an EXR to {output}.
@@ -324,14 +325,19 @@ impl ExtraImages {
 impl RenderArgs {
     /// Turns the flags into a validated configuration.
     pub fn to_config(&self) -> Result<RenderConfig, DriveError> {
-        let mut backend =
-            BackendChoice::parse(&self.backend, self.command.as_deref()).map_err(input)?;
+        let name = self.backend.clone().unwrap_or_else(|| {
+            let pov = self
+                .scene
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("pov"));
+            (if pov { "povray" } else { "builtin" }).to_string()
+        });
+        let mut backend = BackendChoice::parse(&name, self.command.as_deref()).map_err(input)?;
         match &mut backend {
             BackendChoice::Mitsuba(options) => *options = self.mitsuba.options(),
             _ if self.mitsuba.given() => {
                 return Err(input(format!(
-                    "the --mitsuba-* options are only used with --backend mitsuba, not with --backend {}",
-                    self.backend
+                    "the --mitsuba-* options are only used with --backend mitsuba, not with --backend {name}"
                 )));
             }
             _ => {}

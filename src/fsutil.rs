@@ -54,6 +54,20 @@ pub fn resolve_links(path: &Path) -> io::Result<PathBuf> {
     )))
 }
 
+/// A key that two paths share exactly when they name the same file, whether
+/// or not it exists yet: symbolic links followed, the directory made
+/// canonical. Falls back to the absolute path where that fails.
+pub fn file_key(path: &Path) -> PathBuf {
+    let p = resolve_links(path).unwrap_or_else(|_| path.to_path_buf());
+    if let Ok(c) = fs::canonicalize(&p) {
+        return c;
+    }
+    match (fs::canonicalize(parent_dir(&p)), p.file_name()) {
+        (Ok(dir), Some(name)) => dir.join(name),
+        _ => std::path::absolute(&p).unwrap_or(p),
+    }
+}
+
 /// What an existing `path` is, if it is something other than a regular file.
 fn not_regular(path: &Path) -> Option<&'static str> {
     use std::os::unix::fs::FileTypeExt;

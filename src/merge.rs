@@ -102,7 +102,11 @@ pub fn merge_and_write(
     outputs: &Outputs,
     complete: bool,
 ) -> Result<(), DriveError> {
-    outputs.check_writable()?;
+    let inputs: Vec<(&str, &std::path::Path)> = parts
+        .iter()
+        .map(|p| ("a part to merge", p.as_path()))
+        .collect();
+    outputs.check(&inputs)?;
     let m = merge(parts)?;
     if complete && !m.missing.is_empty() {
         return Err(input(format!(

@@ -308,3 +308,76 @@ fn jobs_and_radii_outside_what_the_machine_resolves() {
         stderr(&o)
     );
 }
+
+/// Outputs that would destroy an input or each other, or be written in
+/// another format than their name says, are refused before anything runs.
+#[test]
+fn outputs_never_clobber_inputs_or_each_other() {
+    let d = Dir::new();
+    std::fs::copy(d.p("scene.txt"), d.p("scene.exr")).unwrap();
+    let t = "cp good.exr {output}";
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["-o", "x.exr", "--partial", "x.exr"],
+            "--output and --partial are the same file",
+        ),
+        (
+            &["-o", "x.exr", "--report", "./x.exr"],
+            "--output and --report are the same file",
+        ),
+        (
+            &["-o", "x.exr", "--std-error", "x.exr"],
+            "--output and --std-error are the same file",
+        ),
+        (&["-o", "out.png"], "give the file a .exr name"),
+        (&["--preview", "p.exr"], "give the file a .png name"),
+        (
+            &["-o", "se.exr", "--std-error", "se.png"],
+            "give the file a .exr name",
+        ),
+    ];
+    for (args, says) in cases {
+        let o = d.render(t, args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
+    }
+    // The scene itself, under another name through a link.
+    std::os::unix::fs::symlink("scene.exr", d.p("alias.exr")).unwrap();
+    let o = Command::new(BIN)
+        .current_dir(d.0.path())
+        .args([
+            "render",
+            "scene.exr",
+            "--backend",
+            "command",
+            "--radius",
+            "0.1",
+            "--command",
+            t,
+            "-o",
+            "alias.exr",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is the scene file"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(d.p("scene.exr")).unwrap(), b"scene");
+}
+
+/// A `.pov` scene goes to the POV-Ray backend without --backend.
+#[test]
+fn a_pov_scene_picks_the_povray_backend() {
+    let d = Dir::new();
+    std::fs::write(d.p("s.pov"), "sphere { 0, 1 }\n").unwrap();
+    let o = Command::new(BIN)
+        .current_dir(d.0.path())
+        .args(["render", "s.pov", "--radius", "0.1", "-o", "x.exr"])
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("does not include ppm.inc") || e.contains("apt-get install povray"),
+        "{e}"
+    );
+}

@@ -29,17 +29,61 @@ pub struct Outputs {
 }
 
 impl Outputs {
-    /// Checks that every requested output can be written, before any work.
-    pub fn check_writable(&self) -> Result<(), DriveError> {
-        for (flag, path) in [
+    /// The outputs asked for, with the flag that names each.
+    fn named(&self) -> Vec<(&'static str, &PathBuf)> {
+        [
             ("--output", &self.image),
             ("--preview", &self.preview),
             ("--std-error", &self.std_error),
             ("--report", &self.report),
             ("--partial", &self.partial),
+        ]
+        .into_iter()
+        .filter_map(|(flag, p)| p.as_ref().map(|p| (flag, p)))
+        .collect()
+    }
+
+    /// Checks, before any work, that every requested output has the right
+    /// kind of name and can be written, and that no two of them, and none of
+    /// them and an input (`inputs`: what names it, and the path), are the
+    /// same file.
+    pub fn check(&self, inputs: &[(&str, &Path)]) -> Result<(), DriveError> {
+        for (flag, ext, what) in [
+            ("--output", "exr", "the average is written as OpenEXR"),
+            (
+                "--std-error",
+                "exr",
+                "the standard error is written as OpenEXR",
+            ),
+            ("--preview", "png", "the preview is written as PNG"),
         ] {
-            if let Some(p) = path {
-                check_writable(p).map_err(|e| input(format!("{flag} {}: {e}", p.display())))?;
+            if let Some((_, p)) = self.named().into_iter().find(|(f, _)| *f == flag)
+                && !p.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext))
+            {
+                return Err(input(format!(
+                    "{flag} {}: {what}; give the file a .{ext} name",
+                    p.display()
+                )));
+            }
+        }
+        let outputs = self.named();
+        for (flag, p) in &outputs {
+            check_writable(p).map_err(|e| input(format!("{flag} {}: {e}", p.display())))?;
+        }
+        let key = |p: &Path| crate::fsutil::file_key(p);
+        for (i, (flag, p)) in outputs.iter().enumerate() {
+            let k = key(p);
+            if let Some((other, _)) = outputs[..i].iter().find(|(_, q)| key(q) == k) {
+                return Err(input(format!(
+                    "{other} and {flag} are the same file ({}): one would overwrite the other",
+                    p.display()
+                )));
+            }
+            if let Some((what, _)) = inputs.iter().find(|(_, q)| key(q) == k) {
+                return Err(input(format!(
+                    "{flag} {} is {what}: writing it would destroy an input",
+                    p.display()
+                )));
             }
         }
         Ok(())
@@ -270,7 +314,12 @@ impl RenderConfig {
                 "--resume needs --checkpoint DIR (the directory of the run to continue)",
             ));
         }
-        self.outputs.check_writable()?;
+        let checkpoint = self.checkpoint.as_ref().map(|c| c.file());
+        let mut inputs: Vec<(&str, &Path)> = vec![("the scene file", &self.scene)];
+        if let Some(c) = &checkpoint {
+            inputs.push(("the --checkpoint file", c));
+        }
+        self.outputs.check(&inputs)?;
         if let Some(c) = &self.checkpoint {
             check_dir_writable(&c.dir)
                 .map_err(|e| input(format!("--checkpoint {}: {e}", c.dir.display())))?;
