@@ -81,6 +81,12 @@ impl Accumulator {
     }
 
     /// The running sums, 3 per pixel, row-major.
+    /// Whether every sum and squared deviation is a finite number (a file
+    /// with a valid checksum may still have been crafted).
+    pub fn is_finite(&self) -> bool {
+        self.sum.iter().chain(&self.m2).all(|v| v.is_finite())
+    }
+
     pub fn sums(&self) -> &[f64] {
         &self.sum
     }

@@ -172,6 +172,11 @@ pub struct RenderArgs {
     /// Write the exact f64 accumulator of this (partial) run, for merge.
     #[arg(long, value_name = "FILE")]
     pub partial: Option<PathBuf>,
+    /// Stream every iteration's record (index, seed, radius, seconds,
+    /// status, reason) to FILE, one JSON object per line, appended on a
+    /// resume (the report keeps only the last 256).
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub records: Option<PathBuf>,
     #[command(flatten)]
     pub mitsuba: MitsubaArgs,
     /// Kill and fail an iteration that runs longer than this.
@@ -318,6 +323,7 @@ impl ExtraImages {
             std_error: self.std_error.clone(),
             report,
             partial,
+            records: None,
         }
     }
 }
@@ -382,9 +388,12 @@ impl RenderArgs {
                 .map(|t| duration("--iteration-timeout", t))
                 .transpose()?,
             max_consecutive_failures: self.max_failures.max(1),
-            outputs: self
-                .extra
-                .outputs(image, self.report.clone(), self.partial.clone()),
+            outputs: Outputs {
+                records: self.records.clone(),
+                ..self
+                    .extra
+                    .outputs(image, self.report.clone(), self.partial.clone())
+            },
             checkpoint: match &self.checkpoint {
                 Some(dir) => Some(CheckpointConfig {
                     dir: dir.clone(),

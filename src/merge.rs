@@ -74,6 +74,9 @@ pub fn merge(parts: &[PathBuf]) -> Result<Merged, DriveError> {
         state.done.union(&s.done);
         state.failed.union(&s.failed);
         state.records.extend(s.records.iter().cloned());
+        state.records.sort_by_key(|r| r.index);
+        state.trim_records();
+        state.tally.merge(&s.tally);
         state.range = (state.range.0.min(s.range.0), state.range.1.max(s.range.1));
         state.run_length = state.run_length.max(s.run_length);
         state.elapsed += s.elapsed;

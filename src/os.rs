@@ -113,3 +113,24 @@ pub fn available_memory() -> Option<u64> {
     }
     limits.into_iter().min()
 }
+
+/// Opens (creating) `path` and takes an exclusive advisory lock on it
+/// (flock), without waiting; the lock lasts as long as the returned file.
+pub fn lock_exclusive(path: &std::path::Path) -> io::Result<std::fs::File> {
+    use std::os::unix::io::AsRawFd;
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)?;
+    // SAFETY: flock on a descriptor we own; no memory involved.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        let e = io::Error::last_os_error();
+        return Err(if e.kind() == io::ErrorKind::WouldBlock {
+            io::Error::other(format!("{} is locked", path.display()))
+        } else {
+            e
+        });
+    }
+    Ok(f)
+}

@@ -381,3 +381,149 @@ fn a_pov_scene_picks_the_povray_backend() {
         "{e}"
     );
 }
+
+/// Re-serialises an accumulator file with `edit` applied to its JSON header
+/// and to its f64 data, and a valid checksum (FNV-1a over all before it).
+fn recraft(
+    bytes: &[u8],
+    edit: impl Fn(&mut serde_json::Value),
+    data: impl Fn(&mut [u8]),
+) -> Vec<u8> {
+    let hlen = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&bytes[16..16 + hlen]).unwrap();
+    edit(&mut header);
+    let h = serde_json::to_vec(&header).unwrap();
+    let mut out = bytes[..8].to_vec();
+    out.extend((h.len() as u64).to_le_bytes());
+    out.extend(&h);
+    let mut rest = bytes[16 + hlen..bytes.len() - 8].to_vec();
+    data(&mut rest[24..]);
+    out.extend(rest);
+    let mut sum: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in &out {
+        sum = (sum ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    out.extend(sum.to_le_bytes());
+    out
+}
+
+/// Parts and checkpoints with a valid checksum but a state that does not
+/// describe their sums, NaN sums, a resume that would silently keep more
+/// iterations than asked, and two runs on one checkpoint directory.
+#[test]
+fn inconsistent_parts_short_resumes_and_shared_checkpoints_are_refused() {
+    let d = Dir::new();
+    let t = "cp good.exr {output}";
+    let o = d.render(
+        t,
+        &["-n", "8", "--range", "1..8", "--partial", "part.ppmacc"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let good = std::fs::read(d.p("part.ppmacc")).unwrap();
+    let merge = |name: &str| {
+        Command::new(BIN)
+            .current_dir(d.0.path())
+            .args(["merge", name, "-o", "m.exr"])
+            .output()
+            .unwrap()
+    };
+    let cases: [(&str, Vec<u8>, &str); 3] = [
+        (
+            "reversed.ppmacc",
+            recraft(&good, |h| h["range"] = serde_json::json!([8, 1]), |_| {}),
+            "is empty or starts below 1",
+        ),
+        (
+            "nan.ppmacc",
+            recraft(
+                &good,
+                |_| {},
+                |d| d[..8].copy_from_slice(&f64::NAN.to_le_bytes()),
+            ),
+            "NaN or infinite",
+        ),
+        (
+            "count.ppmacc",
+            recraft(&good, |h| h["done"] = serde_json::json!([[1, 3]]), |_| {}),
+            "sums 8 images but records 3",
+        ),
+    ];
+    for (name, bytes, says) in cases {
+        std::fs::write(d.p(name), bytes).unwrap();
+        let o = merge(name);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{name}: {}", stderr(&o));
+    }
+    assert!(
+        merge("part.ppmacc").status.success(),
+        "the untouched part merges"
+    );
+    // A resume asking for fewer iterations than are done.
+    let o = d.render(t, &["-n", "8", "--checkpoint", "ck", "-o", "a.exr"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = d.render(
+        t,
+        &["-n", "3", "--checkpoint", "ck", "--resume", "-o", "a.exr"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cannot resume with --iterations 3")
+            && stderr(&o).contains("up to iteration 8"),
+        "{}",
+        stderr(&o)
+    );
+    // Two runs, one checkpoint directory.
+    let slow = "sh -c 'sleep 0.2; cp good.exr {output}'";
+    let mut first = d
+        .cmd(
+            slow,
+            &[
+                "-n",
+                "50",
+                "--checkpoint",
+                "shared",
+                "--checkpoint-every",
+                "1",
+                "-o",
+                "s1.exr",
+            ],
+        )
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Once it has saved a checkpoint it surely holds the lock.
+    wait_for_file_exists(&d.p("shared/checkpoint.ppmacc"));
+    // A second run resuming the same directory while the first still runs.
+    let o = d.render(
+        slow,
+        &[
+            "-n",
+            "50",
+            "--checkpoint",
+            "shared",
+            "--resume",
+            "-o",
+            "s2.exr",
+        ],
+    );
+    first.kill().unwrap();
+    first.wait().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("another ppm-drive run is using it"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+fn wait_for_file_exists(p: &Path) {
+    let start = Instant::now();
+    while !p.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "{} never appeared",
+            p.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}

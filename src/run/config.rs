@@ -26,6 +26,8 @@ pub struct Outputs {
     pub report: Option<PathBuf>,
     /// Accumulator file for `merge` (`--partial`).
     pub partial: Option<PathBuf>,
+    /// Every iteration's record, one JSON object per line (`--records`).
+    pub records: Option<PathBuf>,
 }
 
 impl Outputs {
@@ -37,6 +39,7 @@ impl Outputs {
             ("--std-error", &self.std_error),
             ("--report", &self.report),
             ("--partial", &self.partial),
+            ("--records", &self.records),
         ]
         .into_iter()
         .filter_map(|(flag, p)| p.as_ref().map(|p| (flag, p)))
@@ -171,6 +174,7 @@ impl RenderConfig {
                 std_error: None,
                 report: None,
                 partial: None,
+                records: None,
             },
             checkpoint: None,
             resume: false,

@@ -76,6 +76,9 @@ pub fn render(
         jobs,
     } = Start::prepare(cfg, backend)?;
     let mut run = Run::new(cfg, &plan, acc, state, jobs, env.clock);
+    if let Some(p) = &cfg.outputs.records {
+        run.records_out = Some(RecordsOut::open(p, cfg.resume)?);
+    }
     let pool = Pool::new(cfg, &run.state, env.clock, env.interrupt);
     std::thread::scope(|scope| {
         let results = pool.spawn(scope, jobs, backend, &plan);
@@ -107,6 +110,52 @@ struct Run<'a> {
     /// The radius of the last iteration averaged (for the progress bar).
     last_radius: f64,
     unsaved: Unsaved,
+    /// `--records`: every iteration's record as a line of JSON.
+    records_out: Option<RecordsOut>,
+}
+
+/// The `--records` file: one JSON object per attempted iteration, written
+/// as they come (appended on a resume). A write error is said once and the
+/// run goes on: the records are a log, the average is what must not be lost.
+struct RecordsOut {
+    path: PathBuf,
+    w: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+impl RecordsOut {
+    fn open(path: &std::path::Path, append: bool) -> Result<RecordsOut, DriveError> {
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(append)
+            .write(true)
+            .truncate(!append)
+            .open(path)
+            .map_err(|e| crate::error::input(format!("--records {}: {e}", path.display())))?;
+        Ok(RecordsOut {
+            path: path.to_path_buf(),
+            w: Some(std::io::BufWriter::new(f)),
+        })
+    }
+
+    fn write(&mut self, record: &state::IterationRecord) {
+        use std::io::Write;
+        let Some(w) = &mut self.w else { return };
+        let line = serde_json::to_string(record).expect("records serialise");
+        if let Err(e) = writeln!(w, "{line}") {
+            eprintln!(
+                "warning: cannot write --records {}: {e}; no more records go there",
+                self.path.display()
+            );
+            self.w = None;
+        }
+    }
+
+    fn flush(&mut self) {
+        use std::io::Write;
+        if let Some(w) = &mut self.w {
+            let _ = w.flush();
+        }
+    }
 }
 
 impl<'a> Run<'a> {
@@ -136,6 +185,7 @@ impl<'a> Run<'a> {
             averaged_this_session: 0,
             last_radius: schedule::radius(id.radius, lo, id.alpha, Dim::Surface),
             unsaved: Unsaved::none(),
+            records_out: None,
         }
     }
 
@@ -195,6 +245,9 @@ impl<'a> Run<'a> {
     /// says how the run ended.
     fn finish(mut self) -> Result<Outcome, DriveError> {
         self.progress.finish();
+        if let Some(r) = &mut self.records_out {
+            r.flush();
+        }
         self.state.elapsed = self.elapsed_now();
         let (cfg, state, acc) = (self.cfg, &self.state, self.acc.as_ref());
         let checkpoint =
@@ -238,10 +291,9 @@ fn interrupted(state: &RunState, checkpoint: Option<&std::path::Path>) -> DriveE
 /// The error of a run in which no iteration produced a usable image.
 fn nothing_averaged(state: &RunState) -> DriveError {
     let last = state
-        .records
-        .iter()
-        .rev()
-        .find_map(|r| r.reason.clone())
+        .tally
+        .last_failure
+        .clone()
         .unwrap_or_else(|| "no iteration ran".into());
     DriveError::Runtime(format!(
         "no iteration produced a usable image; the last failure: {last}"

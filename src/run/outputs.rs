@@ -33,7 +33,43 @@ pub fn load_accumulator(path: &Path) -> Result<(Accumulator, RunState), DriveErr
     let (acc, header) = Accumulator::load(path).map_err(input)?;
     let state =
         RunState::from_json(&header).map_err(|e| input(format!("{}: {e}", path.display())))?;
+    check_consistent(&acc, &state).map_err(|why| {
+        input(format!(
+            "{} is not a consistent ppm-drive accumulator file: {why}",
+            path.display()
+        ))
+    })?;
     Ok((acc, state))
+}
+
+/// What the checksum cannot vouch for: the state must describe the sums
+/// (as many averaged iterations as images summed, all within its range)
+/// and the sums must be numbers.
+fn check_consistent(acc: &Accumulator, state: &RunState) -> Result<(), String> {
+    let (lo, hi) = state.range;
+    if lo == 0 || hi < lo {
+        return Err(format!("its range {lo}..{hi} is empty or starts below 1"));
+    }
+    for (what, set) in [("averaged", &state.done), ("failed", &state.failed)] {
+        if let (Some(first), Some(last)) = (set.ranges().first(), set.ranges().last())
+            && (first.0 < lo || last.1 > hi)
+        {
+            return Err(format!(
+                "its {what} iterations reach outside its range {lo}..{hi}"
+            ));
+        }
+    }
+    if acc.count != state.done.len() {
+        return Err(format!(
+            "it sums {} images but records {} averaged iterations",
+            acc.count,
+            state.done.len()
+        ));
+    }
+    if !acc.is_finite() {
+        return Err("its sums hold NaN or infinite values".into());
+    }
+    Ok(())
 }
 
 /// Writes the average (`outputs.image`), its preview and the standard-error

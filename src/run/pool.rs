@@ -17,7 +17,7 @@ use crate::backend::{Backend, BackendError, Control};
 use crate::image::Image;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::mpsc::{self, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::Scope;
 use std::time::{Duration, Instant};
@@ -116,6 +116,9 @@ impl<'a> Pool<'a> {
 
     /// Starts `jobs` workers in `scope`; returns the channel on which their
     /// finished iterations arrive. It disconnects when all workers are done.
+    /// It holds at most two results per worker: a worker whose result the
+    /// event loop has not taken yet waits, so finished images never pile up
+    /// in memory however fast the iterations are.
     pub fn spawn<'s>(
         &'s self,
         scope: &'s Scope<'s, '_>,
@@ -123,7 +126,7 @@ impl<'a> Pool<'a> {
         backend: &'s dyn Backend,
         plan: &'s IterationPlan,
     ) -> Receiver<Finished> {
-        let (tx, rx) = mpsc::channel::<Finished>();
+        let (tx, rx) = mpsc::sync_channel::<Finished>(2 * jobs);
         for _ in 0..jobs {
             let tx = tx.clone();
             scope.spawn(move || self.work(backend, plan, tx));
@@ -133,7 +136,7 @@ impl<'a> Pool<'a> {
 
     /// One worker: renders iterations until the dispatcher has none left or
     /// the event loop is gone.
-    fn work(&self, backend: &dyn Backend, plan: &IterationPlan, tx: Sender<Finished>) {
+    fn work(&self, backend: &dyn Backend, plan: &IterationPlan, tx: SyncSender<Finished>) {
         loop {
             let Some(index) = self.dispatcher.lock().unwrap().next(self.clock) else {
                 break;

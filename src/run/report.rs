@@ -7,7 +7,7 @@
 
 use super::Outcome;
 use super::config::RenderConfig;
-use super::state::{RunState, Status};
+use super::state::RunState;
 use crate::error::DriveError;
 use crate::schedule::{self, Dim};
 use serde::Serialize;
@@ -62,26 +62,24 @@ struct Parameters<'a> {
 struct Report<'a> {
     ppm_drive_version: &'static str,
     parameters: Parameters<'a>,
+    /// The last iterations ([`crate::run::state::RECORD_TAIL`] at most; all
+    /// of them go to `--records`).
     iterations: Vec<&'a crate::run::state::IterationRecord>,
     totals: &'a Totals,
     interrupted: bool,
 }
 
 pub fn totals(state: &RunState, rms_std_error: f64, size: Option<(usize, usize)>) -> Totals {
-    let count = |s: Status| state.records.iter().filter(|r| r.status == s).count() as u64;
-    let averaged = count(Status::Averaged);
+    let t = &state.tally;
+    let averaged = t.averaged;
     Totals {
         averaged,
-        failed: count(Status::Failed),
-        dropped: count(Status::Dropped),
-        negative_values: state.negative_values(),
+        failed: t.failed,
+        dropped: t.dropped,
+        negative_values: t.negative_values,
         wall_seconds: state.elapsed,
-        backend_seconds: state.records.iter().map(|r| r.seconds).sum(),
-        renderer_seconds: state
-            .records
-            .iter()
-            .filter_map(|r| r.renderer_seconds)
-            .reduce(|a, b| a + b),
+        backend_seconds: t.backend_seconds,
+        renderer_seconds: t.renderer_seconds,
         driver_seconds: state.driver_seconds,
         driver_seconds_per_iteration: state.driver_seconds / averaged.max(1) as f64,
         iterations_per_second: averaged as f64 / state.elapsed.max(1e-9),
@@ -162,12 +160,8 @@ pub fn write(
 /// files written.
 pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
     let (t, state) = (&out.totals, &out.state);
-    let averaged = state
-        .records
-        .iter()
-        .filter(|r| r.status == Status::Averaged)
-        .map(|r| r.index);
-    let (first, last) = (averaged.clone().min(), averaged.max());
+    let done = state.done.ranges();
+    let (first, last) = (done.first().map(|r| r.0), done.last().map(|r| r.1));
     let radius = |i: Option<u64>| {
         i.map_or(0.0, |i| {
             schedule::radius(state.identity.radius, i, state.identity.alpha, Dim::Surface)
@@ -187,7 +181,7 @@ pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
         last.unwrap_or(0)
     )];
     if let Some(renderer) = t.renderer_seconds {
-        let n = state.records.len().max(1) as f64;
+        let n = state.tally.attempts().max(1) as f64;
         lines.push(format!(
             "per iteration: {} {:.3} s, backend overhead {:.3} s, driver {:.4} s",
             state.identity.backend,
@@ -203,11 +197,18 @@ pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
         ));
     }
     let o = &cfg.outputs;
-    let written: Vec<String> = [&o.image, &o.preview, &o.std_error, &o.partial, &o.report]
-        .into_iter()
-        .flatten()
-        .map(|p| p.display().to_string())
-        .collect();
+    let written: Vec<String> = [
+        &o.image,
+        &o.preview,
+        &o.std_error,
+        &o.partial,
+        &o.report,
+        &o.records,
+    ]
+    .into_iter()
+    .flatten()
+    .map(|p| p.display().to_string())
+    .collect();
     lines.push(format!("wrote {}", written.join(", ")));
     lines.iter().map(|l| format!("{l}\n")).collect()
 }

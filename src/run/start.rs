@@ -32,6 +32,8 @@ pub(super) struct IterationPlan {
     /// first averaged image's ([`IterationPlan::learn_size`]).
     expect_size: OnceLock<(usize, usize)>,
     work: TempDir,
+    /// The lock on the checkpoint directory, held for the whole run.
+    lock: Option<std::fs::File>,
     /// Threads each backend process may use.
     threads: usize,
 }
@@ -57,6 +59,7 @@ impl IterationPlan {
             size: cfg.size,
             expect_size,
             work,
+            lock: None,
             threads,
         })
     }
@@ -112,14 +115,18 @@ impl Start {
             (Some(c), true) => resume(cfg, &id, load_accumulator(&c.file())?)?,
             _ => (None, fresh_state(cfg, &id)),
         };
-        if let Some(c) = &cfg.checkpoint {
-            std::fs::create_dir_all(&c.dir).map_err(|e| {
-                input(format!(
-                    "cannot create checkpoint directory {}: {e}",
-                    c.dir.display()
-                ))
-            })?;
-        }
+        let lock = match &cfg.checkpoint {
+            Some(c) => {
+                std::fs::create_dir_all(&c.dir).map_err(|e| {
+                    input(format!(
+                        "cannot create checkpoint directory {}: {e}",
+                        c.dir.display()
+                    ))
+                })?;
+                Some(lock_checkpoint(&c.dir)?)
+            }
+            None => None,
+        };
         let jobs = cfg.jobs.unwrap_or_else(|| backend.default_jobs()).max(1);
         let cores = super::config::cores();
         if jobs > 4 * cores && !cfg.quiet {
@@ -134,7 +141,8 @@ impl Start {
             .or_else(|| backend.image_size());
         check_memory(backend, photons, jobs, size)?;
         let threads = (cores / jobs).max(1);
-        let plan = IterationPlan::new(id, cfg, threads)?;
+        let mut plan = IterationPlan::new(id, cfg, threads)?;
+        plan.lock = lock;
         if let Some((w, h)) = size {
             plan.learn_size(w, h);
         }
@@ -170,6 +178,18 @@ fn reference_radius(
         );
     }
     Ok(r)
+}
+
+/// Takes the lock of a checkpoint directory, so that two runs never write
+/// one checkpoint (the last writer would win).
+fn lock_checkpoint(dir: &std::path::Path) -> Result<std::fs::File, DriveError> {
+    let path = dir.join("lock");
+    crate::os::lock_exclusive(&path).map_err(|e| {
+        input(format!(
+            "--checkpoint {}: {e}; another ppm-drive run is using it: wait for it, or choose another directory",
+            dir.display()
+        ))
+    })
 }
 
 /// Checks the reference radius (a backend's default as strictly as a
@@ -282,6 +302,7 @@ pub(super) fn fresh_state(cfg: &RenderConfig, id: &RunIdentity) -> RunState {
         done: RangeSet::default(),
         failed: RangeSet::default(),
         records: Vec::new(),
+        tally: Default::default(),
         elapsed: 0.0,
         driver_seconds: 0.0,
     }
@@ -305,6 +326,19 @@ fn resume(
         return Err(input(format!(
             "cannot resume: --range differs (checkpoint: {}..{}, command line: {lo}..{hi})",
             state.range.0, state.range.1
+        )));
+    }
+    if let (Some(n), Some(&(_, last))) = (run_length(cfg), state.done.ranges().last())
+        && n < last
+    {
+        return Err(input(format!(
+            "cannot resume with --iterations {n}: the checkpoint already averaged {} iterations, up to \
+             iteration {last}; give --iterations {last} or more to go on, or write its image with \
+             `ppm-drive merge {} -o out.exr`",
+            state.done.len(),
+            cfg.checkpoint
+                .as_ref()
+                .map_or(String::new(), |c| c.file().display().to_string())
         )));
     }
     state.range = (lo, hi);

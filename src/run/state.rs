@@ -243,6 +243,67 @@ pub struct IterationRecord {
     pub negative_values: u64,
 }
 
+/// The sums over every attempted iteration of a run: what the report and
+/// the summary need, in constant space whatever the iteration count.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Tally {
+    pub averaged: u64,
+    pub failed: u64,
+    pub dropped: u64,
+    /// Negative channel values kept in the average.
+    pub negative_values: u64,
+    /// Seconds the backend took, over all attempts.
+    pub backend_seconds: f64,
+    /// Of those, the external renderer's own seconds, if it reports them.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub renderer_seconds: Option<f64>,
+    /// Why the last failed iteration failed.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub last_failure: Option<String>,
+}
+
+impl Tally {
+    pub fn attempts(&self) -> u64 {
+        self.averaged + self.failed + self.dropped
+    }
+
+    pub fn add(&mut self, r: &IterationRecord) {
+        match r.status {
+            Status::Averaged => {
+                self.averaged += 1;
+                self.negative_values += r.negative_values;
+            }
+            Status::Failed => {
+                self.failed += 1;
+                self.last_failure.clone_from(&r.reason);
+            }
+            Status::Dropped => self.dropped += 1,
+        }
+        self.backend_seconds += r.seconds;
+        if let Some(t) = r.renderer_seconds {
+            *self.renderer_seconds.get_or_insert(0.0) += t;
+        }
+    }
+
+    pub fn merge(&mut self, o: &Tally) {
+        self.averaged += o.averaged;
+        self.failed += o.failed;
+        self.dropped += o.dropped;
+        self.negative_values += o.negative_values;
+        self.backend_seconds += o.backend_seconds;
+        if let Some(t) = o.renderer_seconds {
+            *self.renderer_seconds.get_or_insert(0.0) += t;
+        }
+        if o.last_failure.is_some() {
+            self.last_failure.clone_from(&o.last_failure);
+        }
+    }
+}
+
+/// Per-iteration records kept in a run state (and so in checkpoints and the
+/// report): the most recent ones. `--records FILE` streams every one.
+pub const RECORD_TAIL: usize = 256;
+
 /// The header of checkpoint and partial accumulator files.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunState {
@@ -255,8 +316,11 @@ pub struct RunState {
     pub done: RangeSet,
     /// Iterations that failed (not averaged, not retried by a resume).
     pub failed: RangeSet,
-    /// Every attempted iteration, in completion order.
+    /// The last [`RECORD_TAIL`] attempted iterations, in completion order.
     pub records: Vec<IterationRecord>,
+    /// Sums over every attempted iteration.
+    #[serde(default)]
+    pub tally: Tally,
     /// Wall-clock seconds spent so far, over all sessions of the run.
     pub elapsed: f64,
     /// Seconds the driver itself spent (reading, checking, averaging, checkpoints).
@@ -268,16 +332,29 @@ impl RunState {
         serde_json::to_vec(self).expect("run state serialises")
     }
 
+    /// Reads a run state; one written before the tally existed (with every
+    /// record) gets its tally from the records, which are then trimmed.
     pub fn from_json(bytes: &[u8]) -> Result<Self, String> {
-        serde_json::from_slice(bytes).map_err(|e| format!("unreadable run state: {e}"))
+        let mut s: RunState =
+            serde_json::from_slice(bytes).map_err(|e| format!("unreadable run state: {e}"))?;
+        if s.tally.attempts() == 0 && !s.records.is_empty() {
+            s.records.iter().for_each(|r| s.tally.add(r));
+            s.trim_records();
+        }
+        Ok(s)
     }
 
-    pub fn negative_values(&self) -> u64 {
-        self.records
-            .iter()
-            .filter(|r| r.status == Status::Averaged)
-            .map(|r| r.negative_values)
-            .sum()
+    /// Counts an attempted iteration and keeps it among the recent records.
+    pub fn record(&mut self, r: IterationRecord) {
+        self.tally.add(&r);
+        self.records.push(r);
+        self.trim_records();
+    }
+
+    /// Keeps the last [`RECORD_TAIL`] records.
+    pub fn trim_records(&mut self) {
+        let extra = self.records.len().saturating_sub(RECORD_TAIL);
+        self.records.drain(..extra);
     }
 }
 
@@ -285,6 +362,71 @@ impl RunState {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    fn record(index: u64, status: Status) -> IterationRecord {
+        IterationRecord {
+            index,
+            seed: 0,
+            radius: 1.0,
+            radius3: 1.0,
+            seconds: 0.5,
+            renderer_seconds: None,
+            status,
+            reason: (status == Status::Failed).then(|| format!("bad {index}")),
+            negative_values: 1,
+        }
+    }
+
+    /// Records stay bounded however many iterations run; the tally counts
+    /// them all, and an old state with every record gets its tally back.
+    #[test]
+    fn records_are_bounded_and_tallied() {
+        let id: RunIdentity = serde_json::from_str(
+            r#"{"scene":"s","scene_hash":"0","backend":"b","backend_config":"c","alpha":0.7,"radius":1.0,"radius3":1.0,"seed":0,"photons":1,"kernel":"box","defines":[]}"#,
+        )
+        .unwrap();
+        let mut s = RunState {
+            identity: id,
+            run_length: None,
+            range: (1, 10_000),
+            done: RangeSet::default(),
+            failed: RangeSet::default(),
+            records: vec![],
+            tally: Tally::default(),
+            elapsed: 0.0,
+            driver_seconds: 0.0,
+        };
+        for i in 1..=10_000 {
+            s.record(record(
+                i,
+                if i % 100 == 0 {
+                    Status::Failed
+                } else {
+                    Status::Averaged
+                },
+            ));
+        }
+        assert_eq!(s.records.len(), RECORD_TAIL);
+        assert_eq!(s.records.last().unwrap().index, 10_000);
+        assert_eq!(
+            (s.tally.averaged, s.tally.failed, s.tally.dropped),
+            (9_900, 100, 0)
+        );
+        assert_eq!(s.tally.negative_values, 9_900);
+        assert_eq!(s.tally.backend_seconds, 5_000.0);
+        assert_eq!(s.tally.last_failure.as_deref(), Some("bad 10000"));
+        assert!(
+            s.to_json().len() < 100_000,
+            "the checkpoint header stays small"
+        );
+        // An old state: every record, no tally.
+        let mut old = s.clone();
+        old.tally = Tally::default();
+        old.records = (1..=1000).map(|i| record(i, Status::Averaged)).collect();
+        let back = RunState::from_json(&old.to_json()).unwrap();
+        assert_eq!(back.tally.averaged, 1000);
+        assert_eq!(back.records.len(), RECORD_TAIL);
+    }
 
     #[test]
     fn range_set_basics() {

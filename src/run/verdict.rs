@@ -133,7 +133,7 @@ impl Run<'_> {
                 } else {
                     "time budget ended".into()
                 });
-                self.state.records.push(record);
+                self.keep(record);
                 return Verdict {
                     status: Status::Dropped,
                     stop,
@@ -157,8 +157,16 @@ impl Run<'_> {
             }
         }
         let status = record.status;
-        self.state.records.push(record);
+        self.keep(record);
         Verdict { status, stop }
+    }
+
+    /// Counts the record in the run state and streams it to `--records`.
+    fn keep(&mut self, record: IterationRecord) {
+        if let Some(out) = &mut self.records_out {
+            out.write(&record);
+        }
+        self.state.record(record);
     }
 
     /// Checks `img` and adds it to the average; returns its negative values.
@@ -217,6 +225,9 @@ impl Run<'_> {
         }
         self.state.elapsed = self.elapsed_now();
         let saved = save_accumulator(&c.file(), acc, &self.state);
+        if let Some(r) = &mut self.records_out {
+            r.flush();
+        }
         self.unsaved = Unsaved::none();
         match saved {
             Ok(()) => Checkpointed::Saved,
