@@ -527,3 +527,31 @@ fn wait_for_file_exists(p: &Path) {
         std::thread::sleep(Duration::from_millis(10));
     }
 }
+
+/// A light whose power overflows a photon's single-precision flux is refused
+/// before rendering, naming it; it used to give a black image and exit 0.
+#[test]
+fn a_light_too_strong_for_single_precision_is_refused() {
+    let d = Dir::new();
+    std::fs::write(
+        d.p("s.xml"),
+        r#"<scene version="3.0.0">
+  <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
+  <emitter type="point"><rgb name="intensity" value="1e37"/></emitter>
+  <shape type="sphere"><float name="radius" value="2"/><boolean name="flip_normals" value="true"/></shape>
+</scene>"#,
+    )
+    .unwrap();
+    let o = Command::new(BIN)
+        .current_dir(d.0.path())
+        .args(["render", "s.xml", "-n", "1", "-o", "x.exr"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("light 1 of the scene emits 1.257e38 W"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.p("x.exr").exists());
+}

@@ -288,12 +288,18 @@ fn tri_area(e1: Vec3, e2: Vec3) -> f32 {
     0.5 * e1.cross(e2).length()
 }
 
+/// The most power one light may emit: a photon's flux times a kernel's peak
+/// (up to about 1e8 at small radii) must stay finite in `f32`.
+pub const EMITTED_POWER_LIMIT: f64 = 1e30;
+
 impl World {
     pub fn new(scene: &Scene) -> Result<World, String> {
         let mut prims = Vec::new();
         let mut shapes = Vec::new();
         let mut emitters = Vec::new();
         let mut diffuse_area = 0.0f64;
+        // What each emitter comes from, for messages.
+        let mut sources: Vec<String> = Vec::new();
         for (si, s) in scene.shapes.iter().enumerate() {
             let shape = si as u32;
             let is_diffuse = matches!(s.bsdf.kind, BsdfKind::Diffuse { .. });
@@ -333,6 +339,7 @@ impl World {
                         let dist =
                             Distribution::new(tris.iter().map(|t| tri_area(t.1, t.2) as f64));
                         let area = dist.total() as f32;
+                        sources.push(format!("the emitting shape at {}", s.origin));
                         emitters.push(Emitter::Mesh {
                             tris,
                             dist,
@@ -351,6 +358,7 @@ impl World {
                         diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);
                     }
                     if let Some(l) = s.emission {
+                        sources.push(format!("the emitting sphere at {}", s.origin));
                         emitters.push(Emitter::Sphere {
                             center: *center,
                             radius: *radius,
@@ -372,6 +380,7 @@ impl World {
         let center = (lo + hi) * 0.5;
         let radius = ((hi - lo).length() * 0.5).max(1e-6);
         for l in &scene.lights {
+            sources.push(format!("light {} of the scene", sources.len() + 1));
             emitters.push(match l {
                 Light::Point {
                     position,
@@ -411,6 +420,15 @@ impl World {
                     radius,
                 },
             });
+        }
+        for (e, source) in emitters.iter().zip(&sources) {
+            let p = e.power().max_elem() as f64;
+            if !(p <= EMITTED_POWER_LIMIT) {
+                return Err(format!(
+                    "{source} emits {p:.3e} W, beyond what a photon's flux can carry in single \
+                     precision (at most {EMITTED_POWER_LIMIT:e}): scale down the scene's units or the light"
+                ));
+            }
         }
         let light_dist = Distribution::new(emitters.iter().map(|e| e.power().mean() as f64));
         if emitters.is_empty() || light_dist.total() <= 0.0 {

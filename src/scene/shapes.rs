@@ -78,6 +78,18 @@ pub fn disk() -> Mesh {
     }
 }
 
+/// The largest coordinate the renderer takes: its squares (distances and
+/// areas) stay well inside single precision.
+pub const COORDINATE_LIMIT: f64 = 1e15;
+
+/// The message for geometry at `reach` from the origin, beyond the limit.
+pub fn out_of_range(what: &str, reach: f64) -> String {
+    format!(
+        "{what} lies {reach:.3e} from the origin; the renderer computes in single precision and \
+         squares distances, so keep coordinates within {COORDINATE_LIMIT:e} (scale the scene's units)"
+    )
+}
+
 /// Object space to world space: positions by `point`, the mesh's normals by
 /// `normal` (renormalised; dropped if `face_normals`), winding reversed for
 /// mirrors, degenerate triangles dropped, and — for a mesh without normals
@@ -91,6 +103,12 @@ pub fn world_mesh(mut m: Mesh, t: &Transform, face_normals: bool) -> Result<(Mes
         *p = t.point(*p);
         if !p.is_finite() {
             return Err(format!("vertex {i} is not finite after to_world"));
+        }
+        if p.abs().max_elem() as f64 > COORDINATE_LIMIT {
+            return Err(out_of_range(
+                &format!("vertex {i}"),
+                p.abs().max_elem() as f64,
+            ));
         }
     }
     m.normals = match m.normals.take() {

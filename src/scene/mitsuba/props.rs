@@ -365,7 +365,13 @@ impl<'a> Loader<'a> {
 
     fn number(&self, node: Node, s: &str) -> Result<f64, SceneError> {
         match s.trim().parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
+            Ok(v) if v.is_finite() && v.abs() <= f32::MAX as f64 => Ok(v),
+            Ok(v) if v.is_finite() => self.fail(
+                node,
+                format!(
+                    "'{s}' is beyond single precision (about 3.4e38), in which the renderer computes"
+                ),
+            ),
             _ => self.fail(node, format!("'{s}' is not a finite number")),
         }
     }

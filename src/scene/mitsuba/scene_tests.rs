@@ -202,3 +202,38 @@ fn many_shapes_load_and_report_their_lines() {
     assert_eq!(e.line, line_of(&xml, "nosuch"));
     eprintln!("{n} shapes: {:.3} s", t.elapsed().as_secs_f64());
 }
+
+/// Values the renderer's single precision cannot hold are refused at load
+/// time, naming the element and its line, not rendered black.
+#[test]
+fn values_beyond_single_precision_are_refused_at_load() {
+    fails_with(
+        r#"<emitter type="point"><rgb name="intensity" value="1e39"/></emitter>"#,
+        "'1e39' is beyond single precision",
+    );
+    fails_with(
+        r#"<shape type="sphere"><float name="radius" value="1e30"/></shape>"#,
+        "the sphere lies 1.000e30 from the origin",
+    );
+    fails_with(
+        r#"<shape type="rectangle"><transform name="to_world"><scale value="1e20"/></transform></shape>"#,
+        "lies 1.000e20 from the origin",
+    );
+    let d = tempfile::tempdir().unwrap();
+    write(
+        d.path(),
+        "far.obj",
+        b"v 0 0 0\nv 1e30 0 0\nv 0 1 0\nf 1 2 3\n",
+    );
+    let e = load_in(
+        d.path(),
+        &with(r#"<shape type="obj"><string name="filename" value="far.obj"/></shape>"#),
+        &[],
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("vertex 1 lies 1.000e30"), "{e}");
+    fails_with(
+        r#"<shape type="obj"><string name="filename" value="/dev/zero"/></shape>"#,
+        "is not a regular file",
+    );
+}

@@ -52,6 +52,12 @@ impl<'a> Loader<'a> {
                 Geometry::Mesh(self.world_mesh(node, local, &to_world, true)?)
             }
         };
+        if let Geometry::Sphere { center, radius } = &geometry {
+            let reach = center.abs().max_elem() as f64 + radius.abs() as f64;
+            if !(reach <= shapes::COORDINATE_LIMIT) {
+                return self.fail(node, shapes::out_of_range("the sphere", reach));
+            }
+        }
         Ok(Shape {
             geometry,
             bsdf: bsdf.unwrap_or(Bsdf {
@@ -116,6 +122,15 @@ impl<'a> Loader<'a> {
         } else {
             self.dir.join(&filename)
         };
+        if path.exists() && !path.is_file() {
+            return el.fail_at_property(
+                "filename",
+                format!(
+                    "mesh file '{filename}' ({}) is not a regular file",
+                    path.display()
+                ),
+            );
+        }
         if !path.is_file() {
             return self.fail(
                 node,
