@@ -423,7 +423,7 @@ impl World {
         }
         for (e, source) in emitters.iter().zip(&sources) {
             let p = e.power().max_elem() as f64;
-            if !(p <= EMITTED_POWER_LIMIT) {
+            if !p.is_finite() || p > EMITTED_POWER_LIMIT {
                 return Err(format!(
                     "{source} emits {p:.3e} W, beyond what a photon's flux can carry in single \
                      precision (at most {EMITTED_POWER_LIMIT:e}): scale down the scene's units or the light"

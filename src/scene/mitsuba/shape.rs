@@ -54,7 +54,7 @@ impl<'a> Loader<'a> {
         };
         if let Geometry::Sphere { center, radius } = &geometry {
             let reach = center.abs().max_elem() as f64 + radius.abs() as f64;
-            if !(reach <= shapes::COORDINATE_LIMIT) {
+            if !reach.is_finite() || reach > shapes::COORDINATE_LIMIT {
                 return self.fail(node, shapes::out_of_range("the sphere", reach));
             }
         }
