@@ -71,12 +71,16 @@ pub enum SetupTarget {
 
 #[derive(Args, Debug)]
 #[command(after_help = "Examples:
-  ppm-drive render scene.xml --radius 0.05 --iterations 100 --preview out.png
-  ppm-drive render examples/cornell-caustic/scene.pov --backend povray --radius 0.05 --photons 20000 -n 50
-  ppm-drive setup mitsuba && ppm-drive render examples/mitsuba-materials/scene.xml --backend mitsuba -n 64
+  ppm-drive render scene.xml --radius 0.05 -n 100 --preview out.png
+  ppm-drive render examples/cornell-caustic/scene.pov \\
+      --radius 0.05 --photons 1e5 -n 50
+  ppm-drive setup mitsuba
+  ppm-drive render examples/mitsuba-materials/scene.xml \\
+      --backend mitsuba -n 64
   ppm-drive render scene.pov --backend command --radius 0.1 --time 10m \\
-      --command 'myrenderer {scene} --radius {radius} --seed {seed} -o {output}'
-  ppm-drive render scene.xml --radius 0.05 --iterations 1000 --range 101..200 --partial part-2.ppmacc")]
+      --command 'myrenderer {scene} -r {radius} -s {seed} -o {output}'
+  ppm-drive render scene.xml --radius 0.05 -n 1000 \\
+      --range 101..200 --partial part-2.ppmacc")]
 pub struct RenderArgs {
     /// Scene file, passed to the backend.
     pub scene: PathBuf,
@@ -93,8 +97,9 @@ pub struct RenderArgs {
     /// {width} {height}; the program must write an EXR to {output}.
     #[arg(long, value_name = "TEMPLATE")]
     pub command: Option<String>,
-    /// Number of iterations N [default: 20 when --time is not given].
-    #[arg(long, short = 'n', conflicts_with = "time")]
+    /// Number of iterations N, e.g. 100 or 1e4 [default: 20 when --time is
+    /// not given].
+    #[arg(long, short = 'n', conflicts_with = "time", value_parser = parse_count)]
     pub iterations: Option<u64>,
     /// Time budget instead of a count, e.g. 90s, 10m, 1h30m: iterations start
     /// while time is not up (Fig. 3).
@@ -123,7 +128,7 @@ pub struct RenderArgs {
     /// Photons emitted per iteration [default: 1000000 for the built-in
     /// renderer and mitsuba, 100000 for the others]. With povray: the
     /// photons each light shoots at each PPM_Target.
-    #[arg(long, short = 'm')]
+    #[arg(long, short = 'm', value_parser = parse_count)]
     pub photons: Option<u64>,
     /// Master seed; iteration i uses SplitMix64(seed, i).
     #[arg(long, short = 's', default_value_t = 0)]
@@ -276,8 +281,8 @@ pub struct ScheduleArgs {
         allow_negative_numbers = true
     )]
     pub radius: f64,
-    /// Number of iterations N (up to 1e15).
-    #[arg(long, short = 'n')]
+    /// Number of iterations N, e.g. 1000 or 1e15 (up to 2^53).
+    #[arg(long, short = 'n', value_parser = parse_count)]
     pub iterations: u64,
     /// 2 for surface photon maps (r^2 schedule), 3 for volumes (r^3, Eq. 20).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
@@ -306,6 +311,20 @@ pub struct MergeArgs {
     /// Fail (exit 2) if some iterations of the run are missing.
     #[arg(long)]
     pub complete: bool,
+}
+
+/// A count: digits (with optional `_` separators) or scientific notation
+/// that names a whole number, such as `1e6` or `2.5e3`.
+fn parse_count(text: &str) -> Result<u64, String> {
+    let t = text.trim().replace('_', "");
+    if let Ok(n) = t.parse::<u64>() {
+        return Ok(n);
+    }
+    match t.parse::<f64>() {
+        Ok(v) if v >= 0.0 && v.fract() == 0.0 && v <= 2f64.powi(53) => Ok(v as u64),
+        Ok(_) => Err(format!("'{text}' is not a whole number from 0 to 2^53")),
+        Err(_) => Err(format!("'{text}' is not a number (write e.g. 1000 or 1e6)")),
+    }
 }
 
 impl ExtraImages {

@@ -13,7 +13,7 @@ use crate::error::{DriveError, input};
 use crate::run::config::Outputs;
 use crate::run::state::{RunState, format_ranges};
 use crate::run::{load_accumulator, save_accumulator, write_images};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The combination of several partial accumulators.
 pub struct Merged {
@@ -123,20 +123,39 @@ pub fn merge_and_write(
     if let Some(p) = &outputs.partial {
         save_accumulator(p, &m.acc, &m.state)?;
     }
-    let image = outputs.image.as_deref().unwrap_or(Path::new(""));
-    eprint!("{}", summary(parts.len(), &m, image));
+    eprint!("{}", summary(parts.len(), &m, outputs));
     Ok(())
 }
 
-/// What `merge` prints when it is done: the parts, the iterations, the
-/// output, and a warning when some iterations are missing.
-pub fn summary(parts: usize, m: &Merged, image: &Path) -> String {
+/// "1 part", "2 parts".
+pub fn plural(n: u64, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
+/// What `merge` prints when it is done: the parts, the iterations, every
+/// file written, and a warning when some iterations are missing.
+pub fn summary(parts: usize, m: &Merged, outputs: &Outputs) -> String {
+    let written: Vec<String> = [
+        &outputs.image,
+        &outputs.preview,
+        &outputs.std_error,
+        &outputs.partial,
+    ]
+    .into_iter()
+    .flatten()
+    .map(|p| p.display().to_string())
+    .collect();
     let mut out = format!(
-        "merged {parts} parts: {} averaged iterations ({}), {} failed; wrote {}\n",
-        m.acc.count,
+        "merged {}: {} ({}), {} failed; wrote {}\n",
+        plural(parts as u64, "part"),
+        plural(m.acc.count, "averaged iteration"),
         format_ranges(m.state.done.ranges()),
         m.state.failed.len(),
-        image.display()
+        written.join(", ")
     );
     if !m.missing.is_empty() {
         out.push_str(&format!(

@@ -121,8 +121,10 @@ pub struct Row {
     /// E[ε̄_N]/E[ε_1] (Eq. 18).
     pub mean_bias_ratio: f64,
     /// N^−α, the asymptotic order of the variance of the average (Eq. 14).
+    #[serde(rename = "n_pow_minus_alpha")]
     pub order_var: f64,
     /// N^(α−1), the asymptotic order of the expected average error (Eq. 19).
+    #[serde(rename = "n_pow_alpha_minus_1")]
     pub order_bias: f64,
 }
 

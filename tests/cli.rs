@@ -654,14 +654,17 @@ fn sigint_and_sigkill_lose_nothing_and_resume_gives_the_same_image() {
     assert!(stderr(&o).contains("already holds a checkpoint"));
 }
 
+/// Time limits with margins a loaded machine cannot break: the iterations
+/// that must finish take a fraction of a second, the one that must be cut
+/// hangs for a minute, and the limits lie between (10 s, 5 s).
 fn time_budget_and_iteration_timeout() {
     let d = Dir::new();
     let t0 = Instant::now();
     let o = d.render(
-        "--mode sleep:0.6",
+        "--mode sleep-on:2:60",
         &[
             "--time",
-            "1s",
+            "10s",
             "-j",
             "1",
             "--at-deadline",
@@ -671,12 +674,15 @@ fn time_budget_and_iteration_timeout() {
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(t0.elapsed() < Duration::from_secs(5));
+    assert!(
+        t0.elapsed() < Duration::from_secs(40),
+        "the deadline cut the hung iteration"
+    );
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.p("r.json")).unwrap()).unwrap();
     assert_eq!(report["totals"]["averaged"], 1, "{report}");
     assert_eq!(report["totals"]["dropped"], 1, "{report}");
-    assert_eq!(report["parameters"]["time_budget_seconds"], 1.0);
+    assert_eq!(report["parameters"]["time_budget_seconds"], 10.0);
 
     let t0 = Instant::now();
     let o = d.render(
@@ -687,7 +693,7 @@ fn time_budget_and_iteration_timeout() {
             "-j",
             "1",
             "--iteration-timeout",
-            "1s",
+            "5s",
             "--report",
             "t.json",
             "-o",
@@ -696,11 +702,11 @@ fn time_budget_and_iteration_timeout() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        t0.elapsed() < Duration::from_secs(30),
+        t0.elapsed() < Duration::from_secs(40),
         "the hung renderer was killed"
     );
     let r = std::fs::read_to_string(d.p("t.json")).unwrap();
-    assert!(r.contains("timed out after 1.0 s"), "{r}");
+    assert!(r.contains("timed out after 5.0 s"), "{r}");
 }
 
 fn schedule_prints_the_predicted_convergence() {

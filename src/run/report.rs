@@ -168,12 +168,12 @@ pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
         })
     };
     let mut lines = vec![format!(
-        "averaged {} iterations ({} failed, {} dropped) in {:.2} s with {} job(s), {:.3} it/s; radius {:.6} (iteration {}) .. {:.6} (iteration {})",
-        t.averaged,
+        "averaged {} ({} failed, {} dropped) in {:.2} s with {}, {:.3} it/s; radius {:.6} (iteration {}) .. {:.6} (iteration {})",
+        crate::merge::plural(t.averaged, "iteration"),
         t.failed,
         t.dropped,
         t.wall_seconds,
-        out.jobs,
+        crate::merge::plural(out.jobs as u64, "job"),
         t.iterations_per_second,
         radius(first),
         first.unwrap_or(0),
