@@ -13,12 +13,66 @@ use std::path::{Path, PathBuf};
 
 /// The temporary sibling `write_atomic` writes before renaming.
 fn temp_sibling(path: &Path) -> PathBuf {
+    let tmp = format!("{}{}", temp_prefix(path), std::process::id());
+    path.with_file_name(tmp)
+}
+
+/// `.NAME.tmp-`: what the temporary siblings of `path` start with (then the
+/// writer's pid).
+fn temp_prefix(path: &Path) -> String {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = format!(".{name}.tmp-{}", std::process::id());
-    path.with_file_name(tmp)
+    format!(".{name}.tmp-")
+}
+
+/// Removes what a killed writer left of its temporary sibling of `path`
+/// (one whose pid no longer runs).
+fn remove_stale_temps(path: &Path) {
+    let prefix = temp_prefix(path);
+    let Ok(entries) = fs::read_dir(parent_dir(path)) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if let Some(pid) = name
+            .strip_prefix(&prefix)
+            .and_then(|p| p.parse::<u32>().ok())
+            && !crate::os::process_alive(pid)
+        {
+            let _ = fs::remove_file(e.path());
+        }
+    }
+}
+
+/// The prefix of a scratch directory of this process in the temporary
+/// directory: `ppm-drive-KIND-PID-`; [`remove_stale_scratch`] finds those of
+/// processes that are gone.
+pub fn scratch_prefix(kind: &str) -> String {
+    format!("ppm-drive-{kind}-{}-", std::process::id())
+}
+
+/// Removes the scratch directories that killed runs left in the temporary
+/// directory (their pid no longer runs).
+pub fn remove_stale_scratch() {
+    let Ok(entries) = fs::read_dir(std::env::temp_dir()) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = name.strip_prefix("ppm-drive-") else {
+            continue;
+        };
+        // KIND-PID-random
+        let pid = rest.split('-').nth(1).and_then(|p| p.parse::<u32>().ok());
+        if let Some(pid) = pid
+            && !crate::os::process_alive(pid)
+            && e.file_type().is_ok_and(|t| t.is_dir())
+        {
+            let _ = fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 fn parent_dir(path: &Path) -> &Path {
@@ -112,6 +166,7 @@ where
         return Err(io::Error::other(not_regular_error(&target, what)));
     }
     let path = target.as_path();
+    remove_stale_temps(path);
     let tmp = temp_sibling(path);
     let result = fill(&tmp).and_then(|()| {
         File::open(&tmp)?.sync_all()?;
@@ -253,6 +308,24 @@ mod tests {
                 .unwrap_err()
                 .contains("loop of symbolic links")
         );
+    }
+
+    /// A temporary file a killed writer left next to the target is removed
+    /// by the next write; one of a live process is left alone.
+    #[test]
+    fn stale_temporary_siblings_are_removed() {
+        let d = tempfile::tempdir().unwrap();
+        let target = d.path().join("out.exr");
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let stale = d.path().join(format!(".out.exr.tmp-{dead}"));
+        let live = d.path().join(".out.exr.tmp-1");
+        fs::write(&stale, b"").unwrap();
+        fs::write(&live, b"").unwrap();
+        write_bytes_atomic(&target, b"new").unwrap();
+        assert!(!stale.exists() && live.exists());
+        assert_eq!(fs::read(&target).unwrap(), b"new");
     }
 
     #[test]

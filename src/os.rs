@@ -134,3 +134,10 @@ pub fn lock_exclusive(path: &std::path::Path) -> io::Result<std::fs::File> {
     }
     Ok(f)
 }
+
+/// Whether a process with this pid exists (it may belong to another user).
+pub fn process_alive(pid: u32) -> bool {
+    // SAFETY: kill(2) with signal 0 only checks; no memory involved.
+    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+    r == 0 || io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}

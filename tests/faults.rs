@@ -555,3 +555,18 @@ fn a_light_too_strong_for_single_precision_is_refused() {
     );
     assert!(!d.p("x.exr").exists());
 }
+
+/// The scratch directory of a run killed with SIGKILL is removed by the
+/// next run.
+#[test]
+fn a_killed_runs_scratch_is_removed_by_the_next_run() {
+    let mut child = Command::new("true").spawn().unwrap();
+    let dead = child.id();
+    child.wait().unwrap();
+    let stale = std::env::temp_dir().join(format!("ppm-drive-run-{dead}-leftover"));
+    std::fs::create_dir_all(stale.join("inner")).unwrap();
+    let d = Dir::new();
+    let o = d.render("cp good.exr {output}", &["-n", "1", "-o", "x.exr"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stale.exists(), "{} is still there", stale.display());
+}

@@ -45,8 +45,9 @@ impl IterationPlan {
         cfg: &RenderConfig,
         threads: usize,
     ) -> Result<Self, DriveError> {
+        crate::fsutil::remove_stale_scratch();
         let work = tempfile::Builder::new()
-            .prefix("ppm-drive-")
+            .prefix(&crate::fsutil::scratch_prefix("run"))
             .tempdir()
             .map_err(|e| DriveError::Runtime(format!("cannot create a scratch directory: {e}")))?;
         let expect_size = OnceLock::new();

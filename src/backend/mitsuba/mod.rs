@@ -124,7 +124,7 @@ impl MitsubaBackend {
             None => venv::default_venv(),
         };
         let scratch = tempfile::Builder::new()
-            .prefix("ppm-drive-mitsuba-")
+            .prefix(&crate::fsutil::scratch_prefix("mitsuba"))
             .tempdir()
             .map_err(|e| format!("cannot create a scratch directory: {e}"))?;
         for (name, text) in [("ppm_worker.py", WORKER_PY), ("ppm_direct.py", DIRECT_PY)] {
