@@ -17,6 +17,8 @@
 #                  15) abort with "LLVM ERROR: Cannot select ... fminimum".
 #                  ppm-drive finds it and hands it to Dr.Jit as
 #                  DRJIT_LIBLLVM_PATH.
+#   cargo-fuzz    from crates.io, for the fuzz targets in fuzz/ (needs the
+#                  nightly toolchain that this machine kind has).
 #   the Mitsuba environment
 #                  `ppm-drive setup mitsuba` (built here with cargo): a Python
 #                  virtual environment with the pinned Mitsuba 3 and Dr.Jit
@@ -56,6 +58,17 @@ if [ ${#need_apt[@]} -gt 0 ]; then
 fi
 echo "install-deps: python3 $(python3 -c 'import sys; print(sys.version.split()[0])')"
 echo "install-deps: $(HOME= povray --version 2>&1 | grep -m1 '^POV-Ray')"
+
+# --- cargo-fuzz (the fuzz targets of scripts/fuzz.sh; needs nightly Rust) ------
+if cargo +nightly --version >/dev/null 2>&1; then
+    if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
+        echo "install-deps: installing cargo-fuzz from crates.io"
+        cargo install --quiet --locked cargo-fuzz
+    fi
+    echo "install-deps: $(cargo +nightly fuzz --version)"
+else
+    echo "install-deps: no nightly Rust toolchain; the fuzz targets cannot run"
+fi
 
 # --- Mitsuba 3 ----------------------------------------------------------------
 if [ "${PPM_DRIVE_SKIP_MITSUBA:-0}" = 1 ]; then

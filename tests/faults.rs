@@ -570,3 +570,65 @@ fn a_killed_runs_scratch_is_removed_by_the_next_run() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stale.exists(), "{} is still there", stale.display());
 }
+
+/// Thousands of iterations per second with checkpoints: the time budget
+/// ends the run on time (a wide margin: no test may depend on the
+/// machine's speed), memory and the report stay small, and every record
+/// reaches --records.
+#[test]
+fn a_fast_run_with_checkpoints_keeps_its_deadline_and_stays_small() {
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/cornell-caustic/scene.xml"
+    );
+    let d = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    let o = Command::new(BIN)
+        .current_dir(d.path())
+        .args([
+            "render",
+            scene,
+            "--size",
+            "1x1",
+            "--photons",
+            "1",
+            "--radius",
+            "0.05",
+            "--time",
+            "2s",
+            "--checkpoint",
+            "ck",
+            "--checkpoint-every",
+            "1",
+            "--report",
+            "r.json",
+            "--records",
+            "all.jsonl",
+            "-o",
+            "out.exr",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        t0.elapsed() < Duration::from_secs(30),
+        "a 2 s budget took {:?}",
+        t0.elapsed()
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
+    let averaged = report["totals"]["averaged"].as_u64().unwrap();
+    assert!(averaged > 20, "only {averaged} iterations");
+    assert!(report["iterations"].as_array().unwrap().len() <= 256);
+    let lines = std::fs::read_to_string(d.path().join("all.jsonl"))
+        .unwrap()
+        .lines()
+        .count() as u64;
+    assert_eq!(lines, averaged, "every record is in --records");
+    assert!(
+        std::fs::metadata(d.path().join("ck/checkpoint.ppmacc"))
+            .unwrap()
+            .len()
+            < 200_000
+    );
+}
