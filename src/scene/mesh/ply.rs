@@ -353,6 +353,9 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
                 read_faces(el, &mut body, &mut mesh.triangles)?;
                 faces_seen = true;
             }
+            // An element without properties takes no bytes, whatever its
+            // count: do not loop over a count the file cannot back.
+            _ if el.properties.is_empty() => {}
             _ => {
                 for k in 0..el.count {
                     for prop in &el.properties {
@@ -638,5 +641,18 @@ mod tests {
         let mut b = ply_bytes("binary_little_endian", false);
         b.truncate(b.len() - 10);
         assert!(parse_ply(&b).unwrap_err().0.contains("ends inside"));
+    }
+
+    /// Found by `cargo fuzz run ply_mesh`: an element with no properties
+    /// and a count of 2^64 - 1 looped over nothing for hours.
+    #[test]
+    fn a_huge_element_without_properties_is_read_past_at_once() {
+        let ply = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+property float z\nelement junk 18446744073709551615\nelement face 1\n\
+property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+        let t = std::time::Instant::now();
+        let m = parse_ply(ply).unwrap();
+        assert_eq!(m.triangles.len(), 1);
+        assert!(t.elapsed().as_secs() < 5);
     }
 }
