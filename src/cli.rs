@@ -184,6 +184,14 @@ pub struct RenderArgs {
     pub records: Option<PathBuf>,
     #[command(flatten)]
     pub mitsuba: MitsubaArgs,
+    /// With --backend povray: POV-Ray's `clock` for this render (+K), to
+    /// render one frame of an animated scene.
+    #[arg(long, value_name = "CLOCK", allow_negative_numbers = true)]
+    pub povray_clock: Option<f64>,
+    /// With --backend povray: a POV-Ray option passed on as it is, e.g.
+    /// --povray-arg +Q9 (repeatable; not the ones ppm-drive sets).
+    #[arg(long, value_name = "OPTION", allow_hyphen_values = true)]
+    pub povray_arg: Vec<String>,
     /// Kill and fail an iteration that runs longer than this.
     #[arg(long, value_name = "DURATION")]
     pub iteration_timeout: Option<String>,
@@ -358,7 +366,17 @@ impl RenderArgs {
             (if pov { "povray" } else { "builtin" }).to_string()
         });
         let mut backend = BackendChoice::parse(&name, self.command.as_deref()).map_err(input)?;
+        let povray_given = self.povray_clock.is_some() || !self.povray_arg.is_empty();
+        if povray_given && !matches!(backend, BackendChoice::Povray(_)) {
+            return Err(input(format!(
+                "--povray-clock and --povray-arg are only used with --backend povray, not with --backend {name}"
+            )));
+        }
         match &mut backend {
+            BackendChoice::Povray(options) => {
+                options.clock = self.povray_clock;
+                options.args = self.povray_arg.clone();
+            }
             BackendChoice::Mitsuba(options) => *options = self.mitsuba.options(),
             _ if self.mitsuba.given() => {
                 return Err(input(format!(

@@ -18,6 +18,15 @@ pub struct Image {
 }
 
 impl Image {
+    /// FNV-1a over the values: equal for images equal bit for bit.
+    pub fn content_hash(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for v in &self.data {
+            h = (h ^ u64::from(v.to_bits())).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        h
+    }
+
     pub fn new(width: usize, height: usize) -> Self {
         Image {
             width,

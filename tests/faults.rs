@@ -11,6 +11,9 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ppm-drive");
 
+/// A template that writes a valid 4x3 image.
+const GOOD: &str = "cp good.exr {output}";
+
 struct Dir(tempfile::TempDir);
 
 impl Dir {
@@ -132,7 +135,7 @@ fn an_iteration_image_claiming_65535x65535_fails_its_iteration_only() {
 fn a_crafted_checkpoint_or_part_is_refused_without_allocating() {
     let d = Dir::new();
     let o = d.render(
-        "cp good.exr {output}",
+        GOOD,
         &["-n", "2", "--range", "1..2", "--partial", "part.ppmacc"],
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -155,7 +158,7 @@ fn a_crafted_checkpoint_or_part_is_refused_without_allocating() {
     std::fs::create_dir(d.p("ck")).unwrap();
     std::fs::copy(d.p("crafted.ppmacc"), d.p("ck/checkpoint.ppmacc")).unwrap();
     let r = d.render(
-        "cp good.exr {output}",
+        GOOD,
         &["-n", "2", "--checkpoint", "ck", "--resume", "-o", "r.exr"],
     );
     assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
@@ -315,7 +318,7 @@ fn jobs_and_radii_outside_what_the_machine_resolves() {
 fn outputs_never_clobber_inputs_or_each_other() {
     let d = Dir::new();
     std::fs::copy(d.p("scene.txt"), d.p("scene.exr")).unwrap();
-    let t = "cp good.exr {output}";
+    let t = GOOD;
     let cases: [(&[&str], &str); 6] = [
         (
             &["-o", "x.exr", "--partial", "x.exr"],
@@ -413,7 +416,7 @@ fn recraft(
 #[test]
 fn inconsistent_parts_short_resumes_and_shared_checkpoints_are_refused() {
     let d = Dir::new();
-    let t = "cp good.exr {output}";
+    let t = GOOD;
     let o = d.render(
         t,
         &["-n", "8", "--range", "1..8", "--partial", "part.ppmacc"],
@@ -566,7 +569,7 @@ fn a_killed_runs_scratch_is_removed_by_the_next_run() {
     let stale = std::env::temp_dir().join(format!("ppm-drive-run-{dead}-leftover"));
     std::fs::create_dir_all(stale.join("inner")).unwrap();
     let d = Dir::new();
-    let o = d.render("cp good.exr {output}", &["-n", "1", "-o", "x.exr"]);
+    let o = d.render(GOOD, &["-n", "1", "-o", "x.exr"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stale.exists(), "{} is still there", stale.display());
 }

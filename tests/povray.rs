@@ -143,16 +143,25 @@ fn seeds_change_the_caustic_and_the_same_seed_repeats_it() {
     assert!(differ > 100, "a new seed changed only {differ} pixels");
     // Only photon-lit pixels change: the direct light is ray traced.
     assert!(differ < lit / 2, "{differ} of {lit} lit pixels changed");
-    // Without the specks every seed shoots the same photons.
+    // Without the specks every seed shoots the same photons: the second
+    // image is refused as a repeat.
     let plain = backend("caustic.pov", &[("PPM_Decorrelate", "0")], SIZE);
-    let p = render_all(
-        &plain,
-        &[
-            spec(work.path(), 4, 11 << 33, r, 5000, 1),
-            spec(work.path(), 5, 12 << 33, r, 5000, 1),
-        ],
+    plain
+        .render(
+            &spec(work.path(), 4, 11 << 33, r, 5000, 1),
+            &Control::default(),
+        )
+        .unwrap();
+    let again = plain.render(
+        &spec(work.path(), 5, 12 << 33, r, 5000, 1),
+        &Control::default(),
     );
-    assert_eq!(p[0].data, p[1].data);
+    match again {
+        Err(ppm_drive::backend::BackendError::Failed(e)) => {
+            assert!(e.contains("the same image as for iteration 4"), "{e}")
+        }
+        other => panic!("expected the repeat to fail: {other:?}"),
+    }
     // The work directory is left empty but for the built-in ppm.inc.
     let left: Vec<String> = std::fs::read_dir(work.path())
         .unwrap()
@@ -429,26 +438,25 @@ fn run(dir: &Path, args: &[&str], path_env: Option<&str>) -> Output {
     c.output().unwrap()
 }
 
+/// Renders `scene_text` through the CLI with small defaults (r 0.05, 2000
+/// photons, 32x32, 2 iterations, out.exr, 2 failures at most), each
+/// replaced by the same flag in `extra`.
 fn render_scene(dir: &Path, scene_text: &str, extra: &[&str]) -> Output {
     std::fs::write(dir.join("scene.pov"), scene_text).unwrap();
-    let mut args = vec![
-        "render",
-        "scene.pov",
-        "--backend",
-        "povray",
-        "--radius",
-        "0.05",
-        "--photons",
-        "2000",
-        "--size",
-        "32x32",
-        "-n",
-        "2",
-        "-o",
-        "out.exr",
-        "--max-failures",
-        "2",
+    let defaults = [
+        ("--radius", "0.05"),
+        ("--photons", "2000"),
+        ("--size", "32x32"),
+        ("-n", "2"),
+        ("-o", "out.exr"),
+        ("--max-failures", "2"),
     ];
+    let mut args = vec!["render", "scene.pov", "--backend", "povray"];
+    for (flag, value) in defaults {
+        if !extra.contains(&flag) {
+            args.extend([flag, value]);
+        }
+    }
     args.extend_from_slice(extra);
     run(dir, &args, None)
 }
@@ -457,7 +465,7 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-const GOOD: &str = "#version 3.7;\n#include \"ppm.inc\"\ncamera { location <0, 1, -3> look_at 0 }\n\
+const GOOD: &str = "#version 3.7;\n#include \"ppm.inc\"\nPPM_Camera(<0, 1, -3>, <0, 0, 0>, 60)\n\
                     light_source { <0, 3, -2>, rgb 1 }\nplane { y, -1 pigment { rgb 0.5 } }\n";
 
 fn a_good_scene_renders_through_the_cli_with_its_times() {
@@ -640,6 +648,206 @@ fn doctor_finds_povray() {
     assert!(text.contains("mitsuba  "), "{text}");
 }
 
+/// A glass sphere over a floor, lit by a light whose flags are given.
+fn caustic_scene(light_flags: &str, extra: &str) -> String {
+    format!(
+        "#version 3.7;\n{extra}#include \"ppm.inc\"\nPPM_Camera(<0, 3, -0.6>, <0, 0, 0>, 40)\n\
+         light_source {{ <0.3, 2.5, 0.3>, rgb 3 {light_flags} }}\nplane {{ y, 0 pigment {{ rgb 0.7 }} }}\n\
+         PPM_Target(sphere {{ <0, 0.5, 0>, 0.4 pigment {{ rgbf 1 }} interior {{ ior 1.5 }} photons {{ refraction on }} }})\n"
+    )
+}
+
+/// A photons block of the scene's own resets ppm.inc's: refused before
+/// anything renders, with its line.
+fn a_photons_block_of_the_scenes_own_is_refused() {
+    let scene = format!("{GOOD}global_settings {{ photons {{ jitter 0 }} }}\n");
+    fails_with(
+        &scene,
+        &[],
+        2,
+        &[
+            "scene.pov:6: a photons block in global_settings resets",
+            "PPM_Jitter",
+        ],
+    );
+}
+
+/// A light without a photons block shoots nothing at the targets: each
+/// iteration fails and says how to fix it, nothing is averaged.
+fn a_light_without_photon_flags_fails_its_iterations() {
+    let scene = caustic_scene("", "");
+    fails_with(
+        &scene,
+        &["--photons", "64000"],
+        1,
+        &["stored none", "photons { refraction on reflection on }"],
+    );
+}
+
+/// A camera looking straight down has no up along y: an error that names
+/// PPM_Sky, and with PPM_Sky it renders.
+fn a_camera_looking_down_needs_a_sky() {
+    let down = GOOD.replace(
+        "PPM_Camera(<0, 1, -3>, <0, 0, 0>, 60)",
+        "PPM_Camera(<0, 3, 0>, <0, 0, 0>, 60)",
+    );
+    fails_with(
+        &down,
+        &[],
+        1,
+        &["PPM_Camera looks along its sky", "#declare PPM_Sky = z;"],
+    );
+    let d = tempfile::tempdir().unwrap();
+    let with_sky = down.replace(
+        "#include \"ppm.inc\"",
+        "#declare PPM_Sky = z;\n#include \"ppm.inc\"",
+    );
+    let o = render_scene(d.path(), &with_sky, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// A target of the scene's own (outside PPM_Target) gets the same photons
+/// in every iteration: refused before anything renders, with its line.
+fn a_photon_target_outside_ppm_target_is_refused() {
+    let scene = caustic_scene("photons { refraction on }", "").replace(
+        "PPM_Target(sphere { <0, 0.5, 0>, 0.4 pigment { rgbf 1 } interior { ior 1.5 } photons { refraction on } })",
+        "sphere { <0, 0.5, 0>, 0.4 pigment { rgbf 1 } interior { ior 1.5 }\n  photons { target refraction on } }",
+    );
+    fails_with(
+        &scene,
+        &[],
+        2,
+        &[
+            "scene.pov:7: a photon target of the scene's own",
+            "PPM_Target(...)",
+        ],
+    );
+}
+
+/// Media photons are gathered at --radius3 (Eq. 20): the same photons give
+/// another image at another volume radius; the average of 4 iterations
+/// agrees with one render of 4x the photons at half the radii, within 4
+/// standard errors of the iterations' spread plus 5 % for the radius bias.
+/// The summary and the report give POV-Ray's photon counts.
+fn media_photons_use_radius3_and_agree_with_more_photons() {
+    let b = backend("media.pov", &[("PPM_GatherMax", "3e6")], 32);
+    let work = tempfile::tempdir().unwrap();
+    let mut s = spec(work.path(), 1, 11, 0.04, 64_000, 1);
+    s.radius3 = 0.06;
+    let small = b.render(&s, &Control::default()).unwrap();
+    s.index = 2;
+    s.radius3 = 0.24;
+    let large = b.render(&s, &Control::default()).unwrap();
+    assert_ne!(
+        values(&small),
+        values(&large),
+        "--radius3 must reach the media gather"
+    );
+    let specs: Vec<IterationSpec> = (1..=4u64)
+        .map(|i| {
+            let mut s = spec(
+                work.path(),
+                10 + i,
+                iteration_seed(3, i),
+                schedule::radius(0.04, i, 0.7, Dim::Surface),
+                64_000,
+                1,
+            );
+            s.radius3 = schedule::radius(0.15, i, 0.7, Dim::Volume);
+            s
+        })
+        .collect();
+    let imgs: Vec<Vec<f64>> = render_all(&b, &specs).iter().map(values).collect();
+    let means: Vec<f64> = imgs
+        .iter()
+        .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+        .collect();
+    let m = means.iter().sum::<f64>() / 4.0;
+    let se = (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / 3.0 / 4.0).sqrt();
+    let mut r = spec(work.path(), 99, 5, 0.02, 256_000, 2);
+    r.radius3 = 0.075;
+    let reference = values(&b.render(&r, &Control::default()).unwrap());
+    let want = reference.iter().sum::<f64>() / reference.len() as f64;
+    eprintln!(
+        "media: mean of 4 iterations {m:.4} +- {se:.4}, 4x photons at half the radii {want:.4}"
+    );
+    assert!((m - want).abs() <= 4.0 * se + 0.05 * want, "{m} vs {want}");
+    // Through the CLI: the counts in the summary and the report.
+    let d = tempfile::tempdir().unwrap();
+    std::fs::copy(fixture("media.pov"), d.path().join("media.pov")).unwrap();
+    let o = run(
+        d.path(),
+        &[
+            "render",
+            "media.pov",
+            "--radius",
+            "0.04",
+            "--radius3",
+            "0.15",
+            "--photons",
+            "64000",
+            "--size",
+            "24x24",
+            "-n",
+            "1",
+            "-D",
+            "PPM_GatherMax=3e6",
+            "-o",
+            "m.exr",
+            "--report",
+            "r.json",
+        ],
+        None,
+    );
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(
+        e.contains("photons per iteration (povray's statistics):") && e.contains(" stored"),
+        "{e}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
+    assert!(
+        report["iterations"][0]["photons_stored"].as_u64().unwrap() > 100_000,
+        "{report}"
+    );
+}
+
+/// --povray-clock sets POV-Ray's clock: a sphere that moves with it moves.
+fn the_clock_moves_an_animated_scene() {
+    let scene = GOOD.replace(
+        "plane { y, -1 pigment { rgb 0.5 } }",
+        "plane { y, -1 pigment { rgb 0.5 } }\nsphere { <clock, 0, 0>, 0.4 pigment { rgb 1 } }",
+    );
+    let d = tempfile::tempdir().unwrap();
+    let render = |clock: &str, out: &str| {
+        let o = render_scene(
+            d.path(),
+            &scene,
+            &[
+                "-n",
+                "1",
+                "--povray-clock",
+                clock,
+                "--povray-arg",
+                "+Q9",
+                "-o",
+                out,
+            ],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        values(&read_exr(&d.path().join(out), None).unwrap())
+    };
+    assert_ne!(render("-1", "a.exr"), render("1", "b.exr"));
+    let o = render_scene(d.path(), &scene, &["-n", "1", "--povray-arg", "+Ox.png"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("ppm-drive sets the output itself"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 fn main() -> std::process::ExitCode {
     let povray = common::Need::program("povray", INSTALL);
     let mut all = trials!(&povray;
@@ -659,6 +867,12 @@ fn main() -> std::process::ExitCode {
         a_kernel_povray_lacks_is_refused,
         a_povray_crash_fails_the_iteration_with_the_signal,
         doctor_finds_povray,
+        a_photons_block_of_the_scenes_own_is_refused,
+        a_light_without_photon_flags_fails_its_iterations,
+        a_camera_looking_down_needs_a_sky,
+        a_photon_target_outside_ppm_target_is_refused,
+        media_photons_use_radius3_and_agree_with_more_photons,
+        the_clock_moves_an_animated_scene,
     );
     // This one needs no POV-Ray: it hides it.
     all.extend(

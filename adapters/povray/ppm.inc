@@ -25,7 +25,16 @@
 // adapts, `spacing PPM_PhotonSpacing` and `autostop PPM_Autostop` (default 0:
 // stop a light's photon spiral after a full ring misses the target; -D
 // PPM_Autostop=1 for targets with holes seen from the light, such as a ring).
-// Do not write a photons block of your own in global_settings.
+// Do not write a photons block of your own in global_settings (it would
+// reset all of the above; ppm-drive refuses such a scene): instead declare,
+// before #include "ppm.inc", what the scene needs of these:
+//   PPM_Jitter, PPM_MaxTraceLevel, PPM_AdcBailout  (POV-Ray's jitter,
+//                     max_trace_level and adc_bailout of photons; POV-Ray's
+//                     defaults when not declared)
+//   PPM_Media, PPM_MediaFactor   media photons: `media PPM_Media,
+//                     PPM_MediaFactor` (max steps, step factor), gathered at
+//                     PPM_Radius3, the volume radius of Eq. 20 (--radius3)
+//   PPM_Autostop      see above
 // -D PPM_Decorrelate=0 leaves the specks out of PPM_Target (every iteration
 // then shoots the same photons): for measuring what the specks change.
 //
@@ -67,8 +76,10 @@
 //                               photons { refraction on reflection on } }, Lamp)
 //
 // PPM_Camera(Location, LookAt, Angle)
+// PPM_CameraAt(Location, LookAt)      (POV-Ray's default angle, 67.4 degrees)
 //   A perspective camera (horizontal field of view Angle, degrees; square
-//   pixels; up is +y) whose pixel grid is shifted by a seeded uniform
+//   pixels; up is the sky vector PPM_Sky, y unless declared: a camera that
+//   looks straight down needs e.g. #declare PPM_Sky = z;) whose pixel grid is shifted by a seeded uniform
 //   sub-pixel offset in [-1/2, 1/2)^2 pixels each iteration (progressive
 //   antialiasing): the average of N iterations converges to the box-filtered
 //   image, also in the ray-traced part, which is otherwise identical in every
@@ -108,6 +119,9 @@
 #ifndef (PPM_PhotonSpacing) #declare PPM_PhotonSpacing = sqrt(pi / PPM_Photons); #end
 #ifndef (PPM_GatherMax)   #declare PPM_GatherMax = 8 * PPM_Photons;     #end
 #ifndef (PPM_Autostop)    #declare PPM_Autostop = 0;                    #end
+#ifndef (PPM_Radius3)     #declare PPM_Radius3 = PPM_Radius;            #end
+#ifndef (PPM_Media)       #declare PPM_Media = 0;                       #end
+#ifndef (PPM_MediaFactor) #declare PPM_MediaFactor = 1;                 #end
 #ifndef (PPM_Decorrelate) #declare PPM_Decorrelate = 1;                 #end
 
 // One stream for the whole scene; the macros draw from it in parse order.
@@ -121,10 +135,18 @@ global_settings {
   assumed_gamma 1  // linear, as the EXR output is; a scene may override it
   photons {
     spacing PPM_PhotonSpacing
-    radius PPM_Radius, 1
+    // Surface photons at r_i (Eq. 16), media photons at the volume radius
+    // of Eq. 20 (--radius3), both fixed (multiplier 1).
+    radius PPM_Radius, 1, PPM_Radius3, 1
     gather 0, PPM_GatherMax
     expand_thresholds 0, 0
     autostop PPM_Autostop
+    #if (PPM_Media > 0)
+    media PPM_Media, PPM_MediaFactor
+    #end
+    #ifdef (PPM_Jitter)        jitter PPM_Jitter                #end
+    #ifdef (PPM_MaxTraceLevel) max_trace_level PPM_MaxTraceLevel #end
+    #ifdef (PPM_AdcBailout)    adc_bailout PPM_AdcBailout       #end
   }
 }
 
@@ -178,8 +200,16 @@ global_settings {
 #end
 
 #macro PPM_Camera(PPM_Location, PPM_LookAt, PPM_Angle)
+  #ifdef (PPM_Sky) #local PPM_SkyV = PPM_Sky; #else #local PPM_SkyV = y; #end
+  #if (vlength(PPM_LookAt - PPM_Location) = 0)
+    #error "PPM_Camera: location and look_at are the same point"
+  #end
   #local PPM_Fwd = vnormalize(PPM_LookAt - PPM_Location);
-  #local PPM_Right = vnormalize(vcross(y, PPM_Fwd));
+  #if (vlength(vcross(PPM_SkyV, PPM_Fwd)) < 1e-6 * vlength(PPM_SkyV))
+    // (POV-Ray cuts #error messages short: keep it brief.)
+    #error "PPM_Camera looks along its sky (PPM_Sky, default y): #declare PPM_Sky = z; first"
+  #end
+  #local PPM_Right = vnormalize(vcross(PPM_SkyV, PPM_Fwd));
   #local PPM_Up = vcross(PPM_Fwd, PPM_Right);
   // Image plane at distance 1: the window is 2 tan(angle/2) wide.
   #local PPM_W = 2 * tan(radians(PPM_Angle) / 2);
@@ -199,6 +229,13 @@ global_settings {
     right PPM_W * PPM_Right
     up PPM_H * PPM_Up
   }
+#end
+
+// POV-Ray's own default camera field of view: right 1.33 at direction 1.
+#declare PPM_DefaultAngle = degrees(2 * atan(1.33 / 2));
+
+#macro PPM_CameraAt(PPM_Location, PPM_LookAt)
+  PPM_Camera(PPM_Location, PPM_LookAt, PPM_DefaultAngle)
 #end
 
 #version PPM_Scene_Version;

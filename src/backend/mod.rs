@@ -121,6 +121,14 @@ pub struct Control {
     cancelled: AtomicBool,
     child: Mutex<Option<u32>>,
     renderer_seconds: Mutex<Option<f64>>,
+    photons: Mutex<Option<PhotonCounts>>,
+}
+
+/// Photons an external renderer says it shot and stored in one iteration.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhotonCounts {
+    pub shot: u64,
+    pub stored: u64,
 }
 
 impl Control {
@@ -161,6 +169,17 @@ impl Control {
     /// What [`Control::set_renderer_seconds`] recorded, if anything.
     pub fn renderer_seconds(&self) -> Option<f64> {
         *self.renderer_seconds.lock().unwrap()
+    }
+
+    /// Records the photons the renderer shot and stored (its statistics),
+    /// for the report and the summary.
+    pub fn set_photons(&self, counts: PhotonCounts) {
+        *self.photons.lock().unwrap() = Some(counts);
+    }
+
+    /// What [`Control::set_photons`] recorded, if anything.
+    pub fn photons(&self) -> Option<PhotonCounts> {
+        *self.photons.lock().unwrap()
     }
 }
 
@@ -226,7 +245,7 @@ pub const NAMES: [&str; 4] = ["builtin", "command", "povray", "mitsuba"];
 pub enum BackendChoice {
     Command { template: String },
     Builtin,
-    Povray,
+    Povray(povray::PovrayOptions),
     Mitsuba(mitsuba::MitsubaOptions),
 }
 
@@ -244,7 +263,7 @@ impl BackendChoice {
                 "--command is only used with --backend command, not with --backend {other}"
             )),
             ("builtin", None) => Ok(BackendChoice::Builtin),
-            ("povray", None) => Ok(BackendChoice::Povray),
+            ("povray", None) => Ok(BackendChoice::Povray(Default::default())),
             ("mitsuba", None) => Ok(BackendChoice::Mitsuba(Default::default())),
             (other, _) => Err(format!(
                 "unknown backend '{other}' (known: {})",
@@ -270,9 +289,9 @@ impl BackendChoice {
             BackendChoice::Builtin => Ok(Box::new(builtin::BuiltinBackend::load(
                 scene, defines, size,
             )?)),
-            BackendChoice::Povray => {
-                Ok(Box::new(povray::PovrayBackend::new(scene, defines, size)?))
-            }
+            BackendChoice::Povray(options) => Ok(Box::new(
+                povray::PovrayBackend::new(scene, defines, size)?.with_options(options)?,
+            )),
             BackendChoice::Mitsuba(options) => Ok(Box::new(mitsuba::MitsubaBackend::new(
                 scene, defines, size, options,
             )?)),

@@ -68,6 +68,8 @@ pub(super) struct Finished {
     pub seconds: f64,
     /// Of those, the seconds of the external renderer's process, if any.
     pub renderer_seconds: Option<f64>,
+    /// The photons the renderer reported, if it did.
+    pub photons: Option<crate::backend::PhotonCounts>,
 }
 
 /// The workers' shared state: the dispatcher and the running iterations.
@@ -159,6 +161,7 @@ impl<'a> Pool<'a> {
                 result,
                 seconds,
                 renderer_seconds: control.renderer_seconds(),
+                photons: control.photons(),
             };
             if tx.send(finished).is_err() {
                 break;

@@ -34,6 +34,12 @@ pub struct Totals {
     pub iterations_per_second: f64,
     /// RMS over pixels of the standard error of the mean.
     pub rms_std_error: f64,
+    /// Mean photons shot and stored per iteration, where the renderer
+    /// reports them (POV-Ray's statistics).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub photons_shot_per_iteration: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub photons_stored_per_iteration: Option<f64>,
     pub image_size: Option<(usize, usize)>,
 }
 
@@ -84,6 +90,10 @@ pub fn totals(state: &RunState, rms_std_error: f64, size: Option<(usize, usize)>
         driver_seconds_per_iteration: state.driver_seconds / averaged.max(1) as f64,
         iterations_per_second: averaged as f64 / state.elapsed.max(1e-9),
         rms_std_error,
+        photons_shot_per_iteration: (t.photon_reports > 0)
+            .then(|| t.photons_shot as f64 / t.photon_reports as f64),
+        photons_stored_per_iteration: (t.photon_reports > 0)
+            .then(|| t.photons_stored as f64 / t.photon_reports as f64),
         image_size: size,
     }
 }
@@ -188,6 +198,14 @@ pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
             renderer / n,
             (t.backend_seconds - renderer) / n,
             t.driver_seconds / n
+        ));
+    }
+    if let (Some(shot), Some(stored)) =
+        (t.photons_shot_per_iteration, t.photons_stored_per_iteration)
+    {
+        lines.push(format!(
+            "photons per iteration ({}'s statistics): {shot:.0} shot, {stored:.0} stored (--photons {})",
+            state.identity.backend, state.identity.photons
         ));
     }
     if t.negative_values > 0 {

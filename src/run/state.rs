@@ -241,6 +241,11 @@ pub struct IterationRecord {
     /// Negative channel values in the image (kept in the average).
     #[serde(default)]
     pub negative_values: u64,
+    /// Photons the renderer shot and stored, from its statistics (POV-Ray).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub photons_shot: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub photons_stored: Option<u64>,
 }
 
 /// The sums over every attempted iteration of a run: what the report and
@@ -260,6 +265,14 @@ pub struct Tally {
     /// Why the last failed iteration failed.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub last_failure: Option<String>,
+    /// Photons shot and stored over the iterations that report them, and
+    /// how many those are.
+    #[serde(default)]
+    pub photons_shot: u64,
+    #[serde(default)]
+    pub photons_stored: u64,
+    #[serde(default)]
+    pub photon_reports: u64,
 }
 
 impl Tally {
@@ -283,6 +296,11 @@ impl Tally {
         if let Some(t) = r.renderer_seconds {
             *self.renderer_seconds.get_or_insert(0.0) += t;
         }
+        if let (Some(shot), Some(stored)) = (r.photons_shot, r.photons_stored) {
+            self.photons_shot += shot;
+            self.photons_stored += stored;
+            self.photon_reports += 1;
+        }
     }
 
     pub fn merge(&mut self, o: &Tally) {
@@ -297,6 +315,9 @@ impl Tally {
         if o.last_failure.is_some() {
             self.last_failure.clone_from(&o.last_failure);
         }
+        self.photons_shot += o.photons_shot;
+        self.photons_stored += o.photons_stored;
+        self.photon_reports += o.photon_reports;
     }
 }
 
@@ -374,6 +395,8 @@ mod tests {
             status,
             reason: (status == Status::Failed).then(|| format!("bad {index}")),
             negative_values: 1,
+            photons_shot: None,
+            photons_stored: None,
         }
     }
 

@@ -118,6 +118,8 @@ impl Run<'_> {
             status: Status::Failed,
             reason: None,
             negative_values: 0,
+            photons_shot: finished.photons.map(|p| p.shot),
+            photons_stored: finished.photons.map(|p| p.stored),
         };
         let mut stop = false;
         let averaged = match finished.result {
@@ -322,6 +324,7 @@ mod tests {
             result,
             seconds: 0.5,
             renderer_seconds: None,
+            photons: None,
         }
     }
 

@@ -40,17 +40,21 @@
 //! the half-float maximum 65504 (a saturated EXR). A scene that does not
 //! include `ppm.inc` is refused before anything runs.
 
+pub mod log;
+pub mod scan;
+
 use super::command::{describe_exit, find_program, install_hint, log_tail, run_logged};
 use super::{Backend, BackendError, Control, IterationSpec};
 use crate::image::{Image, read_exr};
 use crate::kernel::Kernel;
 use crate::run::state::content_hash;
+use log::{error_lines, photon_counts, photons_stored};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The include a scene uses; the copy in `adapters/povray` is the source.
-pub const PPM_INC: &str = include_str!("../../adapters/povray/ppm.inc");
+pub const PPM_INC: &str = include_str!("../../../adapters/povray/ppm.inc");
 
 /// Image size when `--size` is not given (POV-Ray scenes cannot set one).
 pub const DEFAULT_SIZE: (usize, usize) = (256, 256);
@@ -77,9 +81,17 @@ const DRIVER_NAMES: [(&str, &str); 5] = [
 
 #[derive(Debug)]
 pub struct PovrayBackend {
+    options: PovrayOptions,
+    /// Whether the scene names photon targets (from the scan in preflight).
+    has_targets: std::sync::atomic::AtomicBool,
     scene: PathBuf,
     defines: Vec<(String, String)>,
     size: (usize, usize),
+    /// POV-Ray's warnings already passed on (each is said once per run).
+    said: std::sync::Mutex<std::collections::HashSet<String>>,
+    /// The hash, iteration and seed of the last image: POV-Ray renders the
+    /// same image for another seed when the scene ignores the seed.
+    last_image: std::sync::Mutex<Option<(u64, u64, u64)>>,
 }
 
 impl PovrayBackend {
@@ -118,9 +130,13 @@ impl PovrayBackend {
             ));
         }
         Ok(PovrayBackend {
+            options: PovrayOptions::default(),
+            has_targets: Default::default(),
             scene,
             defines: defines.to_vec(),
             size: size.unwrap_or(DEFAULT_SIZE),
+            said: Default::default(),
+            last_image: Default::default(),
         })
     }
 
@@ -158,8 +174,53 @@ impl PovrayBackend {
         if let Some(dir) = self.scene.parent() {
             argv.push(format!("+L{}", quoted(dir)));
         }
+        if let Some(clock) = self.options.clock {
+            argv.push(format!("+K{clock:?}"));
+        }
+        argv.extend(self.options.args.iter().cloned());
         argv
     }
+
+    /// The backend with `--povray-clock` and `--povray-arg`s, checked: the
+    /// extra options may not set what the driver sets for each iteration.
+    pub fn with_options(mut self, options: &PovrayOptions) -> Result<Self, String> {
+        for a in &options.args {
+            let body = a
+                .strip_prefix(['+', '-'])
+                .ok_or_else(|| format!("--povray-arg {a}: POV-Ray options start with + or -"))?;
+            let upper = body.to_ascii_uppercase();
+            let driver = [
+                ("HI", "the per-iteration header"),
+                ("I", "the scene (give it as SCENE)"),
+                ("O", "the output"),
+                ("W", "the width or threads (--size, --jobs)"),
+                ("H", "the height (--size)"),
+                ("F", "the output format"),
+                ("D", "the display"),
+                ("K", "the clock (--povray-clock)"),
+            ];
+            if let Some((_, what)) = driver.iter().find(|(p, _)| upper.starts_with(p)) {
+                return Err(format!(
+                    "--povray-arg {a}: ppm-drive sets {what} itself for every iteration"
+                ));
+            }
+        }
+        if options.clock.is_some_and(|c| !c.is_finite()) {
+            return Err("--povray-clock must be a finite number".into());
+        }
+        self.options = options.clone();
+        Ok(self)
+    }
+}
+
+/// What the user chose for the POV-Ray backend (validated CLI input).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PovrayOptions {
+    /// `--povray-clock`: POV-Ray's `clock` (`+K`), for one frame of an
+    /// animation.
+    pub clock: Option<f64>,
+    /// `--povray-arg`: POV-Ray options passed on as they are.
+    pub args: Vec<String>,
 }
 
 /// A path as a POV-Ray option value: in double quotes, because POV-Ray
@@ -202,47 +263,6 @@ pub fn povray_seed(seed: u64) -> u64 {
     seed >> 33
 }
 
-/// POV-Ray's error message in a log: the `File '...' line N: ... Error`
-/// line with its wrapped continuation, or else the lines that say `Error`.
-pub fn error_lines(log: &str) -> Option<String> {
-    let lines: Vec<&str> = log.lines().collect();
-    let is_error = |l: &str| {
-        (l.contains("Error") || l.contains("error"))
-            && !l.contains("Possible Parse Error")
-            && !l.starts_with("Fatal error in")
-    };
-    let start = lines
-        .iter()
-        .position(|l| l.starts_with("File '") && is_error(l))
-        .or_else(|| lines.iter().position(|l| is_error(l)))?;
-    let mut msg = lines[start].trim().to_string();
-    for l in &lines[start + 1..] {
-        let t = l.trim();
-        if t.is_empty()
-            || t.starts_with("Fatal error")
-            || t.starts_with("Render failed")
-            || t.starts_with("File '")
-            || t.starts_with("---")
-            || t.starts_with("===")
-        {
-            break;
-        }
-        msg.push(' ');
-        msg.push_str(t);
-    }
-    Some(msg)
-}
-
-/// Photons POV-Ray stored (surface plus media), from its statistics.
-pub fn photons_stored(log: &str) -> Option<u64> {
-    let counts: Vec<u64> = log
-        .lines()
-        .filter(|l| l.contains("photons stored:"))
-        .filter_map(|l| l.rsplit(':').next()?.trim().parse().ok())
-        .collect();
-    (!counts.is_empty()).then(|| counts.iter().sum())
-}
-
 /// Fails an image with a value at the half-float maximum (or infinite): a
 /// saturated pixel whose true value is unknown.
 pub fn check_saturation(img: &Image) -> Result<(), String> {
@@ -259,39 +279,6 @@ pub fn check_saturation(img: &Image) -> Result<(), String> {
         p % img.width,
         p / img.width
     ))
-}
-
-/// Whether `scene` includes `ppm.inc`, directly or through an include it
-/// names that exists next to it (searched to a depth of 4).
-pub fn includes_ppm_inc(scene: &Path) -> Result<bool, String> {
-    let text = fs::read_to_string(scene)
-        .map_err(|e| format!("cannot read scene {}: {e}", scene.display()))?;
-    let dir = scene.parent().unwrap_or(Path::new("."));
-    Ok(search_includes(&text, dir, 4))
-}
-
-fn search_includes(text: &str, dir: &Path, depth: u32) -> bool {
-    included_names(text).iter().any(|name| {
-        if Path::new(name).file_name().is_some_and(|f| f == "ppm.inc") {
-            return true;
-        }
-        let path = dir.join(name);
-        depth > 0
-            && fs::read_to_string(&path)
-                .is_ok_and(|t| search_includes(&t, path.parent().unwrap_or(dir), depth - 1))
-    })
-}
-
-/// The file names of the `#include "..."` directives outside `//` comments.
-fn included_names(text: &str) -> Vec<String> {
-    text.lines()
-        .map(|l| l.split("//").next().unwrap_or(""))
-        .flat_map(|l| l.split("#include").skip(1))
-        .filter_map(|rest| {
-            let rest = rest.trim_start().strip_prefix('"')?;
-            Some(rest.split('"').next()?.to_string())
-        })
-        .collect()
 }
 
 /// How to install POV-Ray (the one hint the command backend also gives).
@@ -338,6 +325,53 @@ pub fn probe() -> Result<String, String> {
     Ok(format!("{version} at {}", path.display()))
 }
 
+impl PovrayBackend {
+    /// Fails an image bit-identical to the previous iteration's: the scene
+    /// does not use the seed (a photon target outside PPM_Target, no
+    /// PPM_Camera, or photon settings of its own), so averaging would
+    /// remove no noise and the radii the report records were not used.
+    fn check_new(&self, img: &Image, index: u64, seed: u64) -> Result<(), String> {
+        let hash = img.content_hash();
+        let mut last = self.last_image.lock().unwrap();
+        if let Some((h, j, s)) = *last
+            && h == hash
+            && s != seed
+        {
+            return Err(format!(
+                "POV-Ray rendered the same image as for iteration {j}, bit for bit: the scene \
+                 ignores the iteration's seed and radius, so averaging removes no noise; wrap each \
+                 photon target in PPM_Target, use PPM_Camera, and leave the photons block to ppm.inc"
+            ));
+        }
+        *last = Some((hash, index, seed));
+        Ok(())
+    }
+
+    /// Says each of POV-Ray's warnings in `log` once per run (a degenerate
+    /// camera, a gamma mismatch...), and once that POV-Ray shot far fewer
+    /// photons than asked (a target's bounding box much larger than it).
+    fn pass_on_warnings(&self, log: &str, photons: u64) {
+        let mut said = self.said.lock().unwrap();
+        for w in log::warnings(log) {
+            if said.insert(w.clone()) {
+                eprintln!("warning: POV-Ray: {w}");
+            }
+        }
+        if let Some(c) = photon_counts(log)
+            && c.shot > 0
+            && c.shot < photons / 2
+            && said.insert("few photons shot".into())
+        {
+            eprintln!(
+                "warning: POV-Ray shot {} photons, fewer than half of --photons {photons}: a target's \
+                 bounding box is much larger than what it refracts or reflects (or autostop cut a \
+                 light's spiral short); tighten the target or raise --photons",
+                c.shot
+            );
+        }
+    }
+}
+
 impl Backend for PovrayBackend {
     fn name(&self) -> &'static str {
         "povray"
@@ -346,12 +380,19 @@ impl Backend for PovrayBackend {
     /// The include's contents and the image size determine the images (the
     /// thread count does not: POV-Ray's photon shooting is deterministic).
     fn identity(&self) -> String {
-        format!(
+        let mut id = format!(
             "povray ppm.inc {} {}x{}",
             content_hash(PPM_INC.as_bytes()),
             self.size.0,
             self.size.1
-        )
+        );
+        if let Some(c) = self.options.clock {
+            id.push_str(&format!(" clock {c:?}"));
+        }
+        for a in &self.options.args {
+            id.push_str(&format!(" {a}"));
+        }
+        id
     }
 
     /// Below [`FEW_PHOTONS`] photons per target the mean caustic was
@@ -379,12 +420,33 @@ impl Backend for PovrayBackend {
                 not_installed()
             )));
         }
-        if !includes_ppm_inc(&self.scene).map_err(BackendError::Unavailable)? {
+        let found = scan::scan(&self.scene).map_err(BackendError::Unavailable)?;
+        self.has_targets
+            .store(found.has_targets, std::sync::atomic::Ordering::Relaxed);
+        if !found.includes_ppm_inc {
             return Err(BackendError::Unavailable(format!(
                 "{} does not include ppm.inc, so POV-Ray would ignore the driver's radius and seed: \
                  add `#include \"ppm.inc\"` after `#version 3.7;` and wrap each photon target in \
                  PPM_Target(...) (see adapters/povray/ppm.inc)",
                 self.scene.display()
+            )));
+        }
+        if let Some((file, line)) = found.raw_target {
+            return Err(BackendError::Unavailable(format!(
+                "{}:{line}: a photon target of the scene's own: POV-Ray shoots the same photons at it \
+                 in every iteration, so averaging removes none of their noise; drop its `target` and \
+                 wrap the object in PPM_Target(...) (PPM_TargetAround for glass around a light)",
+                file.display()
+            )));
+        }
+        if let Some((file, line)) = found.photons_block {
+            return Err(BackendError::Unavailable(format!(
+                "{}:{line}: a photons block in global_settings resets all of ppm.inc's photon \
+                 settings (the driver's radius, the spacing, the gather cap), so the iterations \
+                 would not be what the driver asks for: remove it and declare what it sets before \
+                 #include \"ppm.inc\" (PPM_Jitter, PPM_MaxTraceLevel, PPM_AdcBailout, PPM_Autostop, \
+                 PPM_Media; see adapters/povray/ppm.inc)",
+                file.display()
             )));
         }
         Ok(())
@@ -441,6 +503,20 @@ impl Backend for PovrayBackend {
                 let why = error_lines(&text).unwrap_or_else(|| log_tail(&log));
                 return Err(fail(format!("POV-Ray {}: {why}", describe_exit(status))));
             }
+            self.pass_on_warnings(&text, spec.photons);
+            if let Some(counts) = photon_counts(&text) {
+                ctl.set_photons(counts);
+                let expected = self.has_targets.load(std::sync::atomic::Ordering::Relaxed);
+                if counts.stored == 0 && expected {
+                    return Err(fail(format!(
+                        "POV-Ray shot {} photons but stored none, so the image has no caustic: give \
+                         each light_source a `photons {{ refraction on reflection on }}` block (a \
+                         light without one shoots nothing at PPM_Target), and check that the targets \
+                         refract or reflect (`photons {{ refraction on }}` on glass)",
+                        counts.shot
+                    )));
+                }
+            }
             if let Some(n) = photons_stored(&text)
                 && n as f64 > gather_max
             {
@@ -455,6 +531,7 @@ impl Backend for PovrayBackend {
                 fail(format!("{e} (POV-Ray said: {why})"))
             })?;
             check_saturation(&img).map_err(fail)?;
+            self.check_new(&img, spec.index, spec.seed).map_err(fail)?;
             Ok(img)
         })();
         cleanup();
@@ -533,41 +610,6 @@ mod tests {
             PovrayBackend::new(s, &[], None).unwrap().gather_max(10),
             80.0
         );
-    }
-
-    #[test]
-    fn povray_messages_are_extracted() {
-        let log = "==== [Parsing...] ====\n\
-                   Possible Parse Error: assumed_gamma not specified\n\
-                   File '/s/bad.pov' line 3: Parse Error: No matching } in 'sphere', undeclared\n \
-                   identifier 'pigmnt' found instead\n\
-                   Fatal error in parser: Cannot parse input.\nRender failed\n";
-        assert_eq!(
-            error_lines(log).unwrap(),
-            "File '/s/bad.pov' line 3: Parse Error: No matching } in 'sphere', undeclared identifier 'pigmnt' found instead"
-        );
-        assert_eq!(error_lines("all good\n"), None);
-        let stats = "Number of photons shot:            8623\n\
-                     Surface photons stored:           14589\n";
-        assert_eq!(photons_stored(stats), Some(14589));
-        assert_eq!(photons_stored("nothing"), None);
-    }
-
-    #[test]
-    fn include_detection() {
-        assert_eq!(
-            included_names(
-                "#include \"colors.inc\" // #include \"x.inc\"\n  #include  \"ppm.inc\"\n// #include \"y\""
-            ),
-            ["colors.inc", "ppm.inc"]
-        );
-        let d = tempfile::tempdir().unwrap();
-        let scene = d.path().join("s.pov");
-        fs::write(d.path().join("mine.inc"), "#include \"ppm.inc\"\n").unwrap();
-        fs::write(&scene, "#include \"mine.inc\"\n").unwrap();
-        assert!(includes_ppm_inc(&scene).unwrap());
-        fs::write(&scene, "#include \"colors.inc\"\n// #include \"ppm.inc\"\n").unwrap();
-        assert!(!includes_ppm_inc(&scene).unwrap());
     }
 
     #[test]
