@@ -34,16 +34,13 @@ pub fn scan(scene: &Path) -> Result<Scan, String> {
 
 fn walk(file: &Path, text: &str, depth: u32, found: &mut Scan) {
     let tokens = tokens(text);
-    found.has_targets |= tokens.iter().any(|t| {
-        matches!(t, Token::Word(w, _) if w == "PPM_Target" || w == "PPM_TargetAround" || w == "target")
-    });
+    found.has_targets |= tokens
+        .iter()
+        .any(|t| t.is_word("PPM_Target") || t.is_word("PPM_TargetAround") || t.is_word("target"));
     if found.raw_target.is_none()
-        && let Some(line) = tokens.iter().find_map(|t| match t {
-            Token::Word(w, line) if w == "target" => Some(*line),
-            _ => None,
-        })
+        && let Some(t) = tokens.iter().find(|t| t.is_word("target"))
     {
-        found.raw_target = Some((file.to_path_buf(), line));
+        found.raw_target = Some((file.to_path_buf(), t.line));
     }
     if found.photons_block.is_none()
         && let Some(line) = photons_in_global_settings(&tokens)
@@ -65,68 +62,98 @@ fn walk(file: &Path, text: &str, depth: u32, found: &mut Scan) {
     }
 }
 
-/// A word, a string's contents or one punctuation character, with its line.
-#[derive(Debug, PartialEq)]
-enum Token {
-    Word(String, usize),
-    Str(String),
-    Punct(char),
+/// What a token is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Kind {
+    /// A keyword, identifier, number or `#directive`.
+    Word,
+    /// A string's contents (without the quotes).
+    Str,
+    /// One punctuation character.
+    Punct,
+}
+
+/// A token of a scene's text, with its line (1-based) and byte range.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Token {
+    pub kind: Kind,
+    pub text: String,
+    pub line: usize,
+    pub start: usize,
+    pub end: usize,
+}
+
+impl Token {
+    pub fn is_word(&self, w: &str) -> bool {
+        self.kind == Kind::Word && self.text == w
+    }
+    pub fn is_punct(&self, c: char) -> bool {
+        self.kind == Kind::Punct && self.text.starts_with(c)
+    }
 }
 
 /// The scene's tokens, without `//` and `/* */` comments (which nest in
 /// POV-Ray) and with strings kept whole.
-fn tokens(text: &str) -> Vec<Token> {
-    let chars: Vec<char> = text.chars().collect();
+pub(super) fn tokens(text: &str) -> Vec<Token> {
+    let b = text.as_bytes();
     let (mut out, mut i, mut line) = (Vec::new(), 0, 1usize);
-    while i < chars.len() {
-        let c = chars[i];
-        let next = chars.get(i + 1).copied();
-        if c == '\n' {
+    let push = |out: &mut Vec<Token>, kind, start: usize, end: usize, line| {
+        out.push(Token {
+            kind,
+            text: text[start..end].to_string(),
+            line,
+            start,
+            end,
+        })
+    };
+    while i < b.len() {
+        let (c, next) = (b[i], b.get(i + 1).copied());
+        if c == b'\n' {
             line += 1;
             i += 1;
-        } else if c == '/' && next == Some('/') {
-            while i < chars.len() && chars[i] != '\n' {
+        } else if c == b'/' && next == Some(b'/') {
+            while i < b.len() && b[i] != b'\n' {
                 i += 1;
             }
-        } else if c == '/' && next == Some('*') {
+        } else if c == b'/' && next == Some(b'*') {
             let mut depth = 0;
-            while i < chars.len() {
-                if chars[i] == '/' && chars.get(i + 1) == Some(&'*') {
+            while i < b.len() {
+                if b[i] == b'/' && b.get(i + 1) == Some(&b'*') {
                     depth += 1;
                     i += 2;
-                } else if chars[i] == '*' && chars.get(i + 1) == Some(&'/') {
+                } else if b[i] == b'*' && b.get(i + 1) == Some(&b'/') {
                     depth -= 1;
                     i += 2;
                     if depth == 0 {
                         break;
                     }
                 } else {
-                    line += usize::from(chars[i] == '\n');
+                    line += usize::from(b[i] == b'\n');
                     i += 1;
                 }
             }
-        } else if c == '"' {
+        } else if c == b'"' {
             let start = i + 1;
             i += 1;
-            while i < chars.len() && chars[i] != '"' && chars[i] != '\n' {
-                i += 1 + usize::from(chars[i] == '\\');
+            while i < b.len() && b[i] != b'"' && b[i] != b'\n' {
+                i += 1 + usize::from(b[i] == b'\\');
             }
-            out.push(Token::Str(
-                chars[start..i.min(chars.len())].iter().collect(),
-            ));
+            let end = i.min(b.len());
+            push(&mut out, Kind::Str, start, end, line);
             i += 1;
-        } else if c.is_alphanumeric() || c == '_' || c == '#' {
+        } else if c.is_ascii_alphanumeric() || c == b'_' || c == b'#' || c == b'.' && next.is_some_and(|n| n.is_ascii_digit()) {
             let start = i;
             i += 1;
-            while i < chars.len() && (chars[i].is_alphanumeric() || chars[i] == '_') {
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_' || b[i] == b'.') {
                 i += 1;
             }
-            out.push(Token::Word(chars[start..i].iter().collect(), line));
+            push(&mut out, Kind::Word, start, i, line);
         } else {
-            if !c.is_whitespace() {
-                out.push(Token::Punct(c));
+            let len = text[i..].chars().next().map_or(1, char::len_utf8);
+            if !c.is_ascii_whitespace() {
+                push(&mut out, Kind::Punct, i, i + len, line);
             }
-            i += 1;
+            i += len;
         }
     }
     out
@@ -136,36 +163,50 @@ fn tokens(text: &str) -> Vec<Token> {
 fn included_names(tokens: &[Token]) -> Vec<String> {
     tokens
         .windows(2)
-        .filter_map(|w| match w {
-            [Token::Word(k, _), Token::Str(name)] if k == "#include" => Some(name.clone()),
-            _ => None,
-        })
+        .filter(|w| w[0].is_word("#include") && w[1].kind == Kind::Str)
+        .map(|w| w[1].text.clone())
         .collect()
 }
 
 /// The line of the first `photons` directly inside a `global_settings { }`.
 fn photons_in_global_settings(tokens: &[Token]) -> Option<usize> {
-    let mut k = 0;
-    while k < tokens.len() {
-        if matches!(&tokens[k], Token::Word(w, _) if w == "global_settings")
-            && tokens.get(k + 1) == Some(&Token::Punct('{'))
-        {
-            let mut depth = 0usize;
-            for t in &tokens[k + 1..] {
-                match t {
-                    Token::Punct('{') => depth += 1,
-                    Token::Punct('}') => {
-                        depth -= 1;
-                        if depth == 0 {
-                            break;
-                        }
-                    }
-                    Token::Word(w, line) if w == "photons" && depth == 1 => return Some(*line),
-                    _ => {}
-                }
+    global_settings_photons(tokens).map(|(k, _)| tokens[k].line)
+}
+
+/// The token range of the first `photons { ... }` directly inside a
+/// `global_settings { }`: the index of `photons` and of its closing brace.
+pub(super) fn global_settings_photons(tokens: &[Token]) -> Option<(usize, usize)> {
+    for k in 0..tokens.len() {
+        if !(tokens[k].is_word("global_settings") && tokens.get(k + 1).is_some_and(|t| t.is_punct('{'))) {
+            continue;
+        }
+        let close = matching_brace(tokens, k + 1)?;
+        let mut j = k + 2;
+        while j < close {
+            if tokens[j].is_word("photons") && tokens.get(j + 1).is_some_and(|t| t.is_punct('{')) {
+                return Some((j, matching_brace(tokens, j + 1)?));
+            }
+            if tokens[j].is_punct('{') {
+                j = matching_brace(tokens, j)?;
+            }
+            j += 1;
+        }
+    }
+    None
+}
+
+/// The index of the `}` that closes the `{` at `open`.
+pub(super) fn matching_brace(tokens: &[Token], open: usize) -> Option<usize> {
+    let mut depth = 0usize;
+    for (k, t) in tokens.iter().enumerate().skip(open) {
+        if t.is_punct('{') {
+            depth += 1;
+        } else if t.is_punct('}') {
+            depth = depth.checked_sub(1)?;
+            if depth == 0 {
+                return Some(k);
             }
         }
-        k += 1;
     }
     None
 }
