@@ -48,6 +48,30 @@ pub enum Command {
     /// Install what a backend needs: `setup mitsuba` creates (or updates) the
     /// Python virtual environment with the pinned Mitsuba 3 and Dr.Jit.
     Setup(SetupArgs),
+    /// Make a POV-Ray photon scene of your own render with --backend povray:
+    /// adds the include, moves its photons settings, shifts its camera,
+    /// wraps its targets; lists what it could not.
+    PovrayWrap(PovrayWrapArgs),
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "Example:
+  ppm-drive povray-wrap glassthing.pov -o glassthing-ppm.pov
+  ppm-drive render glassthing-ppm.pov --radius 0.05 --photons 1e5 -n 16
+
+It adds #include \"ppm.inc\" (with PPM_Jitter, PPM_MaxTraceLevel, PPM_AdcBailout,
+PPM_Autostop, PPM_Media for what the scene's global photons block set, which
+it removes), PPM_Shift(...) in a perspective camera, photon flags to the
+lights when none has any, and PPM_Target(...) around each top-level object
+whose photons block says target. Strings naming files next to SCENE become
+absolute when OUTPUT is elsewhere. Exit 0 when all was wrapped, 3 when the
+output was written but something is listed as not wrapped.")]
+pub struct PovrayWrapArgs {
+    /// The POV-Ray scene to wrap (it is not changed).
+    pub scene: PathBuf,
+    /// Where to write the wrapped scene (not the scene itself).
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub output: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -518,7 +542,49 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
                 .unwrap_or_else(mitsuba::venv::default_venv);
             mitsuba::venv::setup(&venv, &mut std::io::stderr()).map_err(DriveError::Runtime)
         }
+        Command::PovrayWrap(args) => povray_wrap(&args),
     }
+}
+
+/// `povray-wrap`: wraps the scene, writes it atomically, says what it did.
+fn povray_wrap(args: &PovrayWrapArgs) -> Result<(), DriveError> {
+    use crate::backend::povray::wrap;
+    use crate::fsutil::{check_writable, file_key, write_bytes_atomic};
+    let (scene, out) = (&args.scene, &args.output);
+    if file_key(scene) == file_key(out) {
+        return Err(input(format!(
+            "-o {} is the scene itself: name another file (the scene is not changed)",
+            out.display()
+        )));
+    }
+    check_writable(out).map_err(|e| input(format!("-o {}: {e}", out.display())))?;
+    let text = std::fs::read_to_string(scene)
+        .map_err(|e| input(format!("cannot read scene {}: {e}", scene.display())))?;
+    let dir = |p: &std::path::Path| match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let (from, to) = (dir(scene), dir(out));
+    let w = wrap::wrap(&text, Some(wrap::Dirs { from: &from, to: &to }))
+        .map_err(|e| input(format!("{}: {e}", scene.display())))?;
+    write_bytes_atomic(out, w.text.as_bytes())
+        .map_err(|e| DriveError::Runtime(format!("cannot write {}: {e}", out.display())))?;
+    eprintln!("{} -> {}:", scene.display(), out.display());
+    for n in &w.done {
+        eprintln!("  {n}");
+    }
+    if w.left.is_empty() {
+        return Ok(());
+    }
+    eprintln!("not wrapped ({}), edit by hand:", w.left.len());
+    for n in &w.left {
+        eprintln!("  {n}");
+    }
+    Err(DriveError::Incomplete(format!(
+        "{} written, but {} not wrapped (listed above)",
+        out.display(),
+        merge::plural(w.left.len() as u64, "part")
+    )))
 }
 
 /// `render`: the backend, the signal handlers, the run, and its summary.

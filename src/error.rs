@@ -15,6 +15,10 @@ pub enum DriveError {
     /// Stopped by SIGINT/SIGTERM after saving what was done. Exit code 130.
     #[error("{0}")]
     Interrupted(String),
+    /// The command wrote its output but could not do all it was asked
+    /// (`povray-wrap` with parts of the scene left to edit). Exit code 3.
+    #[error("{0}")]
+    Incomplete(String),
 }
 
 impl DriveError {
@@ -23,6 +27,7 @@ impl DriveError {
             DriveError::Input(_) => 2,
             DriveError::Runtime(_) => 1,
             DriveError::Interrupted(_) => 130,
+            DriveError::Incomplete(_) => 3,
         }
     }
 }

@@ -35,6 +35,9 @@
 //                     PPM_MediaFactor` (max steps, step factor), gathered at
 //                     PPM_Radius3, the volume radius of Eq. 20 (--radius3)
 //   PPM_Autostop      see above
+//   PPM_AssumedGamma  global_settings' assumed_gamma (default 1, linear as
+//                     the EXR is): POV-Ray ignores a second assumed_gamma,
+//                     so a scene's own after the include has no effect
 // -D PPM_Decorrelate=0 leaves the specks out of PPM_Target (every iteration
 // then shoots the same photons): for measuring what the specks change.
 //
@@ -90,6 +93,22 @@
 //   Declaring PPM_PixelShift = <dx, dy> (pixels, +x right, +y up) fixes the
 //   shift instead. POV-Ray warns that the camera vectors are not
 //   perpendicular: that is intended (the window is sheared, not rotated).
+//   The pixels are square unless PPM_Right (and PPM_Up, default y) are
+//   declared, as a camera's `right` and `up`: then the window's height is
+//   its width times vlength(PPM_Up) / vlength(PPM_Right).
+//
+// PPM_Shift(Location, LookAt, Sky, Right, Up, Angle)
+//   The same seeded sub-pixel shift for a perspective `camera { }` of the
+//   scene's own, kept as it is: put it in that block after its location,
+//   look_at, sky, right, up and angle and before any transformation, with
+//   the same values (POV-Ray's defaults: <0,0,0>, z, y, 1.33*x, y, and the
+//   angle vlength(right) / vlength(direction) gives). It is a shear about
+//   the camera's location that adds the shift to the direction vector,
+//   with the axes POV-Ray's look_at computes (sky x direction, or the given
+//   right where they are parallel). `ppm-drive povray-wrap` writes it.
+//
+//     camera { location <20, 5, 10> right 2*x look_at <0, -1, 0> angle 34
+//              PPM_Shift(<20, 5, 10>, <0, -1, 0>, y, 2*x, y, 34) }
 //
 // PPM_Rand()
 //   The next number in [0, 1) of this iteration's stream (seeded from
@@ -123,6 +142,7 @@
 #ifndef (PPM_Media)       #declare PPM_Media = 0;                       #end
 #ifndef (PPM_MediaFactor) #declare PPM_MediaFactor = 1;                 #end
 #ifndef (PPM_Decorrelate) #declare PPM_Decorrelate = 1;                 #end
+#ifndef (PPM_AssumedGamma) #declare PPM_AssumedGamma = 1;               #end
 
 // One stream for the whole scene; the macros draw from it in parse order.
 #declare PPM_Stream = seed(PPM_Seed);
@@ -132,7 +152,10 @@
 #end
 
 global_settings {
-  assumed_gamma 1  // linear, as the EXR output is; a scene may override it
+  // Linear, as the EXR output is. POV-Ray ignores an assumed_gamma of
+  // the scene's own after this one (with a warning): declare
+  // PPM_AssumedGamma before the include instead.
+  assumed_gamma PPM_AssumedGamma
   photons {
     spacing PPM_PhotonSpacing
     // Surface photons at r_i (Eq. 16), media photons at the volume radius
@@ -156,6 +179,9 @@ global_settings {
   #declare PPM_Lo = min_extent(Obj);
   #declare PPM_Hi = max_extent(Obj);
   #declare PPM_R = vlength(PPM_Hi - PPM_Lo) / 2;
+  #if (PPM_R > 1e7)
+    #error "PPM_Target: the object is unbounded (a plane?): give it clipped_by or bounded_by"
+  #end
   #local PPM_D = 0.3 * PPM_R;
   #local PPM_A = <PPM_Rand(), PPM_Rand(), PPM_Rand()>;
   #local PPM_B = <PPM_Rand(), PPM_Rand(), PPM_Rand()>;
@@ -209,26 +235,65 @@ global_settings {
     // (POV-Ray cuts #error messages short: keep it brief.)
     #error "PPM_Camera looks along its sky (PPM_Sky, default y): #declare PPM_Sky = z; first"
   #end
-  #local PPM_Right = vnormalize(vcross(PPM_SkyV, PPM_Fwd));
-  #local PPM_Up = vcross(PPM_Fwd, PPM_Right);
+  #local PPM_RightV = vnormalize(vcross(PPM_SkyV, PPM_Fwd));
+  #local PPM_UpV = vcross(PPM_Fwd, PPM_RightV);
   // Image plane at distance 1: the window is 2 tan(angle/2) wide.
   #local PPM_W = 2 * tan(radians(PPM_Angle) / 2);
-  #local PPM_H = PPM_W * image_height / image_width;
-  #ifdef (PPM_PixelShift)
-    #local PPM_Dx = PPM_PixelShift.u;
-    #local PPM_Dy = PPM_PixelShift.v;
+  #ifdef (PPM_Right)
+    #ifdef (PPM_Up) #local PPM_UpLen = vlength(PPM_Up); #else #local PPM_UpLen = 1; #end
+    #local PPM_H = PPM_W * PPM_UpLen / vlength(PPM_Right);
   #else
-    #local PPM_Dx = PPM_Rand() - 0.5;
-    #local PPM_Dy = PPM_Rand() - 0.5;
+    #local PPM_H = PPM_W * image_height / image_width;
   #end
+  PPM_Offset()
   camera {
     perspective
     location PPM_Location
-    direction PPM_Fwd + (PPM_Dx / image_width) * PPM_W * PPM_Right
-                      + (PPM_Dy / image_height) * PPM_H * PPM_Up
-    right PPM_W * PPM_Right
-    up PPM_H * PPM_Up
+    direction PPM_Fwd + (PPM_Dx / image_width) * PPM_W * PPM_RightV
+                      + (PPM_Dy / image_height) * PPM_H * PPM_UpV
+    right PPM_W * PPM_RightV
+    up PPM_H * PPM_UpV
   }
+#end
+
+// This iteration's sub-pixel offset (pixels) in PPM_Dx, PPM_Dy.
+#macro PPM_Offset()
+  #ifdef (PPM_PixelShift)
+    #declare PPM_Dx = PPM_PixelShift.u;
+    #declare PPM_Dy = PPM_PixelShift.v;
+  #else
+    #declare PPM_Dx = PPM_Rand() - 0.5;
+    #declare PPM_Dy = PPM_Rand() - 0.5;
+  #end
+#end
+
+#macro PPM_Shift(PPM_Location, PPM_LookAt, PPM_SkyV, PPM_RightS, PPM_UpS, PPM_Angle)
+  #if (vlength(PPM_LookAt - PPM_Location) = 0)
+    #error "PPM_Shift: location and look_at are the same point"
+  #end
+  #local PPM_Fwd = vnormalize(PPM_LookAt - PPM_Location);
+  // POV-Ray's look_at: right = sky x direction, or the given right where
+  // that vanishes; up = direction x right.
+  #local PPM_C = vcross(PPM_SkyV, PPM_Fwd);
+  #if (vlength(PPM_C) < 1e-9)
+    #local PPM_C = PPM_RightS;
+  #end
+  #local PPM_RightV = vnormalize(PPM_C);
+  #local PPM_UpV = vcross(PPM_Fwd, PPM_RightV);
+  #local PPM_W = 2 * tan(radians(PPM_Angle) / 2);
+  #local PPM_H = PPM_W * vlength(PPM_UpS) / vlength(PPM_RightS);
+  PPM_Offset()
+  // The direction d F gains d S, S = the shift as a vector of the window at
+  // distance 1; right and up (perpendicular to F) are unchanged; the
+  // location is fixed: v -> v + ((v - Location) . F) S.
+  #local PPM_S = (PPM_Dx / image_width) * PPM_W * PPM_RightV
+               + (PPM_Dy / image_height) * PPM_H * PPM_UpV;
+  #local PPM_F = PPM_Fwd;
+  #local PPM_T = -vdot(PPM_Location, PPM_F) * PPM_S;
+  matrix < 1 + PPM_F.x * PPM_S.x, PPM_F.x * PPM_S.y, PPM_F.x * PPM_S.z,
+           PPM_F.y * PPM_S.x, 1 + PPM_F.y * PPM_S.y, PPM_F.y * PPM_S.z,
+           PPM_F.z * PPM_S.x, PPM_F.z * PPM_S.y, 1 + PPM_F.z * PPM_S.z,
+           PPM_T.x, PPM_T.y, PPM_T.z >
 #end
 
 // POV-Ray's own default camera field of view: right 1.33 at direction 1.

@@ -63,15 +63,35 @@ pub fn photon_counts(log: &str) -> Option<PhotonCounts> {
 }
 
 /// POV-Ray's warnings (`... Warning: ...`, `Possible Parse Error: ...`),
-/// each once, without the ones ppm.inc causes on purpose (PPM_Camera's
-/// sheared window is "not perpendicular").
+/// each with its wrapped continuation lines and once, without the ones
+/// ppm.inc causes on purpose (the sheared window of PPM_Camera and
+/// PPM_Shift is "not perpendicular"). Each is cut at 400 characters.
 pub fn warnings(log: &str) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
-    for l in log.lines().map(str::trim) {
-        let warning = l.contains("Warning:") || l.contains("Possible Parse Error:");
-        if warning && !l.contains("not perpendicular") && !out.iter().any(|o| o == l) {
-            out.push(l.to_string());
+    let mut all: Vec<String> = Vec::new();
+    let mut open = false;
+    for l in log.lines() {
+        let t = l.trim();
+        if t.contains("Warning:") || t.contains("Possible Parse Error:") {
+            all.push(t.to_string());
+            open = true;
+        } else if open && l.starts_with(' ') && !t.is_empty() {
+            let w = all.last_mut().expect("a warning is open");
+            w.push(' ');
+            w.push_str(t);
+        } else {
+            open = false;
         }
+    }
+    let mut out: Vec<String> = Vec::new();
+    for mut w in all {
+        if w.contains("not perpendicular") || out.contains(&w) {
+            continue;
+        }
+        if let Some((cut, _)) = w.char_indices().nth(400) {
+            w.truncate(cut);
+            w.push_str(" ...");
+        }
+        out.push(w);
     }
     out
 }
@@ -113,13 +133,17 @@ mod tests {
     #[test]
     fn warnings_are_kept_once_without_the_intended_ones() {
         let log = "File 'ppm.inc' line 182: Possible Parse Error: Normalizing zero-length vector.\n\
-                   Warning: Camera vectors are not perpendicular. Making look_at the last statement may help.\n\
+                   File 's.pov' line 37: Parse Warning: Camera vectors are not\n \
+                   perpendicular. Making look_at the last statement may help.\n\
+                   File 's.pov' line 27: Parse Warning: New instance of assumed_gamma\n \
+                   ignored\n\
                    File 'ppm.inc' line 182: Possible Parse Error: Normalizing zero-length vector.\n\
                    Parse Warning: assumed_gamma not specified\n";
         assert_eq!(
             warnings(log),
             [
                 "File 'ppm.inc' line 182: Possible Parse Error: Normalizing zero-length vector.",
+                "File 's.pov' line 27: Parse Warning: New instance of assumed_gamma ignored",
                 "Parse Warning: assumed_gamma not specified"
             ]
         );

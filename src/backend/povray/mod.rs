@@ -42,6 +42,7 @@
 
 pub mod log;
 pub mod scan;
+pub mod wrap;
 
 use super::command::{describe_exit, find_program, install_hint, log_tail, run_logged};
 use super::{Backend, BackendError, Control, IterationSpec};

@@ -175,24 +175,35 @@ fn photons_in_global_settings(tokens: &[Token]) -> Option<usize> {
 
 /// The token range of the first `photons { ... }` directly inside a
 /// `global_settings { }`: the index of `photons` and of its closing brace.
-pub(super) fn global_settings_photons(tokens: &[Token]) -> Option<(usize, usize)> {
-    for k in 0..tokens.len() {
-        if !(tokens[k].is_word("global_settings") && tokens.get(k + 1).is_some_and(|t| t.is_punct('{'))) {
+fn global_settings_photons(tokens: &[Token]) -> Option<(usize, usize)> {
+    global_photons_blocks(tokens).into_iter().next()
+}
+
+/// The token ranges (`photons` to its closing brace) of every `photons { }`
+/// directly inside a `global_settings { }`, in order.
+pub(super) fn global_photons_blocks(tokens: &[Token]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < tokens.len() {
+        let opens = tokens[k].is_word("global_settings") && tokens.get(k + 1).is_some_and(|t| t.is_punct('{'));
+        let Some(close) = opens.then(|| matching_brace(tokens, k + 1)).flatten() else {
+            k += 1;
             continue;
-        }
-        let close = matching_brace(tokens, k + 1)?;
+        };
         let mut j = k + 2;
         while j < close {
             if tokens[j].is_word("photons") && tokens.get(j + 1).is_some_and(|t| t.is_punct('{')) {
-                return Some((j, matching_brace(tokens, j + 1)?));
-            }
-            if tokens[j].is_punct('{') {
-                j = matching_brace(tokens, j)?;
+                let Some(end) = matching_brace(tokens, j + 1) else { break };
+                out.push((j, end));
+                j = end;
+            } else if tokens[j].is_punct('{') {
+                j = matching_brace(tokens, j).unwrap_or(close);
             }
             j += 1;
         }
+        k = close + 1;
     }
-    None
+    out
 }
 
 /// The index of the `}` that closes the `{` at `open`.

@@ -1,0 +1,583 @@
+//! `ppm-drive povray-wrap`: the mechanical edits that make a POV-Ray photon
+//! scene of the user's own one iteration of memoryless PPM, done on the
+//! scene's tokens (comments and layout elsewhere are kept):
+//!
+//! - `#include "ppm.inc"` after the scene's `#version`, preceded by the
+//!   `PPM_*` declarations that carry over what the scene's own global
+//!   `photons { }` block set (`jitter`, `max_trace_level`, `adc_bailout`,
+//!   `autostop`, `media`); that block is removed, since it would reset
+//!   ppm.inc's fixed radius and spacing. Its `spacing`, `count`, `radius`,
+//!   `gather` and the like are dropped: the driver sets them (Eq. 16).
+//! - `PPM_Shift(...)` in each perspective `camera { }` (also one that names
+//!   a `#declare`d camera), with the camera's own values: the seeded
+//!   sub-pixel shift, the camera otherwise unchanged.
+//! - `photons { reflection on refraction on }` in every light without a
+//!   photons block: POV-Ray lets such a light shoot at a target whose flags
+//!   allow it, but PPM_Target's union has no flags, so it would shoot none.
+//! - Each top-level object whose photons block says `target` is wrapped in
+//!   `PPM_Target( )`, and its `target` (with a spacing multiplier) removed.
+//! - Strings that name a file next to the original scene (includes, image
+//!   maps) become absolute when the wrapped scene is written elsewhere.
+//!
+//! What it cannot do it lists with the line: a target inside a `#macro`, a
+//! loop, a `#declare` or another object; a camera of another type or with a
+//! transformation before its look_at; a photons block with directives.
+
+use super::scan::{Kind, Token, global_photons_blocks, matching_brace, tokens};
+use std::path::Path;
+
+/// The wrapped scene and what was done to it.
+#[derive(Debug)]
+pub struct Wrapped {
+    pub text: String,
+    /// What was changed, each with the line in the original.
+    pub done: Vec<String>,
+    /// What could not be wrapped, each with its line and what to do.
+    pub left: Vec<String>,
+}
+
+/// Where the original is and where the wrapped scene goes (their
+/// directories), for the strings that name files.
+pub struct Dirs<'a> {
+    pub from: &'a Path,
+    pub to: &'a Path,
+}
+
+/// Wraps the text of a scene.
+pub fn wrap(text: &str, dirs: Option<Dirs>) -> Result<Wrapped, String> {
+    let t = tokens(text);
+    if t.windows(2)
+        .any(|w| w[0].is_word("#include") && w[1].kind == Kind::Str && w[1].text.ends_with("ppm.inc"))
+    {
+        return Err("the scene already includes ppm.inc: it is wrapped already".into());
+    }
+    let mut w = Wrapper::new(text, t);
+    let mut declares = w.global_photons();
+    declares.extend(w.assumed_gamma());
+    w.include(&declares);
+    w.cameras();
+    w.lights();
+    w.targets();
+    if let Some(d) = dirs {
+        w.relocate(&d);
+    }
+    Ok(w.finish())
+}
+
+/// A replacement of the bytes `start..end` of the original.
+struct Edit {
+    start: usize,
+    end: usize,
+    text: String,
+}
+
+struct Wrapper<'a> {
+    src: &'a str,
+    t: Vec<Token>,
+    /// For each token, the index of the `{` it is directly inside.
+    parent: Vec<Option<usize>>,
+    /// For each token, whether it is inside a `#macro`, `#while` or `#for`.
+    in_loop: Vec<bool>,
+    edits: Vec<Edit>,
+    done: Vec<String>,
+    left: Vec<String>,
+}
+
+/// POV-Ray's object keywords: what `PPM_Target` can take.
+const OBJECTS: &[&str] = &[
+    "bicubic_patch", "blob", "box", "cone", "cubic", "cylinder", "difference", "disc",
+    "height_field", "intersection", "isosurface", "julia_fractal", "lathe", "lemon", "merge",
+    "mesh", "mesh2", "object", "ovus", "parametric", "plane", "poly", "polygon", "polynomial",
+    "prism", "quadric", "quartic", "smooth_triangle", "sor", "sphere", "sphere_sweep",
+    "superellipsoid", "text", "torus", "triangle", "union",
+];
+
+/// A camera's keywords (an item of the block starts at each).
+const CAMERA_ITEMS: &[&str] = &[
+    "perspective", "orthographic", "fisheye", "ultra_wide_angle", "omnimax", "panoramic",
+    "cylinder", "spherical", "mesh_camera", "user_defined", "location", "look_at", "angle",
+    "right", "up", "direction", "sky", "focal_point", "aperture", "blur_samples", "confidence",
+    "variance", "normal", "bokeh", "translate", "rotate", "scale", "matrix", "transform",
+];
+
+const CAMERA_TYPES: &[&str] = &[
+    "orthographic", "fisheye", "ultra_wide_angle", "omnimax", "panoramic", "cylinder",
+    "spherical", "mesh_camera", "user_defined",
+];
+
+const TRANSFORMS: &[&str] = &["translate", "rotate", "scale", "matrix", "transform"];
+
+/// What the camera's vectors are (POV-Ray's defaults where absent).
+const GEOMETRY: &[&str] = &["location", "look_at", "angle", "right", "up", "direction", "sky"];
+
+impl<'a> Wrapper<'a> {
+    fn new(src: &'a str, t: Vec<Token>) -> Self {
+        let (mut parent, mut in_loop) = (Vec::with_capacity(t.len()), Vec::with_capacity(t.len()));
+        let (mut braces, mut directives): (Vec<usize>, Vec<bool>) = (Vec::new(), Vec::new());
+        for (k, tok) in t.iter().enumerate() {
+            if tok.is_punct('}') {
+                braces.pop();
+            }
+            parent.push(braces.last().copied());
+            in_loop.push(directives.iter().any(|&l| l));
+            if tok.is_punct('{') {
+                braces.push(k);
+            } else if tok.kind == Kind::Word {
+                match tok.text.as_str() {
+                    "#macro" | "#while" | "#for" => directives.push(true),
+                    "#if" | "#ifdef" | "#ifndef" | "#switch" => directives.push(false),
+                    "#end" => {
+                        directives.pop();
+                    }
+                    _ => {}
+                }
+            }
+        }
+        Wrapper { src, t, parent, in_loop, edits: Vec::new(), done: Vec::new(), left: Vec::new() }
+    }
+
+    fn line(&self, k: usize) -> usize {
+        self.t[k].line
+    }
+
+    /// The tokens `from..to` as text, joined by spaces (comments dropped).
+    fn text_of(&self, from: usize, to: usize) -> String {
+        let parts: Vec<String> = self.t[from..to]
+            .iter()
+            .map(|t| if t.kind == Kind::Str { format!("\"{}\"", t.text) } else { t.text.clone() })
+            .collect();
+        parts.join(" ")
+    }
+
+    /// Removes the bytes `start..end`, with their line when nothing else
+    /// is left on it.
+    fn remove(&mut self, start: usize, end: usize) {
+        let ls = self.src[..start].rfind('\n').map_or(0, |n| n + 1);
+        let le = self.src[end..].find('\n').map_or(self.src.len(), |n| end + n);
+        let blank = |s: &str| s.trim().is_empty();
+        if blank(&self.src[ls..start]) && blank(&self.src[end..le]) && le < self.src.len() {
+            self.edit(ls, le + 1, "");
+        } else {
+            self.edit(start, end, "");
+        }
+    }
+
+    fn edit(&mut self, start: usize, end: usize, text: impl Into<String>) {
+        self.edits.push(Edit { start, end, text: text.into() });
+    }
+
+    /// Inserts `text` before the token at `k`: on a line of its own when
+    /// the token begins its line, else on the token's line.
+    fn insert_before(&mut self, k: usize, text: &str) {
+        let pos = self.t[k].start;
+        let line_start = self.src[..pos].rfind('\n').map_or(0, |n| n + 1);
+        let indent = &self.src[line_start..pos];
+        if indent.trim().is_empty() {
+            let text = format!("{indent}  {text}\n");
+            self.edit(line_start, line_start, text);
+        } else {
+            self.edit(pos, pos, format!(" {text} "));
+        }
+    }
+
+    /// The block `{` after the keyword at `k`, and its closing brace.
+    fn block(&self, k: usize) -> Option<(usize, usize)> {
+        let open = k + 1;
+        if !self.t.get(open)?.is_punct('{') {
+            return None;
+        }
+        Some((open, matching_brace(&self.t, open)?))
+    }
+
+    /// Whether the keyword at `k` is the value of a `#declare X =`.
+    fn declared(&self, k: usize) -> bool {
+        k > 0 && self.t[k - 1].is_punct('=')
+    }
+
+    /// Removes each global photons block and returns the `#declare`s that
+    /// keep what it set.
+    fn global_photons(&mut self) -> Vec<String> {
+        let mut declares = Vec::new();
+        for (kw, close) in global_photons_blocks(&self.t) {
+            let line = self.line(kw);
+            if self.t[kw + 2..close].iter().any(|t| t.text.starts_with('#')) {
+                self.left.push(format!(
+                    "line {line}: the global photons block holds directives; move its settings \
+                     to PPM_* declarations before the include by hand and delete it"
+                ));
+                continue;
+            }
+            let (mut kept, mut dropped) = (Vec::new(), Vec::new());
+            for (name, value) in self.items(kw + 1, close, |_| true) {
+                let v = self.text_of(value.0, value.1);
+                match self.t[name].text.as_str() {
+                    "jitter" => kept.push(("PPM_Jitter", v)),
+                    "max_trace_level" => kept.push(("PPM_MaxTraceLevel", v)),
+                    "adc_bailout" => kept.push(("PPM_AdcBailout", v)),
+                    "autostop" => kept.push(("PPM_Autostop", v)),
+                    "media" => {
+                        let mut parts = v.splitn(2, ',');
+                        kept.push(("PPM_Media", parts.next().unwrap_or("").trim().to_string()));
+                        if let Some(f) = parts.next() {
+                            kept.push(("PPM_MediaFactor", f.trim().to_string()));
+                        }
+                    }
+                    other => dropped.push(format!("{other} {v}").trim().to_string()),
+                }
+            }
+            let mut note = format!("line {line}: the global photons block is removed");
+            if !kept.is_empty() {
+                let names: Vec<String> = kept.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+                note += &format!("; kept as {}", names.join(", "));
+            }
+            if !dropped.is_empty() {
+                note += &format!(
+                    "; dropped `{}` (the driver sets spacing, radius and gather: --photons, \
+                     --radius, --radius3)",
+                    dropped.join("`, `")
+                );
+            }
+            self.done.push(note);
+            declares.extend(kept.into_iter().map(|(n, v)| format!("#declare {n} = {v};")));
+            let (s, e) = (self.t[kw].start, self.t[close].end);
+            self.remove(s, e);
+        }
+        declares
+    }
+
+    /// Moves the scene's `assumed_gamma` to PPM_AssumedGamma: POV-Ray
+    /// ignores a second one, and ppm.inc's global_settings comes first.
+    fn assumed_gamma(&mut self) -> Option<String> {
+        let ks: Vec<usize> = (1..self.t.len().saturating_sub(1))
+            .filter(|&k| self.t[k].is_word("assumed_gamma"))
+            .filter(|&k| self.parent[k].is_some_and(|o| o > 0 && self.t[o - 1].is_word("global_settings")))
+            .filter(|&k| self.t[k + 1].kind == Kind::Word)
+            .collect();
+        let last = *ks.last()?;
+        for &k in &ks {
+            let (s, e) = (self.t[k].start, self.t[k + 1].end);
+            self.remove(s, e);
+        }
+        let v = self.t[last + 1].text.clone();
+        self.done.push(format!(
+            "line {}: assumed_gamma {v} moved to PPM_AssumedGamma (ppm.inc's global_settings \
+             comes first, and POV-Ray ignores a second one)",
+            self.line(last)
+        ));
+        Some(format!("#declare PPM_AssumedGamma = {v};"))
+    }
+
+    /// The items directly inside the block `open..close`: each keyword that
+    /// `starts` accepts, with the token range of its value.
+    fn items(
+        &self,
+        open: usize,
+        close: usize,
+        starts: impl Fn(&str) -> bool,
+    ) -> Vec<(usize, (usize, usize))> {
+        let direct: Vec<usize> = (open + 1..close)
+            .filter(|&j| self.parent[j] == Some(open))
+            .collect();
+        let mut out: Vec<(usize, (usize, usize))> = Vec::new();
+        for &j in &direct {
+            let t = &self.t[j];
+            let begins = t.kind == Kind::Word
+                && t.text.starts_with(|c: char| c.is_ascii_alphabetic())
+                && starts(&t.text)
+                && !(j > 0 && (self.t[j - 1].is_punct('*') || self.t[j - 1].is_punct('+')));
+            if begins {
+                if let Some(last) = out.last_mut() {
+                    last.1.1 = j;
+                }
+                out.push((j, (j + 1, close)));
+            }
+        }
+        out
+    }
+
+    /// Inserts the declarations and the include after `#version ...;`.
+    fn include(&mut self, declares: &[String]) {
+        let at = self
+            .t
+            .iter()
+            .position(|t| t.is_word("#version"))
+            .and_then(|v| self.t[v..].iter().position(|t| t.is_punct(';')).map(|s| v + s))
+            .map_or(0, |semi| self.t[semi].end);
+        let mut text = String::from(
+            "\n// Wrapped by `ppm-drive povray-wrap`: render with\n\
+             //   ppm-drive render THIS.pov --backend povray --radius R --photons M -n N\n",
+        );
+        for d in declares {
+            text += d;
+            text.push('\n');
+        }
+        text += "#include \"ppm.inc\"\n";
+        let line = self.src[..at].matches('\n').count() + 1;
+        self.done.push(format!("line {line}: #include \"ppm.inc\" added"));
+        self.edit(at, at, text);
+    }
+
+    /// Adds `PPM_Shift` to each camera that is not a declaration.
+    fn cameras(&mut self) {
+        let ks: Vec<usize> = (0..self.t.len())
+            .filter(|&k| self.t[k].is_word("camera") && !self.declared(k))
+            .collect();
+        for k in ks {
+            let Some((open, close)) = self.block(k) else { continue };
+            match self.camera_shift(open, close) {
+                Ok((at, call)) => {
+                    self.done.push(format!(
+                        "line {}: camera: PPM_Shift added (the seeded sub-pixel shift)",
+                        self.line(k)
+                    ));
+                    self.insert_before(at, &call);
+                }
+                Err(why) => self.left.push(format!(
+                    "line {}: camera not wrapped ({why}): every iteration traces the same \
+                     pixel centres; write PPM_Camera(...) or add PPM_Shift(...) by hand",
+                    self.line(k)
+                )),
+            }
+        }
+    }
+
+    /// The token before which `PPM_Shift(...)` goes in the camera block
+    /// `open..close`, and the call, or why there is none.
+    fn camera_shift(&self, open: usize, close: usize) -> Result<(usize, String), String> {
+        let mut items = Vec::new();
+        let first = open + 1;
+        let named = self.t[first].kind == Kind::Word
+            && self.t[first].text.starts_with(|c: char| c.is_ascii_alphabetic())
+            && !CAMERA_ITEMS.contains(&self.t[first].text.as_str());
+        if first < close && named {
+            // camera { Name ... }: the declared camera's items come first.
+            let name = &self.t[first].text;
+            let decl = (0..self.t.len().saturating_sub(4)).find(|&j| {
+                self.t[j].is_word("#declare")
+                    && self.t[j + 1].text == *name
+                    && self.t[j + 2].is_punct('=')
+                    && self.t[j + 3].is_word("camera")
+            });
+            let Some((dopen, dclose)) = decl.and_then(|j| self.block(j + 3)) else {
+                return Err(format!("{name} is not declared in this file"));
+            };
+            items.extend(self.items(dopen, dclose, |w| CAMERA_ITEMS.contains(&w)));
+        }
+        let own = self.items(open, close, |w| CAMERA_ITEMS.contains(&w));
+        items.extend(own.iter().copied());
+        let name = |&(k, _): &(usize, (usize, usize))| self.t[k].text.as_str();
+        if let Some(kind) = items.iter().map(name).find(|n| CAMERA_TYPES.contains(n)) {
+            return Err(format!("a {kind} camera; PPM_Shift is for perspective ones"));
+        }
+        let first_transform = own.iter().position(|i| TRANSFORMS.contains(&name(i)));
+        if let Some(f) = first_transform
+            && own[f..].iter().any(|i| GEOMETRY.contains(&name(i)))
+        {
+            return Err("a transformation comes before its look_at or angle".into());
+        }
+        let value = |key: &str| {
+            items
+                .iter()
+                .rev()
+                .find(|i| name(i) == key)
+                .map(|&(_, (a, b))| format!("({})", self.text_of(a, b)))
+        };
+        let location = value("location").unwrap_or("<0, 0, 0>".into());
+        let direction = value("direction").unwrap_or("z".into());
+        let right = value("right").unwrap_or("1.33 * x".into());
+        let look_at = value("look_at").unwrap_or(format!("{location} + {direction}"));
+        let angle = value("angle").unwrap_or(format!(
+            "degrees(2 * atan(vlength({right}) / (2 * vlength({direction}))))"
+        ));
+        let call = format!(
+            "PPM_Shift({location}, {look_at}, {}, {right}, {}, {angle})",
+            value("sky").unwrap_or("y".into()),
+            value("up").unwrap_or("y".into()),
+        );
+        let at = first_transform.map_or(close, |f| own[f].0);
+        Ok((at, call))
+    }
+
+    /// Adds photon flags to each light without a photons block. POV-Ray
+    /// lets such a light shoot photons at a target whose own flags allow
+    /// it, but PPM_Target's union has none: without flags of its own the
+    /// light would shoot nothing at it.
+    fn lights(&mut self) {
+        let bare: Vec<(usize, usize)> = (0..self.t.len())
+            .filter(|&k| self.t[k].is_word("light_source"))
+            .filter_map(|k| {
+                let (open, close) = self.block(k)?;
+                let has = (open + 1..close)
+                    .any(|j| self.parent[j] == Some(open) && self.t[j].is_word("photons"));
+                (!has).then_some((k, close))
+            })
+            .collect();
+        for (k, close) in bare {
+            self.done.push(format!(
+                "line {}: light_source: photons {{ reflection on refraction on }} added",
+                self.line(k)
+            ));
+            self.insert_before(close, "photons { reflection on refraction on }");
+        }
+    }
+
+    /// Wraps each top-level target object in `PPM_Target( )`: the object
+    /// whose photons block says `target`, or that uses a `#macro` whose
+    /// photons block does.
+    fn targets(&mut self) {
+        let ks: Vec<usize> = (0..self.t.len()).filter(|&k| self.t[k].is_word("target")).collect();
+        let mut wrapped = Vec::new();
+        for k in ks {
+            let line = self.line(k);
+            let objects = match (self.target_object(k), self.macro_uses(k)) {
+                (Ok(obj), _) => vec![Ok(obj)],
+                (Err(_), Some(uses)) if !uses.is_empty() => uses,
+                (Err(why), _) => {
+                    self.left.push(format!(
+                        "line {line}: photon target not wrapped ({why}): wrap the top-level \
+                         object that uses it in PPM_Target(...) and remove its `target` by hand"
+                    ));
+                    continue;
+                }
+            };
+            self.remove_target(k);
+            for obj in objects {
+                match obj {
+                    Ok((kw, close)) if !wrapped.contains(&kw) => {
+                        wrapped.push(kw);
+                        self.wrap_target(kw, close);
+                    }
+                    Ok(_) => {}
+                    Err(note) => self.left.push(note),
+                }
+            }
+        }
+    }
+
+    /// Removes the `target` at `k` and its spacing multiplier, if any.
+    fn remove_target(&mut self, k: usize) {
+        let end = match self.t.get(k + 1) {
+            Some(n) if n.kind == Kind::Word && n.text.starts_with(|c: char| c.is_ascii_digit() || c == '.') => k + 1,
+            _ => k,
+        };
+        let (s, e) = (self.t[k].start, self.t[end].end);
+        self.remove(s, e);
+    }
+
+    fn wrap_target(&mut self, kw: usize, close: usize) {
+        let (a, b) = (self.t[kw].start, self.t[close].end);
+        self.edit(a, a, "PPM_Target(");
+        self.edit(b, b, ")");
+        self.done.push(format!(
+            "line {}: {}: wrapped in PPM_Target (its `target` removed)",
+            self.line(kw),
+            self.t[kw].text
+        ));
+    }
+
+    /// When the `target` at `k` is in the photons block of a `#macro`'s
+    /// body (outside any braces there), the objects that use the macro: each
+    /// top-level one, or a note for one that is not.
+    fn macro_uses(&self, k: usize) -> Option<Vec<Result<(usize, usize), String>>> {
+        let photons_open = self.parent[k]?;
+        if self.parent[photons_open].is_some() {
+            return None;
+        }
+        let m = (0..photons_open).rev().find(|&j| self.t[j].is_word("#macro"))?;
+        let name = self.t.get(m + 1)?.text.clone();
+        let uses = (0..self.t.len())
+            .filter(|&j| {
+                j != m + 1 && self.t[j].text == name && self.t.get(j + 1).is_some_and(|n| n.is_punct('('))
+            })
+            .map(|j| {
+                let open = self.parent[j].ok_or(format!("line {}: {name}(...) outside an object", self.line(j)))?;
+                self.top_level_object(open - 1).map_err(|why| {
+                    format!(
+                        "line {}: {name}(...) makes a photon target that is not wrapped ({why}): \
+                         it has no target now; wrap the top-level object in PPM_Target(...)",
+                        self.line(j)
+                    )
+                })
+            })
+            .collect();
+        Some(uses)
+    }
+
+    /// The object keyword and closing brace of the top-level object whose
+    /// photons block holds the `target` at `k`.
+    fn target_object(&self, k: usize) -> Result<(usize, usize), String> {
+        let photons_open = self.parent[k].ok_or("not inside a photons block")?;
+        if photons_open == 0 || !self.t[photons_open - 1].is_word("photons") {
+            return Err("not inside a photons block".into());
+        }
+        let open = self.parent[photons_open - 1].ok_or("a photons block outside an object")?;
+        self.top_level_object(open.checked_sub(1).ok_or("no object")?)
+    }
+
+    /// The closing brace of the object whose keyword is at `kw`, if it is a
+    /// top-level object of the scene.
+    fn top_level_object(&self, kw: usize) -> Result<(usize, usize), String> {
+        let kind = &self.t[kw].text;
+        if !OBJECTS.contains(&kind.as_str()) {
+            return Err(format!("inside `{kind}`, not an object"));
+        }
+        if self.parent[kw].is_some() {
+            return Err(format!("the {kind} is part of another object or block"));
+        }
+        if self.declared(kw) {
+            return Err(format!("the {kind} is a #declare'd value"));
+        }
+        if self.in_loop[kw] {
+            return Err(format!("the {kind} is inside a #macro, #while or #for"));
+        }
+        let (_, close) = self.block(kw).ok_or("no block")?;
+        Ok((kw, close))
+    }
+
+    /// Makes strings that name a file next to the original absolute, when
+    /// the wrapped scene goes to another directory.
+    fn relocate(&mut self, d: &Dirs) {
+        if crate::fsutil::file_key(d.from) == crate::fsutil::file_key(d.to) {
+            return;
+        }
+        let strings: Vec<usize> = (0..self.t.len()).filter(|&k| self.t[k].kind == Kind::Str).collect();
+        for k in strings {
+            let name = &self.t[k].text;
+            if name.is_empty() || Path::new(name).is_absolute() || name.contains('"') {
+                continue;
+            }
+            let there = d.from.join(name);
+            if there.is_file() && !d.to.join(name).is_file() {
+                let abs = std::path::absolute(&there).unwrap_or(there);
+                let note = format!("line {}: \"{name}\" made absolute: {}", self.line(k), abs.display());
+                self.done.push(note);
+                let (s, e) = (self.t[k].start, self.t[k].end);
+                self.edit(s, e, abs.display().to_string());
+            }
+        }
+    }
+
+    fn finish(mut self) -> Wrapped {
+        // From the end backwards, so earlier offsets stay valid; at one
+        // offset a removal before an insertion; edits of the same range
+        // joined in the order they were made (the sort is stable).
+        self.edits
+            .sort_by_key(|e| (std::cmp::Reverse(e.start), std::cmp::Reverse(e.end)));
+        let mut text = self.src.to_string();
+        for group in self.edits.chunk_by(|a, b| (a.start, a.end) == (b.start, b.end)) {
+            let joined: String = group.iter().map(|e| e.text.as_str()).collect();
+            text.replace_range(group[0].start..group[0].end, &joined);
+        }
+        self.done.sort_by_key(|n| line_of(n));
+        self.left.sort_by_key(|n| line_of(n));
+        Wrapped { text, done: self.done, left: self.left }
+    }
+}
+
+/// The line number a note starts with ("line N: ...").
+fn line_of(note: &str) -> usize {
+    note.strip_prefix("line ")
+        .and_then(|r| r.split(':').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0)
+}
