@@ -9,6 +9,8 @@
 #                  Mitsuba 3 reference script.
 #   povray         POV-Ray 3.7 (Debian's build, with OpenEXR output), the
 #                  renderer of `--backend povray` and of tests/povray.rs.
+#   povray-examples  POV-Ray's example scenes (/usr/share/doc/povray/examples):
+#                  tests/povray_wrap.rs wraps six of them with povray-wrap.
 #   python3-venv   (Debian, only if python3 has no venv module) for the
 #                  Mitsuba environment.
 #   libatomic1     runtime library the mitsuba/drjit wheels link against.
@@ -51,6 +53,7 @@ have_deb() {
 need_apt=()
 command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
 command -v povray >/dev/null 2>&1 || need_apt+=(povray)
+[ -d /usr/share/doc/povray/examples ] || need_apt+=(povray-examples)
 
 if [ ${#need_apt[@]} -gt 0 ]; then
     echo "install-deps: installing ${need_apt[*]} from Debian"

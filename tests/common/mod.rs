@@ -278,6 +278,21 @@ impl Need {
         }
     }
 
+    /// A file or directory that a package installs (`install`).
+    pub fn path(path: &str, install: &str) -> Need {
+        Need {
+            missing: (!std::path::Path::new(path).exists())
+                .then(|| format!("{path} is missing (install with: {install}, or run scripts/install-deps.sh)")),
+        }
+    }
+
+    /// Both needs.
+    pub fn and(self, other: Need) -> Need {
+        Need {
+            missing: self.missing.or(other.missing),
+        }
+    }
+
     /// The Mitsuba environment that `ppm-drive setup mitsuba` makes.
     pub fn mitsuba() -> Need {
         let venv = ppm_drive::backend::mitsuba::venv::default_venv();

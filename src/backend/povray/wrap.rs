@@ -581,3 +581,177 @@ fn line_of(note: &str) -> usize {
         .and_then(|n| n.parse().ok())
         .unwrap_or(0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wrapped(text: &str) -> Wrapped {
+        wrap(text, None).unwrap()
+    }
+
+    #[test]
+    fn the_global_photons_block_becomes_declarations_before_the_include() {
+        let w = wrapped(
+            "#version 3.6;\nglobal_settings {\n  assumed_gamma 2.2\n  photons {\n    spacing 0.05 // fine\n    \
+             jitter 0 autostop 0\n    media 100, 2\n    max_trace_level 9 adc_bailout 1/255\n  }\n}\n",
+        );
+        let head = "#version 3.6;\n";
+        assert!(w.text.starts_with(head), "{}", w.text);
+        for d in [
+            "#declare PPM_Jitter = 0;",
+            "#declare PPM_Autostop = 0;",
+            "#declare PPM_Media = 100;",
+            "#declare PPM_MediaFactor = 2;",
+            "#declare PPM_MaxTraceLevel = 9;",
+            "#declare PPM_AdcBailout = 1 / 255;",
+            "#declare PPM_AssumedGamma = 2.2;",
+        ] {
+            let at = w.text.find(d).unwrap_or_else(|| panic!("{d} in {}", w.text));
+            assert!(at < w.text.find("#include \"ppm.inc\"").unwrap());
+        }
+        assert!(!w.text.contains("spacing") && !w.text.contains("photons {"), "{}", w.text);
+        assert!(!w.text.contains("assumed_gamma"), "{}", w.text);
+        assert!(w.text.contains("global_settings {\n}"), "{}", w.text);
+        assert!(w.done.iter().any(|n| n.contains("dropped `spacing 0.05`")), "{:?}", w.done);
+        assert!(w.left.is_empty());
+    }
+
+    #[test]
+    fn a_camera_gets_the_shift_with_its_own_values_or_povrays_defaults() {
+        let w = wrapped(
+            "camera {\n  location <1, 2, -3>\n  right x*image_width/image_height\n  look_at <0, 1, 0>\n  angle 38\n}\n",
+        );
+        assert!(
+            w.text.contains(
+                "  angle 38\n  PPM_Shift((< 1 , 2 , - 3 >), (< 0 , 1 , 0 >), y, \
+                 (x * image_width / image_height), y, (38))\n}"
+            ),
+            "{}",
+            w.text
+        );
+        let bare = wrapped("camera { location <0, 0, -5> }");
+        assert!(
+            bare.text.contains(
+                "PPM_Shift((< 0 , 0 , - 5 >), (< 0 , 0 , - 5 >) + z, y, 1.33 * x, y, \
+                 degrees(2 * atan(vlength(1.33 * x) / (2 * vlength(z)))))"
+            ),
+            "{}",
+            bare.text
+        );
+        // A declared camera is read for the values; the shift goes into the
+        // block that uses it, before its transformation.
+        let named = wrapped(
+            "#declare Cam = camera { angle 75 location <0, 1, -3> sky z look_at <0, 1, 0> }\n\
+             camera { Cam rotate 10*y }\n",
+        );
+        assert!(
+            named.text.contains(
+                "camera { Cam  PPM_Shift((< 0 , 1 , - 3 >), (< 0 , 1 , 0 >), (z), 1.33 * x, y, (75)) rotate 10*y }"
+            ),
+            "{}",
+            named.text
+        );
+        assert!(named.text.contains("#declare Cam = camera { angle 75"), "{}", named.text);
+    }
+
+    #[test]
+    fn cameras_it_cannot_shift_are_listed() {
+        let w = wrapped(
+            "camera { orthographic location <0, 0, -5> }\n\
+             camera { location <0, 0, -5> rotate 5*x look_at 0 }\n\
+             camera { Elsewhere }\n",
+        );
+        assert!(!w.text.contains("PPM_Shift"), "{}", w.text);
+        assert_eq!(w.left.len(), 3, "{:?}", w.left);
+        assert!(w.left[0].starts_with("line 1: camera not wrapped (a orthographic camera"));
+        assert!(w.left[1].contains("a transformation comes before its look_at"));
+        assert!(w.left[2].contains("Elsewhere is not declared in this file"));
+    }
+
+    #[test]
+    fn bare_lights_get_photon_flags_and_others_are_kept() {
+        let w = wrapped(
+            "light_source { <0, 5, 0> rgb 1 }\n\
+             light_source {\n  <1, 5, 0> rgb 1\n  photons { refraction off reflection off }\n}\n",
+        );
+        assert!(
+            w.text.starts_with(
+                "\n// Wrapped by `ppm-drive povray-wrap`: render with\n"
+            ),
+            "{}",
+            w.text
+        );
+        assert!(
+            w.text.contains("light_source { <0, 5, 0> rgb 1  photons { reflection on refraction on } }"),
+            "{}",
+            w.text
+        );
+        assert!(w.text.contains("photons { refraction off reflection off }\n}"));
+        assert_eq!(w.text.matches("reflection on").count(), 1);
+    }
+
+    #[test]
+    fn top_level_targets_are_wrapped_and_their_target_removed() {
+        let w = wrapped(
+            "sphere { 0, 1 photons { target 1.0 refraction on } }\n\
+             object { Thing\n  photons {\n    target\n    reflection on\n  }\n}\n",
+        );
+        assert!(
+            w.text.contains("PPM_Target(sphere { 0, 1 photons {  refraction on } })"),
+            "{}",
+            w.text
+        );
+        assert!(
+            w.text.contains("PPM_Target(object { Thing\n  photons {\n    reflection on\n  }\n})"),
+            "{}",
+            w.text
+        );
+        assert!(!w.text.contains("target"), "{}", w.text);
+    }
+
+    #[test]
+    fn a_target_made_by_a_macro_is_wrapped_where_the_macro_is_used() {
+        let w = wrapped(
+            "#macro PT(R)\n photons { target reflection R }\n#end\n\
+             sphere { 0, 1 PT(on) }\n\
+             union { box { 0, 1 PT(off) } }\n",
+        );
+        assert!(w.text.contains("PPM_Target(sphere { 0, 1 PT(on) })"), "{}", w.text);
+        assert!(!w.text.contains("target"), "{}", w.text);
+        assert_eq!(w.left.len(), 1, "{:?}", w.left);
+        assert!(w.left[0].starts_with("line 5: PT(...) makes a photon target"), "{:?}", w.left);
+    }
+
+    #[test]
+    fn targets_it_cannot_wrap_are_listed_and_kept() {
+        let w = wrapped(
+            "#declare G = sphere { 0, 1 photons { target } }\n\
+             union { sphere { 0, 1 photons { target } } }\n\
+             #while (I < 3) sphere { I, 1 photons { target } } #end\n",
+        );
+        assert_eq!(w.text.matches("target").count(), 3, "{}", w.text);
+        assert!(!w.text.contains("PPM_Target("));
+        let why: Vec<&str> = w.left.iter().map(String::as_str).collect();
+        assert!(why[0].contains("the sphere is a #declare'd value"), "{why:?}");
+        assert!(why[1].contains("the sphere is part of another object"), "{why:?}");
+        assert!(why[2].contains("inside a #macro, #while or #for"), "{why:?}");
+    }
+
+    #[test]
+    fn a_wrapped_scene_is_refused_and_files_next_to_the_original_become_absolute() {
+        let err = wrap("#include \"ppm.inc\"\n", None).unwrap_err();
+        assert!(err.contains("wrapped already"), "{err}");
+        let from = tempfile::tempdir().unwrap();
+        let to = tempfile::tempdir().unwrap();
+        std::fs::write(from.path().join("lemon.inc"), "").unwrap();
+        let text = "#include \"colors.inc\"\n#include \"lemon.inc\"\n";
+        let dirs = Dirs { from: from.path(), to: to.path() };
+        let w = wrap(text, Some(dirs)).unwrap();
+        let abs = std::path::absolute(from.path().join("lemon.inc")).unwrap();
+        assert!(w.text.contains(&format!("#include \"{}\"", abs.display())), "{}", w.text);
+        assert!(w.text.contains("#include \"colors.inc\""));
+        let same = wrap(text, Some(Dirs { from: from.path(), to: from.path() })).unwrap();
+        assert!(same.text.contains("#include \"lemon.inc\""));
+    }
+}
