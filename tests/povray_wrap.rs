@@ -160,6 +160,40 @@ fn a_shifted_camera_of_the_scenes_own_moves_by_whole_pixels() {
     }
 }
 
+/// PPM_Camera with PPM_Right and PPM_Up declared frames as POV-Ray's own
+/// camera with that right and up (non-square pixels): with no shift the
+/// two images agree to the rounding of the ray directions.
+fn ppm_camera_takes_the_right_and_up_of_a_camera() {
+    let d = tempfile::tempdir().unwrap();
+    let body = "light_source { <0, 10, 0> rgb 1 }\n\
+                plane { y, 0 pigment { checker rgb 0.1 rgb 0.9 scale 0.7 } finish { ambient 1 diffuse 0 } }\n\
+                sphere { <0.3, 1, 0.2>, 1 pigment { rgb <1, 0, 0> } finish { ambient 1 diffuse 0 } }\n";
+    let own = format!(
+        "#version 3.7;\nglobal_settings {{ assumed_gamma 1 }}\n\
+         camera {{ location <6, 3, -5> right 2*x up y look_at <0, 0.5, 0> angle 40 }}\n{body}"
+    );
+    std::fs::write(d.path().join("own.pov"), own).unwrap();
+    let want = povray(&d.path().join("own.pov"), &d.path().join("own.exr"), 40, 40);
+    let ours = format!(
+        "#version 3.7;\n#declare PPM_Right = 2*x;\n#declare PPM_Up = y;\n#declare PPM_PixelShift = <0, 0>;\n\
+         #include \"ppm.inc\"\nPPM_Camera(<6, 3, -5>, <0, 0.5, 0>, 40)\n{body}"
+    );
+    std::fs::write(d.path().join("ours.pov"), ours).unwrap();
+    let o = ppm_drive(
+        d.path(),
+        &["render", "ours.pov", "--radius", "0.1", "--size", "40x40", "-n", "1", "-o", "ours.exr"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got = read_exr(&d.path().join("ours.exr"), None).unwrap();
+    let worst = got
+        .data
+        .iter()
+        .zip(&want.data)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-3, "PPM_Camera with PPM_Right differs from POV-Ray's camera by {worst}");
+}
+
 /// The six photon scenes of povray-examples (lights/glassthing,
 /// lights/phot_met_glass, grenadine, optics, and the Radiosity_Photons
 /// templates 80 and 85) wrap with nothing to edit and render two iterations
@@ -245,7 +279,10 @@ fn povray_wrap_refuses_bad_outputs_and_lists_what_it_left() {
 fn main() -> std::process::ExitCode {
     let povray = || common::Need::program("povray", "apt-get install povray");
     let examples = povray().and(common::Need::path(EXAMPLES, "apt-get install povray-examples"));
-    let mut all = trials!(&povray(); a_shifted_camera_of_the_scenes_own_moves_by_whole_pixels);
+    let mut all = trials!(&povray();
+        a_shifted_camera_of_the_scenes_own_moves_by_whole_pixels,
+        ppm_camera_takes_the_right_and_up_of_a_camera,
+    );
     all.extend(trials!(&examples; the_povray_examples_wrap_and_render_like_the_originals));
     all.extend(trials!(&common::Need::nothing(); povray_wrap_refuses_bad_outputs_and_lists_what_it_left));
     common::run(all)
