@@ -237,6 +237,12 @@ impl<'a> Wrapper<'a> {
                     dropped.join("`, `")
                 );
             }
+            if let Some(count) = dropped.iter().find_map(|d| d.strip_prefix("count ")) {
+                note += &format!(
+                    "; the scene asked for {count} photons in all: --photons is per target and \
+                     light, so about {count} / (targets x lights) matches it"
+                );
+            }
             self.done.push(note);
             declares.extend(kept.into_iter().map(|(n, v)| format!("#declare {n} = {v};")));
             let (s, e) = (self.t[kw].start, self.t[close].end);
