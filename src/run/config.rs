@@ -31,6 +31,19 @@ pub struct Outputs {
 }
 
 impl Outputs {
+    /// No files at all (a run measured in memory, as `bench` does).
+    pub fn none() -> Outputs {
+        Outputs {
+            image: None,
+            preview: None,
+            exposure: 0.0,
+            std_error: None,
+            report: None,
+            partial: None,
+            records: None,
+        }
+    }
+
     /// The outputs asked for, with the flag that names each.
     fn named(&self) -> Vec<(&'static str, &PathBuf)> {
         [
@@ -169,12 +182,7 @@ impl RenderConfig {
             max_consecutive_failures: 5,
             outputs: Outputs {
                 image: Some(PathBuf::from("ppm-drive.exr")),
-                preview: None,
-                exposure: 0.0,
-                std_error: None,
-                report: None,
-                partial: None,
-                records: None,
+                ..Outputs::none()
             },
             checkpoint: None,
             resume: false,
