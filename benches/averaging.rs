@@ -122,6 +122,7 @@ fn main() {
         &RunEnv {
             clock: &clock,
             interrupt: &AtomicBool::new(false),
+            observe: None,
         },
     )
     .unwrap();

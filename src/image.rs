@@ -105,6 +105,21 @@ fn check_exr_header(path: &Path, expected: Option<(usize, usize)>) -> Result<(),
     Ok(())
 }
 
+/// The channel names of an OpenEXR file's first layer, sorted, and its
+/// size: what `compare` checks two images agree on. Reads the header only.
+pub fn exr_shape(path: &Path) -> Result<(Vec<String>, (usize, usize)), String> {
+    check_exr_header(path, None)?;
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| format!("{} is not a readable OpenEXR image: {e}", path.display()))?;
+    let h = meta
+        .headers
+        .first()
+        .ok_or_else(|| format!("{} has no layer", path.display()))?;
+    let mut names: Vec<String> = h.channels.list.iter().map(|c| c.name.to_string()).collect();
+    names.sort();
+    Ok((names, (h.layer_size.width(), h.layer_size.height())))
+}
+
 /// Reads the first RGB(A) layer of an OpenEXR file; f16, f32 and u32
 /// channels are converted to `f32`, alpha is ignored. The header is checked
 /// first ([`check_exr_header`]), so a file that claims a huge image is

@@ -25,6 +25,7 @@
 //! * [`cli`]: the command line, turned into validated configurations.
 
 pub mod accum;
+pub mod analysis;
 pub mod backend;
 pub mod cli;
 pub mod doctor;

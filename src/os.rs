@@ -30,6 +30,59 @@ pub fn process_cpu_seconds() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
+/// CPU seconds of this process, of its children that have been waited for,
+/// and of its live children and their waited-for children (from
+/// `/proc/<pid>/stat`, found through `/proc/self/task/*/children`): the
+/// CPU a run costs whether its renderer is in-process (builtin), a process
+/// per iteration (povray, command) or a long-lived worker (mitsuba). A
+/// child that exits between two readings moves from the live sum to the
+/// waited-for one, so the total never counts it twice at one reading.
+pub fn tree_cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the rusage we own; sysconf has no
+    // preconditions.
+    let (children, tick) = unsafe {
+        let mut ru: libc::rusage = std::mem::zeroed();
+        libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru);
+        let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        (tv(ru.ru_utime) + tv(ru.ru_stime), libc::sysconf(libc::_SC_CLK_TCK).max(1) as f64)
+    };
+    let live: f64 = live_children().iter().map(|&pid| stat_cpu_ticks(pid) / tick).sum();
+    process_cpu_seconds() + children + live
+}
+
+/// The pids of this process's live children.
+fn live_children() -> Vec<u32> {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return Vec::new();
+    };
+    let mut pids: Vec<u32> = tasks
+        .flatten()
+        .filter_map(|t| std::fs::read_to_string(t.path().join("children")).ok())
+        .flat_map(|s| s.split_whitespace().filter_map(|p| p.parse().ok()).collect::<Vec<u32>>())
+        .collect();
+    pids.sort_unstable();
+    pids.dedup();
+    pids
+}
+
+/// utime + stime + cutime + cstime of a process, in clock ticks (0 if it
+/// is gone).
+fn stat_cpu_ticks(pid: u32) -> f64 {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return 0.0;
+    };
+    // The command name (field 2) may hold spaces: count from after its ')'.
+    let Some(rest) = stat.rfind(')').map(|i| &stat[i + 1..]) else {
+        return 0.0;
+    };
+    // rest starts at field 3; utime..cstime are fields 14..17.
+    rest.split_whitespace()
+        .skip(11)
+        .take(4)
+        .filter_map(|v| v.parse::<f64>().ok())
+        .sum()
+}
+
 /// Waits until `child` has exited, without reaping it: while it is a
 /// zombie its pid, and so its process-group id, cannot be reused, so the
 /// group can still be killed safely.

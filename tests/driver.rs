@@ -55,6 +55,7 @@ fn go_on(
         &RunEnv {
             clock,
             interrupt: &AtomicBool::new(false),
+            observe: None,
         },
     )
 }
@@ -323,6 +324,7 @@ fn interrupt_then_resume_equals_an_uninterrupted_run() {
         &RunEnv {
             clock: &clock,
             interrupt: &flag,
+            observe: None,
         },
     )
     .err()

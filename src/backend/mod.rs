@@ -250,6 +250,16 @@ pub enum BackendChoice {
 }
 
 impl BackendChoice {
+    /// The name `--backend` takes for it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            BackendChoice::Command { .. } => "command",
+            BackendChoice::Builtin => "builtin",
+            BackendChoice::Povray(_) => "povray",
+            BackendChoice::Mitsuba(_) => "mitsuba",
+        }
+    }
+
     /// Resolves `--backend NAME` (and `--command` for the command backend).
     pub fn parse(name: &str, command: Option<&str>) -> Result<Self, String> {
         match (name, command) {

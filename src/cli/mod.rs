@@ -5,6 +5,7 @@
 //! it describes (`run::report::summary`, `schedule::Table`,
 //! `merge::summary`, `doctor`); here it is only passed to stdout or stderr.
 
+mod analysis;
 mod render;
 
 pub use render::{ExtraImages, MitsubaArgs, RenderArgs};
@@ -55,6 +56,12 @@ pub enum Command {
     /// adds the include, moves its photons settings, shifts its camera,
     /// wraps its targets; lists what it could not.
     PovrayWrap(PovrayWrapArgs),
+    /// Measure image A against a reference B: RMSE, relative MSE, mean
+    /// ratio, largest error and where it is.
+    Compare(analysis::CompareArgs),
+    /// Error against time: render configurations (backends x alpha x
+    /// photons) against a reference; CSV, log-log plot and summary.
+    Bench(Box<analysis::BenchArgs>),
 }
 
 #[derive(Args, Debug)]
@@ -225,6 +232,21 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
             mitsuba::venv::setup(&venv, &mut std::io::stderr()).map_err(DriveError::Runtime)
         }
         Command::PovrayWrap(args) => povray_wrap(&args),
+        Command::Compare(args) => analysis::run_compare(&args),
+        Command::Bench(args) => {
+            let b = args.to_bench()?;
+            let interrupt = interrupt_flag()?;
+            let rows = crate::analysis::bench::bench(&b, &interrupt)?;
+            eprintln!(
+                "bench: {} measurements of {} configurations; wrote {}",
+                rows.len(),
+                b.configs.len(),
+                ["bench.csv", "error-vs-time.png", "summary.md"]
+                    .map(|f| b.out.join(f).display().to_string())
+                    .join(", ")
+            );
+            Ok(())
+        }
     }
 }
 
@@ -269,6 +291,18 @@ fn povray_wrap(args: &PovrayWrapArgs) -> Result<(), DriveError> {
     )))
 }
 
+/// A flag that SIGINT and SIGTERM raise; a second signal while the first
+/// is being handled exits at once.
+fn interrupt_flag() -> Result<Arc<AtomicBool>, DriveError> {
+    let interrupt = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, interrupt.clone())
+            .and_then(|_| signal_hook::flag::register(sig, interrupt.clone()))
+            .map_err(|e| DriveError::Runtime(format!("cannot install the signal handler: {e}")))?;
+    }
+    Ok(interrupt)
+}
+
 /// `render`: the backend, the signal handlers, the run, and its summary.
 fn render(args: &RenderArgs) -> Result<(), DriveError> {
     let cfg = args.to_config()?;
@@ -276,13 +310,7 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
         .backend
         .create(&cfg.scene, &cfg.defines, cfg.size)
         .map_err(input)?;
-    let interrupt = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        // A second signal while the first is being handled exits at once.
-        signal_hook::flag::register_conditional_shutdown(sig, 130, interrupt.clone())
-            .and_then(|_| signal_hook::flag::register(sig, interrupt.clone()))
-            .map_err(|e| DriveError::Runtime(format!("cannot install the signal handler: {e}")))?;
-    }
+    let interrupt = interrupt_flag()?;
     let clock = SystemClock::start();
     let out = run::render(
         &cfg,
@@ -290,6 +318,7 @@ fn render(args: &RenderArgs) -> Result<(), DriveError> {
         &RunEnv {
             clock: &clock,
             interrupt: &interrupt,
+            observe: None,
         },
     )?;
     if !cfg.quiet {

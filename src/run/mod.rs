@@ -43,10 +43,23 @@ use std::time::{Duration, Instant};
 use verdict::Unsaved;
 
 /// What the driver needs from its surroundings: a clock for the time budget
-/// and a flag raised by SIGINT/SIGTERM.
+/// and a flag raised by SIGINT/SIGTERM; and who watches the average grow
+/// (`bench`, `convergence`), if anyone.
 pub struct RunEnv<'a> {
     pub clock: &'a dyn Clock,
     pub interrupt: &'a AtomicBool,
+    pub observe: Option<&'a dyn Fn(&Observation)>,
+}
+
+/// What an observer sees after each iteration is averaged, on the event
+/// loop's thread (the workers go on meanwhile).
+pub struct Observation<'a> {
+    /// The iteration just averaged.
+    pub index: u64,
+    /// The run's elapsed seconds (over all sessions).
+    pub wall_seconds: f64,
+    /// The average so far (`accumulator.count` iterations).
+    pub accumulator: &'a Accumulator,
 }
 
 /// The result of a finished (or interrupted) run.
@@ -76,6 +89,7 @@ pub fn render(
         jobs,
     } = Start::prepare(cfg, backend)?;
     let mut run = Run::new(cfg, &plan, acc, state, jobs, env.clock);
+    run.observe = env.observe;
     if let Some(p) = &cfg.outputs.records {
         run.records_out = Some(RecordsOut::open(p, cfg.resume)?);
     }
@@ -112,6 +126,7 @@ struct Run<'a> {
     unsaved: Unsaved,
     /// `--records`: every iteration's record as a line of JSON.
     records_out: Option<RecordsOut>,
+    observe: Option<&'a dyn Fn(&Observation)>,
 }
 
 /// The `--records` file: one JSON object per attempted iteration, written
@@ -186,6 +201,7 @@ impl<'a> Run<'a> {
             last_radius: schedule::radius(id.radius, lo, id.alpha, Dim::Surface),
             unsaved: Unsaved::none(),
             records_out: None,
+            observe: None,
         }
     }
 
@@ -207,13 +223,22 @@ impl<'a> Run<'a> {
     /// pool when the run must stop.
     fn on_finished(&mut self, pool: &Pool, finished: Finished) {
         let t_driver = Instant::now();
-        let why = pool.take(finished.index);
+        let (why, index) = (pool.take(finished.index), finished.index);
         let verdict = self.absorb(finished, why);
         if verdict.stop {
             pool.stop_all(CancelWhy::Stop);
         }
         if verdict.status == Status::Dropped {
             return;
+        }
+        if verdict.status == Status::Averaged
+            && let (Some(observe), Some(acc)) = (self.observe, &self.acc)
+        {
+            observe(&Observation {
+                index,
+                wall_seconds: self.elapsed_now(),
+                accumulator: acc,
+            });
         }
         if self.maybe_checkpoint() == verdict::Checkpointed::Failed {
             pool.stop_all(CancelWhy::Stop);

@@ -1,0 +1,211 @@
+//! The flags of the measuring commands: `compare`, `bench`, `convergence`,
+//! `demo` and `reference`.
+
+use super::render::{RendererArgs, parse_count, stop};
+use crate::analysis::bench::{self, Bench};
+use crate::analysis::compare::{self, Selection};
+use crate::error::{DriveError, input};
+use crate::image::{exr_shape, read_exr};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum TextOrJson {
+    Text,
+    Json,
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "Measures (over the selected pixels, per channel and over R, G and B):
+  rmse           sqrt(mean((a - b)^2))
+  rel_mse        mean((a - b)^2 / (b^2 + 0.01)): relative MSE, the epsilon 1e-2
+                 keeping black reference pixels from dominating
+  mean_ratio     mean(a) / mean(b)
+  max_abs_error  max |a - b|, and the pixel (x, y) where it is
+
+Example:
+  ppm-drive compare out.exr tests/data/references/cornell-caustic.exr --mask-above 10")]
+pub struct CompareArgs {
+    /// The image to measure.
+    pub a: PathBuf,
+    /// The reference it is measured against.
+    pub b: PathBuf,
+    /// Only the rectangle x,y,width,height (pixels from the top left).
+    #[arg(long, value_name = "x,y,w,h")]
+    pub region: Option<String>,
+    /// Leave out pixels where B has a channel above V (lights seen directly).
+    #[arg(long, value_name = "V")]
+    pub mask_above: Option<f64>,
+    #[arg(long, value_enum, default_value = "text")]
+    pub format: TextOrJson,
+}
+
+/// Four whole numbers `x,y,w,h`.
+fn parse_region(text: &str) -> Result<(usize, usize, usize, usize), DriveError> {
+    let v: Vec<usize> = text
+        .split(',')
+        .map(|p| p.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| input(format!("--region {text}: write four whole numbers x,y,w,h")))?;
+    match v[..] {
+        [x, y, w, h] => Ok((x, y, w, h)),
+        _ => Err(input(format!("--region {text}: write four whole numbers x,y,w,h"))),
+    }
+}
+
+/// `compare`: checks that the two images have one shape, then measures.
+pub fn run_compare(args: &CompareArgs) -> Result<(), DriveError> {
+    let (ca, sa) = exr_shape(&args.a).map_err(input)?;
+    let (cb, sb) = exr_shape(&args.b).map_err(input)?;
+    if (&ca, sa) != (&cb, sb) {
+        return Err(input(format!(
+            "{} is {}x{} with channels {}, {} is {}x{} with channels {}: compare needs one size and one channel set",
+            args.a.display(),
+            sa.0,
+            sa.1,
+            ca.join(","),
+            args.b.display(),
+            sb.0,
+            sb.1,
+            cb.join(",")
+        )));
+    }
+    if let Some(v) = args.mask_above
+        && !v.is_finite()
+    {
+        return Err(input(format!("--mask-above {v} is not a finite number")));
+    }
+    let sel = Selection {
+        region: args.region.as_deref().map(parse_region).transpose()?,
+        mask_above: args.mask_above,
+    };
+    let a = read_exr(&args.a, None).map_err(input)?;
+    let b = read_exr(&args.b, None).map_err(input)?;
+    let c = compare::compare(&a, &b, &sel).map_err(input)?;
+    print!(
+        "{}",
+        match args.format {
+            TextOrJson::Text => c.text(),
+            TextOrJson::Json => c.json(),
+        }
+    );
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "Each configuration (every backend x alpha x photons given) is rendered
+--runs times, run k with master seed --seed + k - 1. After every averaged
+iteration the error of the average against --reference is measured from the
+accumulator (no image kept), with the wall and CPU seconds so far (CPU of
+the whole process tree: fair across in-process and subprocess backends on a
+loaded machine). Writes DIR/bench.csv, DIR/error-vs-time.png (relative MSE
+against CPU seconds, log-log) and DIR/summary.md (CPU time to reach error
+levels, error at given times, ratios against the fastest; with --runs > 1
+the final error split into variance and bias, paper Fig. 4). The files are
+rewritten after every run, so an interrupted bench keeps its finished runs.
+
+Example:
+  ppm-drive bench examples/cornell-caustic/scene.xml -D res=128 \\
+      --reference tests/data/references/cornell-caustic.exr \\
+      --alpha 0.5,0.7 --photons 1e5,1e6 --time 20s --runs 3 --out bench-cornell")]
+pub struct BenchArgs {
+    /// Scene file, passed to each backend.
+    pub scene: PathBuf,
+    /// The reference image (e.g. from `ppm-drive reference`), of the size
+    /// the scene renders.
+    #[arg(long, value_name = "EXR")]
+    pub reference: PathBuf,
+    /// Backends to compare, comma-separated [default: povray for a .pov
+    /// scene, else builtin].
+    #[arg(long, short = 'b', value_delimiter = ',', value_name = "LIST")]
+    pub backend: Vec<String>,
+    /// Values of alpha to compare, comma-separated.
+    #[arg(long, short = 'a', value_delimiter = ',', default_value = "0.7", value_name = "LIST")]
+    pub alpha: Vec<f64>,
+    /// Photons per iteration to compare, comma-separated [default: each
+    /// backend's].
+    #[arg(long, short = 'm', value_delimiter = ',', value_parser = parse_count, value_name = "LIST")]
+    pub photons: Vec<u64>,
+    /// Iterations per run [default: 20 when --time is not given].
+    #[arg(long, short = 'n', conflicts_with = "time", value_parser = parse_count)]
+    pub iterations: Option<u64>,
+    /// Time budget per run, e.g. 30s or 5m.
+    #[arg(long, short = 't', value_name = "DURATION")]
+    pub time: Option<String>,
+    /// Independent runs per configuration.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub runs: u64,
+    /// Relative MSE levels for the time-to-error table, comma-separated
+    /// [default: three between the worst first and the best final error].
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pub levels: Vec<f64>,
+    /// Where the CSV, the plot and the summary go.
+    #[arg(long, default_value = "bench", value_name = "DIR")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub renderer: RendererArgs,
+}
+
+impl BenchArgs {
+    /// The configurations and checks of a bench, before anything renders.
+    pub fn to_bench(&self) -> Result<Bench, DriveError> {
+        let reference = read_exr(&self.reference, None).map_err(input)?;
+        if reference.data.iter().any(|v| !v.is_finite()) {
+            return Err(input(format!(
+                "--reference {} has values that are not finite numbers",
+                self.reference.display()
+            )));
+        }
+        if self.out.exists() && !self.out.is_dir() {
+            return Err(input(format!("--out {} exists and is not a directory", self.out.display())));
+        }
+        if let Some(l) = self.levels.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
+            return Err(input(format!("--levels: {l} is not a positive error level")));
+        }
+        let stop = stop(self.time.as_deref(), self.iterations)?;
+        let backends: Vec<Option<&str>> = if self.backend.is_empty() {
+            vec![None]
+        } else {
+            self.backend.iter().map(|b| Some(b.as_str())).collect()
+        };
+        let photons: Vec<Option<u64>> = if self.photons.is_empty() {
+            vec![None]
+        } else {
+            self.photons.iter().map(|&p| Some(p)).collect()
+        };
+        let mut configs = Vec::new();
+        for &b in &backends {
+            for &alpha in &self.alpha {
+                for &m in &photons {
+                    // --command belongs to the command backend among several.
+                    let mut renderer = self.renderer.clone();
+                    if b.is_some_and(|b| b != "command") && self.backend.len() > 1 {
+                        renderer.command = None;
+                    }
+                    let mut render = renderer.config(&self.scene, b, alpha, m, stop)?;
+                    render.size = render.size.or(Some((reference.width, reference.height)));
+                    render.quiet = true;
+                    render.validate()?;
+                    let backend = render.backend.name().to_string();
+                    let m_label = m.map_or("default".to_string(), |m| m.to_string());
+                    configs.push(bench::Config {
+                        label: format!("{backend} a={alpha} m={m_label}"),
+                        backend,
+                        alpha,
+                        photons: m,
+                        render,
+                    });
+                }
+            }
+        }
+        Ok(Bench {
+            scene: self.scene.clone(),
+            reference_path: self.reference.clone(),
+            reference,
+            configs,
+            runs: self.runs,
+            out: self.out.clone(),
+            levels: self.levels.clone(),
+        })
+    }
+}
