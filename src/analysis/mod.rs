@@ -6,4 +6,6 @@
 
 pub mod bench;
 pub mod compare;
+pub mod convergence;
+pub mod demo;
 pub mod plot;

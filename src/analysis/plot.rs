@@ -25,6 +25,8 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
+use plotters_backend::text_anchor::{HPos, VPos};
+use plotters_backend::{BackendColor, BackendCoord, BackendTextStyle, DrawingErrorKind};
 
 /// One curve.
 pub struct Series {
@@ -114,11 +116,20 @@ fn render(plot: &Plot, width: u32, height: u32) -> Result<Vec<u8>, String> {
     Ok(rgb)
 }
 
-/// Registers the embedded font with plotters, once per process.
+/// The embedded font, parsed, for [`draw_text`]; set by [`register_font`].
+static FACE: OnceLock<ab_glyph::FontRef<'static>> = OnceLock::new();
+
+/// Registers the embedded font with plotters (which lays text out with it)
+/// and keeps it for [`draw_text`] (which draws it), once per process.
 fn register_font() -> Result<(), String> {
     static DONE: OnceLock<bool> = OnceLock::new();
-    let ok = *DONE
-        .get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, FONT_DATA).is_ok());
+    let ok = *DONE.get_or_init(|| {
+        let Ok(face) = ab_glyph::FontRef::try_from_slice(FONT_DATA) else {
+            return false;
+        };
+        let _ = FACE.set(face);
+        plotters::style::register_font(FONT, FontStyle::Normal, FONT_DATA).is_ok()
+    });
     if ok {
         Ok(())
     } else {
@@ -258,6 +269,12 @@ impl Axis {
     fn linear(&self, v: f64) -> f64 {
         if self.log { v.log10() } else { v }
     }
+
+    /// Where `v` falls on the axis: 0 at its start, 1 at its end.
+    fn fraction(&self, v: f64) -> f64 {
+        let (a, b) = (self.linear(self.lo), self.linear(self.hi));
+        (self.linear(v) - a) / (b - a)
+    }
 }
 
 impl Ranged for Axis {
@@ -388,14 +405,164 @@ impl Sizes {
     }
 }
 
-type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<Axis, Axis>>;
-type DrawResult =
-    Result<(), DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>>;
+type BitmapError = <BitMapBackend<'static> as DrawingBackend>::ErrorType;
+type DrawResult = Result<(), DrawingAreaErrorKind<BitmapError>>;
+type Chart<'a, 'b> = ChartContext<'a, Canvas<'b>, Cartesian2d<Axis, Axis>>;
+
+/// The bitmap backend with text drawn by this module: plotters 0.3.7's
+/// `ab_glyph` renderer ignores each glyph's left side bearing (uneven
+/// letter spacing) and sets the baseline too high in the box it lays out.
+/// Everything else goes to the bitmap backend unchanged.
+struct Canvas<'a>(BitMapBackend<'a>);
+
+impl DrawingBackend for Canvas<'_> {
+    type ErrorType = BitmapError;
+
+    fn get_size(&self) -> (u32, u32) {
+        self.0.get_size()
+    }
+    fn ensure_prepared(&mut self) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.ensure_prepared()
+    }
+    fn present(&mut self) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.present()
+    }
+    fn draw_pixel(
+        &mut self,
+        p: BackendCoord,
+        c: BackendColor,
+    ) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.draw_pixel(p, c)
+    }
+    fn draw_line<S: plotters_backend::BackendStyle>(
+        &mut self,
+        a: BackendCoord,
+        b: BackendCoord,
+        s: &S,
+    ) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.draw_line(a, b, s)
+    }
+    fn draw_rect<S: plotters_backend::BackendStyle>(
+        &mut self,
+        a: BackendCoord,
+        b: BackendCoord,
+        s: &S,
+        fill: bool,
+    ) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.draw_rect(a, b, s, fill)
+    }
+    fn draw_path<S: plotters_backend::BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+        &mut self,
+        path: I,
+        s: &S,
+    ) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.draw_path(path, s)
+    }
+    fn draw_circle<S: plotters_backend::BackendStyle>(
+        &mut self,
+        c: BackendCoord,
+        r: u32,
+        s: &S,
+        fill: bool,
+    ) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.draw_circle(c, r, s, fill)
+    }
+    fn fill_polygon<S: plotters_backend::BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+        &mut self,
+        vert: I,
+        s: &S,
+    ) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.fill_polygon(vert, s)
+    }
+    fn blit_bitmap(
+        &mut self,
+        pos: BackendCoord,
+        size: (u32, u32),
+        src: &[u8],
+    ) -> Result<(), DrawingErrorKind<BitmapError>> {
+        self.0.blit_bitmap(pos, size, src)
+    }
+    fn draw_text<S: BackendTextStyle>(
+        &mut self,
+        text: &str,
+        style: &S,
+        pos: BackendCoord,
+    ) -> Result<(), DrawingErrorKind<BitmapError>> {
+        draw_text(&mut self.0, text, style, pos)
+    }
+}
+
+/// Draws `text` with the embedded font in the box plotters laid out for it
+/// (`style.layout_box`: the sum of the glyph advances by `size / 1.24`),
+/// placed at `pos` by the style's anchor and turned by its transform, as
+/// plotters' default does; capitals are centred in the box's height.
+fn draw_text<S: BackendTextStyle>(
+    canvas: &mut BitMapBackend,
+    text: &str,
+    style: &S,
+    pos: BackendCoord,
+) -> Result<(), DrawingErrorKind<BitmapError>> {
+    use ab_glyph::{Font, ScaleFont};
+    let colour = style.color();
+    let Some(face) = FACE.get().filter(|_| colour.alpha > 0.0) else {
+        return Ok(());
+    };
+    let ((x0, y0), (x1, y1)) = style
+        .layout_box(text)
+        .map_err(|e| DrawingErrorKind::FontError(Box::new(e)))?;
+    let (w, h) = (x1 - x0, y1 - y0);
+    let dx = match style.anchor().h_pos {
+        HPos::Left => 0,
+        HPos::Right => -w,
+        HPos::Center => -w / 2,
+    };
+    let dy = match style.anchor().v_pos {
+        VPos::Top => 0,
+        VPos::Bottom => -h,
+        VPos::Center => -h / 2,
+    };
+    let font = face.as_scaled(style.size() as f32);
+    let cap = font
+        .outline_glyph(font.scaled_glyph('H'))
+        .map_or(font.ascent() * 0.75, |o| -o.px_bounds().min.y);
+    let baseline = (h as f32 + cap) / 2.0;
+    let (trans, (cw, ch)) = (style.transform(), canvas.get_size());
+    let (mut caret, mut prev) = (0f32, None);
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        caret += prev.map_or(0.0, |p| font.kern(p, id));
+        prev = Some(id);
+        let glyph = id.with_scale_and_position(font.scale(), ab_glyph::point(caret, baseline));
+        caret += font.h_advance(id);
+        let Some(outline) = font.outline_glyph(glyph) else {
+            continue;
+        };
+        let min = outline.px_bounds().min;
+        let mut coverage = Vec::new();
+        outline
+            .draw(|x, y, a| coverage.push((min.x as i32 + x as i32, min.y as i32 + y as i32, a)));
+        for (x, y, a) in coverage.into_iter().filter(|c| c.2 > 0.0) {
+            let (x, y) = trans.transform(x + dx, y + dy);
+            let (x, y) = (pos.0 + x, pos.1 + y);
+            if x >= 0 && y >= 0 && (x as u32) < cw && (y as u32) < ch {
+                let alpha = colour.alpha * f64::from(a.min(1.0));
+                canvas.draw_pixel(
+                    (x, y),
+                    BackendColor {
+                        alpha,
+                        rgb: colour.rgb,
+                    },
+                )?;
+            }
+        }
+    }
+    Ok(())
+}
 
 /// Draws the whole figure into `rgb`.
 fn draw(rgb: &mut [u8], (w, h): (u32, u32), plot: &Plot, data: &Prepared) -> DrawResult {
     let sz = Sizes::for_height(h);
-    let root = BitMapBackend::with_buffer(rgb, (w, h)).into_drawing_area();
+    let root = Canvas(BitMapBackend::with_buffer(rgb, (w, h))).into_drawing_area();
     root.fill(&WHITE)?;
     let mut builder = ChartBuilder::on(&root);
     builder
@@ -429,14 +596,60 @@ fn draw(rgb: &mut [u8], (w, h): (u32, u32), plot: &Plot, data: &Prepared) -> Dra
     if plot.series.iter().any(|s| !s.name.is_empty()) {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(legend_corner(data))
             .background_style(WHITE.mix(0.9))
             .border_style(RGBColor(150, 150, 150))
             .label_font((FONT, sz.tick))
-            .legend_area_size(sz.tick * 3)
+            .legend_area_size(dashes(sz.stroke).2 as u32 + sz.tick / 2)
             .draw()?;
     }
     root.present()
+}
+
+/// The corner of the plotting area that the curves and band edges cross
+/// least (sampled along each segment), where the legend goes; ties go to
+/// upper right, upper left, lower right, lower left, in that order.
+fn legend_corner(data: &Prepared) -> SeriesLabelPosition {
+    use SeriesLabelPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
+    let mut counts = [0usize; 4];
+    let mut path = |points: &mut dyn Iterator<Item = (f64, f64)>| {
+        let mut prev: Option<(f64, f64)> = None;
+        for (x, y) in points {
+            let p = (data.x.fraction(x), data.y.fraction(y));
+            let from = prev.unwrap_or(p);
+            // The segment from the previous point, that point excluded.
+            for k in if prev.is_some() { 1..=8 } else { 8..=8 } {
+                let t = f64::from(k) / 8.0;
+                let (fx, fy) = (from.0 + t * (p.0 - from.0), from.1 + t * (p.1 - from.1));
+                let column = if fx >= 0.6 {
+                    0
+                } else if fx <= 0.4 {
+                    1
+                } else {
+                    continue;
+                };
+                let row = if fy >= 0.5 { 0 } else { 2 };
+                counts[row + column] += 1;
+            }
+            prev = Some(p);
+        }
+    };
+    for run in data.lines.iter().flatten() {
+        path(&mut run.iter().copied());
+    }
+    for run in data.bands.iter().flatten() {
+        path(&mut run.iter().map(|b| (b.0, b.1)));
+        path(&mut run.iter().map(|b| (b.0, b.2)));
+    }
+    let best = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
+    [UpperRight, UpperLeft, LowerRight, LowerLeft][best].clone()
+}
+
+/// Dash length, gap and legend sample length, in pixels, for lines
+/// `stroke` pixels wide: the sample shows two dashes of a dashed line.
+fn dashes(stroke: u32) -> (i32, i32, i32) {
+    let (dash, gap) = (stroke as i32 * 5, stroke as i32 * 3);
+    (dash, gap, 2 * dash + gap)
 }
 
 /// Draws the `i`-th series' curve (`runs`; a lone point as a dot) with its
@@ -455,7 +668,7 @@ fn draw_series<'a, 'b: 'a>(
     } else {
         TRANSPARENT
     };
-    let (dash, gap) = (stroke as i32 * 5, stroke as i32 * 3);
+    let (dash, gap, len) = dashes(stroke);
     let dots = runs
         .iter()
         .filter(|r| r.len() == 1)
@@ -463,9 +676,7 @@ fn draw_series<'a, 'b: 'a>(
     chart.draw_series(dots)?;
     let runs = runs.iter().filter(|r| r.len() >= 2);
     let anno = if s.dashed {
-        chart.draw_series(
-            runs.map(|r| DashedPathElement::new(r.clone().into_iter(), dash, gap, style)),
-        )?
+        chart.draw_series(runs.map(|r| DashedPathElement::new(r.clone(), dash, gap, style)))?
     } else {
         chart.draw_series(runs.map(|r| PathElement::new(r.clone(), style)))?
     };
@@ -473,7 +684,6 @@ fn draw_series<'a, 'b: 'a>(
         return Ok(());
     }
     anno.label(&s.name);
-    let len = dash * 3 + gap * 2;
     let patch = move |(x, y): (i32, i32)| {
         EmptyElement::at((x, y))
             + Rectangle::new(
@@ -483,7 +693,7 @@ fn draw_series<'a, 'b: 'a>(
     };
     if s.dashed {
         anno.legend(move |c| {
-            patch(c) + DashedPathElement::new(vec![(0, 0), (len, 0)].into_iter(), dash, gap, style)
+            patch(c) + DashedPathElement::new(vec![(0, 0), (len, 0)], dash, gap, style)
         });
     } else {
         anno.legend(move |c| patch(c) + PathElement::new(vec![(0, 0), (len, 0)], style));
@@ -683,6 +893,19 @@ mod tests {
         );
     }
 
+    #[test]
+    fn the_legend_goes_to_the_emptiest_corner() {
+        let corner = |points: Vec<(f64, f64)>| {
+            let data = Prepared::new(&plot(false, vec![series("s", points)])).unwrap();
+            format!("{:?}", legend_corner(&data))
+        };
+        assert_eq!(corner(vec![(0.0, 1.0), (1.0, 0.0)]), "UpperRight");
+        assert_eq!(corner(vec![(0.0, 0.0), (1.0, 1.0)]), "UpperLeft");
+        assert_eq!(
+            corner(vec![(0.0, 1.0), (0.5, 1.0), (1.0, 1.0), (1.0, 0.0)]),
+            "LowerLeft"
+        );
+    }
     #[test]
     fn log_ticks_and_labels() {
         assert_eq!(

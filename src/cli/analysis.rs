@@ -4,6 +4,8 @@
 use super::render::{RendererArgs, parse_count, stop};
 use crate::analysis::bench::{self, Bench};
 use crate::analysis::compare::{self, Selection};
+use crate::analysis::convergence::Convergence;
+use crate::analysis::demo::Demo;
 use crate::error::{DriveError, input};
 use crate::image::{exr_shape, read_exr};
 use clap::{Args, ValueEnum};
@@ -206,6 +208,161 @@ impl BenchArgs {
             runs: self.runs,
             out: self.out.clone(),
             levels: self.levels.clone(),
+        })
+    }
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "Paper Fig. 4: --runs independent runs (master seeds --seed, --seed + 1, ...)
+of --iterations each, one iteration in flight per run (so the average after n
+is the mean of iterations 1..n), --parallel runs at a time. After every
+iteration, the mean of the running average over a WxW window around each
+--pixel (clipped at the border; over R, G and B). Over the runs: the variance
+of the average and, with --reference, its expected error, against Eq. 13 and
+Eq. 18 anchored at n = 1. Prints the log-log slopes fitted over
+n = ceil(sqrt(N))..N next to the predicted ones over the same n and the
+asymptotes -alpha and alpha - 1; writes DIR/convergence.csv and
+DIR/convergence.png.
+
+Example:
+  ppm-drive convergence examples/cornell-caustic/scene.xml -D res=64 \\
+      --pixel 20,50 --pixel 40,30 --runs 32 -n 64 --photons 1e5 \\
+      --reference ref64.exr")]
+pub struct ConvergenceArgs {
+    pub scene: PathBuf,
+    /// A pixel x,y to follow (repeatable).
+    #[arg(long, required = true, value_name = "x,y")]
+    pub pixel: Vec<String>,
+    /// Independent runs.
+    #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u64).range(2..=100000))]
+    pub runs: u64,
+    /// Iterations per run.
+    #[arg(long, short = 'n', default_value = "64", value_parser = parse_count)]
+    pub iterations: u64,
+    /// Window width around each pixel (odd).
+    #[arg(long, default_value_t = 3)]
+    pub window: usize,
+    /// The exact image (or a reference far better than the runs), for the
+    /// expected error; without it only the variance is measured.
+    #[arg(long, value_name = "EXR")]
+    pub reference: Option<PathBuf>,
+    #[arg(long, short = 'b', value_name = "NAME")]
+    pub backend: Option<String>,
+    /// Radius reduction parameter (Eq. 15).
+    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
+    pub alpha: f64,
+    /// Photons per iteration [default: the backend's].
+    #[arg(long, short = 'm', value_parser = parse_count)]
+    pub photons: Option<u64>,
+    /// Runs at a time [default: the cores].
+    #[arg(long)]
+    pub parallel: Option<usize>,
+    #[arg(long, default_value = "convergence", value_name = "DIR")]
+    pub out: PathBuf,
+    #[arg(long, value_enum, default_value = "text")]
+    pub format: TextOrJson,
+    #[command(flatten)]
+    pub renderer: RendererArgs,
+}
+
+/// `x,y` as two whole numbers.
+fn parse_pixel(text: &str) -> Result<(usize, usize), DriveError> {
+    let bad = || input(format!("--pixel {text}: write two whole numbers x,y"));
+    let (x, y) = text.split_once(',').ok_or_else(bad)?;
+    Ok((x.trim().parse().map_err(|_| bad())?, y.trim().parse().map_err(|_| bad())?))
+}
+
+impl ConvergenceArgs {
+    pub fn to_convergence(&self) -> Result<Convergence, DriveError> {
+        if self.window % 2 == 0 || self.window > 63 {
+            return Err(input(format!("--window {} must be odd and at most 63", self.window)));
+        }
+        if self.iterations < 4 {
+            return Err(input("--iterations must be at least 4 to fit a slope"));
+        }
+        let stop = crate::run::budget::Stop::Iterations(self.iterations);
+        let mut render =
+            self.renderer.config(&self.scene, self.backend.as_deref(), self.alpha, self.photons, stop)?;
+        render.jobs = Some(1);
+        render.quiet = true;
+        let reference = self.reference.as_ref().map(|p| read_exr(p, None)).transpose().map_err(input)?;
+        if let Some(r) = &reference {
+            render.size = render.size.or(Some((r.width, r.height)));
+        }
+        render.validate()?;
+        let pixels: Vec<(usize, usize)> = self.pixel.iter().map(|p| parse_pixel(p)).collect::<Result<_, _>>()?;
+        if let (Some(r), Some(&(x, y))) = (&reference, pixels.iter().find(|&&(x, y)| {
+            reference.as_ref().is_some_and(|r| x >= r.width || y >= r.height)
+        })) {
+            return Err(input(format!("--pixel {x},{y} is outside the {}x{} reference", r.width, r.height)));
+        }
+        Ok(Convergence {
+            render,
+            pixels,
+            window: self.window,
+            runs: self.runs,
+            iterations: self.iterations,
+            reference,
+            parallel: self.parallel.unwrap_or_else(crate::run::config::cores).max(1),
+            out: self.out.clone(),
+        })
+    }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum DemoKind {
+    /// The iterations are independent: four schedules, one average.
+    Memoryless,
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "demo memoryless averages the same N iterations four ways: in order; one
+at a time in a shuffled order (one-iteration --range runs, merged in that
+order); with --jobs in flight (default 4); and as two --range halves merged.
+It compares the four averages value by value, and plots the radius sequence
+of Eq. 15 next to the original PPM's per-pixel update for a region of
+constant photon density (Appendix G: the same sequence, no statistics kept).
+Writes DIR/memoryless.md, DIR/radius.png and DIR/average.png.
+
+Example:
+  ppm-drive demo memoryless examples/cornell-caustic/scene.xml -D res=64 \\
+      --photons 1e5 -n 16 --out demo")]
+pub struct DemoArgs {
+    #[arg(value_enum)]
+    pub what: DemoKind,
+    pub scene: PathBuf,
+    /// Iterations.
+    #[arg(long, short = 'n', default_value = "16", value_parser = parse_count)]
+    pub iterations: u64,
+    #[arg(long, short = 'b', value_name = "NAME")]
+    pub backend: Option<String>,
+    /// Radius reduction parameter (Eq. 15).
+    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
+    pub alpha: f64,
+    /// Photons per iteration [default: the backend's].
+    #[arg(long, short = 'm', value_parser = parse_count)]
+    pub photons: Option<u64>,
+    #[arg(long, default_value = "demo-memoryless", value_name = "DIR")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub renderer: RendererArgs,
+}
+
+impl DemoArgs {
+    pub fn to_demo(&self) -> Result<Demo, DriveError> {
+        if !(2..=10_000).contains(&self.iterations) {
+            return Err(input("demo memoryless needs from 2 to 10000 iterations"));
+        }
+        let stop = crate::run::budget::Stop::Iterations(self.iterations);
+        let mut render =
+            self.renderer.config(&self.scene, self.backend.as_deref(), self.alpha, self.photons, stop)?;
+        render.quiet = true;
+        render.validate()?;
+        Ok(Demo {
+            jobs: self.renderer.jobs.unwrap_or(4),
+            render,
+            iterations: self.iterations,
+            out: self.out.clone(),
         })
     }
 }

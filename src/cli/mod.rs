@@ -62,6 +62,11 @@ pub enum Command {
     /// Error against time: render configurations (backends x alpha x
     /// photons) against a reference; CSV, log-log plot and summary.
     Bench(Box<analysis::BenchArgs>),
+    /// Paper Fig. 4: the variance and expected error of the average at
+    /// chosen pixels over independent runs, against Eqs. 13 and 18.
+    Convergence(Box<analysis::ConvergenceArgs>),
+    /// Demonstrations for teaching: `demo memoryless SCENE`.
+    Demo(Box<analysis::DemoArgs>),
 }
 
 #[derive(Args, Debug)]
@@ -233,6 +238,34 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
         }
         Command::PovrayWrap(args) => povray_wrap(&args),
         Command::Compare(args) => analysis::run_compare(&args),
+        Command::Demo(args) => {
+            let d = args.to_demo()?;
+            let interrupt = interrupt_flag()?;
+            let ways = crate::analysis::demo::demo(&d, &interrupt)?;
+            eprintln!(
+                "demo memoryless: {} ways of averaging {} iterations; wrote {}",
+                ways.len(),
+                d.iterations,
+                ["memoryless.md", "radius.png", "average.png"]
+                    .map(|f| d.out.join(f).display().to_string())
+                    .join(", ")
+            );
+            Ok(())
+        }
+        Command::Convergence(args) => {
+            let c = args.to_convergence()?;
+            let interrupt = interrupt_flag()?;
+            let report = crate::analysis::convergence::convergence(&c, &interrupt)?;
+            match args.format {
+                analysis::TextOrJson::Text => print!("{}", report.text()),
+                analysis::TextOrJson::Json => println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).expect("a report serialises")
+                ),
+            }
+            eprintln!("convergence: wrote {}, {}", c.out.join("convergence.csv").display(), c.out.join("convergence.png").display());
+            Ok(())
+        }
         Command::Bench(args) => {
             let b = args.to_bench()?;
             let interrupt = interrupt_flag()?;
