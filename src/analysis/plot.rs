@@ -11,9 +11,11 @@
 //!
 //! Text needs no system font: DejaVu Sans (`DejaVuSans.ttf` beside this
 //! file, licence in `DejaVuSans-LICENSE.txt`) is compiled into the binary
-//! and registered with plotters' `ab_glyph` renderer on first use. Nothing
-//! depends on the machine, a clock or a random source, so the same plot
-//! gives the same bytes.
+//! and registered, on first use, with plotters' `ab_glyph` font support,
+//! which lays text out; the glyphs themselves are drawn by this module
+//! ([`Canvas`]), as plotters 0.3.7 misplaces them. The legend goes to the
+//! corner the curves cross least. Nothing depends on the machine, a clock
+//! or a random source, so the same plot gives the same bytes.
 
 use std::io::{self, BufWriter};
 use std::ops::Range;
@@ -239,13 +241,20 @@ struct Axis {
 
 impl Axis {
     /// The axis holding `min..=max` with a margin of 5% of the span on each
-    /// side (measured in decades on a logarithmic axis); a single value gets
-    /// a span of its own. `None` if the range overflows.
+    /// side (measured in decades on a logarithmic axis); a single value (or
+    /// a span below a billionth of the values) gets a span of its own.
+    /// `None` if the range overflows.
     fn around((min, max): (f64, f64), log: bool) -> Option<Self> {
         let (a, b) = if log {
             (min.log10(), max.log10())
         } else {
             (min, max)
+        };
+        let (a, b) = if b - a <= 1e-9 * a.abs().max(b.abs()) {
+            let mid = a + (b - a) / 2.0;
+            (mid, mid)
+        } else {
+            (a, b)
         };
         let span = b - a;
         let margin = if span > 0.0 {
@@ -256,6 +265,12 @@ impl Axis {
             (0.1 * a.abs()).max(1e-3)
         };
         let (a, b) = (a - margin, b + margin);
+        // A logarithmic margin stays within the normal doubles.
+        let (a, b) = if log {
+            (a.max(-307.0), b.min(308.0))
+        } else {
+            (a, b)
+        };
         let (lo, hi) = if log {
             (10f64.powf(a), 10f64.powf(b))
         } else {
@@ -905,6 +920,26 @@ mod tests {
             corner(vec![(0.0, 1.0), (0.5, 1.0), (1.0, 1.0), (1.0, 0.0)]),
             "LowerLeft"
         );
+    }
+
+    #[test]
+    fn degenerate_ranges_plot_or_fail_cleanly() {
+        let d = tempfile::tempdir().unwrap();
+        let path = d.path().join("r.png");
+        let flat = vec![(1.0, 1.0), (1.0 + 1e-15, 1.0 + 1e-15), (2.0, 1.0)];
+        write_png(
+            &path,
+            &plot(false, vec![series("flat", flat.clone())]),
+            400,
+            300,
+        )
+        .unwrap();
+        write_png(&path, &plot(true, vec![series("flat", flat)]), 400, 300).unwrap();
+        let wide = vec![(0.0, -1.7e308), (1.0, 1.7e308)];
+        let e = write_png(&path, &plot(false, vec![series("wide", wide)]), 400, 300).unwrap_err();
+        assert!(e.contains("too wide"), "{e}");
+        let tiny = vec![(1e-300, 1e-300), (1e300, 1e300)];
+        write_png(&path, &plot(true, vec![series("tiny", tiny)]), 400, 300).unwrap();
     }
     #[test]
     fn log_ticks_and_labels() {

@@ -238,7 +238,7 @@ pub fn check_radius_scale(
 }
 
 /// The backends this build knows, for `--backend`.
-pub const NAMES: [&str; 4] = ["builtin", "command", "povray", "mitsuba"];
+pub const NAMES: [&str; 5] = ["builtin", "command", "povray", "mitsuba", "mitsuba-path"];
 
 /// How the user configured the backend (validated CLI input).
 #[derive(Clone, Debug, PartialEq)]
@@ -256,6 +256,7 @@ impl BackendChoice {
             BackendChoice::Command { .. } => "command",
             BackendChoice::Builtin => "builtin",
             BackendChoice::Povray(_) => "povray",
+            BackendChoice::Mitsuba(o) if o.path_tracer => "mitsuba-path",
             BackendChoice::Mitsuba(_) => "mitsuba",
         }
     }
@@ -275,6 +276,10 @@ impl BackendChoice {
             ("builtin", None) => Ok(BackendChoice::Builtin),
             ("povray", None) => Ok(BackendChoice::Povray(Default::default())),
             ("mitsuba", None) => Ok(BackendChoice::Mitsuba(Default::default())),
+            ("mitsuba-path", None) => Ok(BackendChoice::Mitsuba(mitsuba::MitsubaOptions {
+                path_tracer: true,
+                ..Default::default()
+            })),
             (other, _) => Err(format!(
                 "unknown backend '{other}' (known: {})",
                 NAMES.join(", ")

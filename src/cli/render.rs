@@ -25,11 +25,14 @@ use std::path::PathBuf;
 pub struct RenderArgs {
     /// Scene file, passed to the backend.
     pub scene: PathBuf,
-    /// Renderer: builtin, command, povray or mitsuba. povray renders a
-    /// POV-Ray 3.7 scene that includes ppm.inc (adapters/povray) at
-    /// --size (default 256x256); mitsuba renders a Mitsuba 3 XML scene with
-    /// Mitsuba's own loader and a photon-mapping integrator (after
-    /// `ppm-drive setup mitsuba`); `ppm-drive doctor` says what is installed.
+    /// Renderer: builtin, command, povray, mitsuba or mitsuba-path. povray
+    /// renders a POV-Ray 3.7 scene that includes ppm.inc (adapters/povray)
+    /// at --size (default 256x256); mitsuba renders a Mitsuba 3 XML scene
+    /// with Mitsuba's own loader and a photon-mapping integrator (after
+    /// `ppm-drive setup mitsuba`); mitsuba-path runs Mitsuba's own path
+    /// tracer instead, a pass of the scene's sample count per iteration
+    /// (the unbiased method, for comparisons); `ppm-drive doctor` says what
+    /// is installed.
     /// [default: povray for a .pov scene, else builtin]
     #[arg(long, short = 'b', value_name = "NAME")]
     pub backend: Option<String>,
@@ -183,6 +186,7 @@ impl MitsubaArgs {
                 .mitsuba_plugin
                 .clone()
                 .zip(self.mitsuba_integrator.clone()),
+            path_tracer: false,
         }
     }
 
@@ -274,7 +278,9 @@ impl RendererArgs {
                 options.clock = self.povray_clock;
                 options.args = self.povray_arg.clone();
             }
-            BackendChoice::Mitsuba(options) => *options = self.mitsuba.options(),
+            BackendChoice::Mitsuba(options) => {
+                *options = MitsubaOptions { path_tracer: options.path_tracer, ..self.mitsuba.options() }
+            }
             _ if self.mitsuba.given() => {
                 return Err(input(format!(
                     "the --mitsuba-* options are only used with --backend mitsuba, not with --backend {name}"

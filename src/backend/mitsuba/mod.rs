@@ -40,6 +40,9 @@ use worker::{Launch, Worker, WorkerError};
 /// The worker and the integrator; the copies in `adapters/mitsuba` are the source.
 pub const WORKER_PY: &str = include_str!("../../../adapters/mitsuba/ppm_worker.py");
 pub const DIRECT_PY: &str = include_str!("../../../adapters/mitsuba/ppm_direct.py");
+/// The example plugin, Mitsuba's `path` seeded per iteration: what
+/// `--backend mitsuba-path` runs (the unbiased method, for comparisons).
+pub const PATH_PY: &str = include_str!("../../../adapters/mitsuba/example_plugin.py");
 
 /// The variant used unless `--mitsuba-variant` names another.
 pub const DEFAULT_VARIANT: &str = "llvm_ad_rgb";
@@ -55,6 +58,9 @@ pub struct MitsubaOptions {
     pub venv: Option<PathBuf>,
     /// `--mitsuba-plugin FILE.py` with `--mitsuba-integrator TYPE`.
     pub plugin: Option<(PathBuf, String)>,
+    /// `--backend mitsuba-path`: Mitsuba's own path tracer instead of a
+    /// photon mapper, one pass of the scene's sample count per iteration.
+    pub path_tracer: bool,
 }
 
 /// What a worker says after loading the scene.
@@ -130,6 +136,14 @@ impl MitsubaBackend {
         for (name, text) in [("ppm_worker.py", WORKER_PY), ("ppm_direct.py", DIRECT_PY)] {
             let p = scratch.path().join(name);
             std::fs::write(&p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        }
+        if options.path_tracer {
+            if options.plugin.is_some() {
+                return Err("--backend mitsuba-path runs Mitsuba's path tracer: it takes no --mitsuba-plugin".into());
+            }
+            let p = scratch.path().join("ppm_path.py");
+            std::fs::write(&p, PATH_PY).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+            options.plugin = Some((p, "example_path".into()));
         }
         Ok(MitsubaBackend {
             scene: absolute(scene)?,
