@@ -47,6 +47,8 @@ pub struct Bench {
     /// Relative MSE levels for the time-to-error table (empty: chosen from
     /// the data).
     pub levels: Vec<f64>,
+    /// Leave out the pixels where the reference has a channel above this.
+    pub mask_above: Option<f64>,
 }
 
 /// One measurement: after `iterations` averaged iterations of a run.
@@ -88,20 +90,25 @@ impl Finals {
     /// relative MSE is (each pixel and channel weighted by 1 / (ref^2 +
     /// 0.01)) and averaged over the image: E[rel MSE] = var + bias^2, where
     /// the mean over R runs carries var / R of its own.
-    fn split(&self, reference: &Image) -> Option<(f64, f64)> {
+    fn split(&self, reference: &Image, mask_above: Option<f64>) -> Option<(f64, f64)> {
         if self.runs < 2 {
             return None;
         }
         let r = self.runs as f64;
-        let (mut var, mut bias2) = (0.0, 0.0);
-        for ((&s, &q), &t) in self.sum.iter().zip(&self.sq).zip(&reference.data) {
+        let (mut var, mut bias2, mut n) = (0.0, 0.0, 0usize);
+        for (k, ((&s, &q), &t)) in self.sum.iter().zip(&self.sq).zip(&reference.data).enumerate() {
+            let px = &reference.data[k / 3 * 3..k / 3 * 3 + 3];
+            if mask_above.is_some_and(|v| px.iter().any(|&c| c as f64 > v)) {
+                continue;
+            }
+            n += 1;
             let w = 1.0 / ((t as f64).powi(2) + super::compare::REL_MSE_EPSILON);
             let m = s / r;
             let v = ((q / r - m * m) * r / (r - 1.0)).max(0.0);
             var += w * v;
             bias2 += w * ((m - t as f64).powi(2) - v / r);
         }
-        let n = self.sum.len() as f64;
+        let n = n.max(1) as f64;
         Some((var / n, (bias2 / n).max(0.0)))
     }
 }
@@ -154,7 +161,7 @@ fn run_one(
     let observe = |o: &Observation| {
         let cpu = crate::os::tree_cpu_seconds() - cpu0;
         let acc = o.accumulator;
-        let (rmse, rel_mse) = errors_of_sums(acc.sums(), acc.count, &b.reference);
+        let (rmse, rel_mse) = errors_of_sums(acc.sums(), acc.count, &b.reference, b.mask_above);
         rows.borrow_mut().push(Row {
             config,
             run: run + 1,
@@ -347,6 +354,9 @@ fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
         b.configs.first().map_or(0, |c| c.render.seed),
         crate::run::config::cores(),
     );
+    if let Some(v) = b.mask_above {
+        let _ = writeln!(md, "Pixels where the reference has a channel above {v} are left out (--mask-above).\n");
+    }
     md += "| configuration | iterations | CPU s | wall s | rel MSE | RMSE |\n|---|---|---|---|---|---|\n";
     for (ci, c) in b.configs.iter().enumerate() {
         if let Some(f) = finals_of(rows, ci) {
@@ -411,7 +421,7 @@ fn table(md: &mut String, b: &Bench, cells: &[Vec<Option<f64>>]) {
 fn variance_and_bias(b: &Bench, finals: &[Finals]) -> String {
     let mut md = String::new();
     for (c, f) in b.configs.iter().zip(finals) {
-        let Some((var, bias2)) = f.split(&b.reference) else { continue };
+        let Some((var, bias2)) = f.split(&b.reference, b.mask_above) else { continue };
         if md.is_empty() {
             md = "\n## The final error: variance and bias (over the runs)\n\n\
                   Relative (each pixel weighted by 1 / (reference^2 + 0.01), as the relative MSE): \

@@ -162,19 +162,26 @@ impl Comparison {
     }
 }
 
-/// The relative MSE of an average held as sums (`sums / count`) against a
-/// reference, without making the average image: what `bench` measures
-/// after every iteration. Also returns the RMSE.
-pub fn errors_of_sums(sums: &[f64], count: u64, reference: &Image) -> (f64, f64) {
+/// The RMSE and relative MSE of an average held as sums (`sums / count`)
+/// against a reference, without making the average image: what `bench`
+/// measures after every iteration. `mask_above`: leave out the pixels where
+/// the reference has a channel above it, as `compare --mask-above` does.
+pub fn errors_of_sums(sums: &[f64], count: u64, reference: &Image, mask_above: Option<f64>) -> (f64, f64) {
     let inv = 1.0 / count.max(1) as f64;
-    let (mut sq, mut rel) = (0.0, 0.0);
-    for (&s, &r) in sums.iter().zip(&reference.data) {
-        let (a, b) = (s * inv, r as f64);
-        let d = a - b;
-        sq += d * d;
-        rel += d * d / (b * b + REL_MSE_EPSILON);
+    let (mut sq, mut rel, mut n) = (0.0, 0.0, 0usize);
+    for (s, r) in sums.chunks_exact(3).zip(reference.data.chunks_exact(3)) {
+        if mask_above.is_some_and(|v| r.iter().any(|&c| c as f64 > v)) {
+            continue;
+        }
+        for (&s, &r) in s.iter().zip(r) {
+            let (a, b) = (s * inv, r as f64);
+            let d = a - b;
+            sq += d * d;
+            rel += d * d / (b * b + REL_MSE_EPSILON);
+        }
+        n += 3;
     }
-    let n = sums.len().max(1) as f64;
+    let n = n.max(1) as f64;
     ((sq / n).sqrt(), rel / n)
 }
 
@@ -234,8 +241,12 @@ mod tests {
         let b = img(2, 1, &[[1.0, 2.0, 0.0], [0.5, 0.5, 4.0]]);
         let a = img(2, 1, &[[2.0, 2.0, 0.0], [0.5, 0.5, 2.0]]);
         let sums: Vec<f64> = a.data.iter().map(|&v| 4.0 * v as f64).collect();
-        let (rmse, rel) = errors_of_sums(&sums, 4, &b);
+        let (rmse, rel) = errors_of_sums(&sums, 4, &b, None);
         let c = compare(&a, &b, &Selection::default()).unwrap();
+        assert!((rmse - c.overall.rmse).abs() < 1e-12 && (rel - c.overall.rel_mse).abs() < 1e-12);
+        let (rmse, rel) = errors_of_sums(&sums, 4, &b, Some(3.0));
+        let sel = Selection { region: None, mask_above: Some(3.0) };
+        let c = compare(&a, &b, &sel).unwrap();
         assert!((rmse - c.overall.rmse).abs() < 1e-12 && (rel - c.overall.rel_mse).abs() < 1e-12);
     }
 }

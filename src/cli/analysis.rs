@@ -118,7 +118,8 @@ pub struct BenchArgs {
     #[arg(long, value_name = "EXR")]
     pub reference: PathBuf,
     /// Backends to compare, comma-separated [default: povray for a .pov
-    /// scene, else builtin].
+    /// scene, else builtin]. NAME:D=V:D=V adds scene parameters for that
+    /// backend alone, e.g. mitsuba-path:spp=16 (16 samples per pass).
     #[arg(long, short = 'b', value_delimiter = ',', value_name = "LIST")]
     pub backend: Vec<String>,
     /// Values of alpha to compare, comma-separated.
@@ -141,6 +142,10 @@ pub struct BenchArgs {
     /// [default: three between the worst first and the best final error].
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     pub levels: Vec<f64>,
+    /// Leave out pixels where the reference has a channel above V (lights
+    /// seen directly), as compare --mask-above does.
+    #[arg(long, value_name = "V")]
+    pub mask_above: Option<f64>,
     /// Where the CSV, the plot and the summary go.
     #[arg(long, default_value = "bench", value_name = "DIR")]
     pub out: PathBuf,
@@ -161,6 +166,9 @@ impl BenchArgs {
         if self.out.exists() && !self.out.is_dir() {
             return Err(input(format!("--out {} exists and is not a directory", self.out.display())));
         }
+        if let Some(v) = self.mask_above.filter(|v| !v.is_finite()) {
+            return Err(input(format!("--mask-above {v} is not a finite number")));
+        }
         if let Some(l) = self.levels.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
             return Err(input(format!("--levels: {l} is not a positive error level")));
         }
@@ -176,7 +184,11 @@ impl BenchArgs {
             self.photons.iter().map(|&p| Some(p)).collect()
         };
         let mut configs = Vec::new();
-        for &b in &backends {
+        for &entry in &backends {
+            // NAME or NAME:D=V:D=V (defines of this backend's configurations).
+            let mut parts = entry.map(|e| e.split(':'));
+            let b = parts.as_mut().and_then(Iterator::next);
+            let extra: Vec<String> = parts.map_or(vec![], |p| p.map(str::to_string).collect());
             for &alpha in &self.alpha {
                 for &m in &photons {
                     // --command belongs to the command backend among several.
@@ -184,14 +196,16 @@ impl BenchArgs {
                     if b.is_some_and(|b| b != "command") && self.backend.len() > 1 {
                         renderer.command = None;
                     }
+                    renderer.defines.extend(extra.iter().cloned());
                     let mut render = renderer.config(&self.scene, b, alpha, m, stop)?;
                     render.size = render.size.or(Some((reference.width, reference.height)));
                     render.quiet = true;
                     render.validate()?;
                     let backend = render.backend.name().to_string();
                     let m_label = m.map_or("default".to_string(), |m| m.to_string());
+                    let d = if extra.is_empty() { String::new() } else { format!(" {}", extra.join(" ")) };
                     configs.push(bench::Config {
-                        label: format!("{backend} a={alpha} m={m_label}"),
+                        label: format!("{backend}{d} a={alpha} m={m_label}"),
                         backend,
                         alpha,
                         photons: m,
@@ -208,6 +222,7 @@ impl BenchArgs {
             runs: self.runs,
             out: self.out.clone(),
             levels: self.levels.clone(),
+            mask_above: self.mask_above,
         })
     }
 }
