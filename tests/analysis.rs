@@ -5,7 +5,10 @@
 //! model is known (each sample 1 + B r^2 + noise of variance S^2 / r^2: the
 //! expected error and the variance of paper Eqs. 4-5). Perl is part of
 //! every Debian system (perl-base is essential), and starts in milliseconds,
-//! so thousands of iterations take seconds.
+//! so thousands of iterations take seconds. `harness = false`: without perl
+//! the tests that need it show as `ignored (SKIPPED: ...)`.
+
+mod common;
 
 use ppm_drive::image::{Image, write_exr};
 use std::path::{Path, PathBuf};
@@ -46,7 +49,6 @@ fn png_size(path: &Path) -> (u32, u32) {
     (r.info().width, r.info().height)
 }
 
-#[test]
 fn compare_gives_the_hand_computed_measures_and_refuses_other_shapes() {
     let d = tempfile::tempdir().unwrap();
     let px = [[1.0, 2.0, 0.0], [0.5, 0.5, 4.0]];
@@ -90,7 +92,6 @@ fn compare_gives_the_hand_computed_measures_and_refuses_other_shapes() {
     assert!(stderr(&o).contains("missing.exr"), "{}", stderr(&o));
 }
 
-#[test]
 fn bench_writes_its_csv_plot_and_summary_and_separates_bias_from_variance() {
     let d = tempfile::tempdir().unwrap();
     let reference = truth(d.path(), 4, 4);
@@ -153,7 +154,6 @@ fn bench_writes_its_csv_plot_and_summary_and_separates_bias_from_variance() {
 /// 0.024 for the mean variance slope and 0.001 for the mean error slope; 4
 /// and 5 of those. A driver that did not shrink the radius would give -1
 /// and 0.
-#[test]
 fn convergence_recovers_the_predicted_slopes_on_a_known_error_model() {
     let d = tempfile::tempdir().unwrap();
     let reference = truth(d.path(), 8, 8);
@@ -190,7 +190,6 @@ fn convergence_recovers_the_predicted_slopes_on_a_known_error_model() {
     assert_eq!(png_size(&d.path().join("c/convergence.png")), (900, 560));
 }
 
-#[test]
 fn demo_memoryless_agrees_with_itself_to_the_last_bit() {
     let d = tempfile::tempdir().unwrap();
     truth(d.path(), 6, 4);
@@ -209,4 +208,15 @@ fn demo_memoryless_agrees_with_itself_to_the_last_bit() {
     assert!(md.contains("agree to") && md.contains("Appendix G"), "{md}");
     assert_eq!(png_size(&d.path().join("demo/radius.png")), (900, 560));
     assert_eq!(png_size(&d.path().join("demo/average.png")), (6, 4));
+}
+
+fn main() -> std::process::ExitCode {
+    let perl = common::Need::program("perl", "apt-get install perl-base");
+    let mut all = trials!(&perl;
+        bench_writes_its_csv_plot_and_summary_and_separates_bias_from_variance,
+        convergence_recovers_the_predicted_slopes_on_a_known_error_model,
+        demo_memoryless_agrees_with_itself_to_the_last_bit,
+    );
+    all.extend(trials!(&common::Need::nothing(); compare_gives_the_hand_computed_measures_and_refuses_other_shapes));
+    common::run(all)
 }
