@@ -242,6 +242,161 @@ fn the_povray_examples_wrap_and_render_like_the_originals() {
     }
 }
 
+/// The media fixture's fog layer: 0.4 deep over the floor (y 0 to 0.4).
+const FOG_DEPTH: f64 = 0.4;
+
+/// Sum over all pixels and channels of `img` minus that of `base`: the
+/// light `img` has beyond `base`.
+fn excess(img: &Image, base: &Image) -> f64 {
+    assert_eq!((img.width, img.height), (base.width, base.height));
+    img.data.iter().zip(&base.data).map(|(&a, &b)| a as f64 - b as f64).sum()
+}
+
+/// A plain POV-Ray scene with media photons, wrapped by `ppm-drive
+/// povray-wrap`, agrees with POV-Ray's own many-photon render of the
+/// original. The scene (tests/fixtures/povray/lens-media.pov, written
+/// without ppm.inc: its own `photons { count 20000 media 20, 1 jitter 1 }`,
+/// camera, light, lens target and a `pass_through` box of fog) puts a lens
+/// beam into a layer of ground fog, 0.4 deep, where only media photons are
+/// photon-lit (nothing collects surface photons).
+///
+/// Measured: the media-photon light, the image sum minus a render without
+/// media photons. That baseline is clean because no surface photon is
+/// stored anywhere: POV-Ray blackens the direct light behind a photon
+/// target only once some are, so the direct part (the fog lit straight
+/// through the lens, the floor) is the same with and without media photons
+/// and cancels exactly, for POV-Ray's render and for ours, whose camera
+/// shift is fixed at zero (`PPM_PixelShift`) so that it sees the same
+/// pixels. The test checks that exactness on the outer 8 pixels (the beam
+/// covers rows 15-37 and columns 12-35 of 48).
+///
+/// Ours: K = 6 one-iteration runs of the wrapped scene (seeds 1..6) at
+/// --radius3 0.05 and --photons 20000 (the scene's own count: one light,
+/// one target), so every iteration has the same fixed radius; the mean of
+/// their sums, and its standard error SE from their spread. POV-Ray's: the
+/// original with `count 300000`, POV-Ray's adaptive gather (k-nearest, at
+/// most 100 photons, automatic start radius).
+///
+/// Expected ratio (ours / POV-Ray's) = (1 - l) / (1 + b):
+/// - l, the fixed radius' boundary loss: a photon within r of the fog's
+///   top or of the floor (below which no eye ray samples the fog) has the
+///   fraction (1-t)^2 (2+t) / 4, t = h/r, of its sphere outside; over a
+///   uniformly lit layer of depth L that is 2 * (3/16) r / L = 3r / (8L)
+///   = 4.69 % at r = 0.05. Measured with POV-Ray's fixed radius at 0.025,
+///   0.05, 0.1: each doubling loses 2.4 % and 4.8 % (predicted 2.3 and
+///   4.7), and 4x the photons at 0.025 changes it by 0.2 %. Allowed
+///   +-0.5 % (a tenth of l) for the non-uniform beam.
+/// - b, the adaptive estimate's excess: +1.0 % from k/(k-1) at k = 100,
+///   0 to +1.5 % from the k-nearest radius growing into the dark around the
+///   beam (both measured in the lens scene this one is based on), less
+///   about 0.6 % of its own boundary loss (3R/(8L) at its k-nearest radius
+///   R ~ 0.006: 5.8M media photons in the beam's 0.055 volume), +-0.5 %
+///   unexplained: b in [-0.1 %, +2.4 %]. Measured here b = +1.7 % (against
+///   the fixed-radius sums extrapolated to r = 0), drifting -0.4 % per 3x
+///   the count (30k to 1M photons).
+///
+/// Bound: (1 - l - 0.005) / 1.024 - 4 SE <= ratio <= (1 - l + 0.005) /
+/// 0.999 + 4 SE, i.e. 0.926 .. 0.959 (SE measured 0.03 %, so 4 SE is
+/// 0.1 %). Measured 0.937. With the media radius doubled (ppm.inc before
+/// it passed PPM_Radius3 with a multiplier of 0.5) the ratio is 0.892 and
+/// the test fails; without media photons the driver fails the iteration
+/// (no photons stored), and a loss of a few percent moves the ratio out
+/// too. 10-14 s on 2 cores (27 s with the doubled radius).
+fn a_wrapped_media_scene_agrees_with_povrays_many_photon_render() {
+    const R3: f64 = 0.05;
+    const K: u64 = 6;
+    let started = std::time::Instant::now();
+    let d = tempfile::tempdir().unwrap();
+    let original =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/povray/lens-media.pov");
+    let text = std::fs::read_to_string(&original).unwrap();
+    let block = "photons { count 20000 media 20, 1 jitter 1 }";
+    assert!(text.contains(block), "the fixture's photons block changed");
+    let variant = |name: &str, photons: &str| -> PathBuf {
+        let p = d.path().join(name);
+        std::fs::write(&p, text.replace(block, photons)).unwrap();
+        p
+    };
+    let many = variant("many.pov", "photons { count 300000 media 20, 1 jitter 1 }");
+    let no_media = variant("no-media.pov", "photons { count 20000 jitter 1 }");
+    wrap(d.path(), &original, "wrapped.pov");
+
+    // Ours, two runs at a time (2 POV-Ray threads each).
+    let r3 = R3.to_string();
+    let run = |seed: u64| -> Image {
+        let (out, report) = (format!("it{seed}.exr"), format!("it{seed}.json"));
+        let seed = seed.to_string();
+        let o = ppm_drive(
+            d.path(),
+            &[
+                "render", "wrapped.pov", "--radius", &r3, "--radius3", &r3, "--photons", "20000",
+                "-n", "1", "--seed", &seed, "--jobs", "1", "--size", "48x48",
+                "-D", "PPM_PixelShift=<0, 0>",
+                // The driver fails an iteration that stores more photons
+                // than the per-gather cap (default 8 x --photons): ~190k
+                // media photons are stored, ~1800 in a gather sphere.
+                "-D", "PPM_GatherMax=1e6",
+                "-o", &out, "--report", &report,
+            ],
+        );
+        let e = stderr(&o);
+        assert!(o.status.success() && e.contains("averaged 1 iteration (0 failed"), "{e}");
+        let r: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.path().join(&report)).unwrap()).unwrap();
+        let stored = r["iterations"][0]["photons_stored"].as_u64().unwrap();
+        assert!(stored > 100_000, "media photons stored: {stored}");
+        read_exr(&d.path().join(&out), None).unwrap()
+    };
+    let mut ours: Vec<Image> = Vec::new();
+    for pair in (1..=K).collect::<Vec<_>>().chunks(2) {
+        let imgs: Vec<Image> = std::thread::scope(|s| {
+            let hs: Vec<_> = pair.iter().map(|&k| s.spawn(move || run(k))).collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        ours.extend(imgs);
+    }
+    let base = povray(&no_media, &d.path().join("no-media.exr"), 48, 48);
+    let reference = povray(&many, &d.path().join("many.exr"), 48, 48);
+
+    // The part without media photons is POV-Ray's, pixel for pixel.
+    for (name, img) in ours.iter().map(|i| ("ours", i)).chain([("POV-Ray's", &reference)]) {
+        for y in 0..48 {
+            for x in 0..48 {
+                if (8..40).contains(&x) && (8..40).contains(&y) {
+                    continue;
+                }
+                let k = 3 * (y * 48 + x);
+                for c in 0..3 {
+                    let (a, b) = (img.data[k + c], base.data[k + c]);
+                    assert!(
+                        (a - b).abs() < 1e-6,
+                        "{name} render differs from POV-Ray's at ({x}, {y}): {a} vs {b}"
+                    );
+                }
+            }
+        }
+    }
+
+    let want = excess(&reference, &base);
+    let sums: Vec<f64> = ours.iter().map(|i| excess(i, &base)).collect();
+    let k = K as f64;
+    let m = sums.iter().sum::<f64>() / k;
+    let se = (sums.iter().map(|s| (s - m).powi(2)).sum::<f64>() / (k - 1.0) / k).sqrt();
+    let (ratio, se) = (m / want, se / want);
+    let loss = 3.0 * R3 / (8.0 * FOG_DEPTH);
+    let lo = (1.0 - loss - 0.005) / 1.024 - 4.0 * se;
+    let hi = (1.0 - loss + 0.005) / 0.999 + 4.0 * se;
+    eprintln!(
+        "media light: ours {m:.3} (SE {:.3}), POV-Ray's {want:.3}: ratio {ratio:.4} +- {se:.4}, \
+         allowed {lo:.4} .. {hi:.4} (boundary loss {:.2} %); {:.1} s",
+        se * want,
+        100.0 * loss,
+        started.elapsed().as_secs_f64()
+    );
+    assert!(want > 50.0, "POV-Ray's render has no media light: {want}");
+    assert!((lo..=hi).contains(&ratio), "ratio {ratio} outside {lo} .. {hi}");
+}
+
 /// What povray-wrap refuses (exit 2, nothing written, the scene
 /// unchanged) and what it writes with a list of what is left (exit 3).
 fn povray_wrap_refuses_bad_outputs_and_lists_what_it_left() {
@@ -282,6 +437,7 @@ fn main() -> std::process::ExitCode {
     let mut all = trials!(&povray();
         a_shifted_camera_of_the_scenes_own_moves_by_whole_pixels,
         ppm_camera_takes_the_right_and_up_of_a_camera,
+        a_wrapped_media_scene_agrees_with_povrays_many_photon_render,
     );
     all.extend(trials!(&examples; the_povray_examples_wrap_and_render_like_the_originals));
     all.extend(trials!(&common::Need::nothing(); povray_wrap_refuses_bad_outputs_and_lists_what_it_left));

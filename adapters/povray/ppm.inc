@@ -32,8 +32,12 @@
 //                     max_trace_level and adc_bailout of photons; POV-Ray's
 //                     defaults when not declared)
 //   PPM_Media, PPM_MediaFactor   media photons: `media PPM_Media,
-//                     PPM_MediaFactor` (max steps, step factor), gathered at
-//                     PPM_Radius3, the volume radius of Eq. 20 (--radius3)
+//                     PPM_MediaFactor` (max steps, step factor), gathered in
+//                     a sphere of radius exactly PPM_Radius3, the volume
+//                     radius of Eq. 20 (--radius3; POV-Ray sums photon power
+//                     / (4/3 pi r^3)). POV-Ray doubles the media radius it
+//                     is given, so the photons block passes PPM_Radius3
+//                     with a multiplier of 0.5 (see there)
 //   PPM_Autostop      see above
 //   PPM_AssumedGamma  global_settings' assumed_gamma (default 1, linear as
 //                     the EXR is): POV-Ray ignores a second assumed_gamma,
@@ -159,8 +163,14 @@ global_settings {
   photons {
     spacing PPM_PhotonSpacing
     // Surface photons at r_i (Eq. 16), media photons at the volume radius
-    // of Eq. 20 (--radius3), both fixed (multiplier 1).
-    radius PPM_Radius, 1, PPM_Radius3, 1
+    // of Eq. 20 (--radius3), both fixed. The media multiplier is 0.5
+    // because POV-Ray 3.7 doubles the media gather radius after applying
+    // it, also when it is given (photons.cpp, PhotonMap::setGatherOptions:
+    // `if(mediaMap) minGatherRad *= 2;`), and normalises by the doubled
+    // radius: with 1 here the media kernel would be 2 PPM_Radius3 wide.
+    // Measured with isolated media photons: the blobs are PPM_Radius3 in
+    // radius with 0.5, twice that with 1.
+    radius PPM_Radius, 1, PPM_Radius3, 0.5
     gather 0, PPM_GatherMax
     expand_thresholds 0, 0
     autostop PPM_Autostop
