@@ -309,9 +309,11 @@ impl<'a> Wrapper<'a> {
             .position(|t| t.is_word("#version"))
             .and_then(|v| self.t[v..].iter().position(|t| t.is_punct(';')).map(|s| v + s))
             .map_or(0, |semi| self.t[semi].end);
-        let mut text = String::from(
+        let media = declares.iter().any(|d| d.starts_with("#declare PPM_Media ="));
+        let mut text = format!(
             "\n// Wrapped by `ppm-drive povray-wrap`: render with\n\
-             //   ppm-drive render THIS.pov --backend povray --radius R --photons M -n N\n",
+             //   ppm-drive render THIS.pov --backend povray --radius R{} --photons M -n N\n",
+            if media { " --radius3 R3 (media photons, Eq. 20)" } else { "" }
         );
         for d in declares {
             text += d;
