@@ -194,59 +194,22 @@ impl MitsubaBackend {
     /// Starts the first worker: finds the variant that runs here, loads the
     /// scene, and learns what the driver needs from it.
     fn prepare(&self) -> Result<Ready, BackendError> {
-        let unavailable = BackendError::Unavailable;
-        if !venv::python(&self.venv).is_file() {
-            let (m, _) = venv::pinned_versions();
-            return Err(unavailable(format!(
-                "no Mitsuba environment at {}: run `{}` first (it installs Mitsuba {m} from PyPI \
-                 into that virtual environment), or scripts/install-deps.sh",
-                self.venv.display(),
-                venv::setup_command(&self.venv)
-            )));
-        }
-        let explicit = self.options.variant.as_deref();
-        let llvm = venv::find_llvm();
-        let mut warnings = Vec::new();
-        let mut variant = explicit.unwrap_or(DEFAULT_VARIANT).to_string();
-        if variant.starts_with("llvm") && llvm.path().is_none() {
-            if explicit.is_some() {
-                return Err(unavailable(format!(
-                    "--mitsuba-variant {variant} needs an LLVM library: {}",
-                    llvm.missing_reason()
-                )));
-            }
-            warnings.push(fallback_warning(&llvm.missing_reason()));
-            variant = FALLBACK_VARIANT.to_string();
-        }
-        let mut launch = self.launch(&variant, &llvm);
-        let first = match self.start(&launch) {
-            Err(e @ (WorkerError::Died(_) | WorkerError::Refused { .. }))
-                if explicit.is_none() && variant.starts_with("llvm") && is_variant_failure(&e) =>
-            {
-                warnings.push(fallback_warning(&format!(
-                    "{variant} could not start ({e})"
-                )));
-                launch = self.launch(FALLBACK_VARIANT, &llvm);
-                self.start(&launch)
-            }
-            other => other,
-        };
-        let (w, reply) = first.map_err(|e| match e {
-            WorkerError::Refused { message, .. } => unavailable(message),
-            WorkerError::Died(m) => {
-                unavailable(format!("the Mitsuba worker could not load the scene: {m}"))
-            }
-        })?;
-        let info: SceneInfo = serde_json::from_value(reply).map_err(|e| {
-            unavailable(format!(
+        let first = start_first(
+            &self.venv,
+            self.options.variant.as_deref(),
+            &|variant, llvm| self.launch(variant, llvm),
+            &|launch| self.start(launch),
+        )?;
+        let info: SceneInfo = serde_json::from_value(first.reply).map_err(|e| {
+            BackendError::Unavailable(format!(
                 "the Mitsuba worker's load reply is not understood: {e}"
             ))
         })?;
-        self.idle.lock().unwrap().push(w);
+        self.idle.lock().unwrap().push(first.worker);
         Ok(Ready {
-            launch,
+            launch: first.launch,
             info,
-            warnings,
+            warnings: first.warnings,
         })
     }
 
@@ -265,6 +228,79 @@ impl MitsubaBackend {
         }
         self.start(&ready.launch).map(|(w, _)| w)
     }
+}
+
+/// The first worker of a run, started with the variant that runs here.
+pub struct Started {
+    /// What started it (to start more alike).
+    pub launch: Launch,
+    pub worker: Worker,
+    /// Its reply to the load request.
+    pub reply: Value,
+    /// Why the variant is not the one asked for, if it is not.
+    pub warnings: Vec<String>,
+}
+
+/// Starts the first worker in the environment `venv` with the variant
+/// `explicit` (refused if it needs an LLVM library and there is none), or
+/// with [`DEFAULT_VARIANT`], falling back to [`FALLBACK_VARIANT`] with a
+/// warning when no LLVM library is found or the LLVM variant cannot start.
+/// `launch` says how to start a worker of a variant, `start` starts one.
+/// Every failure is [`BackendError::Unavailable`], saying what to do.
+pub fn start_first(
+    venv_dir: &Path,
+    explicit: Option<&str>,
+    launch: &dyn Fn(&str, &venv::Llvm) -> Launch,
+    start: &dyn Fn(&Launch) -> Result<(Worker, Value), WorkerError>,
+) -> Result<Started, BackendError> {
+    let unavailable = BackendError::Unavailable;
+    if !venv::python(venv_dir).is_file() {
+        let (m, _) = venv::pinned_versions();
+        return Err(unavailable(format!(
+            "no Mitsuba environment at {}: run `{}` first (it installs Mitsuba {m} from PyPI \
+             into that virtual environment), or scripts/install-deps.sh",
+            venv_dir.display(),
+            venv::setup_command(venv_dir)
+        )));
+    }
+    let llvm = venv::find_llvm();
+    let mut warnings = Vec::new();
+    let mut variant = explicit.unwrap_or(DEFAULT_VARIANT).to_string();
+    if variant.starts_with("llvm") && llvm.path().is_none() {
+        if explicit.is_some() {
+            return Err(unavailable(format!(
+                "--mitsuba-variant {variant} needs an LLVM library: {}",
+                llvm.missing_reason()
+            )));
+        }
+        warnings.push(fallback_warning(&llvm.missing_reason()));
+        variant = FALLBACK_VARIANT.to_string();
+    }
+    let mut chosen = launch(&variant, &llvm);
+    let first = match start(&chosen) {
+        Err(e @ (WorkerError::Died(_) | WorkerError::Refused { .. }))
+            if explicit.is_none() && variant.starts_with("llvm") && is_variant_failure(&e) =>
+        {
+            warnings.push(fallback_warning(&format!(
+                "{variant} could not start ({e})"
+            )));
+            chosen = launch(FALLBACK_VARIANT, &llvm);
+            start(&chosen)
+        }
+        other => other,
+    };
+    let (worker, reply) = first.map_err(|e| match e {
+        WorkerError::Refused { message, .. } => unavailable(message),
+        WorkerError::Died(m) => {
+            unavailable(format!("the Mitsuba worker could not load the scene: {m}"))
+        }
+    })?;
+    Ok(Started {
+        launch: chosen,
+        worker,
+        reply,
+        warnings,
+    })
 }
 
 fn fallback_warning(why: &str) -> String {

@@ -56,6 +56,16 @@ impl Worker {
     /// Starts a worker that logs to `log` and sends it the load request;
     /// returns the worker and its reply.
     pub fn start(launch: &Launch, log: &Path) -> Result<(Worker, Value), WorkerError> {
+        Worker::start_with(launch, log, None)
+    }
+
+    /// [`Worker::start`], registered with `ctl` while it loads the scene,
+    /// so that a cancel kills it then too.
+    pub fn start_with(
+        launch: &Launch,
+        log: &Path,
+        ctl: Option<&Control>,
+    ) -> Result<(Worker, Value), WorkerError> {
         let log_file = File::create(log)
             .map_err(|e| WorkerError::Died(format!("cannot create {}: {e}", log.display())))?;
         let mut cmd = Command::new(&launch.python);
@@ -78,7 +88,7 @@ impl Worker {
             stdout,
             log: log.to_path_buf(),
         };
-        let reply = w.request(&launch.load, None)?;
+        let reply = w.request(&launch.load, ctl)?;
         Ok((w, reply))
     }
 
