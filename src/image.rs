@@ -153,13 +153,32 @@ pub fn read_exr(path: &Path, expected: Option<(usize, usize)>) -> Result<Image, 
 /// Writes `img` as a 32-bit float RGB OpenEXR file (lossless ZIP
 /// compression), atomically.
 pub fn write_exr(path: &Path, img: &Image) -> io::Result<()> {
+    write_exr_with(path, img, &[])
+}
+
+/// [`write_exr`] with text attributes in the header (how the image was
+/// made); characters an EXR text cannot hold (beyond Latin-1) become `?`.
+pub fn write_exr_with(path: &Path, img: &Image, attributes: &[(String, String)]) -> io::Result<()> {
+    let text = |s: &str| {
+        let latin1: String = s
+            .chars()
+            .map(|c| if (c as u32) < 256 { c } else { '?' })
+            .collect();
+        xr::Text::new_or_panic(latin1)
+    };
+    let mut header = xr::LayerAttributes::default();
+    for (k, v) in attributes {
+        header
+            .other
+            .insert(text(k), xr::AttributeValue::Text(text(v)));
+    }
     let channels = xr::SpecificChannels::rgb(|xr::Vec2(x, y)| {
         let [r, g, b] = img.pixel(x, y);
         (r, g, b)
     });
     let layer = xr::Layer::new(
         (img.width, img.height),
-        xr::LayerAttributes::default(),
+        header,
         xr::Encoding::SMALL_LOSSLESS,
         channels,
     );
@@ -226,6 +245,19 @@ mod tests {
         let img = Image::from_fn(7, 5, |x, y| [x as f32 * 0.1, -(y as f32), 1e30]);
         write_exr(&p, &img).unwrap();
         assert_eq!(read_exr(&p, None).unwrap(), img);
+    }
+
+    #[test]
+    fn exr_attributes_are_written() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("x.exr");
+        let img = Image::from_fn(2, 2, |x, y| [x as f32, y as f32, 0.5]);
+        let attrs = [("ppm_drive.spp".to_string(), "64 \u{2713}".to_string())];
+        write_exr_with(&p, &img, &attrs).unwrap();
+        assert_eq!(read_exr(&p, None).unwrap(), img);
+        let meta = exr::meta::MetaData::read_from_file(&p, false).unwrap();
+        let v = &meta.headers[0].own_attributes.other[&xr::Text::new_or_panic("ppm_drive.spp")];
+        assert_eq!(v, &xr::AttributeValue::Text(xr::Text::new_or_panic("64 ?")));
     }
 
     #[test]
