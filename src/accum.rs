@@ -137,6 +137,40 @@ impl Accumulator {
             .sqrt()
     }
 
+    /// The per-pixel relative standard error of the mean: the RMS, over the
+    /// pixels whose luminance (Rec. 709) is at least `lit_fraction` of the
+    /// mean luminance, of |standard error| / |mean| (RGB vectors). `None`
+    /// until two images are in (no spread) or when no pixel is lit.
+    pub fn relative_noise(&self, lit_fraction: f64) -> Option<RelativeNoise> {
+        if self.count < 2 {
+            return None;
+        }
+        let (mean, se) = (self.mean(), self.std_error());
+        let pixels = self.width * self.height;
+        let luminance =
+            |p: &[f32]| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64;
+        let lum: Vec<f64> = mean.data.chunks_exact(3).map(luminance).collect();
+        let threshold = lit_fraction * lum.iter().sum::<f64>() / pixels as f64;
+        let norm = |v: &[f32]| v.iter().map(|&x| (x as f64).powi(2)).sum::<f64>();
+        let (mut sum, mut lit) = (0.0, 0);
+        for ((m, s), &l) in mean
+            .data
+            .chunks_exact(3)
+            .zip(se.data.chunks_exact(3))
+            .zip(&lum)
+        {
+            if l >= threshold && l > 0.0 {
+                sum += norm(s) / norm(m);
+                lit += 1;
+            }
+        }
+        (lit > 0).then(|| RelativeNoise {
+            relative: (sum / lit as f64).sqrt(),
+            lit,
+            pixels,
+        })
+    }
+
     /// Writes the accumulator with a caller-owned header to `w`.
     pub fn write_to(&self, header: &[u8], w: &mut impl Write) -> io::Result<()> {
         let mut w = Checksummed::new(w);
@@ -241,6 +275,16 @@ impl Accumulator {
     }
 }
 
+/// What [`Accumulator::relative_noise`] measures.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RelativeNoise {
+    /// RMS over the lit pixels of |standard error| / |mean|.
+    pub relative: f64,
+    /// The lit pixels, of all `pixels`.
+    pub lit: usize,
+    pub pixels: usize,
+}
+
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
 
@@ -333,6 +377,26 @@ mod tests {
                 "j={j}"
             );
         }
+    }
+
+    #[test]
+    fn relative_noise_is_the_spread_over_lit_pixels() {
+        let mut acc = Accumulator::new(2, 1);
+        // Pixel 0 alternates 0.9 / 1.1: sample variance 0.04 / 3, standard
+        // error of the mean of 4 sqrt(0.04 / 3) / 2 (the mean is 1); pixel 1
+        // is black and not counted.
+        for v in [0.9f32, 1.1, 0.9, 1.1] {
+            acc.add(&Image {
+                width: 2,
+                height: 1,
+                data: vec![v, v, v, 0.0, 0.0, 0.0],
+            });
+            assert_eq!(acc.relative_noise(0.25).is_none(), acc.count == 1);
+        }
+        let n = acc.relative_noise(0.25).unwrap();
+        assert_eq!((n.lit, n.pixels), (1, 2));
+        let want = (0.04f64 / 3.0).sqrt() / 2.0;
+        assert!((n.relative - want).abs() < 1e-6, "{} vs {want}", n.relative);
     }
 
     #[test]
