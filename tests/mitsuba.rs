@@ -16,7 +16,7 @@
 
 mod common;
 
-use common::{Need, check, compare, image_mean, reference, stat};
+use common::{Need, assert_gone, check, compare, image_mean, reference, stat, workers_of};
 use ppm_drive::accum::Accumulator;
 use ppm_drive::backend::builtin::BuiltinBackend;
 use ppm_drive::backend::mitsuba::worker::{Launch, Worker};
@@ -352,46 +352,6 @@ fn a_scene_the_builtin_backend_refuses_matches_its_path_reference() {
 
 // ---- the CLI and the worker's failure modes ----------------------------
 
-/// Pids of processes whose command line mentions `ppm_worker.py`, children
-/// of `parent`.
-fn workers_of(parent: u32) -> Vec<i32> {
-    let Ok(dir) = std::fs::read_dir("/proc") else {
-        return vec![];
-    };
-    dir.filter_map(|e| {
-        let pid: i32 = e.ok()?.file_name().to_str()?.parse().ok()?;
-        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-        let ppid: u32 = stat
-            .rsplit_once(')')?
-            .1
-            .split_whitespace()
-            .nth(1)?
-            .parse()
-            .ok()?;
-        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
-        (ppid == parent && String::from_utf8_lossy(&cmd).contains("ppm_worker.py")).then_some(pid)
-    })
-    .collect()
-}
-
-/// Waits until none of `pids` runs any more (a zombie counts as gone).
-fn assert_gone(pids: &[i32]) {
-    let alive = |p: &i32| {
-        std::fs::read_to_string(format!("/proc/{p}/stat")).is_ok_and(|s| {
-            s.rsplit_once(')')
-                .is_some_and(|(_, t)| !t.trim_start().starts_with('Z'))
-        })
-    };
-    let start = Instant::now();
-    while pids.iter().any(alive) {
-        assert!(
-            start.elapsed() < Duration::from_secs(5),
-            "a worker outlived the run: {pids:?}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 fn a_worker_killed_mid_run_is_restarted_and_the_run_completes() {
     let d = tempfile::tempdir().unwrap();
     let scene = example("cornell-caustic");
@@ -430,7 +390,7 @@ fn a_worker_killed_mid_run_is_restarted_and_the_run_completes() {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    let workers = workers_of(child.id());
+    let workers = workers_of(child.id(), "ppm_worker.py");
     assert_eq!(workers.len(), 1, "one worker per job slot: {workers:?}");
     // SAFETY: kill(2) on the worker this test's ppm-drive started.
     assert_eq!(
@@ -691,7 +651,7 @@ fn a_timeout_kills_the_worker_and_leaves_none_behind() {
     let mut child = child;
     let mut seen = vec![];
     while child.try_wait().unwrap().is_none() {
-        seen.extend(workers_of(child.id()));
+        seen.extend(workers_of(child.id(), "ppm_worker.py"));
         std::thread::sleep(Duration::from_millis(2));
     }
     let o = child.wait_with_output().unwrap();
@@ -739,7 +699,7 @@ fn ctrl_c_kills_the_worker_and_keeps_the_finished_iterations() {
         std::thread::sleep(Duration::from_millis(10));
     }
     let pid = child.id();
-    let workers = workers_of(pid);
+    let workers = workers_of(pid, "ppm_worker.py");
     assert_eq!(workers.len(), 1, "{workers:?}");
     // SAFETY: kill(2) on the ppm-drive this test started.
     unsafe { libc::kill(pid as i32, libc::SIGINT) };

@@ -281,8 +281,11 @@ impl Need {
     /// A file or directory that a package installs (`install`).
     pub fn path(path: &str, install: &str) -> Need {
         Need {
-            missing: (!std::path::Path::new(path).exists())
-                .then(|| format!("{path} is missing (install with: {install}, or run scripts/install-deps.sh)")),
+            missing: (!std::path::Path::new(path).exists()).then(|| {
+                format!(
+                    "{path} is missing (install with: {install}, or run scripts/install-deps.sh)"
+                )
+            }),
         }
     }
 
@@ -337,4 +340,46 @@ macro_rules! trials {
 /// Runs a `harness = false` test file's trials with libtest's flags.
 pub fn run(trials: Vec<libtest_mimic::Trial>) -> std::process::ExitCode {
     libtest_mimic::run(&libtest_mimic::Arguments::from_args(), trials).exit_code()
+}
+
+// ---- Child processes -----------------------------------------------------
+
+/// Pids of the children of `parent` whose command line mentions `script`
+/// (a Mitsuba worker: `ppm_worker.py`, `reference.py`).
+pub fn workers_of(parent: u32, script: &str) -> Vec<i32> {
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return vec![];
+    };
+    dir.filter_map(|e| {
+        let pid: i32 = e.ok()?.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        let ppid: u32 = stat
+            .rsplit_once(')')?
+            .1
+            .split_whitespace()
+            .nth(1)?
+            .parse()
+            .ok()?;
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
+        (ppid == parent && String::from_utf8_lossy(&cmd).contains(script)).then_some(pid)
+    })
+    .collect()
+}
+
+/// Waits until none of `pids` runs any more (a zombie counts as gone).
+pub fn assert_gone(pids: &[i32]) {
+    let alive = |p: &i32| {
+        std::fs::read_to_string(format!("/proc/{p}/stat")).is_ok_and(|s| {
+            s.rsplit_once(')')
+                .is_some_and(|(_, t)| !t.trim_start().starts_with('Z'))
+        })
+    };
+    let start = std::time::Instant::now();
+    while pids.iter().any(alive) {
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "a worker outlived the run: {pids:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
