@@ -2,8 +2,10 @@
 //! curves of configurations against a reference (`bench`), the variance and
 //! expected error of the average over independent runs (`convergence`,
 //! paper Fig. 4), the memoryless demonstration (`demo memoryless`,
-//! Appendix G), and the plots they draw.
+//! Appendix G), the plots they draw, and the Mitsuba `path` reference images
+//! they measure against (`reference`).
 
 pub mod bench;
 pub mod compare;
 pub mod plot;
+pub mod reference;

@@ -4,6 +4,8 @@
 use super::render::{RendererArgs, parse_count, stop};
 use crate::analysis::bench::{self, Bench};
 use crate::analysis::compare::{self, Selection};
+use crate::analysis::reference::{self, DEFAULT_PASS_SPP, Reference};
+use crate::backend::mitsuba::venv;
 use crate::error::{DriveError, input};
 use crate::image::{exr_shape, read_exr};
 use clap::{Args, ValueEnum};
@@ -208,4 +210,98 @@ impl BenchArgs {
             levels: self.levels.clone(),
         })
     }
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "Renders SCENE with Mitsuba 3's own `path` integrator (`volpath` when a shape
+bounds a medium or the sensor sits in one), in the environment that
+`ppm-drive setup mitsuba` makes: a ground truth that owes nothing to photon
+mapping. The scene's <integrator> is replaced (its max_depth and rr_depth are
+kept), so a scene made for ppm-drive works as it is; -D fills the scene's
+<default> parameters as `mitsuba -D` does.
+
+The samples are rendered in passes of --pass-spp, pass k (from 0) with
+Mitsuba seed S * 65536 + k, and averaged in f64: with the box filter that is
+one render of --spp samples, and the same arguments give the same image.
+After every pass the average is written to OUTPUT and the passes so far to
+OUTPUT.ppmacc, both atomically; Ctrl-C (exit 130) or a crash keeps the
+finished passes, and the same command with --resume goes on from there (the
+state file is removed when the reference is complete). At the end it prints
+the time and the noise: the per-pixel relative standard error estimated from
+the spread between the passes.
+
+Example:
+  ppm-drive reference examples/cornell-caustic/scene.xml -D res=128 \\
+      --spp 65536 --seed 1 -o tests/data/references/cornell-caustic.exr")]
+pub struct ReferenceArgs {
+    /// The Mitsuba 3 scene.
+    pub scene: PathBuf,
+    /// Samples per pixel in all, e.g. 65536 or 6.4e4.
+    #[arg(long, value_parser = parse_count)]
+    pub spp: u64,
+    /// The reference, RGB 32-bit float OpenEXR.
+    #[arg(long, short = 'o', value_name = "EXR")]
+    pub output: PathBuf,
+    /// Samples per pixel of each pass [default: 1024, or --spp if smaller].
+    #[arg(long, value_parser = parse_count, value_name = "P")]
+    pub pass_spp: Option<u64>,
+    /// Seed S, 0 to 65535: pass k renders with Mitsuba seed S * 65536 + k.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// A scene parameter, the value of its <default name=...> (repeatable).
+    #[arg(short = 'D', long = "define", value_name = "NAME=VALUE")]
+    pub defines: Vec<String>,
+    /// Mitsuba variant [default: llvm_ad_rgb, or scalar_rgb with a warning
+    /// when no LLVM library is found].
+    #[arg(long, value_name = "VARIANT")]
+    pub mitsuba_variant: Option<String>,
+    /// The virtual environment made by `ppm-drive setup mitsuba` [default:
+    /// $PPM_DRIVE_MITSUBA_VENV, else $XDG_DATA_HOME/ppm-drive/mitsuba-venv,
+    /// else ~/.local/share/ppm-drive/mitsuba-venv].
+    #[arg(long, value_name = "DIR")]
+    pub mitsuba_venv: Option<PathBuf>,
+    /// Continue the reference saved in OUTPUT.ppmacc (the same scene, --spp,
+    /// --pass-spp, --seed, -D, variant and Mitsuba).
+    #[arg(long)]
+    pub resume: bool,
+    /// Also write an sRGB PNG preview of the average.
+    #[arg(long, visible_alias = "png", value_name = "PNG")]
+    pub preview: Option<PathBuf>,
+}
+
+impl ReferenceArgs {
+    pub fn to_reference(&self) -> Result<Reference, DriveError> {
+        let venv = match &self.mitsuba_venv {
+            Some(v) => std::path::absolute(v)
+                .map_err(|e| input(format!("--mitsuba-venv {}: {e}", v.display())))?,
+            None => venv::default_venv(),
+        };
+        Ok(Reference {
+            scene: self.scene.clone(),
+            spp: self.spp,
+            // --pass-spp above --spp is clamped (0 is left for validate).
+            pass_spp: self.pass_spp.unwrap_or(DEFAULT_PASS_SPP).min(self.spp),
+            seed: self.seed,
+            defines: self
+                .defines
+                .iter()
+                .map(|d| crate::run::config::parse_define(d))
+                .collect::<Result<_, _>>()?,
+            variant: self.mitsuba_variant.clone(),
+            venv,
+            output: self.output.clone(),
+            preview: self.preview.clone(),
+            resume: self.resume,
+            command: std::env::args().collect(),
+        })
+    }
+}
+
+/// `reference`: the signal handlers, the render, its summary.
+pub fn run_reference(args: &ReferenceArgs) -> Result<(), DriveError> {
+    let r = args.to_reference()?;
+    r.validate()?;
+    let interrupt = super::interrupt_flag()?;
+    eprint!("{}", reference::reference(&r, &interrupt)?);
+    Ok(())
 }

@@ -62,6 +62,9 @@ pub enum Command {
     /// Error against time: render configurations (backends x alpha x
     /// photons) against a reference; CSV, log-log plot and summary.
     Bench(Box<analysis::BenchArgs>),
+    /// A reference image from Mitsuba 3's own path tracer, in resumable
+    /// passes, with its noise estimate.
+    Reference(Box<analysis::ReferenceArgs>),
 }
 
 #[derive(Args, Debug)]
@@ -233,6 +236,7 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
         }
         Command::PovrayWrap(args) => povray_wrap(&args),
         Command::Compare(args) => analysis::run_compare(&args),
+        Command::Reference(args) => analysis::run_reference(&args),
         Command::Bench(args) => {
             let b = args.to_bench()?;
             let interrupt = interrupt_flag()?;

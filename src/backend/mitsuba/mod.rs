@@ -40,6 +40,8 @@ use worker::{Launch, Worker, WorkerError};
 /// The worker and the integrator; the copies in `adapters/mitsuba` are the source.
 pub const WORKER_PY: &str = include_str!("../../../adapters/mitsuba/ppm_worker.py");
 pub const DIRECT_PY: &str = include_str!("../../../adapters/mitsuba/ppm_direct.py");
+/// The worker of `ppm-drive reference` (it imports helpers of `ppm_worker.py`).
+pub const REFERENCE_PY: &str = include_str!("../../../adapters/mitsuba/reference.py");
 
 /// The variant used unless `--mitsuba-variant` names another.
 pub const DEFAULT_VARIANT: &str = "llvm_ad_rgb";
@@ -230,6 +232,9 @@ impl MitsubaBackend {
     }
 }
 
+/// A started worker and its reply to the load request.
+pub type Loaded = Result<(Worker, Value), WorkerError>;
+
 /// The first worker of a run, started with the variant that runs here.
 pub struct Started {
     /// What started it (to start more alike).
@@ -251,7 +256,7 @@ pub fn start_first(
     venv_dir: &Path,
     explicit: Option<&str>,
     launch: &dyn Fn(&str, &venv::Llvm) -> Launch,
-    start: &dyn Fn(&Launch) -> Result<(Worker, Value), WorkerError>,
+    start: &dyn Fn(&Launch) -> Loaded,
 ) -> Result<Started, BackendError> {
     let unavailable = BackendError::Unavailable;
     if !venv::python(venv_dir).is_file() {
