@@ -27,7 +27,7 @@
 #                  of adapters/mitsuba/requirements.txt, in
 #                  $PPM_DRIVE_MITSUBA_VENV or ~/.local/share/ppm-drive/mitsuba-venv;
 #                  used by `--backend mitsuba`, tests/mitsuba.rs and
-#                  scripts/mitsuba-reference.sh.
+#                  `ppm-drive reference`.
 #
 # Environment: PPM_DRIVE_SKIP_MITSUBA=1 skips libllvm19 and the venv.
 set -euo pipefail

@@ -1,23 +1,24 @@
 #!/usr/bin/env bash
-# Runs scripts/mitsuba_reference.py (Mitsuba 3 `path` reference renders) in the
-# Mitsuba environment that `ppm-drive setup mitsuba` (or scripts/install-deps.sh)
-# creates: $PPM_DRIVE_MITSUBA_VENV, else $XDG_DATA_HOME/ppm-drive/mitsuba-venv,
-# else ~/.local/share/ppm-drive/mitsuba-venv. Dr.Jit is pointed at Debian's
-# libLLVM 19 so that the llvm_ad_rgb variant works.
-# See the top of mitsuba_reference.py for the commands and options.
+# Renders a Mitsuba 3 `path` reference image: a thin wrapper that runs
+# `ppm-drive reference` (see `ppm-drive reference --help`) from this
+# repository (built with cargo when needed), or the installed ppm-drive when
+# there is no cargo. Every argument is passed on, e.g.
+#
+#   scripts/mitsuba-reference.sh examples/cornell-caustic/scene.xml \
+#       -o tests/data/references/cornell-caustic.exr -D res=128 --spp 65536 --seed 1
+#
+# (the commands of tests/data/references/README.md). Two images are compared
+# with `ppm-drive compare A.exr B.exr`.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-data="${XDG_DATA_HOME:-$HOME/.local/share}"
-venv="${PPM_DRIVE_MITSUBA_VENV:-$data/ppm-drive/mitsuba-venv}"
-py="$venv/bin/python"
-if [ ! -x "$py" ]; then
-    echo "mitsuba-reference: no Mitsuba environment at $venv; run \`ppm-drive setup mitsuba\` or scripts/install-deps.sh" >&2
-    exit 2
+case "${1:-}" in
+    # The subcommands of the former scripts/mitsuba_reference.py.
+    render) shift ;;
+    compare)
+        echo "mitsuba-reference: compare is now \`ppm-drive compare A.exr B.exr\`" >&2
+        exit 2 ;;
+esac
+if command -v cargo >/dev/null; then
+    exec cargo run --manifest-path "$repo/Cargo.toml" --release --quiet -- reference "$@"
 fi
-if [ -z "${DRJIT_LIBLLVM_PATH:-}" ]; then
-    for so in /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 /usr/lib/x86_64-linux-gnu/libLLVM-19.so \
-              /usr/lib/llvm-19/lib/libLLVM.so.1 /usr/lib/llvm-19/lib/libLLVM-19.so; do
-        if [ -e "$so" ]; then export DRJIT_LIBLLVM_PATH="$so"; break; fi
-    done
-fi
-exec "$py" "$repo/scripts/mitsuba_reference.py" "$@"
+exec ppm-drive reference "$@"

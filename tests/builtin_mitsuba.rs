@@ -1,5 +1,5 @@
 //! The built-in renderer against Mitsuba 3: the examples rendered by
-//! Mitsuba's `path` integrator at 65536 spp (scripts/mitsuba_reference.py;
+//! Mitsuba's `path` integrator at 65536 spp (`ppm-drive reference`;
 //! settings in tests/data/references/README.md) and by ppm-drive for a fixed
 //! number of iterations with the shrinking radius of Eq. 15. Checks the
 //! relative RMSE and the mean brightness.

@@ -222,7 +222,8 @@ kept), so a scene made for ppm-drive works as it is; -D fills the scene's
 
 The samples are rendered in passes of --pass-spp, pass k (from 0) with
 Mitsuba seed S * 65536 + k, and averaged in f64: with the box filter that is
-one render of --spp samples, and the same arguments give the same image.
+one render of --spp samples, and the same arguments give the same image
+(another --seed gives an independent one).
 After every pass the average is written to OUTPUT and the passes so far to
 OUTPUT.ppmacc, both atomically; Ctrl-C (exit 130) or a crash keeps the
 finished passes, and the same command with --resume goes on from there (the
@@ -300,7 +301,6 @@ impl ReferenceArgs {
 /// `reference`: the signal handlers, the render, its summary.
 pub fn run_reference(args: &ReferenceArgs) -> Result<(), DriveError> {
     let r = args.to_reference()?;
-    r.validate()?;
     let interrupt = super::interrupt_flag()?;
     eprint!("{}", reference::reference(&r, &interrupt)?);
     Ok(())
