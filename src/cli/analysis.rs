@@ -223,11 +223,11 @@ kept), so a scene made for ppm-drive works as it is; -D fills the scene's
 The samples are rendered in passes of --pass-spp, pass k (from 0) with
 Mitsuba seed S * 65536 + k, and averaged in f64: with the box filter that is
 one render of --spp samples, and the same arguments give the same image
-(another --seed gives an independent one).
-After every pass the average is written to OUTPUT and the passes so far to
-OUTPUT.ppmacc, both atomically; Ctrl-C (exit 130) or a crash keeps the
-finished passes, and the same command with --resume goes on from there (the
-state file is removed when the reference is complete). At the end it prints
+(another --seed gives an independent one). After every pass the average is
+written to OUTPUT and the passes so far to OUTPUT.ppmacc, both atomically;
+Ctrl-C (exit 130) or a crash (exit 1) keeps the finished passes, and the
+same command with --resume goes on from there (the state file is removed
+when the reference is complete). At the end it prints
 the time and the noise: the per-pixel relative standard error estimated from
 the spread between the passes.
 
