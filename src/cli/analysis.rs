@@ -227,9 +227,9 @@ one render of --spp samples, and the same arguments give the same image
 written to OUTPUT and the passes so far to OUTPUT.ppmacc, both atomically;
 Ctrl-C (exit 130) or a crash (exit 1) keeps the finished passes, and the
 same command with --resume goes on from there (the state file is removed
-when the reference is complete). At the end it prints
-the time and the noise: the per-pixel relative standard error estimated from
-the spread between the passes.
+when the reference is complete). At the end it prints the time and the
+noise: the per-pixel relative standard error estimated from the spread
+between the passes.
 
 Example:
   ppm-drive reference examples/cornell-caustic/scene.xml -D res=128 \\
