@@ -67,6 +67,9 @@ pub enum Command {
     Convergence(Box<analysis::ConvergenceArgs>),
     /// Demonstrations for teaching: `demo memoryless SCENE`.
     Demo(Box<analysis::DemoArgs>),
+    /// A reference image from Mitsuba 3's own path tracer, in resumable
+    /// passes, with its noise estimate.
+    Reference(Box<analysis::ReferenceArgs>),
 }
 
 #[derive(Args, Debug)]
@@ -266,6 +269,7 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
             eprintln!("convergence: wrote {}, {}", c.out.join("convergence.csv").display(), c.out.join("convergence.png").display());
             Ok(())
         }
+        Command::Reference(args) => analysis::run_reference(&args),
         Command::Bench(args) => {
             let b = args.to_bench()?;
             let interrupt = interrupt_flag()?;
