@@ -98,7 +98,8 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo
     echo "cornell-caustic at 128x128, 100k photons per iteration, alpha 0.7, 24 independent runs of"
     echo "64 iterations, 3x3 windows (\`ppm-drive convergence\`). Dashed: Eqs. 13 and 18 anchored"
-    echo "at n = 1."
+    echo "at n = 1. A '-' slope: the expected error changes sign within the fitted range, i.e."
+    echo "the bias there is below the noise of the mean over the runs."
     echo
     echo "![convergence]($out/convergence/convergence.png)"
     echo
