@@ -120,7 +120,7 @@ fn diffuse_plane_under_a_point_light_follows_inverse_square_and_cosine() {
     let imgs = iterations(&scene, 8, 0.02, 400_000, Kernel::Box);
     // Compare rings of pixels at increasing distance from the centre with the formula.
     let analytic = |x: usize, y: usize| {
-        let ray = world.camera.ray(x as f32 + 0.5, y as f32 + 0.5);
+        let ray = world.camera.ray(x as f32 + 0.5, y as f32 + 0.5, (0.5, 0.5));
         let t = -ray.o.z / ray.d.z;
         let p = ray.o + ray.d * t;
         let rho2 = p.x * p.x + p.y * p.y;

@@ -1,4 +1,5 @@
-//! The built-in renderer against Mitsuba 3: the examples rendered by
+//! The built-in renderer against Mitsuba 3: the examples (and the fixture
+//! cornell-thinlens, with a thin lens) rendered by
 //! Mitsuba's `path` integrator at 65536 spp (`ppm-drive reference`;
 //! settings in tests/data/references/README.md) and by ppm-drive for a fixed
 //! number of iterations with the shrinking radius of Eq. 15. Checks the
@@ -16,15 +17,24 @@ use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
 
-/// ppm-drive's average of `n` iterations of `scene` at 128x128.
+/// The scene file of a test scene: an example's, or a fixture.
+fn scene_path(scene: &str) -> std::path::PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let example = root.join("examples").join(scene).join("scene.xml");
+    if example.exists() {
+        example
+    } else {
+        root.join("tests/fixtures/mitsuba").join(format!("{scene}.xml"))
+    }
+}
+
+/// ppm-drive's average of `n` iterations of `scene` at the reference's size.
 fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("examples")
-        .join(scene)
-        .join("scene.xml");
-    let backend = BuiltinBackend::load(&path, &[("res".into(), "128".into())], None).unwrap();
+    let res = reference(scene).width;
+    let backend =
+        BuiltinBackend::load(&scene_path(scene), &[("res".into(), res.to_string())], None).unwrap();
     let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
-    let mut acc = Accumulator::new(128, 128);
+    let mut acc = Accumulator::new(res, res);
     for i in 1..=n {
         let p = IterationParams {
             radius: radius(r1, i, alpha, Dim::Surface),
@@ -82,6 +92,13 @@ fn cornell_caustic_agrees_with_mitsuba() {
 #[test]
 fn light_fixture_agrees_with_mitsuba() {
     agrees_with_mitsuba("light-fixture", 0.05);
+}
+
+/// Mitsuba's `thinlens` sensor: a new lens sample every iteration (the
+/// stochastic PPM of Sec. 4.3) converges to Mitsuba's depth of field.
+#[test]
+fn a_thin_lens_agrees_with_mitsuba() {
+    agrees_with_mitsuba("cornell-thinlens", 0.05);
 }
 
 /// With a fixed radius the expected error is the kernel bias, which the

@@ -92,7 +92,7 @@ impl Backend for BuiltinBackend {
     fn default_radius(&self, photons: u64) -> Option<f64> {
         let w = &self.world;
         let cam = &w.camera;
-        let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0);
+        let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0, (0.5, 0.5));
         let footprint = w
             .bvh
             .intersect(&centre, f32::INFINITY)

@@ -351,7 +351,11 @@ fn eye_pass(world: &World, it: &IterationParams) -> Result<(Image, Vec<VisiblePo
                 let mut rng = Rng::new(it.seed, stream::EYE, pixel as u64);
                 for _ in 0..spp {
                     let (jx, jy) = rng.f32x2();
-                    let ray = cam.ray(x as f32 + jx, y as f32 + jy);
+                    // A new lens sample per eye sample and iteration (the
+                    // stochastic PPM of Sec. 4.3); a pinhole draws none,
+                    // so its random sequence is unchanged.
+                    let lens = if cam.has_lens() { rng.f32x2() } else { (0.5, 0.5) };
+                    let ray = cam.ray(x as f32 + jx, y as f32 + jy, lens);
                     *d += trace_eye(world, ray, Vec3::splat(inv_spp), pixel, &mut rng, &mut vps);
                 }
             }

@@ -48,6 +48,22 @@ pub mod stream {
     pub const PHOTON: u64 = 2;
 }
 
+/// A point of the unit disk from `u` in [0, 1)², uniformly, by Shirley and
+/// Chiu's concentric mapping (Mitsuba's `square_to_uniform_disk_concentric`).
+pub fn concentric_disk(u: (f32, f32)) -> (f32, f32) {
+    let (x, y) = (2.0 * u.0 - 1.0, 2.0 * u.1 - 1.0);
+    if x == 0.0 && y == 0.0 {
+        return (0.0, 0.0);
+    }
+    let quarter = std::f32::consts::FRAC_PI_4;
+    let (r, phi) = if x.abs() > y.abs() {
+        (x, quarter * (y / x))
+    } else {
+        (y, 2.0 * quarter - quarter * (x / y))
+    };
+    (r * phi.cos(), r * phi.sin())
+}
+
 /// Cosine-weighted direction about `n` (pdf cos θ / π).
 pub fn cosine_hemisphere(n: Vec3, u: (f32, f32)) -> Vec3 {
     let (s, t) = n.basis();
@@ -137,6 +153,24 @@ impl Distribution {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The concentric mapping covers the unit disk uniformly: inside it,
+    /// E[r^2] = 1/2, and each quadrant holds a quarter of the points.
+    #[test]
+    fn concentric_disk_is_uniform() {
+        let n = 256usize;
+        let (mut r2, mut quadrants) = (0.0f64, [0usize; 4]);
+        for i in 0..n {
+            for j in 0..n {
+                let (x, y) = concentric_disk(((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32));
+                assert!(x * x + y * y <= 1.0 + 1e-6);
+                r2 += (x * x + y * y) as f64;
+                quadrants[usize::from(x < 0.0) + 2 * usize::from(y < 0.0)] += 1;
+            }
+        }
+        assert!((r2 / (n * n) as f64 - 0.5).abs() < 1e-3);
+        assert!(quadrants.iter().all(|&q| q == n * n / 4), "{quadrants:?}");
+    }
 
     #[test]
     fn generators_are_uniform_and_seeded() {

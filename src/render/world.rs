@@ -30,13 +30,15 @@ pub struct SurfacePoint {
     pub shape: u32,
 }
 
-/// The pinhole camera of Mitsuba's `perspective` sensor.
+/// The pinhole camera of Mitsuba's `perspective` sensor, or the thin lens
+/// of its `thinlens`.
 pub struct CameraModel {
     origin: Vec3,
     axes: [Vec3; 3],
     tan_x: f32,
     tan_y: f32,
     near: f32,
+    lens: Option<crate::scene::Lens>,
     pub width: usize,
     pub height: usize,
     pub spp: u32,
@@ -72,24 +74,44 @@ impl CameraModel {
             tan_x: tan_x as f32,
             tan_y: tan_y as f32,
             near: c.near_clip,
+            lens: c.lens.filter(|l| l.aperture_radius > 0.0),
             width: c.width,
             height: c.height,
             spp: c.samples_per_pixel.max(1),
         }
     }
 
+    /// Whether rays need a lens sample (a thin lens of non-zero aperture).
+    pub fn has_lens(&self) -> bool {
+        self.lens.is_some()
+    }
+
     /// The primary ray through film position (`fx`, `fy`) in pixels from the
-    /// top-left corner. Image left is local +x and image top local +y.
-    pub fn ray(&self, fx: f32, fy: f32) -> Ray {
+    /// top-left corner, through the lens at `lens_u` in [0, 1)² (ignored by
+    /// a pinhole). Image left is local +x and image top local +y. As in
+    /// Mitsuba's thinlens: the ray leaves a point of the aperture disk
+    /// (concentric mapping) towards where the pinhole ray meets the plane
+    /// at `focus_distance`, and starts at local z = near_clip.
+    pub fn ray(&self, fx: f32, fy: f32, lens_u: (f32, f32)) -> Ray {
         let lx = self.tan_x * (1.0 - 2.0 * fx / self.width as f32);
         let ly = self.tan_y * (1.0 - 2.0 * fy / self.height as f32);
-        let d = self.axes[0] * lx + self.axes[1] * ly + self.axes[2];
+        let Some(lens) = self.lens else {
+            let d = self.axes[0] * lx + self.axes[1] * ly + self.axes[2];
+            let len = d.length();
+            // The ray starts on the near plane (local z = near_clip).
+            return Ray { o: self.origin + d * self.near, d: d / len };
+        };
+        let (ax, ay) = crate::render::sampling::concentric_disk(lens_u);
+        let (ax, ay) = (ax * lens.aperture_radius, ay * lens.aperture_radius);
+        let f = lens.focus_distance;
+        // Local direction from the aperture point to the focus point.
+        let (dx, dy, dz) = (lx * f - ax, ly * f - ay, f);
+        let d = self.axes[0] * dx + self.axes[1] * dy + self.axes[2] * dz;
         let len = d.length();
-        // The ray starts on the near plane (local z = near_clip).
-        Ray {
-            o: self.origin + d * self.near,
-            d: d / len,
-        }
+        let o = self.origin + self.axes[0] * ax + self.axes[1] * ay;
+        let d = d / len;
+        // local z = near_clip: t = near_clip / (dz / len).
+        Ray { o: o + d * (self.near * len / dz), d }
     }
 
     /// Width of one pixel at unit distance along the optical axis.
@@ -480,5 +502,51 @@ impl World {
             ns = -ns;
         }
         SurfacePoint { p, ng, ns, shape }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Lens;
+
+    fn camera(lens: Option<Lens>) -> CameraModel {
+        CameraModel::new(&Camera {
+            to_world: Transform::IDENTITY,
+            fov: 40.0,
+            fov_axis: FovAxis::X,
+            near_clip: 0.01,
+            width: 32,
+            height: 24,
+            samples_per_pixel: 1,
+            lens,
+        })
+    }
+
+    /// Every lens sample of a pixel passes through the pinhole ray's point
+    /// on the focus plane; the origins lie on the aperture disk; a zero
+    /// aperture is the pinhole exactly.
+    #[test]
+    fn thin_lens_rays_meet_on_the_focus_plane() {
+        let pin = camera(None);
+        let lens = camera(Some(Lens { aperture_radius: 0.2, focus_distance: 3.0 }));
+        assert!(!pin.has_lens() && lens.has_lens());
+        for (fx, fy) in [(3.5, 7.25), (16.0, 12.0), (31.9, 0.1)] {
+            let p = pin.ray(fx, fy, (0.5, 0.5));
+            let t = 3.0 / p.d.z;
+            let focus = p.o + p.d * (t - 0.01 / p.d.z);
+            for u in [(0.1, 0.2), (0.9, 0.5), (0.5, 0.99), (0.0, 0.0)] {
+                let r = lens.ray(fx, fy, u);
+                let at = r.o + r.d * ((3.0 - r.o.z) / r.d.z);
+                assert!((at - focus).length() < 1e-4, "{u:?}: {at:?} vs {focus:?}");
+                // Back along the ray to local z = 0: on the aperture disk.
+                let start = r.o - r.d * (r.o.z / r.d.z);
+                assert!((start.x * start.x + start.y * start.y).sqrt() <= 0.2 + 1e-5);
+                assert!((r.o.z - 0.01).abs() < 1e-6, "starts on the near plane");
+            }
+        }
+        let zero = camera(Some(Lens { aperture_radius: 0.0, focus_distance: 3.0 }));
+        let (a, b) = (zero.ray(5.0, 6.0, (0.3, 0.8)), pin.ray(5.0, 6.0, (0.5, 0.5)));
+        assert_eq!((a.o, a.d), (b.o, b.d));
     }
 }

@@ -45,6 +45,17 @@ pub struct Camera {
     pub height: usize,
     /// Eye samples per pixel per iteration (the sampler's `sample_count`).
     pub samples_per_pixel: u32,
+    /// Mitsuba's `thinlens` sensor: a lens instead of a pinhole.
+    pub lens: Option<Lens>,
+}
+
+/// A thin lens (Mitsuba's `thinlens`): rays start on a disk of
+/// `aperture_radius` at the camera's origin, perpendicular to the view
+/// direction, and meet on the plane `focus_distance` ahead.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lens {
+    pub aperture_radius: f32,
+    pub focus_distance: f32,
 }
 
 /// Surface scattering (the closed set this renderer supports).

@@ -133,6 +133,7 @@ pub fn camera(to_world: Transform, fov: f64, size: usize) -> Camera {
         width: size,
         height: size,
         samples_per_pixel: 1,
+        lens: None,
     }
 }
 

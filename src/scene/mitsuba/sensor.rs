@@ -1,10 +1,13 @@
-//! `<sensor type="perspective">` and its `<sampler>` → [`Camera`].
+//! `<sensor type="perspective">` or `type="thinlens"` and its `<sampler>`
+//! → [`Camera`].
 //!
 //! Sensor properties: `to_world` (no scale, as Mitsuba), `fov` with
 //! `fov_axis` (x, y, smaller, larger, diagonal) or `focal_length` (35 mm
 //! equivalent, default 50mm, over the diagonal), `near_clip`, `far_clip`;
-//! `focus_distance`, `shutter_open`, `shutter_close` are accepted and
-//! ignored; a non-zero `principal_point_offset_x`/`_y` is an error. Nested:
+//! for `thinlens` also `aperture_radius` (required, as in Mitsuba) and
+//! `focus_distance` (default `far_clip`, as in Mitsuba); for `perspective`
+//! `focus_distance` is accepted and ignored; `shutter_open`,
+//! `shutter_close` are accepted and ignored; a non-zero `principal_point_offset_x`/`_y` is an error. Nested:
 //! one `<film>` ([`super::film`]) and one `<sampler>`, any type, of which
 //! only `sample_count` is read (`seed` is ignored; anything else is a
 //! warning).
@@ -14,11 +17,11 @@ use roxmltree::Node;
 use super::props::Element;
 use super::{Loader, SceneError};
 use crate::math::Transform;
-use crate::scene::{Camera, FovAxis};
+use crate::scene::{Camera, FovAxis, Lens};
 
 impl<'a> Loader<'a> {
     pub(super) fn sensor(&mut self, node: Node<'a, 'a>) -> Result<Camera, SceneError> {
-        self.type_among(node, "sensor", &["perspective"])?;
+        let kind = self.type_among(node, "sensor", &["perspective", "thinlens"])?;
         let el = self.element(node)?;
         let to_world = camera_to_world(&el)?;
         let (fov, fov_axis) = field_of_view(&el)?;
@@ -37,10 +40,18 @@ impl<'a> Loader<'a> {
                 return el.fail_at_property(key, "a principal point offset is not supported");
             }
         }
-        el.ignore(&["focus_distance", "shutter_open", "shutter_close"]);
-        el.reject_unused(
-            "to_world, fov, fov_axis, focal_length, near_clip, far_clip, focus_distance, shutter_open, shutter_close",
-        )?;
+        let lens = if kind == "thinlens" {
+            Some(thin_lens(&el, far_clip)?)
+        } else {
+            el.ignore(&["focus_distance"]);
+            None
+        };
+        el.ignore(&["shutter_open", "shutter_close"]);
+        el.reject_unused(if lens.is_some() {
+            "to_world, fov, fov_axis, focal_length, near_clip, far_clip, aperture_radius, focus_distance, shutter_open, shutter_close"
+        } else {
+            "to_world, fov, fov_axis, focal_length, near_clip, far_clip, focus_distance, shutter_open, shutter_close"
+        })?;
 
         let (mut width, mut height, mut spp) = (768usize, 576usize, 4u32);
         let (mut film_seen, mut sampler_seen) = (false, false);
@@ -67,6 +78,7 @@ impl<'a> Loader<'a> {
             width,
             height,
             samples_per_pixel: spp,
+            lens,
         })
     }
 
@@ -87,6 +99,22 @@ impl<'a> Loader<'a> {
         self.warn_unused(&el);
         Ok(spp as u32)
     }
+}
+
+/// A `thinlens` sensor's lens: `aperture_radius` (required, at least 0)
+/// and `focus_distance` (default `far_clip`, positive).
+fn thin_lens(el: &Element, far_clip: f64) -> Result<Lens, SceneError> {
+    let Some(aperture) = el.get_float("aperture_radius")? else {
+        return el.fail(el.node, "a thinlens sensor needs an 'aperture_radius' (Mitsuba requires it too)");
+    };
+    if !(aperture >= 0.0 && aperture < 1e15) {
+        return el.fail_at_property("aperture_radius", format!("aperture_radius must be 0 or more, not {aperture}"));
+    }
+    let focus = el.get_float("focus_distance")?.unwrap_or(far_clip);
+    if !(focus > 0.0 && focus < 1e15) {
+        return el.fail_at_property("focus_distance", format!("focus_distance must be positive, not {focus}"));
+    }
+    Ok(Lens { aperture_radius: aperture as f32, focus_distance: focus as f32 })
 }
 
 /// The sensor's `to_world`, which must not scale.
@@ -270,10 +298,26 @@ mod tests {
         ));
         assert!(e.message.contains("must not scale"), "{e}");
         let e = fails(&scene(r#"<sensor type="thinlens"/>"#));
-        assert!(
-            e.message.contains("unsupported sensor type 'thinlens'"),
-            "{e}"
+        assert!(e.message.contains("needs an 'aperture_radius'"), "{e}");
+        let e = fails(&scene(r#"<sensor type="orthographic"/>"#));
+        assert!(e.message.contains("unsupported sensor type 'orthographic'"), "{e}");
+        let lens = |props: &str| {
+            load(&scene(&format!(r#"<sensor type="thinlens">{props}</sensor>"#))).map(|s| s.camera.lens)
+        };
+        assert_eq!(
+            lens(r#"<float name="aperture_radius" value="0.1"/><float name="focus_distance" value="3"/>"#).unwrap(),
+            Some(Lens { aperture_radius: 0.1, focus_distance: 3.0 })
         );
+        // Mitsuba's default focus distance is the far clip.
+        assert_eq!(lens(r#"<float name="aperture_radius" value="0.1"/>"#).unwrap().unwrap().focus_distance, 1e4);
+        for bad in [
+            r#"<float name="aperture_radius" value="-1"/>"#,
+            r#"<float name="aperture_radius" value="0.1"/><float name="focus_distance" value="0"/>"#,
+        ] {
+            assert!(lens(bad).is_err(), "{bad}");
+        }
+        let p = load(&scene(r#"<sensor type="perspective"><float name="focus_distance" value="3"/></sensor>"#)).unwrap();
+        assert_eq!(p.camera.lens, None);
         let e = fails(&scene(
             r#"<sensor type="perspective"><sampler type="stratified"><integer name="sample_count" value="0"/></sampler></sensor>"#,
         ));
