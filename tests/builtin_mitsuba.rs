@@ -30,9 +30,12 @@ fn scene_path(scene: &str) -> std::path::PathBuf {
 
 /// ppm-drive's average of `n` iterations of `scene` at the reference's size.
 fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
-    let res = reference(scene).width;
-    let backend =
-        BuiltinBackend::load(&scene_path(scene), &[("res".into(), res.to_string())], None).unwrap();
+    ppm_file(&scene_path(scene), reference(scene).width, n, photons, alpha, seed)
+}
+
+/// The same for a scene file at `res` x `res`.
+fn ppm_file(path: &Path, res: usize, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
+    let backend = BuiltinBackend::load(path, &[("res".into(), res.to_string())], None).unwrap();
     let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
     let mut acc = Accumulator::new(res, res);
     for i in 1..=n {
@@ -95,10 +98,27 @@ fn light_fixture_agrees_with_mitsuba() {
 }
 
 /// Mitsuba's `thinlens` sensor: a new lens sample every iteration (the
-/// stochastic PPM of Sec. 4.3) converges to Mitsuba's depth of field.
+/// stochastic PPM of Sec. 4.3) converges to Mitsuba's depth of field. The
+/// same scene through a pinhole must be far off (measured: relative RMSE
+/// 0.380 against 0.192 with the lens; the test is deterministic), so the
+/// check sees the lens.
 #[test]
 fn a_thin_lens_agrees_with_mitsuba() {
     agrees_with_mitsuba("cornell-thinlens", 0.05);
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(scene_path("cornell-thinlens")).unwrap();
+    let pinhole: String = text
+        .replace(r#"<sensor type="thinlens">"#, r#"<sensor type="perspective">"#)
+        .lines()
+        .filter(|l| !l.contains("aperture_radius"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(d.path().join("pinhole.xml"), pinhole).unwrap();
+    let reference = reference("cornell-thinlens");
+    let lens = compare(&ppm("cornell-thinlens", 32, 250_000, 0.7, 1), &reference).rel_rmse;
+    let pin = compare(&ppm_file(&d.path().join("pinhole.xml"), 64, 32, 250_000, 0.7, 1), &reference).rel_rmse;
+    eprintln!("cornell-thinlens: rel. RMSE with the lens {lens:.4}, through a pinhole {pin:.4}");
+    assert!(pin > 1.5 * lens, "a pinhole ({pin}) must be far worse than the lens ({lens})");
 }
 
 /// With a fixed radius the expected error is the kernel bias, which the

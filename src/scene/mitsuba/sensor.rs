@@ -207,6 +207,7 @@ fn focal_length_fov(el: &Element, focal: Option<String>) -> Result<f64, SceneErr
 #[cfg(test)]
 mod tests {
     use super::super::test_support::*;
+    use crate::scene::Lens;
 
     #[test]
     fn sensor_film_sampler_and_filter() {
