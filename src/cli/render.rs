@@ -147,6 +147,11 @@ pub struct RendererArgs {
     /// --povray-arg +Q9 (repeatable; not the ones ppm-drive sets).
     #[arg(long, value_name = "OPTION", allow_hyphen_values = true)]
     pub povray_arg: Vec<String>,
+    /// Limit each iteration's pixels so that no channel exceeds V (the
+    /// colour is kept): removes fireflies, but BIASES the image, which then
+    /// converges to a darker one than the exact image. Off by default.
+    #[arg(long, value_name = "V")]
+    pub clamp: Option<f64>,
     /// Kill and fail an iteration that runs longer than this.
     #[arg(long, value_name = "DURATION")]
     pub iteration_timeout: Option<String>,
@@ -295,6 +300,7 @@ impl RendererArgs {
         cfg.photons = photons;
         cfg.seed = self.seed;
         cfg.kernel = self.kernel;
+        cfg.clamp = self.clamp;
         cfg.defines = self
             .defines
             .iter()

@@ -139,6 +139,8 @@ pub struct RenderConfig {
     pub photons: Option<u64>,
     pub seed: u64,
     pub kernel: Kernel,
+    /// `--clamp V`: limit each iteration's pixels so no channel exceeds V.
+    pub clamp: Option<f64>,
     pub defines: Vec<(String, String)>,
     /// Required image size, if known in advance.
     pub size: Option<(usize, usize)>,
@@ -172,6 +174,7 @@ impl RenderConfig {
             photons: None,
             seed: 0,
             kernel: Kernel::Box,
+            clamp: None,
             defines: vec![],
             size: None,
             jobs: None,
@@ -276,6 +279,11 @@ impl RenderConfig {
         }
         if self.photons == Some(0) {
             return Err(input("--photons must be at least 1"));
+        }
+        if let Some(v) = self.clamp
+            && !(v > 0.0 && v.is_finite())
+        {
+            return Err(input(format!("--clamp {v} must be a positive number")));
         }
         if self.jobs == Some(0) {
             return Err(input("--jobs must be at least 1"));

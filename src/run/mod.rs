@@ -127,6 +127,8 @@ struct Run<'a> {
     /// `--records`: every iteration's record as a line of JSON.
     records_out: Option<RecordsOut>,
     observe: Option<&'a dyn Fn(&Observation)>,
+    /// Pixels `--clamp` scaled down in the image being averaged.
+    clamped_now: u64,
 }
 
 /// The `--records` file: one JSON object per attempted iteration, written
@@ -202,6 +204,7 @@ impl<'a> Run<'a> {
             unsaved: Unsaved::none(),
             records_out: None,
             observe: None,
+            clamped_now: 0,
         }
     }
 

@@ -214,6 +214,12 @@ pub fn summary(cfg: &RenderConfig, out: &Outcome) -> String {
             t.negative_values
         ));
     }
+    if let Some(v) = cfg.clamp {
+        lines.push(format!(
+            "note: --clamp {v} scaled down {} pixels over the iterations: the image is biased (darker than the exact one where they were)",
+            state.tally.clamped_pixels
+        ));
+    }
     let o = &cfg.outputs;
     let written: Vec<String> = [
         &o.image,

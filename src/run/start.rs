@@ -283,6 +283,7 @@ fn identity(
         photons,
         kernel: cfg.kernel,
         defines: cfg.defines.clone(),
+        clamp: cfg.clamp,
     })
 }
 
@@ -372,5 +373,6 @@ pub(super) fn test_identity(cfg: &RenderConfig) -> RunIdentity {
         photons: 1000,
         kernel: cfg.kernel,
         defines: vec![],
+        clamp: None,
     }
 }

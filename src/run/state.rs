@@ -26,12 +26,15 @@ pub struct RunIdentity {
     pub photons: u64,
     pub kernel: Kernel,
     pub defines: Vec<(String, String)>,
+    /// `--clamp V`: each iteration's pixels limited to V (biased).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clamp: Option<f64>,
 }
 
 impl RunIdentity {
     /// The first field that differs, as `(name, this, other)`.
     pub fn difference(&self, other: &RunIdentity) -> Option<(&'static str, String, String)> {
-        let fields: [(&'static str, String, String); 10] = [
+        let fields: [(&'static str, String, String); 11] = [
             (
                 "scene (file contents)",
                 format!("{} [{}]", self.scene, self.scene_hash),
@@ -70,6 +73,7 @@ impl RunIdentity {
                 format!("{:?}", self.defines),
                 format!("{:?}", other.defines),
             ),
+            ("--clamp", format!("{:?}", self.clamp), format!("{:?}", other.clamp)),
         ];
         let same_scene = self.scene_hash == other.scene_hash;
         fields
@@ -78,6 +82,10 @@ impl RunIdentity {
             .find(|(k, (_, a, b))| if *k == 0 { !same_scene } else { a != b })
             .map(|(_, f)| f)
     }
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// FNV-1a 64 of a byte string, as 16 hex digits.
@@ -241,6 +249,9 @@ pub struct IterationRecord {
     /// Negative channel values in the image (kept in the average).
     #[serde(default)]
     pub negative_values: u64,
+    /// Pixels `--clamp` scaled down.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub clamped_pixels: u64,
     /// Photons the renderer shot and stored, from its statistics (POV-Ray).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub photons_shot: Option<u64>,
@@ -257,6 +268,9 @@ pub struct Tally {
     pub dropped: u64,
     /// Negative channel values kept in the average.
     pub negative_values: u64,
+    /// Pixels `--clamp` scaled down, over the averaged iterations.
+    #[serde(default)]
+    pub clamped_pixels: u64,
     /// Seconds the backend took, over all attempts.
     pub backend_seconds: f64,
     /// Of those, the external renderer's own seconds, if it reports them.
@@ -285,6 +299,7 @@ impl Tally {
             Status::Averaged => {
                 self.averaged += 1;
                 self.negative_values += r.negative_values;
+                self.clamped_pixels += r.clamped_pixels;
             }
             Status::Failed => {
                 self.failed += 1;
@@ -395,6 +410,7 @@ mod tests {
             status,
             reason: (status == Status::Failed).then(|| format!("bad {index}")),
             negative_values: 1,
+            clamped_pixels: 0,
             photons_shot: None,
             photons_stored: None,
         }
@@ -495,6 +511,7 @@ mod tests {
             photons: 10,
             kernel: Kernel::Box,
             defines: vec![],
+            clamp: None,
         };
         let mut b = a.clone();
         b.scene = "elsewhere/a.xml".into();

@@ -22,6 +22,24 @@ use crate::error::{DriveError, input};
 use crate::image::Image;
 use std::time::Instant;
 
+/// `--clamp V`: a copy of `img` in which every pixel whose largest channel
+/// exceeds `v` is scaled down to `v` (its colour kept), and how many were.
+/// It removes fireflies at the price of a bias: the average then converges
+/// to a darker image than the exact one.
+pub fn clamp_image(img: &Image, v: f32) -> (Image, u64) {
+    let mut out = img.clone();
+    let mut n = 0;
+    for px in out.data.chunks_exact_mut(3) {
+        let m = px[0].max(px[1]).max(px[2]);
+        if m > v {
+            let s = v / m;
+            px.iter_mut().for_each(|c| *c *= s);
+            n += 1;
+        }
+    }
+    (out, n)
+}
+
 /// Checks an iteration's image before it may touch the average: size, and
 /// no NaN or infinity. Returns the number of negative values.
 pub fn check_image(img: &Image, expected: Option<(usize, usize)>) -> Result<u64, String> {
@@ -118,12 +136,16 @@ impl Run<'_> {
             status: Status::Failed,
             reason: None,
             negative_values: 0,
+            clamped_pixels: 0,
             photons_shot: finished.photons.map(|p| p.shot),
             photons_stored: finished.photons.map(|p| p.stored),
         };
         let mut stop = false;
         let averaged = match finished.result {
-            Ok(img) => self.average(&img).map(|neg| record.negative_values = neg),
+            Ok(img) => self.average(&img).map(|neg| {
+                record.negative_values = neg;
+                record.clamped_pixels = std::mem::take(&mut self.clamped_now);
+            }),
             Err(BackendError::Cancelled) if why == Some(CancelWhy::Timeout) => Err(format!(
                 "timed out after {:.1} s (--iteration-timeout)",
                 self.cfg.iteration_timeout.unwrap_or_default().as_secs_f64()
@@ -179,6 +201,16 @@ impl Run<'_> {
             .map(|a| (a.width, a.height))
             .or(self.cfg.size);
         let negative_values = check_image(img, expected)?;
+        let clamped;
+        let img = match self.cfg.clamp {
+            Some(v) => {
+                let (c, n) = clamp_image(img, v as f32);
+                self.clamped_now = n;
+                clamped = c;
+                &clamped
+            }
+            None => img,
+        };
         self.acc
             .get_or_insert_with(|| {
                 self.plan.learn_size(img.width, img.height);
