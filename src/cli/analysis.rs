@@ -229,6 +229,32 @@ impl BenchArgs {
     }
 }
 
+/// One configuration (backend, alpha, photons) of the commands that
+/// measure a single one: `convergence` and `demo`.
+#[derive(Args, Debug)]
+pub struct OneConfig {
+    /// Renderer [default: povray for a .pov scene, else builtin].
+    #[arg(long, short = 'b', value_name = "NAME")]
+    pub backend: Option<String>,
+    /// Radius reduction parameter (Eq. 15).
+    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
+    pub alpha: f64,
+    /// Photons per iteration [default: the backend's].
+    #[arg(long, short = 'm', value_parser = parse_count)]
+    pub photons: Option<u64>,
+}
+
+impl OneConfig {
+    fn config(
+        &self,
+        renderer: &RendererArgs,
+        scene: &std::path::Path,
+        stop: crate::run::budget::Stop,
+    ) -> Result<crate::run::config::RenderConfig, DriveError> {
+        renderer.config(scene, self.backend.as_deref(), self.alpha, self.photons, stop)
+    }
+}
+
 #[derive(Args, Debug)]
 #[command(after_help = "Paper Fig. 4: --runs independent runs (master seeds --seed, --seed + 1, ...)
 of --iterations each, one iteration in flight per run (so the average after n
@@ -263,14 +289,8 @@ pub struct ConvergenceArgs {
     /// expected error; without it only the variance is measured.
     #[arg(long, value_name = "EXR")]
     pub reference: Option<PathBuf>,
-    #[arg(long, short = 'b', value_name = "NAME")]
-    pub backend: Option<String>,
-    /// Radius reduction parameter (Eq. 15).
-    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
-    pub alpha: f64,
-    /// Photons per iteration [default: the backend's].
-    #[arg(long, short = 'm', value_parser = parse_count)]
-    pub photons: Option<u64>,
+    #[command(flatten)]
+    pub one: OneConfig,
     /// Runs at a time [default: the cores].
     #[arg(long)]
     pub parallel: Option<usize>,
@@ -298,8 +318,7 @@ impl ConvergenceArgs {
             return Err(input("--iterations must be at least 4 to fit a slope"));
         }
         let stop = crate::run::budget::Stop::Iterations(self.iterations);
-        let mut render =
-            self.renderer.config(&self.scene, self.backend.as_deref(), self.alpha, self.photons, stop)?;
+        let mut render = self.one.config(&self.renderer, &self.scene, stop)?;
         render.jobs = Some(1);
         render.quiet = true;
         let reference = self.reference.as_ref().map(|p| read_exr(p, None)).transpose().map_err(input)?;
@@ -351,14 +370,8 @@ pub struct DemoArgs {
     /// Iterations.
     #[arg(long, short = 'n', default_value = "16", value_parser = parse_count)]
     pub iterations: u64,
-    #[arg(long, short = 'b', value_name = "NAME")]
-    pub backend: Option<String>,
-    /// Radius reduction parameter (Eq. 15).
-    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
-    pub alpha: f64,
-    /// Photons per iteration [default: the backend's].
-    #[arg(long, short = 'm', value_parser = parse_count)]
-    pub photons: Option<u64>,
+    #[command(flatten)]
+    pub one: OneConfig,
     #[arg(long, default_value = "demo-memoryless", value_name = "DIR")]
     pub out: PathBuf,
     #[command(flatten)]
@@ -371,8 +384,7 @@ impl DemoArgs {
             return Err(input("demo memoryless needs from 2 to 10000 iterations"));
         }
         let stop = crate::run::budget::Stop::Iterations(self.iterations);
-        let mut render =
-            self.renderer.config(&self.scene, self.backend.as_deref(), self.alpha, self.photons, stop)?;
+        let mut render = self.one.config(&self.renderer, &self.scene, stop)?;
         render.quiet = true;
         render.validate()?;
         Ok(Demo {
