@@ -26,12 +26,13 @@
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
 use super::bvh::Ray;
 use super::grid::{Grid, VisiblePoint};
+use super::microfacet::RoughConductor;
 use super::sampling::{Rng, cosine_hemisphere, stream};
 use super::splat::{KernelWeight, PhotonHit, Splatter};
 use super::world::{SurfacePoint, World};
 use crate::image::Image;
 use crate::kernel::Kernel;
-use crate::math::Vec3;
+use crate::math::{Vec3, vec3};
 use crate::os::process_cpu_seconds;
 use crate::scene::{BsdfKind, Rgb};
 use rayon::prelude::*;
@@ -103,7 +104,8 @@ enum Scatter {
         albedo: Rgb,
         n: Vec3,
     },
-    /// A sampled delta lobe.
+    /// A sampled delta lobe, or a sampled direction of a glossy lobe
+    /// (`weight` = f cos θ / pdf).
     Specular {
         dir: Vec3,
         weight: Rgb,
@@ -150,6 +152,40 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
                 None => Vec3::ONE,
             };
             specular(reflect(wi, ns), specular_reflectance.mul_elem(f), false)
+        }
+        BsdfKind::RoughConductor {
+            distribution,
+            alpha_u,
+            alpha_v,
+            specular_reflectance,
+            eta_k,
+        } => {
+            if !(front || bsdf.two_sided) {
+                return Scatter::Absorbed;
+            }
+            // Glossy reflection is followed by sampling the BSDF, one new
+            // direction per path and iteration (stochastic PPM, Sec. 4.3):
+            // eye paths and photons continue like on a delta surface, with
+            // weight f cos θ_o / pdf. The local frame is `ns` with the
+            // tangents of `Vec3::basis` (Mitsuba orients alpha_u along
+            // dp/du instead: anisotropic lobes may be rotated against it;
+            // isotropic ones are the same).
+            let rough = RoughConductor {
+                distribution: *distribution,
+                alpha_u: *alpha_u,
+                alpha_v: *alpha_v,
+                specular_reflectance: *specular_reflectance,
+                eta_k: *eta_k,
+            };
+            let (s, t) = ns.basis();
+            let local = vec3(wi.dot(s), wi.dot(t), wi.dot(ns));
+            match rough.sample(local, rng.f32x2()) {
+                Some(smp) => {
+                    let dir = s * smp.wo.x + t * smp.wo.y + ns * smp.wo.z;
+                    specular(dir, smp.weight, false)
+                }
+                None => Scatter::Absorbed,
+            }
         }
         BsdfKind::Dielectric {
             eta,

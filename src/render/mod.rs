@@ -6,6 +6,7 @@
 //! * [`world`]: the scene prepared for rendering (primitives, lights, camera).
 //! * [`bvh`]: rays and the 4-wide bounding volume hierarchy.
 //! * [`bsdf`]: Fresnel terms, reflection and refraction.
+//! * [`microfacet`]: the rough conductor (Beckmann and GGX microfacets).
 //! * [`sampling`]: random numbers and warps.
 //! * [`integrator`]: one iteration: eye pass, then the photon pass.
 //! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
@@ -18,6 +19,7 @@ pub mod bsdf;
 pub mod bvh;
 mod grid;
 pub mod integrator;
+pub mod microfacet;
 pub mod sampling;
 mod splat;
 pub mod world;

@@ -76,6 +76,15 @@ pub enum BsdfKind {
         specular_reflectance: Rgb,
         specular_transmittance: Rgb,
     },
+    /// Mitsuba's `roughconductor`: a microfacet conductor with roughness
+    /// `alpha_u` (along the shading frame's first tangent) and `alpha_v`.
+    RoughConductor {
+        distribution: MicrofacetDistribution,
+        alpha_u: f32,
+        alpha_v: f32,
+        specular_reflectance: Rgb,
+        eta_k: Option<(Rgb, Rgb)>,
+    },
     /// Thin glass sheet: Fresnel reflection with interreflection inside the
     /// sheet, transmission without bending.
     ThinDielectric {
@@ -83,6 +92,13 @@ pub enum BsdfKind {
         specular_reflectance: Rgb,
         specular_transmittance: Rgb,
     },
+}
+
+/// Microfacet normal distribution (Mitsuba's `distribution`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MicrofacetDistribution {
+    Beckmann,
+    Ggx,
 }
 
 /// A BSDF. Mitsuba's BSDFs (except dielectrics) are one-sided: seen from the

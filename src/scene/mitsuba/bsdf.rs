@@ -2,25 +2,29 @@
 //!
 //! * `diffuse`: `reflectance` (default 0.5).
 //! * `conductor`: `specular_reflectance`; `eta` and `k` as colours (`k`
-//!   defaults to 1, `eta` to 0), or `material="none"` (the default: a
-//!   perfect mirror); named materials are not supported.
+//!   defaults to 1, `eta` to 0), or `material`: `none` (the default: a
+//!   perfect mirror) or a name from [`CONDUCTOR_TABLE`] (Mitsuba's RGB
+//!   values).
+//! * `roughconductor`: as `conductor`, plus `distribution` (`beckmann`,
+//!   the default, or `ggx`), `alpha` (default 0.1) or both `alpha_u` and
+//!   `alpha_v`, and `sample_visible` (accepted; it only changes sampling).
 //! * `dielectric`, `thindielectric`: `int_ior` (default "bk7"), `ext_ior`
 //!   (default "air"), each a number or a name from [`lookup_ior`]'s table;
 //!   `specular_reflectance`, `specular_transmittance`.
 //! * `twosided`: one nested BSDF (not a dielectric), used on both sides.
 //!
-//! Rough, glossy and layered BSDFs are errors naming them.
+//! The other rough, glossy and layered BSDFs are errors naming them.
 
 use roxmltree::Node;
 
 use super::props::{Element, Value};
 use super::{Loader, SceneError};
-use crate::scene::{Bsdf, BsdfKind};
+use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb};
 
-const SUPPORTED_BSDFS: &str = "diffuse, conductor, dielectric, thindielectric, twosided";
+const SUPPORTED_BSDFS: &str =
+    "diffuse, conductor, roughconductor, dielectric, thindielectric, twosided";
 /// Mitsuba 3 BSDFs this renderer does not draw yet.
 const UNSUPPORTED_BSDFS: &[&str] = &[
-    "roughconductor",
     "roughdielectric",
     "plastic",
     "roughplastic",
@@ -37,6 +41,43 @@ const UNSUPPORTED_BSDFS: &[&str] = &[
     "retarder",
     "circular",
     "null",
+];
+
+/// Mitsuba 3's named conductors (`data/ior/*.spd`) as its `rgb` variants
+/// see them: (name, eta, k), read from Mitsuba 3.9.1 with
+/// `mi.traverse(mi.load_dict({'type':'conductor','material':m}))['eta.value']`
+/// (and `'k.value'`) in `scalar_rgb`.
+pub const CONDUCTOR_TABLE: &[(&str, [f32; 3], [f32; 3])] = &[
+    (
+        "Au",
+        [0.143_035_98, 0.375_307_08, 1.442_045_3],
+        [3.982_997, 2.385_556_5, 1.603_359_2],
+    ),
+    (
+        "Ag",
+        [0.155_276_19, 0.116_727_956, 0.138_387_64],
+        [4.828_354_4, 3.122_222_4, 2.146_901_1],
+    ),
+    (
+        "Cu",
+        [0.201_005_47, 0.923_749_5, 1.102_215_4],
+        [3.913_262_1, 2.453_045_1, 2.142_089_8],
+    ),
+    (
+        "Al",
+        [1.657_500_9, 0.880_404_7, 0.521_244_47],
+        [9.223_811, 6.269_502, 4.837_004_2],
+    ),
+    (
+        "Cr",
+        [4.369_667_5, 2.916_505_3, 1.654_904_6],
+        [5.206_547, 4.231_306, 3.754_698_8],
+    ),
+    (
+        "W",
+        [4.370_816_7, 3.300_246_5, 2.998_407_4],
+        [3.500_640_6, 2.604_873_9, 2.273_233_2],
+    ),
 ];
 
 /// Named indices of refraction, from Mitsuba 3's include/mitsuba/render/ior.h
@@ -79,12 +120,13 @@ impl<'a> Loader<'a> {
         if UNSUPPORTED_BSDFS.contains(&ty.as_str()) {
             return self.fail(
                 node,
-                format!("unsupported BSDF type '{ty}' (supported: {SUPPORTED_BSDFS}); rough, glossy and layered BSDFs are not supported yet"),
+                format!("unsupported BSDF type '{ty}' (supported: {SUPPORTED_BSDFS}); rough dielectrics, plastics and layered BSDFs are not supported yet"),
             );
         }
         if ![
             "diffuse",
             "conductor",
+            "roughconductor",
             "dielectric",
             "thindielectric",
             "twosided",
@@ -109,6 +151,7 @@ impl<'a> Loader<'a> {
                 BsdfKind::Diffuse { reflectance }
             }
             "conductor" => conductor(&el)?,
+            "roughconductor" => rough_conductor(&el)?,
             "dielectric" | "thindielectric" => dielectric(&el, &ty)?,
             _ => return self.twosided(&el),
         };
@@ -150,8 +193,9 @@ impl<'a> Loader<'a> {
     }
 }
 
-fn conductor(el: &Element) -> Result<BsdfKind, SceneError> {
-    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+/// `material`, `eta`, `k` (shared by `conductor` and `roughconductor`):
+/// `None` for Mitsuba's `material="none"` without eta/k (a perfect mirror).
+fn conductor_ior(el: &Element) -> Result<Option<(Rgb, Rgb)>, SceneError> {
     let material = el.get_string("material")?;
     let has_eta_k = el.has("eta") || el.has("k");
     // Mitsuba (src/bsdfs/conductor.cpp): material defaults to
@@ -165,21 +209,93 @@ fn conductor(el: &Element) -> Result<BsdfKind, SceneError> {
             );
         }
         Some(m) => {
-            return el.fail_at_property(
-                "material",
-                format!(
-                    "named conductor materials ('{m}') are not supported; give eta and k as <rgb>"
-                ),
-            );
+            return match CONDUCTOR_TABLE.iter().find(|(n, ..)| *n == m) {
+                Some(&(_, eta, k)) => Ok(Some((
+                    crate::math::vec3(eta[0], eta[1], eta[2]),
+                    crate::math::vec3(k[0], k[1], k[2]),
+                ))),
+                None => {
+                    let names: Vec<&str> = CONDUCTOR_TABLE.iter().map(|(n, ..)| *n).collect();
+                    el.fail_at_property(
+                        "material",
+                        format!(
+                            "unknown conductor material '{m}' (named ones here: none, {}); give eta and k as <rgb>",
+                            names.join(", ")
+                        ),
+                    )
+                }
+            };
         }
     }
-    let eta_k = if has_eta_k {
+    Ok(if has_eta_k {
         Some((el.get_rgb("eta", 0.0, true)?, el.get_rgb("k", 1.0, true)?))
     } else {
         None
-    };
+    })
+}
+
+fn conductor(el: &Element) -> Result<BsdfKind, SceneError> {
+    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+    let eta_k = conductor_ior(el)?;
     el.reject_unused("material, eta, k, specular_reflectance")?;
     Ok(BsdfKind::Conductor {
+        specular_reflectance,
+        eta_k,
+    })
+}
+
+fn rough_conductor(el: &Element) -> Result<BsdfKind, SceneError> {
+    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+    let eta_k = conductor_ior(el)?;
+    // Mitsuba (include/mitsuba/render/microfacet.h, MicrofacetDistribution
+    // from properties): "beckmann" by default; alpha, or alpha_u and alpha_v.
+    let distribution = match el.get_string("distribution")?.as_deref() {
+        None | Some("beckmann") => MicrofacetDistribution::Beckmann,
+        Some("ggx") => MicrofacetDistribution::Ggx,
+        Some(d) => {
+            return el.fail_at_property(
+                "distribution",
+                format!("unknown microfacet distribution '{d}' (beckmann or ggx)"),
+            );
+        }
+    };
+    let alpha = el.get_float("alpha")?;
+    let (au, av) = (el.get_float("alpha_u")?, el.get_float("alpha_v")?);
+    let (alpha_u, alpha_v) = match (alpha, au, av) {
+        (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
+            return el.fail_at_property(
+                "alpha",
+                "give either 'alpha' or 'alpha_u'/'alpha_v', not both",
+            );
+        }
+        (Some(a), None, None) => (a, a),
+        (None, Some(u), Some(v)) => (u, v),
+        (None, Some(_), None) | (None, None, Some(_)) => {
+            let given = if au.is_some() { "alpha_u" } else { "alpha_v" };
+            return el
+                .fail_at_property(given, "give both 'alpha_u' and 'alpha_v' (or one 'alpha')");
+        }
+        (None, None, None) => (0.1, 0.1),
+    };
+    let names = if alpha.is_some() {
+        ["alpha", "alpha"]
+    } else {
+        ["alpha_u", "alpha_v"]
+    };
+    for (name, a) in names.into_iter().zip([alpha_u, alpha_v]) {
+        if !(a > 0.0 && a.is_finite()) {
+            return el.fail_at_property(name, format!("'{name}' must be positive, not {a}"));
+        }
+    }
+    // Only how directions are sampled; the image's expectation is the same.
+    el.get_bool("sample_visible")?;
+    el.reject_unused(
+        "distribution, alpha, alpha_u, alpha_v, sample_visible, material, eta, k, specular_reflectance",
+    )?;
+    Ok(BsdfKind::RoughConductor {
+        distribution,
+        alpha_u: alpha_u as f32,
+        alpha_v: alpha_v as f32,
         specular_reflectance,
         eta_k,
     })
@@ -245,6 +361,7 @@ fn ior(el: &Element, name: &str, default: &str) -> Result<f64, SceneError> {
 mod tests {
     use super::super::test_support::*;
     use super::{IOR_TABLE, lookup_ior};
+    use crate::scene::MicrofacetDistribution;
 
     #[test]
     fn bsdfs() {
@@ -325,13 +442,12 @@ mod tests {
         let line = line_of(&xml, "roughplastic");
         assert!(
             e.to_string().starts_with(&format!(
-                "scene.xml:{line}:1: <bsdf type=\"roughplastic\">: unsupported BSDF type 'roughplastic' (supported: diffuse, conductor, dielectric, thindielectric, twosided)"
+                "scene.xml:{line}:1: <bsdf type=\"roughplastic\">: unsupported BSDF type 'roughplastic' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, twosided)"
             )),
             "{e}"
         );
         assert!(e.message.contains("not supported yet"));
         for ty in [
-            "roughconductor",
             "roughdielectric",
             "plastic",
             "principled",
@@ -363,8 +479,19 @@ mod tests {
             "different front and back",
         );
         fails_with(
-            r#"<shape type="cube"><bsdf type="conductor"><string name="material" value="Au"/></bsdf></shape>"#,
-            "give eta and k as <rgb>",
+            r#"<shape type="cube"><bsdf type="conductor"><string name="material" value="Unobtainium"/></bsdf></shape>"#,
+            "unknown conductor material 'Unobtainium' (named ones here: none, Au, Ag, Cu, Al, Cr, W); give eta and k as <rgb>",
+        );
+        let b = kind(r#"<bsdf type="conductor"><string name="material" value="Au"/></bsdf>"#);
+        assert_eq!(
+            b.kind,
+            BsdfKind::Conductor {
+                specular_reflectance: Vec3::ONE,
+                eta_k: Some((
+                    vec3(0.143_035_98, 0.375_307_08, 1.442_045_3),
+                    vec3(3.982_997, 2.385_556_5, 1.603_359_2)
+                ))
+            }
         );
         fails_with(
             r#"<shape type="cube"><bsdf type="conductor"><string name="material" value="Au"/><rgb name="eta" value="1"/></bsdf></shape>"#,
@@ -388,5 +515,102 @@ mod tests {
         );
         // an unused top-level BSDF is still checked
         fails_with(r#"<bsdf type="plastic" id="unused"/>"#, "'plastic'");
+    }
+
+    #[test]
+    fn rough_conductor() {
+        let kind = |bsdf: &str| -> BsdfKind {
+            let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
+            s.shapes[0].bsdf.kind.clone()
+        };
+        // Mitsuba's defaults: beckmann, alpha 0.1, material none.
+        assert_eq!(
+            kind(r#"<bsdf type="roughconductor"/>"#),
+            BsdfKind::RoughConductor {
+                distribution: MicrofacetDistribution::Beckmann,
+                alpha_u: 0.1,
+                alpha_v: 0.1,
+                specular_reflectance: Vec3::ONE,
+                eta_k: None
+            }
+        );
+        assert_eq!(
+            kind(
+                r#"<bsdf type="roughconductor"><string name="distribution" value="ggx"/><float name="alpha_u" value="0.2"/><float name="alpha_v" value="0.4"/><boolean name="sample_visible" value="false"/><string name="material" value="Al"/><rgb name="specular_reflectance" value="0.5"/></bsdf>"#
+            ),
+            BsdfKind::RoughConductor {
+                distribution: MicrofacetDistribution::Ggx,
+                alpha_u: 0.2,
+                alpha_v: 0.4,
+                specular_reflectance: Vec3::splat(0.5),
+                eta_k: Some((
+                    vec3(1.657_500_9, 0.880_404_7, 0.521_244_47),
+                    vec3(9.223_811, 6.269_502, 4.837_004_2)
+                ))
+            }
+        );
+        let BsdfKind::RoughConductor {
+            alpha_u,
+            alpha_v,
+            eta_k,
+            ..
+        } = kind(
+            r#"<bsdf type="roughconductor"><float name="alpha" value="0.3"/><rgb name="eta" value="0.2, 0.9, 1.1"/><rgb name="k" value="3.9, 2.4, 2.2"/></bsdf>"#,
+        )
+        else {
+            panic!()
+        };
+        assert_eq!((alpha_u, alpha_v), (0.3, 0.3));
+        assert_eq!(eta_k, Some((vec3(0.2, 0.9, 1.1), vec3(3.9, 2.4, 2.2))));
+        let b = ok(
+            r#"<shape type="cube"><bsdf type="twosided"><bsdf type="roughconductor"/></bsdf></shape>"#,
+        );
+        assert!(b.shapes[0].bsdf.two_sided);
+        for (body, needle) in [
+            (
+                r#"<string name="distribution" value="phong"/>"#,
+                "unknown microfacet distribution 'phong' (beckmann or ggx)",
+            ),
+            (
+                r#"<float name="alpha" value="0.2"/><float name="alpha_u" value="0.2"/>"#,
+                "either 'alpha' or 'alpha_u'/'alpha_v'",
+            ),
+            (
+                r#"<float name="alpha_u" value="0.2"/>"#,
+                "give both 'alpha_u' and 'alpha_v'",
+            ),
+            (
+                r#"<float name="alpha" value="0"/>"#,
+                "'alpha' must be positive",
+            ),
+            (
+                r#"<float name="alpha_u" value="0.2"/><float name="alpha_v" value="-1"/>"#,
+                "'alpha_v' must be positive",
+            ),
+            (
+                r#"<string name="material" value="Au"/><rgb name="k" value="1"/>"#,
+                "not both",
+            ),
+            (
+                r#"<float name="roughness" value="0.2"/>"#,
+                "has no property 'roughness' (it takes: distribution, alpha, alpha_u, alpha_v, sample_visible",
+            ),
+            (
+                r#"<texture name="alpha" type="bitmap"/>"#,
+                "textures are not supported",
+            ),
+            (
+                r#"<string name="sample_visible" value="yes"/>"#,
+                "a boolean",
+            ),
+        ] {
+            let e = fails_with(
+                &format!(
+                    "<shape type=\"cube\"><bsdf type=\"roughconductor\">{body}</bsdf></shape>"
+                ),
+                needle,
+            );
+            assert!(e.to_string().starts_with("scene.xml:"), "{e}");
+        }
     }
 }
