@@ -1,5 +1,6 @@
-//! The built-in renderer against Mitsuba 3: the examples (and the fixture
-//! cornell-thinlens, with a thin lens) rendered by
+//! The built-in renderer against Mitsuba 3: the examples (and the fixtures
+//! cornell-thinlens, with a thin lens, and cornell-rough, with a rough
+//! conductor floor) rendered by
 //! Mitsuba's `path` integrator at 65536 spp (`ppm-drive reference`;
 //! settings in tests/data/references/README.md) and by ppm-drive for a fixed
 //! number of iterations with the shrinking radius of Eq. 15. Checks the
@@ -119,6 +120,41 @@ fn a_thin_lens_agrees_with_mitsuba() {
     let pin = compare(&ppm_file(&d.path().join("pinhole.xml"), 64, 32, 250_000, 0.7, 1), &reference).rel_rmse;
     eprintln!("cornell-thinlens: rel. RMSE with the lens {lens:.4}, through a pinhole {pin:.4}");
     assert!(pin > 1.5 * lens, "a pinhole ({pin}) must be far worse than the lens ({lens})");
+}
+
+/// Mitsuba's `roughconductor` (GGX, alpha 0.3, aluminium) as the sphere
+/// at the back left of the Cornell box: eye paths and photons continue
+/// through it by sampling the BSDF, a new direction every iteration (no
+/// glossy visible points yet, so the sphere's highlight is noisy). A
+/// diffuse sphere (reflectance 0.9) in its place must fail the 1 %
+/// brightness check that the rough one passes (measured: ratio 1.0153
+/// against 0.9997; deterministic). This check is weak: per-pixel measures
+/// cannot tell the two apart at 32 iterations, the sphere's highlight
+/// being too noisy (its 9x10-pixel block mean is 31 % off at 32
+/// iterations, 2 % at 256).
+#[test]
+fn a_rough_conductor_agrees_with_mitsuba() {
+    agrees_with_mitsuba("cornell-rough", 0.05);
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(scene_path("cornell-rough")).unwrap();
+    let diffuse = text.replace(
+        r#"<ref id="rough-aluminium"/>"#,
+        r#"<bsdf type="diffuse"><rgb name="reflectance" value="0.9"/></bsdf>"#,
+    );
+    assert_ne!(diffuse, text);
+    std::fs::write(d.path().join("diffuse.xml"), diffuse).unwrap();
+    let reference = reference("cornell-rough");
+    let lambert =
+        compare(&ppm_file(&d.path().join("diffuse.xml"), 64, 32, 250_000, 0.7, 1), &reference);
+    eprintln!(
+        "cornell-rough with a diffuse sphere: rel. RMSE {:.4}, brightness ratio {:.4}",
+        lambert.rel_rmse, lambert.brightness_ratio
+    );
+    assert!(
+        (lambert.brightness_ratio - 1.0).abs() > 0.01,
+        "a diffuse sphere must be told apart (brightness ratio {})",
+        lambert.brightness_ratio
+    );
 }
 
 /// With a fixed radius the expected error is the kernel bias, which the
