@@ -110,6 +110,7 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo "## The memoryless demonstration"
     echo
     tail -n +2 "$out/demo-memoryless/memoryless.md" | sed 's/^## /### /' \
-        | sed "s|](\(radius\|average\).png)|]($out/demo-memoryless/\1.png)|"
+        | sed -e "s|](radius.png)|]($out/demo-memoryless/radius.png)|" \
+              -e "s|](average.png)|]($out/demo-memoryless/average.png)|"
 } > BENCHMARKS.md
 echo "benchmarks: wrote BENCHMARKS.md and $out/ in $took s"
