@@ -44,9 +44,15 @@ pub fn tree_cpu_seconds() -> f64 {
         let mut ru: libc::rusage = std::mem::zeroed();
         libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru);
         let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-        (tv(ru.ru_utime) + tv(ru.ru_stime), libc::sysconf(libc::_SC_CLK_TCK).max(1) as f64)
+        (
+            tv(ru.ru_utime) + tv(ru.ru_stime),
+            libc::sysconf(libc::_SC_CLK_TCK).max(1) as f64,
+        )
     };
-    let live: f64 = live_children().iter().map(|&pid| stat_cpu_ticks(pid) / tick).sum();
+    let live: f64 = live_children()
+        .iter()
+        .map(|&pid| stat_cpu_ticks(pid) / tick)
+        .sum();
     process_cpu_seconds() + children + live
 }
 
@@ -58,7 +64,11 @@ fn live_children() -> Vec<u32> {
     let mut pids: Vec<u32> = tasks
         .flatten()
         .filter_map(|t| std::fs::read_to_string(t.path().join("children")).ok())
-        .flat_map(|s| s.split_whitespace().filter_map(|p| p.parse().ok()).collect::<Vec<u32>>())
+        .flat_map(|s| {
+            s.split_whitespace()
+                .filter_map(|p| p.parse().ok())
+                .collect::<Vec<u32>>()
+        })
         .collect();
     pids.sort_unstable();
     pids.dedup();

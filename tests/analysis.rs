@@ -17,7 +17,12 @@ use std::process::{Command, Output, Stdio};
 const BIN: &str = env!("CARGO_BIN_EXE_ppm-drive");
 
 fn ppm_drive(dir: &Path, args: &[&str]) -> Output {
-    Command::new(BIN).current_dir(dir).args(args).stdin(Stdio::null()).output().unwrap()
+    Command::new(BIN)
+        .current_dir(dir)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
 }
 
 fn stderr(o: &Output) -> String {
@@ -31,7 +36,10 @@ fn model() -> PathBuf {
 /// The command template of the model renderer: a W x H image with bias
 /// B r^2 and noise S / r.
 fn model_command(w: usize, h: usize, b: f64, s: f64) -> String {
-    format!("perl {} {{seed32}} {{radius}} {w} {h} {b} {s} {{output}}", model().display())
+    format!(
+        "perl {} {{seed32}} {{radius}} {w} {h} {b} {s} {{output}}",
+        model().display()
+    )
 }
 
 /// The exact image of the model (1 everywhere), and the empty scene file
@@ -53,7 +61,13 @@ fn compare_gives_the_hand_computed_measures_and_refuses_other_shapes() {
     let d = tempfile::tempdir().unwrap();
     let px = [[1.0, 2.0, 0.0], [0.5, 0.5, 4.0]];
     let b = Image::from_fn(2, 1, |x, _| px[x]);
-    let a = Image::from_fn(2, 1, |x, _| if x == 0 { [2.0, 2.0, 0.0] } else { [0.5, 0.5, 2.0] });
+    let a = Image::from_fn(2, 1, |x, _| {
+        if x == 0 {
+            [2.0, 2.0, 0.0]
+        } else {
+            [0.5, 0.5, 2.0]
+        }
+    });
     write_exr(&d.path().join("a.exr"), &a).unwrap();
     write_exr(&d.path().join("b.exr"), &b).unwrap();
     let o = ppm_drive(d.path(), &["compare", "a.exr", "b.exr", "--format", "json"]);
@@ -62,25 +76,45 @@ fn compare_gives_the_hand_computed_measures_and_refuses_other_shapes() {
     // Errors (1, 0, 0) at (0, 0) and (0, 0, -2) at (1, 0).
     let close = |v: &serde_json::Value, want: f64| (v.as_f64().unwrap() - want).abs() < 1e-9;
     assert!(close(&j["rmse"], (5.0f64 / 6.0).sqrt()), "{j}");
-    assert!(close(&j["rel_mse"], (1.0 / 1.01 + 4.0 / 16.01) / 6.0), "{j}");
+    assert!(
+        close(&j["rel_mse"], (1.0 / 1.01 + 4.0 / 16.01) / 6.0),
+        "{j}"
+    );
     assert!(close(&j["mean_ratio"], 7.0 / 8.0), "{j}");
     assert!(close(&j["max_abs_error"], 2.0), "{j}");
     assert_eq!(j["max_abs_error_at"], serde_json::json!([1, 0]));
     assert!(close(&j["channels"]["R"]["rmse"], 0.5f64.sqrt()), "{j}");
     assert!(close(&j["channels"]["B"]["max_abs_error"], 2.0), "{j}");
-    let text = ppm_drive(d.path(), &["compare", "a.exr", "b.exr", "--region", "1,0,1,1"]);
+    let text = ppm_drive(
+        d.path(),
+        &["compare", "a.exr", "b.exr", "--region", "1,0,1,1"],
+    );
     let t = String::from_utf8_lossy(&text.stdout);
-    assert!(t.contains("1 pixels compared") && t.contains("(1, 0)"), "{t}");
+    assert!(
+        t.contains("1 pixels compared") && t.contains("(1, 0)"),
+        "{t}"
+    );
     // Another size, another channel set, a region outside: exit 2, both shapes named.
     write_exr(&d.path().join("c.exr"), &Image::new(3, 1)).unwrap();
     let o = ppm_drive(d.path(), &["compare", "a.exr", "c.exr"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("2x1 with channels B,G,R") && stderr(&o).contains("3x1"), "{}", stderr(&o));
-    exr::prelude::write_rgba_file(d.path().join("rgba.exr"), 2, 1, |_, _| (1.0f32, 1.0f32, 1.0f32, 1.0f32)).unwrap();
+    assert!(
+        stderr(&o).contains("2x1 with channels B,G,R") && stderr(&o).contains("3x1"),
+        "{}",
+        stderr(&o)
+    );
+    exr::prelude::write_rgba_file(d.path().join("rgba.exr"), 2, 1, |_, _| {
+        (1.0f32, 1.0f32, 1.0f32, 1.0f32)
+    })
+    .unwrap();
     let o = ppm_drive(d.path(), &["compare", "a.exr", "rgba.exr"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("channels A,B,G,R"), "{}", stderr(&o));
-    for bad in [&["--region", "1,0,2,1"][..], &["--region", "1,0"], &["--mask-above", "-1"]] {
+    for bad in [
+        &["--region", "1,0,2,1"][..],
+        &["--region", "1,0"],
+        &["--mask-above", "-1"],
+    ] {
         let mut args = vec!["compare", "a.exr", "b.exr"];
         args.extend_from_slice(bad);
         let o = ppm_drive(d.path(), &args);
@@ -99,9 +133,26 @@ fn bench_writes_its_csv_plot_and_summary_and_separates_bias_from_variance() {
     let o = ppm_drive(
         d.path(),
         &[
-            "bench", "scene.txt", "--reference", reference.to_str().unwrap(), "--backend", "command",
-            "--command", &cmd, "--radius", "1", "--alpha", "0.3,0.9", "-n", "6", "--runs", "4",
-            "--jobs", "1", "--out", "b",
+            "bench",
+            "scene.txt",
+            "--reference",
+            reference.to_str().unwrap(),
+            "--backend",
+            "command",
+            "--command",
+            &cmd,
+            "--radius",
+            "1",
+            "--alpha",
+            "0.3,0.9",
+            "-n",
+            "6",
+            "--runs",
+            "4",
+            "--jobs",
+            "1",
+            "--out",
+            "b",
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -121,24 +172,61 @@ fn bench_writes_its_csv_plot_and_summary_and_separates_bias_from_variance() {
     assert_eq!(rows[5][6], "6");
     assert_eq!(png_size(&d.path().join("b/error-vs-time.png")), (900, 560));
     let md = std::fs::read_to_string(d.path().join("b/summary.md")).unwrap();
-    for want in ["| command a=0.3 m=default | 6 |", "| command a=0.9 m=default | 6 |", "CPU seconds to reach", "variance and bias"] {
+    for want in [
+        "| command a=0.3 m=default | 6 |",
+        "| command a=0.9 m=default | 6 |",
+        "CPU seconds to reach",
+        "variance and bias",
+    ] {
         assert!(md.contains(want), "{want} in {md}");
     }
     // A smaller alpha shrinks the radius faster: less bias, more variance.
     let split = |label: &str| -> (f64, f64) {
-        let line = md.lines().filter(|l| l.starts_with(&format!("| {label} |"))).last().unwrap();
+        let line = md
+            .lines()
+            .filter(|l| l.starts_with(&format!("| {label} |")))
+            .last()
+            .unwrap();
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
         (cells[3].parse().unwrap(), cells[4].parse().unwrap())
     };
-    let ((var3, bias3), (var9, bias9)) = (split("command a=0.3 m=default"), split("command a=0.9 m=default"));
-    assert!(bias3 < bias9 && var3 > var9, "a=0.3: {var3} {bias3}; a=0.9: {var9} {bias9}");
+    let ((var3, bias3), (var9, bias9)) = (
+        split("command a=0.3 m=default"),
+        split("command a=0.9 m=default"),
+    );
+    assert!(
+        bias3 < bias9 && var3 > var9,
+        "a=0.3: {var3} {bias3}; a=0.9: {var9} {bias9}"
+    );
     // Bad input: exit 2 before anything renders.
     for (args, says) in [
         (vec!["--reference", "none.exr"], "none.exr"),
-        (vec!["--reference", reference.to_str().unwrap(), "--levels", "0"], "--levels"),
-        (vec!["--reference", reference.to_str().unwrap(), "--out", "scene.txt"], "not a directory"),
+        (
+            vec!["--reference", reference.to_str().unwrap(), "--levels", "0"],
+            "--levels",
+        ),
+        (
+            vec![
+                "--reference",
+                reference.to_str().unwrap(),
+                "--out",
+                "scene.txt",
+            ],
+            "not a directory",
+        ),
     ] {
-        let mut all = vec!["bench", "scene.txt", "--backend", "command", "--command", &cmd, "--radius", "1", "-n", "2"];
+        let mut all = vec![
+            "bench",
+            "scene.txt",
+            "--backend",
+            "command",
+            "--command",
+            &cmd,
+            "--radius",
+            "1",
+            "-n",
+            "2",
+        ];
         all.extend(args);
         let o = ppm_drive(d.path(), &all);
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -159,10 +247,26 @@ fn convergence_recovers_the_predicted_slopes_on_a_known_error_model() {
     let reference = truth(d.path(), 8, 8);
     let cmd = model_command(8, 8, 1.0, 0.1);
     let mut args = vec![
-        "convergence".to_string(), "scene.txt".into(), "--backend".into(), "command".into(), "--command".into(),
-        cmd, "--radius".into(), "1".into(), "--runs".into(), "32".into(), "-n".into(), "64".into(),
-        "--window".into(), "1".into(), "--reference".into(), reference.to_str().unwrap().into(),
-        "--format".into(), "json".into(), "--out".into(), "c".into(),
+        "convergence".to_string(),
+        "scene.txt".into(),
+        "--backend".into(),
+        "command".into(),
+        "--command".into(),
+        cmd,
+        "--radius".into(),
+        "1".into(),
+        "--runs".into(),
+        "32".into(),
+        "-n".into(),
+        "64".into(),
+        "--window".into(),
+        "1".into(),
+        "--reference".into(),
+        reference.to_str().unwrap().into(),
+        "--format".into(),
+        "json".into(),
+        "--out".into(),
+        "c".into(),
     ];
     for y in 0..8 {
         for x in 0..8 {
@@ -180,13 +284,26 @@ fn convergence_recovers_the_predicted_slopes_on_a_known_error_model() {
     let mean = |k: &str| px.iter().map(|p| p[k].as_f64().unwrap()).sum::<f64>() / 64.0;
     let (var, var_pred) = (mean("variance_fitted"), mean("variance_predicted"));
     let (err, err_pred) = (mean("error_fitted"), mean("error_predicted"));
-    eprintln!("variance slope {var:.4} (predicted {var_pred:.4}); error slope {err:.4} (predicted {err_pred:.4})");
-    assert!((var_pred + 0.730).abs() < 0.002 && (err_pred + 0.253).abs() < 0.002, "{var_pred} {err_pred}");
-    assert!((var - var_pred).abs() < 4.0 * 0.024, "variance slope {var} vs {var_pred}");
-    assert!((err - err_pred).abs() < 5.0 * 0.001, "error slope {err} vs {err_pred}");
+    eprintln!(
+        "variance slope {var:.4} (predicted {var_pred:.4}); error slope {err:.4} (predicted {err_pred:.4})"
+    );
+    assert!(
+        (var_pred + 0.730).abs() < 0.002 && (err_pred + 0.253).abs() < 0.002,
+        "{var_pred} {err_pred}"
+    );
+    assert!(
+        (var - var_pred).abs() < 4.0 * 0.024,
+        "variance slope {var} vs {var_pred}"
+    );
+    assert!(
+        (err - err_pred).abs() < 5.0 * 0.001,
+        "error slope {err} vs {err_pred}"
+    );
     let csv = std::fs::read_to_string(d.path().join("c/convergence.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 64 * 64);
-    assert!(csv.starts_with("x,y,n,runs,variance,expected_error,predicted_variance,predicted_error\n"));
+    assert!(
+        csv.starts_with("x,y,n,runs,variance,expected_error,predicted_variance,predicted_error\n")
+    );
     assert_eq!(png_size(&d.path().join("c/convergence.png")), (900, 560));
 }
 
@@ -196,12 +313,34 @@ fn demo_memoryless_agrees_with_itself_to_the_last_bit() {
     let cmd = model_command(6, 4, 1.0, 0.1);
     let o = ppm_drive(
         d.path(),
-        &["demo", "memoryless", "scene.txt", "--backend", "command", "--command", &cmd, "--radius", "1", "-n", "8", "--out", "demo"],
+        &[
+            "demo",
+            "memoryless",
+            "scene.txt",
+            "--backend",
+            "command",
+            "--command",
+            &cmd,
+            "--radius",
+            "1",
+            "-n",
+            "8",
+            "--out",
+            "demo",
+        ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let md = std::fs::read_to_string(d.path().join("demo/memoryless.md")).unwrap();
-    for way in ["| in order |", "| shuffled |", "| 4 jobs |", "| two halves |"] {
-        let line = md.lines().find(|l| l.starts_with(way)).unwrap_or_else(|| panic!("{way} in {md}"));
+    for way in [
+        "| in order |",
+        "| shuffled |",
+        "| 4 jobs |",
+        "| two halves |",
+    ] {
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(way))
+            .unwrap_or_else(|| panic!("{way} in {md}"));
         assert!(line.ends_with("| 0.000e0 / 0.000e0 | yes |"), "{line}");
     }
     assert!(md.contains("identical to the last bit"), "{md}");

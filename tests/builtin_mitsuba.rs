@@ -25,13 +25,21 @@ fn scene_path(scene: &str) -> std::path::PathBuf {
     if example.exists() {
         example
     } else {
-        root.join("tests/fixtures/mitsuba").join(format!("{scene}.xml"))
+        root.join("tests/fixtures/mitsuba")
+            .join(format!("{scene}.xml"))
     }
 }
 
 /// ppm-drive's average of `n` iterations of `scene` at the reference's size.
 fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
-    ppm_file(&scene_path(scene), reference(scene).width, n, photons, alpha, seed)
+    ppm_file(
+        &scene_path(scene),
+        reference(scene).width,
+        n,
+        photons,
+        alpha,
+        seed,
+    )
 }
 
 /// The same for a scene file at `res` x `res`.
@@ -109,7 +117,10 @@ fn a_thin_lens_agrees_with_mitsuba() {
     let d = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(scene_path("cornell-thinlens")).unwrap();
     let pinhole: String = text
-        .replace(r#"<sensor type="thinlens">"#, r#"<sensor type="perspective">"#)
+        .replace(
+            r#"<sensor type="thinlens">"#,
+            r#"<sensor type="perspective">"#,
+        )
         .lines()
         .filter(|l| !l.contains("aperture_radius"))
         .collect::<Vec<_>>()
@@ -117,9 +128,16 @@ fn a_thin_lens_agrees_with_mitsuba() {
     std::fs::write(d.path().join("pinhole.xml"), pinhole).unwrap();
     let reference = reference("cornell-thinlens");
     let lens = compare(&ppm("cornell-thinlens", 32, 250_000, 0.7, 1), &reference).rel_rmse;
-    let pin = compare(&ppm_file(&d.path().join("pinhole.xml"), 64, 32, 250_000, 0.7, 1), &reference).rel_rmse;
+    let pin = compare(
+        &ppm_file(&d.path().join("pinhole.xml"), 64, 32, 250_000, 0.7, 1),
+        &reference,
+    )
+    .rel_rmse;
     eprintln!("cornell-thinlens: rel. RMSE with the lens {lens:.4}, through a pinhole {pin:.4}");
-    assert!(pin > 1.5 * lens, "a pinhole ({pin}) must be far worse than the lens ({lens})");
+    assert!(
+        pin > 1.5 * lens,
+        "a pinhole ({pin}) must be far worse than the lens ({lens})"
+    );
 }
 
 /// Mitsuba's `roughconductor` (GGX, alpha 0.3, aluminium) as the sphere
@@ -144,8 +162,10 @@ fn a_rough_conductor_agrees_with_mitsuba() {
     assert_ne!(diffuse, text);
     std::fs::write(d.path().join("diffuse.xml"), diffuse).unwrap();
     let reference = reference("cornell-rough");
-    let lambert =
-        compare(&ppm_file(&d.path().join("diffuse.xml"), 64, 32, 250_000, 0.7, 1), &reference);
+    let lambert = compare(
+        &ppm_file(&d.path().join("diffuse.xml"), 64, 32, 250_000, 0.7, 1),
+        &reference,
+    );
     eprintln!(
         "cornell-rough with a diffuse sphere: rel. RMSE {:.4}, brightness ratio {:.4}",
         lambert.rel_rmse, lambert.brightness_ratio

@@ -216,21 +216,38 @@ fn clamp_limits_each_iterations_pixels_and_counts_them() {
     let mut want = vec![0.0; W * H * 3];
     let mut clamped = 0;
     for i in 1..=4u64 {
-        let img = expected_image(iteration_seed(cfg.seed, i), radius(0.5, i, cfg.alpha, Dim::Surface));
+        let img = expected_image(
+            iteration_seed(cfg.seed, i),
+            radius(0.5, i, cfg.alpha, Dim::Surface),
+        );
         for (px, w) in img.data.chunks_exact(3).zip(want.chunks_exact_mut(3)) {
             let m = px[0].max(px[1]).max(px[2]);
-            let s = if m > v as f32 { clamped += 1; v as f32 / m } else { 1.0 };
+            let s = if m > v as f32 {
+                clamped += 1;
+                v as f32 / m
+            } else {
+                1.0
+            };
             for (c, w) in px.iter().zip(w.iter_mut()) {
                 *w += (c * s) as f64 / 4.0;
             }
         }
     }
-    assert!(clamped > 0 && clamped < 4 * W * H, "the test must clamp some pixels: {clamped}");
+    assert!(
+        clamped > 0 && clamped < 4 * W * H,
+        "the test must clamp some pixels: {clamped}"
+    );
     assert_close(&mean_of(&out), &want, 1e-6);
     assert_eq!(out.state.tally.clamped_pixels, clamped as u64);
-    assert!(mean_of(&out).iter().sum::<f64>() < plain.iter().sum::<f64>(), "clamping darkens");
+    assert!(
+        mean_of(&out).iter().sum::<f64>() < plain.iter().sum::<f64>(),
+        "clamping darkens"
+    );
     cfg.clamp = Some(-1.0);
-    assert_eq!(go(&cfg, &TestBackend::default()).err().unwrap().exit_code(), 2);
+    assert_eq!(
+        go(&cfg, &TestBackend::default()).err().unwrap().exit_code(),
+        2
+    );
 }
 
 #[test]
@@ -405,7 +422,10 @@ fn resume_with_a_different_parameter_is_refused_by_name() {
             "kernel",
             Box::new(|c: &mut RenderConfig| c.kernel = Kernel::Gaussian),
         ),
-        ("--clamp", Box::new(|c: &mut RenderConfig| c.clamp = Some(2.0))),
+        (
+            "--clamp",
+            Box::new(|c: &mut RenderConfig| c.clamp = Some(2.0)),
+        ),
     ] {
         let mut c = cfg.clone();
         change(&mut c);

@@ -58,7 +58,12 @@ fn povray(scene: &Path, out: &Path, w: usize, h: usize) -> Image {
         .stdin(Stdio::null())
         .output()
         .unwrap();
-    assert!(o.status.success(), "povray {}: {}", scene.display(), stderr(&o));
+    assert!(
+        o.status.success(),
+        "povray {}: {}",
+        scene.display(),
+        stderr(&o)
+    );
     read_exr(out, None).unwrap()
 }
 
@@ -115,8 +120,20 @@ fn shifted(dir: &Path, shift: &str, out: &str) -> Image {
     let o = ppm_drive(
         dir,
         &[
-            "render", "wrapped.pov", "--radius", "0.1", "--photons", "1000", "--size", "40x30",
-            "-n", "1", "-D", &define, "-o", out,
+            "render",
+            "wrapped.pov",
+            "--radius",
+            "0.1",
+            "--photons",
+            "1000",
+            "--size",
+            "40x30",
+            "-n",
+            "1",
+            "-D",
+            &define,
+            "-o",
+            out,
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -181,7 +198,9 @@ fn ppm_camera_takes_the_right_and_up_of_a_camera() {
     std::fs::write(d.path().join("ours.pov"), ours).unwrap();
     let o = ppm_drive(
         d.path(),
-        &["render", "ours.pov", "--radius", "0.1", "--size", "40x40", "-n", "1", "-o", "ours.exr"],
+        &[
+            "render", "ours.pov", "--radius", "0.1", "--size", "40x40", "-n", "1", "-o", "ours.exr",
+        ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let got = read_exr(&d.path().join("ours.exr"), None).unwrap();
@@ -191,7 +210,10 @@ fn ppm_camera_takes_the_right_and_up_of_a_camera() {
         .zip(&want.data)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0f32, f32::max);
-    assert!(worst < 1e-3, "PPM_Camera with PPM_Right differs from POV-Ray's camera by {worst}");
+    assert!(
+        worst < 1e-3,
+        "PPM_Camera with PPM_Right differs from POV-Ray's camera by {worst}"
+    );
 }
 
 /// The six photon scenes of povray-examples (lights/glassthing,
@@ -221,24 +243,50 @@ fn the_povray_examples_wrap_and_render_like_the_originals() {
         let o = ppm_drive(
             d.path(),
             &[
-                "render", &wrapped, "--radius", radius, "--photons", "64000", "--size", "64x48",
-                "-n", "2", "-o", &out, "--report", &report,
+                "render",
+                &wrapped,
+                "--radius",
+                radius,
+                "--photons",
+                "64000",
+                "--size",
+                "64x48",
+                "-n",
+                "2",
+                "-o",
+                &out,
+                "--report",
+                &report,
             ],
         );
         let e = stderr(&o);
         assert!(o.status.success(), "{scene}: {e}");
-        assert!(e.contains("averaged 2 iterations (0 failed"), "{scene}: {e}");
+        assert!(
+            e.contains("averaged 2 iterations (0 failed"),
+            "{scene}: {e}"
+        );
         let r: serde_json::Value =
             serde_json::from_slice(&std::fs::read(d.path().join(&report)).unwrap()).unwrap();
         for it in r["iterations"].as_array().unwrap() {
-            assert!(it["photons_stored"].as_u64().unwrap() > 1000, "{scene}: {it}");
+            assert!(
+                it["photons_stored"].as_u64().unwrap() > 1000,
+                "{scene}: {it}"
+            );
         }
         let got = read_exr(&d.path().join(&out), None).unwrap();
-        let want = povray(&original, &d.path().join(format!("{name}-orig.exr")), 64, 48);
+        let want = povray(
+            &original,
+            &d.path().join(format!("{name}-orig.exr")),
+            64,
+            48,
+        );
         let (c, ratio) = (correlation(&got, &want), mean(&got) / mean(&want));
         eprintln!("{scene}: correlation {c:.3}, brightness ratio {ratio:.3}");
         assert!(c > 0.95, "{scene}: correlation {c}");
-        assert!((ratio - 1.0).abs() < 0.1, "{scene}: brightness ratio {ratio}");
+        assert!(
+            (ratio - 1.0).abs() < 0.1,
+            "{scene}: brightness ratio {ratio}"
+        );
     }
 }
 
@@ -249,7 +297,11 @@ const FOG_DEPTH: f64 = 0.4;
 /// light `img` has beyond `base`.
 fn excess(img: &Image, base: &Image) -> f64 {
     assert_eq!((img.width, img.height), (base.width, base.height));
-    img.data.iter().zip(&base.data).map(|(&a, &b)| a as f64 - b as f64).sum()
+    img.data
+        .iter()
+        .zip(&base.data)
+        .map(|(&a, &b)| a as f64 - b as f64)
+        .sum()
 }
 
 /// A plain POV-Ray scene with media photons, wrapped by `ppm-drive
@@ -329,18 +381,40 @@ fn a_wrapped_media_scene_agrees_with_povrays_many_photon_render() {
         let o = ppm_drive(
             d.path(),
             &[
-                "render", "wrapped.pov", "--radius", &r3, "--radius3", &r3, "--photons", "20000",
-                "-n", "1", "--seed", &seed, "--jobs", "1", "--size", "48x48",
-                "-D", "PPM_PixelShift=<0, 0>",
+                "render",
+                "wrapped.pov",
+                "--radius",
+                &r3,
+                "--radius3",
+                &r3,
+                "--photons",
+                "20000",
+                "-n",
+                "1",
+                "--seed",
+                &seed,
+                "--jobs",
+                "1",
+                "--size",
+                "48x48",
+                "-D",
+                "PPM_PixelShift=<0, 0>",
                 // The driver fails an iteration that stores more photons
                 // than the per-gather cap (default 8 x --photons): ~190k
                 // media photons are stored, ~1800 in a gather sphere.
-                "-D", "PPM_GatherMax=1e6",
-                "-o", &out, "--report", &report,
+                "-D",
+                "PPM_GatherMax=1e6",
+                "-o",
+                &out,
+                "--report",
+                &report,
             ],
         );
         let e = stderr(&o);
-        assert!(o.status.success() && e.contains("averaged 1 iteration (0 failed"), "{e}");
+        assert!(
+            o.status.success() && e.contains("averaged 1 iteration (0 failed"),
+            "{e}"
+        );
         let r: serde_json::Value =
             serde_json::from_slice(&std::fs::read(d.path().join(&report)).unwrap()).unwrap();
         let stored = r["iterations"][0]["photons_stored"].as_u64().unwrap();
@@ -359,7 +433,11 @@ fn a_wrapped_media_scene_agrees_with_povrays_many_photon_render() {
     let reference = povray(&many, &d.path().join("many.exr"), 48, 48);
 
     // The part without media photons is POV-Ray's, pixel for pixel.
-    for (name, img) in ours.iter().map(|i| ("ours", i)).chain([("POV-Ray's", &reference)]) {
+    for (name, img) in ours
+        .iter()
+        .map(|i| ("ours", i))
+        .chain([("POV-Ray's", &reference)])
+    {
         for y in 0..48 {
             for x in 0..48 {
                 if (8..40).contains(&x) && (8..40).contains(&y) {
@@ -394,7 +472,10 @@ fn a_wrapped_media_scene_agrees_with_povrays_many_photon_render() {
         started.elapsed().as_secs_f64()
     );
     assert!(want > 50.0, "POV-Ray's render has no media light: {want}");
-    assert!((lo..=hi).contains(&ratio), "ratio {ratio} outside {lo} .. {hi}");
+    assert!(
+        (lo..=hi).contains(&ratio),
+        "ratio {ratio} outside {lo} .. {hi}"
+    );
 }
 
 /// What povray-wrap refuses (exit 2, nothing written, the scene
@@ -422,7 +503,10 @@ fn povray_wrap_refuses_bad_outputs_and_lists_what_it_left() {
     assert_eq!(o.status.code(), Some(3), "{e}");
     assert!(e.contains("line 1: camera: PPM_Shift added"), "{e}");
     assert!(e.contains("not wrapped (1), edit by hand:"), "{e}");
-    assert!(e.contains("line 2: photon target not wrapped (the sphere is a #declare'd value)"), "{e}");
+    assert!(
+        e.contains("line 2: photon target not wrapped (the sphere is a #declare'd value)"),
+        "{e}"
+    );
     let wrapped = std::fs::read_to_string(d.path().join("w.pov")).unwrap();
     assert!(wrapped.contains("#include \"ppm.inc\""), "{wrapped}");
     let o = ppm_drive(d.path(), &["povray-wrap", "w.pov", "-o", "w2.pov"]);
@@ -433,13 +517,18 @@ fn povray_wrap_refuses_bad_outputs_and_lists_what_it_left() {
 
 fn main() -> std::process::ExitCode {
     let povray = || common::Need::program("povray", "apt-get install povray");
-    let examples = povray().and(common::Need::path(EXAMPLES, "apt-get install povray-examples"));
+    let examples = povray().and(common::Need::path(
+        EXAMPLES,
+        "apt-get install povray-examples",
+    ));
     let mut all = trials!(&povray();
         a_shifted_camera_of_the_scenes_own_moves_by_whole_pixels,
         ppm_camera_takes_the_right_and_up_of_a_camera,
         a_wrapped_media_scene_agrees_with_povrays_many_photon_render,
     );
     all.extend(trials!(&examples; the_povray_examples_wrap_and_render_like_the_originals));
-    all.extend(trials!(&common::Need::nothing(); povray_wrap_refuses_bad_outputs_and_lists_what_it_left));
+    all.extend(
+        trials!(&common::Need::nothing(); povray_wrap_refuses_bad_outputs_and_lists_what_it_left),
+    );
     common::run(all)
 }

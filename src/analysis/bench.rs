@@ -75,7 +75,11 @@ struct Finals {
 
 impl Finals {
     fn new(n: usize) -> Self {
-        Finals { runs: 0, sum: vec![0.0; n], sq: vec![0.0; n] }
+        Finals {
+            runs: 0,
+            sum: vec![0.0; n],
+            sq: vec![0.0; n],
+        }
     }
 
     fn add(&mut self, mean: &Image) {
@@ -96,7 +100,13 @@ impl Finals {
         }
         let r = self.runs as f64;
         let (mut var, mut bias2, mut n) = (0.0, 0.0, 0usize);
-        for (k, ((&s, &q), &t)) in self.sum.iter().zip(&self.sq).zip(&reference.data).enumerate() {
+        for (k, ((&s, &q), &t)) in self
+            .sum
+            .iter()
+            .zip(&self.sq)
+            .zip(&reference.data)
+            .enumerate()
+        {
             let px = &reference.data[k / 3 * 3..k / 3 * 3 + 3];
             if mask_above.is_some_and(|v| px.iter().any(|&c| c as f64 > v)) {
                 continue;
@@ -120,13 +130,23 @@ pub fn bench(b: &Bench, interrupt: &AtomicBool) -> Result<Vec<Row>, DriveError> 
         DriveError::Input(format!("--out {}: cannot create it: {e}", b.out.display()))
     })?;
     let mut rows: Vec<Row> = Vec::new();
-    let mut finals: Vec<Finals> = b.configs.iter().map(|_| Finals::new(b.reference.data.len())).collect();
+    let mut finals: Vec<Finals> = b
+        .configs
+        .iter()
+        .map(|_| Finals::new(b.reference.data.len()))
+        .collect();
     let mut result = Ok(());
     'all: for (ci, c) in b.configs.iter().enumerate() {
         for k in 0..b.runs {
             let mut cfg = c.render.clone();
             cfg.seed = c.render.seed.wrapping_add(k);
-            eprintln!("bench: {} run {} of {} (seed {})", c.label, k + 1, b.runs, cfg.seed);
+            eprintln!(
+                "bench: {} run {} of {} (seed {})",
+                c.label,
+                k + 1,
+                b.runs,
+                cfg.seed
+            );
             match run_one(b, ci, k, &cfg, interrupt) {
                 Ok((mut got, mean)) => {
                     rows.append(&mut got);
@@ -175,14 +195,19 @@ fn run_one(
         });
     };
     let clock = crate::run::budget::SystemClock::start();
-    let env = RunEnv { clock: &clock, interrupt, observe: Some(&observe) };
+    let env = RunEnv {
+        clock: &clock,
+        interrupt,
+        observe: Some(&observe),
+    };
     let out = run::render(cfg, backend.as_ref(), &env)?;
     Ok((rows.into_inner(), out.accumulator.mean()))
 }
 
 /// Writes bench.csv, error-vs-time.png and summary.md from what is done.
 fn write_outputs(b: &Bench, rows: &[Row], finals: &[Finals]) -> Result<(), DriveError> {
-    let fail = |p: &Path, e: String| DriveError::Runtime(format!("cannot write {}: {e}", p.display()));
+    let fail =
+        |p: &Path, e: String| DriveError::Runtime(format!("cannot write {}: {e}", p.display()));
     let csv_path = b.out.join("bench.csv");
     crate::fsutil::write_bytes_atomic(&csv_path, csv(b, rows).as_bytes())
         .map_err(|e| fail(&csv_path, e.to_string()))?;
@@ -207,8 +232,18 @@ pub fn csv(b: &Bench, rows: &[Row]) -> String {
         let _ = writeln!(
             out,
             "{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6e},{:.6e}",
-            c.label, c.backend, c.alpha, photons, r.run, r.seed, r.iterations, r.index, r.wall, r.cpu,
-            r.rmse, r.rel_mse
+            c.label,
+            c.backend,
+            c.alpha,
+            photons,
+            r.run,
+            r.seed,
+            r.iterations,
+            r.index,
+            r.wall,
+            r.cpu,
+            r.rmse,
+            r.rel_mse
         );
     }
     out
@@ -216,19 +251,28 @@ pub fn csv(b: &Bench, rows: &[Row]) -> String {
 
 /// The rows of one configuration and run, in order.
 fn run_rows(rows: &[Row], config: usize, run: u64) -> Vec<&Row> {
-    rows.iter().filter(|r| r.config == config && r.run == run).collect()
+    rows.iter()
+        .filter(|r| r.config == config && r.run == run)
+        .collect()
 }
 
 /// The runs a configuration has rows for.
 fn runs_of(rows: &[Row], config: usize) -> Vec<u64> {
-    let mut runs: Vec<u64> = rows.iter().filter(|r| r.config == config).map(|r| r.run).collect();
+    let mut runs: Vec<u64> = rows
+        .iter()
+        .filter(|r| r.config == config)
+        .map(|r| r.run)
+        .collect();
     runs.dedup();
     runs
 }
 
 /// A run's error at CPU time `t`: that of the last measurement by then.
 fn error_at(run: &[&Row], t: f64) -> Option<f64> {
-    run.iter().take_while(|r| r.cpu <= t).last().map(|r| r.rel_mse)
+    run.iter()
+        .take_while(|r| r.cpu <= t)
+        .last()
+        .map(|r| r.rel_mse)
 }
 
 /// A run's CPU time when its error first reached `level`.
@@ -244,7 +288,11 @@ fn median(values: &[Option<f64>]) -> Option<f64> {
     }
     v.sort_by(f64::total_cmp);
     let m = v.len() / 2;
-    Some(if v.len() % 2 == 1 { v[m] } else { (v[m - 1] + v[m]) / 2.0 })
+    Some(if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        (v[m - 1] + v[m]) / 2.0
+    })
 }
 
 /// Relative MSE against CPU seconds: a curve per configuration (the median
@@ -252,13 +300,21 @@ fn median(values: &[Option<f64>]) -> Option<f64> {
 fn plot(b: &Bench, rows: &[Row]) -> Plot {
     let mut series = Vec::new();
     for (ci, c) in b.configs.iter().enumerate() {
-        let runs: Vec<Vec<&Row>> = runs_of(rows, ci).into_iter().map(|k| run_rows(rows, ci, k)).collect();
+        let runs: Vec<Vec<&Row>> = runs_of(rows, ci)
+            .into_iter()
+            .map(|k| run_rows(rows, ci, k))
+            .collect();
         if runs.is_empty() {
             continue;
         }
         if runs.len() == 1 {
             let points = runs[0].iter().map(|r| (r.cpu, r.rel_mse)).collect();
-            series.push(Series { name: c.label.clone(), points, band: None, dashed: false });
+            series.push(Series {
+                name: c.label.clone(),
+                points,
+                band: None,
+                dashed: false,
+            });
             continue;
         }
         let grid = time_grid(&runs);
@@ -270,10 +326,19 @@ fn plot(b: &Bench, rows: &[Row]) -> Plot {
             }
             let v: Vec<f64> = at.iter().flatten().copied().collect();
             points.push((t, median(&at).unwrap_or(f64::NAN)));
-            band.push((t, v.iter().copied().fold(f64::MAX, f64::min), v.iter().copied().fold(0.0, f64::max)));
+            band.push((
+                t,
+                v.iter().copied().fold(f64::MAX, f64::min),
+                v.iter().copied().fold(0.0, f64::max),
+            ));
         }
         let name = format!("{} (median of {} runs, range)", c.label, runs.len());
-        series.push(Series { name, points, band: Some(band), dashed: false });
+        series.push(Series {
+            name,
+            points,
+            band: Some(band),
+            dashed: false,
+        });
     }
     Plot {
         title: format!("error against time: {}", b.scene.display()),
@@ -288,12 +353,22 @@ fn plot(b: &Bench, rows: &[Row]) -> Plot {
 /// 48 times from the latest first measurement to the earliest last one
 /// (where every run has a value), spaced evenly in log time.
 fn time_grid(runs: &[Vec<&Row>]) -> Vec<f64> {
-    let first = runs.iter().filter_map(|r| r.first()).map(|r| r.cpu).fold(0.0, f64::max);
-    let last = runs.iter().filter_map(|r| r.last()).map(|r| r.cpu).fold(f64::MAX, f64::min);
+    let first = runs
+        .iter()
+        .filter_map(|r| r.first())
+        .map(|r| r.cpu)
+        .fold(0.0, f64::max);
+    let last = runs
+        .iter()
+        .filter_map(|r| r.last())
+        .map(|r| r.cpu)
+        .fold(f64::MAX, f64::min);
     if !(first > 0.0 && last >= first) {
         return vec![last];
     }
-    (0..48).map(|k| first * (last / first).powf(k as f64 / 47.0)).collect()
+    (0..48)
+        .map(|k| first * (last / first).powf(k as f64 / 47.0))
+        .collect()
 }
 
 /// Per configuration: (final iterations, CPU s, wall s, rel MSE, RMSE),
@@ -321,12 +396,23 @@ fn levels(b: &Bench, rows: &[Row]) -> Vec<f64> {
     }
     // From half the worst first error to a little above the best final
     // one (which half of that configuration's runs reach).
-    let first = rows.iter().filter(|r| r.iterations == 1).map(|r| r.rel_mse).fold(0.0, f64::max) / 2.0;
-    let best = 1.25 * (0..b.configs.len()).filter_map(|c| finals_of(rows, c)).map(|f| f[3]).fold(f64::MAX, f64::min);
+    let first = rows
+        .iter()
+        .filter(|r| r.iterations == 1)
+        .map(|r| r.rel_mse)
+        .fold(0.0, f64::max)
+        / 2.0;
+    let best = 1.25
+        * (0..b.configs.len())
+            .filter_map(|c| finals_of(rows, c))
+            .map(|f| f[3])
+            .fold(f64::MAX, f64::min);
     if !(first > best && best > 0.0) {
         return vec![best];
     }
-    (0..3).map(|k| first * (best / first).powf(k as f64 / 2.0)).collect()
+    (0..3)
+        .map(|k| first * (best / first).powf(k as f64 / 2.0))
+        .collect()
 }
 
 /// "12.3 (1.80x)" against the smallest value of the column.
@@ -355,12 +441,19 @@ fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
         crate::run::config::cores(),
     );
     if let Some(v) = b.mask_above {
-        let _ = writeln!(md, "Pixels where the reference has a channel above {v} are left out (--mask-above).\n");
+        let _ = writeln!(
+            md,
+            "Pixels where the reference has a channel above {v} are left out (--mask-above).\n"
+        );
     }
     md += "| configuration | iterations | CPU s | wall s | rel MSE | RMSE |\n|---|---|---|---|---|---|\n";
     for (ci, c) in b.configs.iter().enumerate() {
         if let Some(f) = finals_of(rows, ci) {
-            let _ = writeln!(md, "| {} | {} | {:.2} | {:.2} | {:.4e} | {:.4e} |", c.label, f[0], f[1], f[2], f[3], f[4]);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.2} | {:.2} | {:.4e} | {:.4e} |",
+                c.label, f[0], f[1], f[2], f[3], f[4]
+            );
         }
     }
     let levels = levels(b, rows);
@@ -371,17 +464,32 @@ fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
     md += &format!("\n|---|{}\n", "---|".repeat(levels.len()));
     let times: Vec<Vec<Option<f64>>> = (0..n)
         .map(|ci| {
-            let runs: Vec<Vec<&Row>> = runs_of(rows, ci).into_iter().map(|k| run_rows(rows, ci, k)).collect();
-            levels.iter().map(|&l| median(&runs.iter().map(|r| time_to(r, l)).collect::<Vec<_>>())).collect()
+            let runs: Vec<Vec<&Row>> = runs_of(rows, ci)
+                .into_iter()
+                .map(|k| run_rows(rows, ci, k))
+                .collect();
+            levels
+                .iter()
+                .map(|&l| median(&runs.iter().map(|r| time_to(r, l)).collect::<Vec<_>>()))
+                .collect()
         })
         .collect();
     table(&mut md, b, &times);
     // Four times from when every configuration has its first measurement
     // to when the quickest to finish finished, evenly in log time.
-    let t_end = (0..n).filter_map(|c| finals_of(rows, c)).map(|f| f[1]).fold(f64::MAX, f64::min);
-    let t_first = rows.iter().filter(|r| r.iterations == 1).map(|r| r.cpu).fold(0.0, f64::max);
+    let t_end = (0..n)
+        .filter_map(|c| finals_of(rows, c))
+        .map(|f| f[1])
+        .fold(f64::MAX, f64::min);
+    let t_first = rows
+        .iter()
+        .filter(|r| r.iterations == 1)
+        .map(|r| r.cpu)
+        .fold(0.0, f64::max);
     let at: Vec<f64> = if t_first > 0.0 && t_end > t_first {
-        (0..4).map(|k| t_first * (t_end / t_first).powf(k as f64 / 3.0)).collect()
+        (0..4)
+            .map(|k| t_first * (t_end / t_first).powf(k as f64 / 3.0))
+            .collect()
     } else {
         vec![t_end]
     };
@@ -392,8 +500,13 @@ fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
     md += &format!("\n|---|{}\n", "---|".repeat(at.len()));
     let errors: Vec<Vec<Option<f64>>> = (0..n)
         .map(|ci| {
-            let runs: Vec<Vec<&Row>> = runs_of(rows, ci).into_iter().map(|k| run_rows(rows, ci, k)).collect();
-            at.iter().map(|&t| median(&runs.iter().map(|r| error_at(r, t)).collect::<Vec<_>>())).collect()
+            let runs: Vec<Vec<&Row>> = runs_of(rows, ci)
+                .into_iter()
+                .map(|k| run_rows(rows, ci, k))
+                .collect();
+            at.iter()
+                .map(|&t| median(&runs.iter().map(|r| error_at(r, t)).collect::<Vec<_>>()))
+                .collect()
         })
         .collect();
     table(&mut md, b, &errors);
@@ -421,7 +534,9 @@ fn table(md: &mut String, b: &Bench, cells: &[Vec<Option<f64>>]) {
 fn variance_and_bias(b: &Bench, finals: &[Finals]) -> String {
     let mut md = String::new();
     for (c, f) in b.configs.iter().zip(finals) {
-        let Some((var, bias2)) = f.split(&b.reference, b.mask_above) else { continue };
+        let Some((var, bias2)) = f.split(&b.reference, b.mask_above) else {
+            continue;
+        };
         if md.is_empty() {
             md = "\n## The final error: variance and bias (over the runs)\n\n\
                   Relative (each pixel weighted by 1 / (reference^2 + 0.01), as the relative MSE): \

@@ -113,7 +113,10 @@ pub fn compare(a: &Image, b: &Image, sel: &Selection) -> Result<Comparison, Stri
     for y in y0..y0 + h {
         for x in x0..x0 + w {
             let (pa, pb) = (a.pixel(x, y), b.pixel(x, y));
-            if sel.mask_above.is_some_and(|v| pb.iter().any(|&c| c as f64 > v)) {
+            if sel
+                .mask_above
+                .is_some_and(|v| pb.iter().any(|&c| c as f64 > v))
+            {
                 continue;
             }
             for c in 0..3 {
@@ -148,10 +151,21 @@ impl Comparison {
             "channel", "rmse", "rel_mse", "mean_ratio", "max_abs_error", "at (x, y)"
         );
         let c = &self.channels;
-        for (name, s) in [("R", &c.r), ("G", &c.g), ("B", &c.b), ("all", &self.overall)] {
+        for (name, s) in [
+            ("R", &c.r),
+            ("G", &c.g),
+            ("B", &c.b),
+            ("all", &self.overall),
+        ] {
             out += &format!(
                 "{:<8} {:>12.6e} {:>12.6e} {:>11.6} {:>13.6e}  ({}, {})\n",
-                name, s.rmse, s.rel_mse, s.mean_ratio, s.max_abs_error, s.max_abs_error_at[0], s.max_abs_error_at[1]
+                name,
+                s.rmse,
+                s.rel_mse,
+                s.mean_ratio,
+                s.max_abs_error,
+                s.max_abs_error_at[0],
+                s.max_abs_error_at[1]
             );
         }
         out + &format!("{} pixels compared\n", self.pixels)
@@ -166,7 +180,12 @@ impl Comparison {
 /// against a reference, without making the average image: what `bench`
 /// measures after every iteration. `mask_above`: leave out the pixels where
 /// the reference has a channel above it, as `compare --mask-above` does.
-pub fn errors_of_sums(sums: &[f64], count: u64, reference: &Image, mask_above: Option<f64>) -> (f64, f64) {
+pub fn errors_of_sums(
+    sums: &[f64],
+    count: u64,
+    reference: &Image,
+    mask_above: Option<f64>,
+) -> (f64, f64) {
     let inv = 1.0 / count.max(1) as f64;
     let (mut sq, mut rel, mut n) = (0.0, 0.0, 0usize);
     for (s, r) in sums.chunks_exact(3).zip(reference.data.chunks_exact(3)) {
@@ -212,7 +231,14 @@ mod tests {
         assert_eq!(c.channels.g.rmse, 0.0);
         assert_eq!(c.pixels, 2);
         let json: serde_json::Value = serde_json::from_str(&c.json()).unwrap();
-        for k in ["rmse", "rel_mse", "mean_ratio", "max_abs_error", "max_abs_error_at", "channels"] {
+        for k in [
+            "rmse",
+            "rel_mse",
+            "mean_ratio",
+            "max_abs_error",
+            "max_abs_error_at",
+            "channels",
+        ] {
             assert!(json.get(k).is_some(), "{k} in {json}");
         }
     }
@@ -221,19 +247,53 @@ mod tests {
     fn region_and_mask_select_pixels() {
         let b = img(2, 2, &[[1.0; 3], [9.0; 3], [1.0; 3], [1.0; 3]]);
         let a = img(2, 2, &[[2.0; 3], [0.0; 3], [1.0; 3], [1.0; 3]]);
-        let masked = compare(&a, &b, &Selection { region: None, mask_above: Some(5.0) }).unwrap();
+        let masked = compare(
+            &a,
+            &b,
+            &Selection {
+                region: None,
+                mask_above: Some(5.0),
+            },
+        )
+        .unwrap();
         assert_eq!(masked.pixels, 3);
         assert_eq!(masked.overall.max_abs_error, 1.0);
-        let region = compare(&a, &b, &Selection { region: Some((1, 0, 1, 2)), mask_above: None }).unwrap();
+        let region = compare(
+            &a,
+            &b,
+            &Selection {
+                region: Some((1, 0, 1, 2)),
+                mask_above: None,
+            },
+        )
+        .unwrap();
         assert_eq!(region.pixels, 2);
         assert_eq!(region.overall.max_abs_error, 9.0);
         assert_eq!(region.overall.max_abs_error_at, [1, 0]);
-        let outside = compare(&a, &b, &Selection { region: Some((1, 1, 2, 1)), mask_above: None });
+        let outside = compare(
+            &a,
+            &b,
+            &Selection {
+                region: Some((1, 1, 2, 1)),
+                mask_above: None,
+            },
+        );
         assert!(outside.unwrap_err().contains("not inside the 2x2 image"));
-        let none = compare(&a, &b, &Selection { region: None, mask_above: Some(0.5) });
+        let none = compare(
+            &a,
+            &b,
+            &Selection {
+                region: None,
+                mask_above: Some(0.5),
+            },
+        );
         assert!(none.unwrap_err().contains("leaves no pixel"));
         let small = Image::new(1, 2);
-        assert!(compare(&small, &b, &Selection::default()).unwrap_err().contains("1x2 and 2x2"));
+        assert!(
+            compare(&small, &b, &Selection::default())
+                .unwrap_err()
+                .contains("1x2 and 2x2")
+        );
     }
 
     #[test]
@@ -245,7 +305,10 @@ mod tests {
         let c = compare(&a, &b, &Selection::default()).unwrap();
         assert!((rmse - c.overall.rmse).abs() < 1e-12 && (rel - c.overall.rel_mse).abs() < 1e-12);
         let (rmse, rel) = errors_of_sums(&sums, 4, &b, Some(3.0));
-        let sel = Selection { region: None, mask_above: Some(3.0) };
+        let sel = Selection {
+            region: None,
+            mask_above: Some(3.0),
+        };
         let c = compare(&a, &b, &sel).unwrap();
         assert!((rmse - c.overall.rmse).abs() < 1e-12 && (rel - c.overall.rel_mse).abs() < 1e-12);
     }

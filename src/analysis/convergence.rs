@@ -85,7 +85,11 @@ pub fn convergence(c: &Convergence, interrupt: &AtomicBool) -> Result<Report, Dr
         DriveError::Input(format!("--out {}: cannot create it: {e}", c.out.display()))
     })?;
     let cells = c.pixels.len() * c.iterations as usize;
-    let sums = Mutex::new(Sums { runs: 0, sum: vec![0.0; cells], sq: vec![0.0; cells] });
+    let sums = Mutex::new(Sums {
+        runs: 0,
+        sum: vec![0.0; cells],
+        sq: vec![0.0; cells],
+    });
     let next = AtomicU64::new(0);
     let failure: Mutex<Option<DriveError>> = Mutex::new(None);
     std::thread::scope(|scope| {
@@ -128,7 +132,10 @@ pub fn convergence(c: &Convergence, interrupt: &AtomicBool) -> Result<Report, Dr
 fn run_one(c: &Convergence, k: u64, interrupt: &AtomicBool) -> Result<Vec<f64>, DriveError> {
     let mut cfg = c.render.clone();
     cfg.seed = c.render.seed.wrapping_add(k);
-    let backend = cfg.backend.create(&cfg.scene, &cfg.defines, cfg.size).map_err(DriveError::Input)?;
+    let backend = cfg
+        .backend
+        .create(&cfg.scene, &cfg.defines, cfg.size)
+        .map_err(DriveError::Input)?;
     let n = c.iterations as usize;
     let means = RefCell::new(vec![f64::NAN; c.pixels.len() * n]);
     let observe = |o: &Observation| {
@@ -139,11 +146,16 @@ fn run_one(c: &Convergence, k: u64, interrupt: &AtomicBool) -> Result<Vec<f64>, 
         }
         let mut m = means.borrow_mut();
         for (p, &(x, y)) in c.pixels.iter().enumerate() {
-            m[p * n + i - 1] = window_mean(acc.sums(), acc.count, acc.width, acc.height, x, y, c.window);
+            m[p * n + i - 1] =
+                window_mean(acc.sums(), acc.count, acc.width, acc.height, x, y, c.window);
         }
     };
     let clock = crate::run::budget::SystemClock::start();
-    let env = RunEnv { clock: &clock, interrupt, observe: Some(&observe) };
+    let env = RunEnv {
+        clock: &clock,
+        interrupt,
+        observe: Some(&observe),
+    };
     let out = run::render(&cfg, backend.as_ref(), &env)?;
     if out.accumulator.count < c.iterations {
         return Err(DriveError::Runtime(format!(
@@ -158,7 +170,15 @@ fn run_one(c: &Convergence, k: u64, interrupt: &AtomicBool) -> Result<Vec<f64>, 
 
 /// The mean over the window (clipped at the border) and the three
 /// channels of `sums / count`, or of an image's values with `count` 1.
-pub fn window_mean(sums: &[f64], count: u64, w: usize, h: usize, x: usize, y: usize, win: usize) -> f64 {
+pub fn window_mean(
+    sums: &[f64],
+    count: u64,
+    w: usize,
+    h: usize,
+    x: usize,
+    y: usize,
+    win: usize,
+) -> f64 {
     let half = win / 2;
     let (x0, x1) = (x.saturating_sub(half), (x + half).min(w - 1));
     let (y0, y1) = (y.saturating_sub(half), (y + half).min(h - 1));
@@ -186,30 +206,56 @@ fn curves(c: &Convergence, s: &Sums, p: usize) -> Curves {
     let alpha = c.render.alpha;
     let at = |i: usize| p * n + i;
     let mean: Vec<f64> = (0..n).map(|i| s.sum[at(i)] / r).collect();
-    let variance: Vec<f64> =
-        (0..n).map(|i| ((s.sq[at(i)] / r - mean[i] * mean[i]) * r / (r - 1.0)).max(0.0)).collect();
+    let variance: Vec<f64> = (0..n)
+        .map(|i| ((s.sq[at(i)] / r - mean[i] * mean[i]) * r / (r - 1.0)).max(0.0))
+        .collect();
     let truth = c.reference.as_ref().map(|img| {
         let sums: Vec<f64> = img.data.iter().map(|&v| v as f64).collect();
-        window_mean(&sums, 1, img.width, img.height, c.pixels[p].0, c.pixels[p].1, c.window)
+        window_mean(
+            &sums,
+            1,
+            img.width,
+            img.height,
+            c.pixels[p].0,
+            c.pixels[p].1,
+            c.window,
+        )
     });
     let error = truth.map(|t| mean.iter().map(|m| m - t).collect::<Vec<f64>>());
-    let variance_predicted = (1..=n as u64).map(|i| variance[0] * mean_variance_ratio(i, alpha)).collect();
-    let error_predicted = error
-        .as_ref()
-        .map(|e| (1..=n as u64).map(|i| e[0] * mean_bias_ratio(i, alpha)).collect());
-    Curves { variance, error, variance_predicted, error_predicted }
+    let variance_predicted = (1..=n as u64)
+        .map(|i| variance[0] * mean_variance_ratio(i, alpha))
+        .collect();
+    let error_predicted = error.as_ref().map(|e| {
+        (1..=n as u64)
+            .map(|i| e[0] * mean_bias_ratio(i, alpha))
+            .collect()
+    });
+    Curves {
+        variance,
+        error,
+        variance_predicted,
+        error_predicted,
+    }
 }
 
 /// The least-squares slope of log |v| against log n over n = from..N, or
 /// `None` when v is 0 or changes sign there.
 fn slope(v: &[f64], from: u64) -> Option<f64> {
-    let pts: Vec<(f64, f64)> = (from as usize..=v.len()).map(|n| ((n as f64).ln(), v[n - 1])).collect();
+    let pts: Vec<(f64, f64)> = (from as usize..=v.len())
+        .map(|n| ((n as f64).ln(), v[n - 1]))
+        .collect();
     let sign = pts.first()?.1.signum();
-    if pts.iter().any(|&(_, y)| y == 0.0 || !y.is_finite() || y.signum() != sign) || pts.len() < 2 {
+    if pts
+        .iter()
+        .any(|&(_, y)| y == 0.0 || !y.is_finite() || y.signum() != sign)
+        || pts.len() < 2
+    {
         return None;
     }
     let m = pts.len() as f64;
-    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), &(x, y)| (a + x, b + y.abs().ln()));
+    let (sx, sy) = pts
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(x, y)| (a + x, b + y.abs().ln()));
     let (mx, my) = (sx / m, sy / m);
     let (mut num, mut den) = (0.0, 0.0);
     for &(x, y) in &pts {
@@ -222,15 +268,22 @@ fn slope(v: &[f64], from: u64) -> Option<f64> {
 /// Writes the CSV and the plot, and returns the slopes.
 fn write_outputs(c: &Convergence, s: &Sums) -> Result<Report, DriveError> {
     if s.runs < 2 {
-        return Err(DriveError::Runtime("fewer than 2 runs finished: no variance to measure".into()));
+        return Err(DriveError::Runtime(
+            "fewer than 2 runs finished: no variance to measure".into(),
+        ));
     }
-    let from = ((c.iterations as f64).sqrt().ceil() as u64).clamp(1, c.iterations.saturating_sub(1).max(1));
-    let mut csv = String::from("x,y,n,runs,variance,expected_error,predicted_variance,predicted_error\n");
+    let from = ((c.iterations as f64).sqrt().ceil() as u64)
+        .clamp(1, c.iterations.saturating_sub(1).max(1));
+    let mut csv =
+        String::from("x,y,n,runs,variance,expected_error,predicted_variance,predicted_error\n");
     let mut series = Vec::new();
     let mut pixels = Vec::new();
     for (p, &(x, y)) in c.pixels.iter().enumerate() {
         let cv = curves(c, s, p);
-        let opt = |v: &Option<Vec<f64>>, i: usize| v.as_ref().map_or(String::new(), |v| format!("{:.6e}", v[i]));
+        let opt = |v: &Option<Vec<f64>>, i: usize| {
+            v.as_ref()
+                .map_or(String::new(), |v| format!("{:.6e}", v[i]))
+        };
         for i in 0..c.iterations as usize {
             let _ = writeln!(
                 csv,
@@ -258,7 +311,10 @@ fn write_outputs(c: &Convergence, s: &Sums) -> Result<Report, DriveError> {
         .map_err(|e| DriveError::Runtime(format!("cannot write {}: {e}", path.display())))?;
     let alpha = c.render.alpha;
     let plot = Plot {
-        title: format!("variance and expected error of the average, alpha {alpha}, {} runs", s.runs),
+        title: format!(
+            "variance and expected error of the average, alpha {alpha}, {} runs",
+            s.runs
+        ),
         x_label: "iterations N".into(),
         y_label: "Var[avg_N] and |E[avg_N] - truth|".into(),
         log_x: true,
@@ -266,7 +322,8 @@ fn write_outputs(c: &Convergence, s: &Sums) -> Result<Report, DriveError> {
         series,
     };
     let png = c.out.join("convergence.png");
-    write_png(&png, &plot, 900, 560).map_err(|e| DriveError::Runtime(format!("cannot write {}: {e}", png.display())))?;
+    write_png(&png, &plot, 900, 560)
+        .map_err(|e| DriveError::Runtime(format!("cannot write {}: {e}", png.display())))?;
     Ok(Report {
         alpha,
         runs: s.runs,
@@ -281,14 +338,39 @@ fn write_outputs(c: &Convergence, s: &Sums) -> Result<Report, DriveError> {
 
 /// The measured (solid) and predicted (dashed) curves of one pixel.
 fn pixel_series(x: usize, y: usize, cv: &Curves) -> Vec<Series> {
-    let pts = |v: &[f64]| v.iter().enumerate().map(|(i, &y)| ((i + 1) as f64, y.abs())).collect();
+    let pts = |v: &[f64]| {
+        v.iter()
+            .enumerate()
+            .map(|(i, &y)| ((i + 1) as f64, y.abs()))
+            .collect()
+    };
     let mut out = vec![
-        Series { name: format!("variance ({x}, {y})"), points: pts(&cv.variance), band: None, dashed: false },
-        Series { name: format!("Eq. 13 ({x}, {y})"), points: pts(&cv.variance_predicted), band: None, dashed: true },
+        Series {
+            name: format!("variance ({x}, {y})"),
+            points: pts(&cv.variance),
+            band: None,
+            dashed: false,
+        },
+        Series {
+            name: format!("Eq. 13 ({x}, {y})"),
+            points: pts(&cv.variance_predicted),
+            band: None,
+            dashed: true,
+        },
     ];
     if let (Some(e), Some(pe)) = (&cv.error, &cv.error_predicted) {
-        out.push(Series { name: format!("|expected error| ({x}, {y})"), points: pts(e), band: None, dashed: false });
-        out.push(Series { name: format!("Eq. 18 ({x}, {y})"), points: pts(pe), band: None, dashed: true });
+        out.push(Series {
+            name: format!("|expected error| ({x}, {y})"),
+            points: pts(e),
+            band: None,
+            dashed: false,
+        });
+        out.push(Series {
+            name: format!("Eq. 18 ({x}, {y})"),
+            points: pts(pe),
+            band: None,
+            dashed: true,
+        });
     }
     out
 }

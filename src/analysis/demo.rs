@@ -43,8 +43,9 @@ pub struct Way {
 
 /// Runs the four ways and writes the page and the plots.
 pub fn demo(d: &Demo, interrupt: &AtomicBool) -> Result<Vec<Way>, DriveError> {
-    std::fs::create_dir_all(&d.out)
-        .map_err(|e| DriveError::Input(format!("--out {}: cannot create it: {e}", d.out.display())))?;
+    std::fs::create_dir_all(&d.out).map_err(|e| {
+        DriveError::Input(format!("--out {}: cannot create it: {e}", d.out.display()))
+    })?;
     let scratch = tempfile::Builder::new()
         .prefix(&crate::fsutil::scratch_prefix("demo"))
         .tempdir()
@@ -63,13 +64,20 @@ pub fn demo(d: &Demo, interrupt: &AtomicBool) -> Result<Vec<Way>, DriveError> {
     for &i in &order {
         let mut one = cfg.clone();
         one.range = Some((i, i));
-        parts.push(partial(&one, &scratch.path().join(format!("it-{i}.ppmacc")), interrupt)?);
+        parts.push(partial(
+            &one,
+            &scratch.path().join(format!("it-{i}.ppmacc")),
+            interrupt,
+        )?);
     }
     let shown: Vec<String> = order.iter().take(8).map(u64::to_string).collect();
     ways.push(Way {
         name: "shuffled".into(),
-        how: format!("{n} one-iteration runs in the order {}{}, merged in that order", shown.join(", "),
-            if order.len() > 8 { ", ..." } else { "" }),
+        how: format!(
+            "{n} one-iteration runs in the order {}{}, merged in that order",
+            shown.join(", "),
+            if order.len() > 8 { ", ..." } else { "" }
+        ),
         acc: merge::merge(&parts)?.acc,
     });
     let mut par = d.render.clone();
@@ -84,7 +92,11 @@ pub fn demo(d: &Demo, interrupt: &AtomicBool) -> Result<Vec<Way>, DriveError> {
     for (k, range) in [(1, half), (half + 1, n)].into_iter().enumerate() {
         let mut h = cfg.clone();
         h.range = Some(range);
-        halves.push(partial(&h, &scratch.path().join(format!("half-{k}.ppmacc")), interrupt)?);
+        halves.push(partial(
+            &h,
+            &scratch.path().join(format!("half-{k}.ppmacc")),
+            interrupt,
+        )?);
     }
     ways.push(Way {
         name: "two halves".into(),
@@ -97,9 +109,16 @@ pub fn demo(d: &Demo, interrupt: &AtomicBool) -> Result<Vec<Way>, DriveError> {
 
 /// The average of a run of `cfg`.
 fn average(cfg: &RenderConfig, interrupt: &AtomicBool) -> Result<Accumulator, DriveError> {
-    let backend = cfg.backend.create(&cfg.scene, &cfg.defines, cfg.size).map_err(DriveError::Input)?;
+    let backend = cfg
+        .backend
+        .create(&cfg.scene, &cfg.defines, cfg.size)
+        .map_err(DriveError::Input)?;
     let clock = crate::run::budget::SystemClock::start();
-    let env = RunEnv { clock: &clock, interrupt, observe: None };
+    let env = RunEnv {
+        clock: &clock,
+        interrupt,
+        observe: None,
+    };
     Ok(run::render(cfg, backend.as_ref(), &env)?.accumulator)
 }
 
@@ -135,7 +154,11 @@ fn difference(a: &Accumulator, b: &Accumulator) -> (f64, f64, bool) {
         worst = worst.max((x * ia - y * ib).abs());
         scale = scale.max((x * ia).abs());
     }
-    (worst, worst / scale.max(f64::MIN_POSITIVE), ma.data == mb.data)
+    (
+        worst,
+        worst / scale.max(f64::MIN_POSITIVE),
+        ma.data == mb.data,
+    )
 }
 
 /// The ratios r_i^2 / r_1^2 of Eq. 16 for i = 1..n, and those of the
@@ -143,7 +166,9 @@ fn difference(a: &Accumulator, b: &Accumulator) -> (f64, f64, bool) {
 /// density is constant: with the expected photon counts (Appendix G: the
 /// same numbers) and with Poisson counts of mean `m1` in the first disc.
 pub fn radius_sequences(n: u64, alpha: f64, m1: f64, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let eq16: Vec<f64> = (1..=n).map(|i| schedule::radius(1.0, i, alpha, Dim::Surface).powi(2)).collect();
+    let eq16: Vec<f64> = (1..=n)
+        .map(|i| schedule::radius(1.0, i, alpha, Dim::Surface).powi(2))
+        .collect();
     let mut rng = Draws::new(seed);
     let mut hachisuka = |poisson: bool| {
         // N_1 = M_1: the first iteration's photons at r_1 (Appendix G).
@@ -151,7 +176,11 @@ pub fn radius_sequences(n: u64, alpha: f64, m1: f64, seed: u64) -> (Vec<f64>, Ve
         let mut out = vec![1.0];
         for _ in 1..n {
             let mean = m1 * r2;
-            let m = if poisson { poisson_draw(&mut rng, mean) } else { mean };
+            let m = if poisson {
+                poisson_draw(&mut rng, mean)
+            } else {
+                mean
+            };
             let big_n = *acc_n.get_or_insert(m);
             if big_n + m > 0.0 {
                 r2 *= (big_n + alpha * m) / (big_n + m);
@@ -206,31 +235,65 @@ impl Draws {
 
 /// memoryless.md, radius.png and average.png.
 fn write_page(d: &Demo, ways: &[Way]) -> Result<(), DriveError> {
-    let fail = |p: &Path, e: String| DriveError::Runtime(format!("cannot write {}: {e}", p.display()));
+    let fail =
+        |p: &Path, e: String| DriveError::Runtime(format!("cannot write {}: {e}", p.display()));
     let png = d.out.join("average.png");
-    crate::image::write_png(&png, &ways[0].acc.mean(), 0.0).map_err(|e| fail(&png, e.to_string()))?;
+    crate::image::write_png(&png, &ways[0].acc.mean(), 0.0)
+        .map_err(|e| fail(&png, e.to_string()))?;
     let alpha = d.render.alpha;
     let n = d.iterations.max(64);
     let (eq16, expected, sparse) = radius_sequences(n, alpha, 10.0, d.render.seed);
     let (_, _, dense) = radius_sequences(n, alpha, 1000.0, d.render.seed);
-    let pts = |v: &[f64]| v.iter().enumerate().map(|(i, &y)| ((i + 1) as f64, y)).collect();
-    let series = |name: &str, v: &[f64], dashed| Series { name: name.into(), points: pts(v), band: None, dashed };
+    let pts = |v: &[f64]| {
+        v.iter()
+            .enumerate()
+            .map(|(i, &y)| ((i + 1) as f64, y))
+            .collect()
+    };
+    let series = |name: &str, v: &[f64], dashed| Series {
+        name: name.into(),
+        points: pts(v),
+        band: None,
+        dashed,
+    };
     let plot = Plot {
-        title: format!("the radius sequence, alpha {alpha}: Eq. 15 and the original PPM's per-pixel update"),
+        title: format!(
+            "the radius sequence, alpha {alpha}: Eq. 15 and the original PPM's per-pixel update"
+        ),
         x_label: "iteration i".into(),
         y_label: "r_i^2 / r_1^2".into(),
         log_x: true,
         log_y: true,
         series: vec![
-            series("Eq. 15/16: r_{i+1}^2 / r_i^2 = (i + alpha) / (i + 1), no statistics", &eq16, false),
-            series("Hachisuka et al. with the expected photon counts (Appendix G)", &expected, true),
-            series("Hachisuka et al., Poisson counts, 10 photons in the first disc", &sparse, false),
-            series("Hachisuka et al., Poisson counts, 1000 photons in the first disc", &dense, false),
+            series(
+                "Eq. 15/16: r_{i+1}^2 / r_i^2 = (i + alpha) / (i + 1), no statistics",
+                &eq16,
+                false,
+            ),
+            series(
+                "Hachisuka et al. with the expected photon counts (Appendix G)",
+                &expected,
+                true,
+            ),
+            series(
+                "Hachisuka et al., Poisson counts, 10 photons in the first disc",
+                &sparse,
+                false,
+            ),
+            series(
+                "Hachisuka et al., Poisson counts, 1000 photons in the first disc",
+                &dense,
+                false,
+            ),
         ],
     };
     let radius = d.out.join("radius.png");
     write_png(&radius, &plot, 900, 560).map_err(|e| fail(&radius, e))?;
-    let worst_expected = eq16.iter().zip(&expected).map(|(a, b)| (a / b - 1.0).abs()).fold(0.0, f64::max);
+    let worst_expected = eq16
+        .iter()
+        .zip(&expected)
+        .map(|(a, b)| (a / b - 1.0).abs())
+        .fold(0.0, f64::max);
     let md = d.out.join("memoryless.md");
     crate::fsutil::write_bytes_atomic(&md, page(d, ways, worst_expected).as_bytes())
         .map_err(|e| fail(&md, e.to_string()))
@@ -302,10 +365,18 @@ mod tests {
         for alpha in [0.1, 0.5, 2.0 / 3.0, 0.9] {
             let (eq16, expected, poisson) = radius_sequences(200, alpha, 1000.0, 7);
             for (i, (a, b)) in eq16.iter().zip(&expected).enumerate() {
-                assert!((a / b - 1.0).abs() < 1e-12, "alpha {alpha}, i {}: {a} vs {b}", i + 1);
+                assert!(
+                    (a / b - 1.0).abs() < 1e-12,
+                    "alpha {alpha}, i {}: {a} vs {b}",
+                    i + 1
+                );
             }
             // Poisson counts wander, but with 1000 photons stay within 10 %.
-            assert!(eq16.iter().zip(&poisson).all(|(a, b)| (a / b - 1.0).abs() < 0.1));
+            assert!(
+                eq16.iter()
+                    .zip(&poisson)
+                    .all(|(a, b)| (a / b - 1.0).abs() < 0.1)
+            );
             assert_ne!(expected, poisson);
         }
     }

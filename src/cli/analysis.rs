@@ -20,7 +20,8 @@ pub enum TextOrJson {
 }
 
 #[derive(Args, Debug)]
-#[command(after_help = "Measures (over the selected pixels, per channel and over R, G and B):
+#[command(
+    after_help = "Measures (over the selected pixels, per channel and over R, G and B):
   rmse           sqrt(mean((a - b)^2))
   rel_mse        mean((a - b)^2 / (b^2 + 0.01)): relative MSE, the epsilon 1e-2
                  keeping black reference pixels from dominating
@@ -28,7 +29,8 @@ pub enum TextOrJson {
   max_abs_error  max |a - b|, and the pixel (x, y) where it is
 
 Example:
-  ppm-drive compare out.exr tests/data/references/cornell-caustic.exr --mask-above 10")]
+  ppm-drive compare out.exr tests/data/references/cornell-caustic.exr --mask-above 10"
+)]
 pub struct CompareArgs {
     /// The image to measure.
     pub a: PathBuf,
@@ -53,7 +55,9 @@ fn parse_region(text: &str) -> Result<(usize, usize, usize, usize), DriveError> 
         .map_err(|_| input(format!("--region {text}: write four whole numbers x,y,w,h")))?;
     match v[..] {
         [x, y, w, h] => Ok((x, y, w, h)),
-        _ => Err(input(format!("--region {text}: write four whole numbers x,y,w,h"))),
+        _ => Err(input(format!(
+            "--region {text}: write four whole numbers x,y,w,h"
+        ))),
     }
 }
 
@@ -97,7 +101,8 @@ pub fn run_compare(args: &CompareArgs) -> Result<(), DriveError> {
 }
 
 #[derive(Args, Debug)]
-#[command(after_help = "Each configuration (every backend x alpha x photons given) is rendered
+#[command(
+    after_help = "Each configuration (every backend x alpha x photons given) is rendered
 --runs times, run k with master seed --seed + k - 1. After every averaged
 iteration the error of the average against --reference is measured from the
 accumulator (no image kept), with the wall and CPU seconds so far (CPU of
@@ -111,7 +116,8 @@ rewritten after every run, so an interrupted bench keeps its finished runs.
 Example:
   ppm-drive bench examples/cornell-caustic/scene.xml -D res=128 \\
       --reference tests/data/references/cornell-caustic.exr \\
-      --alpha 0.5,0.7 --photons 1e5,1e6 --time 20s --runs 3 --out bench-cornell")]
+      --alpha 0.5,0.7 --photons 1e5,1e6 --time 20s --runs 3 --out bench-cornell"
+)]
 pub struct BenchArgs {
     /// Scene file, passed to each backend.
     pub scene: PathBuf,
@@ -125,7 +131,13 @@ pub struct BenchArgs {
     #[arg(long, short = 'b', value_delimiter = ',', value_name = "LIST")]
     pub backend: Vec<String>,
     /// Values of alpha to compare, comma-separated.
-    #[arg(long, short = 'a', value_delimiter = ',', default_value = "0.7", value_name = "LIST")]
+    #[arg(
+        long,
+        short = 'a',
+        value_delimiter = ',',
+        default_value = "0.7",
+        value_name = "LIST"
+    )]
     pub alpha: Vec<f64>,
     /// Photons per iteration to compare, comma-separated [default: each
     /// backend's].
@@ -166,13 +178,18 @@ impl BenchArgs {
             )));
         }
         if self.out.exists() && !self.out.is_dir() {
-            return Err(input(format!("--out {} exists and is not a directory", self.out.display())));
+            return Err(input(format!(
+                "--out {} exists and is not a directory",
+                self.out.display()
+            )));
         }
         if let Some(v) = self.mask_above.filter(|v| !v.is_finite()) {
             return Err(input(format!("--mask-above {v} is not a finite number")));
         }
         if let Some(l) = self.levels.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
-            return Err(input(format!("--levels: {l} is not a positive error level")));
+            return Err(input(format!(
+                "--levels: {l} is not a positive error level"
+            )));
         }
         let stop = stop(self.time.as_deref(), self.iterations)?;
         let backends: Vec<Option<&str>> = if self.backend.is_empty() {
@@ -205,7 +222,11 @@ impl BenchArgs {
                     render.validate()?;
                     let backend = render.backend.name().to_string();
                     let m_label = m.map_or("default".to_string(), |m| m.to_string());
-                    let d = if extra.is_empty() { String::new() } else { format!(" {}", extra.join(" ")) };
+                    let d = if extra.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" {}", extra.join(" "))
+                    };
                     configs.push(bench::Config {
                         label: format!("{backend}{d} a={alpha} m={m_label}"),
                         backend,
@@ -237,7 +258,12 @@ pub struct OneConfig {
     #[arg(long, short = 'b', value_name = "NAME")]
     pub backend: Option<String>,
     /// Radius reduction parameter (Eq. 15).
-    #[arg(long, short = 'a', default_value_t = 0.7, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        short = 'a',
+        default_value_t = 0.7,
+        allow_negative_numbers = true
+    )]
     pub alpha: f64,
     /// Photons per iteration [default: the backend's].
     #[arg(long, short = 'm', value_parser = parse_count)]
@@ -251,12 +277,19 @@ impl OneConfig {
         scene: &std::path::Path,
         stop: crate::run::budget::Stop,
     ) -> Result<crate::run::config::RenderConfig, DriveError> {
-        renderer.config(scene, self.backend.as_deref(), self.alpha, self.photons, stop)
+        renderer.config(
+            scene,
+            self.backend.as_deref(),
+            self.alpha,
+            self.photons,
+            stop,
+        )
     }
 }
 
 #[derive(Args, Debug)]
-#[command(after_help = "Paper Fig. 4: --runs independent runs (master seeds --seed, --seed + 1, ...)
+#[command(
+    after_help = "Paper Fig. 4: --runs independent runs (master seeds --seed, --seed + 1, ...)
 of --iterations each, one iteration in flight per run (so the average after n
 is the mean of iterations 1..n), --parallel runs at a time. After every
 iteration, the mean of the running average over a WxW window around each
@@ -270,7 +303,8 @@ DIR/convergence.png.
 Example:
   ppm-drive convergence examples/cornell-caustic/scene.xml -D res=64 \\
       --pixel 20,50 --pixel 40,30 --runs 32 -n 64 --photons 1e5 \\
-      --reference ref64.exr")]
+      --reference ref64.exr"
+)]
 pub struct ConvergenceArgs {
     pub scene: PathBuf,
     /// A pixel x,y to follow (repeatable).
@@ -306,13 +340,19 @@ pub struct ConvergenceArgs {
 fn parse_pixel(text: &str) -> Result<(usize, usize), DriveError> {
     let bad = || input(format!("--pixel {text}: write two whole numbers x,y"));
     let (x, y) = text.split_once(',').ok_or_else(bad)?;
-    Ok((x.trim().parse().map_err(|_| bad())?, y.trim().parse().map_err(|_| bad())?))
+    Ok((
+        x.trim().parse().map_err(|_| bad())?,
+        y.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 impl ConvergenceArgs {
     pub fn to_convergence(&self) -> Result<Convergence, DriveError> {
         if self.window % 2 == 0 || self.window > 63 {
-            return Err(input(format!("--window {} must be odd and at most 63", self.window)));
+            return Err(input(format!(
+                "--window {} must be odd and at most 63",
+                self.window
+            )));
         }
         if self.iterations < 4 {
             return Err(input("--iterations must be at least 4 to fit a slope"));
@@ -321,16 +361,33 @@ impl ConvergenceArgs {
         let mut render = self.one.config(&self.renderer, &self.scene, stop)?;
         render.jobs = Some(1);
         render.quiet = true;
-        let reference = self.reference.as_ref().map(|p| read_exr(p, None)).transpose().map_err(input)?;
+        let reference = self
+            .reference
+            .as_ref()
+            .map(|p| read_exr(p, None))
+            .transpose()
+            .map_err(input)?;
         if let Some(r) = &reference {
             render.size = render.size.or(Some((r.width, r.height)));
         }
         render.validate()?;
-        let pixels: Vec<(usize, usize)> = self.pixel.iter().map(|p| parse_pixel(p)).collect::<Result<_, _>>()?;
-        if let (Some(r), Some(&(x, y))) = (&reference, pixels.iter().find(|&&(x, y)| {
-            reference.as_ref().is_some_and(|r| x >= r.width || y >= r.height)
-        })) {
-            return Err(input(format!("--pixel {x},{y} is outside the {}x{} reference", r.width, r.height)));
+        let pixels: Vec<(usize, usize)> = self
+            .pixel
+            .iter()
+            .map(|p| parse_pixel(p))
+            .collect::<Result<_, _>>()?;
+        if let (Some(r), Some(&(x, y))) = (
+            &reference,
+            pixels.iter().find(|&&(x, y)| {
+                reference
+                    .as_ref()
+                    .is_some_and(|r| x >= r.width || y >= r.height)
+            }),
+        ) {
+            return Err(input(format!(
+                "--pixel {x},{y} is outside the {}x{} reference",
+                r.width, r.height
+            )));
         }
         Ok(Convergence {
             render,
@@ -339,7 +396,10 @@ impl ConvergenceArgs {
             runs: self.runs,
             iterations: self.iterations,
             reference,
-            parallel: self.parallel.unwrap_or_else(crate::run::config::cores).max(1),
+            parallel: self
+                .parallel
+                .unwrap_or_else(crate::run::config::cores)
+                .max(1),
             out: self.out.clone(),
         })
     }
@@ -352,7 +412,8 @@ pub enum DemoKind {
 }
 
 #[derive(Args, Debug)]
-#[command(after_help = "demo memoryless averages the same N iterations four ways: in order; one
+#[command(
+    after_help = "demo memoryless averages the same N iterations four ways: in order; one
 at a time in a shuffled order (one-iteration --range runs, merged in that
 order); with --jobs in flight (default 4); and as two --range halves merged.
 It compares the four averages value by value, and plots the radius sequence
@@ -362,7 +423,8 @@ Writes DIR/memoryless.md, DIR/radius.png and DIR/average.png.
 
 Example:
   ppm-drive demo memoryless examples/cornell-caustic/scene.xml -D res=64 \\
-      --photons 1e5 -n 16 --out demo")]
+      --photons 1e5 -n 16 --out demo"
+)]
 pub struct DemoArgs {
     #[arg(value_enum)]
     pub what: DemoKind,
@@ -397,7 +459,8 @@ impl DemoArgs {
 }
 
 #[derive(Args, Debug)]
-#[command(after_help = "Renders SCENE with Mitsuba 3's own `path` integrator (`volpath` when a shape
+#[command(
+    after_help = "Renders SCENE with Mitsuba 3's own `path` integrator (`volpath` when a shape
 bounds a medium or the sensor sits in one), in the environment that
 `ppm-drive setup mitsuba` makes: a ground truth that owes nothing to photon
 mapping. The scene's <integrator> is replaced (its max_depth and rr_depth are
@@ -417,7 +480,8 @@ between the passes.
 
 Example:
   ppm-drive reference examples/cornell-caustic/scene.xml -D res=128 \\
-      --spp 65536 --seed 1 -o tests/data/references/cornell-caustic.exr")]
+      --spp 65536 --seed 1 -o tests/data/references/cornell-caustic.exr"
+)]
 pub struct ReferenceArgs {
     /// The Mitsuba 3 scene.
     pub scene: PathBuf,

@@ -266,7 +266,11 @@ fn dispatch(cli: Cli) -> Result<(), DriveError> {
                     serde_json::to_string_pretty(&report).expect("a report serialises")
                 ),
             }
-            eprintln!("convergence: wrote {}, {}", c.out.join("convergence.csv").display(), c.out.join("convergence.png").display());
+            eprintln!(
+                "convergence: wrote {}, {}",
+                c.out.join("convergence.csv").display(),
+                c.out.join("convergence.png").display()
+            );
             Ok(())
         }
         Command::Reference(args) => analysis::run_reference(&args),
@@ -306,8 +310,14 @@ fn povray_wrap(args: &PovrayWrapArgs) -> Result<(), DriveError> {
         _ => PathBuf::from("."),
     };
     let (from, to) = (dir(scene), dir(out));
-    let w = wrap::wrap(&text, Some(wrap::Dirs { from: &from, to: &to }))
-        .map_err(|e| input(format!("{}: {e}", scene.display())))?;
+    let w = wrap::wrap(
+        &text,
+        Some(wrap::Dirs {
+            from: &from,
+            to: &to,
+        }),
+    )
+    .map_err(|e| input(format!("{}: {e}", scene.display())))?;
     write_bytes_atomic(out, w.text.as_bytes())
         .map_err(|e| DriveError::Runtime(format!("cannot write {}: {e}", out.display())))?;
     eprintln!("{} -> {}:", scene.display(), out.display());

@@ -268,7 +268,9 @@ impl RendererArgs {
         stop: Stop,
     ) -> Result<RenderConfig, DriveError> {
         let name = name.map(str::to_string).unwrap_or_else(|| {
-            let pov = scene.extension().is_some_and(|e| e.eq_ignore_ascii_case("pov"));
+            let pov = scene
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("pov"));
             (if pov { "povray" } else { "builtin" }).to_string()
         });
         let mut backend = BackendChoice::parse(&name, self.command.as_deref()).map_err(input)?;
@@ -284,7 +286,10 @@ impl RendererArgs {
                 options.args = self.povray_arg.clone();
             }
             BackendChoice::Mitsuba(options) => {
-                *options = MitsubaOptions { path_tracer: options.path_tracer, ..self.mitsuba.options() }
+                *options = MitsubaOptions {
+                    path_tracer: options.path_tracer,
+                    ..self.mitsuba.options()
+                }
             }
             _ if self.mitsuba.given() => {
                 return Err(input(format!(
@@ -336,9 +341,13 @@ impl RenderArgs {
     /// Turns the flags into a validated configuration.
     pub fn to_config(&self) -> Result<RenderConfig, DriveError> {
         let stop = stop(self.time.as_deref(), self.iterations)?;
-        let mut cfg =
-            self.renderer
-                .config(&self.scene, self.backend.as_deref(), self.alpha, self.photons, stop)?;
+        let mut cfg = self.renderer.config(
+            &self.scene,
+            self.backend.as_deref(),
+            self.alpha,
+            self.photons,
+            stop,
+        )?;
         let image = match (&self.output, &self.partial) {
             (Some(o), _) => Some(o.clone()),
             (None, Some(_)) => None,
@@ -351,7 +360,9 @@ impl RenderArgs {
         cfg.range = self.range.as_deref().map(config::parse_range).transpose()?;
         cfg.outputs = Outputs {
             records: self.records.clone(),
-            ..self.extra.outputs(image, self.report.clone(), self.partial.clone())
+            ..self
+                .extra
+                .outputs(image, self.report.clone(), self.partial.clone())
         };
         cfg.checkpoint = match &self.checkpoint {
             Some(dir) => Some(CheckpointConfig {

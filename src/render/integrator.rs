@@ -390,7 +390,11 @@ fn eye_pass(world: &World, it: &IterationParams) -> Result<(Image, Vec<VisiblePo
                     // A new lens sample per eye sample and iteration (the
                     // stochastic PPM of Sec. 4.3); a pinhole draws none,
                     // so its random sequence is unchanged.
-                    let lens = if cam.has_lens() { rng.f32x2() } else { (0.5, 0.5) };
+                    let lens = if cam.has_lens() {
+                        rng.f32x2()
+                    } else {
+                        (0.5, 0.5)
+                    };
                     let ray = cam.ray(x as f32 + jx, y as f32 + jy, lens);
                     *d += trace_eye(world, ray, Vec3::splat(inv_spp), pixel, &mut rng, &mut vps);
                 }

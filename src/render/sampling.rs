@@ -162,7 +162,8 @@ mod tests {
         let (mut r2, mut quadrants) = (0.0f64, [0usize; 4]);
         for i in 0..n {
             for j in 0..n {
-                let (x, y) = concentric_disk(((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32));
+                let (x, y) =
+                    concentric_disk(((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32));
                 assert!(x * x + y * y <= 1.0 + 1e-6);
                 r2 += (x * x + y * y) as f64;
                 quadrants[usize::from(x < 0.0) + 2 * usize::from(y < 0.0)] += 1;

@@ -99,7 +99,10 @@ impl CameraModel {
             let d = self.axes[0] * lx + self.axes[1] * ly + self.axes[2];
             let len = d.length();
             // The ray starts on the near plane (local z = near_clip).
-            return Ray { o: self.origin + d * self.near, d: d / len };
+            return Ray {
+                o: self.origin + d * self.near,
+                d: d / len,
+            };
         };
         let (ax, ay) = crate::render::sampling::concentric_disk(lens_u);
         let (ax, ay) = (ax * lens.aperture_radius, ay * lens.aperture_radius);
@@ -111,7 +114,10 @@ impl CameraModel {
         let o = self.origin + self.axes[0] * ax + self.axes[1] * ay;
         let d = d / len;
         // local z = near_clip: t = near_clip / (dz / len).
-        Ray { o: o + d * (self.near * len / dz), d }
+        Ray {
+            o: o + d * (self.near * len / dz),
+            d,
+        }
     }
 
     /// Width of one pixel at unit distance along the optical axis.
@@ -529,7 +535,10 @@ mod tests {
     #[test]
     fn thin_lens_rays_meet_on_the_focus_plane() {
         let pin = camera(None);
-        let lens = camera(Some(Lens { aperture_radius: 0.2, focus_distance: 3.0 }));
+        let lens = camera(Some(Lens {
+            aperture_radius: 0.2,
+            focus_distance: 3.0,
+        }));
         assert!(!pin.has_lens() && lens.has_lens());
         for (fx, fy) in [(3.5, 7.25), (16.0, 12.0), (31.9, 0.1)] {
             let p = pin.ray(fx, fy, (0.5, 0.5));
@@ -545,8 +554,14 @@ mod tests {
                 assert!((r.o.z - 0.01).abs() < 1e-6, "starts on the near plane");
             }
         }
-        let zero = camera(Some(Lens { aperture_radius: 0.0, focus_distance: 3.0 }));
-        let (a, b) = (zero.ray(5.0, 6.0, (0.3, 0.8)), pin.ray(5.0, 6.0, (0.5, 0.5)));
+        let zero = camera(Some(Lens {
+            aperture_radius: 0.0,
+            focus_distance: 3.0,
+        }));
+        let (a, b) = (
+            zero.ray(5.0, 6.0, (0.3, 0.8)),
+            pin.ray(5.0, 6.0, (0.5, 0.5)),
+        );
         assert_eq!((a.o, a.d), (b.o, b.d));
     }
 }

@@ -73,7 +73,11 @@ impl RunIdentity {
                 format!("{:?}", self.defines),
                 format!("{:?}", other.defines),
             ),
-            ("--clamp", format!("{:?}", self.clamp), format!("{:?}", other.clamp)),
+            (
+                "--clamp",
+                format!("{:?}", self.clamp),
+                format!("{:?}", other.clamp),
+            ),
         ];
         let same_scene = self.scene_hash == other.scene_hash;
         fields

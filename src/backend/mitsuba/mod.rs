@@ -144,7 +144,8 @@ impl MitsubaBackend {
                 return Err("--backend mitsuba-path runs Mitsuba's path tracer: it takes no --mitsuba-plugin".into());
             }
             let p = scratch.path().join("ppm_path.py");
-            std::fs::write(&p, PATH_PY).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+            std::fs::write(&p, PATH_PY)
+                .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
             options.plugin = Some((p, "example_path".into()));
         }
         Ok(MitsubaBackend {

@@ -141,7 +141,11 @@ pub(super) fn tokens(text: &str) -> Vec<Token> {
             let end = i.min(b.len());
             push(&mut out, Kind::Str, start, end, line);
             i += 1;
-        } else if c.is_ascii_alphanumeric() || c == b'_' || c == b'#' || c == b'.' && next.is_some_and(|n| n.is_ascii_digit()) {
+        } else if c.is_ascii_alphanumeric()
+            || c == b'_'
+            || c == b'#'
+            || c == b'.' && next.is_some_and(|n| n.is_ascii_digit())
+        {
             let start = i;
             i += 1;
             while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_' || b[i] == b'.') {
@@ -185,7 +189,8 @@ pub(super) fn global_photons_blocks(tokens: &[Token]) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     let mut k = 0;
     while k < tokens.len() {
-        let opens = tokens[k].is_word("global_settings") && tokens.get(k + 1).is_some_and(|t| t.is_punct('{'));
+        let opens = tokens[k].is_word("global_settings")
+            && tokens.get(k + 1).is_some_and(|t| t.is_punct('{'));
         let Some(close) = opens.then(|| matching_brace(tokens, k + 1)).flatten() else {
             k += 1;
             continue;
@@ -193,7 +198,9 @@ pub(super) fn global_photons_blocks(tokens: &[Token]) -> Vec<(usize, usize)> {
         let mut j = k + 2;
         while j < close {
             if tokens[j].is_word("photons") && tokens.get(j + 1).is_some_and(|t| t.is_punct('{')) {
-                let Some(end) = matching_brace(tokens, j + 1) else { break };
+                let Some(end) = matching_brace(tokens, j + 1) else {
+                    break;
+                };
                 out.push((j, end));
                 j = end;
             } else if tokens[j].is_punct('{') {

@@ -46,9 +46,9 @@ pub struct Dirs<'a> {
 /// Wraps the text of a scene.
 pub fn wrap(text: &str, dirs: Option<Dirs>) -> Result<Wrapped, String> {
     let t = tokens(text);
-    if t.windows(2)
-        .any(|w| w[0].is_word("#include") && w[1].kind == Kind::Str && w[1].text.ends_with("ppm.inc"))
-    {
+    if t.windows(2).any(|w| {
+        w[0].is_word("#include") && w[1].kind == Kind::Str && w[1].text.ends_with("ppm.inc")
+    }) {
         return Err("the scene already includes ppm.inc: it is wrapped already".into());
     }
     let mut w = Wrapper::new(text, t);
@@ -85,30 +85,101 @@ struct Wrapper<'a> {
 
 /// POV-Ray's object keywords: what `PPM_Target` can take.
 const OBJECTS: &[&str] = &[
-    "bicubic_patch", "blob", "box", "cone", "cubic", "cylinder", "difference", "disc",
-    "height_field", "intersection", "isosurface", "julia_fractal", "lathe", "lemon", "merge",
-    "mesh", "mesh2", "object", "ovus", "parametric", "plane", "poly", "polygon", "polynomial",
-    "prism", "quadric", "quartic", "smooth_triangle", "sor", "sphere", "sphere_sweep",
-    "superellipsoid", "text", "torus", "triangle", "union",
+    "bicubic_patch",
+    "blob",
+    "box",
+    "cone",
+    "cubic",
+    "cylinder",
+    "difference",
+    "disc",
+    "height_field",
+    "intersection",
+    "isosurface",
+    "julia_fractal",
+    "lathe",
+    "lemon",
+    "merge",
+    "mesh",
+    "mesh2",
+    "object",
+    "ovus",
+    "parametric",
+    "plane",
+    "poly",
+    "polygon",
+    "polynomial",
+    "prism",
+    "quadric",
+    "quartic",
+    "smooth_triangle",
+    "sor",
+    "sphere",
+    "sphere_sweep",
+    "superellipsoid",
+    "text",
+    "torus",
+    "triangle",
+    "union",
 ];
 
 /// A camera's keywords (an item of the block starts at each).
 const CAMERA_ITEMS: &[&str] = &[
-    "perspective", "orthographic", "fisheye", "ultra_wide_angle", "omnimax", "panoramic",
-    "cylinder", "spherical", "mesh_camera", "user_defined", "location", "look_at", "angle",
-    "right", "up", "direction", "sky", "focal_point", "aperture", "blur_samples", "confidence",
-    "variance", "normal", "bokeh", "translate", "rotate", "scale", "matrix", "transform",
+    "perspective",
+    "orthographic",
+    "fisheye",
+    "ultra_wide_angle",
+    "omnimax",
+    "panoramic",
+    "cylinder",
+    "spherical",
+    "mesh_camera",
+    "user_defined",
+    "location",
+    "look_at",
+    "angle",
+    "right",
+    "up",
+    "direction",
+    "sky",
+    "focal_point",
+    "aperture",
+    "blur_samples",
+    "confidence",
+    "variance",
+    "normal",
+    "bokeh",
+    "translate",
+    "rotate",
+    "scale",
+    "matrix",
+    "transform",
 ];
 
 const CAMERA_TYPES: &[&str] = &[
-    "orthographic", "fisheye", "ultra_wide_angle", "omnimax", "panoramic", "cylinder",
-    "spherical", "mesh_camera", "user_defined",
+    "orthographic",
+    "fisheye",
+    "ultra_wide_angle",
+    "omnimax",
+    "panoramic",
+    "cylinder",
+    "spherical",
+    "mesh_camera",
+    "user_defined",
 ];
 
 const TRANSFORMS: &[&str] = &["translate", "rotate", "scale", "matrix", "transform"];
 
 /// What the camera's vectors are (POV-Ray's defaults where absent).
-const GEOMETRY: &[&str] = &["location", "look_at", "angle", "right", "up", "direction", "sky"];
+const GEOMETRY: &[&str] = &[
+    "location",
+    "look_at",
+    "angle",
+    "right",
+    "up",
+    "direction",
+    "sky",
+];
 
 impl<'a> Wrapper<'a> {
     fn new(src: &'a str, t: Vec<Token>) -> Self {
@@ -133,7 +204,15 @@ impl<'a> Wrapper<'a> {
                 }
             }
         }
-        Wrapper { src, t, parent, in_loop, edits: Vec::new(), done: Vec::new(), left: Vec::new() }
+        Wrapper {
+            src,
+            t,
+            parent,
+            in_loop,
+            edits: Vec::new(),
+            done: Vec::new(),
+            left: Vec::new(),
+        }
     }
 
     fn line(&self, k: usize) -> usize {
@@ -144,7 +223,13 @@ impl<'a> Wrapper<'a> {
     fn text_of(&self, from: usize, to: usize) -> String {
         let parts: Vec<String> = self.t[from..to]
             .iter()
-            .map(|t| if t.kind == Kind::Str { format!("\"{}\"", t.text) } else { t.text.clone() })
+            .map(|t| {
+                if t.kind == Kind::Str {
+                    format!("\"{}\"", t.text)
+                } else {
+                    t.text.clone()
+                }
+            })
             .collect();
         parts.join(" ")
     }
@@ -153,7 +238,9 @@ impl<'a> Wrapper<'a> {
     /// is left on it.
     fn remove(&mut self, start: usize, end: usize) {
         let ls = self.src[..start].rfind('\n').map_or(0, |n| n + 1);
-        let le = self.src[end..].find('\n').map_or(self.src.len(), |n| end + n);
+        let le = self.src[end..]
+            .find('\n')
+            .map_or(self.src.len(), |n| end + n);
         let blank = |s: &str| s.trim().is_empty();
         if blank(&self.src[ls..start]) && blank(&self.src[end..le]) && le < self.src.len() {
             self.edit(ls, le + 1, "");
@@ -163,7 +250,11 @@ impl<'a> Wrapper<'a> {
     }
 
     fn edit(&mut self, start: usize, end: usize, text: impl Into<String>) {
-        self.edits.push(Edit { start, end, text: text.into() });
+        self.edits.push(Edit {
+            start,
+            end,
+            text: text.into(),
+        });
     }
 
     /// Inserts `text` before the token at `k`: on a line of its own when
@@ -200,7 +291,10 @@ impl<'a> Wrapper<'a> {
         let mut declares = Vec::new();
         for (kw, close) in global_photons_blocks(&self.t) {
             let line = self.line(kw);
-            if self.t[kw + 2..close].iter().any(|t| t.text.starts_with('#')) {
+            if self.t[kw + 2..close]
+                .iter()
+                .any(|t| t.text.starts_with('#'))
+            {
                 self.left.push(format!(
                     "line {line}: the global photons block holds directives; move its settings \
                      to PPM_* declarations before the include by hand and delete it"
@@ -244,7 +338,10 @@ impl<'a> Wrapper<'a> {
                 );
             }
             self.done.push(note);
-            declares.extend(kept.into_iter().map(|(n, v)| format!("#declare {n} = {v};")));
+            declares.extend(
+                kept.into_iter()
+                    .map(|(n, v)| format!("#declare {n} = {v};")),
+            );
             let (s, e) = (self.t[kw].start, self.t[close].end);
             self.remove(s, e);
         }
@@ -256,7 +353,9 @@ impl<'a> Wrapper<'a> {
     fn assumed_gamma(&mut self) -> Option<String> {
         let ks: Vec<usize> = (1..self.t.len().saturating_sub(1))
             .filter(|&k| self.t[k].is_word("assumed_gamma"))
-            .filter(|&k| self.parent[k].is_some_and(|o| o > 0 && self.t[o - 1].is_word("global_settings")))
+            .filter(|&k| {
+                self.parent[k].is_some_and(|o| o > 0 && self.t[o - 1].is_word("global_settings"))
+            })
             .filter(|&k| self.t[k + 1].kind == Kind::Word)
             .collect();
         let last = *ks.last()?;
@@ -307,13 +406,24 @@ impl<'a> Wrapper<'a> {
             .t
             .iter()
             .position(|t| t.is_word("#version"))
-            .and_then(|v| self.t[v..].iter().position(|t| t.is_punct(';')).map(|s| v + s))
+            .and_then(|v| {
+                self.t[v..]
+                    .iter()
+                    .position(|t| t.is_punct(';'))
+                    .map(|s| v + s)
+            })
             .map_or(0, |semi| self.t[semi].end);
-        let media = declares.iter().any(|d| d.starts_with("#declare PPM_Media ="));
+        let media = declares
+            .iter()
+            .any(|d| d.starts_with("#declare PPM_Media ="));
         let mut text = format!(
             "\n// Wrapped by `ppm-drive povray-wrap`: render with\n\
              //   ppm-drive render THIS.pov --backend povray --radius R{} --photons M -n N\n",
-            if media { " --radius3 R3 (media photons, Eq. 20)" } else { "" }
+            if media {
+                " --radius3 R3 (media photons, Eq. 20)"
+            } else {
+                ""
+            }
         );
         for d in declares {
             text += d;
@@ -321,7 +431,8 @@ impl<'a> Wrapper<'a> {
         }
         text += "#include \"ppm.inc\"\n";
         let line = self.src[..at].matches('\n').count() + 1;
-        self.done.push(format!("line {line}: #include \"ppm.inc\" added"));
+        self.done
+            .push(format!("line {line}: #include \"ppm.inc\" added"));
         self.edit(at, at, text);
     }
 
@@ -331,7 +442,9 @@ impl<'a> Wrapper<'a> {
             .filter(|&k| self.t[k].is_word("camera") && !self.declared(k))
             .collect();
         for k in ks {
-            let Some((open, close)) = self.block(k) else { continue };
+            let Some((open, close)) = self.block(k) else {
+                continue;
+            };
             match self.camera_shift(open, close) {
                 Ok((at, call)) => {
                     self.done.push(format!(
@@ -355,7 +468,9 @@ impl<'a> Wrapper<'a> {
         let mut items = Vec::new();
         let first = open + 1;
         let named = self.t[first].kind == Kind::Word
-            && self.t[first].text.starts_with(|c: char| c.is_ascii_alphabetic())
+            && self.t[first]
+                .text
+                .starts_with(|c: char| c.is_ascii_alphabetic())
             && !CAMERA_ITEMS.contains(&self.t[first].text.as_str());
         if first < close && named {
             // camera { Name ... }: the declared camera's items come first.
@@ -375,7 +490,9 @@ impl<'a> Wrapper<'a> {
         items.extend(own.iter().copied());
         let name = |&(k, _): &(usize, (usize, usize))| self.t[k].text.as_str();
         if let Some(kind) = items.iter().map(name).find(|n| CAMERA_TYPES.contains(n)) {
-            return Err(format!("a {kind} camera; PPM_Shift is for perspective ones"));
+            return Err(format!(
+                "a {kind} camera; PPM_Shift is for perspective ones"
+            ));
         }
         let first_transform = own.iter().position(|i| TRANSFORMS.contains(&name(i)));
         if let Some(f) = first_transform
@@ -433,7 +550,9 @@ impl<'a> Wrapper<'a> {
     /// whose photons block says `target`, or that uses a `#macro` whose
     /// photons block does.
     fn targets(&mut self) {
-        let ks: Vec<usize> = (0..self.t.len()).filter(|&k| self.t[k].is_word("target")).collect();
+        let ks: Vec<usize> = (0..self.t.len())
+            .filter(|&k| self.t[k].is_word("target"))
+            .collect();
         let mut wrapped = Vec::new();
         for k in ks {
             let line = self.line(k);
@@ -465,7 +584,12 @@ impl<'a> Wrapper<'a> {
     /// Removes the `target` at `k` and its spacing multiplier, if any.
     fn remove_target(&mut self, k: usize) {
         let end = match self.t.get(k + 1) {
-            Some(n) if n.kind == Kind::Word && n.text.starts_with(|c: char| c.is_ascii_digit() || c == '.') => k + 1,
+            Some(n)
+                if n.kind == Kind::Word
+                    && n.text.starts_with(|c: char| c.is_ascii_digit() || c == '.') =>
+            {
+                k + 1
+            }
             _ => k,
         };
         let (s, e) = (self.t[k].start, self.t[end].end);
@@ -491,14 +615,21 @@ impl<'a> Wrapper<'a> {
         if self.parent[photons_open].is_some() {
             return None;
         }
-        let m = (0..photons_open).rev().find(|&j| self.t[j].is_word("#macro"))?;
+        let m = (0..photons_open)
+            .rev()
+            .find(|&j| self.t[j].is_word("#macro"))?;
         let name = self.t.get(m + 1)?.text.clone();
         let uses = (0..self.t.len())
             .filter(|&j| {
-                j != m + 1 && self.t[j].text == name && self.t.get(j + 1).is_some_and(|n| n.is_punct('('))
+                j != m + 1
+                    && self.t[j].text == name
+                    && self.t.get(j + 1).is_some_and(|n| n.is_punct('('))
             })
             .map(|j| {
-                let open = self.parent[j].ok_or(format!("line {}: {name}(...) outside an object", self.line(j)))?;
+                let open = self.parent[j].ok_or(format!(
+                    "line {}: {name}(...) outside an object",
+                    self.line(j)
+                ))?;
                 self.top_level_object(open - 1).map_err(|why| {
                     format!(
                         "line {}: {name}(...) makes a photon target that is not wrapped ({why}): \
@@ -548,7 +679,9 @@ impl<'a> Wrapper<'a> {
         if crate::fsutil::file_key(d.from) == crate::fsutil::file_key(d.to) {
             return;
         }
-        let strings: Vec<usize> = (0..self.t.len()).filter(|&k| self.t[k].kind == Kind::Str).collect();
+        let strings: Vec<usize> = (0..self.t.len())
+            .filter(|&k| self.t[k].kind == Kind::Str)
+            .collect();
         for k in strings {
             let name = &self.t[k].text;
             if name.is_empty() || Path::new(name).is_absolute() || name.contains('"') {
@@ -557,7 +690,11 @@ impl<'a> Wrapper<'a> {
             let there = d.from.join(name);
             if there.is_file() && !d.to.join(name).is_file() {
                 let abs = std::path::absolute(&there).unwrap_or(there);
-                let note = format!("line {}: \"{name}\" made absolute: {}", self.line(k), abs.display());
+                let note = format!(
+                    "line {}: \"{name}\" made absolute: {}",
+                    self.line(k),
+                    abs.display()
+                );
                 self.done.push(note);
                 let (s, e) = (self.t[k].start, self.t[k].end);
                 self.edit(s, e, abs.display().to_string());
@@ -572,13 +709,20 @@ impl<'a> Wrapper<'a> {
         self.edits
             .sort_by_key(|e| (std::cmp::Reverse(e.start), std::cmp::Reverse(e.end)));
         let mut text = self.src.to_string();
-        for group in self.edits.chunk_by(|a, b| (a.start, a.end) == (b.start, b.end)) {
+        for group in self
+            .edits
+            .chunk_by(|a, b| (a.start, a.end) == (b.start, b.end))
+        {
             let joined: String = group.iter().map(|e| e.text.as_str()).collect();
             text.replace_range(group[0].start..group[0].end, &joined);
         }
         self.done.sort_by_key(|n| line_of(n));
         self.left.sort_by_key(|n| line_of(n));
-        Wrapped { text, done: self.done, left: self.left }
+        Wrapped {
+            text,
+            done: self.done,
+            left: self.left,
+        }
     }
 }
 
@@ -615,13 +759,24 @@ mod tests {
             "#declare PPM_AdcBailout = 1 / 255;",
             "#declare PPM_AssumedGamma = 2.2;",
         ] {
-            let at = w.text.find(d).unwrap_or_else(|| panic!("{d} in {}", w.text));
+            let at = w
+                .text
+                .find(d)
+                .unwrap_or_else(|| panic!("{d} in {}", w.text));
             assert!(at < w.text.find("#include \"ppm.inc\"").unwrap());
         }
-        assert!(!w.text.contains("spacing") && !w.text.contains("photons {"), "{}", w.text);
+        assert!(
+            !w.text.contains("spacing") && !w.text.contains("photons {"),
+            "{}",
+            w.text
+        );
         assert!(!w.text.contains("assumed_gamma"), "{}", w.text);
         assert!(w.text.contains("global_settings {\n}"), "{}", w.text);
-        assert!(w.done.iter().any(|n| n.contains("dropped `spacing 0.05`")), "{:?}", w.done);
+        assert!(
+            w.done.iter().any(|n| n.contains("dropped `spacing 0.05`")),
+            "{:?}",
+            w.done
+        );
         assert!(w.left.is_empty());
     }
 
@@ -660,7 +815,11 @@ mod tests {
             "{}",
             named.text
         );
-        assert!(named.text.contains("#declare Cam = camera { angle 75"), "{}", named.text);
+        assert!(
+            named.text.contains("#declare Cam = camera { angle 75"),
+            "{}",
+            named.text
+        );
     }
 
     #[test]
@@ -684,18 +843,22 @@ mod tests {
              light_source {\n  <1, 5, 0> rgb 1\n  photons { refraction off reflection off }\n}\n",
         );
         assert!(
-            w.text.starts_with(
-                "\n// Wrapped by `ppm-drive povray-wrap`: render with\n"
+            w.text
+                .starts_with("\n// Wrapped by `ppm-drive povray-wrap`: render with\n"),
+            "{}",
+            w.text
+        );
+        assert!(
+            w.text.contains(
+                "light_source { <0, 5, 0> rgb 1  photons { reflection on refraction on } }"
             ),
             "{}",
             w.text
         );
         assert!(
-            w.text.contains("light_source { <0, 5, 0> rgb 1  photons { reflection on refraction on } }"),
-            "{}",
             w.text
+                .contains("photons { refraction off reflection off }\n}")
         );
-        assert!(w.text.contains("photons { refraction off reflection off }\n}"));
         assert_eq!(w.text.matches("reflection on").count(), 1);
     }
 
@@ -706,12 +869,14 @@ mod tests {
              object { Thing\n  photons {\n    target\n    reflection on\n  }\n}\n",
         );
         assert!(
-            w.text.contains("PPM_Target(sphere { 0, 1 photons {  refraction on } })"),
+            w.text
+                .contains("PPM_Target(sphere { 0, 1 photons {  refraction on } })"),
             "{}",
             w.text
         );
         assert!(
-            w.text.contains("PPM_Target(object { Thing\n  photons {\n    reflection on\n  }\n})"),
+            w.text
+                .contains("PPM_Target(object { Thing\n  photons {\n    reflection on\n  }\n})"),
             "{}",
             w.text
         );
@@ -725,10 +890,18 @@ mod tests {
              sphere { 0, 1 PT(on) }\n\
              union { box { 0, 1 PT(off) } }\n",
         );
-        assert!(w.text.contains("PPM_Target(sphere { 0, 1 PT(on) })"), "{}", w.text);
+        assert!(
+            w.text.contains("PPM_Target(sphere { 0, 1 PT(on) })"),
+            "{}",
+            w.text
+        );
         assert!(!w.text.contains("target"), "{}", w.text);
         assert_eq!(w.left.len(), 1, "{:?}", w.left);
-        assert!(w.left[0].starts_with("line 5: PT(...) makes a photon target"), "{:?}", w.left);
+        assert!(
+            w.left[0].starts_with("line 5: PT(...) makes a photon target"),
+            "{:?}",
+            w.left
+        );
     }
 
     #[test]
@@ -741,9 +914,18 @@ mod tests {
         assert_eq!(w.text.matches("target").count(), 3, "{}", w.text);
         assert!(!w.text.contains("PPM_Target("));
         let why: Vec<&str> = w.left.iter().map(String::as_str).collect();
-        assert!(why[0].contains("the sphere is a #declare'd value"), "{why:?}");
-        assert!(why[1].contains("the sphere is part of another object"), "{why:?}");
-        assert!(why[2].contains("inside a #macro, #while or #for"), "{why:?}");
+        assert!(
+            why[0].contains("the sphere is a #declare'd value"),
+            "{why:?}"
+        );
+        assert!(
+            why[1].contains("the sphere is part of another object"),
+            "{why:?}"
+        );
+        assert!(
+            why[2].contains("inside a #macro, #while or #for"),
+            "{why:?}"
+        );
     }
 
     #[test]
@@ -754,12 +936,26 @@ mod tests {
         let to = tempfile::tempdir().unwrap();
         std::fs::write(from.path().join("lemon.inc"), "").unwrap();
         let text = "#include \"colors.inc\"\n#include \"lemon.inc\"\n";
-        let dirs = Dirs { from: from.path(), to: to.path() };
+        let dirs = Dirs {
+            from: from.path(),
+            to: to.path(),
+        };
         let w = wrap(text, Some(dirs)).unwrap();
         let abs = std::path::absolute(from.path().join("lemon.inc")).unwrap();
-        assert!(w.text.contains(&format!("#include \"{}\"", abs.display())), "{}", w.text);
+        assert!(
+            w.text.contains(&format!("#include \"{}\"", abs.display())),
+            "{}",
+            w.text
+        );
         assert!(w.text.contains("#include \"colors.inc\""));
-        let same = wrap(text, Some(Dirs { from: from.path(), to: from.path() })).unwrap();
+        let same = wrap(
+            text,
+            Some(Dirs {
+                from: from.path(),
+                to: from.path(),
+            }),
+        )
+        .unwrap();
         assert!(same.text.contains("#include \"lemon.inc\""));
     }
 }

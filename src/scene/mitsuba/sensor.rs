@@ -105,16 +105,28 @@ impl<'a> Loader<'a> {
 /// and `focus_distance` (default `far_clip`, positive).
 fn thin_lens(el: &Element, far_clip: f64) -> Result<Lens, SceneError> {
     let Some(aperture) = el.get_float("aperture_radius")? else {
-        return el.fail(el.node, "a thinlens sensor needs an 'aperture_radius' (Mitsuba requires it too)");
+        return el.fail(
+            el.node,
+            "a thinlens sensor needs an 'aperture_radius' (Mitsuba requires it too)",
+        );
     };
     if !(aperture >= 0.0 && aperture < 1e15) {
-        return el.fail_at_property("aperture_radius", format!("aperture_radius must be 0 or more, not {aperture}"));
+        return el.fail_at_property(
+            "aperture_radius",
+            format!("aperture_radius must be 0 or more, not {aperture}"),
+        );
     }
     let focus = el.get_float("focus_distance")?.unwrap_or(far_clip);
     if !(focus > 0.0 && focus < 1e15) {
-        return el.fail_at_property("focus_distance", format!("focus_distance must be positive, not {focus}"));
+        return el.fail_at_property(
+            "focus_distance",
+            format!("focus_distance must be positive, not {focus}"),
+        );
     }
-    Ok(Lens { aperture_radius: aperture as f32, focus_distance: focus as f32 })
+    Ok(Lens {
+        aperture_radius: aperture as f32,
+        focus_distance: focus as f32,
+    })
 }
 
 /// The sensor's `to_world`, which must not scale.
@@ -301,23 +313,38 @@ mod tests {
         let e = fails(&scene(r#"<sensor type="thinlens"/>"#));
         assert!(e.message.contains("needs an 'aperture_radius'"), "{e}");
         let e = fails(&scene(r#"<sensor type="orthographic"/>"#));
-        assert!(e.message.contains("unsupported sensor type 'orthographic'"), "{e}");
+        assert!(
+            e.message.contains("unsupported sensor type 'orthographic'"),
+            "{e}"
+        );
         let lens = |props: &str| {
-            load(&scene(&format!(r#"<sensor type="thinlens">{props}</sensor>"#))).map(|s| s.camera.lens)
+            load(&scene(&format!(
+                r#"<sensor type="thinlens">{props}</sensor>"#
+            )))
+            .map(|s| s.camera.lens)
         };
         assert_eq!(
             lens(r#"<float name="aperture_radius" value="0.1"/><float name="focus_distance" value="3"/>"#).unwrap(),
             Some(Lens { aperture_radius: 0.1, focus_distance: 3.0 })
         );
         // Mitsuba's default focus distance is the far clip.
-        assert_eq!(lens(r#"<float name="aperture_radius" value="0.1"/>"#).unwrap().unwrap().focus_distance, 1e4);
+        assert_eq!(
+            lens(r#"<float name="aperture_radius" value="0.1"/>"#)
+                .unwrap()
+                .unwrap()
+                .focus_distance,
+            1e4
+        );
         for bad in [
             r#"<float name="aperture_radius" value="-1"/>"#,
             r#"<float name="aperture_radius" value="0.1"/><float name="focus_distance" value="0"/>"#,
         ] {
             assert!(lens(bad).is_err(), "{bad}");
         }
-        let p = load(&scene(r#"<sensor type="perspective"><float name="focus_distance" value="3"/></sensor>"#)).unwrap();
+        let p = load(&scene(
+            r#"<sensor type="perspective"><float name="focus_distance" value="3"/></sensor>"#,
+        ))
+        .unwrap();
         assert_eq!(p.camera.lens, None);
         let e = fails(&scene(
             r#"<sensor type="perspective"><sampler type="stratified"><integer name="sample_count" value="0"/></sampler></sensor>"#,
