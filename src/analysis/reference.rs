@@ -400,21 +400,13 @@ fn start(
     scratch: &Path,
     ctl: &Control,
 ) -> Result<(Worker, SceneInfo, Vec<String>), DriveError> {
-    let defines: serde_json::Map<String, Value> = r
-        .defines
-        .iter()
-        .map(|(k, v)| (k.clone(), Value::String(v.clone())))
-        .collect();
+    let defines = mitsuba::defines_json(&r.defines);
     let scene = std::path::absolute(&r.scene)
         .map_err(|e| input(format!("cannot resolve {}: {e}", r.scene.display())))?;
     let launch = |variant: &str, llvm: &venv::Llvm| Launch {
         python: venv::python(&r.venv),
         script: scratch.join("reference.py"),
-        env: llvm
-            .path()
-            .map(|p| ("DRJIT_LIBLLVM_PATH".to_string(), p.display().to_string()))
-            .into_iter()
-            .collect(),
+        env: mitsuba::llvm_env(llvm),
         load: json!({
             "cmd": "load",
             "scene": scene.display().to_string(),

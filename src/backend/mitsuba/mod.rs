@@ -46,6 +46,22 @@ pub const PATH_PY: &str = include_str!("../../../adapters/mitsuba/example_plugin
 /// The worker of `ppm-drive reference` (it imports helpers of `ppm_worker.py`).
 pub const REFERENCE_PY: &str = include_str!("../../../adapters/mitsuba/reference.py");
 
+/// `-D` parameters as the worker's `defines` object (name to string).
+pub fn defines_json(defines: &[(String, String)]) -> serde_json::Map<String, Value> {
+    defines
+        .iter()
+        .map(|(k, v)| (k.clone(), Value::String(v.clone())))
+        .collect()
+}
+
+/// The environment a worker needs for Dr.Jit's LLVM back end, if one was found.
+pub fn llvm_env(llvm: &venv::Llvm) -> Vec<(String, String)> {
+    llvm.path()
+        .map(|p| ("DRJIT_LIBLLVM_PATH".to_string(), p.display().to_string()))
+        .into_iter()
+        .collect()
+}
+
 /// The variant used unless `--mitsuba-variant` names another.
 pub const DEFAULT_VARIANT: &str = "llvm_ad_rgb";
 /// The variant used when no LLVM library can be found.
@@ -172,11 +188,7 @@ impl MitsubaBackend {
     }
 
     fn launch(&self, variant: &str, llvm: &venv::Llvm) -> Launch {
-        let defines: serde_json::Map<String, Value> = self
-            .defines
-            .iter()
-            .map(|(k, v)| (k.clone(), Value::String(v.clone())))
-            .collect();
+        let defines = defines_json(&self.defines);
         let (plugin, integrator) = match &self.options.plugin {
             Some((f, t)) => (json!(f.display().to_string()), json!(t)),
             None => (Value::Null, Value::Null),
@@ -184,11 +196,7 @@ impl MitsubaBackend {
         Launch {
             python: venv::python(&self.venv),
             script: self.scratch.path().join("ppm_worker.py"),
-            env: llvm
-                .path()
-                .map(|p| ("DRJIT_LIBLLVM_PATH".to_string(), p.display().to_string()))
-                .into_iter()
-                .collect(),
+            env: llvm_env(llvm),
             load: json!({
                 "cmd": "load",
                 "scene": self.scene.display().to_string(),
