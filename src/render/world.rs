@@ -409,55 +409,9 @@ impl World {
         let radius = ((hi - lo).length() * 0.5).max(1e-6);
         for l in &scene.lights {
             sources.push(format!("light {} of the scene", sources.len() + 1));
-            emitters.push(match l {
-                Light::Point {
-                    position,
-                    intensity,
-                } => Emitter::Point {
-                    position: *position,
-                    intensity: *intensity,
-                },
-                Light::Spot {
-                    to_world,
-                    intensity,
-                    cutoff_angle,
-                    beam_width,
-                } => {
-                    let axes = [
-                        vec3(1.0, 0.0, 0.0),
-                        vec3(0.0, 1.0, 0.0),
-                        vec3(0.0, 0.0, 1.0),
-                    ]
-                    .map(|a| to_world.vector(a).normalize());
-                    Emitter::Spot {
-                        origin: to_world.point(Vec3::ZERO),
-                        axes,
-                        intensity: *intensity,
-                        cos_cutoff: cutoff_angle.cos(),
-                        cutoff: *cutoff_angle,
-                        beam: beam_width.min(*cutoff_angle),
-                    }
-                }
-                Light::Directional {
-                    direction,
-                    irradiance,
-                } => Emitter::Directional {
-                    direction: direction.normalize(),
-                    irradiance: *irradiance,
-                    center,
-                    radius,
-                },
-            });
+            emitters.push(light_emitter(l, center, radius));
         }
-        for (e, source) in emitters.iter().zip(&sources) {
-            let p = e.power().max_elem() as f64;
-            if !p.is_finite() || p > EMITTED_POWER_LIMIT {
-                return Err(format!(
-                    "{source} emits {p:.3e} W, beyond what a photon's flux can carry in single \
-                     precision (at most {EMITTED_POWER_LIMIT:e}): scale down the scene's units or the light"
-                ));
-            }
-        }
+        check_power(&emitters, &sources)?;
         let light_dist = Distribution::new(emitters.iter().map(|e| e.power().mean() as f64));
         if emitters.is_empty() || light_dist.total() <= 0.0 {
             return Err("the scene has no light that emits any power".into());
@@ -509,6 +463,66 @@ impl World {
         }
         SurfacePoint { p, ng, ns, shape }
     }
+}
+
+/// The emitter of a light that is not a shape (Mitsuba's point, spot and
+/// directional emitters); a directional light covers the scene's bounding
+/// sphere (`center`, `radius`).
+fn light_emitter(l: &Light, center: Vec3, radius: f32) -> Emitter {
+    match l {
+        Light::Point {
+            position,
+            intensity,
+        } => Emitter::Point {
+            position: *position,
+            intensity: *intensity,
+        },
+        Light::Spot {
+            to_world,
+            intensity,
+            cutoff_angle,
+            beam_width,
+        } => {
+            let axes = [
+                vec3(1.0, 0.0, 0.0),
+                vec3(0.0, 1.0, 0.0),
+                vec3(0.0, 0.0, 1.0),
+            ]
+            .map(|a| to_world.vector(a).normalize());
+            Emitter::Spot {
+                origin: to_world.point(Vec3::ZERO),
+                axes,
+                intensity: *intensity,
+                cos_cutoff: cutoff_angle.cos(),
+                cutoff: *cutoff_angle,
+                beam: beam_width.min(*cutoff_angle),
+            }
+        }
+        Light::Directional {
+            direction,
+            irradiance,
+        } => Emitter::Directional {
+            direction: direction.normalize(),
+            irradiance: *irradiance,
+            center,
+            radius,
+        },
+    }
+}
+
+/// Refuses an emitter whose power a photon's f32 flux cannot carry;
+/// `sources` says what each emitter comes from.
+fn check_power(emitters: &[Emitter], sources: &[String]) -> Result<(), String> {
+    for (e, source) in emitters.iter().zip(sources) {
+        let p = e.power().max_elem() as f64;
+        if !p.is_finite() || p > EMITTED_POWER_LIMIT {
+            return Err(format!(
+                "{source} emits {p:.3e} W, beyond what a photon's flux can carry in single \
+                 precision (at most {EMITTED_POWER_LIMIT:e}): scale down the scene's units or the light"
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
