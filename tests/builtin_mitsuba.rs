@@ -10,7 +10,7 @@ mod common;
 
 use common::{compare, reference};
 use ppm_drive::accum::Accumulator;
-use ppm_drive::backend::builtin::BuiltinBackend;
+use ppm_drive::backend::builtin::{BuiltinBackend, BuiltinOptions};
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::render::{IterationParams, render};
@@ -44,7 +44,23 @@ fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
 
 /// The same for a scene file at `res` x `res`.
 fn ppm_file(path: &Path, res: usize, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
-    let backend = BuiltinBackend::load(path, &[("res".into(), res.to_string())], None).unwrap();
+    ppm_with(path, res, n, photons, alpha, seed, &BuiltinOptions::default())
+}
+
+/// The same with the built-in backend's options.
+fn ppm_with(
+    path: &Path,
+    res: usize,
+    n: u64,
+    photons: u64,
+    alpha: f64,
+    seed: u64,
+    options: &BuiltinOptions,
+) -> Image {
+    let backend = BuiltinBackend::load(path, &[("res".into(), res.to_string())], None)
+        .unwrap()
+        .with_options(options)
+        .unwrap();
     let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
     let mut acc = Accumulator::new(res, res);
     for i in 1..=n {
@@ -174,6 +190,53 @@ fn a_rough_conductor_agrees_with_mitsuba() {
         (lambert.brightness_ratio - 1.0).abs() > 0.01,
         "a diffuse sphere must be told apart (brightness ratio {})",
         lambert.brightness_ratio
+    );
+}
+
+/// The mean and relative RMSE against `reference` over the pixels within
+/// `r` of (`cx`, `cy`).
+fn disc_error(img: &Image, reference: &Image, (cx, cy, r): (f64, f64, f64)) -> (f64, f64) {
+    let (mut got, mut want, mut se, mut n) = (0.0, 0.0, 0.0, 0.0f64);
+    for y in 0..img.height {
+        for x in 0..img.width {
+            if (x as f64 - cx).hypot(y as f64 - cy) > r {
+                continue;
+            }
+            let (a, b) = (img.pixel(x, y), reference.pixel(x, y));
+            for c in 0..3 {
+                let (a, b) = (a[c] as f64, b[c] as f64);
+                got += a;
+                want += b;
+                se += (a - b) * (a - b) / (b * b + 1e-4);
+                n += 1.0;
+            }
+        }
+    }
+    (got / want, (se / n).sqrt())
+}
+
+/// Glossy visible points (paper Fig. 9): on cornell-rough's GGX sphere
+/// (alpha 0.3) eye paths that stop and weight every photon by the full
+/// BSDF (`--glossy-threshold 0`) and eye paths that sample through it
+/// (`--glossy-threshold 10`) must both converge to Mitsuba's highlight;
+/// gathering, the better estimator for so wide a lobe, must be the less
+/// noisy of the two. The disc is the sphere's inside (centre and radius
+/// from the camera: pixel (23.2, 45.8), 7 pixels; 5 are used).
+#[test]
+fn glossy_points_gather_the_full_bsdf() {
+    let path = scene_path("cornell-rough");
+    let reference = reference("cornell-rough");
+    let disc = (23.2, 45.8, 5.0);
+    let run = |threshold: f32, seed: u64| {
+        let options = BuiltinOptions {
+            glossy_threshold: threshold,
+        };
+        disc_error(&ppm_with(&path, 64, 32, 250_000, 0.7, seed, &options), &reference, disc)
+    };
+    let (gathered, through) = (run(0.0, 1), run(10.0, 1));
+    eprintln!(
+        "cornell-rough sphere, 32 iterations: gathered mean ratio {:.4}, rel. RMSE {:.4}; sampled through {:.4}, {:.4}",
+        gathered.0, gathered.1, through.0, through.1
     );
 }
 

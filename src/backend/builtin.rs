@@ -7,13 +7,29 @@ use super::{
 };
 use crate::image::Image;
 use crate::render::world::World;
-use crate::render::{IterationParams, render};
+use crate::render::{DEFAULT_GLOSSY_THRESHOLD, IterationParams, render};
 use crate::scene::Scene;
 use crate::scene::load_scene;
 use std::path::Path;
 
 pub struct BuiltinBackend {
     world: World,
+}
+
+/// The options of `--backend builtin`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BuiltinOptions {
+    /// Glossy lobes at least this rough (Mitsuba's `alpha`) are gathered,
+    /// sharper ones sampled through (`crate::render`'s lobe notes).
+    pub glossy_threshold: f32,
+}
+
+impl Default for BuiltinOptions {
+    fn default() -> Self {
+        BuiltinOptions {
+            glossy_threshold: DEFAULT_GLOSSY_THRESHOLD,
+        }
+    }
 }
 
 impl BuiltinBackend {
@@ -41,6 +57,19 @@ impl BuiltinBackend {
         })
     }
 
+    /// Applies `--glossy-threshold` (checked: a number of at least 0).
+    pub fn with_options(mut self, options: &BuiltinOptions) -> Result<Self, String> {
+        let t = options.glossy_threshold;
+        if !(t >= 0.0 && t.is_finite()) {
+            return Err(format!(
+                "--glossy-threshold {t} is not a roughness: give a number of at least 0 \
+                 (0 gathers every glossy lobe; a large value such as 10 samples them all through)"
+            ));
+        }
+        self.world.glossy_threshold = t;
+        Ok(self)
+    }
+
     pub fn world(&self) -> &World {
         &self.world
     }
@@ -52,7 +81,11 @@ impl Backend for BuiltinBackend {
     }
 
     fn identity(&self) -> String {
-        format!("ppm-drive builtin {}", env!("CARGO_PKG_VERSION"))
+        format!(
+            "ppm-drive builtin {} glossy-threshold {}",
+            env!("CARGO_PKG_VERSION"),
+            self.world.glossy_threshold
+        )
     }
 
     fn preflight(&self) -> Result<(), BackendError> {

@@ -244,7 +244,7 @@ pub const NAMES: [&str; 5] = ["builtin", "command", "povray", "mitsuba", "mitsub
 #[derive(Clone, Debug, PartialEq)]
 pub enum BackendChoice {
     Command { template: String },
-    Builtin,
+    Builtin(builtin::BuiltinOptions),
     Povray(povray::PovrayOptions),
     Mitsuba(mitsuba::MitsubaOptions),
 }
@@ -254,7 +254,7 @@ impl BackendChoice {
     pub fn name(&self) -> &'static str {
         match self {
             BackendChoice::Command { .. } => "command",
-            BackendChoice::Builtin => "builtin",
+            BackendChoice::Builtin(_) => "builtin",
             BackendChoice::Povray(_) => "povray",
             BackendChoice::Mitsuba(o) if o.path_tracer => "mitsuba-path",
             BackendChoice::Mitsuba(_) => "mitsuba",
@@ -273,7 +273,7 @@ impl BackendChoice {
             (other, Some(_)) if NAMES.contains(&other) => Err(format!(
                 "--command is only used with --backend command, not with --backend {other}"
             )),
-            ("builtin", None) => Ok(BackendChoice::Builtin),
+            ("builtin", None) => Ok(BackendChoice::Builtin(Default::default())),
             ("povray", None) => Ok(BackendChoice::Povray(Default::default())),
             ("mitsuba", None) => Ok(BackendChoice::Mitsuba(Default::default())),
             ("mitsuba-path", None) => Ok(BackendChoice::Mitsuba(mitsuba::MitsubaOptions {
@@ -301,9 +301,9 @@ impl BackendChoice {
                 b.check_size(size)?;
                 Ok(Box::new(b))
             }
-            BackendChoice::Builtin => Ok(Box::new(builtin::BuiltinBackend::load(
-                scene, defines, size,
-            )?)),
+            BackendChoice::Builtin(options) => Ok(Box::new(
+                builtin::BuiltinBackend::load(scene, defines, size)?.with_options(options)?,
+            )),
             BackendChoice::Povray(options) => Ok(Box::new(
                 povray::PovrayBackend::new(scene, defines, size)?.with_options(options)?,
             )),

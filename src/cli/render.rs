@@ -147,6 +147,14 @@ pub struct RendererArgs {
     /// --povray-arg +Q9 (repeatable; not the ones ppm-drive sets).
     #[arg(long, value_name = "OPTION", allow_hyphen_values = true)]
     pub povray_arg: Vec<String>,
+    /// With --backend builtin: glossy lobes at least this rough (Mitsuba's
+    /// `alpha`; the smaller one of an anisotropic lobe) are gathered: the
+    /// eye path stops there and each photon is weighted by the full BSDF
+    /// (paper Fig. 9). Sharper lobes are sampled through, one new direction
+    /// per iteration. Both converge to the same image; the threshold only
+    /// trades noise (0 gathers all, 10 samples all through).
+    #[arg(long, value_name = "ALPHA")]
+    pub glossy_threshold: Option<f32>,
     /// Limit each iteration's pixels so that no channel exceeds V (the
     /// colour is kept): removes fireflies, but BIASES the image, which then
     /// converges to a darker one than the exact image. Off by default.
@@ -284,6 +292,16 @@ impl RendererArgs {
             BackendChoice::Povray(options) => {
                 options.clock = self.povray_clock;
                 options.args = self.povray_arg.clone();
+            }
+            BackendChoice::Builtin(options) if !self.mitsuba.given() => {
+                if let Some(t) = self.glossy_threshold {
+                    options.glossy_threshold = t;
+                }
+            }
+            _ if self.glossy_threshold.is_some() => {
+                return Err(input(format!(
+                    "--glossy-threshold is only used with --backend builtin, not with --backend {name}"
+                )));
             }
             BackendChoice::Mitsuba(options) => {
                 *options = MitsubaOptions {

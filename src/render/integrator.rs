@@ -26,13 +26,15 @@
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
 use super::bvh::Ray;
 use super::grid::{Grid, VisiblePoint};
+use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
+use super::lobe::{Frame, Lobe};
 use super::microfacet::RoughConductor;
 use super::sampling::{Rng, cosine_hemisphere, stream};
 use super::splat::{KernelWeight, PhotonHit, Splatter};
 use super::world::{SurfacePoint, World};
 use crate::image::Image;
 use crate::kernel::Kernel;
-use crate::math::{Vec3, vec3};
+use crate::math::Vec3;
 use crate::os::process_cpu_seconds;
 use crate::scene::{BsdfKind, Rgb};
 use rayon::prelude::*;
@@ -104,6 +106,15 @@ enum Scatter {
         albedo: Rgb,
         n: Vec3,
     },
+    /// A glossy lobe rough enough to gather ([`super::lobe`]): eye paths
+    /// stop here with their weight times `scale`, photons deposit and go on
+    /// by sampling it. `n` as for `Diffuse`.
+    Glossy {
+        lobe: Lobe,
+        frame: Frame,
+        n: Vec3,
+        scale: f32,
+    },
     /// A sampled delta lobe, or a sampled direction of a glossy lobe
     /// (`weight` = f cos θ / pdf).
     Specular {
@@ -163,29 +174,14 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
             if !(front || bsdf.two_sided) {
                 return Scatter::Absorbed;
             }
-            // Glossy reflection is followed by sampling the BSDF, one new
-            // direction per path and iteration (stochastic PPM, Sec. 4.3):
-            // eye paths and photons continue like on a delta surface, with
-            // weight f cos θ_o / pdf. The local frame is `ns` with the
-            // tangents of `Vec3::basis` (Mitsuba orients alpha_u along
-            // dp/du instead: anisotropic lobes may be rotated against it;
-            // isotropic ones are the same).
-            let rough = RoughConductor {
+            let lobe = Lobe::RoughConductor(RoughConductor {
                 distribution: *distribution,
                 alpha_u: *alpha_u,
                 alpha_v: *alpha_v,
                 specular_reflectance: *specular_reflectance,
                 eta_k: *eta_k,
-            };
-            let (s, t) = ns.basis();
-            let local = vec3(wi.dot(s), wi.dot(t), wi.dot(ns));
-            match rough.sample(local, rng.f32x2()) {
-                Some(smp) => {
-                    let dir = s * smp.wo.x + t * smp.wo.y + ns * smp.wo.z;
-                    specular(dir, smp.weight, false)
-                }
-                None => Scatter::Absorbed,
-            }
+            });
+            glossy(sp, wi, lobe, world.glossy_threshold, ng, rng, mode)
         }
         BsdfKind::Dielectric {
             eta,
@@ -229,11 +225,76 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
     }
 }
 
+/// A glossy lobe at `sp`: gathered if rough enough ([`Lobe::gathers`]),
+/// else sampled through, one new direction per path and iteration
+/// (stochastic PPM, Sec. 4.3), with weight f cos θ_o / pdf.
+fn glossy(
+    sp: &SurfacePoint,
+    wi: Vec3,
+    lobe: Lobe,
+    threshold: f32,
+    ng: Vec3,
+    rng: &mut Rng,
+    mode: Mode,
+) -> Scatter {
+    let ns = if sp.ns.dot(ng) >= 0.0 { sp.ns } else { -sp.ns };
+    let frame = Frame::new(ns);
+    if lobe.gathers(threshold) {
+        return Scatter::Glossy {
+            lobe,
+            frame,
+            n: ng,
+            scale: 1.0,
+        };
+    }
+    match sample_lobe(&lobe, &frame, ng, wi, rng, mode) {
+        Some((dir, weight)) => Scatter::Specular { dir, weight },
+        None => Scatter::Absorbed,
+    }
+}
+
+/// Samples `lobe` for a path arriving from `wi`; `None` if the sample is
+/// lost or would cross the geometric surface. Photons get the adjoint
+/// correction for shading normals, `|ωi·ns| |ωo·ng| / (|ωi·ng| |ωo·ns|)`
+/// (Veach 1997, Eq. 5.19), skipped where the two normals are equal.
+fn sample_lobe(
+    lobe: &Lobe,
+    frame: &Frame,
+    ng: Vec3,
+    wi: Vec3,
+    rng: &mut Rng,
+    mode: Mode,
+) -> Option<(Vec3, Rgb)> {
+    let s = lobe.sample(frame.to_local(wi), rng.f32x2())?;
+    let dir = frame.to_world(s.wo);
+    if dir.dot(ng) < 0.0 {
+        return None;
+    }
+    let mut weight = s.weight;
+    if mode == Mode::Importance && frame.n != ng {
+        let den = wi.dot(ng).abs() * s.wo.z.abs();
+        if den <= 0.0 {
+            return None;
+        }
+        weight = weight * (wi.dot(frame.n).abs() * dir.dot(ng).abs() / den);
+    }
+    Some((dir, weight))
+}
+
 /// Photons per random stream: a worker traces a whole batch.
 const BATCH: u64 = 4096;
 
 /// Longest specular chain followed when the scene sets no `max_depth`.
 const MAX_BOUNCES: u32 = 256;
+
+/// The visible points an eye pass collects: on diffuse surfaces, and on
+/// glossy ones with their BSDF ([`GlossyPoint`], same index).
+#[derive(Default)]
+struct EyePoints {
+    diffuse: Vec<VisiblePoint>,
+    glossy: Vec<VisiblePoint>,
+    lobes: Vec<GlossyPoint>,
+}
 
 /// Traces one eye sample; pushes its visible point (if any) and returns the
 /// emission it saw directly or through specular chains.
@@ -243,7 +304,7 @@ fn trace_eye(
     mut weight: Rgb,
     pixel: u32,
     rng: &mut Rng,
-    vps: &mut Vec<VisiblePoint>,
+    out: &mut EyePoints,
 ) -> Rgb {
     let limits = world.limits;
     let max_depth = limits.max_depth.unwrap_or(u32::MAX);
@@ -263,12 +324,34 @@ fn trace_eye(
         match scatter(world, &sp, wi, rng, Mode::Radiance) {
             Scatter::Diffuse { albedo, n } => {
                 if depth < max_depth {
-                    vps.push(VisiblePoint {
+                    out.diffuse.push(VisiblePoint {
                         p: sp.p,
                         n,
                         weight: weight.mul_elem(albedo) * FRAC_1_PI,
                         pixel,
                         depth,
+                    });
+                }
+                break;
+            }
+            Scatter::Glossy {
+                lobe,
+                frame,
+                n,
+                scale,
+            } => {
+                if depth < max_depth {
+                    out.glossy.push(VisiblePoint {
+                        p: sp.p,
+                        n,
+                        weight: weight * scale,
+                        pixel,
+                        depth,
+                    });
+                    out.lobes.push(GlossyPoint {
+                        frame,
+                        wo: frame.to_local(wi),
+                        lobe,
                     });
                 }
                 break;
@@ -293,17 +376,46 @@ fn trace_eye(
     emitted
 }
 
+/// Where photons are deposited: the visible points' grids and the hit buffers.
+struct Deposits<'a> {
+    grid: &'a Grid,
+    glossy: Option<&'a Grid>,
+    hits: &'a mut Vec<PhotonHit>,
+    glossy_hits: &'a mut Vec<GlossyHit>,
+}
+
+impl Deposits<'_> {
+    /// Records a photon hit at `p` (normal `n` on the photon's side, `wi`
+    /// towards where it came from) for the grids that have points near it.
+    #[inline]
+    fn add(&mut self, p: Vec3, n: Vec3, wi: Vec3, phi: Rgb, depth: u32) {
+        if let Some(bucket) = self.grid.bucket(p) {
+            self.hits.push(PhotonHit {
+                p,
+                n,
+                phi,
+                depth,
+                bucket,
+            });
+        }
+        if let Some(g) = self.glossy
+            && g.bucket(p).is_some()
+        {
+            self.glossy_hits.push(GlossyHit {
+                p,
+                n,
+                wi,
+                phi,
+                depth,
+            });
+        }
+    }
+}
+
 /// Traces one photon from a light chosen by power and records where it
 /// meets non-delta surfaces near the visible points.
 #[inline]
-fn trace_photon(
-    world: &World,
-    grid: &Grid,
-    max_depth: u32,
-    photons: f64,
-    rng: &mut Rng,
-    hits: &mut Vec<PhotonHit>,
-) {
+fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out: &mut Deposits) {
     let (li, pl) = world.light_dist.sample(rng.f32());
     let (mut ray, w0) = world.emitters[li].emit(rng);
     let mut phi = w0 * (1.0 / (pl * photons) as f32);
@@ -312,17 +424,10 @@ fn trace_photon(
             break;
         };
         let sp = world.surface(&ray, &hit);
-        match scatter(world, &sp, -ray.d, rng, Mode::Importance) {
+        let wi = -ray.d;
+        match scatter(world, &sp, wi, rng, Mode::Importance) {
             Scatter::Diffuse { albedo, n } => {
-                if let Some(bucket) = grid.bucket(sp.p) {
-                    hits.push(PhotonHit {
-                        p: sp.p,
-                        n,
-                        phi,
-                        depth,
-                        bucket,
-                    });
-                }
+                out.add(sp.p, n, wi, phi, depth);
                 // Diffuse bounce with Russian roulette on the albedo.
                 let q = albedo.max_elem().min(1.0);
                 if q <= 0.0 || rng.f32() >= q {
@@ -330,6 +435,22 @@ fn trace_photon(
                 }
                 phi = phi.mul_elem(albedo) / q;
                 let dir = cosine_hemisphere(n, rng.f32x2());
+                ray = Ray::leaving(sp.p, n, dir);
+            }
+            Scatter::Glossy {
+                lobe, frame, n, ..
+            } => {
+                out.add(sp.p, n, wi, phi, depth);
+                let Some((dir, weight)) = sample_lobe(&lobe, &frame, n, wi, rng, Mode::Importance)
+                else {
+                    break;
+                };
+                // Russian roulette on the sampled weight.
+                let q = weight.max_elem().min(1.0);
+                if q <= 0.0 || rng.f32() >= q {
+                    break;
+                }
+                phi = phi.mul_elem(weight) / q;
                 ray = Ray::leaving(sp.p, n, dir);
             }
             Scatter::Specular { dir, weight } => {
@@ -347,21 +468,21 @@ fn trace_photon(
 /// Renders one iteration.
 pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Cancelled> {
     let eye_timer = Timer::start();
-    let (mut image, vps) = eye_pass(world, it)?;
+    let (mut image, points) = eye_pass(world, it)?;
     let cam = &world.camera;
     let (eye_seconds, eye_cpu_seconds) = eye_timer.stop();
     let mut stats = Stats {
         eye_samples: (cam.width * cam.height) as u64 * cam.spp as u64,
-        visible_points: vps.len() as u64,
+        visible_points: (points.diffuse.len() + points.glossy.len()) as u64,
         eye_seconds,
         eye_cpu_seconds,
         ..Stats::default()
     };
-    if vps.is_empty() || it.photons == 0 {
+    if stats.visible_points == 0 || it.photons == 0 {
         return Ok((image, stats));
     }
     let photon_timer = Timer::start();
-    stats.photon_deposits = photon_pass(world, it, &vps, &mut image)?;
+    stats.photon_deposits = photon_pass(world, it, points, &mut image)?;
     stats.photon_paths = it.photons;
     (stats.photon_seconds, stats.photon_cpu_seconds) = photon_timer.stop();
     Ok((image, stats))
@@ -370,17 +491,20 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
 /// Step 1, the eye pass, row by row (rows are concatenated in order): the
 /// image of the emission seen directly or through specular chains, and the
 /// visible points in pixel order.
-fn eye_pass(world: &World, it: &IterationParams) -> Result<(Image, Vec<VisiblePoint>), Cancelled> {
+fn eye_pass(world: &World, it: &IterationParams) -> Result<(Image, EyePoints), Cancelled> {
     let cam = &world.camera;
     let (w, h, spp) = (cam.width, cam.height, cam.spp);
     let inv_spp = 1.0 / spp as f32;
-    let rows: Vec<(Vec<VisiblePoint>, Vec<Rgb>)> = (0..h)
+    let rows: Vec<(EyePoints, Vec<Rgb>)> = (0..h)
         .into_par_iter()
         .map(|y| {
             if (it.cancelled)() {
                 return Err(Cancelled);
             }
-            let mut vps = Vec::with_capacity(w * spp as usize);
+            let mut points = EyePoints {
+                diffuse: Vec::with_capacity(w * spp as usize),
+                ..EyePoints::default()
+            };
             let mut direct = vec![Vec3::ZERO; w];
             for (x, d) in direct.iter_mut().enumerate() {
                 let pixel = (y * w + x) as u32;
@@ -396,34 +520,40 @@ fn eye_pass(world: &World, it: &IterationParams) -> Result<(Image, Vec<VisiblePo
                         (0.5, 0.5)
                     };
                     let ray = cam.ray(x as f32 + jx, y as f32 + jy, lens);
-                    *d += trace_eye(world, ray, Vec3::splat(inv_spp), pixel, &mut rng, &mut vps);
+                    let weight = Vec3::splat(inv_spp);
+                    *d += trace_eye(world, ray, weight, pixel, &mut rng, &mut points);
                 }
             }
-            Ok((vps, direct))
+            Ok((points, direct))
         })
         .collect::<Result<_, _>>()?;
     let mut image = Image::new(w, h);
-    let mut vps = Vec::new();
-    for (y, (row_vps, direct)) in rows.into_iter().enumerate() {
+    let mut points = EyePoints::default();
+    for (y, (row, direct)) in rows.into_iter().enumerate() {
         for (x, d) in direct.iter().enumerate() {
             image.set(x, y, [d.x, d.y, d.z]);
         }
-        vps.extend(row_vps);
+        points.diffuse.extend(row.diffuse);
+        points.glossy.extend(row.glossy);
+        points.lobes.extend(row.lobes);
     }
-    Ok((image, vps))
+    Ok((image, points))
 }
 
-/// Steps 2 and 3: the grid over the visible points, the photons in fixed
+/// Steps 2 and 3: the grids over the visible points, the photons in fixed
 /// batches (each with its own random stream), and the splatted sums added
-/// to `image` (L = weight · Σ k Φ). Returns the number of deposits.
+/// to `image` (L = weight · Σ k Φ on diffuse points, weight · Σ k Φ f on
+/// glossy ones). Returns the number of deposits.
 fn photon_pass(
     world: &World,
     it: &IterationParams,
-    vps: &[VisiblePoint],
+    points: EyePoints,
     image: &mut Image,
 ) -> Result<u64, Cancelled> {
     let support = (it.kernel.support() * it.radius) as f32;
+    let vps = &points.diffuse;
     let grid = Grid::build(vps, support);
+    let glossy = GlossyPoints::build(points.glossy, points.lobes, support);
     let m = it.photons as f64;
     let phi_max = world
         .emitters
@@ -431,7 +561,7 @@ fn photon_pass(
         .zip(0..)
         .map(|(e, k)| e.max_weight() as f64 / (world.light_dist.pdf(k) * m))
         .fold(0.0, f64::max);
-    // Fixed-point unit: the largest possible single splat maps to 2^32.
+    // Fixed-point unit: the largest possible single diffuse splat maps to 2^32.
     let c_max = it.kernel.peak2(it.radius) * phi_max;
     let inv_unit = (1u64 << 32) as f64 / c_max;
     let weight = KernelWeight::new(it.kernel, it.radius, inv_unit);
@@ -447,10 +577,11 @@ fn photon_pass(
     // One integer accumulator per worker; integer sums do not depend on which
     // worker traced which batch, so the result is the same on any thread count.
     let workers = rayon::current_num_threads().max(1);
-    let partials: Vec<Splatter> = (0..workers)
+    let partials: Vec<(Splatter, GlossySplatter)> = (0..workers)
         .into_par_iter()
         .map(|_| {
             let mut w = Splatter::new(vps.len(), window + 4 * BATCH as usize);
+            let mut g = GlossySplatter::new(glossy.as_ref());
             loop {
                 let b = next_batch.fetch_add(1, Ordering::Relaxed);
                 if b >= batches {
@@ -460,22 +591,31 @@ fn photon_pass(
                     return Err(Cancelled);
                 }
                 let mut rng = Rng::new(it.seed, stream::PHOTON, b);
+                let mut out = Deposits {
+                    grid: &grid,
+                    glossy: glossy.as_ref().map(|g| &g.grid),
+                    hits: &mut w.hits,
+                    glossy_hits: &mut g.hits,
+                };
                 for _ in b * BATCH..((b + 1) * BATCH).min(it.photons) {
-                    trace_photon(world, &grid, max_depth, m, &mut rng, &mut w.hits);
+                    trace_photon(world, max_depth, m, &mut rng, &mut out);
                 }
                 if w.hits.len() >= window {
                     w.flush(&grid, &weight, support, max_depth);
                 }
+                if let Some(gp) = &glossy {
+                    g.flush(gp, &weight, support, max_depth);
+                }
             }
             w.flush(&grid, &weight, support, max_depth);
-            Ok(w)
+            Ok((w, g))
         })
         .collect::<Result<_, _>>()?;
     let unit = 1.0 / inv_unit;
     for (slot, &vp) in grid.entry_vp.iter().enumerate() {
         let v = &vps[vp as usize];
         let mut s = [0u64; 3];
-        for w in &partials {
+        for (w, _) in &partials {
             (0..3).for_each(|c| s[c] += w.acc[slot][c]);
         }
         let px = 3 * v.pixel as usize;
@@ -483,5 +623,11 @@ fn photon_pass(
         image.data[px + 1] += v.weight.y * (s[1] as f64 * unit) as f32;
         image.data[px + 2] += v.weight.z * (s[2] as f64 * unit) as f32;
     }
-    Ok(partials.iter().map(|w| w.deposits).sum())
+    let (diffuse, glossy_partials): (Vec<Splatter>, Vec<GlossySplatter>) =
+        partials.into_iter().unzip();
+    if let Some(gp) = &glossy {
+        gp.resolve(&glossy_partials, unit, image);
+    }
+    Ok(diffuse.iter().map(|w| w.deposits).sum::<u64>()
+        + glossy_partials.iter().map(|g| g.deposits).sum::<u64>())
 }

@@ -7,6 +7,8 @@
 //! * [`bvh`]: rays and the 4-wide bounding volume hierarchy.
 //! * [`bsdf`]: Fresnel terms, reflection and refraction.
 //! * [`microfacet`]: the rough conductor (Beckmann and GGX microfacets).
+//! * `lobe`: the glossy BSDFs at a hit, and where eye paths stop on them.
+//! * `glossy`: visible points on glossy surfaces and their splat (Fig. 9).
 //! * [`sampling`]: random numbers and warps.
 //! * [`integrator`]: one iteration: eye pass, then the photon pass.
 //! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
@@ -17,11 +19,14 @@
 
 pub mod bsdf;
 pub mod bvh;
+mod glossy;
 mod grid;
 pub mod integrator;
+mod lobe;
 pub mod microfacet;
 pub mod sampling;
 mod splat;
 pub mod world;
 
 pub use integrator::{Cancelled, IterationParams, Stats, render};
+pub use lobe::DEFAULT_GLOSSY_THRESHOLD;

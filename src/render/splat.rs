@@ -29,7 +29,7 @@ impl KernelWeight {
 
     /// Weight at squared distance `d2`, which the caller keeps inside the support.
     #[inline]
-    fn at(&self, d2: f32) -> f32 {
+    pub(super) fn at(&self, d2: f32) -> f32 {
         let u2 = d2 * self.inv_r2;
         self.scale
             * match self.kernel {

@@ -310,6 +310,9 @@ pub struct World {
     pub bounds: (Vec3, f32),
     /// Total area of surfaces that can hold visible points (non-delta).
     pub diffuse_area: f64,
+    /// Glossy lobes with at least this roughness are gathered, sharper ones
+    /// sampled through (`--glossy-threshold`, [`super::lobe`]).
+    pub glossy_threshold: f32,
 }
 
 fn tri_area(e1: Vec3, e2: Vec3) -> f32 {
@@ -425,6 +428,7 @@ impl World {
             limits: scene.limits,
             bounds: (center, radius),
             diffuse_area,
+            glossy_threshold: super::lobe::DEFAULT_GLOSSY_THRESHOLD,
         })
     }
 
