@@ -157,15 +157,13 @@ fn a_thin_lens_agrees_with_mitsuba() {
 }
 
 /// Mitsuba's `roughconductor` (GGX, alpha 0.3, aluminium) as the sphere
-/// at the back left of the Cornell box: eye paths and photons continue
-/// through it by sampling the BSDF, a new direction every iteration (no
-/// glossy visible points yet, so the sphere's highlight is noisy). A
-/// diffuse sphere (reflectance 0.9) in its place must fail the 1 %
-/// brightness check that the rough one passes (measured: ratio 1.0153
-/// against 0.9997; deterministic). This check is weak: per-pixel measures
-/// cannot tell the two apart at 32 iterations, the sphere's highlight
-/// being too noisy (its 9x10-pixel block mean is 31 % off at 32
-/// iterations, 2 % at 256).
+/// at the back left of the Cornell box, gathered by glossy visible points
+/// (the default threshold). A diffuse sphere (reflectance 0.9) in its
+/// place must be told apart where it is seen: over the sphere's disc its
+/// relative RMSE against Mitsuba's rough sphere must exceed 0.3, where the
+/// glossy test below measures 0.036 for the rough one (measured for the
+/// diffuse one: 0.66; its mean there is 0.927 of the rough one's, and
+/// 1.0153 over the whole image).
 #[test]
 fn a_rough_conductor_agrees_with_mitsuba() {
     agrees_with_mitsuba("cornell-rough", 0.05);
@@ -178,20 +176,19 @@ fn a_rough_conductor_agrees_with_mitsuba() {
     assert_ne!(diffuse, text);
     std::fs::write(d.path().join("diffuse.xml"), diffuse).unwrap();
     let reference = reference("cornell-rough");
-    let lambert = compare(
-        &ppm_file(&d.path().join("diffuse.xml"), 64, 32, 250_000, 0.7, 1),
-        &reference,
-    );
-    eprintln!(
-        "cornell-rough with a diffuse sphere: rel. RMSE {:.4}, brightness ratio {:.4}",
-        lambert.rel_rmse, lambert.brightness_ratio
-    );
+    let lambert = ppm_file(&d.path().join("diffuse.xml"), 64, 32, 250_000, 0.7, 1);
+    let (ratio, rmse) = disc_error(&lambert, &reference, SPHERE_DISC);
+    eprintln!("cornell-rough with a diffuse sphere, over the sphere: mean ratio {ratio:.4}, rel. RMSE {rmse:.4}");
     assert!(
-        (lambert.brightness_ratio - 1.0).abs() > 0.01,
-        "a diffuse sphere must be told apart (brightness ratio {})",
-        lambert.brightness_ratio
+        rmse > 0.3,
+        "a diffuse sphere must be told apart (rel. RMSE over the sphere {rmse})"
     );
 }
+
+/// cornell-rough's rough sphere on the 64x64 image: centre and radius in
+/// pixels from the camera (pixel (23.2, 45.8), 7 pixels), shrunk to 5 to
+/// stay inside it.
+const SPHERE_DISC: (f64, f64, f64) = (23.2, 45.8, 5.0);
 
 /// The mean and relative RMSE against `reference` over the pixels within
 /// `r` of (`cx`, `cy`).
@@ -220,13 +217,16 @@ fn disc_error(img: &Image, reference: &Image, (cx, cy, r): (f64, f64, f64)) -> (
 /// BSDF (`--glossy-threshold 0`) and eye paths that sample through it
 /// (`--glossy-threshold 10`) must both converge to Mitsuba's highlight;
 /// gathering, the better estimator for so wide a lobe, must be the less
-/// noisy of the two. The disc is the sphere's inside (centre and radius
-/// from the camera: pixel (23.2, 45.8), 7 pixels; 5 are used).
+/// noisy of the two, by far (measured at 32 iterations: gathered mean
+/// ratio 0.9927 and relative RMSE 0.036 over the sphere, sampled through
+/// 0.714 and 0.69: the highlight is the light seen in the sphere, which
+/// sampled eye paths rarely hit; the mean of sampling through converges,
+/// but slowly, 2 % off at 256 iterations).
 #[test]
 fn glossy_points_gather_the_full_bsdf() {
     let path = scene_path("cornell-rough");
     let reference = reference("cornell-rough");
-    let disc = (23.2, 45.8, 5.0);
+    let disc = SPHERE_DISC;
     let run = |threshold: f32, seed: u64| {
         let options = BuiltinOptions {
             glossy_threshold: threshold,
@@ -237,6 +237,17 @@ fn glossy_points_gather_the_full_bsdf() {
     eprintln!(
         "cornell-rough sphere, 32 iterations: gathered mean ratio {:.4}, rel. RMSE {:.4}; sampled through {:.4}, {:.4}",
         gathered.0, gathered.1, through.0, through.1
+    );
+    assert!(
+        (gathered.0 - 1.0).abs() < 0.03,
+        "gathered mean over the sphere {} is off Mitsuba's",
+        gathered.0
+    );
+    assert!(
+        gathered.1 < 0.5 * through.1,
+        "gathering must be less noisy than sampling through: {} vs {}",
+        gathered.1,
+        through.1
     );
 }
 
