@@ -44,7 +44,15 @@ fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
 
 /// The same for a scene file at `res` x `res`.
 fn ppm_file(path: &Path, res: usize, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
-    ppm_with(path, res, n, photons, alpha, seed, &BuiltinOptions::default())
+    ppm_with(
+        path,
+        res,
+        n,
+        photons,
+        alpha,
+        seed,
+        &BuiltinOptions::default(),
+    )
 }
 
 /// The same with the built-in backend's options.
@@ -178,7 +186,9 @@ fn a_rough_conductor_agrees_with_mitsuba() {
     let reference = reference("cornell-rough");
     let lambert = ppm_file(&d.path().join("diffuse.xml"), 64, 32, 250_000, 0.7, 1);
     let (ratio, rmse) = disc_error(&lambert, &reference, SPHERE_DISC);
-    eprintln!("cornell-rough with a diffuse sphere, over the sphere: mean ratio {ratio:.4}, rel. RMSE {rmse:.4}");
+    eprintln!(
+        "cornell-rough with a diffuse sphere, over the sphere: mean ratio {ratio:.4}, rel. RMSE {rmse:.4}"
+    );
     assert!(
         rmse > 0.3,
         "a diffuse sphere must be told apart (rel. RMSE over the sphere {rmse})"
@@ -231,7 +241,11 @@ fn glossy_points_gather_the_full_bsdf() {
         let options = BuiltinOptions {
             glossy_threshold: threshold,
         };
-        disc_error(&ppm_with(&path, 64, 32, 250_000, 0.7, seed, &options), &reference, disc)
+        disc_error(
+            &ppm_with(&path, 64, 32, 250_000, 0.7, seed, &options),
+            &reference,
+            disc,
+        )
     };
     let (gathered, through) = (run(0.0, 1), run(10.0, 1));
     eprintln!(
@@ -248,6 +262,62 @@ fn glossy_points_gather_the_full_bsdf() {
         "gathering must be less noisy than sampling through: {} vs {}",
         gathered.1,
         through.1
+    );
+}
+
+/// Shading normals (interpolated vertex normals): cornell-smooth's
+/// diffuse low-poly sphere (80 faces, radial normals) looks smooth in
+/// Mitsuba, which evaluates Lambert in the shading frame. ppm-drive must
+/// match it over the sphere (Lambert in the shading frame, photons weighted
+/// by the adjoint factor |ωj·ns|/|ωj·ng|), and the same mesh with
+/// `face_normals` (faceted) must be told apart from it. Measured at 32
+/// iterations over the sphere: smooth mean ratio 1.0032, relative RMSE
+/// 0.032; faceted 1.0246, 0.113. (With the adjoint factor taken at the
+/// visible point's facet instead of the photon's, a bug found by this
+/// test, the smooth sphere showed bright bands along facet edges: 1.17,
+/// 0.42.)
+#[test]
+fn shading_normals_agree_with_mitsuba() {
+    let path = scene_path("cornell-smooth");
+    let reference = reference("cornell-smooth");
+    let smooth = disc_error(
+        &ppm_file(&path, 64, 32, 250_000, 0.7, 1),
+        &reference,
+        SPHERE_DISC,
+    );
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let faceted = text.replace(
+        r#"<string name="filename" value="lowpoly-sphere.obj"/>"#,
+        r#"<string name="filename" value="lowpoly-sphere.obj"/><boolean name="face_normals" value="true"/>"#,
+    );
+    assert_ne!(faceted, text);
+    let copy = d.path().join("faceted.xml");
+    std::fs::write(&copy, faceted).unwrap();
+    std::fs::copy(
+        path.with_file_name("lowpoly-sphere.obj"),
+        d.path().join("lowpoly-sphere.obj"),
+    )
+    .unwrap();
+    let flat = disc_error(
+        &ppm_file(&copy, 64, 32, 250_000, 0.7, 1),
+        &reference,
+        SPHERE_DISC,
+    );
+    eprintln!(
+        "cornell-smooth sphere, 32 iterations: smooth mean ratio {:.4}, rel. RMSE {:.4}; faceted {:.4}, {:.4}",
+        smooth.0, smooth.1, flat.0, flat.1
+    );
+    assert!(
+        (smooth.0 - 1.0).abs() < 0.02,
+        "smooth sphere mean {} vs Mitsuba's",
+        smooth.0
+    );
+    assert!(
+        smooth.1 < 0.5 * flat.1,
+        "the smooth sphere must match Mitsuba's far better than the faceted one: {} vs {}",
+        smooth.1,
+        flat.1
     );
 }
 

@@ -3,12 +3,13 @@
 //! within the kernel support is weighted by the full BSDF for its own
 //! incoming direction:
 //!
-//! `L(x, ωe) ≈ Σ_j k_r(x_j − x) Φ_j f(ωe, ωj) |ωj·ns| / |ωj·ng|`
+//! `L(x, ωe) ≈ Σ_j k_r(x_j − x) Φ_j f(ωe, ωj) |ωj·ns| / |ωj·ng_j|`
 //!
 //! (Eq. 1 with `γ_j = f Φ_j`; the cosine ratio is the adjoint correction for
-//! shading normals: photons arrive with a density per geometric area, the
-//! BSDF integrates against the shading cosine; Veach 1997, Sec. 5.3). It is
-//! 1 where the shading and geometric normals agree.
+//! shading normals: photons arrive with a density per geometric area of the
+//! surface they hit, normal `ng_j`, while the BSDF integrates against the
+//! shading cosine; Veach 1997, Sec. 5.3). It is 1 where the shading and
+//! geometric normals agree.
 //!
 //! These points live in their own grid, built only when an iteration has
 //! any, so scenes without glossy surfaces do no work here. The BSDF factor
@@ -115,9 +116,9 @@ impl GlossySplatter {
                 if depth as u32 + h.depth > max_depth {
                     return;
                 }
-                let vp = &g.vps[g.grid.entry_vp[slot] as usize];
                 let gp = &g.points[g.grid.entry_vp[slot] as usize];
-                let cos_g = h.wi.dot(vp.n).abs();
+                // The photon's own surface: its density is per area there.
+                let cos_g = h.wi.dot(h.n).abs();
                 if cos_g <= 0.0 {
                     return;
                 }

@@ -25,8 +25,8 @@
 
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
 use super::bvh::Ray;
-use super::grid::{Grid, VisiblePoint};
 use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
+use super::grid::{Grid, VisiblePoint};
 use super::lobe::{Frame, Lobe};
 use super::microfacet::RoughConductor;
 use super::sampling::{Rng, cosine_hemisphere, stream};
@@ -142,13 +142,22 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
     };
     match &bsdf.kind {
         BsdfKind::Diffuse { reflectance } => {
-            if front || bsdf.two_sided {
+            if !(front || bsdf.two_sided) {
+                Scatter::Absorbed
+            } else if sp.ns != sp.ng {
+                // Interpolated shading normals: Lambert in the shading
+                // frame, with the adjoint factor (see `Lobe::Diffuse`).
+                Scatter::Glossy {
+                    lobe: Lobe::Diffuse(*reflectance),
+                    frame: Frame::new(ns),
+                    n: ng,
+                    scale: 1.0,
+                }
+            } else {
                 Scatter::Diffuse {
                     albedo: *reflectance,
                     n: ng,
                 }
-            } else {
-                Scatter::Absorbed
             }
         }
         BsdfKind::Conductor {
@@ -437,9 +446,7 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
                 let dir = cosine_hemisphere(n, rng.f32x2());
                 ray = Ray::leaving(sp.p, n, dir);
             }
-            Scatter::Glossy {
-                lobe, frame, n, ..
-            } => {
+            Scatter::Glossy { lobe, frame, n, .. } => {
                 out.add(sp.p, n, wi, phi, depth);
                 let Some((dir, weight)) = sample_lobe(&lobe, &frame, n, wi, rng, Mode::Importance)
                 else {

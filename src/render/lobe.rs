@@ -15,8 +15,10 @@
 //! lobes at least that rough are gathered.
 
 use super::microfacet::{MicrofacetSample, RoughConductor};
+use super::sampling::cosine_hemisphere;
 use crate::math::{Vec3, vec3};
 use crate::scene::Rgb;
+use std::f32::consts::FRAC_1_PI;
 
 /// The default `--glossy-threshold`: lobes with `alpha` of at least this
 /// are gathered, sharper ones are sampled through.
@@ -49,6 +51,10 @@ impl Frame {
 /// A non-delta BSDF with its parameters looked up at the hit.
 #[derive(Clone, Copy, Debug)]
 pub(super) enum Lobe {
+    /// Lambertian reflection in the shading frame: a diffuse surface whose
+    /// shading normals differ from its geometric ones (smooth meshes), so
+    /// that the estimate can apply the adjoint factor. Always gathered.
+    Diffuse(Rgb),
     RoughConductor(RoughConductor),
 }
 
@@ -57,6 +63,7 @@ impl Lobe {
     /// of the two `alpha`s (the sharper direction decides the noise).
     pub(super) fn roughness(&self) -> f32 {
         match self {
+            Lobe::Diffuse(_) => f32::INFINITY,
             Lobe::RoughConductor(b) => b.alpha_u.min(b.alpha_v),
         }
     }
@@ -70,6 +77,8 @@ impl Lobe {
     /// transport: `wi` towards the eye, `wo` towards the light.
     pub(super) fn eval(&self, wi: Vec3, wo: Vec3) -> Rgb {
         match self {
+            Lobe::Diffuse(albedo) if wi.z > 0.0 && wo.z > 0.0 => *albedo * (wo.z * FRAC_1_PI),
+            Lobe::Diffuse(_) => Vec3::ZERO,
             Lobe::RoughConductor(b) => b.eval(wi, wo),
         }
     }
@@ -77,6 +86,14 @@ impl Lobe {
     /// A sampled direction, `weight = f |cos θo| / pdf`.
     pub(super) fn sample(&self, wi: Vec3, u: (f32, f32)) -> Option<MicrofacetSample> {
         match self {
+            Lobe::Diffuse(albedo) => {
+                let wo = cosine_hemisphere(vec3(0.0, 0.0, 1.0), u);
+                (wi.z > 0.0 && wo.z > 0.0).then_some(MicrofacetSample {
+                    wo,
+                    weight: *albedo,
+                    pdf: wo.z * FRAC_1_PI,
+                })
+            }
             Lobe::RoughConductor(b) => b.sample(wi, u),
         }
     }
