@@ -1,6 +1,7 @@
 //! Speed of the built-in photon mapper (`cargo bench --bench builtin`):
 //! photon paths traced per CPU-second, eye samples per second and time per
-//! iteration for the examples at 512x512 and 1M photons per iteration.
+//! iteration for the examples (cornell-caustic, light-fixture, dof-glossy)
+//! at 512x512 and 1M photons per iteration.
 //! Prints figures; never fails on time.
 
 use ppm_drive::backend::builtin::BuiltinBackend;
@@ -31,7 +32,7 @@ fn main() {
         "built-in renderer, {res}x{res}, 1 spp, {photons} photons per iteration, {threads} threads"
     );
     let scenes =
-        std::env::var("PPM_BENCH_SCENES").unwrap_or("cornell-caustic,light-fixture".into());
+        std::env::var("PPM_BENCH_SCENES").unwrap_or("cornell-caustic,light-fixture,dof-glossy".into());
     for name in scenes.split(',') {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("examples")
