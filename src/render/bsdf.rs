@@ -4,6 +4,36 @@
 use crate::math::{Vec3, vec3};
 use crate::scene::Rgb;
 
+/// Which quantity a path carries: eye paths radiance, photons importance (flux).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Transport {
+    Radiance,
+    Importance,
+}
+
+/// A sampled direction: weight = f·|cos θo| / pdf (pdf in solid angle; for a delta lobe the probability of choosing it), `delta` if a delta lobe was chosen.
+#[derive(Clone, Copy, Debug)]
+pub struct BsdfSample {
+    pub wo: Vec3,
+    pub weight: Rgb,
+    pub pdf: f32,
+    pub delta: bool,
+}
+
+/// Mitsuba's `fresnel_diffuse_reflectance(eta)`: the hemispherically
+/// averaged Fresnel reflectance of a boundary with relative index `eta`
+/// (Egan and Hilgeman's fit for `eta < 1`, d'Eon and Irving's otherwise).
+pub fn fresnel_diffuse_reflectance(eta: f32) -> f32 {
+    let inv = 1.0 / eta;
+    if eta < 1.0 {
+        0.0636 * inv + eta * (eta * -1.4399 + 0.7099) + 0.6681
+    } else {
+        // Horner in 1/eta: 0.919317 − 3.4793 x + 6.75335 x² − 7.80989 x³ + 4.98554 x⁴ − 1.36881 x⁵
+        let c = [0.919317, -3.4793, 6.75335, -7.80989, 4.98554, -1.36881f32];
+        c.iter().rev().fold(0.0, |acc, &k| acc * inv + k)
+    }
+}
+
 /// Fresnel reflectance of a smooth dielectric boundary with relative index
 /// `eta` = inside/outside, for the cosine `cos_i` of the incident direction
 /// with the normal (positive: arriving from outside). Returns

@@ -23,10 +23,12 @@
 //! integer sums do not depend on the order, so the image depends only on the
 //! seed, never on the thread count.
 
+use super::bsdf::Transport;
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
 use super::bvh::Ray;
 use super::grid::{Grid, VisiblePoint};
-use super::microfacet::RoughConductor;
+use super::microfacet::{Microfacet, RoughConductor};
+use super::rough_dielectric::RoughDielectric;
 use super::sampling::{Rng, cosine_hemisphere, stream};
 use super::splat::{KernelWeight, PhotonHit, Splatter};
 use super::world::{SurfacePoint, World};
@@ -215,6 +217,47 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
                 )
             }
         }
+        BsdfKind::RoughDielectric {
+            distribution,
+            alpha_u,
+            alpha_v,
+            eta,
+            specular_reflectance,
+            specular_transmittance,
+        } => {
+            // Sampled through like the rough conductor, in the frame of the
+            // outward normal (as the smooth dielectric: wi.z < 0 = inside).
+            let rough = RoughDielectric {
+                microfacet: Microfacet {
+                    distribution: *distribution,
+                    alpha_u: *alpha_u,
+                    alpha_v: *alpha_v,
+                },
+                eta: *eta,
+                specular_reflectance: *specular_reflectance,
+                specular_transmittance: *specular_transmittance,
+            };
+            let n = if sp.ns.dot(sp.ng) >= 0.0 {
+                sp.ns
+            } else {
+                -sp.ns
+            };
+            let (s, t) = n.basis();
+            let local = vec3(wi.dot(s), wi.dot(t), wi.dot(n));
+            let transport = match mode {
+                Mode::Radiance => Transport::Radiance,
+                Mode::Importance => Transport::Importance,
+            };
+            match rough.sample(local, rng.f32(), rng.f32x2(), transport) {
+                Some(smp) => {
+                    let dir = s * smp.wo.x + t * smp.wo.y + n * smp.wo.z;
+                    specular(dir, smp.weight, smp.wo.z * local.z < 0.0)
+                }
+                None => Scatter::Absorbed,
+            }
+        }
+        // integrated by the glossy visible-point work
+        BsdfKind::Plastic { .. } | BsdfKind::RoughPlastic { .. } => Scatter::Absorbed,
         BsdfKind::ThinDielectric {
             eta,
             specular_reflectance,

@@ -1,17 +1,20 @@
-//! Mitsuba 3's `roughconductor`: a microfacet BSDF (Walter et al. 2007)
-//! with the Beckmann or GGX distribution, anisotropic roughness, Smith's
-//! separable shadowing-masking and the conductor Fresnel term of
-//! [`super::bsdf`]. Reimplemented from the formulas (Mitsuba's
-//! `microfacet.h` conventions: the rational approximation of Beckmann's G1,
-//! roughness `alpha_u` along the local x axis and `alpha_v` along y).
+//! The microfacet model shared by the rough BSDFs ([`Microfacet`]: Beckmann
+//! or GGX `D`, Smith's `G1` and `G`, sampling of the microfacet normal and
+//! its density), and Mitsuba 3's `roughconductor` on top of it: a
+//! microfacet BSDF (Walter et al. 2007) with anisotropic roughness and the
+//! conductor Fresnel term of [`super::bsdf`]. Reimplemented from the
+//! formulas (Mitsuba's `microfacet.h` conventions: the rational
+//! approximation of Beckmann's G1, roughness `alpha_u` along the local x
+//! axis and `alpha_v` along y).
 //!
 //! Everything here works in the local shading frame (z = the normal);
 //! directions point away from the surface. [`RoughConductor::eval`]
 //! returns the BSDF times the outgoing cosine, as Mitsuba's `eval`:
 //! `f(wi, wo) cos θ_o = F(wi·h) D(h) G(wi, wo, h) / (4 cos θ_i)`.
 //!
-//! Sampling: GGX samples the distribution of visible normals (Heitz 2018,
-//! "Sampling the GGX Distribution of Visible Normals"); Beckmann samples
+//! Sampling ([`Microfacet::sample_m`]): GGX samples the distribution of
+//! visible normals (Heitz 2018, "Sampling the GGX Distribution of Visible
+//! Normals"), as Mitsuba's default `sample_visible`; Beckmann samples
 //! `D(h) cos θ_h` (Walter et al. 2007), which has the same BSDF but a
 //! different (valid) pdf than Mitsuba's visible-normal Beckmann sampler.
 
@@ -19,29 +22,20 @@ use crate::math::{Vec3, vec3};
 use crate::scene::{MicrofacetDistribution, Rgb};
 use std::f32::consts::PI;
 
-use super::bsdf::fresnel_conductor;
+use super::bsdf::{BsdfSample, fresnel_conductor};
 
+/// A microfacet normal distribution with its roughness (`alpha_u` along the
+/// local x axis, `alpha_v` along y).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RoughConductor {
+pub struct Microfacet {
     pub distribution: MicrofacetDistribution,
     pub alpha_u: f32,
     pub alpha_v: f32,
-    pub specular_reflectance: Rgb,
-    /// Complex IOR per channel; `None` = Mitsuba's `material="none"` (F = 1).
-    pub eta_k: Option<(Rgb, Rgb)>,
 }
 
-/// A sampled outgoing direction with `weight = f cos θ_o / pdf`.
-#[derive(Clone, Copy, Debug)]
-pub struct MicrofacetSample {
-    pub wo: Vec3,
-    pub weight: Rgb,
-    pub pdf: f32,
-}
-
-impl RoughConductor {
-    /// The microfacet distribution D(m) (per unit projected... solid angle
-    /// of m, normalised so that ∫ D(m) cos θ_m dω_m = 1).
+impl Microfacet {
+    /// The microfacet distribution D(m) (per unit solid angle of m,
+    /// normalised so that ∫ D(m) cos θ_m dω_m = 1); zero below the surface.
     pub fn d(&self, m: Vec3) -> f32 {
         let (au, av) = (self.alpha_u, self.alpha_v);
         let cos2 = m.z * m.z;
@@ -61,8 +55,9 @@ impl RoughConductor {
     }
 
     /// Smith's masking term G1(v, m), zero when v sees the back of m or
-    /// of the surface. Beckmann uses the usual rational approximation
-    /// (Walter et al. 2007, Eq. 27), as Mitsuba does.
+    /// of the surface (`v·m` and `v.z` of different signs). Beckmann uses
+    /// the usual rational approximation (Walter et al. 2007, Eq. 27), as
+    /// Mitsuba does.
     pub fn g1(&self, v: Vec3, m: Vec3) -> f32 {
         if v.dot(m) * v.z <= 0.0 {
             return 0.0;
@@ -86,78 +81,29 @@ impl RoughConductor {
         }
     }
 
-    fn fresnel(&self, cos: f32) -> Rgb {
-        let f = match self.eta_k {
-            Some((eta, k)) => fresnel_conductor(cos.clamp(1e-6, 1.0), eta, k),
-            None => Vec3::ONE,
-        };
-        self.specular_reflectance.mul_elem(f)
+    /// Smith's separable shadowing-masking G1(wi, m) G1(wo, m).
+    pub fn g(&self, wi: Vec3, wo: Vec3, m: Vec3) -> f32 {
+        self.g1(wi, m) * self.g1(wo, m)
     }
 
-    /// `f(wi, wo) cos θ_o` (Mitsuba's `eval`); zero unless both directions
-    /// are above the surface.
-    pub fn eval(&self, wi: Vec3, wo: Vec3) -> Rgb {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return Vec3::ZERO;
-        }
-        let h = (wi + wo).normalize();
-        let d = self.d(h);
-        if d == 0.0 {
-            return Vec3::ZERO;
-        }
-        let g = self.g1(wi, h) * self.g1(wo, h);
-        self.fresnel(wi.dot(h)) * (d * g / (4.0 * wi.z))
-    }
-
-    /// The BSDF value itself, `f(wi, wo)` (symmetric in its arguments).
-    pub fn f(&self, wi: Vec3, wo: Vec3) -> Rgb {
-        if wo.z <= 0.0 {
-            return Vec3::ZERO;
-        }
-        self.eval(wi, wo) / wo.z
-    }
-
-    /// The solid-angle density of [`RoughConductor::sample`] at `wo`.
-    pub fn pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return 0.0;
-        }
-        let h = (wi + wo).normalize();
-        let d = self.d(h);
+    /// Samples a microfacet normal (m.z > 0) for `wi` in the upper
+    /// hemisphere: visible normals for GGX, `D cos θ_m` for Beckmann.
+    pub fn sample_m(&self, wi: Vec3, u: (f32, f32)) -> Vec3 {
         match self.distribution {
-            // D_wi(h) = G1(wi, h) (wi·h) D(h) / cos θ_i, and dω_o = 4 (wi·h) dω_h.
-            MicrofacetDistribution::Ggx => d * self.g1(wi, h) / (4.0 * wi.z),
-            MicrofacetDistribution::Beckmann => {
-                let woh = wo.dot(h);
-                if woh <= 0.0 {
-                    0.0
-                } else {
-                    d * h.z / (4.0 * woh)
-                }
-            }
-        }
-    }
-
-    /// Samples a microfacet normal and reflects `wi` about it; `None` if the
-    /// reflection points below the surface (the sample is lost, as in Mitsuba).
-    pub fn sample(&self, wi: Vec3, u: (f32, f32)) -> Option<MicrofacetSample> {
-        if wi.z <= 0.0 {
-            return None;
-        }
-        let m = match self.distribution {
             MicrofacetDistribution::Ggx => self.sample_ggx_visible(wi, u),
             MicrofacetDistribution::Beckmann => self.sample_beckmann(u),
-        };
-        let wo = m * (2.0 * wi.dot(m)) - wi;
-        if wo.z <= 0.0 || wi.dot(m) <= 0.0 {
-            return None;
         }
-        let pdf = self.pdf(wi, wo);
-        if !(pdf > 0.0 && pdf.is_finite()) {
-            return None;
+    }
+
+    /// The solid-angle density of [`Microfacet::sample_m`] at `m`, for `wi`
+    /// in the upper hemisphere: `D_wi(m) = G1(wi, m) |wi·m| D(m) / cos θ_i`
+    /// (GGX) or `D(m) cos θ_m` (Beckmann).
+    pub fn pdf_m(&self, wi: Vec3, m: Vec3) -> f32 {
+        let d = self.d(m);
+        match self.distribution {
+            MicrofacetDistribution::Ggx => d * self.g1(wi, m) * wi.dot(m).abs() / wi.z,
+            MicrofacetDistribution::Beckmann => d * m.z,
         }
-        let weight = self.eval(wi, wo) / pdf;
-        Some(MicrofacetSample { wo, weight, pdf })
     }
 
     /// Heitz (2018): stretch `wi` to the unit-roughness configuration,
@@ -198,18 +144,100 @@ impl RoughConductor {
     }
 }
 
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoughConductor {
+    pub distribution: MicrofacetDistribution,
+    pub alpha_u: f32,
+    pub alpha_v: f32,
+    pub specular_reflectance: Rgb,
+    /// Complex IOR per channel; `None` = Mitsuba's `material="none"` (F = 1).
+    pub eta_k: Option<(Rgb, Rgb)>,
+}
+
+impl RoughConductor {
+    pub fn microfacet(&self) -> Microfacet {
+        Microfacet {
+            distribution: self.distribution,
+            alpha_u: self.alpha_u,
+            alpha_v: self.alpha_v,
+        }
+    }
+
+    fn fresnel(&self, cos: f32) -> Rgb {
+        let f = match self.eta_k {
+            Some((eta, k)) => fresnel_conductor(cos.clamp(1e-6, 1.0), eta, k),
+            None => Vec3::ONE,
+        };
+        self.specular_reflectance.mul_elem(f)
+    }
+
+    /// `f(wi, wo) cos θ_o` (Mitsuba's `eval`); zero unless both directions
+    /// are above the surface.
+    pub fn eval(&self, wi: Vec3, wo: Vec3) -> Rgb {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let h = (wi + wo).normalize();
+        let mf = self.microfacet();
+        let d = mf.d(h);
+        if d == 0.0 {
+            return Vec3::ZERO;
+        }
+        self.fresnel(wi.dot(h)) * (d * mf.g(wi, wo, h) / (4.0 * wi.z))
+    }
+
+    /// The BSDF value itself, `f(wi, wo)` (symmetric in its arguments).
+    pub fn f(&self, wi: Vec3, wo: Vec3) -> Rgb {
+        if wo.z <= 0.0 {
+            return Vec3::ZERO;
+        }
+        self.eval(wi, wo) / wo.z
+    }
+
+    /// The solid-angle density of [`RoughConductor::sample`] at `wo`:
+    /// the density of the half vector times `dω_h/dω_o = 1/(4 wo·h)`.
+    pub fn pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return 0.0;
+        }
+        let h = (wi + wo).normalize();
+        let woh = wo.dot(h);
+        if woh <= 0.0 {
+            return 0.0;
+        }
+        self.microfacet().pdf_m(wi, h) / (4.0 * woh)
+    }
+
+    /// Samples a microfacet normal and reflects `wi` about it; `None` if the
+    /// reflection points below the surface (the sample is lost, as in Mitsuba).
+    pub fn sample(&self, wi: Vec3, u: (f32, f32)) -> Option<BsdfSample> {
+        if wi.z <= 0.0 {
+            return None;
+        }
+        let m = self.microfacet().sample_m(wi, u);
+        let wo = m * (2.0 * wi.dot(m)) - wi;
+        if wo.z <= 0.0 || wi.dot(m) <= 0.0 {
+            return None;
+        }
+        let pdf = self.pdf(wi, wo);
+        if !(pdf > 0.0 && pdf.is_finite()) {
+            return None;
+        }
+        let weight = self.eval(wi, wo) / pdf;
+        Some(BsdfSample {
+            wo,
+            weight,
+            pdf,
+            delta: false,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::bsdf_tests::{chi2_p, sph};
     use MicrofacetDistribution::{Beckmann, Ggx};
-
-    fn sph(theta: f32, phi: f32) -> Vec3 {
-        vec3(
-            theta.sin() * phi.cos(),
-            theta.sin() * phi.sin(),
-            theta.cos(),
-        )
-    }
 
     fn rc(
         distribution: MicrofacetDistribution,
@@ -376,191 +404,6 @@ mod tests {
         }
     }
 
-    /// ln Γ(x) for x > 0: Stirling's series after shifting x to ≥ 15
-    /// (truncation error below 1e-11).
-    fn ln_gamma(mut x: f64) -> f64 {
-        let mut shift = 0.0;
-        while x < 15.0 {
-            shift -= x.ln();
-            x += 1.0;
-        }
-        let x3 = x * x * x;
-        shift + (x - 0.5) * x.ln() - x + 0.5 * (2.0 * std::f64::consts::PI).ln() + 1.0 / (12.0 * x)
-            - 1.0 / (360.0 * x3)
-            + 1.0 / (1260.0 * x3 * x * x)
-    }
-
-    /// Regularised upper incomplete gamma Q(a, x) (Numerical Recipes'
-    /// series / continued fraction), for the chi-square p-value.
-    fn gamma_q(a: f64, x: f64) -> f64 {
-        let ln_ga = ln_gamma(a);
-        if x < a + 1.0 {
-            let (mut sum, mut del, mut ap) = (1.0 / a, 1.0 / a, a);
-            for _ in 0..10_000 {
-                ap += 1.0;
-                del *= x / ap;
-                sum += del;
-                if del.abs() < sum.abs() * 1e-15 {
-                    break;
-                }
-            }
-            1.0 - sum * (-x + a * x.ln() - ln_ga).exp()
-        } else {
-            let tiny = 1e-300;
-            let mut b = x + 1.0 - a;
-            let mut c = 1.0 / tiny;
-            let mut d = 1.0 / b;
-            let mut h = d;
-            for i in 1..10_000 {
-                let an = -(i as f64) * (i as f64 - a);
-                b += 2.0;
-                d = an * d + b;
-                if d.abs() < tiny {
-                    d = tiny;
-                }
-                c = b + an / c;
-                if c.abs() < tiny {
-                    c = tiny;
-                }
-                d = 1.0 / d;
-                let del = d * c;
-                h *= del;
-                if (del - 1.0).abs() < 1e-15 {
-                    break;
-                }
-            }
-            (-x + a * x.ln() - ln_ga).exp() * h
-        }
-    }
-
-    #[test]
-    fn gamma_q_known_values() {
-        // chi-square survival: dof 2 → exp(−x/2)
-        assert!((gamma_q(1.0, 1.5) - (-1.5f64).exp()).abs() < 1e-9);
-        assert!((ln_gamma(0.5) - 0.5 * std::f64::consts::PI.ln()).abs() < 1e-10);
-        assert!((ln_gamma(7.0) - 720f64.ln()).abs() < 1e-10);
-        // dof 100 at x = 124.342: p = 0.05
-        assert!((gamma_q(50.0, 124.342 / 2.0) - 0.05).abs() < 1e-4);
-        // dof 10 at x = 18.307: p = 0.05
-        assert!((gamma_q(5.0, 18.307 / 2.0) - 0.05).abs() < 1e-4);
-    }
-
-    /// Chi-square test of the sampler against its pdf (as Mitsuba's and
-    /// pbrt's suites): outgoing directions binned in (cos θ, φ), expected
-    /// counts from the pdf integrated per bin (Gauss–Legendre), bins with
-    /// fewer than 5 expected pooled, lost samples as one more bin.
-    fn chi2_p(b: &RoughConductor, wi: Vec3) -> f64 {
-        const NT: usize = 16;
-        const NP: usize = 32;
-        const N: usize = 400_000;
-        let mut obs = vec![0f64; NT * NP + 1];
-        let mut rng = crate::render::sampling::Rng::new(
-            12345,
-            99,
-            (wi.x * 1e4) as u64 + (b.alpha_u * 1e3) as u64,
-        );
-        for _ in 0..N {
-            match b.sample(wi, rng.f32x2()) {
-                Some(s) => {
-                    let ct = s.wo.z.clamp(0.0, 1.0 - 1e-7);
-                    let mut phi = s.wo.y.atan2(s.wo.x);
-                    if phi < 0.0 {
-                        phi += 2.0 * PI;
-                    }
-                    let it = ((ct * NT as f32) as usize).min(NT - 1);
-                    let ip = ((phi / (2.0 * PI) * NP as f32) as usize).min(NP - 1);
-                    obs[it * NP + ip] += 1.0;
-                }
-                None => obs[NT * NP] += 1.0,
-            }
-        }
-        // 8-point Gauss–Legendre per axis, on a 6×3 sub-grid per bin.
-        let gl: [(f64, f64); 4] = [
-            (0.183_434_642_495_649_8, 0.362_683_783_378_362),
-            (0.525_532_409_916_329, 0.313_706_645_877_887_3),
-            (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
-            (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
-        ];
-        let nodes: Vec<(f64, f64)> = gl
-            .iter()
-            .flat_map(|&(x, w)| [(0.5 - 0.5 * x, 0.5 * w), (0.5 + 0.5 * x, 0.5 * w)])
-            .collect();
-        let (st, sp) = (6usize, 3usize);
-        let mut exp = vec![0f64; NT * NP + 1];
-        let (dct, dph) = (1.0 / NT as f64, 2.0 * std::f64::consts::PI / NP as f64);
-        for it in 0..NT {
-            for ip in 0..NP {
-                let mut s = 0.0;
-                for a in 0..st {
-                    for c in 0..sp {
-                        for &(xa, wa) in &nodes {
-                            for &(xc, wc) in &nodes {
-                                let ct = (it as f64 + (a as f64 + xa) / st as f64) * dct;
-                                let ph = (ip as f64 + (c as f64 + xc) / sp as f64) * dph;
-                                let stt = (1.0 - ct * ct).max(0.0).sqrt();
-                                let wo = vec3(
-                                    (stt * ph.cos()) as f32,
-                                    (stt * ph.sin()) as f32,
-                                    ct as f32,
-                                );
-                                s += wa * wc * b.pdf(wi, wo) as f64;
-                            }
-                        }
-                    }
-                }
-                exp[it * NP + ip] = s * dct * dph / (st * sp) as f64 * N as f64;
-            }
-        }
-        let total: f64 = exp[..NT * NP].iter().sum();
-        exp[NT * NP] = (N as f64 - total).max(0.0);
-        // Pool small bins (sorted by expected count) until each has ≥ 5.
-        let mut order: Vec<usize> = (0..exp.len()).collect();
-        order.sort_by(|&i, &j| exp[i].partial_cmp(&exp[j]).unwrap());
-        let (mut chi2, mut dof) = (0.0, 0i64);
-        let (mut pe, mut po) = (0.0, 0.0);
-        for &i in &order {
-            if exp[i] == 0.0 {
-                assert!(
-                    obs[i] == 0.0,
-                    "samples where the pdf is zero (bin {i}, {} samples)",
-                    obs[i]
-                );
-                continue;
-            }
-            pe += exp[i];
-            po += obs[i];
-            if pe >= 5.0 {
-                chi2 += (po - pe) * (po - pe) / pe;
-                dof += 1;
-                pe = 0.0;
-                po = 0.0;
-            }
-        }
-        if pe > 0.0 {
-            chi2 += (po - pe) * (po - pe) / pe;
-            dof += 1;
-        }
-        let dof = (dof - 1).max(1) as f64;
-        if std::env::var("CHI2_DEBUG").is_ok() {
-            let mut worst: Vec<(f64, usize)> = (0..exp.len())
-                .filter(|&i| exp[i] > 0.0)
-                .map(|i| ((obs[i] - exp[i]).powi(2) / exp[i], i))
-                .collect();
-            worst.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap());
-            eprintln!("chi2 {chi2} dof {dof} total expected {total}");
-            for &(c, i) in &worst[..6] {
-                eprintln!(
-                    "  bin {i} (θ {} φ {}): obs {} exp {} contrib {c}",
-                    i / NP,
-                    i % NP,
-                    obs[i],
-                    exp[i]
-                );
-            }
-        }
-        gamma_q(dof / 2.0, chi2 / 2.0)
-    }
-
     #[test]
     fn sampling_matches_pdf_chi_square() {
         let cases: Vec<(MicrofacetDistribution, f32, f32, f32)> = [Beckmann, Ggx]
@@ -580,7 +423,14 @@ mod tests {
         let level = 1.0 - 0.99f64.powf(1.0 / cases.len() as f64);
         for (d, a_u, a_v, ti) in cases {
             let b = rc(d, a_u, a_v, None);
-            let p = chi2_p(&b, sph(ti, 0.4));
+            let wi = sph(ti, 0.4);
+            let seed = (wi.x * 1e4) as u64 + (b.alpha_u * 1e3) as u64;
+            let p = chi2_p(
+                |rng| b.sample(wi, rng.f32x2()).map(|s| s.wo),
+                |wo| b.pdf(wi, wo),
+                false,
+                seed,
+            );
             eprintln!("chi-square {d:?} alpha ({a_u}, {a_v}) θi {ti}: p = {p:.4}");
             assert!(p > level, "{d:?} ({a_u}, {a_v}) θi {ti}: p = {p}");
         }

@@ -6,7 +6,9 @@
 //! * [`world`]: the scene prepared for rendering (primitives, lights, camera).
 //! * [`bvh`]: rays and the 4-wide bounding volume hierarchy.
 //! * [`bsdf`]: Fresnel terms, reflection and refraction.
-//! * [`microfacet`]: the rough conductor (Beckmann and GGX microfacets).
+//! * [`microfacet`]: the shared microfacet model (Beckmann and GGX) and the rough conductor.
+//! * [`rough_dielectric`]: Mitsuba's `roughdielectric`.
+//! * [`plastic`]: Mitsuba's `plastic` and `roughplastic`.
 //! * [`sampling`]: random numbers and warps.
 //! * [`integrator`]: one iteration: eye pass, then the photon pass.
 //! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
@@ -16,10 +18,15 @@
 //! comment.
 
 pub mod bsdf;
+#[cfg(test)]
+mod bsdf_tests;
 pub mod bvh;
 mod grid;
 pub mod integrator;
 pub mod microfacet;
+pub mod plastic;
+mod plastic_tables;
+pub mod rough_dielectric;
 pub mod sampling;
 mod splat;
 pub mod world;

@@ -85,6 +85,34 @@ pub enum BsdfKind {
         specular_reflectance: Rgb,
         eta_k: Option<(Rgb, Rgb)>,
     },
+    /// Mitsuba's `roughdielectric`: a rough glass boundary, roughness as
+    /// `RoughConductor`, `eta = int_ior / ext_ior`.
+    RoughDielectric {
+        distribution: MicrofacetDistribution,
+        alpha_u: f32,
+        alpha_v: f32,
+        eta: f32,
+        specular_reflectance: Rgb,
+        specular_transmittance: Rgb,
+    },
+    /// Mitsuba's `plastic`: a smooth dielectric coat (`eta = int_ior /
+    /// ext_ior`) over a Lambertian base; `nonlinear` as Mitsuba's.
+    Plastic {
+        diffuse_reflectance: Rgb,
+        specular_reflectance: Rgb,
+        eta: f32,
+        nonlinear: bool,
+    },
+    /// Mitsuba's `roughplastic`: a rough (isotropic `alpha`) coat over a
+    /// Lambertian base.
+    RoughPlastic {
+        distribution: MicrofacetDistribution,
+        alpha: f32,
+        diffuse_reflectance: Rgb,
+        specular_reflectance: Rgb,
+        eta: f32,
+        nonlinear: bool,
+    },
     /// Thin glass sheet: Fresnel reflection with interreflection inside the
     /// sheet, transmission without bending.
     ThinDielectric {

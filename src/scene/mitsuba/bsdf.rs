@@ -11,9 +11,18 @@
 //! * `dielectric`, `thindielectric`: `int_ior` (default "bk7"), `ext_ior`
 //!   (default "air"), each a number or a name from [`lookup_ior`]'s table;
 //!   `specular_reflectance`, `specular_transmittance`.
+//! * `roughdielectric`: `distribution`, `alpha` / `alpha_u`, `alpha_v` as
+//!   `roughconductor`, `int_ior` / `ext_ior` as `dielectric` (they must
+//!   differ), `specular_reflectance`, `specular_transmittance`,
+//!   `sample_visible` (accepted).
+//! * `plastic`: `diffuse_reflectance` (0.5), `specular_reflectance` (1),
+//!   `int_ior` (default "polypropylene"), `ext_ior` ("air"), `nonlinear`
+//!   (false). `roughplastic`: the same plus `distribution` and one
+//!   isotropic `alpha` (default 0.1), `sample_visible` (accepted).
 //! * `twosided`: one nested BSDF (not a dielectric), used on both sides.
 //!
-//! The other rough, glossy and layered BSDFs are errors naming them.
+//! The other BSDFs (principled, blends, masks, bump and normal maps, measured,
+//! polarizing ones) are errors naming them.
 
 use roxmltree::Node;
 
@@ -21,13 +30,9 @@ use super::props::{Element, Value};
 use super::{Loader, SceneError};
 use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb};
 
-const SUPPORTED_BSDFS: &str =
-    "diffuse, conductor, roughconductor, dielectric, thindielectric, twosided";
+const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided";
 /// Mitsuba 3 BSDFs this renderer does not draw yet.
 const UNSUPPORTED_BSDFS: &[&str] = &[
-    "roughdielectric",
-    "plastic",
-    "roughplastic",
     "principled",
     "principledthin",
     "blendbsdf",
@@ -120,7 +125,7 @@ impl<'a> Loader<'a> {
         if UNSUPPORTED_BSDFS.contains(&ty.as_str()) {
             return self.fail(
                 node,
-                format!("unsupported BSDF type '{ty}' (supported: {SUPPORTED_BSDFS}); rough dielectrics, plastics and layered BSDFs are not supported yet"),
+                format!("unsupported BSDF type '{ty}' (supported: {SUPPORTED_BSDFS}); principled, blended, bump-mapped, measured, polarizing and other layered BSDFs are not supported yet"),
             );
         }
         if ![
@@ -129,6 +134,9 @@ impl<'a> Loader<'a> {
             "roughconductor",
             "dielectric",
             "thindielectric",
+            "roughdielectric",
+            "plastic",
+            "roughplastic",
             "twosided",
         ]
         .contains(&ty.as_str())
@@ -153,6 +161,8 @@ impl<'a> Loader<'a> {
             "conductor" => conductor(&el)?,
             "roughconductor" => rough_conductor(&el)?,
             "dielectric" | "thindielectric" => dielectric(&el, &ty)?,
+            "roughdielectric" => rough_dielectric(&el)?,
+            "plastic" | "roughplastic" => plastic(&el, &ty)?,
             _ => return self.twosided(&el),
         };
         Ok(Bsdf {
@@ -177,7 +187,9 @@ impl<'a> Loader<'a> {
         let b = self.nested(inner, Self::bsdf)?;
         if matches!(
             b.kind,
-            BsdfKind::Dielectric { .. } | BsdfKind::ThinDielectric { .. }
+            BsdfKind::Dielectric { .. }
+                | BsdfKind::ThinDielectric { .. }
+                | BsdfKind::RoughDielectric { .. }
         ) {
             // Mitsuba (src/bsdfs/twosided.cpp): "Only materials without
             // a transmission component can be nested!"
@@ -247,6 +259,24 @@ fn conductor(el: &Element) -> Result<BsdfKind, SceneError> {
 fn rough_conductor(el: &Element) -> Result<BsdfKind, SceneError> {
     let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
     let eta_k = conductor_ior(el)?;
+    let (distribution, alpha_u, alpha_v) = microfacet_params(el)?;
+    // Only how directions are sampled; the image's expectation is the same.
+    el.get_bool("sample_visible")?;
+    el.reject_unused(
+        "distribution, alpha, alpha_u, alpha_v, sample_visible, material, eta, k, specular_reflectance",
+    )?;
+    Ok(BsdfKind::RoughConductor {
+        distribution,
+        alpha_u,
+        alpha_v,
+        specular_reflectance,
+        eta_k,
+    })
+}
+
+/// `distribution`, `alpha` or `alpha_u`/`alpha_v` (Mitsuba's defaults:
+/// beckmann, 0.1), shared by the rough BSDFs.
+fn microfacet_params(el: &Element) -> Result<(MicrofacetDistribution, f32, f32), SceneError> {
     // Mitsuba (include/mitsuba/render/microfacet.h, MicrofacetDistribution
     // from properties): "beckmann" by default; alpha, or alpha_u and alpha_v.
     let distribution = match el.get_string("distribution")?.as_deref() {
@@ -287,17 +317,83 @@ fn rough_conductor(el: &Element) -> Result<BsdfKind, SceneError> {
             return el.fail_at_property(name, format!("'{name}' must be positive, not {a}"));
         }
     }
-    // Only how directions are sampled; the image's expectation is the same.
+    Ok((distribution, alpha_u as f32, alpha_v as f32))
+}
+
+/// `roughdielectric`: Mitsuba's defaults int_ior "bk7", ext_ior "air";
+/// the indices must differ (Mitsuba refuses equal ones).
+fn rough_dielectric(el: &Element) -> Result<BsdfKind, SceneError> {
+    let (distribution, alpha_u, alpha_v) = microfacet_params(el)?;
+    let eta = ior_ratio(el, "bk7", true)?;
+    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+    let specular_transmittance = el.get_rgb("specular_transmittance", 1.0, true)?;
+    // Only how directions are sampled (GGX here always samples visible normals).
     el.get_bool("sample_visible")?;
     el.reject_unused(
-        "distribution, alpha, alpha_u, alpha_v, sample_visible, material, eta, k, specular_reflectance",
+        "distribution, alpha, alpha_u, alpha_v, sample_visible, int_ior, ext_ior, specular_reflectance, specular_transmittance",
     )?;
-    Ok(BsdfKind::RoughConductor {
+    Ok(BsdfKind::RoughDielectric {
         distribution,
-        alpha_u: alpha_u as f32,
-        alpha_v: alpha_v as f32,
+        alpha_u,
+        alpha_v,
+        eta,
         specular_reflectance,
-        eta_k,
+        specular_transmittance,
+    })
+}
+
+/// `int_ior / ext_ior` (ext_ior defaults to "air"); `differ`: refuse equal
+/// indices, as Mitsuba's rough dielectric and rough plastic do.
+fn ior_ratio(el: &Element, int_default: &str, differ: bool) -> Result<f32, SceneError> {
+    let int_ior = ior(el, "int_ior", int_default)?;
+    let ext_ior = ior(el, "ext_ior", "air")?;
+    if differ && int_ior == ext_ior {
+        return el.fail(
+            el.node,
+            format!("int_ior and ext_ior must differ (both are {int_ior})"),
+        );
+    }
+    Ok((int_ior / ext_ior) as f32)
+}
+
+/// `plastic`, or (`ty` "roughplastic") `roughplastic`: Mitsuba's defaults
+/// diffuse_reflectance 0.5, specular_reflectance 1, int_ior
+/// "polypropylene", ext_ior "air", nonlinear false; roughplastic also
+/// distribution (beckmann) and an isotropic alpha (0.1).
+fn plastic(el: &Element, ty: &str) -> Result<BsdfKind, SceneError> {
+    let rough = ty == "roughplastic";
+    let eta = ior_ratio(el, "polypropylene", rough)?;
+    let diffuse_reflectance = el.get_rgb("diffuse_reflectance", 0.5, true)?;
+    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+    let nonlinear = el.get_bool("nonlinear")?.unwrap_or(false);
+    if !rough {
+        el.reject_unused("diffuse_reflectance, specular_reflectance, int_ior, ext_ior, nonlinear")?;
+        return Ok(BsdfKind::Plastic {
+            diffuse_reflectance,
+            specular_reflectance,
+            eta,
+            nonlinear,
+        });
+    }
+    let (distribution, alpha_u, alpha_v) = microfacet_params(el)?;
+    if alpha_u != alpha_v {
+        // Mitsuba (src/bsdfs/roughplastic.cpp) throws the same.
+        return el.fail_at_property(
+            "alpha_u",
+            "roughplastic does not support anisotropic roughness (give one 'alpha')",
+        );
+    }
+    el.get_bool("sample_visible")?;
+    el.reject_unused(
+        "distribution, alpha, sample_visible, diffuse_reflectance, specular_reflectance, int_ior, ext_ior, nonlinear",
+    )?;
+    Ok(BsdfKind::RoughPlastic {
+        distribution,
+        alpha: alpha_u,
+        diffuse_reflectance,
+        specular_reflectance,
+        eta,
+        nonlinear,
     })
 }
 
