@@ -138,3 +138,305 @@ impl RoughDielectric {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::vec3;
+    use crate::render::bsdf_tests::{chi2_p, rel_diff, sph};
+    use crate::scene::MicrofacetDistribution::{self, Beckmann, Ggx};
+    use Transport::{Importance, Radiance};
+    use std::f32::consts::PI;
+
+    fn rd(distribution: MicrofacetDistribution, alpha_u: f32, alpha_v: f32) -> RoughDielectric {
+        RoughDielectric {
+            microfacet: Microfacet {
+                distribution,
+                alpha_u,
+                alpha_v,
+            },
+            eta: 1.5,
+            specular_reflectance: Vec3::ONE,
+            specular_transmittance: Vec3::ONE,
+        }
+    }
+
+    /// Mitsuba 3.9.1's `eval` (f · |cos θ_o|) of roughdielectric, int_ior
+    /// 1.5, ext_ior 1, from (scalar_rgb; channel 0, all three are equal):
+    /// ```python
+    /// def sph(t,p): return mi.Vector3f(math.sin(t)*math.cos(p), math.sin(t)*math.sin(p), math.cos(t))
+    /// b = mi.load_dict({'type':'roughdielectric','distribution':dist,'alpha_u':au,'alpha_v':av,
+    ///                   'int_ior':1.5,'ext_ior':1.0})
+    /// si = mi.SurfaceInteraction3f(); si.wi = sph(ti,pi); si.n = mi.Vector3f(0,0,1)
+    /// si.sh_frame = mi.Frame3f(mi.Vector3f(0,0,1))
+    /// b.eval(mi.BSDFContext(mode), si, sph(to,po))[0]   # mode: mi.TransportMode.Radiance / Importance
+    /// ```
+    /// Columns: distribution, alpha_u, alpha_v, [θi, φi, θo, φo], mode, eval
+    /// (θ > π/2: inside the glass).
+    #[rustfmt::skip]
+    const MITSUBA_EVAL: &[(MicrofacetDistribution, f32, f32, [f32; 4], Transport, f32)] = &[
+        (Beckmann, 0.1, 0.1, [0.3, 0.2, 0.35, 3.3], Radiance, 0.3134303390979767),
+        (Beckmann, 0.1, 0.1, [0.3, 0.2, 0.35, 3.3], Importance, 0.3134303390979767),
+        (Beckmann, 0.1, 0.1, [1.0, 0.0, 0.9, 3.1], Radiance, 0.7212653756141663),
+        (Beckmann, 0.1, 0.1, [1.0, 0.0, 0.9, 3.1], Importance, 0.7212653756141663),
+        (Beckmann, 0.1, 0.1, [0.5, 1.0, PI - 0.3, 4.0], Radiance, 14.68374252319336),
+        (Beckmann, 0.1, 0.1, [0.5, 1.0, PI - 0.3, 4.0], Importance, 33.03841781616211),
+        (Beckmann, 0.1, 0.1, [1.2, 2.0, PI - 0.6, 5.3], Radiance, 0.5100140571594238),
+        (Beckmann, 0.1, 0.1, [1.2, 2.0, PI - 0.6, 5.3], Importance, 1.147531509399414),
+        (Beckmann, 0.1, 0.1, [PI - 0.4, 0.5, 0.6, 3.0], Radiance, 5.952848291629716e-17),
+        (Beckmann, 0.1, 0.1, [PI - 0.4, 0.5, 0.6, 3.0], Importance, 2.6457100577267673e-17),
+        (Beckmann, 0.1, 0.1, [PI - 0.3, 0.2, PI - 0.35, 3.3], Radiance, 0.3215184211730957),
+        (Beckmann, 0.1, 0.1, [PI - 0.3, 0.2, PI - 0.35, 3.3], Importance, 0.3215184211730957),
+        (Beckmann, 0.1, 0.1, [PI - 0.2, 1.0, 0.9, 4.5], Radiance, 7.288476047942103e-16),
+        (Beckmann, 0.1, 0.1, [PI - 0.2, 1.0, 0.9, 4.5], Importance, 3.2393223938656057e-16),
+        (Beckmann, 0.1, 0.1, [0.8, 0.3, PI - 0.2, 3.6], Radiance, 1.0704596931088162e-12),
+        (Beckmann, 0.1, 0.1, [0.8, 0.3, PI - 0.2, 3.6], Importance, 2.408533658973533e-12),
+        (Beckmann, 0.3, 0.3, [0.3, 0.2, 0.35, 3.3], Radiance, 0.036976076662540436),
+        (Beckmann, 0.3, 0.3, [0.3, 0.2, 0.35, 3.3], Importance, 0.036976076662540436),
+        (Beckmann, 0.3, 0.3, [1.0, 0.0, 0.9, 3.1], Radiance, 0.10792572051286697),
+        (Beckmann, 0.3, 0.3, [1.0, 0.0, 0.9, 3.1], Importance, 0.10792572051286697),
+        (Beckmann, 0.3, 0.3, [0.5, 1.0, PI - 0.3, 4.0], Radiance, 8.097738265991211),
+        (Beckmann, 0.3, 0.3, [0.5, 1.0, PI - 0.3, 4.0], Importance, 18.219907760620117),
+        (Beckmann, 0.3, 0.3, [1.2, 2.0, PI - 0.6, 5.3], Radiance, 1.2918038368225098),
+        (Beckmann, 0.3, 0.3, [1.2, 2.0, PI - 0.6, 5.3], Importance, 2.906558036804199),
+        (Beckmann, 0.3, 0.3, [PI - 0.4, 0.5, 0.6, 3.0], Radiance, 0.1712011843919754),
+        (Beckmann, 0.3, 0.3, [PI - 0.4, 0.5, 0.6, 3.0], Importance, 0.07608941197395325),
+        (Beckmann, 0.3, 0.3, [PI - 0.3, 0.2, PI - 0.35, 3.3], Radiance, 0.03793025016784668),
+        (Beckmann, 0.3, 0.3, [PI - 0.3, 0.2, PI - 0.35, 3.3], Importance, 0.03793025016784668),
+        (Beckmann, 0.3, 0.3, [PI - 0.2, 1.0, 0.9, 4.5], Radiance, 0.013460290618240833),
+        (Beckmann, 0.3, 0.3, [PI - 0.2, 1.0, 0.9, 4.5], Importance, 0.005982351955026388),
+        (Beckmann, 0.3, 0.3, [0.8, 0.3, PI - 0.2, 3.6], Radiance, 0.05896981805562973),
+        (Beckmann, 0.3, 0.3, [0.8, 0.3, PI - 0.2, 3.6], Importance, 0.13268208503723145),
+        (Beckmann, 0.2, 0.5, [0.3, 0.2, 0.35, 3.3], Radiance, 0.03297247737646103),
+        (Beckmann, 0.2, 0.5, [0.3, 0.2, 0.35, 3.3], Importance, 0.03297247737646103),
+        (Beckmann, 0.2, 0.5, [1.0, 0.0, 0.9, 3.1], Radiance, 0.09426174312829971),
+        (Beckmann, 0.2, 0.5, [1.0, 0.0, 0.9, 3.1], Importance, 0.09426174312829971),
+        (Beckmann, 0.2, 0.5, [0.5, 1.0, PI - 0.3, 4.0], Radiance, 7.769292831420898),
+        (Beckmann, 0.2, 0.5, [0.5, 1.0, PI - 0.3, 4.0], Importance, 17.480907440185547),
+        (Beckmann, 0.2, 0.5, [1.2, 2.0, PI - 0.6, 5.3], Radiance, 1.1908833980560303),
+        (Beckmann, 0.2, 0.5, [1.2, 2.0, PI - 0.6, 5.3], Importance, 2.679487466812134),
+        (Beckmann, 0.2, 0.5, [PI - 0.4, 0.5, 0.6, 3.0], Radiance, 2.737852096557617),
+        (Beckmann, 0.2, 0.5, [PI - 0.4, 0.5, 0.6, 3.0], Importance, 1.2168231010437012),
+        (Beckmann, 0.2, 0.5, [PI - 0.3, 0.2, PI - 0.35, 3.3], Radiance, 0.03382333740592003),
+        (Beckmann, 0.2, 0.5, [PI - 0.3, 0.2, PI - 0.35, 3.3], Importance, 0.03382333740592003),
+        (Beckmann, 0.2, 0.5, [PI - 0.2, 1.0, 0.9, 4.5], Radiance, 0.16623997688293457),
+        (Beckmann, 0.2, 0.5, [PI - 0.2, 1.0, 0.9, 4.5], Importance, 0.07388443499803543),
+        (Beckmann, 0.2, 0.5, [0.8, 0.3, PI - 0.2, 3.6], Radiance, 0.0009893736569210887),
+        (Beckmann, 0.2, 0.5, [0.8, 0.3, PI - 0.2, 3.6], Importance, 0.0022260905243456364),
+        (Ggx, 0.1, 0.1, [0.3, 0.2, 0.35, 3.3], Radiance, 0.29410767555236816),
+        (Ggx, 0.1, 0.1, [0.3, 0.2, 0.35, 3.3], Importance, 0.29410767555236816),
+        (Ggx, 0.1, 0.1, [1.0, 0.0, 0.9, 3.1], Radiance, 0.5601776838302612),
+        (Ggx, 0.1, 0.1, [1.0, 0.0, 0.9, 3.1], Importance, 0.5601776838302612),
+        (Ggx, 0.1, 0.1, [0.5, 1.0, PI - 0.3, 4.0], Radiance, 11.326934814453125),
+        (Ggx, 0.1, 0.1, [0.5, 1.0, PI - 0.3, 4.0], Importance, 25.485599517822266),
+        (Ggx, 0.1, 0.1, [1.2, 2.0, PI - 0.6, 5.3], Radiance, 0.8298102021217346),
+        (Ggx, 0.1, 0.1, [1.2, 2.0, PI - 0.6, 5.3], Importance, 1.8670729398727417),
+        (Ggx, 0.1, 0.1, [PI - 0.4, 0.5, 0.6, 3.0], Radiance, 0.09148914366960526),
+        (Ggx, 0.1, 0.1, [PI - 0.4, 0.5, 0.6, 3.0], Importance, 0.04066183790564537),
+        (Ggx, 0.1, 0.1, [PI - 0.3, 0.2, PI - 0.35, 3.3], Radiance, 0.30169713497161865),
+        (Ggx, 0.1, 0.1, [PI - 0.3, 0.2, PI - 0.35, 3.3], Importance, 0.30169713497161865),
+        (Ggx, 0.1, 0.1, [PI - 0.2, 1.0, 0.9, 4.5], Radiance, 0.005049866624176502),
+        (Ggx, 0.1, 0.1, [PI - 0.2, 1.0, 0.9, 4.5], Importance, 0.002244385192170739),
+        (Ggx, 0.1, 0.1, [0.8, 0.3, PI - 0.2, 3.6], Radiance, 0.015654072165489197),
+        (Ggx, 0.1, 0.1, [0.8, 0.3, PI - 0.2, 3.6], Importance, 0.0352216511964798),
+        (Ggx, 0.3, 0.3, [0.3, 0.2, 0.35, 3.3], Radiance, 0.03651438653469086),
+        (Ggx, 0.3, 0.3, [0.3, 0.2, 0.35, 3.3], Importance, 0.03651438653469086),
+        (Ggx, 0.3, 0.3, [1.0, 0.0, 0.9, 3.1], Radiance, 0.0956839993596077),
+        (Ggx, 0.3, 0.3, [1.0, 0.0, 0.9, 3.1], Importance, 0.0956839993596077),
+        (Ggx, 0.3, 0.3, [0.5, 1.0, PI - 0.3, 4.0], Radiance, 6.8071608543396),
+        (Ggx, 0.3, 0.3, [0.5, 1.0, PI - 0.3, 4.0], Importance, 15.316110610961914),
+        (Ggx, 0.3, 0.3, [1.2, 2.0, PI - 0.6, 5.3], Radiance, 0.8667050004005432),
+        (Ggx, 0.3, 0.3, [1.2, 2.0, PI - 0.6, 5.3], Importance, 1.9500858783721924),
+        (Ggx, 0.3, 0.3, [PI - 0.4, 0.5, 0.6, 3.0], Radiance, 0.580081582069397),
+        (Ggx, 0.3, 0.3, [PI - 0.4, 0.5, 0.6, 3.0], Importance, 0.2578139901161194),
+        (Ggx, 0.3, 0.3, [PI - 0.3, 0.2, PI - 0.35, 3.3], Radiance, 0.03745664656162262),
+        (Ggx, 0.3, 0.3, [PI - 0.3, 0.2, PI - 0.35, 3.3], Importance, 0.03745664656162262),
+        (Ggx, 0.3, 0.3, [PI - 0.2, 1.0, 0.9, 4.5], Radiance, 0.0300286915153265),
+        (Ggx, 0.3, 0.3, [PI - 0.2, 1.0, 0.9, 4.5], Importance, 0.013346084393560886),
+        (Ggx, 0.3, 0.3, [0.8, 0.3, PI - 0.2, 3.6], Radiance, 0.08748454600572586),
+        (Ggx, 0.3, 0.3, [0.8, 0.3, PI - 0.2, 3.6], Importance, 0.19684024155139923),
+        (Ggx, 0.2, 0.5, [0.3, 0.2, 0.35, 3.3], Radiance, 0.03234845772385597),
+        (Ggx, 0.2, 0.5, [0.3, 0.2, 0.35, 3.3], Importance, 0.03234845772385597),
+        (Ggx, 0.2, 0.5, [1.0, 0.0, 0.9, 3.1], Radiance, 0.08512460440397263),
+        (Ggx, 0.2, 0.5, [1.0, 0.0, 0.9, 3.1], Importance, 0.08512460440397263),
+        (Ggx, 0.2, 0.5, [0.5, 1.0, PI - 0.3, 4.0], Radiance, 6.775539398193359),
+        (Ggx, 0.2, 0.5, [0.5, 1.0, PI - 0.3, 4.0], Importance, 15.24496078491211),
+        (Ggx, 0.2, 0.5, [1.2, 2.0, PI - 0.6, 5.3], Radiance, 0.7558360695838928),
+        (Ggx, 0.2, 0.5, [1.2, 2.0, PI - 0.6, 5.3], Importance, 1.7006309032440186),
+        (Ggx, 0.2, 0.5, [PI - 0.4, 0.5, 0.6, 3.0], Radiance, 2.12223744392395),
+        (Ggx, 0.2, 0.5, [PI - 0.4, 0.5, 0.6, 3.0], Importance, 0.9432166218757629),
+        (Ggx, 0.2, 0.5, [PI - 0.3, 0.2, PI - 0.35, 3.3], Radiance, 0.03318320959806442),
+        (Ggx, 0.2, 0.5, [PI - 0.3, 0.2, PI - 0.35, 3.3], Importance, 0.03318320959806442),
+        (Ggx, 0.2, 0.5, [PI - 0.2, 1.0, 0.9, 4.5], Radiance, 0.1088138148188591),
+        (Ggx, 0.2, 0.5, [PI - 0.2, 1.0, 0.9, 4.5], Importance, 0.04836169630289078),
+        (Ggx, 0.2, 0.5, [0.8, 0.3, PI - 0.2, 3.6], Radiance, 0.02170897275209427),
+        (Ggx, 0.2, 0.5, [0.8, 0.3, PI - 0.2, 3.6], Importance, 0.04884517937898636),
+    ];
+
+    #[test]
+    fn eval_matches_mitsuba() {
+        let mut worst = 0.0f32;
+        for &(dist, au, av, [ti, pi, to, po], mode, want) in MITSUBA_EVAL {
+            let got = rd(dist, au, av).eval(sph(ti, pi), sph(to, po), mode);
+            assert_eq!(got.x, got.z);
+            // Values below 1e-10 (far in the tails) only need to be tiny.
+            let rel = if want < 1e-10 {
+                (got.x - want).abs() / 1e-10
+            } else {
+                rel_diff(got.x, want)
+            };
+            worst = worst.max(rel);
+            assert!(
+                rel < 1e-4,
+                "{dist:?} {au} {av} {ti} {pi} {to} {po} {mode:?}: {} vs {want}",
+                got.x
+            );
+        }
+        eprintln!("roughdielectric eval vs Mitsuba: worst relative difference {worst:e}");
+    }
+
+    /// Reflection is symmetric; transmission is reciprocal in the adjoint
+    /// sense, f_importance(wi, wo) = f_radiance(wo, wi), i.e. the radiance
+    /// BSDF satisfies f(wi, wo) η_o² = f(wo, wi) η_i² (η_o, η_i: the indices
+    /// on wo's and wi's sides).
+    #[test]
+    fn reciprocity() {
+        let dirs = [
+            (0.3, 0.2, 0.35, 3.3),
+            (0.5, 1.0, PI - 0.3, 4.0),
+            (1.2, 2.0, PI - 0.6, 5.3),
+            (PI - 0.4, 0.5, 0.6, 3.0),
+            (PI - 0.3, 0.2, PI - 0.35, 3.3),
+            (0.8, 0.3, PI - 0.2, 3.6),
+        ];
+        for dist in [Beckmann, Ggx] {
+            for (au, av) in [(0.1, 0.1), (0.3, 0.3), (0.2, 0.6)] {
+                let b = rd(dist, au, av);
+                for (ti, pi, to, po) in dirs {
+                    let (wi, wo) = (sph(ti, pi), sph(to, po));
+                    let f = |mode, a: Vec3, c: Vec3| b.eval(a, c, mode).x / c.z.abs();
+                    let (x, y) = (f(Importance, wi, wo), f(Radiance, wo, wi));
+                    assert!((x - y).abs() <= 1e-5 * x.max(1e-3), "{x} {y}");
+                    let (ni, no) = (
+                        if wi.z > 0.0 { 1.0 } else { 1.5 },
+                        if wo.z > 0.0 { 1.0 } else { 1.5 },
+                    );
+                    let (x, y) = (f(Radiance, wi, wo) * no * no, f(Radiance, wo, wi) * ni * ni);
+                    assert!((x - y).abs() <= 1e-5 * x.max(1e-3), "{x} {y}");
+                }
+            }
+        }
+    }
+
+    /// Reflected + transmitted albedo (importance transport, which conserves
+    /// flux), by the sampler's own estimator: 1024² stratified u2, u1 from
+    /// the golden-ratio sequence.
+    fn albedo(b: &RoughDielectric, wi: Vec3) -> f64 {
+        let n = 1024;
+        let mut s = 0.0f64;
+        let g = 0.618_033_988_749_895f64;
+        for i in 0..n {
+            for j in 0..n {
+                let u2 = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
+                let u1 = (((i * n + j) as f64 * g).fract()) as f32;
+                if let Some(smp) = b.sample(wi, u1, u2, Importance) {
+                    s += smp.weight.x as f64;
+                }
+            }
+        }
+        s / (n * n) as f64
+    }
+
+    /// Mitsuba 3.9.1's albedo of roughdielectric (int_ior 1.5, ext_ior 1,
+    /// importance transport) from its own `sample()`, as the mean of
+    /// `eval/pdf` at its sampled directions where its own weight is not zero
+    /// (2^24 samples; GGX with `sample_visible`; Beckmann without, whose
+    /// `pdf` then is the exact density of its sampler, while its weight
+    /// ignores the Walter roughness scaling), from (llvm_ad_rgb). A midpoint
+    /// quadrature of Mitsuba's `eval` over the sphere (8192 × 512 in θ, φ)
+    /// agrees within 1e-4 but for two cases (3e-4 and 1.3e-5..1e-5 near
+    /// normal incidence at alpha 0.1, where the lobe is narrow):
+    /// ```python
+    /// b = mi.load_dict({'type':'roughdielectric','distribution':dist,'alpha':a,'int_ior':1.5,
+    ///                   'ext_ior':1.0,'sample_visible': dist == 'ggx'})
+    /// ctx = mi.BSDFContext(mi.TransportMode.Importance)
+    /// si = dr.zeros(mi.SurfaceInteraction3f, N); si.wi = mi.Vector3f(math.sin(ti), 0, math.cos(ti))
+    /// si.n = mi.Vector3f(0,0,1); si.sh_frame = mi.Frame3f(mi.Vector3f(0,0,1))
+    /// for r in range(8):  # N = 2^21 each, float64 mean with numpy
+    ///     sampler = mi.load_dict({'type':'independent'}); sampler.seed(7+r, N)
+    ///     bs, w = b.sample(ctx, si, sampler.next_1d(), sampler.next_2d())
+    ///     e = b.eval(ctx, si, bs.wo); p = b.pdf(ctx, si, bs.wo)
+    ///     w = dr.select((p > 0) & (w[0] > 0), e / p, 0.0)  # w = 0: sample lost on the wrong side
+    /// ```
+    /// Columns: distribution, alpha, θi (> π/2: from inside), albedo.
+    const MITSUBA_ALBEDO: &[(MicrofacetDistribution, f32, f32, f64)] = &[
+        (Beckmann, 0.1, 0.0, 0.9999999984299421),
+        (Beckmann, 0.1, 0.8, 0.9999851747695825),
+        (Beckmann, 0.1, 1.3, 0.9893270842558459),
+        (Beckmann, 0.1, PI - 0.3, 0.9999903314490659),
+        (Beckmann, 0.1, PI - 1.0, 0.99985818955098),
+        (Beckmann, 0.5, 0.0, 0.997218761532307),
+        (Beckmann, 0.5, 0.8, 0.9787639440387735),
+        (Beckmann, 0.5, 1.3, 0.9517690040203344),
+        (Beckmann, 0.5, PI - 0.3, 0.9369024548886017),
+        (Beckmann, 0.5, PI - 1.0, 0.7860458714687577),
+        (Ggx, 0.1, 0.0, 0.9988341762042822),
+        (Ggx, 0.1, 0.8, 0.9966503505810915),
+        (Ggx, 0.1, 1.3, 0.9689789574987557),
+        (Ggx, 0.1, PI - 0.3, 0.9883936557998373),
+        (Ggx, 0.1, PI - 1.0, 0.9663392995318262),
+        (Ggx, 0.5, 0.0, 0.9681039271587615),
+        (Ggx, 0.5, 0.8, 0.9273988039080375),
+        (Ggx, 0.5, 1.3, 0.8005417098518317),
+        (Ggx, 0.5, PI - 0.3, 0.7437331621247623),
+        (Ggx, 0.5, PI - 1.0, 0.6498860129852365),
+    ];
+
+    #[test]
+    fn white_furnace_matches_mitsuba() {
+        for &(dist, a, ti, want) in MITSUBA_ALBEDO {
+            let got = albedo(&rd(dist, a, a), sph(ti, 0.0));
+            eprintln!("{dist:?} alpha {a} θi {ti}: albedo {got:.5}, Mitsuba {want:.5}");
+            assert!(
+                (got - want).abs() < 1e-3,
+                "{dist:?} {a} {ti}: {got} vs Mitsuba {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn sampling_matches_pdf_chi_square() {
+        let mut cases = Vec::new();
+        for d in [Beckmann, Ggx] {
+            for (au, av, ti) in [
+                (0.2, 0.2, 0.0),
+                (0.3, 0.3, 1.0),
+                (0.5, 0.5, 0.6),
+                (0.2, 0.6, 0.8),
+                (0.3, 0.3, PI - 0.5),
+                (0.5, 0.5, PI - 1.0),
+            ] {
+                cases.push((d, au, av, ti));
+            }
+        }
+        // Šidák-corrected 1 % significance over all cases.
+        let level = 1.0 - 0.99f64.powf(1.0 / cases.len() as f64);
+        for (k, &(d, au, av, ti)) in cases.iter().enumerate() {
+            let b = rd(d, au, av);
+            let wi = sph(ti, 0.4);
+            let p = chi2_p(
+                |rng| b.sample(wi, rng.f32(), rng.f32x2(), Radiance).map(|s| s.wo),
+                |wo| b.pdf(wi, wo),
+                true,
+                k as u64,
+            );
+            eprintln!("roughdielectric chi-square {d:?} alpha ({au}, {av}) θi {ti}: p = {p:.4}");
+            assert!(p > level, "{d:?} ({au}, {av}) θi {ti}: p = {p}");
+        }
+        assert!(
+            rd(Ggx, 0.3, 0.3)
+                .sample(vec3(1.0, 0.0, 0.0), 0.5, (0.5, 0.5), Radiance)
+                .is_none()
+        );
+    }
+}
