@@ -247,3 +247,405 @@ impl RoughPlastic {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::bsdf_tests::{chi2_p, rel_diff, sph};
+    use MicrofacetDistribution::{Beckmann, Ggx};
+    use Transport::Radiance;
+
+    /// Mitsuba's default ext_ior, "air".
+    const AIR: f32 = 1.000_277;
+
+    fn plastic(ior: f32, nonlinear: bool) -> Plastic {
+        Plastic {
+            diffuse_reflectance: vec3(0.6, 0.2, 0.1),
+            specular_reflectance: Vec3::ONE,
+            eta: ior / AIR,
+            nonlinear,
+        }
+    }
+
+    fn rough(d: MicrofacetDistribution, alpha: f32, nonlinear: bool) -> RoughPlastic {
+        RoughPlastic::new(
+            d,
+            alpha,
+            vec3(0.6, 0.2, 0.1),
+            Vec3::ONE,
+            1.49 / AIR,
+            nonlinear,
+        )
+    }
+
+    /// Mitsuba 3.9.1's `eval` of plastic (diffuse_reflectance 0.6, 0.2,
+    /// 0.1; ext_ior air), from (scalar_rgb):
+    /// ```python
+    /// def sph(t,p): return mi.Vector3f(math.sin(t)*math.cos(p), math.sin(t)*math.sin(p), math.cos(t))
+    /// b = mi.load_dict({'type':'plastic','diffuse_reflectance':{'type':'rgb','value':[0.6,0.2,0.1]},
+    ///                   'int_ior':ior,'nonlinear':nl})
+    /// si = mi.SurfaceInteraction3f(); si.wi = sph(ti,pi); si.n = mi.Vector3f(0,0,1)
+    /// si.sh_frame = mi.Frame3f(mi.Vector3f(0,0,1))
+    /// b.eval(mi.BSDFContext(), si, sph(to,po))
+    /// ```
+    /// Columns: nonlinear, int_ior, [θi, φi, θo, φo], eval RGB.
+    #[rustfmt::skip]
+    const MITSUBA_PLASTIC_EVAL: &[(bool, f32, [f32; 4], [f32; 3])] = &[
+        (false, 1.49, [0.3, 0.2, 0.35, 3.3], [0.18238574266433716, 0.06079524755477905, 0.030397623777389526]),
+        (false, 1.49, [1.0, 0.0, 0.9, 3.1], [0.11358166486024857, 0.037860553711652756, 0.018930276855826378]),
+        (false, 1.49, [0.5, 1.0, 0.2, 4.0], [0.19011935591697693, 0.06337311863899231, 0.031686559319496155]),
+        (false, 1.49, [1.2, 2.0, 1.1, 5.3], [0.0722111165523529, 0.024070370942354202, 0.012035185471177101]),
+        (false, 1.49, [1.45, 0.3, 0.1, 2.0], [0.09838670492172241, 0.03279556706547737, 0.016397783532738686]),
+        (false, 1.9, [0.3, 0.2, 0.35, 3.3], [0.17167426645755768, 0.05722475051879883, 0.028612375259399414]),
+        (false, 1.9, [1.0, 0.0, 0.9, 3.1], [0.10580481588840485, 0.03526826947927475, 0.017634134739637375]),
+        (false, 1.9, [0.5, 1.0, 0.2, 4.0], [0.17890362441539764, 0.05963453650474548, 0.02981726825237274]),
+        (false, 1.9, [1.2, 2.0, 1.1, 5.3], [0.06680319458246231, 0.02226772904396057, 0.011133864521980286]),
+        (false, 1.9, [1.45, 0.3, 0.1, 2.0], [0.09313695877790451, 0.03104564920067787, 0.015522824600338936]),
+        (true, 1.49, [0.3, 0.2, 0.35, 3.3], [0.11567190289497375, 0.028230883181095123, 0.013229651376605034]),
+        (true, 1.49, [1.0, 0.0, 0.9, 3.1], [0.0720352753996849, 0.017580928280949593, 0.008238833397626877]),
+        (true, 1.49, [0.5, 1.0, 0.2, 4.0], [0.12057668715715408, 0.029427943751215935, 0.013790621422231197]),
+        (true, 1.49, [1.2, 2.0, 1.1, 5.3], [0.04579742252826691, 0.011177318170666695, 0.0052379523403942585]),
+        (true, 1.49, [1.45, 0.3, 0.1, 2.0], [0.06239839270710945, 0.015228950418531895, 0.007136642001569271]),
+        (true, 1.9, [0.3, 0.2, 0.35, 3.3], [0.07491018623113632, 0.015969092026352882, 0.0073244813829660416]),
+        (true, 1.9, [1.0, 0.0, 0.9, 3.1], [0.0461680106818676, 0.009841934777796268, 0.004514161963015795]),
+        (true, 1.9, [0.5, 1.0, 0.2, 4.0], [0.07806472480297089, 0.016641564667224884, 0.007632921915501356]),
+        (true, 1.9, [1.2, 2.0, 1.1, 5.3], [0.029149621725082397, 0.006214014254510403, 0.0028501576744019985]),
+        (true, 1.9, [1.45, 0.3, 0.1, 2.0], [0.04064037650823593, 0.008663573302328587, 0.003973687533289194]),
+    ];
+
+    /// Mitsuba 3.9.1's `eval` of roughplastic (the same colours, int_ior
+    /// polypropylene, ext_ior air), as above with
+    /// `{'type':'roughplastic','distribution':dist,'alpha':a,'diffuse_reflectance':...,'nonlinear':nl}`.
+    /// Columns: distribution, alpha, nonlinear, [θi, φi, θo, φo], eval RGB.
+    #[rustfmt::skip]
+    const MITSUBA_ROUGH_EVAL: &[(MicrofacetDistribution, f32, bool, [f32; 4], [f32; 3])] = &[
+        (Beckmann, 0.1, false, [0.3, 0.2, 0.35, 3.3], [0.47863009572029114, 0.36158159375190735, 0.3323194682598114]),
+        (Beckmann, 0.1, false, [1.0, 0.0, 0.9, 3.1], [0.8132733702659607, 0.7405845522880554, 0.7224123477935791]),
+        (Beckmann, 0.1, false, [0.5, 1.0, 0.2, 4.0], [0.21863973140716553, 0.09663960337638855, 0.0661395713686943]),
+        (Beckmann, 0.1, false, [1.2, 2.0, 1.1, 5.3], [0.16781704127788544, 0.12161455303430557, 0.11006392538547516]),
+        (Beckmann, 0.1, false, [1.45, 0.3, 0.1, 2.0], [0.10815741866827011, 0.03605247288942337, 0.018026236444711685]),
+        (Beckmann, 0.1, true, [0.3, 0.2, 0.35, 3.3], [0.4170339107513428, 0.33118242025375366, 0.31626248359680176]),
+        (Beckmann, 0.1, true, [1.0, 0.0, 0.9, 3.1], [0.7750212550163269, 0.721706211566925, 0.7124407291412354]),
+        (Beckmann, 0.1, true, [0.5, 1.0, 0.2, 4.0], [0.15443778038024902, 0.06495441496372223, 0.049403317272663116]),
+        (Beckmann, 0.1, true, [1.2, 2.0, 1.1, 5.3], [0.14350321888923645, 0.10961509495973587, 0.10372576117515564]),
+        (Beckmann, 0.1, true, [1.45, 0.3, 0.1, 2.0], [0.07021255046129227, 0.017325779423117638, 0.008134713396430016]),
+        (Beckmann, 0.3, false, [0.3, 0.2, 0.35, 3.3], [0.19216224551200867, 0.08788897842168808, 0.06182066723704338]),
+        (Beckmann, 0.3, false, [1.0, 0.0, 0.9, 3.1], [0.20093326270580292, 0.13722985982894897, 0.12130401283502579]),
+        (Beckmann, 0.3, false, [0.5, 1.0, 0.2, 4.0], [0.19458948075771332, 0.08598396182060242, 0.05883258581161499]),
+        (Beckmann, 0.3, false, [1.2, 2.0, 1.1, 5.3], [0.28122496604919434, 0.23965507745742798, 0.2292626053094864]),
+        (Beckmann, 0.3, false, [1.45, 0.3, 0.1, 2.0], [0.12866099178791046, 0.042980752885341644, 0.02156069688498974]),
+        (Beckmann, 0.3, true, [0.3, 0.2, 0.35, 3.3], [0.14442141354084015, 0.06350458413362503, 0.0488620400428772]),
+        (Beckmann, 0.3, true, [1.0, 0.0, 0.9, 3.1], [0.17176708579063416, 0.12233276665210724, 0.11338723450899124]),
+        (Beckmann, 0.3, true, [0.5, 1.0, 0.2, 4.0], [0.14486515522003174, 0.060586463660001755, 0.0453355647623539]),
+        (Beckmann, 0.3, true, [1.2, 2.0, 1.1, 5.3], [0.2621924579143524, 0.22993391752243042, 0.22409647703170776]),
+        (Beckmann, 0.3, true, [1.45, 0.3, 0.1, 2.0], [0.08943285048007965, 0.02294435352087021, 0.010912730358541012]),
+        (Ggx, 0.1, false, [0.3, 0.2, 0.35, 3.3], [0.44841909408569336, 0.3390558063983917, 0.3117150068283081]),
+        (Ggx, 0.1, false, [1.0, 0.0, 0.9, 3.1], [0.6483153104782104, 0.5807417035102844, 0.5638483166694641]),
+        (Ggx, 0.1, false, [0.5, 1.0, 0.2, 4.0], [0.20406082272529602, 0.09010688960552216, 0.06161841005086899]),
+        (Ggx, 0.1, false, [1.2, 2.0, 1.1, 5.3], [0.21159015595912933, 0.16823863983154297, 0.15740075707435608]),
+        (Ggx, 0.1, false, [1.45, 0.3, 0.1, 2.0], [0.11575951427221298, 0.03947868198156357, 0.020408475771546364]),
+        (Ggx, 0.1, true, [0.3, 0.2, 0.35, 3.3], [0.39520540833473206, 0.3122692108154297, 0.29751691222190857]),
+        (Ggx, 0.1, true, [1.0, 0.0, 0.9, 3.1], [0.6154355406761169, 0.5641907453536987, 0.5550755858421326]),
+        (Ggx, 0.1, true, [0.5, 1.0, 0.2, 4.0], [0.14861343801021576, 0.062195874750614166, 0.04682434722781181]),
+        (Ggx, 0.1, true, [1.2, 2.0, 1.1, 5.3], [0.1904962956905365, 0.15762044489383698, 0.1517726480960846]),
+        (Ggx, 0.1, true, [1.45, 0.3, 0.1, 2.0], [0.07864299416542053, 0.020795030519366264, 0.010505322366952896]),
+        (Ggx, 0.3, false, [0.3, 0.2, 0.35, 3.3], [0.1592881679534912, 0.07663334906101227, 0.05596964806318283]),
+        (Ggx, 0.3, false, [1.0, 0.0, 0.9, 3.1], [0.16781023144721985, 0.11822035163640976, 0.10582288354635239]),
+        (Ggx, 0.3, false, [0.5, 1.0, 0.2, 4.0], [0.15463624894618988, 0.06866975873708725, 0.04717813804745674]),
+        (Ggx, 0.3, false, [1.2, 2.0, 1.1, 5.3], [0.1870885044336319, 0.1545911729335785, 0.14646683633327484]),
+        (Ggx, 0.3, false, [1.45, 0.3, 0.1, 2.0], [0.1068405956029892, 0.03975798562169075, 0.022987334057688713]),
+        (Ggx, 0.3, true, [0.3, 0.2, 0.35, 3.3], [0.13242925703525543, 0.06191575527191162, 0.04804382100701332]),
+        (Ggx, 0.3, true, [1.0, 0.0, 0.9, 3.1], [0.1516958624124527, 0.10939033329486847, 0.1010676771402359]),
+        (Ggx, 0.3, true, [0.5, 1.0, 0.2, 4.0], [0.1267012059688568, 0.05336248502135277, 0.038934752345085144]),
+        (Ggx, 0.3, true, [1.2, 2.0, 1.1, 5.3], [0.17652840912342072, 0.1488046646118164, 0.14335064589977264]),
+        (Ggx, 0.3, true, [1.45, 0.3, 0.1, 2.0], [0.08504191786050797, 0.027813194319605827, 0.016554737463593483]),
+    ];
+
+    #[test]
+    fn plastic_eval_matches_mitsuba() {
+        let mut worst = 0.0f32;
+        for &(nl, ior, [ti, pi, to, po], want) in MITSUBA_PLASTIC_EVAL {
+            let got = plastic(ior, nl).eval(sph(ti, pi), sph(to, po), Radiance);
+            for c in 0..3 {
+                let rel = rel_diff(got[c], want[c]);
+                worst = worst.max(rel);
+                assert!(
+                    rel < 1e-4,
+                    "{nl} {ior} {ti} {pi} {to} {po}: {got:?} vs {want:?}"
+                );
+            }
+        }
+        eprintln!("plastic eval vs Mitsuba: worst relative difference {worst:e}");
+    }
+
+    /// The diffuse part depends on the integrated coat tables, which Mitsuba
+    /// computes by its own quadrature: agreement to 1e-3 there.
+    #[test]
+    fn roughplastic_eval_matches_mitsuba() {
+        let mut worst = 0.0f32;
+        for &(d, a, nl, [ti, pi, to, po], want) in MITSUBA_ROUGH_EVAL {
+            let got = rough(d, a, nl).eval(sph(ti, pi), sph(to, po), Radiance);
+            for c in 0..3 {
+                let rel = rel_diff(got[c], want[c]);
+                worst = worst.max(rel);
+                assert!(
+                    rel < 1e-3,
+                    "{d:?} {a} {nl} {ti} {pi} {to} {po}: {got:?} vs {want:?}"
+                );
+            }
+        }
+        eprintln!("roughplastic eval vs Mitsuba: worst relative difference {worst:e}");
+    }
+
+    #[test]
+    fn reciprocity() {
+        let dirs = [
+            (0.3, 0.2, 0.35, 3.3),
+            (1.2, 2.0, 1.1, 5.3),
+            (0.5, 1.0, 0.2, 4.0),
+            (1.4, 0.1, 0.2, 2.9),
+        ];
+        let p = plastic(1.49, true);
+        let r = rough(Ggx, 0.3, false);
+        let r2 = rough(Beckmann, 0.2, true);
+        for (ti, pi, to, po) in dirs {
+            let (wi, wo) = (sph(ti, pi), sph(to, po));
+            let f = |e: &dyn Fn(Vec3, Vec3) -> Rgb, a: Vec3, b: Vec3| e(a, b) / b.z;
+            let evals: [&dyn Fn(Vec3, Vec3) -> Rgb; 3] = [
+                &|a, b| p.eval(a, b, Radiance),
+                &|a, b| r.eval(a, b, Radiance),
+                &|a, b| r2.eval(a, b, Radiance),
+            ];
+            for e in evals {
+                let (x, y) = (f(e, wi, wo), f(e, wo, wi));
+                assert!(
+                    (x - y).max_elem().abs() <= 1e-5 * x.max_elem(),
+                    "{x:?} {y:?}"
+                );
+            }
+        }
+        assert_eq!(
+            p.eval(sph(0.3, 0.0), vec3(0.0, 0.6, -0.8), Radiance),
+            Vec3::ZERO
+        );
+        assert_eq!(r.pdf(vec3(0.0, 0.6, -0.8), sph(0.3, 0.0)), 0.0);
+    }
+
+    /// The albedo by the sampler's own estimator, delta lobe included:
+    /// 1024² stratified u2, u1 from the golden-ratio sequence.
+    fn albedo(sample: impl Fn(f32, (f32, f32)) -> Option<BsdfSample>) -> Vec3 {
+        let n = 1024;
+        let g = 0.618_033_988_749_895f64;
+        let mut s = [0f64; 3];
+        for i in 0..n {
+            for j in 0..n {
+                let u2 = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
+                let u1 = (((i * n + j) as f64 * g).fract()) as f32;
+                if let Some(smp) = sample(u1, u2) {
+                    for (c, sc) in s.iter_mut().enumerate() {
+                        *sc += smp.weight[c] as f64;
+                    }
+                }
+            }
+        }
+        let k = (n * n) as f64;
+        vec3((s[0] / k) as f32, (s[1] / k) as f32, (s[2] / k) as f32)
+    }
+
+    /// Mitsuba 3.9.1's albedo of plastic (defaults but diffuse_reflectance
+    /// 0.6, 0.2, 0.1): the mean of its `sample()` weights, 2^24 samples
+    /// (llvm_ad_rgb):
+    /// ```python
+    /// b = mi.load_dict({'type':'plastic','diffuse_reflectance':{'type':'rgb','value':[0.6,0.2,0.1]},'nonlinear':nl})
+    /// ctx = mi.BSDFContext()
+    /// si = dr.zeros(mi.SurfaceInteraction3f, N); si.wi = mi.Vector3f(math.sin(ti), 0, math.cos(ti))
+    /// si.n = mi.Vector3f(0,0,1); si.sh_frame = mi.Frame3f(mi.Vector3f(0,0,1))
+    /// for r in range(8):  # N = 2^21 each, float64 means with numpy
+    ///     sampler = mi.load_dict({'type':'independent'}); sampler.seed(7+r, N)
+    ///     bs, w = b.sample(ctx, si, sampler.next_1d(), sampler.next_2d())
+    /// ```
+    /// Columns: nonlinear, θi, albedo RGB.
+    const MITSUBA_PLASTIC_ALBEDO: &[(bool, f32, [f64; 3])] = &[
+        (
+            false,
+            0.0,
+            [0.6161613462075721, 0.2311587024351663, 0.1349080444190987],
+        ),
+        (
+            false,
+            0.8,
+            [0.6206018352844627, 0.24003727996491947, 0.144896144046866],
+        ),
+        (
+            false,
+            1.3,
+            [0.6968374089476801, 0.39267645268573287, 0.31663621595881997],
+        ),
+        (
+            true,
+            0.0,
+            [0.40491947181663274, 0.12804730661299038, 0.0805475891462044],
+        ),
+        (
+            true,
+            0.8,
+            [0.411795035409579, 0.13811449288128372, 0.09116232477228345],
+        ),
+        (
+            true,
+            1.3,
+            [0.5299514626971795, 0.31121607509253246, 0.2736902042477399],
+        ),
+    ];
+
+    /// Mitsuba 3.9.1's albedo of roughplastic (the same colours), as above
+    /// but the mean of `eval/pdf` at its samples where its weight is not
+    /// zero (`w = dr.select((p > 0) & (w[0] > 0), e / p, 0.0)` with
+    /// `e, p = b.eval(ctx, si, bs.wo), b.pdf(ctx, si, bs.wo)`), with
+    /// `{'type':'roughplastic','distribution':dist,'alpha':a,...,'sample_visible': dist == 'ggx'}`
+    /// (Beckmann's visible-normal `pdf` is not the exact density of its
+    /// sampler). A midpoint quadrature of Mitsuba's `eval` agrees within 1e-4.
+    /// Columns: distribution, alpha, θi, albedo RGB.
+    const MITSUBA_ROUGH_ALBEDO: &[(MicrofacetDistribution, f32, f32, [f64; 3])] = &[
+        (
+            Beckmann,
+            0.1,
+            0.0,
+            [0.5963094317612576, 0.22453974029839552, 0.13159732331333562],
+        ),
+        (
+            Beckmann,
+            0.1,
+            0.8,
+            [0.6013103924517242, 0.23415419221490996, 0.14236514796371735],
+        ),
+        (
+            Beckmann,
+            0.1,
+            1.3,
+            [0.6685543115623949, 0.37307683174954653, 0.299207466477076],
+        ),
+        (
+            Beckmann,
+            0.4,
+            0.0,
+            [0.5014714008633946, 0.1930635146772642, 0.11596154611003728],
+        ),
+        (
+            Beckmann,
+            0.4,
+            0.8,
+            [0.5001588753470829, 0.19886438589963112, 0.12354076644890212],
+        ),
+        (
+            Beckmann,
+            0.4,
+            1.3,
+            [0.5176778531207451, 0.24738377137391254, 0.17981025353636482],
+        ),
+        (
+            Ggx,
+            0.1,
+            0.0,
+            [0.5614510338848184, 0.21269579075015127, 0.1255069858795879],
+        ),
+        (
+            Ggx,
+            0.1,
+            0.8,
+            [0.5656528001776966, 0.22206169646838342, 0.1361639263620039],
+        ),
+        (
+            Ggx,
+            0.1,
+            1.3,
+            [0.6133598279980583, 0.3298521172546001, 0.25897519437144884],
+        ),
+        (
+            Ggx,
+            0.4,
+            0.0,
+            [0.379201711070912, 0.1470859641895289, 0.08905703315607937],
+        ),
+        (
+            Ggx,
+            0.4,
+            0.8,
+            [0.372905310328008, 0.1494778136529073, 0.09362094495619128],
+        ),
+        (
+            Ggx,
+            0.4,
+            1.3,
+            [0.3610332563010862, 0.17020744743947067, 0.12250099989573],
+        ),
+    ];
+
+    #[test]
+    fn white_furnace_matches_mitsuba() {
+        let check = |name: String, got: Vec3, want: [f64; 3]| {
+            eprintln!("{name}: albedo {got:?}, Mitsuba {want:?}");
+            for c in 0..3 {
+                assert!(
+                    (got[c] as f64 - want[c]).abs() < 1e-3,
+                    "{name}: {got:?} vs {want:?}"
+                );
+            }
+        };
+        for &(nl, ti, want) in MITSUBA_PLASTIC_ALBEDO {
+            let b = plastic(1.49, nl);
+            let got = albedo(|u1, u2| b.sample(sph(ti, 0.0), u1, u2, Radiance));
+            check(format!("plastic nonlinear {nl} θi {ti}"), got, want);
+        }
+        for &(d, a, ti, want) in MITSUBA_ROUGH_ALBEDO {
+            let b = rough(d, a, false);
+            let got = albedo(|u1, u2| b.sample(sph(ti, 0.0), u1, u2, Radiance));
+            check(format!("roughplastic {d:?} alpha {a} θi {ti}"), got, want);
+        }
+    }
+
+    #[test]
+    fn sampling_matches_pdf_chi_square() {
+        let level = 1.0 - 0.99f64.powf(1.0 / 10.0);
+        for (k, ti) in [0.0, 0.7, 1.3].into_iter().enumerate() {
+            let b = plastic(1.49, false);
+            let wi = sph(ti, 0.4);
+            // The delta lobe counts as "no direction": expected 1 − ∫ pdf.
+            let p = chi2_p(
+                |rng| {
+                    b.sample(wi, rng.f32(), rng.f32x2(), Radiance)
+                        .filter(|s| !s.delta)
+                        .map(|s| s.wo)
+                },
+                |wo| b.pdf(wi, wo),
+                false,
+                k as u64,
+            );
+            eprintln!("plastic chi-square θi {ti}: p = {p:.4}");
+            assert!(p > level, "plastic θi {ti}: p = {p}");
+        }
+        for (k, (d, a, ti)) in [
+            (Beckmann, 0.2, 0.3),
+            (Beckmann, 0.5, 1.2),
+            (Ggx, 0.1, 0.0),
+            (Ggx, 0.3, 0.9),
+            (Ggx, 0.6, 1.3),
+            (Beckmann, 0.05, 0.8),
+            (Ggx, 0.05, 0.5),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let b = rough(d, a, false);
+            let wi = sph(ti, 0.4);
+            let p = chi2_p(
+                |rng| b.sample(wi, rng.f32(), rng.f32x2(), Radiance).map(|s| s.wo),
+                |wo| b.pdf(wi, wo),
+                false,
+                10 + k as u64,
+            );
+            eprintln!("roughplastic chi-square {d:?} alpha {a} θi {ti}: p = {p:.4}");
+            assert!(p > level, "roughplastic {d:?} {a} θi {ti}: p = {p}");
+        }
+    }
+}
