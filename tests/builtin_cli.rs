@@ -92,7 +92,7 @@ fn scene_errors_name_file_line_and_element_and_write_nothing() {
     write(
         "rough.xml",
         &format!(
-            "<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"sphere\">\n  <bsdf type=\"roughplastic\"/>\n</shape>\n</scene>\n"
+            "<scene version=\"3.0.0\">\n{sensor}\n{light}\n<shape type=\"sphere\">\n  <bsdf type=\"principled\"/>\n</shape>\n</scene>\n"
         ),
     );
     write(
@@ -120,7 +120,7 @@ fn scene_errors_name_file_line_and_element_and_write_nothing() {
     );
     let cases = [
         ("malformed.xml", "malformed.xml:3:1"),
-        ("rough.xml", "rough.xml:5:3: <bsdf type=\"roughplastic\">"),
+        ("rough.xml", "rough.xml:5:3: <bsdf type=\"principled\">"),
         ("nomesh.xml", "missing.obj"),
         ("nan.xml", "nan.obj"),
         ("dark.xml", "no light"),

@@ -8,7 +8,7 @@
 //! * [`bsdf`]: Fresnel terms, reflection and refraction.
 //! * [`microfacet`]: the shared microfacet model (Beckmann and GGX) and the rough conductor.
 //! * [`rough_dielectric`]: Mitsuba's `roughdielectric`.
-//! * [`plastic`]: Mitsuba's `plastic` and `roughplastic`.
+//! * [`plastic`], [`rough_plastic`]: Mitsuba's `plastic` and `roughplastic`.
 //! * [`sampling`]: random numbers and warps.
 //! * [`integrator`]: one iteration: eye pass, then the photon pass.
 //! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
@@ -25,8 +25,8 @@ mod grid;
 pub mod integrator;
 pub mod microfacet;
 pub mod plastic;
-mod plastic_tables;
 pub mod rough_dielectric;
+pub mod rough_plastic;
 pub mod sampling;
 mod splat;
 pub mod world;

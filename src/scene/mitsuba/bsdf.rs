@@ -532,20 +532,19 @@ mod tests {
 
         let xml = with(
             r#"<shape type="cube">
-<bsdf type="roughplastic"/></shape>"#,
+<bsdf type="principled"/></shape>"#,
         );
         let e = fails(&xml);
-        let line = line_of(&xml, "roughplastic");
+        let line = line_of(&xml, "principled");
         assert!(
             e.to_string().starts_with(&format!(
-                "scene.xml:{line}:1: <bsdf type=\"roughplastic\">: unsupported BSDF type 'roughplastic' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, twosided)"
+                "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided)"
             )),
             "{e}"
         );
         assert!(e.message.contains("not supported yet"));
         for ty in [
-            "roughdielectric",
-            "plastic",
+            "principledthin",
             "principled",
             "blendbsdf",
             "mask",
@@ -610,7 +609,7 @@ mod tests {
             "textures are not supported",
         );
         // an unused top-level BSDF is still checked
-        fails_with(r#"<bsdf type="plastic" id="unused"/>"#, "'plastic'");
+        fails_with(r#"<bsdf type="blendbsdf" id="unused"/>"#, "'blendbsdf'");
     }
 
     #[test]
@@ -708,5 +707,134 @@ mod tests {
             );
             assert!(e.to_string().starts_with("scene.xml:"), "{e}");
         }
+    }
+
+    #[test]
+    fn rough_dielectric_and_plastics() {
+        let kind = |bsdf: &str| -> BsdfKind {
+            let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
+            s.shapes[0].bsdf.kind.clone()
+        };
+        let air = 1.000277;
+        // Mitsuba's defaults: beckmann, alpha 0.1, bk7 / air.
+        assert_eq!(
+            kind(r#"<bsdf type="roughdielectric"/>"#),
+            BsdfKind::RoughDielectric {
+                distribution: MicrofacetDistribution::Beckmann,
+                alpha_u: 0.1,
+                alpha_v: 0.1,
+                eta: (1.5046 / air) as f32,
+                specular_reflectance: Vec3::ONE,
+                specular_transmittance: Vec3::ONE
+            }
+        );
+        assert_eq!(
+            kind(
+                r#"<bsdf type="roughdielectric"><string name="distribution" value="ggx"/><float name="alpha_u" value="0.2"/><float name="alpha_v" value="0.3"/><string name="int_ior" value="water"/><float name="ext_ior" value="1"/><rgb name="specular_transmittance" value="0.5"/><boolean name="sample_visible" value="false"/></bsdf>"#
+            ),
+            BsdfKind::RoughDielectric {
+                distribution: MicrofacetDistribution::Ggx,
+                alpha_u: 0.2,
+                alpha_v: 0.3,
+                eta: 1.333,
+                specular_reflectance: Vec3::ONE,
+                specular_transmittance: Vec3::splat(0.5)
+            }
+        );
+        // Mitsuba's defaults: 0.5 / 1, polypropylene / air, linear.
+        assert_eq!(
+            kind(r#"<bsdf type="plastic"/>"#),
+            BsdfKind::Plastic {
+                diffuse_reflectance: Vec3::splat(0.5),
+                specular_reflectance: Vec3::ONE,
+                eta: (1.49 / air) as f32,
+                nonlinear: false
+            }
+        );
+        assert_eq!(
+            kind(
+                r#"<bsdf type="plastic"><rgb name="diffuse_reflectance" value="0.6, 0.2, 0.1"/><float name="int_ior" value="1.9"/><float name="ext_ior" value="1"/><boolean name="nonlinear" value="true"/></bsdf>"#
+            ),
+            BsdfKind::Plastic {
+                diffuse_reflectance: vec3(0.6, 0.2, 0.1),
+                specular_reflectance: Vec3::ONE,
+                eta: 1.9,
+                nonlinear: true
+            }
+        );
+        assert_eq!(
+            kind(r#"<bsdf type="roughplastic"/>"#),
+            BsdfKind::RoughPlastic {
+                distribution: MicrofacetDistribution::Beckmann,
+                alpha: 0.1,
+                diffuse_reflectance: Vec3::splat(0.5),
+                specular_reflectance: Vec3::ONE,
+                eta: (1.49 / air) as f32,
+                nonlinear: false
+            }
+        );
+        assert_eq!(
+            kind(
+                r#"<bsdf type="roughplastic"><string name="distribution" value="ggx"/><float name="alpha" value="0.3"/><rgb name="specular_reflectance" value="0.8"/><string name="int_ior" value="pet"/></bsdf>"#
+            ),
+            BsdfKind::RoughPlastic {
+                distribution: MicrofacetDistribution::Ggx,
+                alpha: 0.3,
+                diffuse_reflectance: Vec3::splat(0.5),
+                specular_reflectance: Vec3::splat(0.8),
+                eta: (1.575 / air) as f32,
+                nonlinear: false
+            }
+        );
+        let b = ok(
+            r#"<shape type="cube"><bsdf type="twosided"><bsdf type="roughplastic"/></bsdf></shape>"#,
+        );
+        assert!(b.shapes[0].bsdf.two_sided);
+        for (ty, body, needle) in [
+            (
+                "roughdielectric",
+                r#"<float name="int_ior" value="1.2"/><float name="ext_ior" value="1.2"/>"#,
+                "must differ",
+            ),
+            (
+                "roughdielectric",
+                r#"<string name="distribution" value="phong"/>"#,
+                "unknown microfacet distribution 'phong'",
+            ),
+            (
+                "roughdielectric",
+                r#"<rgb name="diffuse_reflectance" value="0.5"/>"#,
+                "has no property 'diffuse_reflectance'",
+            ),
+            (
+                "roughplastic",
+                r#"<float name="alpha_u" value="0.1"/><float name="alpha_v" value="0.2"/>"#,
+                "anisotropic",
+            ),
+            (
+                "roughplastic",
+                r#"<float name="int_ior" value="1"/><float name="ext_ior" value="1"/>"#,
+                "must differ",
+            ),
+            (
+                "plastic",
+                r#"<float name="alpha" value="0.1"/>"#,
+                "has no property 'alpha'",
+            ),
+            (
+                "plastic",
+                r#"<string name="nonlinear" value="yes"/>"#,
+                "a boolean",
+            ),
+        ] {
+            fails_with(
+                &format!("<shape type=\"cube\"><bsdf type=\"{ty}\">{body}</bsdf></shape>"),
+                needle,
+            );
+        }
+        fails_with(
+            r#"<shape type="cube"><bsdf type="twosided"><bsdf type="roughdielectric"/></bsdf></shape>"#,
+            "cannot wrap a dielectric",
+        );
     }
 }
