@@ -217,45 +217,10 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
                 )
             }
         }
-        BsdfKind::RoughDielectric {
-            distribution,
-            alpha_u,
-            alpha_v,
-            eta,
-            specular_reflectance,
-            specular_transmittance,
-        } => {
-            // Sampled through like the rough conductor, in the frame of the
-            // outward normal (as the smooth dielectric: wi.z < 0 = inside).
-            let rough = RoughDielectric {
-                microfacet: Microfacet {
-                    distribution: *distribution,
-                    alpha_u: *alpha_u,
-                    alpha_v: *alpha_v,
-                },
-                eta: *eta,
-                specular_reflectance: *specular_reflectance,
-                specular_transmittance: *specular_transmittance,
-            };
-            let n = if sp.ns.dot(sp.ng) >= 0.0 {
-                sp.ns
-            } else {
-                -sp.ns
-            };
-            let (s, t) = n.basis();
-            let local = vec3(wi.dot(s), wi.dot(t), wi.dot(n));
-            let transport = match mode {
-                Mode::Radiance => Transport::Radiance,
-                Mode::Importance => Transport::Importance,
-            };
-            match rough.sample(local, rng.f32(), rng.f32x2(), transport) {
-                Some(smp) => {
-                    let dir = s * smp.wo.x + t * smp.wo.y + n * smp.wo.z;
-                    specular(dir, smp.weight, smp.wo.z * local.z < 0.0)
-                }
-                None => Scatter::Absorbed,
-            }
-        }
+        BsdfKind::RoughDielectric { .. } => match rough_dielectric(&bsdf.kind, sp, wi, rng, mode) {
+            Some((dir, weight, crosses)) => specular(dir, weight, crosses),
+            None => Scatter::Absorbed,
+        },
         // integrated by the glossy visible-point work
         BsdfKind::Plastic { .. } | BsdfKind::RoughPlastic { .. } => Scatter::Absorbed,
         BsdfKind::ThinDielectric {
@@ -270,6 +235,53 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
             }
         }
     }
+}
+
+/// Samples a `roughdielectric` like the rough conductor, in the frame of the
+/// outward normal (as the smooth dielectric: local wi.z < 0 = inside):
+/// `(direction, weight, whether it crosses the surface)`.
+fn rough_dielectric(
+    kind: &BsdfKind,
+    sp: &SurfacePoint,
+    wi: Vec3,
+    rng: &mut Rng,
+    mode: Mode,
+) -> Option<(Vec3, Rgb, bool)> {
+    let BsdfKind::RoughDielectric {
+        distribution,
+        alpha_u,
+        alpha_v,
+        eta,
+        specular_reflectance,
+        specular_transmittance,
+    } = kind
+    else {
+        return None;
+    };
+    let rough = RoughDielectric {
+        microfacet: Microfacet {
+            distribution: *distribution,
+            alpha_u: *alpha_u,
+            alpha_v: *alpha_v,
+        },
+        eta: *eta,
+        specular_reflectance: *specular_reflectance,
+        specular_transmittance: *specular_transmittance,
+    };
+    let n = if sp.ns.dot(sp.ng) >= 0.0 {
+        sp.ns
+    } else {
+        -sp.ns
+    };
+    let (s, t) = n.basis();
+    let local = vec3(wi.dot(s), wi.dot(t), wi.dot(n));
+    let transport = match mode {
+        Mode::Radiance => Transport::Radiance,
+        Mode::Importance => Transport::Importance,
+    };
+    let smp = rough.sample(local, rng.f32(), rng.f32x2(), transport)?;
+    let dir = s * smp.wo.x + t * smp.wo.y + n * smp.wo.z;
+    Some((dir, smp.weight, smp.wo.z * local.z < 0.0))
 }
 
 /// Photons per random stream: a worker traces a whole batch.

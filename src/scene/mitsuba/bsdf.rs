@@ -710,7 +710,7 @@ mod tests {
     }
 
     #[test]
-    fn rough_dielectric_and_plastics() {
+    fn rough_dielectric() {
         let kind = |bsdf: &str| -> BsdfKind {
             let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
             s.shapes[0].bsdf.kind.clone()
@@ -741,6 +741,19 @@ mod tests {
                 specular_transmittance: Vec3::splat(0.5)
             }
         );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="twosided"><bsdf type="roughdielectric"/></bsdf></shape>"#,
+            "cannot wrap a dielectric",
+        );
+    }
+
+    #[test]
+    fn plastics() {
+        let kind = |bsdf: &str| -> BsdfKind {
+            let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
+            s.shapes[0].bsdf.kind.clone()
+        };
+        let air = 1.000277;
         // Mitsuba's defaults: 0.5 / 1, polypropylene / air, linear.
         assert_eq!(
             kind(r#"<bsdf type="plastic"/>"#),
@@ -832,9 +845,5 @@ mod tests {
                 needle,
             );
         }
-        fails_with(
-            r#"<shape type="cube"><bsdf type="twosided"><bsdf type="roughdielectric"/></bsdf></shape>"#,
-            "cannot wrap a dielectric",
-        );
     }
 }
