@@ -31,8 +31,8 @@ fn main() {
     println!(
         "built-in renderer, {res}x{res}, 1 spp, {photons} photons per iteration, {threads} threads"
     );
-    let scenes =
-        std::env::var("PPM_BENCH_SCENES").unwrap_or("cornell-caustic,light-fixture,dof-glossy".into());
+    let scenes = std::env::var("PPM_BENCH_SCENES")
+        .unwrap_or("cornell-caustic,light-fixture,dof-glossy".into());
     for name in scenes.split(',') {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("examples")

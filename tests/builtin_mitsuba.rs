@@ -195,6 +195,29 @@ fn a_rough_conductor_agrees_with_mitsuba() {
     );
 }
 
+/// Mitsuba's `roughdielectric` (GGX, alpha 0.2) as cornell-caustic's
+/// glass sphere: eye paths and photons are sampled through it (a rough
+/// dielectric is never gathered).
+#[test]
+fn a_rough_dielectric_agrees_with_mitsuba() {
+    agrees_with_mitsuba("cornell-roughglass", 0.05);
+}
+
+/// Mitsuba's `plastic` sphere (its delta coat followed, its base gathered)
+/// and `roughplastic` back wall (gathered with the full BSDF).
+#[test]
+fn plastics_agree_with_mitsuba() {
+    agrees_with_mitsuba("cornell-plastic", 0.05);
+}
+
+/// examples/light-fixture re-dressed: a frosted (roughdielectric) lamp
+/// globe, so that all light crosses a rough interface, a roughplastic
+/// floor and a plastic box.
+#[test]
+fn the_rough_light_fixture_agrees_with_mitsuba() {
+    agrees_with_mitsuba("light-fixture-rough", 0.05);
+}
+
 /// cornell-rough's rough sphere on the 64x64 image: centre and radius in
 /// pixels from the camera (pixel (23.2, 45.8), 7 pixels), shrunk to 5 to
 /// stay inside it.

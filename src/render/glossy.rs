@@ -29,11 +29,11 @@ use crate::scene::Rgb;
 /// What a glossy visible point needs beyond its [`VisiblePoint`] (whose
 /// `weight` is the eye-path throughput, without the BSDF).
 #[derive(Clone, Copy, Debug)]
-pub(super) struct GlossyPoint {
+pub(super) struct GlossyPoint<'w> {
     pub(super) frame: Frame,
     /// Towards the eye, in `frame`.
     pub(super) wo: Vec3,
-    pub(super) lobe: Lobe,
+    pub(super) lobe: Lobe<'w>,
 }
 
 /// A photon hit near a glossy visible point.
@@ -49,19 +49,19 @@ pub(super) struct GlossyHit {
 }
 
 /// The glossy visible points of an iteration and their grid.
-pub(super) struct GlossyPoints {
+pub(super) struct GlossyPoints<'w> {
     pub(super) vps: Vec<VisiblePoint>,
-    pub(super) points: Vec<GlossyPoint>,
+    pub(super) points: Vec<GlossyPoint<'w>>,
     pub(super) grid: Grid,
 }
 
-impl GlossyPoints {
+impl<'w> GlossyPoints<'w> {
     /// `None` when there are no glossy visible points (no work at all).
     pub(super) fn build(
         vps: Vec<VisiblePoint>,
-        points: Vec<GlossyPoint>,
+        points: Vec<GlossyPoint<'w>>,
         support: f32,
-    ) -> Option<GlossyPoints> {
+    ) -> Option<GlossyPoints<'w>> {
         if vps.is_empty() {
             return None;
         }
@@ -93,7 +93,7 @@ pub(super) struct GlossySplatter {
 }
 
 impl GlossySplatter {
-    pub(super) fn new(g: Option<&GlossyPoints>) -> GlossySplatter {
+    pub(super) fn new(g: Option<&GlossyPoints<'_>>) -> GlossySplatter {
         GlossySplatter {
             hits: Vec::new(),
             acc: vec![[0; 3]; g.map_or(0, |g| g.grid.entry_vp.len())],
@@ -105,7 +105,7 @@ impl GlossySplatter {
     /// integers, so the order does not matter).
     pub(super) fn flush(
         &mut self,
-        g: &GlossyPoints,
+        g: &GlossyPoints<'_>,
         weight: &KernelWeight,
         support: f32,
         max_depth: u32,

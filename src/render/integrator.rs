@@ -23,12 +23,15 @@
 //! integer sums do not depend on the order, so the image depends only on the
 //! seed, never on the thread count.
 
+use super::bsdf::Transport;
 use super::bsdf::{fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance};
 use super::bvh::Ray;
 use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
 use super::grid::{Grid, VisiblePoint};
 use super::lobe::{Frame, Lobe};
-use super::microfacet::RoughConductor;
+use super::microfacet::{Microfacet, RoughConductor};
+use super::plastic::Plastic;
+use super::rough_dielectric::RoughDielectric;
 use super::sampling::{Rng, cosine_hemisphere, stream};
 use super::splat::{KernelWeight, PhotonHit, Splatter};
 use super::world::{SurfacePoint, World};
@@ -91,15 +94,7 @@ impl Timer {
 #[derive(Debug)]
 pub struct Cancelled;
 
-/// Light transport direction: eye paths carry radiance (and pick up the
-/// η² factor on refraction), photons carry flux (importance transport).
-#[derive(Clone, Copy, PartialEq)]
-enum Mode {
-    Radiance,
-    Importance,
-}
-
-enum Scatter {
+enum Scatter<'w> {
     /// A non-delta (diffuse) surface, with its albedo and the geometric
     /// normal on the side of the incoming direction.
     Diffuse {
@@ -110,7 +105,7 @@ enum Scatter {
     /// stop here with their weight times `scale`, photons deposit and go on
     /// by sampling it. `n` as for `Diffuse`.
     Glossy {
-        lobe: Lobe,
+        lobe: Lobe<'w>,
         frame: Frame,
         n: Vec3,
         scale: f32,
@@ -126,7 +121,13 @@ enum Scatter {
 
 /// The interaction at `sp` for a path arriving from direction `wi`
 /// (pointing away from the surface).
-fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode) -> Scatter {
+fn scatter<'w>(
+    world: &'w World,
+    sp: &SurfacePoint,
+    wi: Vec3,
+    rng: &mut Rng,
+    mode: Transport,
+) -> Scatter<'w> {
     let bsdf = &world.shapes[sp.shape as usize].bsdf;
     let cos_g = wi.dot(sp.ng);
     let front = cos_g > 0.0;
@@ -208,7 +209,7 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
             if rng.f32() < r {
                 specular(reflect(wi, n), *specular_reflectance, false)
             } else {
-                let factor = if mode == Mode::Radiance {
+                let factor = if mode == Transport::Radiance {
                     eta_ti * eta_ti
                 } else {
                     1.0
@@ -218,6 +219,37 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
                     *specular_transmittance * factor,
                     true,
                 )
+            }
+        }
+        BsdfKind::RoughDielectric { .. } => match rough_dielectric(&bsdf.kind, sp, wi, rng, mode) {
+            Some((dir, weight, crosses)) => specular(dir, weight, crosses),
+            None => Scatter::Absorbed,
+        },
+        BsdfKind::Plastic {
+            diffuse_reflectance,
+            specular_reflectance,
+            eta,
+            nonlinear,
+        } => {
+            if !(front || bsdf.two_sided) {
+                return Scatter::Absorbed;
+            }
+            let lobe = Plastic {
+                diffuse_reflectance: *diffuse_reflectance,
+                specular_reflectance: *specular_reflectance,
+                eta: *eta,
+                nonlinear: *nonlinear,
+            };
+            plastic(lobe, Frame::new(ns), wi, ng, rng, mode)
+        }
+        BsdfKind::RoughPlastic { .. } => {
+            let info = &world.shapes[sp.shape as usize];
+            match &info.rough_plastic {
+                Some(b) if front || bsdf.two_sided => {
+                    let lobe = Lobe::RoughPlastic(b);
+                    glossy(sp, wi, lobe, world.glossy_threshold, ng, rng, mode)
+                }
+                _ => Scatter::Absorbed,
             }
         }
         BsdfKind::ThinDielectric {
@@ -237,15 +269,15 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
 /// A glossy lobe at `sp`: gathered if rough enough ([`Lobe::gathers`]),
 /// else sampled through, one new direction per path and iteration
 /// (stochastic PPM, Sec. 4.3), with weight f cos θ_o / pdf.
-fn glossy(
+fn glossy<'w>(
     sp: &SurfacePoint,
     wi: Vec3,
-    lobe: Lobe,
+    lobe: Lobe<'w>,
     threshold: f32,
     ng: Vec3,
     rng: &mut Rng,
-    mode: Mode,
-) -> Scatter {
+    mode: Transport,
+) -> Scatter<'w> {
     let ns = if sp.ns.dot(ng) >= 0.0 { sp.ns } else { -sp.ns };
     let frame = Frame::new(ns);
     if lobe.gathers(threshold) {
@@ -272,15 +304,15 @@ fn sample_lobe(
     ng: Vec3,
     wi: Vec3,
     rng: &mut Rng,
-    mode: Mode,
+    mode: Transport,
 ) -> Option<(Vec3, Rgb)> {
-    let s = lobe.sample(frame.to_local(wi), rng.f32x2())?;
+    let s = lobe.sample(frame.to_local(wi), rng, mode)?;
     let dir = frame.to_world(s.wo);
     if dir.dot(ng) < 0.0 {
         return None;
     }
     let mut weight = s.weight;
-    if mode == Mode::Importance && frame.n != ng {
+    if mode == Transport::Importance && frame.n != ng {
         let den = wi.dot(ng).abs() * s.wo.z.abs();
         if den <= 0.0 {
             return None;
@@ -288,6 +320,92 @@ fn sample_lobe(
         weight = weight * (wi.dot(frame.n).abs() * dir.dot(ng).abs() / den);
     }
     Some((dir, weight))
+}
+
+/// A smooth `plastic`: photons deposit (the base is gathered) and go on
+/// by sampling the whole BSDF; an eye path takes the coat's mirror with its
+/// probability `p` (weight F/p) or stops to gather the base (weight
+/// 1/(1 − p)), so both lobes are kept.
+fn plastic<'w>(
+    lobe: Plastic,
+    frame: Frame,
+    wi: Vec3,
+    ng: Vec3,
+    rng: &mut Rng,
+    mode: Transport,
+) -> Scatter<'w> {
+    let gather = |scale: f32| Scatter::Glossy {
+        lobe: Lobe::Plastic(lobe),
+        frame,
+        n: ng,
+        scale,
+    };
+    let local = frame.to_local(wi);
+    if mode == Transport::Importance || local.z <= 0.0 {
+        return gather(1.0);
+    }
+    let p = lobe.delta_probability(local.z);
+    let u = rng.f32();
+    if u >= p {
+        return gather(1.0 / (1.0 - p));
+    }
+    match lobe.sample(local, u, (0.5, 0.5), mode) {
+        Some(s) if s.delta => {
+            let dir = frame.to_world(s.wo);
+            if dir.dot(ng) < 0.0 {
+                Scatter::Absorbed
+            } else {
+                Scatter::Specular {
+                    dir,
+                    weight: s.weight,
+                }
+            }
+        }
+        _ => Scatter::Absorbed,
+    }
+}
+
+/// Samples a `roughdielectric` like the rough conductor, in the frame of the
+/// outward normal (as the smooth dielectric: local wi.z < 0 = inside):
+/// `(direction, weight, whether it crosses the surface)`.
+fn rough_dielectric(
+    kind: &BsdfKind,
+    sp: &SurfacePoint,
+    wi: Vec3,
+    rng: &mut Rng,
+    mode: Transport,
+) -> Option<(Vec3, Rgb, bool)> {
+    let BsdfKind::RoughDielectric {
+        distribution,
+        alpha_u,
+        alpha_v,
+        eta,
+        specular_reflectance,
+        specular_transmittance,
+    } = kind
+    else {
+        return None;
+    };
+    let rough = RoughDielectric {
+        microfacet: Microfacet {
+            distribution: *distribution,
+            alpha_u: *alpha_u,
+            alpha_v: *alpha_v,
+        },
+        eta: *eta,
+        specular_reflectance: *specular_reflectance,
+        specular_transmittance: *specular_transmittance,
+    };
+    let n = if sp.ns.dot(sp.ng) >= 0.0 {
+        sp.ns
+    } else {
+        -sp.ns
+    };
+    let frame = Frame::new(n);
+    let local = frame.to_local(wi);
+    let smp = rough.sample(local, rng.f32(), rng.f32x2(), mode)?;
+    let dir = frame.to_world(smp.wo);
+    Some((dir, smp.weight, smp.wo.z * local.z < 0.0))
 }
 
 /// Photons per random stream: a worker traces a whole batch.
@@ -299,21 +417,21 @@ const MAX_BOUNCES: u32 = 256;
 /// The visible points an eye pass collects: on diffuse surfaces, and on
 /// glossy ones with their BSDF ([`GlossyPoint`], same index).
 #[derive(Default)]
-struct EyePoints {
+struct EyePoints<'w> {
     diffuse: Vec<VisiblePoint>,
     glossy: Vec<VisiblePoint>,
-    lobes: Vec<GlossyPoint>,
+    lobes: Vec<GlossyPoint<'w>>,
 }
 
 /// Traces one eye sample; pushes its visible point (if any) and returns the
 /// emission it saw directly or through specular chains.
-fn trace_eye(
-    world: &World,
+fn trace_eye<'w>(
+    world: &'w World,
     mut ray: Ray,
     mut weight: Rgb,
     pixel: u32,
     rng: &mut Rng,
-    out: &mut EyePoints,
+    out: &mut EyePoints<'w>,
 ) -> Rgb {
     let limits = world.limits;
     let max_depth = limits.max_depth.unwrap_or(u32::MAX);
@@ -330,7 +448,7 @@ fn trace_eye(
         {
             emitted += weight.mul_elem(l);
         }
-        match scatter(world, &sp, wi, rng, Mode::Radiance) {
+        match scatter(world, &sp, wi, rng, Transport::Radiance) {
             Scatter::Diffuse { albedo, n } => {
                 if depth < max_depth {
                     out.diffuse.push(VisiblePoint {
@@ -434,7 +552,7 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
         };
         let sp = world.surface(&ray, &hit);
         let wi = -ray.d;
-        match scatter(world, &sp, wi, rng, Mode::Importance) {
+        match scatter(world, &sp, wi, rng, Transport::Importance) {
             Scatter::Diffuse { albedo, n } => {
                 out.add(sp.p, n, wi, phi, depth);
                 // Diffuse bounce with Russian roulette on the albedo.
@@ -448,7 +566,8 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
             }
             Scatter::Glossy { lobe, frame, n, .. } => {
                 out.add(sp.p, n, wi, phi, depth);
-                let Some((dir, weight)) = sample_lobe(&lobe, &frame, n, wi, rng, Mode::Importance)
+                let Some((dir, weight)) =
+                    sample_lobe(&lobe, &frame, n, wi, rng, Transport::Importance)
                 else {
                     break;
                 };
@@ -498,7 +617,10 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
 /// Step 1, the eye pass, row by row (rows are concatenated in order): the
 /// image of the emission seen directly or through specular chains, and the
 /// visible points in pixel order.
-fn eye_pass(world: &World, it: &IterationParams) -> Result<(Image, EyePoints), Cancelled> {
+fn eye_pass<'w>(
+    world: &'w World,
+    it: &IterationParams,
+) -> Result<(Image, EyePoints<'w>), Cancelled> {
     let cam = &world.camera;
     let (w, h, spp) = (cam.width, cam.height, cam.spp);
     let inv_spp = 1.0 / spp as f32;
@@ -554,7 +676,7 @@ fn eye_pass(world: &World, it: &IterationParams) -> Result<(Image, EyePoints), C
 fn photon_pass(
     world: &World,
     it: &IterationParams,
-    points: EyePoints,
+    points: EyePoints<'_>,
     image: &mut Image,
 ) -> Result<u64, Cancelled> {
     let support = (it.kernel.support() * it.radius) as f32;

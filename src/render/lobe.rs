@@ -14,8 +14,11 @@
 //! roughness threshold (`--glossy-threshold`, Mitsuba's `alpha`) chooses:
 //! lobes at least that rough are gathered.
 
-use super::microfacet::{MicrofacetSample, RoughConductor};
-use super::sampling::cosine_hemisphere;
+use super::bsdf::{BsdfSample, Transport};
+use super::microfacet::RoughConductor;
+use super::plastic::Plastic;
+use super::rough_plastic::RoughPlastic;
+use super::sampling::{Rng, cosine_hemisphere};
 use crate::math::{Vec3, vec3};
 use crate::scene::Rgb;
 use std::f32::consts::FRAC_1_PI;
@@ -48,23 +51,31 @@ impl Frame {
     }
 }
 
-/// A non-delta BSDF with its parameters looked up at the hit.
+/// A BSDF with a non-delta part, its parameters looked up at the hit (the
+/// rough plastic's coat tables are the shape's, built once per scene).
 #[derive(Clone, Copy, Debug)]
-pub(super) enum Lobe {
+pub(super) enum Lobe<'w> {
     /// Lambertian reflection in the shading frame: a diffuse surface whose
     /// shading normals differ from its geometric ones (smooth meshes), so
     /// that the estimate can apply the adjoint factor. Always gathered.
     Diffuse(Rgb),
     RoughConductor(RoughConductor),
+    /// Smooth coat over a diffuse base: eye paths choose the coat's mirror
+    /// or the base (`Plastic::delta_probability`) and gather the base; the
+    /// gathered `eval` is the base alone. Always gathered.
+    Plastic(Plastic),
+    RoughPlastic(&'w RoughPlastic),
 }
 
-impl Lobe {
+impl Lobe<'_> {
     /// The roughness that [`gathers`](Lobe::gathers) compares: the smaller
-    /// of the two `alpha`s (the sharper direction decides the noise).
+    /// of the two `alpha`s (the sharper direction decides the noise);
+    /// infinite for lobes with a diffuse part that must be gathered.
     pub(super) fn roughness(&self) -> f32 {
         match self {
-            Lobe::Diffuse(_) => f32::INFINITY,
+            Lobe::Diffuse(_) | Lobe::Plastic(_) => f32::INFINITY,
             Lobe::RoughConductor(b) => b.alpha_u.min(b.alpha_v),
+            Lobe::RoughPlastic(b) => b.microfacet.alpha_u,
         }
     }
 
@@ -73,28 +84,35 @@ impl Lobe {
         self.roughness() >= threshold
     }
 
-    /// `f(wi, wo) |cos θo|` in the local frame (Mitsuba's `eval`), radiance
-    /// transport: `wi` towards the eye, `wo` towards the light.
+    /// The non-delta `f(wi, wo) |cos θo|` in the local frame (Mitsuba's
+    /// `eval`), radiance transport: `wi` towards the eye, `wo` towards the
+    /// light.
     pub(super) fn eval(&self, wi: Vec3, wo: Vec3) -> Rgb {
         match self {
             Lobe::Diffuse(albedo) if wi.z > 0.0 && wo.z > 0.0 => *albedo * (wo.z * FRAC_1_PI),
             Lobe::Diffuse(_) => Vec3::ZERO,
             Lobe::RoughConductor(b) => b.eval(wi, wo),
+            Lobe::Plastic(b) => b.eval(wi, wo, Transport::Radiance),
+            Lobe::RoughPlastic(b) => b.eval(wi, wo, Transport::Radiance),
         }
     }
 
-    /// A sampled direction, `weight = f |cos θo| / pdf`.
-    pub(super) fn sample(&self, wi: Vec3, u: (f32, f32)) -> Option<MicrofacetSample> {
+    /// A sampled direction of the whole BSDF (delta lobes included),
+    /// `weight = f |cos θo| / pdf`.
+    pub(super) fn sample(&self, wi: Vec3, rng: &mut Rng, mode: Transport) -> Option<BsdfSample> {
         match self {
             Lobe::Diffuse(albedo) => {
-                let wo = cosine_hemisphere(vec3(0.0, 0.0, 1.0), u);
-                (wi.z > 0.0 && wo.z > 0.0).then_some(MicrofacetSample {
+                let wo = cosine_hemisphere(vec3(0.0, 0.0, 1.0), rng.f32x2());
+                (wi.z > 0.0 && wo.z > 0.0).then_some(BsdfSample {
                     wo,
                     weight: *albedo,
                     pdf: wo.z * FRAC_1_PI,
+                    delta: false,
                 })
             }
-            Lobe::RoughConductor(b) => b.sample(wi, u),
+            Lobe::RoughConductor(b) => b.sample(wi, rng.f32x2()),
+            Lobe::Plastic(b) => b.sample(wi, rng.f32(), rng.f32x2(), mode),
+            Lobe::RoughPlastic(b) => b.sample(wi, rng.f32(), rng.f32x2(), mode),
         }
     }
 }

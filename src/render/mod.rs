@@ -6,7 +6,9 @@
 //! * [`world`]: the scene prepared for rendering (primitives, lights, camera).
 //! * [`bvh`]: rays and the 4-wide bounding volume hierarchy.
 //! * [`bsdf`]: Fresnel terms, reflection and refraction.
-//! * [`microfacet`]: the rough conductor (Beckmann and GGX microfacets).
+//! * [`microfacet`]: the shared microfacet model (Beckmann and GGX) and the rough conductor.
+//! * [`rough_dielectric`]: Mitsuba's `roughdielectric`.
+//! * [`plastic`], [`rough_plastic`]: Mitsuba's `plastic` and `roughplastic`.
 //! * `lobe`: the glossy BSDFs at a hit, and where eye paths stop on them.
 //! * `glossy`: visible points on glossy surfaces and their splat (Fig. 9).
 //! * [`sampling`]: random numbers and warps.
@@ -18,12 +20,17 @@
 //! comment.
 
 pub mod bsdf;
+#[cfg(test)]
+mod bsdf_tests;
 pub mod bvh;
 mod glossy;
 mod grid;
 pub mod integrator;
 mod lobe;
 pub mod microfacet;
+pub mod plastic;
+pub mod rough_dielectric;
+pub mod rough_plastic;
 pub mod sampling;
 mod splat;
 pub mod world;

@@ -3,6 +3,7 @@
 //! their power (for choosing which light emits each photon).
 
 use super::bvh::{Bvh, Hit, Prim, Ray};
+use super::rough_plastic::RoughPlastic;
 use super::sampling::{
     Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
 };
@@ -17,6 +18,8 @@ pub struct ShapeInfo {
     pub flip: bool,
     /// Vertex normals per triangle (smooth meshes only).
     pub normals: Option<Vec<[Vec3; 3]>>,
+    /// A `roughplastic` BSDF with its coat tables (built once per material).
+    pub rough_plastic: Option<RoughPlastic>,
 }
 
 /// A point on a surface.
@@ -329,6 +332,7 @@ impl World {
         let mut shapes = Vec::new();
         let mut emitters = Vec::new();
         let mut diffuse_area = 0.0f64;
+        let mut coats = Vec::new();
         // What each emitter comes from, for messages.
         let mut sources: Vec<String> = Vec::new();
         for (si, s) in scene.shapes.iter().enumerate() {
@@ -400,6 +404,7 @@ impl World {
                 }
             }
             shapes.push(ShapeInfo {
+                rough_plastic: rough_plastic(&s.bsdf.kind, &mut coats),
                 bsdf: s.bsdf.clone(),
                 emission: s.emission,
                 flip: s.flip_normals,
@@ -467,6 +472,46 @@ impl World {
         }
         SurfacePoint { p, ng, ns, shape }
     }
+}
+
+/// The render-ready `roughplastic` of a BSDF, if it is one; `coats` keeps
+/// the ones built so far, as their tables take about 0.1 s to integrate.
+fn rough_plastic(kind: &BsdfKind, coats: &mut Vec<RoughPlastic>) -> Option<RoughPlastic> {
+    let BsdfKind::RoughPlastic {
+        distribution,
+        alpha,
+        diffuse_reflectance,
+        specular_reflectance,
+        eta,
+        nonlinear,
+    } = kind
+    else {
+        return None;
+    };
+    let same_coat = |c: &&RoughPlastic| {
+        c.microfacet.distribution == *distribution
+            && c.microfacet.alpha_u == *alpha
+            && c.eta == *eta
+    };
+    let mut b = match coats.iter().find(same_coat) {
+        Some(c) => *c,
+        None => {
+            let c = RoughPlastic::new(
+                *distribution,
+                *alpha,
+                *diffuse_reflectance,
+                *specular_reflectance,
+                *eta,
+                *nonlinear,
+            );
+            coats.push(c);
+            c
+        }
+    };
+    b.diffuse_reflectance = *diffuse_reflectance;
+    b.specular_reflectance = *specular_reflectance;
+    b.nonlinear = *nonlinear;
+    Some(b)
 }
 
 /// The emitter of a light that is not a shape (Mitsuba's point, spot and
