@@ -98,6 +98,7 @@ fn diffuse_plane_under_a_point_light_follows_inverse_square_and_cosine() {
         ],
         normals: None,
         triangles: vec![[0, 1, 2], [0, 2, 3]],
+        ..Mesh::default()
     };
     let to_world = Transform::look_at([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]).unwrap();
     let scene = Scene {

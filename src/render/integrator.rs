@@ -133,7 +133,7 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
         BsdfKind::Diffuse { reflectance } => {
             if front || bsdf.two_sided {
                 Scatter::Diffuse {
-                    albedo: *reflectance,
+                    albedo: reflectance.eval(sp.uv),
                     n: ng,
                 }
             } else {
@@ -151,7 +151,11 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
                 Some((eta, k)) => fresnel_conductor(wi.dot(ns).clamp(1e-6, 1.0), *eta, *k),
                 None => Vec3::ONE,
             };
-            specular(reflect(wi, ns), specular_reflectance.mul_elem(f), false)
+            specular(
+                reflect(wi, ns),
+                specular_reflectance.eval(sp.uv).mul_elem(f),
+                false,
+            )
         }
         BsdfKind::RoughConductor {
             distribution,
@@ -174,7 +178,7 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
                 distribution: *distribution,
                 alpha_u: *alpha_u,
                 alpha_v: *alpha_v,
-                specular_reflectance: *specular_reflectance,
+                specular_reflectance: specular_reflectance.eval(sp.uv),
                 eta_k: *eta_k,
             };
             let (s, t) = ns.basis();
@@ -201,7 +205,7 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
             let cos_i = wi.dot(n);
             let (r, cos_t, eta_ti) = fresnel_dielectric(cos_i, *eta);
             if rng.f32() < r {
-                specular(reflect(wi, n), *specular_reflectance, false)
+                specular(reflect(wi, n), specular_reflectance.eval(sp.uv), false)
             } else {
                 let factor = if mode == Mode::Radiance {
                     eta_ti * eta_ti
@@ -210,7 +214,7 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
                 };
                 specular(
                     refract(wi, n, cos_t, eta_ti),
-                    *specular_transmittance * factor,
+                    specular_transmittance.eval(sp.uv) * factor,
                     true,
                 )
             }
@@ -221,9 +225,9 @@ fn scatter(world: &World, sp: &SurfacePoint, wi: Vec3, rng: &mut Rng, mode: Mode
             specular_transmittance,
         } => {
             if rng.f32() < thin_reflectance(wi.dot(ns), *eta) {
-                specular(reflect(wi, ns), *specular_reflectance, false)
+                specular(reflect(wi, ns), specular_reflectance.eval(sp.uv), false)
             } else {
-                specular(-wi, *specular_transmittance, true)
+                specular(-wi, specular_transmittance.eval(sp.uv), true)
             }
         }
     }

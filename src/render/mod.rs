@@ -4,6 +4,7 @@
 //! driver reaches it only through `backend::builtin`.
 //!
 //! * [`world`]: the scene prepared for rendering (primitives, lights, camera).
+//! * [`uv`]: texture coordinates at hits, for textured shapes.
 //! * [`bvh`]: rays and the 4-wide bounding volume hierarchy.
 //! * [`bsdf`]: Fresnel terms, reflection and refraction.
 //! * [`microfacet`]: the rough conductor (Beckmann and GGX microfacets).
@@ -22,6 +23,7 @@ pub mod integrator;
 pub mod microfacet;
 pub mod sampling;
 mod splat;
+pub mod uv;
 pub mod world;
 
 pub use integrator::{Cancelled, IterationParams, Stats, render};

@@ -6,6 +6,7 @@ use super::bvh::{Bvh, Hit, Prim, Ray};
 use super::sampling::{
     Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
 };
+use super::uv::UvMap;
 use crate::math::{Transform, Vec3, vec3};
 use crate::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
 use std::f32::consts::PI;
@@ -17,6 +18,9 @@ pub struct ShapeInfo {
     pub flip: bool,
     /// Vertex normals per triangle (smooth meshes only).
     pub normals: Option<Vec<[Vec3; 3]>>,
+    /// How hits get their uv: only for shapes whose BSDF is textured (the
+    /// others' [`SurfacePoint::uv`] is (0, 0), never computed).
+    pub uv: Option<UvMap>,
 }
 
 /// A point on a surface.
@@ -28,6 +32,9 @@ pub struct SurfacePoint {
     /// Unit shading normal, on the same side as `ng`.
     pub ns: Vec3,
     pub shape: u32,
+    /// Texture coordinates (Mitsuba's `si.uv`) if the shape is textured,
+    /// else (0, 0).
+    pub uv: (f32, f32),
 }
 
 /// The pinhole camera of Mitsuba's `perspective` sensor, or the thin lens
@@ -331,7 +338,9 @@ impl World {
         for (si, s) in scene.shapes.iter().enumerate() {
             let shape = si as u32;
             let is_diffuse = matches!(s.bsdf.kind, BsdfKind::Diffuse { .. });
+            let textured = s.bsdf.kind.is_textured();
             let mut normals = None;
+            let mut uv = None;
             match &s.geometry {
                 Geometry::Mesh(m) => {
                     let mut tris = Vec::new();
@@ -354,6 +363,9 @@ impl World {
                             n = -n;
                         }
                         tris.push((a, e1, e2, n));
+                    }
+                    if textured {
+                        uv = Some(UvMap::of_mesh(m));
                     }
                     if let Some(ns) = &m.normals {
                         normals = Some(
@@ -382,6 +394,9 @@ impl World {
                         radius: *radius,
                         shape,
                     });
+                    if textured {
+                        uv = Some(UvMap::Sphere { center: *center });
+                    }
                     if is_diffuse {
                         diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);
                     }
@@ -401,6 +416,7 @@ impl World {
                 emission: s.emission,
                 flip: s.flip_normals,
                 normals,
+                uv,
             });
         }
         let bvh = Bvh::build(prims);
@@ -461,7 +477,23 @@ impl World {
             ng = -ng;
             ns = -ns;
         }
-        SurfacePoint { p, ng, ns, shape }
+        let uv = match &info.uv {
+            None => (0.0, 0.0),
+            Some(map) => {
+                let index = match *prim {
+                    Prim::Triangle { index, .. } => index,
+                    Prim::Sphere { .. } => 0,
+                };
+                map.at(index, hit.b1, hit.b2, p)
+            }
+        };
+        SurfacePoint {
+            p,
+            ng,
+            ns,
+            shape,
+            uv,
+        }
     }
 }
 

@@ -12,8 +12,11 @@
 pub mod mesh;
 pub mod mitsuba;
 pub mod shapes;
+pub mod texture;
 
 pub use mitsuba::{SceneError, load_scene, load_scene_str};
+
+pub use texture::Texture;
 
 use crate::math::{Transform, Vec3};
 
@@ -58,23 +61,24 @@ pub struct Lens {
     pub focus_distance: f32,
 }
 
-/// Surface scattering (the closed set this renderer supports).
+/// Surface scattering (the closed set this renderer supports). Every
+/// reflectance-like parameter is a [`Texture`], evaluated at the hit's uv.
 #[derive(Clone, Debug, PartialEq)]
 pub enum BsdfKind {
     /// Lambertian, `reflectance` albedo.
-    Diffuse { reflectance: Rgb },
+    Diffuse { reflectance: Texture },
     /// Smooth mirror. `eta`/`k` are the complex IOR per channel; `None`
     /// means Mitsuba's `material="none"`: a perfect mirror (Fresnel = 1).
     Conductor {
-        specular_reflectance: Rgb,
+        specular_reflectance: Texture,
         eta_k: Option<(Rgb, Rgb)>,
     },
     /// Smooth glass boundary with Fresnel reflection and refraction;
     /// `eta = int_ior / ext_ior`.
     Dielectric {
         eta: f32,
-        specular_reflectance: Rgb,
-        specular_transmittance: Rgb,
+        specular_reflectance: Texture,
+        specular_transmittance: Texture,
     },
     /// Mitsuba's `roughconductor`: a microfacet conductor with roughness
     /// `alpha_u` (along the shading frame's first tangent) and `alpha_v`.
@@ -82,15 +86,15 @@ pub enum BsdfKind {
         distribution: MicrofacetDistribution,
         alpha_u: f32,
         alpha_v: f32,
-        specular_reflectance: Rgb,
+        specular_reflectance: Texture,
         eta_k: Option<(Rgb, Rgb)>,
     },
     /// Thin glass sheet: Fresnel reflection with interreflection inside the
     /// sheet, transmission without bending.
     ThinDielectric {
         eta: f32,
-        specular_reflectance: Rgb,
-        specular_transmittance: Rgb,
+        specular_reflectance: Texture,
+        specular_transmittance: Texture,
     },
 }
 
@@ -122,6 +126,42 @@ pub struct Mesh {
     /// Counter-clockwise triangles: the geometric normal is
     /// `(p1 − p0) × (p2 − p0)`, flipped if `flip_normals`.
     pub triangles: Vec<[u32; 3]>,
+    /// Per-vertex texture coordinates (same length as `positions`), as
+    /// Mitsuba has them (an OBJ's `vt` with v flipped, a PLY's as stored,
+    /// the built-in shapes' parametrisation), or `None`: then a hit's uv is
+    /// its barycentric (b1, b2), as in Mitsuba.
+    pub uvs: Option<Vec<[f32; 2]>>,
+    /// `uvs` are the object-space (x, y) of Mitsuba's disk, and a hit's uv
+    /// is their interpolation in polar form (r, φ/2π), as Mitsuba's
+    /// analytic disk.
+    pub polar_uv: bool,
+}
+
+impl BsdfKind {
+    /// Whether a parameter varies over the surface (the hit's uv is needed).
+    pub fn is_textured(&self) -> bool {
+        match self {
+            BsdfKind::Diffuse { reflectance } => !reflectance.is_const(),
+            BsdfKind::Conductor {
+                specular_reflectance,
+                ..
+            }
+            | BsdfKind::RoughConductor {
+                specular_reflectance,
+                ..
+            } => !specular_reflectance.is_const(),
+            BsdfKind::Dielectric {
+                specular_reflectance,
+                specular_transmittance,
+                ..
+            }
+            | BsdfKind::ThinDielectric {
+                specular_reflectance,
+                specular_transmittance,
+                ..
+            } => !(specular_reflectance.is_const() && specular_transmittance.is_const()),
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]

@@ -15,7 +15,8 @@ use crate::math::{Transform, Vec3, vec3};
 /// `n/2 · sin(2π/n)` = π·(1 − 1.0e-4): 1e-4 below Mitsuba's analytic disk.
 pub const DISK_SEGMENTS: usize = 256;
 
-/// Mitsuba's rectangle: [-1, 1]² in the z = 0 plane, normal +z.
+/// Mitsuba's rectangle: [-1, 1]² in the z = 0 plane, normal +z; uv is
+/// ((x + 1)/2, (y + 1)/2) (src/shapes/rectangle.cpp).
 pub fn rectangle() -> Mesh {
     Mesh {
         positions: vec![
@@ -26,41 +27,52 @@ pub fn rectangle() -> Mesh {
         ],
         normals: None,
         triangles: vec![[0, 1, 2], [0, 2, 3]],
+        uvs: Some(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
+        polar_uv: false,
     }
 }
 
-/// Mitsuba's cube: [-1, 1]³, outward-facing, 12 triangles, flat.
+/// Mitsuba's cube: [-1, 1]³, outward-facing, 12 triangles, flat; four
+/// vertices per face carry its uvs, each face mapped onto [0, 1]² as
+/// Mitsuba 3.9.1's cube does (read from its ray hits, see the tests of
+/// src/render/uv.rs).
 pub fn cube() -> Mesh {
     // corner k has x = +1 if k & 1, y = +1 if k & 2, z = +1 if k & 4
-    let positions = (0..8)
-        .map(|k| {
-            let s = |bit: u32| if k & bit != 0 { 1.0 } else { -1.0 };
-            vec3(s(1), s(2), s(4))
-        })
-        .collect();
-    // each face counter-clockwise seen from outside
-    let faces = [
-        [1, 3, 7, 5],
-        [0, 4, 6, 2],
-        [2, 6, 7, 3],
-        [0, 1, 5, 4],
-        [4, 5, 7, 6],
-        [0, 2, 3, 1],
-    ];
-    let triangles = faces
-        .iter()
-        .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
-        .collect();
-    Mesh {
-        positions,
-        normals: None,
-        triangles,
+    let corner = |k: u32| {
+        let s = |bit: u32| if k & bit != 0 { 1.0 } else { -1.0 };
+        vec3(s(1), s(2), s(4))
+    };
+    // each face counter-clockwise seen from outside, with its uv of a
+    // point p (a(c) = (c + 1)/2)
+    fn a(c: f32) -> f32 {
+        (c + 1.0) / 2.0
     }
+    let faces: [([u32; 4], fn(Vec3) -> [f32; 2]); 6] = [
+        ([1, 3, 7, 5], |p| [a(p.y), 1.0 - a(p.z)]),
+        ([0, 4, 6, 2], |p| [a(p.y), a(p.z)]),
+        ([2, 6, 7, 3], |p| [1.0 - a(p.x), 1.0 - a(p.z)]),
+        ([0, 1, 5, 4], |p| [a(p.z), a(p.x)]),
+        ([4, 5, 7, 6], |p| [a(p.y), a(p.x)]),
+        ([0, 2, 3, 1], |p| [1.0 - a(p.y), a(p.x)]),
+    ];
+    let mut m = Mesh::default();
+    let uvs = m.uvs.insert(Vec::new());
+    for (f, (corners, uv)) in faces.iter().enumerate() {
+        for &k in corners {
+            m.positions.push(corner(k));
+            uvs.push(uv(corner(k)));
+        }
+        let v = 4 * f as u32;
+        m.triangles.push([v, v + 1, v + 2]);
+        m.triangles.push([v, v + 2, v + 3]);
+    }
+    m
 }
 
 /// Mitsuba's disk: unit radius in the z = 0 plane, normal +z, as a fan of
 /// [`DISK_SEGMENTS`] triangles (Mitsuba's is analytic; the fan's area is
-/// π·(1 − 1.0e-4)).
+/// π·(1 − 1.0e-4)). Its `uvs` are the vertices' (x, y), turned into
+/// Mitsuba's (r, φ/2π) at each hit (`polar_uv`).
 pub fn disk() -> Mesh {
     let n = DISK_SEGMENTS;
     let mut positions = vec![Vec3::ZERO];
@@ -71,10 +83,13 @@ pub fn disk() -> Mesh {
     let triangles = (0..n as u32)
         .map(|i| [0, i + 1, (i + 1) % n as u32 + 1])
         .collect();
+    let uvs = Some(positions.iter().map(|p| [p.x, p.y]).collect());
     Mesh {
         positions,
         normals: None,
         triangles,
+        uvs,
+        polar_uv: true,
     }
 }
 
@@ -208,6 +223,7 @@ mod tests {
             ],
             normals: None,
             triangles: vec![[0, 1, 2], [0, 1, 3]],
+            ..Mesh::default()
         };
         let (w, dropped) = world_mesh(m.clone(), &Transform::IDENTITY, false).unwrap();
         assert_eq!((w.triangles.len(), dropped), (1, 1));

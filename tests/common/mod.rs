@@ -140,7 +140,7 @@ pub fn camera(to_world: Transform, fov: f64, size: usize) -> Camera {
 pub fn diffuse(a: f32, two_sided: bool) -> Bsdf {
     Bsdf {
         kind: BsdfKind::Diffuse {
-            reflectance: Vec3::splat(a),
+            reflectance: Vec3::splat(a).into(),
         },
         two_sided,
     }

@@ -4,9 +4,10 @@
 //!
 //! Both return the mesh in object space as a [`Mesh`]: positions, the
 //! file's per-vertex normals when it has them (not renormalised or
-//! transformed; the scene loader does that) and counter-clockwise triangles,
-//! polygons fan-triangulated from their first vertex. Texture coordinates,
-//! colours and every other attribute are read past and dropped.
+//! transformed; the scene loader does that), texture coordinates as
+//! Mitsuba reads them, and counter-clockwise triangles, polygons
+//! fan-triangulated from their first vertex. Colours and every other
+//! attribute are read past and dropped.
 
 mod obj;
 mod ply;

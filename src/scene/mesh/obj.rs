@@ -28,7 +28,7 @@ pub fn parse_obj(text: &str) -> Result<Mesh, MeshError> {
         };
         match keyword {
             "v" | "vn" => reader.vector(line_no, keyword, tokens)?,
-            "vt" => reader.vt_count += 1,
+            "vt" => reader.texcoord(line_no, tokens)?,
             "f" => reader.face(line_no, tokens)?,
             _ => {}
         }
@@ -45,10 +45,15 @@ struct ObjReader {
     /// `v` and `vn` statements so far.
     v: Vec<Vec3>,
     vn: Vec<Vec3>,
-    vt_count: usize,
+    /// `vt` statements so far, v flipped (Mitsuba's `flip_tex_coords`
+    /// default for OBJ).
+    vt: Vec<[f32; 2]>,
     mesh: Mesh,
     /// Per output vertex: its corner's normal (zero if it has none).
     normals: Vec<Vec3>,
+    /// Per output vertex: its corner's uv (zero if it has none).
+    uvs: Vec<[f32; 2]>,
+    corners_with_uv: usize,
     corners: HashMap<Corner, u32>,
     corners_with_normal: usize,
     corners_without_normal: usize,
@@ -91,6 +96,33 @@ impl ObjReader {
         Ok(())
     }
 
+    /// A `vt u [v [w]]` statement (v defaults to 0; w is ignored), stored
+    /// as (u, 1 − v) as Mitsuba's OBJ loader does by default.
+    fn texcoord(
+        &mut self,
+        line_no: usize,
+        mut tokens: SplitAsciiWhitespace,
+    ) -> Result<(), MeshError> {
+        let mut uv = [0f32; 2];
+        for (k, slot) in uv.iter_mut().enumerate() {
+            match tokens.next() {
+                Some(tok) => {
+                    *slot = tok
+                        .parse::<f32>()
+                        .ok()
+                        .filter(|v| v.is_finite())
+                        .ok_or_else(|| {
+                            MeshError(format!("line {line_no}: '{tok}' is not a finite number"))
+                        })?
+                }
+                None if k == 0 => return fail(format!("line {line_no}: 'vt' needs a coordinate")),
+                None => {}
+            }
+        }
+        self.vt.push([uv[0], 1.0 - uv[1]]);
+        Ok(())
+    }
+
     /// An `f` statement: at least three corners, fan-triangulated.
     fn face(&mut self, line_no: usize, tokens: SplitAsciiWhitespace) -> Result<(), MeshError> {
         let mut face: Vec<u32> = Vec::new();
@@ -130,7 +162,7 @@ impl ObjReader {
                 "line {line_no}: face corner '{tok}' has no vertex index"
             ));
         };
-        let ti = resolve(parts.next(), self.vt_count, "texture coordinate")?;
+        let ti = resolve(parts.next(), self.vt.len(), "texture coordinate")?;
         let ni = resolve(parts.next(), self.vn.len(), "normal")?;
         if parts.next().is_some() {
             return fail(format!("line {line_no}: bad face corner '{tok}'"));
@@ -142,9 +174,11 @@ impl ObjReader {
     fn vertex(&mut self, corner: Corner) -> u32 {
         let next = self.mesh.positions.len() as u32;
         *self.corners.entry(corner).or_insert_with(|| {
-            let (pi, _, ni) = corner;
+            let (pi, ti, ni) = corner;
             self.mesh.positions.push(self.v[pi]);
             self.normals.push(ni.map_or(Vec3::ZERO, |ni| self.vn[ni]));
+            self.uvs.push(ti.map_or([0.0; 2], |ti| self.vt[ti]));
+            self.corners_with_uv += ti.is_some() as usize;
             next
         })
     }
@@ -158,6 +192,9 @@ impl ObjReader {
         }
         if self.corners_with_normal > 0 {
             self.mesh.normals = Some(self.normals);
+        }
+        if self.corners_with_uv > 0 {
+            self.mesh.uvs = Some(self.uvs);
         }
         Ok(self.mesh)
     }

@@ -346,7 +346,7 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     for el in &header.elements {
         match el.name.as_str() {
             "vertex" => {
-                has_normals = read_vertices(el, &mut body, &mut mesh.positions, &mut normals)?;
+                has_normals = read_vertices(el, &mut body, &mut mesh, &mut normals)?;
                 vertex_count = Some(el.count);
             }
             "face" => {
@@ -382,14 +382,26 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     Ok(mesh)
 }
 
-/// Reads the `vertex` element's positions (and normals, if it has
-/// `nx`, `ny`, `nz`; then it returns true).
+/// The vertex properties that hold texture coordinates, as Mitsuba's PLY
+/// loader takes them: `u`,`v`, `texture_u`,`texture_v` or `s`,`t` (v as
+/// stored: Mitsuba's `flip_tex_coords` defaults to false for PLY).
+fn uv_properties(el: &ElementDecl) -> Option<[usize; 2]> {
+    [("u", "v"), ("texture_u", "texture_v"), ("s", "t")]
+        .iter()
+        .find_map(|(u, v)| Some([el.find(u)?, el.find(v)?]))
+}
+
+/// Reads the `vertex` element's positions into `mesh` (and its uvs, if it
+/// has them; and normals, if it has `nx`, `ny`, `nz`: then it returns true).
 fn read_vertices(
     el: &ElementDecl,
     body: &mut Body,
-    positions: &mut Vec<Vec3>,
+    mesh: &mut Mesh,
     normals: &mut Vec<Vec3>,
 ) -> Result<bool, MeshError> {
+    let positions = &mut mesh.positions;
+    let uv_idx = uv_properties(el);
+    let mut uvs = Vec::new();
     let (Some(ix), Some(iy), Some(iz)) = (el.find("x"), el.find("y"), el.find("z")) else {
         return fail("element 'vertex' lacks one of the properties x, y, z");
     };
@@ -401,6 +413,7 @@ fn read_vertices(
     for p in [ix, iy, iz]
         .into_iter()
         .chain(normal_idx.into_iter().flatten())
+        .chain(uv_idx.into_iter().flatten())
     {
         if matches!(el.properties[p].ty, PropertyType::List { .. }) {
             return fail(format!(
@@ -435,6 +448,18 @@ fn read_vertices(
             }
             normals.push(n);
         }
+        if let Some([a, b]) = uv_idx {
+            let uv = [vals[a] as f32, vals[b] as f32];
+            if !uv.iter().all(|c| c.is_finite()) {
+                return fail(format!(
+                    "the texture coordinates of vertex {k} are not finite"
+                ));
+            }
+            uvs.push(uv);
+        }
+    }
+    if uv_idx.is_some() {
+        mesh.uvs = Some(uvs);
     }
     Ok(normal_idx.is_some())
 }

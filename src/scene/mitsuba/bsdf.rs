@@ -13,6 +13,9 @@
 //!   `specular_reflectance`, `specular_transmittance`.
 //! * `twosided`: one nested BSDF (not a dielectric), used on both sides.
 //!
+//! `reflectance`, `specular_reflectance` and `specular_transmittance` may
+//! be textures (`texture.rs`).
+//!
 //! The other rough, glossy and layered BSDFs are errors naming them.
 
 use roxmltree::Node;
@@ -146,7 +149,7 @@ impl<'a> Loader<'a> {
         }
         let kind = match ty.as_str() {
             "diffuse" => {
-                let reflectance = el.get_rgb("reflectance", 0.5, true)?;
+                let reflectance = el.get_texture("reflectance", 0.5, true)?;
                 el.reject_unused("reflectance")?;
                 BsdfKind::Diffuse { reflectance }
             }
@@ -235,7 +238,7 @@ fn conductor_ior(el: &Element) -> Result<Option<(Rgb, Rgb)>, SceneError> {
 }
 
 fn conductor(el: &Element) -> Result<BsdfKind, SceneError> {
-    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+    let specular_reflectance = el.get_texture("specular_reflectance", 1.0, true)?;
     let eta_k = conductor_ior(el)?;
     el.reject_unused("material, eta, k, specular_reflectance")?;
     Ok(BsdfKind::Conductor {
@@ -245,7 +248,7 @@ fn conductor(el: &Element) -> Result<BsdfKind, SceneError> {
 }
 
 fn rough_conductor(el: &Element) -> Result<BsdfKind, SceneError> {
-    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
+    let specular_reflectance = el.get_texture("specular_reflectance", 1.0, true)?;
     let eta_k = conductor_ior(el)?;
     // Mitsuba (include/mitsuba/render/microfacet.h, MicrofacetDistribution
     // from properties): "beckmann" by default; alpha, or alpha_u and alpha_v.
@@ -306,8 +309,8 @@ fn dielectric(el: &Element, ty: &str) -> Result<BsdfKind, SceneError> {
     // Mitsuba (src/bsdfs/dielectric.cpp): int_ior "bk7", ext_ior "air".
     let int_ior = ior(el, "int_ior", "bk7")?;
     let ext_ior = ior(el, "ext_ior", "air")?;
-    let specular_reflectance = el.get_rgb("specular_reflectance", 1.0, true)?;
-    let specular_transmittance = el.get_rgb("specular_transmittance", 1.0, true)?;
+    let specular_reflectance = el.get_texture("specular_reflectance", 1.0, true)?;
+    let specular_transmittance = el.get_texture("specular_transmittance", 1.0, true)?;
     el.reject_unused("int_ior, ext_ior, specular_reflectance, specular_transmittance")?;
     let eta = (int_ior / ext_ior) as f32;
     Ok(if ty == "dielectric" {
@@ -375,7 +378,7 @@ mod tests {
         assert_eq!(
             b.kind,
             BsdfKind::Conductor {
-                specular_reflectance: Vec3::splat(0.9),
+                specular_reflectance: Vec3::splat(0.9).into(),
                 eta_k: Some((vec3(0.2, 0.9, 1.1), vec3(3.9, 2.4, 2.2)))
             }
         );
@@ -386,7 +389,7 @@ mod tests {
         assert_eq!(
             b.kind,
             BsdfKind::Conductor {
-                specular_reflectance: Vec3::ONE,
+                specular_reflectance: Vec3::ONE.into(),
                 eta_k: Some((Vec3::splat(2.0), Vec3::ONE))
             }
         );
@@ -401,8 +404,8 @@ mod tests {
         };
         assert!(
             (eta - (1.5046 / 1.000277) as f32).abs() < 1e-7
-                && specular_reflectance == Vec3::ONE
-                && specular_transmittance == Vec3::ONE
+                && specular_reflectance == crate::scene::Texture::Const(Vec3::ONE)
+                && specular_transmittance == crate::scene::Texture::Const(Vec3::ONE)
         );
         let b = kind(
             r#"<bsdf type="dielectric"><string name="int_ior" value="Water"/><string name="ext_ior" value="vacuum"/></bsdf>"#,
@@ -411,8 +414,8 @@ mod tests {
             b.kind,
             BsdfKind::Dielectric {
                 eta: 1.333,
-                specular_reflectance: Vec3::ONE,
-                specular_transmittance: Vec3::ONE
+                specular_reflectance: Vec3::ONE.into(),
+                specular_transmittance: Vec3::ONE.into()
             }
         );
         let b = kind(
@@ -422,8 +425,8 @@ mod tests {
             b.kind,
             BsdfKind::ThinDielectric {
                 eta: 1.2,
-                specular_reflectance: Vec3::ONE,
-                specular_transmittance: Vec3::splat(0.5)
+                specular_reflectance: Vec3::ONE.into(),
+                specular_transmittance: Vec3::splat(0.5).into()
             }
         );
         assert_eq!(lookup_ior("diamond"), Some(2.419));
@@ -486,7 +489,7 @@ mod tests {
         assert_eq!(
             b.kind,
             BsdfKind::Conductor {
-                specular_reflectance: Vec3::ONE,
+                specular_reflectance: Vec3::ONE.into(),
                 eta_k: Some((
                     vec3(0.143_035_98, 0.375_307_08, 1.442_045_3),
                     vec3(3.982_997, 2.385_556_5, 1.603_359_2)
@@ -507,11 +510,12 @@ mod tests {
         );
         fails_with(
             r#"<shape type="cube"><bsdf type="diffuse"><texture name="reflectance" type="bitmap"/></bsdf></shape>"#,
-            "textures are not supported; use an rgb value",
+            "<texture type=\"bitmap\" name=\"reflectance\">: missing property 'filename'",
         );
+        // an unused top-level texture is still checked
         fails_with(
-            r#"<texture type="checkerboard" id="t"/>"#,
-            "textures are not supported",
+            r#"<texture type="checkerboard" id="t"><float name="colour0" value="1"/></texture>"#,
+            "has no property 'colour0'",
         );
         // an unused top-level BSDF is still checked
         fails_with(r#"<bsdf type="plastic" id="unused"/>"#, "'plastic'");
@@ -530,7 +534,7 @@ mod tests {
                 distribution: MicrofacetDistribution::Beckmann,
                 alpha_u: 0.1,
                 alpha_v: 0.1,
-                specular_reflectance: Vec3::ONE,
+                specular_reflectance: Vec3::ONE.into(),
                 eta_k: None
             }
         );
@@ -542,7 +546,7 @@ mod tests {
                 distribution: MicrofacetDistribution::Ggx,
                 alpha_u: 0.2,
                 alpha_v: 0.4,
-                specular_reflectance: Vec3::splat(0.5),
+                specular_reflectance: Vec3::splat(0.5).into(),
                 eta_k: Some((
                     vec3(1.657_500_9, 0.880_404_7, 0.521_244_47),
                     vec3(9.223_811, 6.269_502, 4.837_004_2)
@@ -596,8 +600,8 @@ mod tests {
                 "has no property 'roughness' (it takes: distribution, alpha, alpha_u, alpha_v, sample_visible",
             ),
             (
-                r#"<texture name="alpha" type="bitmap"/>"#,
-                "textures are not supported",
+                r#"<texture name="alpha" type="checkerboard"/>"#,
+                "'alpha' must be a float, not a texture",
             ),
             (
                 r#"<string name="sample_visible" value="yes"/>"#,

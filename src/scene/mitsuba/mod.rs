@@ -39,7 +39,9 @@ mod sensor;
 mod shape;
 #[cfg(test)]
 mod test_support;
+mod texture;
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -49,7 +51,7 @@ use roxmltree::{Document, Node, NodeType};
 pub use bsdf::lookup_ior;
 use props::PROPERTY_TAGS;
 
-use super::Scene;
+use super::{Scene, Texture};
 
 /// Why a scene could not be loaded: where (`file:line:col`, 1-based, of the
 /// element at fault) and what. Displayed as one line.
@@ -135,6 +137,7 @@ pub fn load_scene_str(
         ids: HashMap::new(),
         upgrade_names: false,
         warnings: Vec::new(),
+        textures: RefCell::new(HashMap::new()),
     };
     loader.scene(defines)
 }
@@ -217,6 +220,8 @@ struct Loader<'a> {
     /// The file is older than version 2.0.0: camelCase names are upgraded.
     upgrade_names: bool,
     warnings: Vec<String>,
+    /// `<texture>` elements read so far, so that each file is read once.
+    textures: RefCell<HashMap<roxmltree::NodeId, Texture>>,
 }
 
 /// Mitsuba 0.x → 2 name upgrade (src/core/xml.cpp `upgrade_tree`):
@@ -437,7 +442,10 @@ impl<'a> Loader<'a> {
     /// The error for a tag that cannot appear where it is.
     fn unexpected<T>(&self, node: Node, tag: &str, parent: Option<Node>) -> Result<T, SceneError> {
         if tag == "texture" {
-            return self.fail(node, "textures are not supported; use an rgb value");
+            return self.fail(
+                node,
+                "a <texture> can only set a BSDF's reflectance-like parameter (or be declared with an id at the top level)",
+            );
         }
         if MEDIA_TAGS.contains(&tag) {
             return self.fail(node, "participating media are not supported yet");
@@ -502,6 +510,9 @@ impl<'a> Loader<'a> {
                 "bsdf" => {
                     // declared for <ref>; parsed now so that errors show even if unused
                     self.nested(c, Self::bsdf)?;
+                }
+                "texture" => {
+                    self.texture(c)?;
                 }
                 "film" | "sampler" | "rfilter" => {
                     return self.fail(c, format!("<{tag}> must be nested inside the <sensor>"));
@@ -703,7 +714,7 @@ mod tests {
         assert_eq!(
             s.shapes[0].bsdf.kind,
             BsdfKind::Conductor {
-                specular_reflectance: Vec3::ONE,
+                specular_reflectance: Vec3::ONE.into(),
                 eta_k: None
             }
         );
@@ -711,7 +722,7 @@ mod tests {
             s.shapes[1].bsdf,
             Bsdf {
                 kind: BsdfKind::Diffuse {
-                    reflectance: Vec3::splat(0.8)
+                    reflectance: Vec3::splat(0.8).into()
                 },
                 two_sided: true
             }
@@ -848,7 +859,7 @@ mod tests {
         assert_eq!(
             s.shapes[0].bsdf.kind,
             BsdfKind::Diffuse {
-                reflectance: Vec3::splat(0.3)
+                reflectance: Vec3::splat(0.3).into()
             }
         );
         assert!(matches!(s.shapes[2].bsdf.kind, BsdfKind::Dielectric { .. }));

@@ -17,7 +17,7 @@ use roxmltree::Node;
 
 use super::{Loader, SceneError, Source, describe};
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::Rgb;
+use crate::scene::{Rgb, Texture};
 
 /// Tags of property elements.
 pub(super) const PROPERTY_TAGS: &[&str] = &[
@@ -56,6 +56,8 @@ pub(super) enum Value {
     /// `<point>` or `<vector>`.
     Xyz([f64; 3]),
     Transform(Transform),
+    /// A nested `<texture>` (or a `<ref>` to one), read.
+    Texture(Texture),
 }
 
 impl Value {
@@ -69,6 +71,7 @@ impl Value {
             Value::Spectrum(_) => "a spectrum",
             Value::Xyz(_) => "a point/vector",
             Value::Transform(_) => "a transform",
+            Value::Texture(_) => "a texture",
         }
     }
 }
@@ -240,6 +243,24 @@ impl<'a> Element<'a> {
         }
         Ok(vec3(c[0] as f32, c[1] as f32, c[2] as f32))
     }
+
+    /// A reflectance: a nested `<texture>` (or a `<ref>` to one) or a
+    /// colour as [`Element::get_rgb`] reads it.
+    pub fn get_texture(
+        &self,
+        name: &str,
+        default: f64,
+        non_negative: bool,
+    ) -> Result<Texture, SceneError> {
+        if let Some(p) = self.properties.iter().find(|p| p.name == name)
+            && let Value::Texture(t) = &p.value
+        {
+            p.used.set(true);
+            return Ok(t.clone());
+        }
+        self.get_rgb(name, default, non_negative)
+            .map(Texture::Const)
+    }
 }
 
 /// Splits a list of numbers on commas and whitespace.
@@ -262,8 +283,12 @@ impl<'a> Loader<'a> {
         };
         for c in self.child_elements(node)? {
             let tag = self.tag(c);
-            if PROPERTY_TAGS.contains(&tag.as_str()) {
-                let (name, value) = self.property(c, &tag)?;
+            let texture = self.texture_property(node, c, &tag)?;
+            if PROPERTY_TAGS.contains(&tag.as_str()) || texture.is_some() {
+                let (name, value) = match texture {
+                    Some(named) => named,
+                    None => self.property(c, &tag)?,
+                };
                 if let Some(prev) = el.properties.iter().find(|p| p.name == name) {
                     let (l, col) = self.src.pos(prev.node);
                     return self.fail(
@@ -616,8 +641,8 @@ mod tests {
         );
         let refl: Vec<Vec3> = s.shapes[..5]
             .iter()
-            .map(|sh| match sh.bsdf.kind {
-                BsdfKind::Diffuse { reflectance } => reflectance,
+            .map(|sh| match &sh.bsdf.kind {
+                BsdfKind::Diffuse { reflectance } => reflectance.as_const().unwrap(),
                 _ => panic!(),
             })
             .collect();

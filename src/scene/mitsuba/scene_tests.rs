@@ -27,7 +27,7 @@ fn minimal_scene_takes_mitsuba_defaults() {
         sh.bsdf,
         Bsdf {
             kind: BsdfKind::Diffuse {
-                reflectance: Vec3::splat(0.5)
+                reflectance: Vec3::splat(0.5).into()
             },
             two_sided: false
         }

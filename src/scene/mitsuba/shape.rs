@@ -8,9 +8,12 @@
 //!   translate and scale uniformly. A mirrored sphere gets its normals
 //!   flipped, as Mitsuba's does (src/shapes/sphere.cpp: a negative
 //!   polar-decomposition scale toggles `flip_normals`).
-//! * `obj`, `ply`: `filename` (relative to the scene file), `face_normals`;
-//!   `flip_tex_coords` is accepted and ignored. Files without normals get
-//!   Mitsuba's angle-weighted vertex normals unless `face_normals` is true.
+//! * `obj`, `ply`: `filename` (relative to the scene file), `face_normals`,
+//!   `flip_tex_coords` (v → 1 − v; Mitsuba's defaults: true for OBJ, false
+//!   for PLY). Files without normals get Mitsuba's angle-weighted vertex
+//!   normals unless `face_normals` is true.
+//!
+//! Textured spheres must not be rotated or mirrored (their uv would be).
 //!
 //! A mesh `to_world` with a negative determinant (a mirror) reverses every
 //! triangle so that the winding normal stays the transformed outward normal
@@ -36,7 +39,13 @@ impl<'a> Loader<'a> {
         let (bsdf, emission) = self.shape_children(&el)?;
         let geometry = match ty.as_str() {
             "sphere" => {
-                let (sphere, mirrored) = sphere(&el, &to_world)?;
+                let (sphere, mirrored, aligned) = sphere(&el, &to_world)?;
+                if !aligned && bsdf.as_ref().is_some_and(|b| b.kind.is_textured()) {
+                    return self.fail(
+                        node,
+                        "a textured sphere's to_world may only translate and scale it (a rotated or mirrored sphere's uv is not supported)",
+                    );
+                }
                 // mirror or negative radius: Mitsuba flips the normals
                 flip_normals ^= mirrored;
                 sphere
@@ -62,7 +71,7 @@ impl<'a> Loader<'a> {
             geometry,
             bsdf: bsdf.unwrap_or(Bsdf {
                 kind: BsdfKind::Diffuse {
-                    reflectance: Vec3::splat(0.5),
+                    reflectance: Vec3::splat(0.5).into(),
                 },
                 two_sided: false,
             }),
@@ -115,7 +124,8 @@ impl<'a> Loader<'a> {
             return self.fail(node, "missing property 'filename'");
         };
         let face_normals = el.get_bool("face_normals")?.unwrap_or(false);
-        el.ignore(&["flip_tex_coords"]);
+        // The OBJ reader flips v, Mitsuba's default for OBJ; PLY's is not to.
+        let flip_uv = el.get_bool("flip_tex_coords")?.unwrap_or(ty == "obj") != (ty == "obj");
         el.reject_unused("filename, face_normals, flip_tex_coords, to_world, flip_normals")?;
         let path = if Path::new(&filename).is_absolute() {
             PathBuf::from(&filename)
@@ -146,6 +156,13 @@ impl<'a> Loader<'a> {
             mesh::load_ply(&path)
         }
         .map_err(|e| self.err(node, format!("{}: {e}", path.display())))?;
+        let mut raw = raw;
+        if flip_uv {
+            raw.uvs
+                .iter_mut()
+                .flatten()
+                .for_each(|uv| uv[1] = 1.0 - uv[1]);
+        }
         self.world_mesh(node, raw, to_world, face_normals)
     }
 
@@ -171,8 +188,10 @@ impl<'a> Loader<'a> {
     }
 }
 
-/// The sphere in world space, and whether `to_world` mirrors it.
-fn sphere(el: &Element, to_world: &Transform) -> Result<(Geometry, bool), SceneError> {
+/// The sphere in world space, whether `to_world` mirrors it, and whether
+/// it keeps the axes (only translates and scales: uv in world axes is
+/// Mitsuba's).
+fn sphere(el: &Element, to_world: &Transform) -> Result<(Geometry, bool, bool), SceneError> {
     let center = el.get_xyz("center")?.unwrap_or([0.0; 3]);
     let radius = el.get_float("radius")?.unwrap_or(1.0);
     el.reject_unused("center, radius, to_world, flip_normals")?;
@@ -202,7 +221,9 @@ fn sphere(el: &Element, to_world: &Transform) -> Result<(Geometry, bool), SceneE
         center: t.point(Vec3::ZERO),
         radius: l[0] as f32,
     };
-    Ok((sphere, t.det3() < 0.0))
+    let aligned = (0..3).all(|i| (0..3).all(|j| (i == j) || t.m[i][j].abs() <= tol))
+        && (0..3).all(|i| t.m[i][i] > 0.0);
+    Ok((sphere, t.det3() < 0.0, aligned))
 }
 
 #[cfg(test)]
@@ -218,9 +239,10 @@ mod tests {
         ] {
             let s = ok(&format!("<shape type=\"cube\">{tf}</shape>"));
             let m = mesh(&s.shapes[0]);
-            assert_eq!((m.positions.len(), m.triangles.len()), (8, 12));
-            assert!(m.normals.is_none());
-            let center = m.positions.iter().fold(Vec3::ZERO, |a, &p| a + p) / 8.0;
+            // four vertices per face, for the faces' uvs
+            assert_eq!((m.positions.len(), m.triangles.len()), (24, 12));
+            assert!(m.normals.is_none() && m.uvs.as_ref().unwrap().len() == 24);
+            let center = m.positions.iter().fold(Vec3::ZERO, |a, &p| a + p) / 24.0;
             let mut area_normal = Vec3::ZERO;
             for &t in &m.triangles {
                 let p = t.map(|i| m.positions[i as usize]);

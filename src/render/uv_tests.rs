@@ -1,0 +1,119 @@
+//! UVs of hits on every built-in shape and on an OBJ and a PLY with uvs,
+//! against Mitsuba 3.9.1's `si.uv`.
+
+use crate::math::vec3;
+use crate::render::bvh::Ray;
+use crate::render::world::World;
+use crate::scene::load_scene_str;
+
+/// Mitsuba 3.9.1 (`scalar_rgb`), `python shapes.py DIR`: for each shape
+/// (as the XML of [`shape_xml`] describes it), rays (origin, direction)
+/// and `scene.ray_intersect(ray).uv` (the sphere's ray onto its pole, where
+/// u is arbitrary, left out):
+///
+/// ```python
+/// # UVs of ray hits on Mitsuba's shapes (si.uv), for src/render/world.rs tests.
+/// import mitsuba as mi, sys
+/// mi.set_variant('scalar_rgb')
+/// d = sys.argv[1]
+/// open(f'{d}/q.obj', 'w').write('v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0.25 0.75\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n')
+/// open(f'{d}/q.ply', 'w').write('ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty float u\nproperty float v\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n-1 -1 0 0 0\n1 -1 0 1 0\n1 1 0 1 1\n-1 1 0 0.25 0.75\n3 0 1 2\n3 0 2 3\n')
+/// T = mi.ScalarTransform4f
+/// shapes = {
+///     'rectangle': {'type': 'rectangle', 'to_world': T().translate([0.5, 0, 0]).rotate([0, 0, 1], 30).scale([2, 1, 1])},
+///     'disk': {'type': 'disk', 'to_world': T().rotate([0, 0, 1], 20).scale([1.5, 1.5, 1])},
+///     'cube': {'type': 'cube'},
+///     'sphere': {'type': 'sphere', 'center': [0.2, -0.1, 0.3], 'radius': 0.8},
+///     'obj': {'type': 'obj', 'filename': f'{d}/q.obj'},
+///     'ply': {'type': 'ply', 'filename': f'{d}/q.ply'},
+/// }
+/// rays = {
+///     'rectangle': [((0.3, 0.2, 3), (0, 0, -1)), ((-0.9, -0.4, 3), (0, 0, -1)), ((1.7, 0.9, 3), (0, 0, -1)), ((0.5, -0.6, 3), (0, 0, -1))],
+///     'disk': [((x, y, 3), (0, 0, -1)) for x, y in [(0.3, 0.2), (-0.9, 0.4), (0.1, -1.2), (1.0, -0.1)]],
+///     'cube': [((0.3, 0.4, 5), (0, 0, -1)), ((0.3, 0.4, -5), (0, 0, 1)), ((5, 0.3, -0.6), (-1, 0, 0)),
+///              ((-5, 0.3, -0.6), (1, 0, 0)), ((0.2, 5, -0.7), (0, -1, 0)), ((0.2, -5, -0.7), (0, 1, 0))],
+///     'sphere': [((0.2, -0.1, 5), (0, 0, -1)), ((0.5, 0.1, -5), (0, 0, 1)), ((5, 0.3, 0.1), (-1, 0, 0)),
+///                ((-5, -0.4, 0.5), (1, 0, 0)), ((0.1, 5, 0.2), (0, -1, 0))],
+///     'obj': [((x, y, 3), (0, 0, -1)) for x, y in [(0.3, 0.2), (-0.9, 0.4), (0.6, 0.9), (0.5, -0.6)]],
+/// }
+/// rays['ply'] = rays['obj']
+/// for name, sh in shapes.items():
+///     sc = mi.load_dict({'type': 'scene', 's': sh})
+///     out = []
+///     for o, dd in rays[name]:
+///         si = sc.ray_intersect(mi.Ray3f(o, mi.Vector3f(dd)))
+///         assert si.is_valid(), (name, o)
+///         out.append('(%r, %r, (%.7e, %.7e))' % (o, dd, si.uv[0], si.uv[1]))
+///     print(f'("{name}", &[' + ', '.join(out) + ']),')
+/// ```
+#[rustfmt::skip]
+#[allow(clippy::type_complexity)]
+const HITS: &[(&str, &[((f32, f32, f32), (f32, f32, f32), (f32, f32))])] = &[
+    ("rectangle", &[((0.3, 0.2, 3.0), (0.0, 0.0, -1.0), (4.8169869e-01, 6.3660258e-01)), ((-0.9, -0.4, 3.0), (0.0, 0.0, -1.0), (1.4689106e-01, 6.7679495e-01)), ((1.7, 0.9, 3.0), (0.0, 0.0, -1.0), (8.7230766e-01, 5.8971137e-01)), ((0.5, -0.6, 3.0), (0.0, 0.0, -1.0), (4.2499998e-01, 2.4019237e-01))]),
+    ("disk", &[((0.3, 0.2, 3.0), (0.0, 0.0, -1.0), (2.4037009e-01, 3.8027991e-02)), ((-0.9, 0.4, 3.0), (0.0, 0.0, -1.0), (6.5659052e-01, 3.7788203e-01)), ((0.1, -1.2, 3.0), (0.0, 0.0, -1.0), (8.0277294e-01, 7.0767677e-01)), ((1.0, -0.1, 3.0), (0.0, 0.0, -1.0), (6.6999173e-01, 9.2858171e-01))]),
+    ("cube", &[((0.3, 0.4, 5.0), (0.0, 0.0, -1.0), (6.9999999e-01, 6.4999998e-01)), ((0.3, 0.4, -5.0), (0.0, 0.0, 1.0), (3.0000001e-01, 6.4999998e-01)), ((5.0, 0.3, -0.6), (-1.0, 0.0, 0.0), (6.4999998e-01, 8.0000001e-01)), ((-5.0, 0.3, -0.6), (1.0, 0.0, 0.0), (6.4999998e-01, 1.9999999e-01)), ((0.2, 5.0, -0.7), (0.0, -1.0, 0.0), (4.0000001e-01, 8.5000002e-01)), ((0.2, -5.0, -0.7), (0.0, 1.0, 0.0), (1.5000001e-01, 6.0000002e-01))]),
+    ("sphere", &[((0.5, 0.1, -5.0), (0.0, 0.0, 1.0), (9.3583539e-02, 8.5117662e-01)), ((5.0, 0.3, 0.1), (-1.0, 0.0, 0.0), (8.6363725e-02, 5.8043057e-01)), ((-5.0, -0.4, 0.5), (1.0, 0.0, 0.0), (5.6329578e-01, 4.1956937e-01)), ((0.1, 5.0, 0.2), (0.0, -1.0, 0.0), (2.7010506e-01, 5.3989309e-01))]),
+    ("obj", &[((0.3, 0.2, 3.0), (0.0, 0.0, -1.0), (6.4999998e-01, 3.9999998e-01)), ((-0.9, 0.4, 3.0), (0.0, 0.0, -1.0), (2.1250001e-01, 4.6250001e-01)), ((0.6, 0.9, 3.0), (0.0, 0.0, -1.0), (8.3749998e-01, 8.7500006e-02)), ((0.5, -0.6, 3.0), (0.0, 0.0, -1.0), (7.5000000e-01, 8.0000001e-01))]),
+    ("ply", &[((0.3, 0.2, 3.0), (0.0, 0.0, -1.0), (6.4999998e-01, 6.0000002e-01)), ((-0.9, 0.4, 3.0), (0.0, 0.0, -1.0), (2.1250001e-01, 5.3750002e-01)), ((0.6, 0.9, 3.0), (0.0, 0.0, -1.0), (8.3749998e-01, 9.1250002e-01)), ((0.5, -0.6, 3.0), (0.0, 0.0, -1.0), (7.5000000e-01, 1.9999999e-01))]),
+];
+
+const OBJ: &str = "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0.25 0.75\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n";
+const PLY: &str = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty float u\nproperty float v\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n-1 -1 0 0 0\n1 -1 0 1 0\n1 1 0 1 1\n-1 1 0 0.25 0.75\n3 0 1 2\n3 0 2 3\n";
+
+/// The shapes of the probe, with a textured BSDF (so that uvs are computed).
+fn shape_xml(name: &str) -> String {
+    let inner = match name {
+        "rectangle" => r#"<transform name="to_world"><scale x="2"/><rotate z="1" angle="30"/><translate x="0.5"/></transform>"#.to_string(),
+        "disk" => r#"<transform name="to_world"><scale x="1.5" y="1.5"/><rotate z="1" angle="20"/></transform>"#.to_string(),
+        "sphere" => r#"<point name="center" x="0.2" y="-0.1" z="0.3"/><float name="radius" value="0.8"/>"#.to_string(),
+        "obj" => r#"<string name="filename" value="q.obj"/>"#.to_string(),
+        "ply" => r#"<string name="filename" value="q.ply"/>"#.to_string(),
+        _ => String::new(),
+    };
+    format!(
+        r#"<scene version="3.0.0"><sensor type="perspective"/><emitter type="point"/>
+        <shape type="{name}">{inner}<bsdf type="diffuse"><texture type="checkerboard" name="reflectance"/></bsdf></shape></scene>"#
+    )
+}
+
+#[test]
+fn uvs_of_hits_match_mitsuba() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("q.obj"), OBJ).unwrap();
+    std::fs::write(dir.path().join("q.ply"), PLY).unwrap();
+    for (name, rays) in HITS {
+        let scene = load_scene_str(&shape_xml(name), "uv.xml", dir.path(), &[])
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let world = World::new(&scene).unwrap();
+        assert!(world.shapes[0].uv.is_some(), "{name}: textured");
+        // Mitsuba's tessellation-free disk vs the 256-segment fan.
+        let tol = if *name == "disk" { 2e-4 } else { 2e-6 };
+        for &(o, d, want) in rays.iter() {
+            let ray = Ray {
+                o: vec3(o.0, o.1, o.2),
+                d: vec3(d.0, d.1, d.2),
+            };
+            let hit = world.bvh.intersect(&ray, f32::INFINITY).expect("a hit");
+            let uv = world.surface(&ray, &hit).uv;
+            assert!(
+                (uv.0 - want.0).abs() <= tol && (uv.1 - want.1).abs() <= tol,
+                "{name} from {o:?}: uv {uv:?}, Mitsuba {want:?}"
+            );
+        }
+    }
+}
+
+/// Untextured shapes get no uv map, and their hits uv (0, 0).
+#[test]
+fn untextured_shapes_compute_no_uv() {
+    let xml = r#"<scene version="3.0.0"><sensor type="perspective"/><emitter type="point"/>
+        <shape type="rectangle"><bsdf type="diffuse"/></shape></scene>"#;
+    let world = World::new(&load_scene_str(xml, "uv.xml", ".".as_ref(), &[]).unwrap()).unwrap();
+    assert!(world.shapes[0].uv.is_none());
+    let ray = Ray {
+        o: vec3(0.3, 0.2, 3.0),
+        d: vec3(0.0, 0.0, -1.0),
+    };
+    let hit = world.bvh.intersect(&ray, f32::INFINITY).unwrap();
+    assert_eq!(world.surface(&ray, &hit).uv, (0.0, 0.0));
+}

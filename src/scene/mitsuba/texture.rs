@@ -1,0 +1,168 @@
+//! `<texture>` → [`Texture`]: nested in a BSDF as a named property
+//! (`<texture type="bitmap" name="reflectance">`), by `<ref name="..."
+//! id="..."/>`, or declared at the top level with an `id`.
+//!
+//! * `bitmap`: `filename` (relative to the scene file; PNG, JPEG or
+//!   OpenEXR), `filter_type` (`bilinear`, the default, or `nearest`),
+//!   `wrap_mode` (`repeat`, the default, `mirror`, `clamp`), `raw` (default
+//!   false: 8- and 16-bit images are sRGB-decoded), `to_uv`.
+//! * `checkerboard`: `color0` (default 0.4), `color1` (default 0.2), each a
+//!   colour (not a texture), and `to_uv`.
+//!
+//! `to_uv` is a `<transform>`; its 2-D affine part (rows and columns x, y
+//! and the translation) maps uv, as Mitsuba's `ScalarAffineTransform3f`
+//! from a 4x4. A texture is read once however often it is referenced.
+//! Other texture types (`mesh_attribute`, `volume`, ...) are errors naming
+//! them.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use roxmltree::Node;
+
+use super::props::{Element, Value};
+use super::{Loader, SceneError};
+use crate::scene::Texture;
+use crate::scene::texture::{Bitmap, Filter, UvTransform, Wrap, read_texels};
+
+const TEXTURE_TYPES: &[&str] = &["bitmap", "checkerboard"];
+
+impl<'a> Loader<'a> {
+    /// If `c`, a child of `parent`, is a `<texture>` or a `<ref>` to one:
+    /// the property it sets (its `name`) and the texture.
+    pub(super) fn texture_property(
+        &self,
+        parent: Node<'a, 'a>,
+        c: Node<'a, 'a>,
+        tag: &str,
+    ) -> Result<Option<(String, Value)>, SceneError> {
+        let target = match tag {
+            "texture" => c,
+            "ref" => {
+                let t = self.resolve(c)?;
+                if t.tag_name().name() != "texture" {
+                    return Ok(None);
+                }
+                t
+            }
+            _ => return Ok(None),
+        };
+        if parent.tag_name().name() == "texture" {
+            return self.fail(
+                c,
+                "a texture inside a texture is not supported; give color0/color1 as <rgb>",
+            );
+        }
+        if !c.has_attribute("name") {
+            return self.fail(
+                c,
+                "a texture here needs a 'name': the parameter it sets (e.g. name=\"reflectance\")",
+            );
+        }
+        let name = self.property_name(c)?;
+        Ok(Some((name, Value::Texture(self.texture(target)?))))
+    }
+
+    /// Reads a `<texture>` element (once: later calls get the same one).
+    pub(super) fn texture(&self, node: Node<'a, 'a>) -> Result<Texture, SceneError> {
+        if let Some(t) = self.textures.borrow().get(&node.id()) {
+            return Ok(t.clone());
+        }
+        let ty = self.type_among(node, "texture", TEXTURE_TYPES)?;
+        let el = self.element(node)?;
+        if let Some(c) = el.nested.first() {
+            return self.fail(*c, "a texture has no nested objects here");
+        }
+        let to_uv = to_uv(&el)?;
+        let t = if ty == "checkerboard" {
+            let color0 = el.get_rgb("color0", 0.4, true)?;
+            let color1 = el.get_rgb("color1", 0.2, true)?;
+            el.reject_unused("color0, color1, to_uv")?;
+            Texture::Checkerboard {
+                color0,
+                color1,
+                to_uv,
+            }
+        } else {
+            Texture::Bitmap(Arc::new(self.bitmap(&el, to_uv)?))
+        };
+        self.textures.borrow_mut().insert(node.id(), t.clone());
+        Ok(t)
+    }
+
+    /// A `bitmap` texture's file, filter and wrap mode.
+    fn bitmap(&self, el: &Element<'a>, to_uv: UvTransform) -> Result<Bitmap, SceneError> {
+        let filter = match el.get_string("filter_type")?.as_deref() {
+            None | Some("bilinear") => Filter::Bilinear,
+            Some("nearest") => Filter::Nearest,
+            Some(f) => {
+                return el.fail_at_property(
+                    "filter_type",
+                    format!("unknown filter_type '{f}' (bilinear or nearest)"),
+                );
+            }
+        };
+        let wrap = match el.get_string("wrap_mode")?.as_deref() {
+            None | Some("repeat") => Wrap::Repeat,
+            Some("mirror") => Wrap::Mirror,
+            Some("clamp") => Wrap::Clamp,
+            Some(w) => {
+                return el.fail_at_property(
+                    "wrap_mode",
+                    format!("unknown wrap_mode '{w}' (repeat, mirror or clamp)"),
+                );
+            }
+        };
+        let raw = el.get_bool("raw")?.unwrap_or(false);
+        let Some(filename) = el.get_string("filename")? else {
+            return self.fail(el.node, "missing property 'filename'");
+        };
+        el.reject_unused("filename, filter_type, wrap_mode, raw, to_uv")?;
+        let path = if Path::new(&filename).is_absolute() {
+            PathBuf::from(&filename)
+        } else {
+            self.dir.join(&filename)
+        };
+        if !path.is_file() {
+            return el.fail_at_property(
+                "filename",
+                format!(
+                    "bitmap file '{filename}' not found or not a regular file (looked for {})",
+                    path.display()
+                ),
+            );
+        }
+        let (width, height, texels) = read_texels(&path, raw).map_err(|e| self.err(el.node, e))?;
+        Ok(Bitmap {
+            width,
+            height,
+            texels,
+            filter,
+            wrap,
+            to_uv,
+        })
+    }
+}
+
+/// The `to_uv` property (identity if absent): the 2-D affine part of the
+/// `<transform>`.
+fn to_uv(el: &Element) -> Result<UvTransform, SceneError> {
+    let Some((t, node)) = el.get_transform("to_uv")? else {
+        return Ok(UvTransform::IDENTITY);
+    };
+    let m = t.m;
+    let uv = UvTransform {
+        m: [
+            [m[0][0] as f32, m[0][1] as f32, m[0][3] as f32],
+            [m[1][0] as f32, m[1][1] as f32, m[1][3] as f32],
+        ],
+    };
+    if !uv.m.iter().flatten().all(|v| v.is_finite()) {
+        return el.fail(node, "to_uv is not finite in single precision");
+    }
+    Ok(uv)
+}
+
+#[cfg(test)]
+#[path = "texture_tests.rs"]
+mod tests;
