@@ -1,6 +1,6 @@
 //! The built-in renderer against Mitsuba 3: the examples (and the fixtures
-//! cornell-thinlens, with a thin lens, and cornell-rough, with a rough
-//! conductor floor) rendered by
+//! cornell-thinlens, with a thin lens, cornell-rough, with a rough
+//! conductor floor, and cornell-textured, with textures) rendered by
 //! Mitsuba's `path` integrator at 65536 spp (`ppm-drive reference`;
 //! settings in tests/data/references/README.md) and by ppm-drive for a fixed
 //! number of iterations with the shrinking radius of Eq. 15. Checks the
@@ -174,6 +174,47 @@ fn a_rough_conductor_agrees_with_mitsuba() {
         (lambert.brightness_ratio - 1.0).abs() > 0.01,
         "a diffuse sphere must be told apart (brightness ratio {})",
         lambert.brightness_ratio
+    );
+}
+
+/// Mitsuba's `bitmap` and `checkerboard` textures (cornell-textured: a
+/// checkerboard back wall and glass transmittance, a 16x16 sRGB PNG on the
+/// left wall, repeated by `to_uv`). The same scene with the picture
+/// upside down (v flipped) and the checkerboard shifted by one square must
+/// be told apart: its error is well beyond the textured scene's.
+#[test]
+fn textures_agree_with_mitsuba() {
+    agrees_with_mitsuba("cornell-textured", 0.05);
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(scene_path("cornell-textured")).unwrap();
+    let wrong = text
+        .replace(r#"<scale x="2" y="2"/>"#, r#"<scale x="2" y="-2"/>"#)
+        .replace(
+            r#"<scale x="4" y="4"/>"#,
+            r#"<scale x="4" y="4"/><translate x="0.5"/>"#,
+        );
+    assert_ne!(wrong, text);
+    std::fs::write(d.path().join("wrong.xml"), wrong).unwrap();
+    std::fs::copy(
+        scene_path("cornell-textured").with_extension("png"),
+        d.path().join("cornell-textured.png"),
+    )
+    .unwrap();
+    let reference = reference("cornell-textured");
+    let right = compare(&ppm("cornell-textured", 32, 250_000, 0.7, 1), &reference);
+    let flipped = compare(
+        &ppm_file(&d.path().join("wrong.xml"), 64, 32, 250_000, 0.7, 1),
+        &reference,
+    );
+    eprintln!(
+        "cornell-textured: rel. RMSE {:.4}; flipped and shifted textures {:.4}",
+        right.rel_rmse, flipped.rel_rmse
+    );
+    assert!(
+        flipped.rel_rmse > 1.5 * right.rel_rmse,
+        "wrong textures must be told apart ({} vs {})",
+        flipped.rel_rmse,
+        right.rel_rmse
     );
 }
 
