@@ -41,7 +41,9 @@ impl UvMap {
     }
 
     /// The uv at barycentric (`b1`, `b2`) of triangle `index`, or (for a
-    /// sphere) at point `p`.
+    /// sphere) at point `p`. Out of line: [`super::world::World::surface`]
+    /// stays as small as it was for untextured shapes.
+    #[inline(never)]
     pub fn at(&self, index: u32, b1: f32, b2: f32, p: Vec3) -> (f32, f32) {
         match self {
             UvMap::Barycentric => (b1, b2),

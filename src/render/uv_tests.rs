@@ -1,6 +1,9 @@
 //! UVs of hits on every built-in shape and on an OBJ and a PLY with uvs,
 //! against Mitsuba 3.9.1's `si.uv`.
 
+// The tables are Mitsuba's output pasted as printed (%.7e).
+#![allow(clippy::excessive_precision)]
+
 use crate::math::vec3;
 use crate::render::bvh::Ray;
 use crate::render::world::World;

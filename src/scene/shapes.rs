@@ -47,7 +47,8 @@ pub fn cube() -> Mesh {
     fn a(c: f32) -> f32 {
         (c + 1.0) / 2.0
     }
-    let faces: [([u32; 4], fn(Vec3) -> [f32; 2]); 6] = [
+    type FaceUv = fn(Vec3) -> [f32; 2];
+    let faces: [([u32; 4], FaceUv); 6] = [
         ([1, 3, 7, 5], |p| [a(p.y), 1.0 - a(p.z)]),
         ([0, 4, 6, 2], |p| [a(p.y), a(p.z)]),
         ([2, 6, 7, 3], |p| [1.0 - a(p.x), 1.0 - a(p.z)]),

@@ -97,9 +97,18 @@ impl From<Rgb> for Texture {
 }
 
 impl Texture {
-    /// The value at surface coordinates `uv`.
+    /// The value at surface coordinates `uv`: a constant at once, the
+    /// others out of line.
     #[inline]
     pub fn eval(&self, uv: (f32, f32)) -> Rgb {
+        match self {
+            Texture::Const(c) => *c,
+            _ => self.eval_varying(uv),
+        }
+    }
+
+    #[inline(never)]
+    fn eval_varying(&self, uv: (f32, f32)) -> Rgb {
         match self {
             Texture::Const(c) => *c,
             Texture::Bitmap(b) => b.eval(uv),

@@ -1,6 +1,9 @@
 //! Tests of [`super`]: bitmap lookups, sRGB decoding and checkerboards
 //! against Mitsuba 3.9.1's `eval`, and the refusal of hostile files.
 
+// The tables are Mitsuba's output pasted as printed (%.7e).
+#![allow(clippy::excessive_precision)]
+
 use super::*;
 use std::path::PathBuf;
 
