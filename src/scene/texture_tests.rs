@@ -282,3 +282,16 @@ fn hostile_and_missing_files_are_refused_naming_them() {
     let e = read_texels(&junk, false).unwrap_err();
     assert!(e.contains("junk.png"), "{e}");
 }
+
+#[test]
+fn exr_texels_are_linear_and_sizes_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("t.exr");
+    let img = crate::image::Image::from_fn(3, 2, |x, y| [x as f32 * 0.5, y as f32 * 2.0, 0.25]);
+    crate::image::write_exr(&path, &img).unwrap();
+    let (w, h, texels) = read_texels(&path, false).unwrap();
+    assert_eq!((w, h), (3, 2));
+    // no sRGB decoding, raw or not
+    assert_eq!(texels[3 + 2], vec3(1.0, 2.0, 0.25));
+    assert_eq!(read_texels(&path, true).unwrap().2, texels);
+}

@@ -680,4 +680,20 @@ property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2
         assert_eq!(m.triangles.len(), 1);
         assert!(t.elapsed().as_secs() < 5);
     }
+
+    /// Texture coordinates under each of the names Mitsuba takes, as stored.
+    #[test]
+    fn uvs_under_mitsubas_names() {
+        for (u, v) in [("u", "v"), ("s", "t"), ("texture_u", "texture_v")] {
+            let text = format!(
+                "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty float {u}\nproperty float {v}\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0.25\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n"
+            );
+            let m = parse_ply(text.as_bytes()).unwrap();
+            assert_eq!(
+                m.uvs,
+                Some(vec![[0.0, 0.25], [1.0, 0.0], [0.0, 1.0]]),
+                "{u},{v}"
+            );
+        }
+    }
 }
