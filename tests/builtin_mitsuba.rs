@@ -1,6 +1,6 @@
 //! The built-in renderer against Mitsuba 3: the examples (and the fixtures
-//! cornell-thinlens, with a thin lens, and cornell-rough, with a rough
-//! conductor floor) rendered by
+//! cornell-thinlens, with a thin lens, cornell-rough, with a rough
+//! conductor floor, and cornell-textured, with textures) rendered by
 //! Mitsuba's `path` integrator at 65536 spp (`ppm-drive reference`;
 //! settings in tests/data/references/README.md) and by ppm-drive for a fixed
 //! number of iterations with the shrinking radius of Eq. 15. Checks the
@@ -89,6 +89,13 @@ fn ppm_with(
 /// allowance, must fall with the iteration count, and the mean brightness
 /// must agree within 1 %.
 fn agrees_with_mitsuba(scene: &str, max_bias: f64) {
+    agrees_with_mitsuba_masked(scene, max_bias, f32::INFINITY);
+}
+
+/// The same, with the brightness taken over the pixels whose reference
+/// stays at or below `mask_above` in every channel (to leave out a light
+/// seen directly, whose blurred edge dominates the mean's noise).
+fn agrees_with_mitsuba_masked(scene: &str, max_bias: f64, mask_above: f32) {
     let reference = reference(scene);
     let early = ppm(scene, 4, 250_000, 0.7, 1);
     let a = ppm(scene, 32, 250_000, 0.7, 1);
@@ -102,12 +109,13 @@ fn agrees_with_mitsuba(scene: &str, max_bias: f64) {
         e4.rel_rmse,
         e32.rel_rmse,
         1.25 * explained,
-        e32.brightness_ratio
+        masked_brightness(&a, &reference, mask_above)
     );
+    let brightness = masked_brightness(&a, &reference, mask_above);
     assert!(
-        (e32.brightness_ratio - 1.0).abs() < 0.01,
+        (brightness - 1.0).abs() < 0.01,
         "mean brightness off by {:.2} %",
-        100.0 * (e32.brightness_ratio - 1.0)
+        100.0 * (brightness - 1.0)
     );
     assert!(
         e32.rel_rmse < 0.8 * e4.rel_rmse,
@@ -218,10 +226,34 @@ fn the_rough_light_fixture_agrees_with_mitsuba() {
     agrees_with_mitsuba("light-fixture-rough", 0.05);
 }
 
+/// examples/dof-glossy at 64x64: a thin lens, a GGX roughplastic floor
+/// over a checkerboard (gathered with the full BSDF), a bitmap wall, glass
+/// and rough gold: stochastic PPM with everything at once. The light, seen
+/// directly through the lens, is left out of the brightness check: its
+/// blurred edge (pixels of 18 hit or missed by 32 lens samples) moves the
+/// whole image's mean by about 1.5 % between seeds.
+#[test]
+fn dof_glossy_agrees_with_mitsuba() {
+    agrees_with_mitsuba_masked("dof-glossy", 0.05, 1.0);
+}
+
 /// cornell-rough's rough sphere on the 64x64 image: centre and radius in
 /// pixels from the camera (pixel (23.2, 45.8), 7 pixels), shrunk to 5 to
 /// stay inside it.
 const SPHERE_DISC: (f64, f64, f64) = (23.2, 45.8, 5.0);
+
+/// The ratio of the mean values over the pixels where `reference` has no
+/// channel above `mask_above`.
+fn masked_brightness(img: &Image, reference: &Image, mask_above: f32) -> f64 {
+    let (mut got, mut want) = (0.0, 0.0);
+    for (a, b) in img.data.chunks(3).zip(reference.data.chunks(3)) {
+        if b.iter().all(|&v| v <= mask_above) {
+            got += a.iter().map(|&v| v as f64).sum::<f64>();
+            want += b.iter().map(|&v| v as f64).sum::<f64>();
+        }
+    }
+    got / want
+}
 
 /// The mean and relative RMSE against `reference` over the pixels within
 /// `r` of (`cx`, `cy`).
@@ -341,6 +373,47 @@ fn shading_normals_agree_with_mitsuba() {
         "the smooth sphere must match Mitsuba's far better than the faceted one: {} vs {}",
         smooth.1,
         flat.1
+    );
+}
+
+/// Mitsuba's `bitmap` and `checkerboard` textures (cornell-textured: a
+/// checkerboard back wall and glass transmittance, a 16x16 sRGB PNG on the
+/// left wall, repeated by `to_uv`). The same scene with the picture
+/// upside down (v flipped) and the checkerboard shifted by one square must
+/// be told apart: its error is well beyond the textured scene's.
+#[test]
+fn textures_agree_with_mitsuba() {
+    agrees_with_mitsuba("cornell-textured", 0.05);
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(scene_path("cornell-textured")).unwrap();
+    let wrong = text
+        .replace(r#"<scale x="2" y="2"/>"#, r#"<scale x="2" y="-2"/>"#)
+        .replace(
+            r#"<scale x="4" y="4"/>"#,
+            r#"<scale x="4" y="4"/><translate x="0.5"/>"#,
+        );
+    assert_ne!(wrong, text);
+    std::fs::write(d.path().join("wrong.xml"), wrong).unwrap();
+    std::fs::copy(
+        scene_path("cornell-textured").with_extension("png"),
+        d.path().join("cornell-textured.png"),
+    )
+    .unwrap();
+    let reference = reference("cornell-textured");
+    let right = compare(&ppm("cornell-textured", 32, 250_000, 0.7, 1), &reference);
+    let flipped = compare(
+        &ppm_file(&d.path().join("wrong.xml"), 64, 32, 250_000, 0.7, 1),
+        &reference,
+    );
+    eprintln!(
+        "cornell-textured: rel. RMSE {:.4}; flipped and shifted textures {:.4}",
+        right.rel_rmse, flipped.rel_rmse
+    );
+    assert!(
+        flipped.rel_rmse > 1.5 * right.rel_rmse,
+        "wrong textures must be told apart ({} vs {})",
+        flipped.rel_rmse,
+        right.rel_rmse
     );
 }
 

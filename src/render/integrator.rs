@@ -32,6 +32,7 @@ use super::lobe::{Frame, Lobe};
 use super::microfacet::{Microfacet, RoughConductor};
 use super::plastic::Plastic;
 use super::rough_dielectric::RoughDielectric;
+use super::rough_plastic::Colours;
 use super::sampling::{Rng, cosine_hemisphere, stream};
 use super::splat::{KernelWeight, PhotonHit, Splatter};
 use super::world::{SurfacePoint, World};
@@ -149,14 +150,14 @@ fn scatter<'w>(
                 // Interpolated shading normals: Lambert in the shading
                 // frame, with the adjoint factor (see `Lobe::Diffuse`).
                 Scatter::Glossy {
-                    lobe: Lobe::Diffuse(*reflectance),
+                    lobe: Lobe::Diffuse(reflectance.eval(sp.uv)),
                     frame: Frame::new(ns),
                     n: ng,
                     scale: 1.0,
                 }
             } else {
                 Scatter::Diffuse {
-                    albedo: *reflectance,
+                    albedo: reflectance.eval(sp.uv),
                     n: ng,
                 }
             }
@@ -172,7 +173,11 @@ fn scatter<'w>(
                 Some((eta, k)) => fresnel_conductor(wi.dot(ns).clamp(1e-6, 1.0), *eta, *k),
                 None => Vec3::ONE,
             };
-            specular(reflect(wi, ns), specular_reflectance.mul_elem(f), false)
+            specular(
+                reflect(wi, ns),
+                specular_reflectance.eval(sp.uv).mul_elem(f),
+                false,
+            )
         }
         BsdfKind::RoughConductor {
             distribution,
@@ -188,7 +193,7 @@ fn scatter<'w>(
                 distribution: *distribution,
                 alpha_u: *alpha_u,
                 alpha_v: *alpha_v,
-                specular_reflectance: *specular_reflectance,
+                specular_reflectance: specular_reflectance.eval(sp.uv),
                 eta_k: *eta_k,
             });
             glossy(sp, wi, lobe, world.glossy_threshold, ng, rng, mode)
@@ -207,7 +212,7 @@ fn scatter<'w>(
             let cos_i = wi.dot(n);
             let (r, cos_t, eta_ti) = fresnel_dielectric(cos_i, *eta);
             if rng.f32() < r {
-                specular(reflect(wi, n), *specular_reflectance, false)
+                specular(reflect(wi, n), specular_reflectance.eval(sp.uv), false)
             } else {
                 let factor = if mode == Transport::Radiance {
                     eta_ti * eta_ti
@@ -216,7 +221,7 @@ fn scatter<'w>(
                 };
                 specular(
                     refract(wi, n, cos_t, eta_ti),
-                    *specular_transmittance * factor,
+                    specular_transmittance.eval(sp.uv) * factor,
                     true,
                 )
             }
@@ -235,18 +240,26 @@ fn scatter<'w>(
                 return Scatter::Absorbed;
             }
             let lobe = Plastic {
-                diffuse_reflectance: *diffuse_reflectance,
-                specular_reflectance: *specular_reflectance,
+                diffuse_reflectance: diffuse_reflectance.eval(sp.uv),
+                specular_reflectance: specular_reflectance.eval(sp.uv),
                 eta: *eta,
                 nonlinear: *nonlinear,
             };
             plastic(lobe, Frame::new(ns), wi, ng, rng, mode)
         }
-        BsdfKind::RoughPlastic { .. } => {
+        BsdfKind::RoughPlastic {
+            diffuse_reflectance,
+            specular_reflectance,
+            ..
+        } => {
             let info = &world.shapes[sp.shape as usize];
             match &info.rough_plastic {
                 Some(b) if front || bsdf.two_sided => {
-                    let lobe = Lobe::RoughPlastic(b);
+                    let colours = Colours {
+                        diffuse: diffuse_reflectance.eval(sp.uv),
+                        specular: specular_reflectance.eval(sp.uv),
+                    };
+                    let lobe = Lobe::RoughPlastic(b, colours);
                     glossy(sp, wi, lobe, world.glossy_threshold, ng, rng, mode)
                 }
                 _ => Scatter::Absorbed,
@@ -258,9 +271,9 @@ fn scatter<'w>(
             specular_transmittance,
         } => {
             if rng.f32() < thin_reflectance(wi.dot(ns), *eta) {
-                specular(reflect(wi, ns), *specular_reflectance, false)
+                specular(reflect(wi, ns), specular_reflectance.eval(sp.uv), false)
             } else {
-                specular(-wi, *specular_transmittance, true)
+                specular(-wi, specular_transmittance.eval(sp.uv), true)
             }
         }
     }
@@ -393,8 +406,8 @@ fn rough_dielectric(
             alpha_v: *alpha_v,
         },
         eta: *eta,
-        specular_reflectance: *specular_reflectance,
-        specular_transmittance: *specular_transmittance,
+        specular_reflectance: specular_reflectance.eval(sp.uv),
+        specular_transmittance: specular_transmittance.eval(sp.uv),
     };
     let n = if sp.ns.dot(sp.ng) >= 0.0 {
         sp.ns

@@ -17,7 +17,7 @@
 use super::bsdf::{BsdfSample, Transport};
 use super::microfacet::RoughConductor;
 use super::plastic::Plastic;
-use super::rough_plastic::RoughPlastic;
+use super::rough_plastic::{Colours, RoughPlastic};
 use super::sampling::{Rng, cosine_hemisphere};
 use crate::math::{Vec3, vec3};
 use crate::scene::Rgb;
@@ -64,7 +64,7 @@ pub(super) enum Lobe<'w> {
     /// or the base (`Plastic::delta_probability`) and gather the base; the
     /// gathered `eval` is the base alone. Always gathered.
     Plastic(Plastic),
-    RoughPlastic(&'w RoughPlastic),
+    RoughPlastic(&'w RoughPlastic, Colours),
 }
 
 impl Lobe<'_> {
@@ -75,7 +75,7 @@ impl Lobe<'_> {
         match self {
             Lobe::Diffuse(_) | Lobe::Plastic(_) => f32::INFINITY,
             Lobe::RoughConductor(b) => b.alpha_u.min(b.alpha_v),
-            Lobe::RoughPlastic(b) => b.microfacet.alpha_u,
+            Lobe::RoughPlastic(b, _) => b.microfacet.alpha_u,
         }
     }
 
@@ -93,7 +93,7 @@ impl Lobe<'_> {
             Lobe::Diffuse(_) => Vec3::ZERO,
             Lobe::RoughConductor(b) => b.eval(wi, wo),
             Lobe::Plastic(b) => b.eval(wi, wo, Transport::Radiance),
-            Lobe::RoughPlastic(b) => b.eval(wi, wo, Transport::Radiance),
+            Lobe::RoughPlastic(b, c) => b.eval_with(*c, wi, wo, Transport::Radiance),
         }
     }
 
@@ -112,7 +112,7 @@ impl Lobe<'_> {
             }
             Lobe::RoughConductor(b) => b.sample(wi, rng.f32x2()),
             Lobe::Plastic(b) => b.sample(wi, rng.f32(), rng.f32x2(), mode),
-            Lobe::RoughPlastic(b) => b.sample(wi, rng.f32(), rng.f32x2(), mode),
+            Lobe::RoughPlastic(b, c) => b.sample_with(*c, wi, rng.f32(), rng.f32x2(), mode),
         }
     }
 }

@@ -84,26 +84,36 @@ impl RoughPlastic {
         a + (b - a) * (x - i as f32)
     }
 
-    fn specular_probability(&self, cos_i: f32) -> f32 {
-        let w = specular_sampling_weight(self.diffuse_reflectance, self.specular_reflectance);
+    fn specular_probability(&self, c: Colours, cos_i: f32) -> f32 {
+        let w = specular_sampling_weight(c.diffuse, c.specular);
         coat_probability(1.0 - self.transmittance(cos_i), w)
     }
 
+    /// This BSDF's own reflectances (a textured one has others per hit).
+    pub fn colours(&self) -> Colours {
+        Colours {
+            diffuse: self.diffuse_reflectance,
+            specular: self.specular_reflectance,
+        }
+    }
+
     /// `f(wi, wo) cos θ_o`: the coat's glossy reflection plus the base.
-    pub fn eval(&self, wi: Vec3, wo: Vec3, _mode: Transport) -> Rgb {
+    pub fn eval(&self, wi: Vec3, wo: Vec3, mode: Transport) -> Rgb {
+        self.eval_with(self.colours(), wi, wo, mode)
+    }
+
+    /// [`RoughPlastic::eval`] with the reflectances `c`.
+    pub fn eval_with(&self, c: Colours, wi: Vec3, wo: Vec3, _mode: Transport) -> Rgb {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return Vec3::ZERO;
         }
         let h = (wi + wo).normalize();
         let mf = &self.microfacet;
         let (f, ..) = fresnel_dielectric(wi.dot(h), self.eta);
-        let spec = self.specular_reflectance * (f * mf.d(h) * mf.g(wi, wo, h) / (4.0 * wi.z));
+        let spec = c.specular * (f * mf.d(h) * mf.g(wi, wo, h) / (4.0 * wi.z));
         let t = self.transmittance(wi.z) * self.transmittance(wo.z);
-        let diffuse = base(
-            self.diffuse_reflectance,
-            self.internal_reflectance,
-            self.nonlinear,
-        ) * (FRAC_1_PI * wo.z * t / (self.eta * self.eta));
+        let diffuse = base(c.diffuse, self.internal_reflectance, self.nonlinear)
+            * (FRAC_1_PI * wo.z * t / (self.eta * self.eta));
         spec + diffuse
     }
 
@@ -111,10 +121,14 @@ impl RoughPlastic {
     /// probability `(1 − t_i) w / ((1 − t_i) w + t_i (1 − w))`, plus the
     /// cosine lobe's.
     pub fn pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
+        self.pdf_with(self.colours(), wi, wo)
+    }
+
+    fn pdf_with(&self, c: Colours, wi: Vec3, wo: Vec3) -> f32 {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return 0.0;
         }
-        let ps = self.specular_probability(wi.z);
+        let ps = self.specular_probability(c, wi.z);
         let h = (wi + wo).normalize();
         let woh = wo.dot(h);
         let spec = if woh > 0.0 {
@@ -128,10 +142,22 @@ impl RoughPlastic {
     /// The glossy lobe (a sampled microfacet normal) or the cosine lobe;
     /// weight `eval / pdf`. `None` if the reflection points below the surface.
     pub fn sample(&self, wi: Vec3, u1: f32, u2: (f32, f32), mode: Transport) -> Option<BsdfSample> {
+        self.sample_with(self.colours(), wi, u1, u2, mode)
+    }
+
+    /// [`RoughPlastic::sample`] with the reflectances `c`.
+    pub fn sample_with(
+        &self,
+        c: Colours,
+        wi: Vec3,
+        u1: f32,
+        u2: (f32, f32),
+        mode: Transport,
+    ) -> Option<BsdfSample> {
         if wi.z <= 0.0 {
             return None;
         }
-        let wo = if u1 < self.specular_probability(wi.z) {
+        let wo = if u1 < self.specular_probability(c, wi.z) {
             reflect(wi, self.microfacet.sample_m(wi, u2))
         } else {
             cosine_hemisphere(vec3(0.0, 0.0, 1.0), u2)
@@ -139,17 +165,24 @@ impl RoughPlastic {
         if wo.z <= 0.0 {
             return None;
         }
-        let pdf = self.pdf(wi, wo);
+        let pdf = self.pdf_with(c, wi, wo);
         if !(pdf > 0.0 && pdf.is_finite()) {
             return None;
         }
         Some(BsdfSample {
             wo,
-            weight: self.eval(wi, wo, mode) / pdf,
+            weight: self.eval_with(c, wi, wo, mode) / pdf,
             pdf,
             delta: false,
         })
     }
+}
+
+/// The reflectances of a rough plastic at a hit (its textures looked up).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Colours {
+    pub diffuse: Rgb,
+    pub specular: Rgb,
 }
 
 /// Gauss–Legendre nodes and weights on [0, 1] (Newton on P_n).

@@ -7,6 +7,7 @@ use super::rough_plastic::RoughPlastic;
 use super::sampling::{
     Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
 };
+use super::uv::UvMap;
 use crate::math::{Transform, Vec3, vec3};
 use crate::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
 use std::f32::consts::PI;
@@ -20,6 +21,9 @@ pub struct ShapeInfo {
     pub normals: Option<Vec<[Vec3; 3]>>,
     /// A `roughplastic` BSDF with its coat tables (built once per material).
     pub rough_plastic: Option<RoughPlastic>,
+    /// How hits get their uv: only for shapes whose BSDF is textured (the
+    /// others' [`SurfacePoint::uv`] is (0, 0), never computed).
+    pub uv: Option<UvMap>,
 }
 
 /// A point on a surface.
@@ -31,6 +35,9 @@ pub struct SurfacePoint {
     /// Unit shading normal, on the same side as `ng`.
     pub ns: Vec3,
     pub shape: u32,
+    /// Texture coordinates (Mitsuba's `si.uv`) if the shape is textured,
+    /// else (0, 0).
+    pub uv: (f32, f32),
 }
 
 /// The pinhole camera of Mitsuba's `perspective` sensor, or the thin lens
@@ -337,8 +344,14 @@ impl World {
         let mut sources: Vec<String> = Vec::new();
         for (si, s) in scene.shapes.iter().enumerate() {
             let shape = si as u32;
-            let is_diffuse = matches!(s.bsdf.kind, BsdfKind::Diffuse { .. });
+            // Surfaces that always hold visible points (a diffuse base).
+            let is_diffuse = matches!(
+                s.bsdf.kind,
+                BsdfKind::Diffuse { .. } | BsdfKind::Plastic { .. } | BsdfKind::RoughPlastic { .. }
+            );
+            let textured = s.bsdf.kind.is_textured();
             let mut normals = None;
+            let mut uv = None;
             match &s.geometry {
                 Geometry::Mesh(m) => {
                     let mut tris = Vec::new();
@@ -361,6 +374,9 @@ impl World {
                             n = -n;
                         }
                         tris.push((a, e1, e2, n));
+                    }
+                    if textured {
+                        uv = Some(UvMap::of_mesh(m));
                     }
                     if let Some(ns) = &m.normals {
                         normals = Some(
@@ -389,6 +405,9 @@ impl World {
                         radius: *radius,
                         shape,
                     });
+                    if textured {
+                        uv = Some(UvMap::Sphere { center: *center });
+                    }
                     if is_diffuse {
                         diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);
                     }
@@ -409,6 +428,7 @@ impl World {
                 emission: s.emission,
                 flip: s.flip_normals,
                 normals,
+                uv,
             });
         }
         let bvh = Bvh::build(prims);
@@ -470,7 +490,23 @@ impl World {
             ng = -ng;
             ns = -ns;
         }
-        SurfacePoint { p, ng, ns, shape }
+        let uv = match &info.uv {
+            None => (0.0, 0.0),
+            Some(map) => {
+                let index = match *prim {
+                    Prim::Triangle { index, .. } => index,
+                    Prim::Sphere { .. } => 0,
+                };
+                map.at(index, hit.b1, hit.b2, p)
+            }
+        };
+        SurfacePoint {
+            p,
+            ng,
+            ns,
+            shape,
+            uv,
+        }
     }
 }
 
@@ -499,8 +535,8 @@ fn rough_plastic(kind: &BsdfKind, coats: &mut Vec<RoughPlastic>) -> Option<Rough
             let c = RoughPlastic::new(
                 *distribution,
                 *alpha,
-                *diffuse_reflectance,
-                *specular_reflectance,
+                diffuse_reflectance.mean(),
+                specular_reflectance.mean(),
                 *eta,
                 *nonlinear,
             );
@@ -508,8 +544,10 @@ fn rough_plastic(kind: &BsdfKind, coats: &mut Vec<RoughPlastic>) -> Option<Rough
             c
         }
     };
-    b.diffuse_reflectance = *diffuse_reflectance;
-    b.specular_reflectance = *specular_reflectance;
+    // The tables depend on the coat alone; the reflectances are looked up
+    // per hit (they may be textures).
+    b.diffuse_reflectance = diffuse_reflectance.mean();
+    b.specular_reflectance = specular_reflectance.mean();
     b.nonlinear = *nonlinear;
     Some(b)
 }

@@ -346,7 +346,7 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     for el in &header.elements {
         match el.name.as_str() {
             "vertex" => {
-                has_normals = read_vertices(el, &mut body, &mut mesh.positions, &mut normals)?;
+                has_normals = read_vertices(el, &mut body, &mut mesh, &mut normals)?;
                 vertex_count = Some(el.count);
             }
             "face" => {
@@ -382,14 +382,26 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
     Ok(mesh)
 }
 
-/// Reads the `vertex` element's positions (and normals, if it has
-/// `nx`, `ny`, `nz`; then it returns true).
+/// The vertex properties that hold texture coordinates, as Mitsuba's PLY
+/// loader takes them: `u`,`v`, `texture_u`,`texture_v` or `s`,`t` (v as
+/// stored: Mitsuba's `flip_tex_coords` defaults to false for PLY).
+fn uv_properties(el: &ElementDecl) -> Option<[usize; 2]> {
+    [("u", "v"), ("texture_u", "texture_v"), ("s", "t")]
+        .iter()
+        .find_map(|(u, v)| Some([el.find(u)?, el.find(v)?]))
+}
+
+/// Reads the `vertex` element's positions into `mesh` (and its uvs, if it
+/// has them; and normals, if it has `nx`, `ny`, `nz`: then it returns true).
 fn read_vertices(
     el: &ElementDecl,
     body: &mut Body,
-    positions: &mut Vec<Vec3>,
+    mesh: &mut Mesh,
     normals: &mut Vec<Vec3>,
 ) -> Result<bool, MeshError> {
+    let positions = &mut mesh.positions;
+    let uv_idx = uv_properties(el);
+    let mut uvs = Vec::new();
     let (Some(ix), Some(iy), Some(iz)) = (el.find("x"), el.find("y"), el.find("z")) else {
         return fail("element 'vertex' lacks one of the properties x, y, z");
     };
@@ -401,6 +413,7 @@ fn read_vertices(
     for p in [ix, iy, iz]
         .into_iter()
         .chain(normal_idx.into_iter().flatten())
+        .chain(uv_idx.into_iter().flatten())
     {
         if matches!(el.properties[p].ty, PropertyType::List { .. }) {
             return fail(format!(
@@ -435,6 +448,18 @@ fn read_vertices(
             }
             normals.push(n);
         }
+        if let Some([a, b]) = uv_idx {
+            let uv = [vals[a] as f32, vals[b] as f32];
+            if !uv.iter().all(|c| c.is_finite()) {
+                return fail(format!(
+                    "the texture coordinates of vertex {k} are not finite"
+                ));
+            }
+            uvs.push(uv);
+        }
+    }
+    if uv_idx.is_some() {
+        mesh.uvs = Some(uvs);
     }
     Ok(normal_idx.is_some())
 }
@@ -654,5 +679,21 @@ property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2
         let m = parse_ply(ply).unwrap();
         assert_eq!(m.triangles.len(), 1);
         assert!(t.elapsed().as_secs() < 5);
+    }
+
+    /// Texture coordinates under each of the names Mitsuba takes, as stored.
+    #[test]
+    fn uvs_under_mitsubas_names() {
+        for (u, v) in [("u", "v"), ("s", "t"), ("texture_u", "texture_v")] {
+            let text = format!(
+                "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty float {u}\nproperty float {v}\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0.25\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n"
+            );
+            let m = parse_ply(text.as_bytes()).unwrap();
+            assert_eq!(
+                m.uvs,
+                Some(vec![[0.0, 0.25], [1.0, 0.0], [0.0, 1.0]]),
+                "{u},{v}"
+            );
+        }
     }
 }
