@@ -13,6 +13,7 @@
 //! * `lobe`: the glossy BSDFs at a hit, and where eye paths stop on them.
 //! * `glossy`: visible points on glossy surfaces and their splat (Fig. 9).
 //! * [`sampling`]: random numbers and warps.
+//! * `scatter`: the interaction at a hit: the lobe taken, gathered or sampled.
 //! * [`integrator`]: one iteration: eye pass, then the photon pass.
 //! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
 //! * [`splat`]: the kernel weight and the splatting of photon hits.
@@ -33,6 +34,7 @@ pub mod plastic;
 pub mod rough_dielectric;
 pub mod rough_plastic;
 pub mod sampling;
+mod scatter;
 mod splat;
 pub mod uv;
 pub mod world;

@@ -728,8 +728,8 @@ mod tests {
                 alpha_u: 0.1,
                 alpha_v: 0.1,
                 eta: (1.5046 / air) as f32,
-                specular_reflectance: Vec3::ONE,
-                specular_transmittance: Vec3::ONE
+                specular_reflectance: Vec3::ONE.into(),
+                specular_transmittance: Vec3::ONE.into()
             }
         );
         assert_eq!(
@@ -741,8 +741,8 @@ mod tests {
                 alpha_u: 0.2,
                 alpha_v: 0.3,
                 eta: 1.333,
-                specular_reflectance: Vec3::ONE,
-                specular_transmittance: Vec3::splat(0.5)
+                specular_reflectance: Vec3::ONE.into(),
+                specular_transmittance: Vec3::splat(0.5).into()
             }
         );
         fails_with(
@@ -762,8 +762,8 @@ mod tests {
         assert_eq!(
             kind(r#"<bsdf type="plastic"/>"#),
             BsdfKind::Plastic {
-                diffuse_reflectance: Vec3::splat(0.5),
-                specular_reflectance: Vec3::ONE,
+                diffuse_reflectance: Vec3::splat(0.5).into(),
+                specular_reflectance: Vec3::ONE.into(),
                 eta: (1.49 / air) as f32,
                 nonlinear: false
             }
@@ -773,8 +773,8 @@ mod tests {
                 r#"<bsdf type="plastic"><rgb name="diffuse_reflectance" value="0.6, 0.2, 0.1"/><float name="int_ior" value="1.9"/><float name="ext_ior" value="1"/><boolean name="nonlinear" value="true"/></bsdf>"#
             ),
             BsdfKind::Plastic {
-                diffuse_reflectance: vec3(0.6, 0.2, 0.1),
-                specular_reflectance: Vec3::ONE,
+                diffuse_reflectance: vec3(0.6, 0.2, 0.1).into(),
+                specular_reflectance: Vec3::ONE.into(),
                 eta: 1.9,
                 nonlinear: true
             }
@@ -784,8 +784,8 @@ mod tests {
             BsdfKind::RoughPlastic {
                 distribution: MicrofacetDistribution::Beckmann,
                 alpha: 0.1,
-                diffuse_reflectance: Vec3::splat(0.5),
-                specular_reflectance: Vec3::ONE,
+                diffuse_reflectance: Vec3::splat(0.5).into(),
+                specular_reflectance: Vec3::ONE.into(),
                 eta: (1.49 / air) as f32,
                 nonlinear: false
             }
@@ -797,8 +797,8 @@ mod tests {
             BsdfKind::RoughPlastic {
                 distribution: MicrofacetDistribution::Ggx,
                 alpha: 0.3,
-                diffuse_reflectance: Vec3::splat(0.5),
-                specular_reflectance: Vec3::splat(0.8),
+                diffuse_reflectance: Vec3::splat(0.5).into(),
+                specular_reflectance: Vec3::splat(0.8).into(),
                 eta: (1.575 / air) as f32,
                 nonlinear: false
             }
