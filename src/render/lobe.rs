@@ -43,10 +43,10 @@ impl Frame {
         let (s, t) = n.basis();
         Frame { s, t, n }
     }
-    pub(super) fn to_local(&self, v: Vec3) -> Vec3 {
+    pub(super) fn to_local(self, v: Vec3) -> Vec3 {
         vec3(v.dot(self.s), v.dot(self.t), v.dot(self.n))
     }
-    pub(super) fn to_world(&self, v: Vec3) -> Vec3 {
+    pub(super) fn to_world(self, v: Vec3) -> Vec3 {
         self.s * v.x + self.t * v.y + self.n * v.z
     }
 }

@@ -272,7 +272,7 @@ pub(super) fn sample_lobe(
         if den <= 0.0 {
             return None;
         }
-        weight = weight * (wi.dot(frame.n).abs() * dir.dot(ng).abs() / den);
+        weight *= wi.dot(frame.n).abs() * dir.dot(ng).abs() / den;
     }
     Some((dir, weight))
 }
