@@ -190,3 +190,34 @@ fn image_depends_on_the_seed_only_not_the_thread_count() {
     let other = render(&world, &IterationParams { seed: 6, ..p }).unwrap().0;
     assert_ne!(one, other);
 }
+
+#[test]
+fn orthographic_view_of_a_plane_under_a_directional_light() {
+    // L = (a/π) E cos θ everywhere on a diffuse plane under a directional
+    // light of irradiance E at angle θ from its normal; the orthographic
+    // camera (scaled, tilted 30° off the normal) sees only the plane.
+    let (albedo, e, cos) = (0.6f64, 3.0f64, 2.0 / 5f64.sqrt());
+    let xml = r#"<scene version="3.0.0">
+        <sensor type="orthographic">
+            <transform name="to_world"><scale x="1.5" y="1.5"/>
+                <lookat origin="0, -2, 3.4641" target="0, 0, 0" up="0, 1, 0"/></transform>
+            <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="16"/>
+                <rfilter type="box"/></film>
+            <sampler type="independent"><integer name="sample_count" value="1"/></sampler>
+        </sensor>
+        <emitter type="directional"><vector name="direction" value="1, 0, -2"/>
+            <rgb name="irradiance" value="3"/></emitter>
+        <shape type="rectangle"><transform name="to_world"><scale value="10"/></transform>
+            <bsdf type="diffuse"><rgb name="reflectance" value="0.6"/></bsdf></shape>
+    </scene>"#;
+    let scene = load_scene_str(xml, "ortho.xml", std::path::Path::new("."), &[]).unwrap();
+    assert!(scene.camera.orthographic);
+    let imgs = iterations(&scene, 8, 0.05, 300_000, Kernel::Box);
+    let want = albedo / std::f64::consts::PI * e * cos;
+    check(
+        "orthographic plane",
+        stat(&imgs, |i| image_mean(i, 1)),
+        want,
+        0.004,
+    );
+}

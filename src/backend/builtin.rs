@@ -129,7 +129,7 @@ impl Backend for BuiltinBackend {
         let footprint = w
             .bvh
             .intersect(&centre, f32::INFINITY)
-            .map_or(0.0, |h| (h.t * cam.pixel_angle()) as f64);
+            .map_or(0.0, |h| cam.pixel_footprint(h.t) as f64);
         Some(default_reference_radius(
             w.diffuse_area,
             footprint,

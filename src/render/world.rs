@@ -40,15 +40,20 @@ pub struct SurfacePoint {
     pub uv: (f32, f32),
 }
 
-/// The pinhole camera of Mitsuba's `perspective` sensor, or the thin lens
-/// of its `thinlens`.
+/// The pinhole camera of Mitsuba's `perspective` sensor, the thin lens
+/// of its `thinlens`, or the parallel rays of its `orthographic`.
 pub struct CameraModel {
+    /// The pinhole; for an orthographic camera the centre of the view
+    /// rectangle on the near plane.
     origin: Vec3,
+    /// to_world's images of local x, y and z; an orthographic camera's x
+    /// and y keep to_world's scale and its z is the unit ray direction.
     axes: [Vec3; 3],
     tan_x: f32,
     tan_y: f32,
     near: f32,
     lens: Option<crate::scene::Lens>,
+    orthographic: bool,
     pub width: usize,
     pub height: usize,
     pub spp: u32,
@@ -74,6 +79,9 @@ impl CameraModel {
             }
         };
         let m: &Transform = &c.to_world;
+        if c.orthographic {
+            return CameraModel::orthographic(c);
+        }
         CameraModel {
             origin: m.point(Vec3::ZERO),
             axes: [
@@ -85,6 +93,32 @@ impl CameraModel {
             tan_y: tan_y as f32,
             near: c.near_clip,
             lens: c.lens.filter(|l| l.aperture_radius > 0.0),
+            orthographic: false,
+            width: c.width,
+            height: c.height,
+            spp: c.samples_per_pixel.max(1),
+        }
+    }
+
+    /// Mitsuba's `orthographic` (src/sensors/orthographic.cpp and
+    /// `orthographic_projection`): film position (u, v) in [0, 1]² is the
+    /// local point ((1 − 2u), (1 − 2v)/aspect, near_clip), mapped by the
+    /// full to_world (scale included); every ray has the direction
+    /// normalize(to_world · (0, 0, 1)).
+    fn orthographic(c: &Camera) -> CameraModel {
+        let m: &Transform = &c.to_world;
+        CameraModel {
+            origin: m.point(vec3(0.0, 0.0, c.near_clip)),
+            axes: [
+                m.vector(vec3(1.0, 0.0, 0.0)),
+                m.vector(vec3(0.0, 1.0, 0.0)),
+                m.vector(vec3(0.0, 0.0, 1.0)).normalize(),
+            ],
+            tan_x: 1.0,
+            tan_y: (c.height as f64 / c.width as f64) as f32,
+            near: c.near_clip,
+            lens: None,
+            orthographic: true,
             width: c.width,
             height: c.height,
             spp: c.samples_per_pixel.max(1),
@@ -105,6 +139,12 @@ impl CameraModel {
     pub fn ray(&self, fx: f32, fy: f32, lens_u: (f32, f32)) -> Ray {
         let lx = self.tan_x * (1.0 - 2.0 * fx / self.width as f32);
         let ly = self.tan_y * (1.0 - 2.0 * fy / self.height as f32);
+        if self.orthographic {
+            return Ray {
+                o: self.origin + self.axes[0] * lx + self.axes[1] * ly,
+                d: self.axes[2],
+            };
+        }
         let Some(lens) = self.lens else {
             let d = self.axes[0] * lx + self.axes[1] * ly + self.axes[2];
             let len = d.length();
@@ -130,9 +170,25 @@ impl CameraModel {
         }
     }
 
-    /// Width of one pixel at unit distance along the optical axis.
+    /// Width of one pixel at unit distance along the optical axis (0 for
+    /// an orthographic camera, whose pixels do not widen with distance).
     pub fn pixel_angle(&self) -> f32 {
+        if self.orthographic {
+            return 0.0;
+        }
         2.0 * self.tan_x / self.width as f32
+    }
+
+    /// The width in scene units that one pixel covers at distance `t`
+    /// along a primary ray: `t` times [`Self::pixel_angle`] for the
+    /// perspective cameras; for an orthographic camera the same at every
+    /// distance, the view rectangle's width (to_world's x scale times 2)
+    /// over the film width.
+    pub fn pixel_footprint(&self, t: f32) -> f32 {
+        if self.orthographic {
+            return 2.0 * self.axes[0].length() / self.width as f32;
+        }
+        t * self.pixel_angle()
     }
 }
 
@@ -620,6 +676,7 @@ mod tests {
     fn camera(lens: Option<Lens>) -> CameraModel {
         CameraModel::new(&Camera {
             to_world: Transform::IDENTITY,
+            orthographic: false,
             fov: 40.0,
             fov_axis: FovAxis::X,
             near_clip: 0.01,
@@ -664,5 +721,59 @@ mod tests {
             pin.ray(5.0, 6.0, (0.5, 0.5)),
         );
         assert_eq!((a.o, a.d), (b.o, b.d));
+    }
+
+    /// Mitsuba's orthographic `sample_ray` (scalar_rgb, 3.9.1), from:
+    ///
+    /// ```python
+    /// s = mi.load_string("""<scene version="3.0.0"><sensor type="orthographic">
+    ///   <float name="near_clip" value="0.25"/>
+    ///   <transform name="to_world"><scale x="0.5" y="0.5" z="2"/>
+    ///     <rotate y="1" angle="30"/><translate x="1"/></transform>
+    ///   <film type="hdrfilm"><integer name="width" value="6"/>
+    ///     <integer name="height" value="9"/></film></sensor></scene>""").sensors()[0]
+    /// for (fx, fy) in [(0, 0), (6, 9), (1.5, 4.5), (5.25, 8.75)]:
+    ///     r, _ = s.sample_ray(0, 0, mi.Point2f(fx / 6, fy / 9), mi.Point2f(0.5, 0.5))
+    ///     print(fx, fy, r.o, r.d)
+    /// ```
+    #[test]
+    fn orthographic_rays_match_mitsuba() {
+        // XML order: scale first, then rotate, then translate.
+        let to_world = Transform::translate([1.0, 0.0, 0.0]).then_after(
+            &Transform::rotate([0.0, 1.0, 0.0], 30.0)
+                .then_after(&Transform::scale([0.5, 0.5, 2.0])),
+        );
+        let cam = CameraModel::new(&Camera {
+            to_world,
+            orthographic: true,
+            fov: 90.0,
+            fov_axis: FovAxis::X,
+            near_clip: 0.25,
+            width: 6,
+            height: 9,
+            samples_per_pixel: 1,
+            lens: None,
+        });
+        #[rustfmt::skip]
+        let want: [(f32, f32, [f32; 3]); 4] = [
+            (0.0, 0.0, [1.683013, 0.7499999, 0.1830127]),
+            (6.0, 9.0, [0.8169875, -0.7499998, 0.6830126]),
+            (1.5, 4.5, [1.466506, 5.960464e-08, 0.3080127]),
+            (5.25, 8.75, [0.9252406, -0.7083331, 0.6205126]),
+        ];
+        let d = vec3(0.5, 0.0, 0.8660254);
+        for (fx, fy, o) in want {
+            let r = cam.ray(fx, fy, (0.5, 0.5));
+            let o = vec3(o[0], o[1], o[2]);
+            assert!(
+                (r.o - o).length() < 1e-5,
+                "({fx}, {fy}): {:?} vs {o:?}",
+                r.o
+            );
+            assert!((r.d - d).length() < 1e-6, "{:?}", r.d);
+        }
+        // A pixel is 1/6 of the view width 2 x 0.5, at any distance.
+        assert!((cam.pixel_footprint(1.0) - 1.0 / 6.0).abs() < 1e-6);
+        assert_eq!(cam.pixel_footprint(7.0), cam.pixel_footprint(1.0));
     }
 }

@@ -33,12 +33,18 @@ pub enum FovAxis {
     Diagonal,
 }
 
-/// The `perspective` sensor with its `hdrfilm` and `sampler`.
+/// The `perspective`, `thinlens` or `orthographic` sensor with its
+/// `hdrfilm` and `sampler`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Camera {
     /// Camera-to-world (Mitsuba `to_world`): the camera looks along local +z,
-    /// local +y is up, local +x is to the left of the image.
+    /// local +y is up, local +x is to the left of the image. An
+    /// orthographic camera's may scale: it maps the local view rectangle
+    /// [-1, 1] x [-1/aspect, 1/aspect] at z = `near_clip` into the world.
     pub to_world: Transform,
+    /// Mitsuba's `orthographic` sensor: parallel rays along local +z (`fov`
+    /// and `lens` unused).
+    pub orthographic: bool,
     /// Field of view in degrees along `fov_axis`.
     pub fov: f64,
     pub fov_axis: FovAxis,

@@ -127,6 +127,7 @@ use ppm_drive::seed::iteration_seed;
 pub fn camera(to_world: Transform, fov: f64, size: usize) -> Camera {
     Camera {
         to_world,
+        orthographic: false,
         fov,
         fov_axis: FovAxis::X,
         near_clip: 1e-3,

@@ -1,9 +1,12 @@
-//! `<sensor type="perspective">` or `type="thinlens"` and its `<sampler>`
-//! → [`Camera`].
+//! `<sensor type="perspective">`, `type="thinlens"` or
+//! `type="orthographic"` and its `<sampler>` → [`Camera`].
 //!
-//! Sensor properties: `to_world` (no scale, as Mitsuba), `fov` with
+//! Sensor properties: `to_world` (no scale for the perspective ones, as
+//! Mitsuba; an orthographic sensor's scale sets its view rectangle, local
+//! [-1, 1] x [-1/aspect, 1/aspect]), `fov` with
 //! `fov_axis` (x, y, smaller, larger, diagonal) or `focal_length` (35 mm
-//! equivalent, default 50mm, over the diagonal), `near_clip`, `far_clip`;
+//! equivalent, default 50mm, over the diagonal; not for `orthographic`),
+//! `near_clip`, `far_clip`;
 //! for `thinlens` also `aperture_radius` (required, as in Mitsuba) and
 //! `focus_distance` (default `far_clip`, as in Mitsuba); for `perspective`
 //! `focus_distance` is accepted and ignored; `shutter_open`,
@@ -21,36 +24,33 @@ use crate::scene::{Camera, FovAxis, Lens};
 
 impl<'a> Loader<'a> {
     pub(super) fn sensor(&mut self, node: Node<'a, 'a>) -> Result<Camera, SceneError> {
-        let kind = self.type_among(node, "sensor", &["perspective", "thinlens"])?;
+        let kind = self.type_among(node, "sensor", &["perspective", "thinlens", "orthographic"])?;
         let el = self.element(node)?;
-        let to_world = camera_to_world(&el)?;
-        let (fov, fov_axis) = field_of_view(&el)?;
-        let near_clip = el.get_float("near_clip")?.unwrap_or(1e-2);
-        let far_clip = el.get_float("far_clip")?.unwrap_or(1e4);
-        if near_clip <= 0.0 {
-            return self.fail(node, "near_clip must be greater than zero");
-        }
-        if near_clip >= far_clip {
-            return self.fail(node, "near_clip must be smaller than far_clip");
-        }
-        for key in ["principal_point_offset_x", "principal_point_offset_y"] {
-            if let Some(v) = el.get_float(key)?
-                && v != 0.0
-            {
-                return el.fail_at_property(key, "a principal point offset is not supported");
-            }
-        }
-        let lens = if kind == "thinlens" {
-            Some(thin_lens(&el, far_clip)?)
+        let orthographic = kind == "orthographic";
+        let (to_world, (fov, fov_axis)) = if orthographic {
+            // Mitsuba's orthographic sensor reads no field of view.
+            (orthographic_to_world(&el)?, (90.0, FovAxis::X))
         } else {
-            el.ignore(&["focus_distance"]);
+            (camera_to_world(&el)?, field_of_view(&el)?)
+        };
+        let near_clip = clip_planes(&el)?;
+        let lens = if kind == "thinlens" {
+            Some(thin_lens(&el, el.get_float("far_clip")?.unwrap_or(1e4))?)
+        } else {
+            if !orthographic {
+                el.ignore(&["focus_distance"]);
+            }
             None
         };
         el.ignore(&["shutter_open", "shutter_close"]);
-        el.reject_unused(if lens.is_some() {
-            "to_world, fov, fov_axis, focal_length, near_clip, far_clip, aperture_radius, focus_distance, shutter_open, shutter_close"
-        } else {
-            "to_world, fov, fov_axis, focal_length, near_clip, far_clip, focus_distance, shutter_open, shutter_close"
+        el.reject_unused(match kind.as_str() {
+            "thinlens" => {
+                "to_world, fov, fov_axis, focal_length, near_clip, far_clip, aperture_radius, focus_distance, shutter_open, shutter_close"
+            }
+            "orthographic" => "to_world, near_clip, far_clip, shutter_open, shutter_close",
+            _ => {
+                "to_world, fov, fov_axis, focal_length, near_clip, far_clip, focus_distance, shutter_open, shutter_close"
+            }
         })?;
 
         let (mut width, mut height, mut spp) = (768usize, 576usize, 4u32);
@@ -72,6 +72,7 @@ impl<'a> Loader<'a> {
         }
         Ok(Camera {
             to_world,
+            orthographic,
             fov,
             fov_axis,
             near_clip: near_clip as f32,
@@ -99,6 +100,46 @@ impl<'a> Loader<'a> {
         self.warn_unused(&el);
         Ok(spp as u32)
     }
+}
+
+/// `near_clip` (default 1e-2, positive, below `far_clip`, default 1e4),
+/// and no principal point offset.
+fn clip_planes(el: &Element) -> Result<f64, SceneError> {
+    let near_clip = el.get_float("near_clip")?.unwrap_or(1e-2);
+    let far_clip = el.get_float("far_clip")?.unwrap_or(1e4);
+    if near_clip <= 0.0 {
+        return el.fail(el.node, "near_clip must be greater than zero");
+    }
+    if near_clip >= far_clip {
+        return el.fail(el.node, "near_clip must be smaller than far_clip");
+    }
+    for key in ["principal_point_offset_x", "principal_point_offset_y"] {
+        if let Some(v) = el.get_float(key)?
+            && v != 0.0
+        {
+            return el.fail_at_property(key, "a principal point offset is not supported");
+        }
+    }
+    Ok(near_clip)
+}
+
+/// An orthographic sensor's `to_world`: any affine map whose three axes
+/// are non-zero (its x and y scale set the view rectangle).
+fn orthographic_to_world(el: &Element) -> Result<Transform, SceneError> {
+    let Some((t, tnode)) = el.get_transform("to_world")? else {
+        return Ok(Transform::IDENTITY);
+    };
+    let degenerate = (0..3).any(|j| {
+        let n2: f64 = (0..3).map(|i| t.m[i][j] * t.m[i][j]).sum();
+        !(n2 > 1e-24 && n2.is_finite())
+    });
+    if degenerate {
+        return el.fail(
+            tnode,
+            "the orthographic camera's to_world collapses an axis (a zero scale)",
+        );
+    }
+    Ok(t)
 }
 
 /// A `thinlens` sensor's lens: `aperture_radius` (required, at least 0)
@@ -312,9 +353,10 @@ mod tests {
         assert!(e.message.contains("must not scale"), "{e}");
         let e = fails(&scene(r#"<sensor type="thinlens"/>"#));
         assert!(e.message.contains("needs an 'aperture_radius'"), "{e}");
-        let e = fails(&scene(r#"<sensor type="orthographic"/>"#));
+        let e = fails(&scene(r#"<sensor type="radiancemeter"/>"#));
         assert!(
-            e.message.contains("unsupported sensor type 'orthographic'"),
+            e.message
+                .contains("unsupported sensor type 'radiancemeter'"),
             "{e}"
         );
         let lens = |props: &str| {
@@ -378,5 +420,43 @@ mod tests {
             + RECT
             + "</scene>";
         assert!(fails(&xml).message.contains("between 0 and 180"));
+    }
+
+    #[test]
+    fn orthographic_sensor() {
+        let scene =
+            |sensor: &str| format!("<scene version=\"3.0.0\">{sensor}{LIGHT}{RECT}</scene>");
+        let s = load(&scene(
+            r#"<sensor type="orthographic"><float name="near_clip" value="0.5"/>
+                <transform name="to_world"><scale x="2" y="3"/><translate z="1"/></transform>
+                <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="4"/></film>
+            </sensor>"#,
+        ))
+        .unwrap();
+        let c = &s.camera;
+        assert!(c.orthographic && c.lens.is_none());
+        assert_eq!((c.near_clip, c.width, c.height), (0.5, 8, 4));
+        // the scale is kept (it is the view rectangle)
+        assert!(close(
+            c.to_world.vector(vec3(1.0, 1.0, 1.0)),
+            vec3(2.0, 3.0, 1.0)
+        ));
+        for bad in [
+            r#"<float name="fov" value="30"/>"#,
+            r#"<float name="aperture_radius" value="0.1"/>"#,
+        ] {
+            let e = fails(&scene(&format!(
+                r#"<sensor type="orthographic">{bad}</sensor>"#
+            )));
+            assert!(e.message.contains("has no property"), "{bad}: {e}");
+        }
+        let e = fails(&scene(
+            r#"<sensor type="orthographic"><transform name="to_world"><scale x="0"/></transform></sensor>"#,
+        ));
+        assert!(e.message.contains("collapses an axis"), "{e}");
+        let e = fails(&scene(
+            r#"<sensor type="orthographic"><float name="near_clip" value="2"/><float name="far_clip" value="1"/></sensor>"#,
+        ));
+        assert!(e.message.contains("near_clip must be smaller"), "{e}");
     }
 }
