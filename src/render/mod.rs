@@ -35,6 +35,8 @@ pub mod rough_dielectric;
 pub mod rough_plastic;
 pub mod sampling;
 mod scatter;
+#[cfg(test)]
+mod shape_tests;
 mod splat;
 pub mod uv;
 pub mod world;

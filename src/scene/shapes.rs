@@ -1,5 +1,6 @@
 //! Mitsuba's built-in shapes as object-space meshes ([`rectangle`],
-//! [`cube`], [`disk`]; flat, `normals: None`, as Mitsuba's are), and any
+//! [`cube`], [`disk`]; flat, `normals: None`, as Mitsuba's are;
+//! [`cylinder`] with radial vertex normals), and any
 //! mesh put into world space ([`world_mesh`]): transformed, mirrored
 //! windings reversed, degenerate triangles dropped, and Mitsuba's
 //! angle-weighted vertex normals for mesh files without normals
@@ -91,6 +92,45 @@ pub fn disk() -> Mesh {
         triangles,
         uvs,
         polar_uv: true,
+    }
+}
+
+/// The cylinder's mantle is tessellated into this many quads around its
+/// axis. The polygon lies inside the circle, at most r·(1 − cos(π/n)) =
+/// 1.9e-5·r from it, and a facet's normal is at most π/n = 0.35° from the
+/// radial one (the vertex normals are exactly radial).
+pub const CYLINDER_SEGMENTS: usize = 512;
+
+/// Mitsuba's cylinder (src/shapes/cylinder.cpp) in object space: radius 1
+/// around the z axis from z = 0 to z = 1, open at both ends, normals
+/// pointing outward: [`CYLINDER_SEGMENTS`] quads, each two triangles, with
+/// radial vertex normals. No uvs.
+pub fn cylinder() -> Mesh {
+    let n = CYLINDER_SEGMENTS;
+    let mut positions = Vec::with_capacity(2 * n);
+    let mut normals = Vec::with_capacity(2 * n);
+    for i in 0..n {
+        let (s, c) = (std::f64::consts::TAU * i as f64 / n as f64).sin_cos();
+        let (s, c) = (s as f32, c as f32);
+        for z in [0.0, 1.0] {
+            positions.push(vec3(c, s, z));
+            normals.push(vec3(c, s, 0.0));
+        }
+    }
+    let mut triangles = Vec::with_capacity(2 * n);
+    for i in 0..n as u32 {
+        let j = (i + 1) % n as u32;
+        let (a0, a1, b0, b1) = (2 * i, 2 * i + 1, 2 * j, 2 * j + 1);
+        // counter-clockwise seen from outside: the winding normal is outward
+        triangles.push([a0, b0, b1]);
+        triangles.push([a0, b1, a1]);
+    }
+    Mesh {
+        positions,
+        normals: Some(normals),
+        triangles,
+        uvs: None,
+        polar_uv: false,
     }
 }
 

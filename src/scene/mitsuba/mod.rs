@@ -758,8 +758,8 @@ mod tests {
         );
         fails_with(r#"<phase type="isotropic"/>"#, "participating media");
         fails_with(
-            r#"<shape type="cylinder"/>"#,
-            "unsupported shape type 'cylinder' (supported: rectangle, cube, disk, sphere, obj, ply)",
+            r#"<shape type="bsplinecurve"/>"#,
+            "unsupported shape type 'bsplinecurve' (supported: rectangle, cube, disk, sphere, cylinder, obj, ply)",
         );
         fails_with(
             r#"<shapegroup id="g"/>"#,

@@ -13,6 +13,11 @@
 //!   for PLY). Files without normals get Mitsuba's angle-weighted vertex
 //!   normals unless `face_normals` is true.
 //!
+//! * `cylinder`: `p0`, `p1`, `radius` (defaults 0, +z, 1) after
+//!   `to_world`, as Mitsuba's; open ends; tessellated finely with radial
+//!   vertex normals ([`crate::scene::shapes::cylinder`]). Elliptic,
+//!   sheared, mirrored or textured cylinders are refused.
+//!
 //! Textured spheres must not be rotated or mirrored (their uv would be).
 //!
 //! A mesh `to_world` with a negative determinant (a mirror) reverses every
@@ -25,10 +30,18 @@ use roxmltree::Node;
 
 use super::props::Element;
 use super::{Loader, SceneError};
-use crate::math::{Transform, Vec3};
+use crate::math::{Transform, Vec3, vec3};
 use crate::scene::{Bsdf, BsdfKind, Geometry, Mesh, Rgb, Shape, mesh, shapes};
 
-const SHAPE_TYPES: &[&str] = &["rectangle", "cube", "disk", "sphere", "obj", "ply"];
+const SHAPE_TYPES: &[&str] = &[
+    "rectangle",
+    "cube",
+    "disk",
+    "sphere",
+    "cylinder",
+    "obj",
+    "ply",
+];
 
 impl<'a> Loader<'a> {
     pub(super) fn shape(&mut self, node: Node<'a, 'a>) -> Result<Shape, SceneError> {
@@ -51,6 +64,13 @@ impl<'a> Loader<'a> {
                 sphere
             }
             "obj" | "ply" => Geometry::Mesh(self.mesh_file(&el, &ty, &to_world)?),
+            "cylinder" => {
+                if bsdf.as_ref().is_some_and(|b| b.kind.is_textured()) {
+                    return self.fail(node, "a textured cylinder is not supported (no uvs)");
+                }
+                let t = cylinder_to_world(&el, &to_world)?;
+                Geometry::Mesh(self.world_mesh(node, shapes::cylinder(), &t, false)?)
+            }
             builtin => {
                 el.reject_unused("to_world, flip_normals")?;
                 let local = match builtin {
@@ -188,6 +208,68 @@ impl<'a> Loader<'a> {
     }
 }
 
+/// A cylinder's object-to-world map, as Mitsuba's (src/shapes/cylinder.cpp):
+/// to_world · translate(p0) · frame(p1 − p0) · scale(radius, radius,
+/// |p1 − p0|), defaults p0 = 0, p1 = +z, radius 1. A mirror is refused.
+fn cylinder_to_world(el: &Element, to_world: &Transform) -> Result<Transform, SceneError> {
+    let p0 = el.get_xyz("p0")?.unwrap_or([0.0; 3]);
+    let p1 = el.get_xyz("p1")?.unwrap_or([0.0, 0.0, 1.0]);
+    let radius = el.get_float("radius")?.unwrap_or(1.0);
+    el.reject_unused("p0, p1, radius, to_world, flip_normals")?;
+    let d: [f64; 3] = std::array::from_fn(|i| p1[i] - p0[i]);
+    let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if !(length > 0.0 && length.is_finite()) {
+        return el.fail(el.node, "the cylinder's p0 and p1 coincide");
+    }
+    if !(radius > 0.0 && radius.is_finite()) {
+        return el.fail(
+            el.node,
+            format!("the cylinder's radius must be positive, not {radius}"),
+        );
+    }
+    let w = vec3(
+        (d[0] / length) as f32,
+        (d[1] / length) as f32,
+        (d[2] / length) as f32,
+    );
+    // Any right-handed frame around the axis: the tessellation's seam is
+    // all that depends on it.
+    let (u, v) = w.basis();
+    let col = |a: Vec3, k: f64| [a.x as f64 * k, a.y as f64 * k, a.z as f64 * k];
+    let (cu, cv) = (col(u, radius), col(v, radius));
+    let cw = d;
+    let frame = Transform::from_rows([
+        cu[0], cv[0], cw[0], p0[0], //
+        cu[1], cv[1], cw[1], p0[1], //
+        cu[2], cv[2], cw[2], p0[2], //
+        0.0, 0.0, 0.0, 1.0,
+    ]);
+    let t = to_world.then_after(&frame);
+    // Mitsuba keeps the cylinder circular (radius = |to_world · x|) and
+    // only warns about a shear or unequal radial scale; refuse them.
+    let col = |j: usize| [t.m[0][j], t.m[1][j], t.m[2][j]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let (c0, c1, c2) = (col(0), col(1), col(2));
+    let (r0, r1) = (dot(c0, c0).sqrt(), dot(c1, c1).sqrt());
+    let tol = 1e-4 * r0;
+    let sheared = dot(c0, c1).abs() > tol * r0
+        || dot(c0, c2).abs() > tol * dot(c2, c2).sqrt()
+        || dot(c1, c2).abs() > tol * dot(c2, c2).sqrt();
+    if (r0 - r1).abs() > tol || sheared {
+        return el.fail(
+            el.node,
+            "to_world makes the cylinder elliptic or shears it (Mitsuba keeps it circular); scale both radial axes alike",
+        );
+    }
+    if t.det3() < 0.0 {
+        return el.fail(
+            el.node,
+            "a mirrored cylinder (to_world with a negative determinant) is not supported",
+        );
+    }
+    Ok(t)
+}
+
 /// The sphere in world space, whether `to_world` mirrors it, and whether
 /// it keeps the axes (only translates and scales: uv in world axes is
 /// Mitsuba's).
@@ -293,6 +375,50 @@ mod tests {
         // mirrored in z: the normal follows the mirror, as Mitsuba's rectangle does
         let m = mesh(&s.shapes[2]);
         assert!(m.triangles.iter().all(|&t| winding_normal(m, t).z < 0.0));
+    }
+
+    /// Placement and errors; the surface itself is checked against
+    /// Mitsuba's ray_intersect in render/shape_tests.rs.
+    #[test]
+    fn cylinders() {
+        use crate::scene::shapes::CYLINDER_SEGMENTS;
+        let s = ok(
+            r#"<shape type="cylinder"><point name="p0" value="1, 0, 0"/><point name="p1" value="1, 0, 3"/>
+            <float name="radius" value="0.5"/></shape>"#,
+        );
+        let Geometry::Mesh(m) = &s.shapes[0].geometry else {
+            panic!("a mesh")
+        };
+        assert_eq!(m.triangles.len(), 2 * CYLINDER_SEGMENTS);
+        for (p, n) in m.positions.iter().zip(m.normals.as_ref().unwrap()) {
+            let radial = vec3(p.x - 1.0, p.y, 0.0);
+            assert!((radial.length() - 0.5).abs() < 1e-6 && (p.z == 0.0 || p.z == 3.0));
+            assert!((*n - radial * 2.0).length() < 1e-5, "{n:?}");
+        }
+        for (body, needle) in [
+            (
+                r#"<point name="p1" value="0, 0, 0"/>"#,
+                "p0 and p1 coincide",
+            ),
+            (
+                r#"<float name="radius" value="-1"/>"#,
+                "radius must be positive",
+            ),
+            (
+                r#"<transform name="to_world"><scale x="-1"/></transform>"#,
+                "mirrored cylinder",
+            ),
+            (
+                r#"<float name="height" value="1"/>"#,
+                "has no property 'height'",
+            ),
+            (
+                r#"<bsdf type="diffuse"><texture name="reflectance" type="checkerboard"/></bsdf>"#,
+                "textured cylinder",
+            ),
+        ] {
+            fails_with(&format!(r#"<shape type="cylinder">{body}</shape>"#), needle);
+        }
     }
 
     #[test]
