@@ -31,6 +31,7 @@
 mod bsdf;
 mod emitter;
 mod film;
+mod include;
 mod integrator;
 mod props;
 #[cfg(test)]
@@ -44,7 +45,7 @@ mod texture;
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use roxmltree::{Document, Node, NodeType};
 
@@ -99,43 +100,38 @@ pub fn load_scene(path: &Path, defines: &[(String, String)]) -> Result<Scene, Sc
 }
 
 /// Loads a scene from XML text; `file` names it in messages and `dir` is
-/// where relative mesh file names are looked up.
+/// its directory, where relative file names are looked up first.
 pub fn load_scene_str(
     text: &str,
     file: &str,
     dir: &Path,
     defines: &[(String, String)],
 ) -> Result<Scene, SceneError> {
-    let opts = roxmltree::ParsingOptions {
-        allow_dtd: true,
-        ..Default::default()
-    };
-    let doc = Document::parse_with_options(text, opts).map_err(|e| {
-        let pos = e.pos();
-        let msg = e.to_string();
-        let msg = msg
-            .strip_suffix(&format!(" at {pos}"))
-            .unwrap_or(&msg)
-            .to_string();
-        SceneError {
-            file: file.to_string(),
-            line: pos.row,
-            col: pos.col,
-            message: format!("malformed XML: {msg}"),
-        }
-    })?;
-    let starts = line_starts(text);
+    let main = dir.join(Path::new(file).file_name().unwrap_or_default());
+    let set = include::gather(text.to_string(), file, dir, &main, defines)?;
+    let docs = set
+        .files
+        .iter()
+        .map(|f| include::parse(&f.text, &f.name))
+        .collect::<Result<Vec<_>, _>>()?;
+    let infos: Vec<DocInfo> = set
+        .files
+        .iter()
+        .zip(&docs)
+        .map(|(f, doc)| DocInfo {
+            file: &f.name,
+            doc,
+            line_starts: line_starts(&f.text),
+        })
+        .collect();
     let mut loader = Loader {
-        src: Source {
-            file,
-            doc: &doc,
-            line_starts: &starts,
-        },
+        src: Source { docs: &infos },
         nesting: Vec::new(),
-        dir: dir.to_path_buf(),
+        resolver: set.resolver,
+        includes: set.includes,
         params: Vec::new(),
         ids: HashMap::new(),
-        upgrade_names: false,
+        old_files: Vec::new(),
         warnings: Vec::new(),
         textures: RefCell::new(HashMap::new()),
     };
@@ -148,16 +144,21 @@ const MAX_NESTING: usize = 32;
 const TRANSFORM_OPS: &[&str] = &["translate", "rotate", "scale", "matrix", "lookat"];
 const MEDIA_TAGS: &[&str] = &["medium", "volume", "phase"];
 
-/// The scene file's name and parsed text: positions of elements, for
-/// messages.
-#[derive(Clone, Copy)]
-struct Source<'a> {
+/// One scene file: its name and parsed text.
+struct DocInfo<'a> {
     file: &'a str,
     doc: &'a Document<'a>,
     /// Byte offset of the start of each line, for positions in O(log n)
     /// (roxmltree's `text_pos_at` scans from the start: quadratic over a
     /// file with many elements).
-    line_starts: &'a [usize],
+    line_starts: Vec<usize>,
+}
+
+/// The scene's files (the main one first, then the included ones):
+/// positions of elements, for messages.
+#[derive(Clone, Copy)]
+struct Source<'a> {
+    docs: &'a [DocInfo<'a>],
 }
 
 /// Byte offsets at which the lines of `text` start.
@@ -167,13 +168,27 @@ fn line_starts(text: &str) -> Vec<usize> {
         .collect()
 }
 
-impl Source<'_> {
+impl<'a> Source<'a> {
+    /// The index of the file that `node` is in.
+    fn index(&self, node: Node) -> usize {
+        self.docs
+            .iter()
+            .position(|d| std::ptr::eq(d.doc, node.document()))
+            .expect("a node of the scene's files")
+    }
+
+    /// The file that `node` is in.
+    fn file(&self, node: Node) -> &'a str {
+        self.docs[self.index(node)].file
+    }
+
     /// 1-based line and column (in characters) where `node` starts.
     fn pos(&self, node: Node) -> (u32, u32) {
+        let d = &self.docs[self.index(node)];
         let at = node.range().start;
-        let line = self.line_starts.partition_point(|&s| s <= at).max(1);
-        let start = self.line_starts[line - 1];
-        let text = self.doc.input_text();
+        let line = d.line_starts.partition_point(|&s| s <= at).max(1);
+        let start = d.line_starts[line - 1];
+        let text = d.doc.input_text();
         let col = text
             .get(start..at)
             .map_or(at - start, |t| t.chars().count())
@@ -185,7 +200,7 @@ impl Source<'_> {
     fn err(&self, node: Node, msg: impl fmt::Display) -> SceneError {
         let (line, col) = self.pos(node);
         SceneError {
-            file: self.file.to_string(),
+            file: self.file(node).to_string(),
             line,
             col,
             message: format!("{}: {msg}", describe(node)),
@@ -209,20 +224,27 @@ fn describe(node: Node) -> String {
 /// beside this one.
 struct Loader<'a> {
     src: Source<'a>,
-    /// Where relative mesh file names are looked up.
-    dir: PathBuf,
+    /// Where relative file names are looked up (`<path>`s, then the scene
+    /// file's directory).
+    resolver: include::FileResolver,
+    /// Which file each `<include>` (file index, byte offset) reads.
+    includes: HashMap<(usize, usize), usize>,
     /// Parameters (`<default>`s overridden by defines).
     params: Vec<(String, String)>,
     ids: HashMap<String, Node<'a, 'a>>,
     /// The elements being read that contain the one being read now (nested
     /// BSDFs and integrators), to stop `<ref>` cycles and deep nesting.
     nesting: Vec<Node<'a, 'a>>,
-    /// The file is older than version 2.0.0: camelCase names are upgraded.
-    upgrade_names: bool,
+    /// Per file: it is older than version 2.0.0, so camelCase names are
+    /// upgraded.
+    old_files: Vec<bool>,
     warnings: Vec<String>,
     /// `<texture>` elements read so far, so that each file is read once.
-    textures: RefCell<HashMap<roxmltree::NodeId, Texture>>,
+    textures: RefCell<HashMap<NodeKey, Texture>>,
 }
+
+/// An element of the scene's files: (file index, node).
+type NodeKey = (usize, roxmltree::NodeId);
 
 /// Mitsuba 0.x → 2 name upgrade (src/core/xml.cpp `upgrade_tree`):
 /// `maxDepth` → `max_depth`, `intIOR` → `int_ior`.
@@ -246,6 +268,38 @@ fn camel_to_snake(name: &str) -> String {
     out
 }
 
+/// `raw` with each `$name` replaced by its value in `params` (see
+/// [`Loader::substitute`]), or why not.
+fn substitute_params(params: &[(String, String)], raw: &str) -> Result<String, String> {
+    if !raw.contains('$') {
+        return Ok(raw.to_string());
+    }
+    let mut out = String::new();
+    let mut rest = raw;
+    while let Some(i) = rest.find('$') {
+        out += &rest[..i];
+        let after = &rest[i + 1..];
+        let len = after
+            .find(|c: char| !is_param_char(c))
+            .unwrap_or(after.len());
+        let name = &after[..len];
+        if name.is_empty() {
+            return Err(format!("'$' not followed by a parameter name in \"{raw}\""));
+        }
+        match params.iter().find(|(k, _)| k == name) {
+            Some((_, v)) => out += v,
+            None => {
+                return Err(format!(
+                    "undefined parameter '${name}' (declare it with <default name=\"{name}\" value=\"...\"/> or define it)"
+                ));
+            }
+        }
+        rest = &after[len..];
+    }
+    out += rest;
+    Ok(out)
+}
+
 /// Whether `c` can be part of a parameter name.
 fn is_param_char(c: char) -> bool {
     c.is_ascii_alphanumeric() || c == '_'
@@ -262,18 +316,29 @@ impl<'a> Loader<'a> {
         Err(self.err(node, msg))
     }
 
+    /// `node`, told apart from the elements of the other files.
+    fn node_key(&self, node: Node) -> NodeKey {
+        (self.src.index(node), node.id())
+    }
+
+    /// Whether `node`'s file is older than version 2.0.0 (its names are
+    /// upgraded, per file as in Mitsuba).
+    fn is_old(&self, node: Node) -> bool {
+        self.old_files[self.src.index(node)]
+    }
+
     fn warn(&mut self, node: Node, msg: impl fmt::Display) {
         let (line, _) = self.src.pos(node);
         self.warnings.push(format!(
             "{}:{line}: {}: {msg}",
-            self.src.file,
+            self.src.file(node),
             describe(node)
         ));
     }
 
     /// `file:line` of `node`, for [`crate::scene::Shape::origin`].
     fn origin(&self, node: Node) -> String {
-        format!("{}:{}", self.src.file, self.src.pos(node).0)
+        format!("{}:{}", self.src.file(node), self.src.pos(node).0)
     }
 
     // --- attributes, names, children -------------------------------------
@@ -284,37 +349,7 @@ impl<'a> Loader<'a> {
     /// `res` declared silently becomes `"<res>y"`; here it is an error naming
     /// `$resy`.
     fn substitute(&self, node: Node, raw: &str) -> Result<String, SceneError> {
-        if !raw.contains('$') {
-            return Ok(raw.to_string());
-        }
-        let mut out = String::new();
-        let mut rest = raw;
-        while let Some(i) = rest.find('$') {
-            out += &rest[..i];
-            let after = &rest[i + 1..];
-            let len = after
-                .find(|c: char| !is_param_char(c))
-                .unwrap_or(after.len());
-            let name = &after[..len];
-            if name.is_empty() {
-                return self.fail(
-                    node,
-                    format!("'$' not followed by a parameter name in \"{raw}\""),
-                );
-            }
-            match self.params.iter().find(|(k, _)| k == name) {
-                Some((_, v)) => out += v,
-                None => {
-                    return self.fail(
-                        node,
-                        format!("undefined parameter '${name}' (declare it with <default name=\"{name}\" value=\"...\"/> or define it)"),
-                    );
-                }
-            }
-            rest = &after[len..];
-        }
-        out += rest;
-        Ok(out)
+        substitute_params(&self.params, raw).map_err(|m| self.err(node, m))
     }
 
     /// Attribute `key` with parameters substituted.
@@ -357,7 +392,7 @@ impl<'a> Loader<'a> {
     /// The tag name, upgraded for old files.
     fn tag(&self, node: Node) -> String {
         let t = node.tag_name().name();
-        if self.upgrade_names && t == "lookAt" {
+        if self.is_old(node) && t == "lookAt" {
             "lookat".into()
         } else {
             t.to_string()
@@ -367,7 +402,7 @@ impl<'a> Loader<'a> {
     /// A property's `name` attribute, upgraded for old files.
     fn property_name(&self, node: Node) -> Result<String, SceneError> {
         let n = self.required_attr(node, "name")?;
-        if !self.upgrade_names {
+        if !self.is_old(node) {
             return Ok(n);
         }
         let n = camel_to_snake(&n);
@@ -407,7 +442,7 @@ impl<'a> Loader<'a> {
         node: Node<'a, 'a>,
         read: impl FnOnce(&mut Self, Node<'a, 'a>) -> Result<T, SceneError>,
     ) -> Result<T, SceneError> {
-        if let Some(outer) = self.nesting.iter().find(|n| n.id() == node.id()) {
+        if let Some(outer) = self.nesting.iter().find(|n| **n == node) {
             let (line, _) = self.src.pos(*outer);
             return self.fail(
                 node,
@@ -456,10 +491,13 @@ impl<'a> Loader<'a> {
                 "transform operations can only occur inside a <transform>",
             );
         }
-        if tag == "include" || tag == "path" {
+        if tag == "path" {
+            return self.fail(node, "a <path> can only be a child of the root <scene>");
+        }
+        if tag == "include" {
             return self.fail(
                 node,
-                format!("<{tag}> is not supported; put everything in one scene file"),
+                "an <include> is only read directly inside a <scene> (Mitsuba also reads it nested)",
             );
         }
         match parent {
@@ -471,23 +509,23 @@ impl<'a> Loader<'a> {
     // --- the scene -------------------------------------------------------
 
     fn scene(&mut self, defines: &[(String, String)]) -> Result<Scene, SceneError> {
-        let root = self.src.doc.root_element();
+        let root = self.src.docs[0].doc.root_element();
         if root.tag_name().name() != "scene" {
             return self.fail(root, "the root element must be <scene>");
         }
-        self.upgrade_names = self.major_version(root)? < 2;
-        self.check_attrs(root, &["version"])?;
-        self.parameters(root, defines)?;
-        self.collect_ids(root)?;
+        self.read_versions()?;
+        let top = self.top_level(0)?;
+        self.parameters(&top, defines)?;
+        self.collect_ids(&top)?;
 
         let mut camera = None;
         let mut limits = None;
         let mut shapes = Vec::new();
         let mut lights = Vec::new();
-        for c in self.child_elements(root)? {
+        for c in top {
             let tag = self.tag(c);
             match tag.as_str() {
-                "default" | "alias" => {}
+                "default" | "alias" | "path" => {}
                 "sensor" => {
                     let cam = self.sensor(c)?;
                     if camera.is_none() {
@@ -557,18 +595,17 @@ impl<'a> Loader<'a> {
         }
     }
 
-    /// Gathers `<default>`s (first one wins, as in Mitsuba) and applies the
-    /// caller's defines.
+    /// Gathers `<default>`s (first one wins, as in Mitsuba, in reading
+    /// order across included files) and applies the caller's defines.
     fn parameters(
         &mut self,
-        root: Node<'a, 'a>,
+        top: &[Node<'a, 'a>],
         defines: &[(String, String)],
     ) -> Result<(), SceneError> {
+        let root = self.src.docs[0].doc.root_element();
+        let all = || top.iter().flat_map(|t| t.descendants());
         let mut params: Vec<(String, String)> = Vec::new();
-        for d in root
-            .descendants()
-            .filter(|n| n.is_element() && n.tag_name().name() == "default")
-        {
+        for d in all().filter(|n| n.is_element() && n.tag_name().name() == "default") {
             self.check_attrs(d, &["name", "value"])?;
             let (Some(name), Some(value)) = (d.attribute("name"), d.attribute("value")) else {
                 return self.fail(d, "needs 'name' and 'value'");
@@ -582,7 +619,8 @@ impl<'a> Loader<'a> {
         }
         for (k, v) in defines {
             let used = || {
-                root.descendants().flat_map(|n| n.attributes()).any(|a| {
+                let attrs = self.src.docs.iter().flat_map(|d| d.doc.descendants());
+                attrs.flat_map(|n| n.attributes()).any(|a| {
                     a.value().match_indices('$').any(|(i, _)| {
                         let rest = &a.value()[i + 1..];
                         rest.starts_with(k.as_str()) && !rest[k.len()..].starts_with(is_param_char)
@@ -605,27 +643,25 @@ impl<'a> Loader<'a> {
     }
 
     /// Gathers the `id`s of all elements, then the top-level `<alias>`es.
-    fn collect_ids(&mut self, root: Node<'a, 'a>) -> Result<(), SceneError> {
-        for n in root.descendants().filter(|n| n.is_element()) {
+    fn collect_ids(&mut self, top: &[Node<'a, 'a>]) -> Result<(), SceneError> {
+        for n in top.iter().flat_map(|t| t.descendants()) {
             let tag = n.tag_name().name();
-            if tag == "ref" || tag == "alias" || tag == "default" || n == root {
+            if !n.is_element() || tag == "ref" || tag == "alias" || tag == "default" {
                 continue;
             }
             if let Some(id) = self.attr(n, "id")? {
                 if let Some(prev) = self.ids.get(&id) {
                     let (l, c) = self.src.pos(*prev);
+                    let file = self.src.file(*prev);
                     return self.fail(
                         n,
-                        format!("duplicate id '{id}' (first used at line {l}:{c})"),
+                        format!("duplicate id '{id}' (first used at {file}:{l}:{c})"),
                     );
                 }
                 self.ids.insert(id, n);
             }
         }
-        for n in root
-            .children()
-            .filter(|n| n.is_element() && n.tag_name().name() == "alias")
-        {
+        for &n in top.iter().filter(|n| n.tag_name().name() == "alias") {
             self.check_attrs(n, &["id", "as"])?;
             let src = self.required_attr(n, "id")?;
             let dst = self.required_attr(n, "as")?;
@@ -643,228 +679,5 @@ impl<'a> Loader<'a> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::camel_to_snake;
-    use super::test_support::*;
-
-    #[test]
-    fn parameters_defaults_and_defines() {
-        let xml = r#"<scene version="3.0.0">
-            <default name="spp" value="8"/>
-            <default name="r" value="0.25"/>
-            <default name="res" value="100"/>
-            <sensor type="perspective"><float name="fov" value="1$spp"/>
-                <film type="hdrfilm"><integer name="width" value="$res"/><integer name="height" value="$resy"/></film>
-                <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler></sensor>
-            <emitter type="point"><rgb name="intensity" value="$r, $r, 1"/></emitter>
-            <shape type="rectangle"/>
-        </scene>"#;
-        // $resy has no default: an error naming it, unless defined
-        let e = load_in(Path::new("."), xml, &[]).unwrap_err();
-        assert!(
-            e.message.contains("undefined parameter '$resy'")
-                && e.message.starts_with("<integer name=\"height\">"),
-            "{e}"
-        );
-        assert_eq!(e.line, line_of(xml, "$resy"));
-        let s = load_in(Path::new("."), xml, &[("resy", "50"), ("spp", "2")]).unwrap();
-        assert_eq!(
-            (s.camera.width, s.camera.height, s.camera.samples_per_pixel),
-            (100, 50, 2)
-        );
-        // "$spp" embedded in a longer value: "1" + "2"
-        assert_eq!(s.camera.fov, 12.0);
-        assert_eq!(
-            s.lights[0],
-            Light::Point {
-                position: Vec3::ZERO,
-                intensity: vec3(0.25, 0.25, 1.0)
-            }
-        );
-        let s = load_in(Path::new("."), xml, &[("resy", "5"), ("r", "0.5")]).unwrap();
-        assert_eq!(s.camera.fov, 18.0);
-        assert_eq!(
-            s.lights[0],
-            Light::Point {
-                position: Vec3::ZERO,
-                intensity: vec3(0.5, 0.5, 1.0)
-            }
-        );
-        // a define the scene never declares nor uses
-        let e = load_in(Path::new("."), xml, &[("resy", "5"), ("spq", "3")]).unwrap_err();
-        assert!(e.message.contains("unused parameter 'spq'"), "{e}");
-        // a '$' with no name
-        let e = fails(&with(
-            r#"<shape type="rectangle"><string name="x" value="a$ b"/></shape>"#,
-        ));
-        assert!(e.message.contains("'$' not followed"), "{e}");
-    }
-
-    #[test]
-    fn ids_refs_and_aliases() {
-        let xml = with(
-            r#"<bsdf type="conductor" id="mirror"/>
-               <bsdf type="twosided" id="paper"><ref id="white"/></bsdf>
-               <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.8"/></bsdf>
-               <alias id="mirror" as="chrome"/>
-               <shape type="cube"><ref id="chrome"/></shape>
-               <shape type="cube"><ref name="bsdf" id="paper"/></shape>"#,
-        );
-        let s = load(&xml).unwrap();
-        assert_eq!(
-            s.shapes[0].bsdf.kind,
-            BsdfKind::Conductor {
-                specular_reflectance: Vec3::ONE.into(),
-                eta_k: None
-            }
-        );
-        assert_eq!(
-            s.shapes[1].bsdf,
-            Bsdf {
-                kind: BsdfKind::Diffuse {
-                    reflectance: Vec3::splat(0.8).into()
-                },
-                two_sided: true
-            }
-        );
-        let e = fails_with(
-            r#"<shape type="cube"><ref id="nope"/></shape>"#,
-            "unknown id 'nope'",
-        );
-        assert!(e.message.starts_with("<ref>"), "{e}");
-        fails_with(
-            r#"<bsdf type="diffuse" id="a"/><bsdf type="diffuse" id="a"/>"#,
-            "duplicate id 'a'",
-        );
-        fails_with(
-            r#"<emitter type="point" id="l"/><shape type="cube"><ref id="l"/></shape>"#,
-            "may only contain a <bsdf>",
-        );
-        fails_with(
-            r#"<shape type="cube"><bsdf type="diffuse"/><bsdf type="diffuse"/></shape>"#,
-            "already has a BSDF",
-        );
-    }
-
-    #[test]
-    fn media_and_unknown_elements() {
-        fails_with(
-            r#"<medium type="homogeneous" id="fog"/>"#,
-            "participating media are not supported yet",
-        );
-        fails_with(
-            r#"<shape type="cube"><medium type="homogeneous" name="interior"/></shape>"#,
-            "participating media",
-        );
-        fails_with(r#"<phase type="isotropic"/>"#, "participating media");
-        fails_with(
-            r#"<shape type="cylinder"/>"#,
-            "unsupported shape type 'cylinder' (supported: rectangle, cube, disk, sphere, obj, ply)",
-        );
-        fails_with(
-            r#"<shapegroup id="g"/>"#,
-            "<shapegroup>: unexpected element",
-        );
-        fails_with(
-            r#"<include filename="other.xml"/>"#,
-            "<include> is not supported",
-        );
-        fails_with(
-            r#"<film type="hdrfilm"/>"#,
-            "must be nested inside the <sensor>",
-        );
-        fails_with(
-            r#"<float name="x" value="1"/>"#,
-            "cannot appear directly inside <scene>",
-        );
-        fails_with(r#"<shape type="cube">text</shape>"#, "unexpected text");
-        let e = fails(&format!("<scene version=\"3.0.0\">{SENSOR}{LIGHT}</scene>"));
-        assert!(e.message.contains("no <shape>"), "{e}");
-        let e = fails(&format!("<scene>{SENSOR}{LIGHT}{RECT}</scene>"));
-        assert!(
-            e.message.contains("missing attribute 'version'") && (e.line, e.col) == (1, 1),
-            "{e}"
-        );
-        let e = fails(&format!(
-            "<scene version=\"3\">{SENSOR}{LIGHT}{RECT}</scene>"
-        ));
-        assert!(e.message.contains("major.minor.patch"), "{e}");
-        let e = fails("<shape type=\"cube\"/>");
-        assert!(e.message.contains("root element must be <scene>"), "{e}");
-    }
-
-    #[test]
-    fn malformed_xml_reports_the_parser_position() {
-        let xml = "<scene version=\"3.0.0\">\n  <shape type=\"cube\">\n  </shap>\n</scene>\n";
-        let e = fails(xml);
-        assert_eq!(e.line, 3, "{e}");
-        assert!(
-            e.message.starts_with("malformed XML:")
-                && !e.message.ends_with(&format!("{}:{}", e.line, e.col)),
-            "{e}"
-        );
-        let e = fails("<scene version=\"3.0.0\"><shape type=\"cube\" type=\"x\"/></scene>");
-        assert_eq!(e.line, 1);
-    }
-
-    #[test]
-    fn load_scene_reads_a_file_and_resolves_meshes_next_to_it() {
-        let dir = tempfile::tempdir().unwrap();
-        write(
-            dir.path(),
-            "tri.obj",
-            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
-        );
-        let path = dir.path().join("scene.xml");
-        write(
-            dir.path(),
-            "scene.xml",
-            with(r#"<shape type="obj"><string name="filename" value="tri.obj"/></shape>"#)
-                .as_bytes(),
-        );
-        let s = load_scene(&path, &[]).unwrap();
-        assert_eq!(mesh(&s.shapes[0]).triangles.len(), 1);
-        let e = load_scene(&dir.path().join("nope.xml"), &[]).unwrap_err();
-        assert_eq!(e.line, 0);
-        assert!(
-            e.to_string().starts_with(&format!(
-                "{}: cannot read",
-                dir.path().join("nope.xml").display()
-            )),
-            "{e}"
-        );
-    }
-
-    #[test]
-    fn old_scenes_get_mitsuba_name_upgrade() {
-        let xml = r#"<scene version="0.6.0">
-            <integrator type="path"><integer name="maxDepth" value="4"/></integrator>
-            <sensor type="perspective"><float name="fov" value="35"/><string name="fovAxis" value="y"/>
-                <transform name="toWorld"><lookAt origin="0,0,1" target="0,0,0" up="0,1,0"/></transform>
-                <sampler type="ldsampler"><integer name="sampleCount" value="9"/></sampler></sensor>
-            <shape type="cube"><bsdf type="diffuse"><rgb name="diffuseReflectance" value="0.3"/></bsdf></shape>
-            <shape type="rectangle"><emitter type="area"><rgb name="radiance" value="5"/></emitter></shape>
-            <shape type="cube"><bsdf type="dielectric"><string name="intIOR" value="water"/></bsdf></shape>
-        </scene>"#;
-        let s = load(xml).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(s.limits.max_depth, Some(4));
-        assert_eq!(
-            (s.camera.fov_axis, s.camera.samples_per_pixel),
-            (FovAxis::Y, 9)
-        );
-        assert!(close(
-            s.camera.to_world.point(Vec3::ZERO),
-            vec3(0.0, 0.0, 1.0)
-        ));
-        assert_eq!(
-            s.shapes[0].bsdf.kind,
-            BsdfKind::Diffuse {
-                reflectance: Vec3::splat(0.3).into()
-            }
-        );
-        assert!(matches!(s.shapes[2].bsdf.kind, BsdfKind::Dielectric { .. }));
-        assert_eq!(camel_to_snake("intIOR"), "int_ior");
-        assert_eq!(camel_to_snake("toWorld"), "to_world");
-        assert_eq!(camel_to_snake("max_depth"), "max_depth");
-    }
-}
+#[path = "document_tests.rs"]
+mod tests;

@@ -19,8 +19,6 @@
 //! triangle so that the winding normal stays the transformed outward normal
 //! (what Mitsuba's analytic rectangle and disk do).
 
-use std::path::{Path, PathBuf};
-
 use roxmltree::Node;
 
 use super::props::Element;
@@ -127,11 +125,7 @@ impl<'a> Loader<'a> {
         // The OBJ reader flips v, Mitsuba's default for OBJ; PLY's is not to.
         let flip_uv = el.get_bool("flip_tex_coords")?.unwrap_or(ty == "obj") != (ty == "obj");
         el.reject_unused("filename, face_normals, flip_tex_coords, to_world, flip_normals")?;
-        let path = if Path::new(&filename).is_absolute() {
-            PathBuf::from(&filename)
-        } else {
-            self.dir.join(&filename)
-        };
+        let path = self.resolver.resolve(&filename);
         if path.exists() && !path.is_file() {
             return el.fail_at_property(
                 "filename",

@@ -15,7 +15,6 @@
 //! Other texture types (`mesh_attribute`, `volume`, ...) are errors naming
 //! them.
 
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use roxmltree::Node;
@@ -65,7 +64,7 @@ impl<'a> Loader<'a> {
 
     /// Reads a `<texture>` element (once: later calls get the same one).
     pub(super) fn texture(&self, node: Node<'a, 'a>) -> Result<Texture, SceneError> {
-        if let Some(t) = self.textures.borrow().get(&node.id()) {
+        if let Some(t) = self.textures.borrow().get(&self.node_key(node)) {
             return Ok(t.clone());
         }
         let ty = self.type_among(node, "texture", TEXTURE_TYPES)?;
@@ -86,7 +85,9 @@ impl<'a> Loader<'a> {
         } else {
             Texture::Bitmap(Arc::new(self.bitmap(&el, to_uv)?))
         };
-        self.textures.borrow_mut().insert(node.id(), t.clone());
+        self.textures
+            .borrow_mut()
+            .insert(self.node_key(node), t.clone());
         Ok(t)
     }
 
@@ -118,11 +119,7 @@ impl<'a> Loader<'a> {
             return self.fail(el.node, "missing property 'filename'");
         };
         el.reject_unused("filename, filter_type, wrap_mode, raw, to_uv")?;
-        let path = if Path::new(&filename).is_absolute() {
-            PathBuf::from(&filename)
-        } else {
-            self.dir.join(&filename)
-        };
+        let path = self.resolver.resolve(&filename);
         if !path.is_file() {
             return el.fail_at_property(
                 "filename",

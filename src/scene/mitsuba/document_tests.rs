@@ -1,0 +1,225 @@
+//! The document pass through the loader: parameters, ids and refs, unknown
+//! elements, malformed XML, reading a file, the old-version name upgrade.
+
+use super::camel_to_snake;
+use super::test_support::*;
+
+#[test]
+fn parameters_defaults_and_defines() {
+    let xml = r#"<scene version="3.0.0">
+        <default name="spp" value="8"/>
+        <default name="r" value="0.25"/>
+        <default name="res" value="100"/>
+        <sensor type="perspective"><float name="fov" value="1$spp"/>
+            <film type="hdrfilm"><integer name="width" value="$res"/><integer name="height" value="$resy"/></film>
+            <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler></sensor>
+        <emitter type="point"><rgb name="intensity" value="$r, $r, 1"/></emitter>
+        <shape type="rectangle"/>
+    </scene>"#;
+    // $resy has no default: an error naming it, unless defined
+    let e = load_in(Path::new("."), xml, &[]).unwrap_err();
+    assert!(
+        e.message.contains("undefined parameter '$resy'")
+            && e.message.starts_with("<integer name=\"height\">"),
+        "{e}"
+    );
+    assert_eq!(e.line, line_of(xml, "$resy"));
+    let s = load_in(Path::new("."), xml, &[("resy", "50"), ("spp", "2")]).unwrap();
+    assert_eq!(
+        (s.camera.width, s.camera.height, s.camera.samples_per_pixel),
+        (100, 50, 2)
+    );
+    // "$spp" embedded in a longer value: "1" + "2"
+    assert_eq!(s.camera.fov, 12.0);
+    assert_eq!(
+        s.lights[0],
+        Light::Point {
+            position: Vec3::ZERO,
+            intensity: vec3(0.25, 0.25, 1.0)
+        }
+    );
+    let s = load_in(Path::new("."), xml, &[("resy", "5"), ("r", "0.5")]).unwrap();
+    assert_eq!(s.camera.fov, 18.0);
+    assert_eq!(
+        s.lights[0],
+        Light::Point {
+            position: Vec3::ZERO,
+            intensity: vec3(0.5, 0.5, 1.0)
+        }
+    );
+    // a define the scene never declares nor uses
+    let e = load_in(Path::new("."), xml, &[("resy", "5"), ("spq", "3")]).unwrap_err();
+    assert!(e.message.contains("unused parameter 'spq'"), "{e}");
+    // a '$' with no name
+    let e = fails(&with(
+        r#"<shape type="rectangle"><string name="x" value="a$ b"/></shape>"#,
+    ));
+    assert!(e.message.contains("'$' not followed"), "{e}");
+}
+
+#[test]
+fn ids_refs_and_aliases() {
+    let xml = with(
+        r#"<bsdf type="conductor" id="mirror"/>
+           <bsdf type="twosided" id="paper"><ref id="white"/></bsdf>
+           <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.8"/></bsdf>
+           <alias id="mirror" as="chrome"/>
+           <shape type="cube"><ref id="chrome"/></shape>
+           <shape type="cube"><ref name="bsdf" id="paper"/></shape>"#,
+    );
+    let s = load(&xml).unwrap();
+    assert_eq!(
+        s.shapes[0].bsdf.kind,
+        BsdfKind::Conductor {
+            specular_reflectance: Vec3::ONE.into(),
+            eta_k: None
+        }
+    );
+    assert_eq!(
+        s.shapes[1].bsdf,
+        Bsdf {
+            kind: BsdfKind::Diffuse {
+                reflectance: Vec3::splat(0.8).into()
+            },
+            two_sided: true
+        }
+    );
+    let e = fails_with(
+        r#"<shape type="cube"><ref id="nope"/></shape>"#,
+        "unknown id 'nope'",
+    );
+    assert!(e.message.starts_with("<ref>"), "{e}");
+    fails_with(
+        r#"<bsdf type="diffuse" id="a"/><bsdf type="diffuse" id="a"/>"#,
+        "duplicate id 'a'",
+    );
+    fails_with(
+        r#"<emitter type="point" id="l"/><shape type="cube"><ref id="l"/></shape>"#,
+        "may only contain a <bsdf>",
+    );
+    fails_with(
+        r#"<shape type="cube"><bsdf type="diffuse"/><bsdf type="diffuse"/></shape>"#,
+        "already has a BSDF",
+    );
+}
+
+#[test]
+fn media_and_unknown_elements() {
+    fails_with(
+        r#"<medium type="homogeneous" id="fog"/>"#,
+        "participating media are not supported yet",
+    );
+    fails_with(
+        r#"<shape type="cube"><medium type="homogeneous" name="interior"/></shape>"#,
+        "participating media",
+    );
+    fails_with(r#"<phase type="isotropic"/>"#, "participating media");
+    fails_with(
+        r#"<shape type="cylinder"/>"#,
+        "unsupported shape type 'cylinder' (supported: rectangle, cube, disk, sphere, obj, ply)",
+    );
+    fails_with(
+        r#"<shapegroup id="g"/>"#,
+        "<shapegroup>: unexpected element",
+    );
+    fails_with(
+        r#"<include filename="other.xml"/>"#,
+        "included file 'other.xml' not found (searched .)",
+    );
+    fails_with(
+        r#"<film type="hdrfilm"/>"#,
+        "must be nested inside the <sensor>",
+    );
+    fails_with(
+        r#"<float name="x" value="1"/>"#,
+        "cannot appear directly inside <scene>",
+    );
+    fails_with(r#"<shape type="cube">text</shape>"#, "unexpected text");
+    let e = fails(&format!("<scene version=\"3.0.0\">{SENSOR}{LIGHT}</scene>"));
+    assert!(e.message.contains("no <shape>"), "{e}");
+    let e = fails(&format!("<scene>{SENSOR}{LIGHT}{RECT}</scene>"));
+    assert!(
+        e.message.contains("missing attribute 'version'") && (e.line, e.col) == (1, 1),
+        "{e}"
+    );
+    let e = fails(&format!(
+        "<scene version=\"3\">{SENSOR}{LIGHT}{RECT}</scene>"
+    ));
+    assert!(e.message.contains("major.minor.patch"), "{e}");
+    let e = fails("<shape type=\"cube\"/>");
+    assert!(e.message.contains("root element must be <scene>"), "{e}");
+}
+
+#[test]
+fn malformed_xml_reports_the_parser_position() {
+    let xml = "<scene version=\"3.0.0\">\n  <shape type=\"cube\">\n  </shap>\n</scene>\n";
+    let e = fails(xml);
+    assert_eq!(e.line, 3, "{e}");
+    assert!(
+        e.message.starts_with("malformed XML:")
+            && !e.message.ends_with(&format!("{}:{}", e.line, e.col)),
+        "{e}"
+    );
+    let e = fails("<scene version=\"3.0.0\"><shape type=\"cube\" type=\"x\"/></scene>");
+    assert_eq!(e.line, 1);
+}
+
+#[test]
+fn load_scene_reads_a_file_and_resolves_meshes_next_to_it() {
+    let dir = tempfile::tempdir().unwrap();
+    write(
+        dir.path(),
+        "tri.obj",
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    );
+    let path = dir.path().join("scene.xml");
+    write(
+        dir.path(),
+        "scene.xml",
+        with(r#"<shape type="obj"><string name="filename" value="tri.obj"/></shape>"#).as_bytes(),
+    );
+    let s = load_scene(&path, &[]).unwrap();
+    assert_eq!(mesh(&s.shapes[0]).triangles.len(), 1);
+    let e = load_scene(&dir.path().join("nope.xml"), &[]).unwrap_err();
+    assert_eq!(e.line, 0);
+    assert!(
+        e.to_string().starts_with(&format!(
+            "{}: cannot read",
+            dir.path().join("nope.xml").display()
+        )),
+        "{e}"
+    );
+}
+
+#[test]
+fn old_scenes_get_mitsuba_name_upgrade() {
+    let xml = r#"<scene version="0.6.0">
+        <integrator type="path"><integer name="maxDepth" value="4"/></integrator>
+        <sensor type="perspective"><float name="fov" value="35"/><string name="fovAxis" value="y"/>
+            <transform name="toWorld"><lookAt origin="0,0,1" target="0,0,0" up="0,1,0"/></transform>
+            <sampler type="ldsampler"><integer name="sampleCount" value="9"/></sampler></sensor>
+        <shape type="cube"><bsdf type="diffuse"><rgb name="diffuseReflectance" value="0.3"/></bsdf></shape>
+        <shape type="rectangle"><emitter type="area"><rgb name="radiance" value="5"/></emitter></shape>
+        <shape type="cube"><bsdf type="dielectric"><string name="intIOR" value="water"/></bsdf></shape>
+    </scene>"#;
+    let s = load(xml).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.limits.max_depth, Some(4));
+    assert_eq!(
+        (s.camera.fov_axis, s.camera.samples_per_pixel),
+        (FovAxis::Y, 9)
+    );
+    assert!(close(
+        s.camera.to_world.point(Vec3::ZERO),
+        vec3(0.0, 0.0, 1.0)
+    ));
+    assert_eq!(
+        s.shapes[0].bsdf.kind,
+        BsdfKind::Diffuse {
+            reflectance: Vec3::splat(0.3).into()
+        }
+    );
+    assert!(matches!(s.shapes[2].bsdf.kind, BsdfKind::Dielectric { .. }));
+    assert_eq!(camel_to_snake("intIOR"), "int_ior");
+    assert_eq!(camel_to_snake("toWorld"), "to_world");
+    assert_eq!(camel_to_snake("max_depth"), "max_depth");
+}
