@@ -34,21 +34,22 @@ use super::{Loader, SceneError};
 use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb};
 
 const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided";
-/// Mitsuba 3 BSDFs this renderer does not draw yet.
-const UNSUPPORTED_BSDFS: &[&str] = &[
-    "principled",
-    "principledthin",
-    "blendbsdf",
-    "mask",
-    "bumpmap",
-    "normalmap",
-    "hair",
-    "measured",
-    "pplastic",
-    "polarizer",
-    "retarder",
-    "circular",
-    "null",
+/// Mitsuba 3 BSDFs this renderer does not draw yet, with what they are.
+const UNSUPPORTED_BSDFS: &[(&str, &str)] = &[
+    ("principled", "the principled BSDF"),
+    ("principledthin", "the thin principled BSDF"),
+    ("blendbsdf", "a blend of two BSDFs"),
+    ("mask", "an opacity mask"),
+    ("bumpmap", "a bump map"),
+    ("normalmap", "a normal map"),
+    ("hair", "a hair BSDF"),
+    ("measured", "a measured BSDF"),
+    ("measured_polarized", "a measured polarized BSDF"),
+    ("pplastic", "a polarized plastic"),
+    ("polarizer", "a polarizer"),
+    ("retarder", "a retarder"),
+    ("circular", "a circular polarizer"),
+    ("null", "the null BSDF"),
 ];
 
 /// Mitsuba 3's named conductors (`data/ior/*.spd`) as its `rgb` variants
@@ -125,10 +126,10 @@ pub fn lookup_ior(name: &str) -> Option<f64> {
 impl<'a> Loader<'a> {
     pub(super) fn bsdf(&mut self, node: Node<'a, 'a>) -> Result<Bsdf, SceneError> {
         let ty = self.required_attr(node, "type")?;
-        if UNSUPPORTED_BSDFS.contains(&ty.as_str()) {
+        if let Some((_, what)) = UNSUPPORTED_BSDFS.iter().find(|(t, _)| *t == ty) {
             return self.fail(
                 node,
-                format!("unsupported BSDF type '{ty}' (supported: {SUPPORTED_BSDFS}); principled, blended, bump-mapped, measured, polarizing and other layered BSDFs are not supported yet"),
+                format!("unsupported BSDF type '{ty}' (supported: {SUPPORTED_BSDFS}); {what} is not supported yet"),
             );
         }
         if ![
@@ -545,7 +546,28 @@ mod tests {
             )),
             "{e}"
         );
-        assert!(e.message.contains("not supported yet"));
+        assert!(
+            e.message
+                .ends_with("; the principled BSDF is not supported yet")
+        );
+        for (ty, what) in [
+            ("measured_polarized", "a measured polarized BSDF"),
+            ("bumpmap", "a bump map"),
+            ("mask", "an opacity mask"),
+            ("polarizer", "a polarizer"),
+            ("hair", "a hair BSDF"),
+        ] {
+            let e = fails(&with(&format!(
+                r#"<shape type="cube"><bsdf type="{ty}"/></shape>"#
+            )));
+            assert!(
+                e.message
+                    .starts_with(&format!("<bsdf type=\"{ty}\">: unsupported BSDF type"))
+                    && e.message
+                        .ends_with(&format!("; {what} is not supported yet")),
+                "{e}"
+            );
+        }
         for ty in [
             "principledthin",
             "principled",

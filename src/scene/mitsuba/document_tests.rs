@@ -93,9 +93,14 @@ fn ids_refs_and_aliases() {
         r#"<bsdf type="diffuse" id="a"/><bsdf type="diffuse" id="a"/>"#,
         "duplicate id 'a'",
     );
-    fails_with(
+    let e = fails_with(
         r#"<emitter type="point" id="l"/><shape type="cube"><ref id="l"/></shape>"#,
-        "may only contain a <bsdf>",
+        "a shape's emitter must be an area emitter; <ref id=\"l\"> points to <emitter type=\"point\"> (scene.xml:4)",
+    );
+    assert!(e.message.starts_with("<ref>"), "{e}");
+    fails_with(
+        r#"<film type="hdrfilm" id="t"/><shape type="cube"><ref id="t"/></shape>"#,
+        "a <shape> may only contain a <bsdf> and an area <emitter> (or <ref>s to them); <ref id=\"t\"> points to <film type=\"hdrfilm\">",
     );
     fails_with(
         r#"<shape type="cube"><bsdf type="diffuse"/><bsdf type="diffuse"/></shape>"#,
@@ -126,9 +131,13 @@ fn media_and_unknown_elements() {
         r#"<include filename="other.xml"/>"#,
         "included file 'other.xml' not found (searched .)",
     );
-    fails_with(
-        r#"<film type="hdrfilm"/>"#,
-        "must be nested inside the <sensor>",
+    // Mitsuba 3.9.1 loads a scene with a top-level <sampler> that has no id
+    // and ignores it (the sensor keeps its 4 samples): a warning here
+    let s = ok(&format!(r#"<film type="hdrfilm"/>{RECT}"#));
+    assert!(
+        s.warnings[0].contains("<film> outside the <sensor> without an id is ignored"),
+        "{:?}",
+        s.warnings
     );
     fails_with(
         r#"<float name="x" value="1"/>"#,
@@ -222,4 +231,48 @@ fn old_scenes_get_mitsuba_name_upgrade() {
     assert_eq!(camel_to_snake("intIOR"), "int_ior");
     assert_eq!(camel_to_snake("toWorld"), "to_world");
     assert_eq!(camel_to_snake("max_depth"), "max_depth");
+}
+
+#[test]
+fn top_level_declarations_used_by_ref() {
+    // Mitsuba 3.9.1: a top-level sampler (sample_count 7) and film (width 33)
+    // with ids, referenced from the sensor, are the sensor's; an area emitter
+    // with an id referenced from a shape makes it an area light, one emitter
+    let xml = r#"<scene version="3.0.0">
+        <sampler type="independent" id="smp"><integer name="sample_count" value="7"/></sampler>
+        <rfilter type="box" id="rf"/>
+        <film type="hdrfilm" id="flm"><integer name="width" value="33"/><ref id="rf"/></film>
+        <sensor type="perspective"><ref id="smp"/><ref id="flm"/></sensor>
+        <emitter type="area" id="lamp"><rgb name="radiance" value="3"/></emitter>
+        <bsdf type="diffuse" id="white"/>
+        <shape type="rectangle"><ref id="lamp"/><ref id="white"/></shape>
+    </scene>"#;
+    let s = load(xml).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((s.camera.samples_per_pixel, s.camera.width), (7, 33));
+    assert!(s.lights.is_empty() && s.shapes[0].emission.is_some());
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    // a <ref> of the wrong kind says what it points to
+    let wrong = xml.replace(r#"<ref id="smp"/><ref id="flm"/>"#, r#"<ref id="white"/>"#);
+    let e = fails(&wrong);
+    assert!(
+        e.message.starts_with("<ref>: a <sensor> may only contain a <film> and a <sampler>; <ref id=\"white\"> points to <bsdf type=\"diffuse\"> (scene.xml:7)"),
+        "{e}"
+    );
+    let wrong = xml.replace(r#"<ref id="rf"/>"#, r#"<ref id="smp"/>"#);
+    let e = fails(&wrong);
+    assert!(
+        e.message
+            .contains("one <rfilter>; <ref id=\"smp\"> points to <sampler type=\"independent\">"),
+        "{e}"
+    );
+    let wrong = xml.replace(
+        "<sensor ",
+        r#"<integrator type="aov"><ref id="lamp"/></integrator><sensor "#,
+    );
+    let e = fails(&wrong);
+    assert!(
+        e.message
+            .contains("other integrators; <ref id=\"lamp\"> points to <emitter type=\"area\">"),
+        "{e}"
+    );
 }

@@ -56,10 +56,10 @@ impl<'a> Loader<'a> {
             "width, height, pixel_format, component_format, file_format, sample_border",
         )?;
         let mut filter_seen = false;
-        for c in el.nested.iter().copied() {
-            let c = self.resolve(c)?;
+        for r in el.nested.iter().copied() {
+            let c = self.resolve(r)?;
             if c.tag_name().name() != "rfilter" || filter_seen {
-                return self.fail(c, "a <film> may only contain one <rfilter>");
+                return Err(self.misplaced(r, c, "a <film> may only contain one <rfilter>"));
             }
             filter_seen = true;
             self.rfilter(c)?;

@@ -14,10 +14,11 @@ impl<'a> Loader<'a> {
     pub(super) fn integrator(&mut self, node: Node<'a, 'a>) -> Result<PathLimits, SceneError> {
         let el = self.element(node)?;
         let mut inner = Vec::new();
-        for c in el.nested.iter().copied() {
-            let c = self.resolve(c)?;
+        for r in el.nested.iter().copied() {
+            let c = self.resolve(r)?;
             if c.tag_name().name() != "integrator" {
-                return self.fail(c, "an <integrator> may only contain other integrators");
+                let msg = "an <integrator> may only contain other integrators";
+                return Err(self.misplaced(r, c, msg));
             }
             inner.push(c);
         }

@@ -474,6 +474,24 @@ impl<'a> Loader<'a> {
             .ok_or_else(|| self.err(node, format!("unknown id '{id}'")))
     }
 
+    /// The error for `node`, which resolved to `target`, where it does not
+    /// belong: `msg`, and for a `<ref>`, what it points to.
+    fn misplaced(&self, node: Node, target: Node, msg: &str) -> SceneError {
+        if node == target {
+            return self.err(node, msg);
+        }
+        let (line, _) = self.src.pos(target);
+        let file = self.src.file(target);
+        let id = node.attribute("id").unwrap_or("");
+        self.err(
+            node,
+            format!(
+                "{msg}; <ref id=\"{id}\"> points to {} ({file}:{line})",
+                describe(target)
+            ),
+        )
+    }
+
     /// The error for a tag that cannot appear where it is.
     fn unexpected<T>(&self, node: Node, tag: &str, parent: Option<Node>) -> Result<T, SceneError> {
         if tag == "texture" {
@@ -543,6 +561,7 @@ impl<'a> Loader<'a> {
                     }
                     limits = Some(self.nested(c, Self::integrator)?);
                 }
+                "emitter" if c.attribute("id").is_some() && self.attr(c, "type")?.as_deref() == Some("area") => {}
                 "shape" => shapes.push(self.shape(c)?),
                 "emitter" => lights.push(self.emitter(c)?),
                 "bsdf" => {
@@ -552,9 +571,12 @@ impl<'a> Loader<'a> {
                 "texture" => {
                     self.texture(c)?;
                 }
-                "film" | "sampler" | "rfilter" => {
-                    return self.fail(c, format!("<{tag}> must be nested inside the <sensor>"));
-                }
+                // declared for <ref> (read where referenced)
+                "film" | "sampler" | "rfilter" if c.attribute("id").is_some() => {}
+                "film" | "sampler" | "rfilter" => self.warn(
+                    c,
+                    format!("a <{tag}> outside the <sensor> without an id is ignored (as in Mitsuba); nest it in the <sensor> or <ref> it from there"),
+                ),
                 t if PROPERTY_TAGS.contains(&t) => {
                     return self.fail(c, "properties cannot appear directly inside <scene>");
                 }

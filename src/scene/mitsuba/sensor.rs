@@ -55,8 +55,8 @@ impl<'a> Loader<'a> {
 
         let (mut width, mut height, mut spp) = (768usize, 576usize, 4u32);
         let (mut film_seen, mut sampler_seen) = (false, false);
-        for c in el.nested.iter().copied() {
-            let c = self.resolve(c)?;
+        for r in el.nested.iter().copied() {
+            let c = self.resolve(r)?;
             match c.tag_name().name() {
                 "film" if !film_seen => {
                     film_seen = true;
@@ -67,7 +67,10 @@ impl<'a> Loader<'a> {
                     spp = self.sampler(c)?;
                 }
                 "film" | "sampler" => return self.fail(c, "the sensor already has one"),
-                _ => return self.fail(c, "a <sensor> may only contain a <film> and a <sampler>"),
+                _ => {
+                    let msg = "a <sensor> may only contain a <film> and a <sampler>";
+                    return Err(self.misplaced(r, c, msg));
+                }
             }
         }
         Ok(Camera {

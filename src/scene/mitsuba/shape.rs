@@ -95,16 +95,20 @@ impl<'a> Loader<'a> {
                     }
                     bsdf = Some(self.nested(target, Self::bsdf)?);
                 }
-                "emitter" if c == target => {
+                "emitter" => {
                     if emission.is_some() {
                         return self.fail(c, "the shape already has an emitter");
                     }
-                    emission = Some(self.area_emitter(c)?);
+                    if c != target && target.attribute("type") != Some("area") {
+                        let msg = "a shape's emitter must be an area emitter";
+                        return Err(self.misplaced(c, target, msg));
+                    }
+                    emission = Some(self.area_emitter(target)?);
                 }
-                _ => return self.fail(
-                    c,
-                    "a <shape> may only contain a <bsdf> (or a <ref> to one) and an area <emitter>",
-                ),
+                _ => {
+                    let msg = "a <shape> may only contain a <bsdf> and an area <emitter> (or <ref>s to them)";
+                    return Err(self.misplaced(c, target, msg));
+                }
             }
         }
         Ok((bsdf, emission))
