@@ -1,12 +1,18 @@
-//! `<integrator>` → [`PathLimits`]. Any type is accepted (the renderer is
-//! always the photon mapper): `max_depth` (-1 = unbounded, default) and
-//! `rr_depth` (default 5) are read; `hide_emitters="true"` is an error;
-//! `samples_per_pass` and `timeout` are ignored and anything else is a
-//! warning. A wrapping integrator (`aov`, `moment`, ...) with one nested
-//! integrator takes the innermost one's settings.
+//! `<integrator>` → [`PathLimits`]. The renderer is always the photon
+//! mapper; the type says which paths it keeps. `path` and `volpath`:
+//! `max_depth` (-1 = unbounded, default) and `rr_depth` (default 5) are
+//! read; `hide_emitters="true"` is an error; `samples_per_pass` and
+//! `timeout` are ignored and anything else is a warning. `direct` (Mitsuba's
+//! direct illumination: emitters seen directly plus one bounce to a light)
+//! is rendered as `max_depth` 2, with a note; its `emitter_samples` and
+//! `bsdf_samples` only change Mitsuba's noise and are ignored. A wrapping
+//! integrator (`aov`, `moment`, ...) with one nested integrator takes the
+//! innermost one's settings. Any other type is read as `path` with a
+//! warning naming it.
 
 use roxmltree::Node;
 
+use super::props::Element;
 use super::{Loader, SceneError};
 use crate::scene::PathLimits;
 
@@ -21,6 +27,16 @@ impl<'a> Loader<'a> {
                 return Err(self.misplaced(r, c, msg));
             }
             inner.push(c);
+        }
+        let ty = self.required_attr(node, "type")?;
+        if ty == "direct" && inner.is_empty() {
+            return self.direct(node, &el);
+        }
+        if !["path", "volpath"].contains(&ty.as_str()) && inner.is_empty() {
+            self.warn(
+                node,
+                format!("integrator type '{ty}' is not rendered as such: the photon mapper renders all light paths (as type 'path'), with this element's max_depth"),
+            );
         }
         let max_depth = el.get_int("max_depth")?.unwrap_or(-1);
         let rr_depth = el.get_int("rr_depth")?.unwrap_or(5);
@@ -58,6 +74,25 @@ impl<'a> Loader<'a> {
                 "more than one nested integrator; ppm-drive cannot tell whose max_depth to use",
             ),
         }
+    }
+}
+
+impl<'a> Loader<'a> {
+    /// `type="direct"`: paths of at most two segments, with a note.
+    fn direct(&mut self, node: Node<'a, 'a>, el: &Element<'a>) -> Result<PathLimits, SceneError> {
+        if el.get_bool("hide_emitters")? == Some(true) {
+            return el.fail_at_property("hide_emitters", "hide_emitters is not supported");
+        }
+        el.ignore(&["emitter_samples", "bsdf_samples"]);
+        self.warn_unused(el);
+        self.warn(
+            node,
+            "rendered as direct illumination: paths of at most 2 segments (max_depth 2, as Mitsuba's path integrator)",
+        );
+        Ok(PathLimits {
+            max_depth: Some(2),
+            rr_depth: 5,
+        })
     }
 }
 
@@ -126,5 +161,44 @@ mod tests {
             r#"<integrator type="aov"><integrator type="path"/><integrator type="direct"/></integrator>"#,
             "more than one nested integrator",
         );
+    }
+
+    #[test]
+    fn integrator_types() {
+        // direct: max_depth 2 with a note. Mitsuba 3.9.1, a diffuse cube
+        // before a diffuse wall under a point light, 24x24 at 256 spp: mean
+        // 0.09636 with direct, 0.09649 with path max_depth 2, 0.09685 with
+        // max_depth 3 and 0.09703 unbounded.
+        let s = ok(&format!(
+            r#"<integrator type="direct"><integer name="emitter_samples" value="4"/></integrator>{RECT}"#
+        ));
+        assert_eq!(
+            s.limits,
+            PathLimits {
+                max_depth: Some(2),
+                rr_depth: 5
+            }
+        );
+        assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+        assert!(
+            s.warnings[0].contains("<integrator type=\"direct\">: rendered as direct illumination")
+        );
+        // nested in a wrapper
+        let s = ok(&format!(
+            r#"<integrator type="moment"><integrator type="direct"/></integrator>{RECT}"#
+        ));
+        assert_eq!(s.limits.max_depth, Some(2));
+        // path and volpath quietly; any other type once, named
+        assert!(
+            ok(&format!(r#"<integrator type="volpath"/>{RECT}"#))
+                .warnings
+                .is_empty()
+        );
+        let s = ok(&format!(
+            r#"<integrator type="ptracer"><integer name="max_depth" value="5"/></integrator>{RECT}"#
+        ));
+        assert_eq!(s.limits.max_depth, Some(5));
+        assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+        assert!(s.warnings[0].contains("integrator type 'ptracer' is not rendered as such"));
     }
 }
