@@ -276,3 +276,32 @@ fn top_level_declarations_used_by_ref() {
         "{e}"
     );
 }
+
+#[test]
+fn old_scenes_get_mitsuba_uv_upgrade_and_a_note() {
+    // Mitsuba 3.9.1, this 0.6.0 checkerboard: to_uv [[4,0,0],[0,1,0.5]]
+    // (scale · translate); the same file as 2.1.0 is not upgraded there
+    // ("unreferenced property ... sampleCount")
+    let xml = r#"<scene version="0.6.0">
+        <sensor type="perspective"><sampler type="independent"><integer name="sampleCount" value="9"/></sampler></sensor>
+        <emitter type="point"><point name="position" value="0,0,5"/></emitter>
+        <shape type="rectangle"><bsdf type="diffuse"><texture type="checkerboard" name="reflectance">
+            <float name="uscale" value="4"/><float name="voffset" value="0.5"/></texture></bsdf></shape>
+    </scene>"#;
+    let s = load(xml).unwrap_or_else(|e| panic!("{e}"));
+    let BsdfKind::Diffuse { reflectance } = &s.shapes[0].bsdf.kind else {
+        panic!()
+    };
+    let crate::scene::Texture::Checkerboard { to_uv, .. } = reflectance else {
+        panic!("{reflectance:?}")
+    };
+    assert_eq!(to_uv.m, [[4.0, 0.0, 0.0], [0.0, 1.0, 0.5]]);
+    assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+    assert!(
+        s.warnings[0].contains("older than version 2.0.0"),
+        "{:?}",
+        s.warnings
+    );
+    let e = fails(&xml.replace("0.6.0", "2.1.0"));
+    assert!(e.message.contains("has no property 'uscale'"), "{e}");
+}

@@ -270,6 +270,36 @@ fn number_tokens(s: &str) -> Vec<&str> {
         .collect()
 }
 
+/// Mitsuba's upgrade of files older than 2.0.0 (`upgrade_from_v1` in
+/// `src/core/parser.cpp`): `uoffset`, `voffset`, `uscale` and `vscale`
+/// become `to_uv` = scale · translate. Mitsuba 3.9.1 on a 0.6.0
+/// checkerboard with uscale 4 and voffset 0.5: to_uv [[4,0,0],[0,1,0.5]].
+fn upgrade_uv(el: &mut Element) -> Result<(), SceneError> {
+    const KEYS: [&str; 4] = ["uoffset", "voffset", "uscale", "vscale"];
+    let mut v = [0.0, 0.0, 1.0, 1.0];
+    let mut at = None;
+    for (k, slot) in KEYS.iter().zip(&mut v) {
+        if let Some(x) = el.get_float(k)? {
+            *slot = x;
+            at = el.query(k).map(|p| p.node);
+        }
+    }
+    let Some(node) = at else {
+        return Ok(());
+    };
+    el.properties
+        .retain(|p| !KEYS.contains(&p.name.as_str()) && p.name != "to_uv");
+    let t =
+        Transform::scale([v[2], v[3], 1.0]).then_after(&Transform::translate([v[0], v[1], 0.0]));
+    el.properties.push(Property {
+        name: "to_uv".into(),
+        value: Value::Transform(t),
+        node,
+        used: Cell::new(false),
+    });
+    Ok(())
+}
+
 impl<'a> Loader<'a> {
     /// Parses a plugin element's properties and collects its nested objects.
     pub(super) fn element(&self, node: Node<'a, 'a>) -> Result<Element<'a>, SceneError> {
@@ -309,6 +339,9 @@ impl<'a> Loader<'a> {
             } else {
                 self.unexpected(c, &tag, Some(node))?;
             }
+        }
+        if self.is_old(node) {
+            upgrade_uv(&mut el)?;
         }
         Ok(el)
     }
