@@ -337,14 +337,16 @@ fn light_fixture_agrees_with_mitsuba_path_and_the_builtin_backend() {
 }
 
 /// Rough and layered BSDFs, `<path>` and `<include>`, a wavelength spectrum
-/// and a constant environment: all Mitsuba's own, through the worker.
+/// and a constant environment: all Mitsuba's own, through the worker. The
+/// built-in backend reads the `<path>` and the `<include>` and refuses what
+/// the included file holds.
 fn a_scene_the_builtin_backend_refuses_matches_its_path_reference() {
     let path = example("mitsuba-materials");
     let refused = BuiltinBackend::load(&path, &[], None)
         .err()
         .expect("the built-in backend refuses it");
     assert!(
-        refused.contains("<path>"),
+        refused.contains("parts/materials.xml:"),
         "refused for another reason: {refused}"
     );
     agrees_with_the_reference("mitsuba-materials", 0.05, 0.02);

@@ -503,6 +503,12 @@ mod tests {
                 .contains(&format!("nested more than {MAX_INCLUDE_DEPTH} deep")),
             "{e}"
         );
+    }
+
+    #[test]
+    fn missing_and_bad_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
         // missing file, malformed included file, errors inside it
         let main = scene_file(d, "main.xml", r#"<include filename="nope.xml"/>"#);
         let e = load_scene(&main, &[]).unwrap_err();

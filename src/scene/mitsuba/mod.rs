@@ -5,17 +5,18 @@
 //! This file is the document pass: the version and old-name upgrade,
 //! `<default>` parameters and `$name` substitution, ids, `<alias>` and
 //! `<ref>`, attribute checks, and the walk over the scene's top-level
-//! elements. `props.rs` reads an element's properties; one file per element
+//! elements. `include.rs` reads the scene's files (`<path>`, `<include>`,
+//! the one file resolver for every file name). `props.rs` reads an element's properties; one file per element
 //! kind (`sensor.rs` with its sampler, `film.rs` with its rfilter,
 //! `integrator.rs`, `bsdf.rs`, `emitter.rs`, `shape.rs`) turns them into the
 //! scene's types.
 //!
 //! Conventions follow Mitsuba 3 and are cited where they are not obvious:
-//! `src/core/xml.cpp` (parameters, properties, transforms), the plugins under
+//! `src/core/parser.cpp` (parameters, properties, transforms, files), the plugins under
 //! `src/{sensors,shapes,bsdfs,emitters}` and `include/mitsuba/render/ior.h`.
 //!
 //! Choices where Mitsuba leaves room or where this renderer differs:
-//! * `<default>` elements are gathered from the whole file before anything
+//! * `<default>` elements are gathered from all files before anything
 //!   else, so a `$name` may be used before its `<default>` (Mitsuba requires
 //!   the default to come first). A define passed by the caller must name a
 //!   parameter that the file declares with `<default>` or uses as `$name`.
@@ -23,8 +24,9 @@
 //!   (Mitsuba substitutes declared names longest first, so an undeclared
 //!   `$resy` would silently become `"<value of res>y"` there).
 //! * A property that a plugin does not take is an error naming it (Mitsuba:
-//!   "unreferenced property"), except for samplers and integrators, whose
-//!   type is ignored here: their other properties are accepted with a warning.
+//!   "unreferenced property"), except for samplers (whose type is ignored
+//!   here) and integrators: their other properties are accepted with a
+//!   warning.
 //!   Properties accepted and ignored are listed in each element kind's file.
 //! * A second `<sensor>` is ignored with a warning (Mitsuba renders sensor 0).
 
@@ -246,7 +248,7 @@ struct Loader<'a> {
 /// An element of the scene's files: (file index, node).
 type NodeKey = (usize, roxmltree::NodeId);
 
-/// Mitsuba 0.x → 2 name upgrade (src/core/xml.cpp `upgrade_tree`):
+/// Mitsuba 0.x → 2 name upgrade (`src/core/parser.cpp`, `camel_to_underscore_case`):
 /// `maxDepth` → `max_depth`, `intIOR` → `int_ior`.
 fn camel_to_snake(name: &str) -> String {
     let c: Vec<char> = name.chars().collect();
