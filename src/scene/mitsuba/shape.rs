@@ -24,8 +24,6 @@
 //! triangle so that the winding normal stays the transformed outward normal
 //! (what Mitsuba's analytic rectangle and disk do).
 
-use std::path::{Path, PathBuf};
-
 use roxmltree::Node;
 
 use super::props::Element;
@@ -117,16 +115,20 @@ impl<'a> Loader<'a> {
                     }
                     bsdf = Some(self.nested(target, Self::bsdf)?);
                 }
-                "emitter" if c == target => {
+                "emitter" => {
                     if emission.is_some() {
                         return self.fail(c, "the shape already has an emitter");
                     }
-                    emission = Some(self.area_emitter(c)?);
+                    if c != target && target.attribute("type") != Some("area") {
+                        let msg = "a shape's emitter must be an area emitter";
+                        return Err(self.misplaced(c, target, msg));
+                    }
+                    emission = Some(self.area_emitter(target)?);
                 }
-                _ => return self.fail(
-                    c,
-                    "a <shape> may only contain a <bsdf> (or a <ref> to one) and an area <emitter>",
-                ),
+                _ => {
+                    let msg = "a <shape> may only contain a <bsdf> and an area <emitter> (or <ref>s to them)";
+                    return Err(self.misplaced(c, target, msg));
+                }
             }
         }
         Ok((bsdf, emission))
@@ -147,11 +149,7 @@ impl<'a> Loader<'a> {
         // The OBJ reader flips v, Mitsuba's default for OBJ; PLY's is not to.
         let flip_uv = el.get_bool("flip_tex_coords")?.unwrap_or(ty == "obj") != (ty == "obj");
         el.reject_unused("filename, face_normals, flip_tex_coords, to_world, flip_normals")?;
-        let path = if Path::new(&filename).is_absolute() {
-            PathBuf::from(&filename)
-        } else {
-            self.dir.join(&filename)
-        };
+        let path = self.resolver.resolve(&filename);
         if path.exists() && !path.is_file() {
             return el.fail_at_property(
                 "filename",
