@@ -526,12 +526,12 @@ mod tests {
         write(
             d,
             "bad.xml",
-            b"<scene version=\"3.0.0\">\n  <shape type=\"cylinder\"/></scene>",
+            b"<scene version=\"3.0.0\">\n  <shape type=\"bsplinecurve\"/></scene>",
         );
         let e = load_scene(&main, &[]).unwrap_err();
         assert!(
             e.to_string()
-                .contains("bad.xml:2:3: <shape type=\"cylinder\">"),
+                .contains("bad.xml:2:3: <shape type=\"bsplinecurve\">"),
             "{e}"
         );
         write(d, "bad.xml", b"<scene>\n</scene>");
