@@ -1,10 +1,32 @@
 //! Test machinery shared by the BSDF tests: the chi-square test of a
 //! sampler against its pdf (as Mitsuba's and pbrt's suites), with its
-//! incomplete-gamma p-value, and small helpers.
+//! incomplete-gamma p-value, the albedo by a sampler's own estimator, and
+//! small helpers.
 
 use crate::math::{Vec3, vec3};
+use crate::render::bsdf::BsdfSample;
 use crate::render::sampling::Rng;
 use std::f32::consts::PI;
+
+/// The albedo by a sampler's own estimator (the mean sample weight, per
+/// channel, lost samples counting zero): `n`² stratified `u2` (cell
+/// midpoints), `u1` from the golden-ratio sequence.
+pub fn albedo(n: usize, sample: impl Fn(f32, (f32, f32)) -> Option<BsdfSample>) -> [f64; 3] {
+    let g = 0.618_033_988_749_895f64;
+    let mut s = [0f64; 3];
+    for i in 0..n {
+        for j in 0..n {
+            let u2 = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
+            let u1 = (((i * n + j) as f64 * g).fract()) as f32;
+            if let Some(smp) = sample(u1, u2) {
+                for (c, sc) in s.iter_mut().enumerate() {
+                    *sc += smp.weight[c] as f64;
+                }
+            }
+        }
+    }
+    s.map(|v| v / (n * n) as f64)
+}
 
 /// The direction with polar angle `theta` and azimuth `phi`.
 pub fn sph(theta: f32, phi: f32) -> Vec3 {

@@ -236,7 +236,7 @@ impl RoughConductor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::bsdf_tests::{chi2_p, sph};
+    use crate::render::bsdf_tests::{albedo, chi2_p, sph};
     use MicrofacetDistribution::{Beckmann, Ggx};
 
     fn rc(
@@ -345,22 +345,6 @@ mod tests {
         }
     }
 
-    /// ∫ f cos θ_o dω_o for material none, reflectance 1, by the
-    /// sampler's own estimator on a stratified 2048² grid of u.
-    fn albedo(b: &RoughConductor, wi: Vec3) -> f64 {
-        let n = 2048;
-        let mut s = 0.0f64;
-        for i in 0..n {
-            for j in 0..n {
-                let u = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
-                if let Some(smp) = b.sample(wi, u) {
-                    s += smp.weight.x as f64;
-                }
-            }
-        }
-        s / (n * n) as f64
-    }
-
     /// Mitsuba 3.9.1's single-scattering albedo of roughconductor with
     /// material "none": the mean sample weight of 2^24 samples (standard
     /// error at most 2.3e-4) from (llvm_ad_rgb). Beckmann with
@@ -397,7 +381,7 @@ mod tests {
     fn white_furnace_matches_mitsuba() {
         for &(dist, a, ti, want) in MITSUBA_ALBEDO {
             let b = rc(dist, a, a, None);
-            let got = albedo(&b, sph(ti, 0.0));
+            let got = albedo(2048, |_, u2| b.sample(sph(ti, 0.0), u2))[0];
             eprintln!("{dist:?} alpha {a} θi {ti}: albedo {got:.5}, Mitsuba {want:.5}");
             assert!(got <= 1.0 + 1e-4, "{got}");
             assert!(

@@ -122,7 +122,7 @@ impl Plastic {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::bsdf_tests::{chi2_p, rel_diff, sph};
+    use crate::render::bsdf_tests::{albedo, chi2_p, rel_diff, sph};
     use crate::render::rough_plastic::RoughPlastic;
     use crate::scene::MicrofacetDistribution;
     use MicrofacetDistribution::{Beckmann, Ggx};
@@ -307,27 +307,6 @@ mod tests {
         assert_eq!(r.pdf(vec3(0.0, 0.6, -0.8), sph(0.3, 0.0)), 0.0);
     }
 
-    /// The albedo by the sampler's own estimator, delta lobe included:
-    /// 1024² stratified u2, u1 from the golden-ratio sequence.
-    fn albedo(sample: impl Fn(f32, (f32, f32)) -> Option<BsdfSample>) -> Vec3 {
-        let n = 1024;
-        let g = 0.618_033_988_749_895f64;
-        let mut s = [0f64; 3];
-        for i in 0..n {
-            for j in 0..n {
-                let u2 = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
-                let u1 = (((i * n + j) as f64 * g).fract()) as f32;
-                if let Some(smp) = sample(u1, u2) {
-                    for (c, sc) in s.iter_mut().enumerate() {
-                        *sc += smp.weight[c] as f64;
-                    }
-                }
-            }
-        }
-        let k = (n * n) as f64;
-        vec3((s[0] / k) as f32, (s[1] / k) as f32, (s[2] / k) as f32)
-    }
-
     /// Mitsuba 3.9.1's albedo of plastic (defaults but diffuse_reflectance
     /// 0.6, 0.2, 0.1): the mean of its `sample()` weights, 2^24 samples
     /// (llvm_ad_rgb):
@@ -459,23 +438,23 @@ mod tests {
 
     #[test]
     fn white_furnace_matches_mitsuba() {
-        let check = |name: String, got: Vec3, want: [f64; 3]| {
+        let check = |name: String, got: [f64; 3], want: [f64; 3]| {
             eprintln!("{name}: albedo {got:?}, Mitsuba {want:?}");
             for c in 0..3 {
                 assert!(
-                    (got[c] as f64 - want[c]).abs() < 1e-3,
+                    (got[c] - want[c]).abs() < 1e-3,
                     "{name}: {got:?} vs {want:?}"
                 );
             }
         };
         for &(nl, ti, want) in MITSUBA_PLASTIC_ALBEDO {
             let b = plastic(1.49, nl);
-            let got = albedo(|u1, u2| b.sample(sph(ti, 0.0), u1, u2, Radiance));
+            let got = albedo(1024, |u1, u2| b.sample(sph(ti, 0.0), u1, u2, Radiance));
             check(format!("plastic nonlinear {nl} θi {ti}"), got, want);
         }
         for &(d, a, ti, want) in MITSUBA_ROUGH_ALBEDO {
             let b = rough(d, a, false);
-            let got = albedo(|u1, u2| b.sample(sph(ti, 0.0), u1, u2, Radiance));
+            let got = albedo(1024, |u1, u2| b.sample(sph(ti, 0.0), u1, u2, Radiance));
             check(format!("roughplastic {d:?} alpha {a} θi {ti}"), got, want);
         }
     }

@@ -143,7 +143,7 @@ impl RoughDielectric {
 mod tests {
     use super::*;
     use crate::math::vec3;
-    use crate::render::bsdf_tests::{chi2_p, rel_diff, sph};
+    use crate::render::bsdf_tests::{albedo, chi2_p, rel_diff, sph};
     use crate::scene::MicrofacetDistribution::{self, Beckmann, Ggx};
     use Transport::{Importance, Radiance};
     use std::f32::consts::PI;
@@ -331,25 +331,6 @@ mod tests {
         }
     }
 
-    /// Reflected + transmitted albedo (importance transport, which conserves
-    /// flux), by the sampler's own estimator: 1024² stratified u2, u1 from
-    /// the golden-ratio sequence.
-    fn albedo(b: &RoughDielectric, wi: Vec3) -> f64 {
-        let n = 1024;
-        let mut s = 0.0f64;
-        let g = 0.618_033_988_749_895f64;
-        for i in 0..n {
-            for j in 0..n {
-                let u2 = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
-                let u1 = (((i * n + j) as f64 * g).fract()) as f32;
-                if let Some(smp) = b.sample(wi, u1, u2, Importance) {
-                    s += smp.weight.x as f64;
-                }
-            }
-        }
-        s / (n * n) as f64
-    }
-
     /// Mitsuba 3.9.1's albedo of roughdielectric (int_ior 1.5, ext_ior 1,
     /// importance transport) from its own `sample()`, as the mean of
     /// `eval/pdf` at its sampled directions where its own weight is not zero
@@ -398,7 +379,9 @@ mod tests {
     #[test]
     fn white_furnace_matches_mitsuba() {
         for &(dist, a, ti, want) in MITSUBA_ALBEDO {
-            let got = albedo(&rd(dist, a, a), sph(ti, 0.0));
+            // Reflected + transmitted, in importance transport (which conserves flux).
+            let b = rd(dist, a, a);
+            let got = albedo(1024, |u1, u2| b.sample(sph(ti, 0.0), u1, u2, Importance))[0];
             eprintln!("{dist:?} alpha {a} θi {ti}: albedo {got:.5}, Mitsuba {want:.5}");
             assert!(
                 (got - want).abs() < 1e-3,
