@@ -30,6 +30,27 @@ fn scene_path(scene: &str) -> std::path::PathBuf {
     }
 }
 
+/// A variant of test scene `scene` in a fresh directory: its text changed
+/// by `edit` (which must change it), with the sibling `files` copied next to
+/// it. Returns the directory, which the caller keeps alive, and the path.
+fn scene_variant(
+    scene: &str,
+    edit: impl Fn(&str) -> String,
+    files: &[&str],
+) -> (tempfile::TempDir, std::path::PathBuf) {
+    let path = scene_path(scene);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let changed = edit(&text);
+    assert_ne!(changed, text, "the edit must change {scene}");
+    let d = tempfile::tempdir().unwrap();
+    let copy = d.path().join("variant.xml");
+    std::fs::write(&copy, changed).unwrap();
+    for f in files {
+        std::fs::copy(path.with_file_name(f), d.path().join(f)).unwrap();
+    }
+    (d, copy)
+}
+
 /// ppm-drive's average of `n` iterations of `scene` at the reference's size.
 fn ppm(scene: &str, n: u64, photons: u64, alpha: f64, seed: u64) -> Image {
     ppm_file(
@@ -146,25 +167,23 @@ fn light_fixture_agrees_with_mitsuba() {
 #[test]
 fn a_thin_lens_agrees_with_mitsuba() {
     agrees_with_mitsuba("cornell-thinlens", 0.05);
-    let d = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(scene_path("cornell-thinlens")).unwrap();
-    let pinhole: String = text
-        .replace(
-            r#"<sensor type="thinlens">"#,
-            r#"<sensor type="perspective">"#,
-        )
-        .lines()
-        .filter(|l| !l.contains("aperture_radius"))
-        .collect::<Vec<_>>()
-        .join("\n");
-    std::fs::write(d.path().join("pinhole.xml"), pinhole).unwrap();
+    let (_dir, pinhole) = scene_variant(
+        "cornell-thinlens",
+        |text| {
+            text.replace(
+                r#"<sensor type="thinlens">"#,
+                r#"<sensor type="perspective">"#,
+            )
+            .lines()
+            .filter(|l| !l.contains("aperture_radius"))
+            .collect::<Vec<_>>()
+            .join("\n")
+        },
+        &[],
+    );
     let reference = reference("cornell-thinlens");
     let lens = compare(&ppm("cornell-thinlens", 32, 250_000, 0.7, 1), &reference).rel_rmse;
-    let pin = compare(
-        &ppm_file(&d.path().join("pinhole.xml"), 64, 32, 250_000, 0.7, 1),
-        &reference,
-    )
-    .rel_rmse;
+    let pin = compare(&ppm_file(&pinhole, 64, 32, 250_000, 0.7, 1), &reference).rel_rmse;
     eprintln!("cornell-thinlens: rel. RMSE with the lens {lens:.4}, through a pinhole {pin:.4}");
     assert!(
         pin > 1.5 * lens,
@@ -183,16 +202,18 @@ fn a_thin_lens_agrees_with_mitsuba() {
 #[test]
 fn a_rough_conductor_agrees_with_mitsuba() {
     agrees_with_mitsuba("cornell-rough", 0.05);
-    let d = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(scene_path("cornell-rough")).unwrap();
-    let diffuse = text.replace(
-        r#"<ref id="rough-aluminium"/>"#,
-        r#"<bsdf type="diffuse"><rgb name="reflectance" value="0.9"/></bsdf>"#,
+    let (_dir, diffuse) = scene_variant(
+        "cornell-rough",
+        |text| {
+            text.replace(
+                r#"<ref id="rough-aluminium"/>"#,
+                r#"<bsdf type="diffuse"><rgb name="reflectance" value="0.9"/></bsdf>"#,
+            )
+        },
+        &[],
     );
-    assert_ne!(diffuse, text);
-    std::fs::write(d.path().join("diffuse.xml"), diffuse).unwrap();
     let reference = reference("cornell-rough");
-    let lambert = ppm_file(&d.path().join("diffuse.xml"), 64, 32, 250_000, 0.7, 1);
+    let lambert = ppm_file(&diffuse, 64, 32, 250_000, 0.7, 1);
     let (ratio, rmse) = disc_error(&lambert, &reference, SPHERE_DISC);
     eprintln!(
         "cornell-rough with a diffuse sphere, over the sphere: mean ratio {ratio:.4}, rel. RMSE {rmse:.4}"
@@ -340,22 +361,18 @@ fn shading_normals_agree_with_mitsuba() {
         &reference,
         SPHERE_DISC,
     );
-    let d = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(&path).unwrap();
-    let faceted = text.replace(
-        r#"<string name="filename" value="lowpoly-sphere.obj"/>"#,
-        r#"<string name="filename" value="lowpoly-sphere.obj"/><boolean name="face_normals" value="true"/>"#,
+    let (_dir, faceted) = scene_variant(
+        "cornell-smooth",
+        |text| {
+            text.replace(
+                r#"<string name="filename" value="lowpoly-sphere.obj"/>"#,
+                r#"<string name="filename" value="lowpoly-sphere.obj"/><boolean name="face_normals" value="true"/>"#,
+            )
+        },
+        &["lowpoly-sphere.obj"],
     );
-    assert_ne!(faceted, text);
-    let copy = d.path().join("faceted.xml");
-    std::fs::write(&copy, faceted).unwrap();
-    std::fs::copy(
-        path.with_file_name("lowpoly-sphere.obj"),
-        d.path().join("lowpoly-sphere.obj"),
-    )
-    .unwrap();
     let flat = disc_error(
-        &ppm_file(&copy, 64, 32, 250_000, 0.7, 1),
+        &ppm_file(&faceted, 64, 32, 250_000, 0.7, 1),
         &reference,
         SPHERE_DISC,
     );
@@ -384,27 +401,20 @@ fn shading_normals_agree_with_mitsuba() {
 #[test]
 fn textures_agree_with_mitsuba() {
     agrees_with_mitsuba("cornell-textured", 0.05);
-    let d = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(scene_path("cornell-textured")).unwrap();
-    let wrong = text
-        .replace(r#"<scale x="2" y="2"/>"#, r#"<scale x="2" y="-2"/>"#)
-        .replace(
-            r#"<scale x="4" y="4"/>"#,
-            r#"<scale x="4" y="4"/><translate x="0.5"/>"#,
-        );
-    assert_ne!(wrong, text);
-    std::fs::write(d.path().join("wrong.xml"), wrong).unwrap();
-    std::fs::copy(
-        scene_path("cornell-textured").with_extension("png"),
-        d.path().join("cornell-textured.png"),
-    )
-    .unwrap();
+    let (_dir, wrong) = scene_variant(
+        "cornell-textured",
+        |text| {
+            text.replace(r#"<scale x="2" y="2"/>"#, r#"<scale x="2" y="-2"/>"#)
+                .replace(
+                    r#"<scale x="4" y="4"/>"#,
+                    r#"<scale x="4" y="4"/><translate x="0.5"/>"#,
+                )
+        },
+        &["cornell-textured.png"],
+    );
     let reference = reference("cornell-textured");
     let right = compare(&ppm("cornell-textured", 32, 250_000, 0.7, 1), &reference);
-    let flipped = compare(
-        &ppm_file(&d.path().join("wrong.xml"), 64, 32, 250_000, 0.7, 1),
-        &reference,
-    );
+    let flipped = compare(&ppm_file(&wrong, 64, 32, 250_000, 0.7, 1), &reference);
     eprintln!(
         "cornell-textured: rel. RMSE {:.4}; flipped and shifted textures {:.4}",
         right.rel_rmse, flipped.rel_rmse
