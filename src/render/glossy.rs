@@ -21,7 +21,7 @@
 
 use super::grid::{Grid, VisiblePoint};
 use super::lobe::{Frame, Lobe};
-use super::splat::KernelWeight;
+use super::splat::{KernelWeight, add_estimates};
 use crate::image::Image;
 use crate::math::Vec3;
 use crate::scene::Rgb;
@@ -71,17 +71,13 @@ impl<'w> GlossyPoints<'w> {
 
     /// Adds the summed estimates to `image` (`unit` = the fixed-point unit).
     pub(super) fn resolve(&self, partials: &[GlossySplatter], unit: f64, image: &mut Image) {
-        for (slot, &vp) in self.grid.entry_vp.iter().enumerate() {
-            let v = &self.vps[vp as usize];
+        add_estimates(image, &self.grid, &self.vps, unit, |slot| {
             let mut s = [0u128; 3];
             for w in partials {
                 (0..3).for_each(|c| s[c] = s[c].saturating_add(w.acc[slot][c]));
             }
-            let px = 3 * v.pixel as usize;
-            image.data[px] += v.weight.x * (s[0] as f64 * unit) as f32;
-            image.data[px + 1] += v.weight.y * (s[1] as f64 * unit) as f32;
-            image.data[px + 2] += v.weight.z * (s[2] as f64 * unit) as f32;
-        }
+            s.map(|v| v as f64)
+        });
     }
 }
 

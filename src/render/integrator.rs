@@ -29,7 +29,7 @@ use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
 use super::grid::{Grid, VisiblePoint};
 use super::sampling::{Rng, cosine_hemisphere, stream};
 use super::scatter::{Scatter, sample_lobe, scatter};
-use super::splat::{KernelWeight, PhotonHit, Splatter};
+use super::splat::{KernelWeight, PhotonHit, Splatter, add_estimates};
 use super::world::World;
 use crate::image::Image;
 use crate::kernel::Kernel;
@@ -423,17 +423,13 @@ fn photon_pass(
         })
         .collect::<Result<_, _>>()?;
     let unit = 1.0 / inv_unit;
-    for (slot, &vp) in grid.entry_vp.iter().enumerate() {
-        let v = &vps[vp as usize];
+    add_estimates(image, &grid, vps, unit, |slot| {
         let mut s = [0u64; 3];
         for (w, _) in &partials {
             (0..3).for_each(|c| s[c] += w.acc[slot][c]);
         }
-        let px = 3 * v.pixel as usize;
-        image.data[px] += v.weight.x * (s[0] as f64 * unit) as f32;
-        image.data[px + 1] += v.weight.y * (s[1] as f64 * unit) as f32;
-        image.data[px + 2] += v.weight.z * (s[2] as f64 * unit) as f32;
-    }
+        s.map(|v| v as f64)
+    });
     let (diffuse, glossy_partials): (Vec<Splatter>, Vec<GlossySplatter>) =
         partials.into_iter().unzip();
     if let Some(gp) = &glossy {

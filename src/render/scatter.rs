@@ -95,7 +95,7 @@ pub(super) fn scatter<'w>(
             // Interpolated shading normals: Lambert in the shading frame,
             // with the adjoint factor (see `Lobe::Diffuse`).
             let lobe = Lobe::Diffuse(reflectance.eval(uv));
-            gather(lobe, &side, 1.0)
+            gather(lobe, Frame::new(ns), &side, 1.0)
         }
         BsdfKind::Diffuse { reflectance } => Scatter::Diffuse {
             albedo: reflectance.eval(uv),
@@ -219,11 +219,12 @@ fn dielectric(
     }
 }
 
-/// An eye path stops here with its weight times `scale`, photons deposit.
-fn gather<'w>(lobe: Lobe<'w>, side: &Side, scale: f32) -> Scatter<'w> {
+/// An eye path stops here with its weight times `scale`, photons deposit
+/// (`frame`: the shading frame of `side.ns`).
+fn gather<'w>(lobe: Lobe<'w>, frame: Frame, side: &Side, scale: f32) -> Scatter<'w> {
     Scatter::Glossy {
         lobe,
-        frame: Frame::new(side.ns),
+        frame,
         n: side.ng,
         scale,
     }
@@ -239,10 +240,10 @@ fn glossy<'w>(
     rng: &mut Rng,
     mode: Transport,
 ) -> Scatter<'w> {
-    if lobe.gathers(threshold) {
-        return gather(lobe, side, 1.0);
-    }
     let frame = Frame::new(side.ns);
+    if lobe.gathers(threshold) {
+        return gather(lobe, frame, side, 1.0);
+    }
     match sample_lobe(&lobe, &frame, side.ng, side.wi, rng, mode) {
         Some((dir, weight)) => Scatter::Specular { dir, weight },
         None => Scatter::Absorbed,
@@ -282,18 +283,19 @@ pub(super) fn sample_lobe(
 /// probability `p` (weight F/p) or stops to gather the base (weight
 /// 1/(1 − p)), so both lobes are kept.
 fn plastic<'w>(lobe: Plastic, side: &Side, rng: &mut Rng, mode: Transport) -> Scatter<'w> {
-    let local = Frame::new(side.ns).to_local(side.wi);
+    let frame = Frame::new(side.ns);
+    let local = frame.to_local(side.wi);
     if mode == Transport::Importance || local.z <= 0.0 {
-        return gather(Lobe::Plastic(lobe), side, 1.0);
+        return gather(Lobe::Plastic(lobe), frame, side, 1.0);
     }
     let p = lobe.delta_probability(local.z);
     let u = rng.f32();
     if u >= p {
-        return gather(Lobe::Plastic(lobe), side, 1.0 / (1.0 - p));
+        return gather(Lobe::Plastic(lobe), frame, side, 1.0 / (1.0 - p));
     }
     match lobe.sample(local, u, (0.5, 0.5), mode) {
         Some(s) if s.delta => {
-            let dir = Frame::new(side.ns).to_world(s.wo);
+            let dir = frame.to_world(s.wo);
             side.specular(dir, s.weight, false)
         }
         _ => Scatter::Absorbed,

@@ -5,7 +5,8 @@
 //! fixed point, so that the sums do not depend on the order or the thread
 //! count.
 
-use super::grid::Grid;
+use super::grid::{Grid, VisiblePoint};
+use crate::image::Image;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use crate::scene::Rgb;
@@ -134,5 +135,24 @@ impl Splatter {
             });
         }
         self.hits.clear();
+    }
+}
+
+/// Adds each grid entry's estimate to its pixel: the visible point's weight
+/// times its fixed-point sum over the workers, `sum(slot)`, times `unit`.
+pub(super) fn add_estimates(
+    image: &mut Image,
+    grid: &Grid,
+    vps: &[VisiblePoint],
+    unit: f64,
+    sum: impl Fn(usize) -> [f64; 3],
+) {
+    for (slot, &vp) in grid.entry_vp.iter().enumerate() {
+        let v = &vps[vp as usize];
+        let s = sum(slot);
+        let px = 3 * v.pixel as usize;
+        for (c, sc) in s.into_iter().enumerate() {
+            image.data[px + c] += v.weight[c] * (sc * unit) as f32;
+        }
     }
 }
