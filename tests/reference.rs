@@ -461,6 +461,40 @@ fn a_scene_with_a_medium_is_rendered_with_volpath() {
     assert!(d.path().join("m.png").exists());
 }
 
+/// A scene whose integrator is Mitsuba's `direct` is rendered as `path` with
+/// max_depth 2, its meaning (as the built-in loader reads it): inside the
+/// diffuse sphere of sphere-point.xml the radiance is then (0.5/pi) I / R^2
+/// = 0.5 (full global illumination would give 1).
+fn a_direct_integrator_is_rendered_as_two_segments() {
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(fixture("sphere-point.xml")).unwrap();
+    let start = text.find("<integrator").unwrap();
+    let end = text.find("</integrator>").unwrap() + "</integrator>".len();
+    let scene = d.path().join("direct.xml");
+    let edited = format!(
+        "{}<integrator type=\"direct\"/>{}",
+        &text[..start],
+        &text[end..]
+    );
+    std::fs::write(&scene, edited.replace("\"$max_depth\"", "\"-1\"")).unwrap();
+    let e = ok(
+        d.path(),
+        &[
+            scene.to_str().unwrap(),
+            "--spp",
+            "4",
+            "-D",
+            "res=8",
+            "-o",
+            "d.exr",
+        ],
+    );
+    assert!(e.contains("integrator: path, max_depth 2"), "{e}");
+    let img = image(d.path(), "d.exr");
+    let mean = img.data.iter().map(|&v| v as f64).sum::<f64>() / img.data.len() as f64;
+    assert!((mean - 0.5).abs() < 0.01, "mean {mean}, expected 0.5");
+}
+
 fn main() -> std::process::ExitCode {
     let mitsuba = Need::mitsuba();
     let mut all = trials!(&mitsuba;
@@ -468,6 +502,7 @@ fn main() -> std::process::ExitCode {
         an_interrupted_reference_resumes_to_the_same_image_bit_for_bit,
         a_scene_mitsuba_refuses_is_exit_2_with_mitsubas_message,
         a_scene_with_a_medium_is_rendered_with_volpath,
+        a_direct_integrator_is_rendered_as_two_segments,
     );
     all.extend(trials!(&Need::nothing(); bad_input_is_exit_2_with_its_message));
     common::run(all)

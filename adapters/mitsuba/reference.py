@@ -24,7 +24,8 @@ own message), "variant" (the variant cannot run here) or "render".
 The scene's own top-level <integrator> is replaced before Mitsuba loads it
 (so a scene made for a photon-mapping integrator that Mitsuba does not know
 still loads): by a `path` integrator that keeps its max_depth and rr_depth
-properties, if it has them. The scene is then loaded with
+properties, if it has them (a `direct` integrator becomes `path` with
+max_depth 2, its meaning). The scene is then loaded with
 mi.load_string(text, **defines), the scene's directory first on Mitsuba's
 file resolver, which is what mi.load_file(PATH, **defines) does (so -D fills
 the scene's <default> parameters exactly as `mitsuba -D` does). A scene with
@@ -106,6 +107,11 @@ def with_path_integrator(path):
         if begin < a < end and attrs.get("name") not in names:
             names.add(attrs.get("name"))
             kept.append(data[a:b])
+    if top[0][4].get("type") == "direct" and "max_depth" not in names:
+        # Mitsuba's `direct` is emitters seen directly plus one bounce to a
+        # light: a path of at most two segments, as the built-in loader
+        # reads it (src/scene/mitsuba/integrator.rs).
+        kept.append(b'<integer name="max_depth" value="2"/>')
     first = b'<integrator type="path">' + b"".join(kept) + b"</integrator>"
     # A second top-level <integrator> (Mitsuba would refuse it) goes too.
     for k, (_, a, b, _, _) in reversed(list(enumerate(top))):
