@@ -223,3 +223,46 @@ fn memory_does_not_grow_with_the_photon_count() {
         "memory grew with photons: {few} kB -> {many} kB"
     );
 }
+
+/// `--spp N` replaces the scene's sampler `sample_count` in each iteration
+/// (recorded in the run's backend identity, so a resume with another value
+/// is refused); 0 and other backends are errors, exit 2.
+#[test]
+fn spp_replaces_the_scenes_sample_count() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    let common = [
+        "render",
+        &scene,
+        "-D",
+        "res=16",
+        "-n",
+        "1",
+        "--photons",
+        "2000",
+        "-q",
+    ];
+    let with = |extra: &[&str]| {
+        let mut args = common.to_vec();
+        args.extend_from_slice(extra);
+        run(d.path(), &args)
+    };
+    let o = with(&["--spp", "3", "--report", "r.json", "-o", "a.exr"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
+    let config = report["parameters"]["backend_config"].to_string();
+    assert!(config.contains("spp 3"), "{config}");
+    for (extra, message) in [
+        (&["--spp", "0"][..], "--spp 0: give at least 1"),
+        (
+            &["--spp", "2", "--backend", "povray"][..],
+            "--spp is only used with --backend builtin",
+        ),
+    ] {
+        let o = with(extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(message), "{extra:?}: {err}");
+    }
+}

@@ -316,6 +316,7 @@ fn glossy_points_gather_the_full_bsdf() {
     let run = |threshold: f32, seed: u64| {
         let options = BuiltinOptions {
             glossy_threshold: threshold,
+            ..Default::default()
         };
         disc_error(
             &ppm_with(&path, 64, 32, 250_000, 0.7, seed, &options),

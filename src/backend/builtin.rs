@@ -14,6 +14,8 @@ use std::path::Path;
 
 pub struct BuiltinBackend {
     world: World,
+    /// `--spp` replaced the scene's sample count (part of the identity).
+    spp_given: bool,
 }
 
 /// The options of `--backend builtin`.
@@ -22,12 +24,16 @@ pub struct BuiltinOptions {
     /// Glossy lobes at least this rough (Mitsuba's `alpha`) are gathered,
     /// sharper ones sampled through (`crate::render`'s lobe notes).
     pub glossy_threshold: f32,
+    /// Eye samples per pixel per iteration instead of the scene's sampler
+    /// `sample_count` (`--spp`).
+    pub spp: Option<u32>,
 }
 
 impl Default for BuiltinOptions {
     fn default() -> Self {
         BuiltinOptions {
             glossy_threshold: DEFAULT_GLOSSY_THRESHOLD,
+            spp: None,
         }
     }
 }
@@ -54,10 +60,12 @@ impl BuiltinBackend {
         }
         Ok(BuiltinBackend {
             world: World::new(&scene)?,
+            spp_given: false,
         })
     }
 
-    /// Applies `--glossy-threshold` (checked: a number of at least 0).
+    /// Applies `--glossy-threshold` (checked: a number of at least 0) and
+    /// `--spp` (at least 1).
     pub fn with_options(mut self, options: &BuiltinOptions) -> Result<Self, String> {
         let t = options.glossy_threshold;
         if !(t >= 0.0 && t.is_finite()) {
@@ -67,6 +75,16 @@ impl BuiltinBackend {
             ));
         }
         self.world.glossy_threshold = t;
+        match options.spp {
+            Some(0) => {
+                return Err("--spp 0: give at least 1 eye sample per pixel per iteration".into());
+            }
+            Some(spp) => {
+                self.world.camera.spp = spp;
+                self.spp_given = true;
+            }
+            None => {}
+        }
         Ok(self)
     }
 
@@ -81,8 +99,13 @@ impl Backend for BuiltinBackend {
     }
 
     fn identity(&self) -> String {
+        let spp = if self.spp_given {
+            format!(" spp {}", self.world.camera.spp)
+        } else {
+            String::new()
+        };
         format!(
-            "ppm-drive builtin {} glossy-threshold {}",
+            "ppm-drive builtin {} glossy-threshold {}{spp}",
             env!("CARGO_PKG_VERSION"),
             self.world.glossy_threshold
         )

@@ -155,6 +155,12 @@ pub struct RendererArgs {
     /// trades noise (0 gathers all, 10 samples all through).
     #[arg(long, value_name = "ALPHA")]
     pub glossy_threshold: Option<f32>,
+    /// With --backend builtin: eye samples per pixel in each iteration,
+    /// instead of the scene's sampler `sample_count` (a scene made for a
+    /// path tracer often asks for hundreds; photon mapping needs few per
+    /// iteration, as the iterations average them).
+    #[arg(long, value_name = "N")]
+    pub spp: Option<u32>,
     /// Limit each iteration's pixels so that no channel exceeds V (the
     /// colour is kept): removes fireflies, but BIASES the image, which then
     /// converges to a darker one than the exact image. Off by default.
@@ -288,6 +294,17 @@ impl RendererArgs {
                 "--povray-clock and --povray-arg are only used with --backend povray, not with --backend {name}"
             )));
         }
+        let builtin_only = [
+            ("--glossy-threshold", self.glossy_threshold.is_some()),
+            ("--spp", self.spp.is_some()),
+        ];
+        if let Some((flag, _)) = builtin_only.iter().find(|(_, given)| *given)
+            && !matches!(backend, BackendChoice::Builtin(_))
+        {
+            return Err(input(format!(
+                "{flag} is only used with --backend builtin, not with --backend {name}"
+            )));
+        }
         match &mut backend {
             BackendChoice::Povray(options) => {
                 options.clock = self.povray_clock;
@@ -297,11 +314,7 @@ impl RendererArgs {
                 if let Some(t) = self.glossy_threshold {
                     options.glossy_threshold = t;
                 }
-            }
-            _ if self.glossy_threshold.is_some() => {
-                return Err(input(format!(
-                    "--glossy-threshold is only used with --backend builtin, not with --backend {name}"
-                )));
+                options.spp = self.spp;
             }
             BackendChoice::Mitsuba(options) => {
                 *options = MitsubaOptions {
