@@ -90,8 +90,11 @@ def scene_error(path, defines, err):
 
 
 def integrator_limits(scene):
-    """max_depth and rr_depth of the scene's own integrator, if it says."""
+    """max_depth and rr_depth of the scene's own integrator, if it says
+    (Mitsuba's `direct` means paths of two segments: max_depth 2)."""
     text = str(scene.integrator()) if scene.integrator() is not None else ""
+    if text.startswith("DirectIntegrator"):
+        return 2, 5
     def number(name, default):
         m = re.search(name + r"\s*=\s*(-?\d+)", text)
         if not m:

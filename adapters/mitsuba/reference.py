@@ -99,8 +99,9 @@ def with_path_integrator(path):
         return None
     top = [s for s in spans if s[0] == 2]
     if not top:
-        at = data.rfind(b"</")
-        return None if at < 0 else (data[:at] + b'<integrator type="path"/>' + data[at:]).decode()
+        # No integrator here (or one in an included file, which Mitsuba
+        # would then see twice): Mitsuba loads the file as it is.
+        return None
     begin, end = top[0][1], top[0][2]
     kept, names = [], set()
     for _, a, b, _, attrs in spans:
