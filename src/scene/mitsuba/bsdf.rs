@@ -29,6 +29,7 @@
 
 use roxmltree::Node;
 
+use super::conductor_table::CONDUCTOR_TABLE;
 use super::props::{Element, Value};
 use super::{Loader, SceneError};
 use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb};
@@ -50,43 +51,6 @@ const UNSUPPORTED_BSDFS: &[(&str, &str)] = &[
     ("retarder", "a retarder"),
     ("circular", "a circular polarizer"),
     ("null", "the null BSDF"),
-];
-
-/// Mitsuba 3's named conductors (`data/ior/*.spd`) as its `rgb` variants
-/// see them: (name, eta, k), read from Mitsuba 3.9.1 with
-/// `mi.traverse(mi.load_dict({'type':'conductor','material':m}))['eta.value']`
-/// (and `'k.value'`) in `scalar_rgb`.
-pub const CONDUCTOR_TABLE: &[(&str, [f32; 3], [f32; 3])] = &[
-    (
-        "Au",
-        [0.143_035_98, 0.375_307_08, 1.442_045_3],
-        [3.982_997, 2.385_556_5, 1.603_359_2],
-    ),
-    (
-        "Ag",
-        [0.155_276_19, 0.116_727_956, 0.138_387_64],
-        [4.828_354_4, 3.122_222_4, 2.146_901_1],
-    ),
-    (
-        "Cu",
-        [0.201_005_47, 0.923_749_5, 1.102_215_4],
-        [3.913_262_1, 2.453_045_1, 2.142_089_8],
-    ),
-    (
-        "Al",
-        [1.657_500_9, 0.880_404_7, 0.521_244_47],
-        [9.223_811, 6.269_502, 4.837_004_2],
-    ),
-    (
-        "Cr",
-        [4.369_667_5, 2.916_505_3, 1.654_904_6],
-        [5.206_547, 4.231_306, 3.754_698_8],
-    ),
-    (
-        "W",
-        [4.370_816_7, 3.300_246_5, 2.998_407_4],
-        [3.500_640_6, 2.604_873_9, 2.273_233_2],
-    ),
 ];
 
 /// Named indices of refraction, from Mitsuba 3's include/mitsuba/render/ior.h
@@ -244,7 +208,10 @@ fn conductor_ior(el: &Element) -> Result<Option<(Rgb, Rgb)>, SceneError> {
         }
     }
     Ok(if has_eta_k {
-        Some((el.get_rgb("eta", 0.0, true)?, el.get_rgb("k", 1.0, true)?))
+        Some((
+            el.get_unbounded_rgb("eta", 0.0)?,
+            el.get_unbounded_rgb("k", 1.0)?,
+        ))
     } else {
         None
     })
@@ -600,7 +567,11 @@ mod tests {
         );
         fails_with(
             r#"<shape type="cube"><bsdf type="conductor"><string name="material" value="Unobtainium"/></bsdf></shape>"#,
-            "unknown conductor material 'Unobtainium' (named ones here: none, Au, Ag, Cu, Al, Cr, W); give eta and k as <rgb>",
+            "unknown conductor material 'Unobtainium' (named ones here: none, a-C, Ag, Al, AlAs, AlAs_palik, AlSb,",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="conductor"><string name="material" value="au"/></bsdf></shape>"#,
+            ", VN, VN_palik, W); give eta and k as <rgb>",
         );
         let b = kind(r#"<bsdf type="conductor"><string name="material" value="Au"/></bsdf>"#);
         assert_eq!(

@@ -63,7 +63,7 @@ impl<'a> Loader<'a> {
             );
         }
         // Mitsuba (src/emitters/area.cpp): radiance defaults to 1.
-        let radiance = el.get_rgb("radiance", 1.0, true)?;
+        let radiance = el.get_emission("radiance", 1.0)?;
         el.reject_unused("radiance")?;
         Ok(radiance)
     }
@@ -88,7 +88,7 @@ fn xyz_or(
 }
 
 fn point(el: &Element, to_world: Option<Transform>) -> Result<Light, SceneError> {
-    let intensity = el.get_rgb("intensity", 1.0, true)?;
+    let intensity = el.get_emission("intensity", 1.0)?;
     let position = xyz_or(el, "position", to_world, |t| t.point(Vec3::ZERO))?;
     el.reject_unused("position, to_world, intensity")?;
     Ok(Light::Point {
@@ -98,7 +98,7 @@ fn point(el: &Element, to_world: Option<Transform>) -> Result<Light, SceneError>
 }
 
 fn spot(el: &Element, to_world: Option<Transform>) -> Result<Light, SceneError> {
-    let intensity = el.get_rgb("intensity", 1.0, true)?;
+    let intensity = el.get_emission("intensity", 1.0)?;
     // Mitsuba (src/emitters/spot.cpp): cutoff 20°, beam = cutoff·3/4.
     let cutoff = el.get_float("cutoff_angle")?.unwrap_or(20.0);
     let beam = el.get_float("beam_width")?.unwrap_or(cutoff * 3.0 / 4.0);
@@ -124,7 +124,7 @@ fn spot(el: &Element, to_world: Option<Transform>) -> Result<Light, SceneError> 
 }
 
 fn directional(el: &Element, to_world: Option<Transform>) -> Result<Light, SceneError> {
-    let irradiance = el.get_rgb("irradiance", 1.0, true)?;
+    let irradiance = el.get_emission("irradiance", 1.0)?;
     // Mitsuba (src/emitters/directional.cpp): local +z
     let d = xyz_or(el, "direction", to_world, |t| t.vector(vec3(0.0, 0.0, 1.0)))?;
     el.reject_unused("direction, to_world, irradiance")?;
@@ -198,7 +198,9 @@ mod tests {
             s.lights[5],
             Light::Point {
                 position: vec3(0.0, 2.0, 0.0),
-                intensity: Vec3::splat(7.0)
+                // Mitsuba 3.9.1 (scalar_rgb, mi.traverse): a uniform
+                // spectrum on an emitter is 7 * xyz_to_srgb(1, 1, 1)
+                intensity: vec3(8.433_557_5, 6.638_037, 6.362_412_5)
             }
         );
 

@@ -31,6 +31,8 @@
 //! * A second `<sensor>` is ignored with a warning (Mitsuba renders sensor 0).
 
 mod bsdf;
+mod cie_tables;
+mod conductor_table;
 mod emitter;
 mod film;
 mod include;
@@ -40,6 +42,7 @@ mod props;
 mod scene_tests;
 mod sensor;
 mod shape;
+mod spectrum;
 #[cfg(test)]
 mod test_support;
 mod texture;

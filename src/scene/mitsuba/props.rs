@@ -15,6 +15,7 @@ use std::fmt;
 
 use roxmltree::Node;
 
+use super::spectrum::{Role, Spectrum};
 use super::{Loader, SceneError, Source, describe};
 use crate::math::{Transform, Vec3, vec3};
 use crate::scene::{Rgb, Texture};
@@ -51,8 +52,9 @@ pub(super) enum Value {
     Bool(bool),
     Str(String),
     Rgb([f64; 3]),
-    /// A constant `<spectrum value="v"/>`: gray.
-    Spectrum(f64),
+    /// A `<spectrum>`: uniform or wavelength:value pairs (`spectrum.rs`),
+    /// turned into RGB by the getter that reads it.
+    Spectrum(Spectrum),
     /// `<point>` or `<vector>`.
     Xyz([f64; 3]),
     Transform(Transform),
@@ -225,18 +227,43 @@ impl<'a> Element<'a> {
             .map_or(Transform::IDENTITY, |(t, _)| t))
     }
 
-    /// A colour: `rgb`, constant `spectrum`, or a plain number (gray), as
-    /// Mitsuba's `props.texture(...)` accepts. `non_negative` rejects
-    /// negative channels (albedos, emission).
+    /// A colour: `rgb`, `spectrum`, or a plain number (gray), as
+    /// Mitsuba's `props.texture(...)` accepts; a spectrum as a reflectance
+    /// ([`Role::Reflectance`]). `non_negative` rejects negative channels
+    /// (albedos, emission).
     pub fn get_rgb(&self, name: &str, default: f64, non_negative: bool) -> Result<Rgb, SceneError> {
+        self.get_colour(name, default, non_negative, Role::Reflectance)
+    }
+
+    /// A colour as [`Element::get_rgb`], a spectrum read as an unbounded
+    /// parameter (Mitsuba's `get_unbounded_texture`: a conductor's `eta`
+    /// and `k`); negative channels are refused.
+    pub fn get_unbounded_rgb(&self, name: &str, default: f64) -> Result<Rgb, SceneError> {
+        self.get_colour(name, default, true, Role::Unbounded)
+    }
+
+    /// A colour as [`Element::get_rgb`], a spectrum read as emission
+    /// (Mitsuba's `get_emissive_texture`); negative channels are refused.
+    pub fn get_emission(&self, name: &str, default: f64) -> Result<Rgb, SceneError> {
+        self.get_colour(name, default, true, Role::Emission)
+    }
+
+    fn get_colour(
+        &self,
+        name: &str,
+        default: f64,
+        non_negative: bool,
+        role: Role,
+    ) -> Result<Rgb, SceneError> {
         let Some(p) = self.query(name) else {
             return Ok(Vec3::splat(default as f32));
         };
-        let c = match p.value {
-            Value::Rgb(c) => c,
-            Value::Spectrum(v) | Value::Float(v) => [v; 3],
-            Value::Int(v) => [v as f64; 3],
-            _ => return Err(self.type_mismatch(p, "a colour (<rgb> or a constant <spectrum>)")),
+        let c = match &p.value {
+            Value::Rgb(c) => *c,
+            Value::Spectrum(s) => s.to_rgb(role),
+            Value::Float(v) => [*v; 3],
+            Value::Int(v) => [*v as f64; 3],
+            _ => return Err(self.type_mismatch(p, "a colour (<rgb> or <spectrum>)")),
         };
         if non_negative && c.iter().any(|&v| v < 0.0) {
             return self.fail(p.node, format!("'{name}' must not be negative"));
@@ -360,7 +387,8 @@ impl<'a> Loader<'a> {
 
     fn property(&self, node: Node<'a, 'a>, tag: &str) -> Result<(String, Value), SceneError> {
         if tag == "spectrum" && node.has_attribute("type") {
-            return self.fail(node, "spectrum plugins are not supported; use a constant <spectrum value=\"v\"/> or <rgb>");
+            let name = self.property_name(node)?;
+            return Ok((name, self.spectrum_plugin(node)?));
         }
         let allowed: &[&str] = match tag {
             "point" | "vector" => &["name", "value", "x", "y", "z"],
@@ -376,9 +404,7 @@ impl<'a> Loader<'a> {
         let value = match tag {
             "point" | "vector" => Value::Xyz(self.xyz(node, 0.0)?),
             "transform" => Value::Transform(self.transform(node)?),
-            "spectrum" if node.has_attribute("filename") => {
-                return self.fail(node, "spectra from files are not supported; use <rgb>");
-            }
+            "spectrum" => self.spectrum_value(node)?,
             _ => self.scalar_value(node, tag, &self.required_attr(node, "value")?)?,
         };
         Ok((name, value))
@@ -405,16 +431,6 @@ impl<'a> Loader<'a> {
                 [r, g, b] => Value::Rgb([*r, *g, *b]),
                 _ => return self.fail(node, format!("rgb needs 1 or 3 numbers, not \"{v}\"")),
             },
-            "spectrum" => {
-                let t = number_tokens(v);
-                if t.len() != 1 || t[0].contains(':') {
-                    return self.fail(
-                        node,
-                        "only a constant spectrum (one value) is supported; use <rgb> for colours",
-                    );
-                }
-                Value::Spectrum(self.number(node, t[0])?)
-            }
             _ => unreachable!("not a property tag: {tag}"),
         })
     }
@@ -718,8 +734,8 @@ mod tests {
             "already set",
         );
         fails_with(
-            r#"<shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="400:0.5, 500:0.6"/></bsdf></shape>"#,
-            "only a constant spectrum",
+            r#"<shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="400:0.5, 500"/></bsdf></shape>"#,
+            "'500' is not a wavelength:value pair",
         );
         fails_with(
             r#"<shape type="cube"><bsdf type="diffuse"><rgb name="reflectance" value="1 2"/></bsdf></shape>"#,
