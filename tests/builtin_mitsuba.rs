@@ -18,12 +18,16 @@ use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
 
-/// The scene file of a test scene: an example's, or a fixture.
+/// The scene file of a test scene: an example's, or a fixture
+/// (`tests/fixtures/<scene>/scene.xml` or `tests/fixtures/mitsuba/<scene>.xml`).
 fn scene_path(scene: &str) -> std::path::PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let example = root.join("examples").join(scene).join("scene.xml");
+    let fixture = root.join("tests/fixtures").join(scene).join("scene.xml");
     if example.exists() {
         example
+    } else if fixture.exists() {
+        fixture
     } else {
         root.join("tests/fixtures/mitsuba")
             .join(format!("{scene}.xml"))
@@ -469,5 +473,36 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
     assert!(
         (1.0 - ratios[2]).abs() < 0.005,
         "bias at the smallest radius: {ratios:?}"
+    );
+}
+
+/// Colours given only as spectra (tests/fixtures/cornell-spectral): walls
+/// with wavelength:value reflectances, a sphere whose reflectance is read
+/// from a .spd file and a light whose radiance is wavelength:value pairs,
+/// each converted to RGB as Mitsuba's RGB variants convert it (bounded with
+/// D65 for reflectances, unbounded without it for the light). Besides the
+/// usual check, each channel's mean must agree within 3 %: a conversion
+/// that got the colour wrong (say D65 on the light, or none on the walls)
+/// shifts the channels against each other.
+#[test]
+fn spectra_agree_with_mitsuba() {
+    agrees_with_mitsuba("cornell-spectral", 0.05);
+    let reference = reference("cornell-spectral");
+    let img = ppm("cornell-spectral", 32, 250_000, 0.7, 1);
+    let mean = |im: &Image, c: usize| {
+        im.data
+            .iter()
+            .skip(c)
+            .step_by(3)
+            .map(|&v| v as f64)
+            .sum::<f64>()
+    };
+    let ratios: Vec<f64> = (0..3)
+        .map(|c| mean(&img, c) / mean(&reference, c))
+        .collect();
+    eprintln!("cornell-spectral: channel mean ratios {ratios:.4?}");
+    assert!(
+        ratios.iter().all(|r| (r - 1.0).abs() < 0.03),
+        "channel means off: {ratios:?}"
     );
 }
