@@ -1,6 +1,7 @@
-//! Triangle-mesh file readers for the `obj` and `ply` shapes: Wavefront OBJ
-//! ([`parse_obj`]) and Stanford PLY ([`parse_ply`]: ascii, binary little-
-//! and big-endian).
+//! Triangle-mesh file readers for the `obj`, `ply` and `serialized`
+//! shapes: Wavefront OBJ ([`parse_obj`]), Stanford PLY ([`parse_ply`]:
+//! ascii, binary little- and big-endian) and Mitsuba's serialized meshes
+//! ([`parse_serialized`]: versions 3 and 4, one shape of a file).
 //!
 //! Both return the mesh in object space as a [`Mesh`]: positions, the
 //! file's per-vertex normals when it has them (not renormalised or
@@ -11,11 +12,15 @@
 
 mod obj;
 mod ply;
+mod serialized;
+#[cfg(test)]
+mod serialized_tests;
 
 use std::path::Path;
 
 pub use obj::parse_obj;
 pub use ply::parse_ply;
+pub use serialized::parse_serialized;
 
 use super::Mesh;
 
@@ -43,6 +48,12 @@ pub fn load_obj(path: &Path) -> Result<Mesh, MeshError> {
 /// Reads a PLY file (see [`parse_ply`]).
 pub fn load_ply(path: &Path) -> Result<Mesh, MeshError> {
     parse_ply(&read(path)?)
+}
+
+/// Reads shape `shape_index` of a Mitsuba serialized file (see
+/// [`parse_serialized`]).
+pub fn load_serialized(path: &Path, shape_index: u32) -> Result<Mesh, MeshError> {
+    parse_serialized(&read(path)?, shape_index)
 }
 
 /// Fan-triangulates a polygon from its first vertex.

@@ -8,8 +8,8 @@
 //! elements. `include.rs` reads the scene's files (`<path>`, `<include>`,
 //! the one file resolver for every file name). `props.rs` reads an element's properties; one file per element
 //! kind (`sensor.rs` with its sampler, `film.rs` with its rfilter,
-//! `integrator.rs`, `bsdf.rs`, `emitter.rs`, `shape.rs`) turns them into the
-//! scene's types.
+//! `integrator.rs`, `bsdf.rs`, `emitter.rs`, `shape.rs` with
+//! `shape_group.rs`) turns them into the scene's types.
 //!
 //! Conventions follow Mitsuba 3 and are cited where they are not obvious:
 //! `src/core/parser.cpp` (parameters, properties, transforms, files), the plugins under
@@ -40,6 +40,7 @@ mod props;
 mod scene_tests;
 mod sensor;
 mod shape;
+mod shape_group;
 #[cfg(test)]
 mod test_support;
 mod texture;
@@ -564,7 +565,7 @@ impl<'a> Loader<'a> {
                     limits = Some(self.nested(c, Self::integrator)?);
                 }
                 "emitter" if c.attribute("id").is_some() && self.attr(c, "type")?.as_deref() == Some("area") => {}
-                "shape" => shapes.push(self.shape(c)?),
+                "shape" => self.top_shape(c, &mut shapes)?,
                 "emitter" => lights.push(self.emitter(c)?),
                 "bsdf" => {
                     // declared for <ref>; parsed now so that errors show even if unused

@@ -12,6 +12,10 @@
 //!   `flip_tex_coords` (v → 1 − v; Mitsuba's defaults: true for OBJ, false
 //!   for PLY). Files without normals get Mitsuba's angle-weighted vertex
 //!   normals unless `face_normals` is true.
+//! * `serialized`: `filename`, `shape_index` (default 0), `face_normals`;
+//!   uvs as stored (Mitsuba's serialized.cpp takes no `flip_tex_coords` or
+//!   `max_smooth_angle`, so they are refused as unused properties).
+//! * `shapegroup` and `instance`: `shape_group.rs`.
 //!
 //! * `cylinder`: `p0`, `p1`, `radius` (defaults 0, +z, 1) after
 //!   `to_world`, as Mitsuba's; open ends; tessellated finely with radial
@@ -39,13 +43,25 @@ const SHAPE_TYPES: &[&str] = &[
     "cylinder",
     "obj",
     "ply",
+    "serialized",
 ];
 
 impl<'a> Loader<'a> {
+    /// A shape at the top level of the scene.
     pub(super) fn shape(&mut self, node: Node<'a, 'a>) -> Result<Shape, SceneError> {
+        self.shape_in(node, &Transform::IDENTITY)
+    }
+
+    /// A shape placed by `outer` after its own `to_world` (an instance's
+    /// transform, for a shape of a shapegroup; identity otherwise).
+    pub(super) fn shape_in(
+        &mut self,
+        node: Node<'a, 'a>,
+        outer: &Transform,
+    ) -> Result<Shape, SceneError> {
         let ty = self.type_among(node, "shape", SHAPE_TYPES)?;
         let el = self.element(node)?;
-        let to_world = el.to_world()?;
+        let to_world = outer.then_after(&el.to_world()?);
         let mut flip_normals = el.get_bool("flip_normals")?.unwrap_or(false);
         let (bsdf, emission) = self.shape_children(&el)?;
         let geometry = match ty.as_str() {
@@ -61,7 +77,7 @@ impl<'a> Loader<'a> {
                 flip_normals ^= mirrored;
                 sphere
             }
-            "obj" | "ply" => Geometry::Mesh(self.mesh_file(&el, &ty, &to_world)?),
+            "obj" | "ply" | "serialized" => Geometry::Mesh(self.mesh_file(&el, &ty, &to_world)?),
             "cylinder" => {
                 if bsdf.as_ref().is_some_and(|b| b.kind.is_textured()) {
                     return self.fail(node, "a textured cylinder is not supported (no uvs)");
@@ -134,7 +150,7 @@ impl<'a> Loader<'a> {
         Ok((bsdf, emission))
     }
 
-    /// An `obj` or `ply` mesh file, in world space.
+    /// An `obj`, `ply` or `serialized` mesh file, in world space.
     fn mesh_file(
         &mut self,
         el: &Element<'a>,
@@ -146,9 +162,20 @@ impl<'a> Loader<'a> {
             return self.fail(node, "missing property 'filename'");
         };
         let face_normals = el.get_bool("face_normals")?.unwrap_or(false);
-        // The OBJ reader flips v, Mitsuba's default for OBJ; PLY's is not to.
-        let flip_uv = el.get_bool("flip_tex_coords")?.unwrap_or(ty == "obj") != (ty == "obj");
-        el.reject_unused("filename, face_normals, flip_tex_coords, to_world, flip_normals")?;
+        let shape_index = if ty == "serialized" {
+            self.shape_index(el)?
+        } else {
+            0
+        };
+        let flip_uv = if ty == "serialized" {
+            el.reject_unused("filename, shape_index, face_normals, to_world, flip_normals")?;
+            false
+        } else {
+            // The OBJ reader flips v, Mitsuba's default for OBJ; PLY's is not to.
+            let flip = el.get_bool("flip_tex_coords")?.unwrap_or(ty == "obj") != (ty == "obj");
+            el.reject_unused("filename, face_normals, flip_tex_coords, to_world, flip_normals")?;
+            flip
+        };
         let path = self.resolver.resolve(&filename);
         if path.exists() && !path.is_file() {
             return el.fail_at_property(
@@ -168,10 +195,10 @@ impl<'a> Loader<'a> {
                 ),
             );
         }
-        let raw = if ty == "obj" {
-            mesh::load_obj(&path)
-        } else {
-            mesh::load_ply(&path)
+        let raw = match ty {
+            "obj" => mesh::load_obj(&path),
+            "ply" => mesh::load_ply(&path),
+            _ => mesh::load_serialized(&path, shape_index),
         }
         .map_err(|e| self.err(node, format!("{}: {e}", path.display())))?;
         let mut raw = raw;
@@ -182,6 +209,19 @@ impl<'a> Loader<'a> {
                 .for_each(|uv| uv[1] = 1.0 - uv[1]);
         }
         self.world_mesh(node, raw, to_world, face_normals)
+    }
+
+    /// A serialized shape's `shape_index`: a non-negative integer (Mitsuba:
+    /// "shape index must be nonnegative").
+    fn shape_index(&self, el: &Element<'a>) -> Result<u32, SceneError> {
+        match el.get_int("shape_index")? {
+            None => Ok(0),
+            Some(i) if (0..=u32::MAX as i64).contains(&i) => Ok(i as u32),
+            Some(i) => el.fail_at_property(
+                "shape_index",
+                format!("shape_index must be a non-negative index into the file's shapes, not {i}"),
+            ),
+        }
     }
 
     /// [`shapes::world_mesh`], its errors at `node` and its dropped
