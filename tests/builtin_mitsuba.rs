@@ -18,12 +18,17 @@ use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
 
-/// The scene file of a test scene: an example's, or a fixture.
+/// The scene file of a test scene: an example's, or a fixture (a
+/// directory `tests/fixtures/<scene>/scene.xml` or a file
+/// `tests/fixtures/mitsuba/<scene>.xml`).
 fn scene_path(scene: &str) -> std::path::PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let example = root.join("examples").join(scene).join("scene.xml");
+    let fixture = root.join("tests/fixtures").join(scene).join("scene.xml");
     if example.exists() {
         example
+    } else if fixture.exists() {
+        fixture
     } else {
         root.join("tests/fixtures/mitsuba")
             .join(format!("{scene}.xml"))
@@ -470,4 +475,18 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
         (1.0 - ratios[2]).abs() < 0.005,
         "bias at the smallest radius: {ratios:?}"
     );
+}
+
+/// A `serialized` mesh and two `instance`s of a `shapegroup` (a
+/// serialized pyramid and a cube) in the Cornell box
+/// (tests/fixtures/serialized-instances): the flattened instances render as
+/// Mitsuba's `path` does. Measured at 32 iterations: brightness ratio
+/// 1.0046; relative RMSE 0.205 (4 it.) -> 0.101 (32 it.) against noise
+/// 0.054. The excess over the noise is the kernel's blur along the box's
+/// corners and the pyramids' contact edges with the floor (darker there
+/// than Mitsuba, shrinking with the radius), more edges than the other
+/// Cornell fixtures have, hence a bias allowance of 0.07 (bound 0.110).
+#[test]
+fn serialized_meshes_and_instances_agree_with_mitsuba() {
+    agrees_with_mitsuba("serialized-instances", 0.07);
 }
