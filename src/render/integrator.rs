@@ -3,11 +3,13 @@
 //!
 //! 1. **Eye pass.** A jittered eye sample per pixel and `sample_count`
 //!    (so antialiasing converges too) follows delta BSDFs, adds emission seen
-//!    directly or through specular chains, and stops at the first non-delta
+//!    directly or through specular chains (the environment's where the path
+//!    escapes), and stops at the first non-delta
 //!    surface as a *visible point* (as in pbrt-v4's SPPM).
 //! 2. **Grid.** Visible points go into a hashed uniform grid with cells of
 //!    1.5 kernel supports ([`super::grid`]).
-//! 3. **Photon pass.** Photons leave the lights in proportion to power, are
+//! 3. **Photon pass.** Photons leave the lights (the environment too, from a
+//!    disc facing the scene, [`super::environment`]) in proportion to power, are
 //!    traced through specular chains with Russian roulette, and at each
 //!    non-delta hit are splatted into the visible points within the kernel
 //!    support: Eq. 1, `L ≈ Σ_j k_r(x_j − x) γ_j`, with `γ_j = f_r Φ_j` and the
@@ -121,6 +123,11 @@ fn trace_eye<'w>(
     let w0 = weight.max_elem().max(1e-30);
     for depth in 1..=MAX_BOUNCES.min(max_depth) {
         let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else {
+            // The escaped segment counts towards max_depth like one that
+            // ends on an emitter (Mitsuba's src/integrators/path.cpp).
+            if let Some(env) = &world.environment {
+                emitted += weight.mul_elem(env.eval(ray.d));
+            }
             break;
         };
         let sp = world.surface(&ray, &hit);

@@ -4,6 +4,8 @@
 //! driver reaches it only through `backend::builtin`.
 //!
 //! * [`world`]: the scene prepared for rendering (primitives, lights, camera).
+//! * [`emitter`]: the lights as photon sources, with their power.
+//! * [`environment`]: Mitsuba's `constant` and `envmap` at infinity: lookup and photons.
 //! * [`uv`]: texture coordinates at hits, for textured shapes.
 //! * [`bvh`]: rays and the 4-wide bounding volume hierarchy.
 //! * [`bsdf`]: Fresnel terms, reflection and refraction.
@@ -25,6 +27,8 @@ pub mod bsdf;
 #[cfg(test)]
 mod bsdf_tests;
 pub mod bvh;
+pub mod emitter;
+pub mod environment;
 mod glossy;
 mod grid;
 pub mod integrator;

@@ -3,14 +3,14 @@
 //! their power (for choosing which light emits each photon).
 
 use super::bvh::{Bvh, Hit, Prim, Ray};
+use super::emitter::{Emitter, check_power, light_emitter};
+use super::environment::Environment;
 use super::rough_plastic::RoughPlastic;
-use super::sampling::{
-    Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
-};
+use super::sampling::Distribution;
 use super::uv::UvMap;
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
-use std::f32::consts::PI;
+use crate::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, PathLimits, Rgb, Scene};
+use std::sync::Arc;
 
 /// Per-shape data the integrator needs at a hit.
 pub struct ShapeInfo {
@@ -192,183 +192,15 @@ impl CameraModel {
     }
 }
 
-/// A light that emits photons.
-pub enum Emitter {
-    /// Triangles of an emitting mesh, chosen by area; emission is cosine
-    /// distributed on the normal side.
-    Mesh {
-        tris: Vec<(Vec3, Vec3, Vec3, Vec3)>,
-        dist: Distribution,
-        radiance: Rgb,
-        area: f32,
-    },
-    Sphere {
-        center: Vec3,
-        radius: f32,
-        inward: bool,
-        radiance: Rgb,
-    },
-    Point {
-        position: Vec3,
-        intensity: Rgb,
-    },
-    Spot {
-        origin: Vec3,
-        axes: [Vec3; 3],
-        intensity: Rgb,
-        cos_cutoff: f32,
-        cutoff: f32,
-        beam: f32,
-    },
-    Directional {
-        direction: Vec3,
-        irradiance: Rgb,
-        center: Vec3,
-        radius: f32,
-    },
-}
-
-/// Mitsuba's spot falloff: 1 inside the beam width, then linear in angle to
-/// 0 at the cutoff angle.
-pub fn spot_falloff(cos_theta: f32, cutoff: f32, beam: f32) -> f32 {
-    let theta = cos_theta.clamp(-1.0, 1.0).acos();
-    if theta >= cutoff {
-        0.0
-    } else if theta <= beam {
-        1.0
-    } else {
-        (cutoff - theta) / (cutoff - beam)
-    }
-}
-
-impl Emitter {
-    /// Emitted power (W per channel).
-    pub fn power(&self) -> Rgb {
-        match self {
-            Emitter::Mesh { radiance, area, .. } => *radiance * (PI * area),
-            Emitter::Sphere {
-                radius, radiance, ..
-            } => *radiance * (PI * 4.0 * PI * radius * radius),
-            Emitter::Point { intensity, .. } => *intensity * (4.0 * PI),
-            Emitter::Spot {
-                intensity,
-                cutoff,
-                beam,
-                ..
-            } => {
-                // 2π ∫ falloff(θ) sin θ dθ by the midpoint rule.
-                let n = 4096;
-                let h = cutoff / n as f32;
-                let solid: f32 = (0..n)
-                    .map(|k| {
-                        let th = (k as f32 + 0.5) * h;
-                        spot_falloff(th.cos(), *cutoff, *beam) * th.sin() * h
-                    })
-                    .sum::<f32>()
-                    * 2.0
-                    * PI;
-                *intensity * solid
-            }
-            Emitter::Directional {
-                irradiance, radius, ..
-            } => *irradiance * (PI * radius * radius),
-        }
-    }
-
-    /// Samples an emitted ray: origin (already offset), direction, and a
-    /// weight whose expectation is the emitter's power.
-    pub fn emit(&self, rng: &mut Rng) -> (Ray, Rgb) {
-        match self {
-            Emitter::Mesh {
-                tris,
-                dist,
-                radiance,
-                area,
-            } => {
-                let (i, _) = dist.sample(rng.f32());
-                let (p0, e1, e2, n) = tris[i];
-                let (b1, b2) = uniform_triangle(rng.f32x2());
-                let p = p0 + e1 * b1 + e2 * b2;
-                let d = cosine_hemisphere(n, rng.f32x2());
-                (Ray::leaving(p, n, d), *radiance * (PI * area))
-            }
-            Emitter::Sphere {
-                center,
-                radius,
-                inward,
-                radiance,
-            } => {
-                let s = uniform_sphere(rng.f32x2());
-                let n = if *inward { -s } else { s };
-                let p = *center + s * *radius;
-                let d = cosine_hemisphere(n, rng.f32x2());
-                (
-                    Ray::leaving(p, n, d),
-                    *radiance * (PI * 4.0 * PI * radius * radius),
-                )
-            }
-            Emitter::Point {
-                position,
-                intensity,
-            } => {
-                let d = uniform_sphere(rng.f32x2());
-                (Ray { o: *position, d }, *intensity * (4.0 * PI))
-            }
-            Emitter::Spot {
-                origin,
-                axes,
-                intensity,
-                cos_cutoff,
-                cutoff,
-                beam,
-            } => {
-                let l = uniform_cone(*cos_cutoff, rng.f32x2());
-                let d = (axes[0] * l.x + axes[1] * l.y + axes[2] * l.z).normalize();
-                let pdf = 1.0 / (2.0 * PI * (1.0 - cos_cutoff));
-                (
-                    Ray { o: *origin, d },
-                    *intensity * (spot_falloff(l.z, *cutoff, *beam) / pdf),
-                )
-            }
-            Emitter::Directional {
-                direction,
-                irradiance,
-                center,
-                radius,
-            } => {
-                let (s, t) = direction.basis();
-                let (u, v) = rng.f32x2();
-                let (r, phi) = (u.sqrt() * radius, 2.0 * PI * v);
-                let o = *center - *direction * (2.0 * radius)
-                    + s * (r * phi.cos())
-                    + t * (r * phi.sin());
-                (
-                    Ray { o, d: *direction },
-                    *irradiance * (PI * radius * radius),
-                )
-            }
-        }
-    }
-
-    /// The largest weight `emit` can return (bounds the photon flux).
-    pub fn max_weight(&self) -> f32 {
-        match self {
-            Emitter::Spot {
-                intensity,
-                cos_cutoff,
-                ..
-            } => intensity.max_elem() * 2.0 * PI * (1.0 - cos_cutoff),
-            e => e.power().max_elem(),
-        }
-    }
-}
-
 /// Everything the integrator needs, ready to trace.
 pub struct World {
     pub bvh: Bvh,
     pub shapes: Vec<ShapeInfo>,
     pub camera: CameraModel,
     pub emitters: Vec<Emitter>,
+    /// The environment (Mitsuba's `constant` or `envmap`), if any: what
+    /// escaping eye rays see; it is also one of `emitters`.
+    pub environment: Option<Arc<Environment>>,
     /// Chooses the emitting light in proportion to its mean power.
     pub light_dist: Distribution,
     pub limits: PathLimits,
@@ -384,10 +216,6 @@ pub struct World {
 fn tri_area(e1: Vec3, e2: Vec3) -> f32 {
     0.5 * e1.cross(e2).length()
 }
-
-/// The most power one light may emit: a photon's flux times a kernel's peak
-/// (up to about 1e8 at small radii) must stay finite in `f32`.
-pub const EMITTED_POWER_LIMIT: f64 = 1e30;
 
 impl World {
     pub fn new(scene: &Scene) -> Result<World, String> {
@@ -496,6 +324,10 @@ impl World {
             emitters.push(light_emitter(l, center, radius));
         }
         check_power(&emitters, &sources)?;
+        let environment = emitters.iter().find_map(|e| match e {
+            Emitter::Environment(env) => Some(env.clone()),
+            _ => None,
+        });
         let light_dist = Distribution::new(emitters.iter().map(|e| e.power().mean() as f64));
         if emitters.is_empty() || light_dist.total() <= 0.0 {
             return Err("the scene has no light that emits any power".into());
@@ -505,6 +337,7 @@ impl World {
             shapes,
             camera: CameraModel::new(&scene.camera),
             emitters,
+            environment,
             light_dist,
             limits: scene.limits,
             bounds: (center, radius),
@@ -606,66 +439,6 @@ fn rough_plastic(kind: &BsdfKind, coats: &mut Vec<RoughPlastic>) -> Option<Rough
     b.specular_reflectance = specular_reflectance.mean();
     b.nonlinear = *nonlinear;
     Some(b)
-}
-
-/// The emitter of a light that is not a shape (Mitsuba's point, spot and
-/// directional emitters); a directional light covers the scene's bounding
-/// sphere (`center`, `radius`).
-fn light_emitter(l: &Light, center: Vec3, radius: f32) -> Emitter {
-    match l {
-        Light::Point {
-            position,
-            intensity,
-        } => Emitter::Point {
-            position: *position,
-            intensity: *intensity,
-        },
-        Light::Spot {
-            to_world,
-            intensity,
-            cutoff_angle,
-            beam_width,
-        } => {
-            let axes = [
-                vec3(1.0, 0.0, 0.0),
-                vec3(0.0, 1.0, 0.0),
-                vec3(0.0, 0.0, 1.0),
-            ]
-            .map(|a| to_world.vector(a).normalize());
-            Emitter::Spot {
-                origin: to_world.point(Vec3::ZERO),
-                axes,
-                intensity: *intensity,
-                cos_cutoff: cutoff_angle.cos(),
-                cutoff: *cutoff_angle,
-                beam: beam_width.min(*cutoff_angle),
-            }
-        }
-        Light::Directional {
-            direction,
-            irradiance,
-        } => Emitter::Directional {
-            direction: direction.normalize(),
-            irradiance: *irradiance,
-            center,
-            radius,
-        },
-    }
-}
-
-/// Refuses an emitter whose power a photon's f32 flux cannot carry;
-/// `sources` says what each emitter comes from.
-fn check_power(emitters: &[Emitter], sources: &[String]) -> Result<(), String> {
-    for (e, source) in emitters.iter().zip(sources) {
-        let p = e.power().max_elem() as f64;
-        if !p.is_finite() || p > EMITTED_POWER_LIMIT {
-            return Err(format!(
-                "{source} emits {p:.3e} W, beyond what a photon's flux can carry in single \
-                 precision (at most {EMITTED_POWER_LIMIT:e}): scale down the scene's units or the light"
-            ));
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

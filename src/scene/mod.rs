@@ -1,6 +1,7 @@
 //! The scene the built-in renderer draws, in world space, as the Mitsuba 3
 //! XML loader ([`mitsuba`]) produces it. Every quantity has Mitsuba 3's meaning and
-//! units: radiance in W/(m² sr) per RGB channel, point/spot intensity in
+//! units: radiance in W/(m² sr) per RGB channel (also of the environment
+//! emitters), point/spot intensity in
 //! W/sr, directional irradiance in W/m², angles in degrees in the file and
 //! radians here, distances in scene units.
 //!
@@ -17,6 +18,8 @@ pub mod texture;
 pub use mitsuba::{SceneError, load_scene, load_scene_str};
 
 pub use texture::Texture;
+
+use std::sync::Arc;
 
 use crate::math::{Transform, Vec3};
 
@@ -252,6 +255,38 @@ pub enum Light {
     /// Parallel light travelling along `direction` (unit), `irradiance` W/m²
     /// on a surface facing it.
     Directional { direction: Vec3, irradiance: Rgb },
+    /// Mitsuba `constant`: `radiance` arriving from every direction at
+    /// infinity (an environment; a scene has at most one).
+    Constant { radiance: Rgb },
+    /// Mitsuba `envmap`: radiance at infinity from a latitude-longitude
+    /// image (an environment; a scene has at most one).
+    EnvMap(EnvMap),
+}
+
+impl Light {
+    /// Whether it is an environment emitter (`constant`, `envmap`).
+    pub fn is_environment(&self) -> bool {
+        matches!(self, Light::Constant { .. } | Light::EnvMap(_))
+    }
+}
+
+/// The image of Mitsuba's `envmap` (src/emitters/envmap.cpp), as Mitsuba
+/// holds it: linear RGB texels, row-major from the first row of the file,
+/// already padded to at least 2x3 (Mitsuba's `Bitmap::pad_to`: the last
+/// column and row repeated). Row `y` lies at polar angle θ = π y/(h − 1)
+/// from local +y; column `x` is centred on azimuth u = (x + ½)/w with
+/// u = atan2(d.x, −d.z)/2π; radiance is bilinear between texels,
+/// periodic in u and clamped in θ.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvMap {
+    pub width: usize,
+    pub height: usize,
+    pub texels: Arc<Vec<Rgb>>,
+    /// Mitsuba's `scale`, multiplying every texel.
+    pub scale: f32,
+    /// Emitter-to-world (`to_world`): a rotation (its translation is
+    /// irrelevant to directions).
+    pub to_world: Transform,
 }
 
 /// `integrator` parameters that the renderer honours.

@@ -6,30 +6,54 @@
 //! * `directional`: `irradiance` (W/m², default 1), `direction` or
 //!   `to_world` (local +z).
 //! * `area`, only inside a `<shape>`: `radiance` (default 1); no `to_world`.
+//! * `constant` (an environment): `radiance` (default 1), a colour.
+//! * `envmap` (an environment): `filename` (a latitude-longitude image:
+//!   OpenEXR, or PNG/JPEG sRGB-decoded, as Mitsuba's `Bitmap::convert` to
+//!   linear RGB; RGBE `.hdr` is refused), `scale` (default 1), `to_world`
+//!   (a rotation; others are refused), `mis_compensation` (accepted and
+//!   ignored: it only changes how Mitsuba's own light sampling is
+//!   weighted, not the image it converges to). Negative texel channels
+//!   are taken as 0, with a warning (a photon's flux is never negative). Mitsuba's
+//!   (src/emitters/envmap.cpp) padding of images smaller than 2x3 is done
+//!   here, in [`EnvMap`]'s layout.
 //!
-//! Environment emitters (`constant`, `envmap`, `sunsky`, ...) are errors.
+//! A scene has at most one environment emitter (as Mitsuba's
+//! src/render/scene.cpp). The sky models (`sunsky`, `skysun`, `sky`, `sun`)
+//! are errors.
+
+use std::sync::Arc;
 
 use roxmltree::Node;
 
 use super::props::Element;
 use super::{Loader, SceneError};
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::{Light, Rgb};
+use crate::scene::texture::read_texels;
+use crate::scene::{EnvMap, Light, Rgb};
 
-const ENV_EMITTERS: &[&str] = &["constant", "envmap", "sunsky", "skysun", "sky", "sun"];
+const SKY_EMITTERS: &[&str] = &["sunsky", "skysun", "sky", "sun"];
 
 impl<'a> Loader<'a> {
     /// A top-level emitter.
     pub(super) fn emitter(&mut self, node: Node<'a, 'a>) -> Result<Light, SceneError> {
         let ty = self.required_attr(node, "type")?;
-        if ENV_EMITTERS.contains(&ty.as_str()) {
-            return self.fail(node, "environment emitters are not supported");
+        if SKY_EMITTERS.contains(&ty.as_str()) {
+            return self.fail(
+                node,
+                format!(
+                    "the '{ty}' sky model is not supported; use an 'envmap' (an image of the sky) or 'constant'"
+                ),
+            );
         }
         if ty == "area" {
             return self.fail(node, "an area emitter must be nested inside a <shape>");
         }
         // area is named as supported: it is, nested in a shape
-        self.type_among(node, "emitter", &["area", "point", "spot", "directional"])?;
+        self.type_among(
+            node,
+            "emitter",
+            &["area", "point", "spot", "directional", "constant", "envmap"],
+        )?;
         let el = self.element(node)?;
         if let Some(c) = el.nested.first() {
             return self.fail(*c, "an emitter has no nested objects here");
@@ -38,8 +62,95 @@ impl<'a> Loader<'a> {
         match ty.as_str() {
             "point" => point(&el, to_world),
             "spot" => spot(&el, to_world),
+            "constant" => {
+                // Mitsuba (src/emitters/constant.cpp): radiance defaults to 1.
+                let radiance = el.get_rgb("radiance", 1.0, true)?;
+                el.reject_unused("radiance")?;
+                Ok(Light::Constant { radiance })
+            }
+            "envmap" => self.envmap(&el, to_world),
             _ => directional(&el, to_world),
         }
+    }
+
+    /// An `envmap`: its image through the file resolver, padded as
+    /// Mitsuba pads it, its scale and rotation.
+    fn envmap(
+        &mut self,
+        el: &Element<'a>,
+        to_world: Option<Transform>,
+    ) -> Result<Light, SceneError> {
+        let scale = el.get_float("scale")?.unwrap_or(1.0);
+        el.ignore(&["mis_compensation"]);
+        let Some(filename) = el.get_string("filename")? else {
+            return self.fail(
+                el.node,
+                "missing property 'filename' (the environment image)",
+            );
+        };
+        el.reject_unused("filename, scale, to_world, mis_compensation")?;
+        if !(scale.is_finite() && scale >= 0.0 && scale <= f32::MAX as f64) {
+            return el.fail_at_property(
+                "scale",
+                format!("scale must be a finite number >= 0, not {scale}"),
+            );
+        }
+        let to_world = to_world.unwrap_or(Transform::IDENTITY);
+        if !is_rotation(&to_world) {
+            return el.fail_at_property(
+                "to_world",
+                "an envmap's to_world must be a rotation (no scale, shear or mirroring) in the built-in backend",
+            );
+        }
+        let path = self.resolver.resolve(&filename);
+        let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
+        if matches!(ext.as_deref(), Some("hdr" | "rgbe" | "pfm" | "tga" | "bmp")) {
+            return el.fail_at_property(
+                "filename",
+                format!(
+                    "'{filename}': this image format is not supported by the built-in backend; convert it to OpenEXR (.exr)"
+                ),
+            );
+        }
+        if !path.is_file() {
+            return el.fail_at_property(
+                "filename",
+                format!(
+                    "environment map '{filename}' not found or not a regular file (looked for {})",
+                    path.display()
+                ),
+            );
+        }
+        let (w, h, texels) = read_texels(&path, false).map_err(|e| self.err(el.node, e))?;
+        if let Some(i) = texels.iter().position(|t| !t.is_finite()) {
+            return el.fail_at_property(
+                "filename",
+                format!(
+                    "'{filename}': texel ({}, {}) is not finite; fix the image",
+                    i % w,
+                    i / w
+                ),
+            );
+        }
+        let negative = texels
+            .iter()
+            .filter(|t| t.min(Vec3::ZERO) != Vec3::ZERO)
+            .count();
+        if negative > 0 {
+            self.warn(
+                el.node,
+                format!("'{filename}': {negative} texels have negative channels, taken as 0"),
+            );
+        }
+        let texels = texels.into_iter().map(|t| t.max(Vec3::ZERO)).collect();
+        let (width, height, texels) = pad_to_2x3(w, h, texels);
+        Ok(Light::EnvMap(EnvMap {
+            width,
+            height,
+            texels: Arc::new(texels),
+            scale: scale as f32,
+            to_world,
+        }))
     }
 
     /// The radiance of an `area` emitter nested in a shape.
@@ -67,6 +178,32 @@ impl<'a> Loader<'a> {
         el.reject_unused("radiance")?;
         Ok(radiance)
     }
+}
+
+/// Whether the linear part of `t` is a rotation: orthonormal columns, to
+/// 1e-3 (the corpus writes rotation matrices with 6 digits), determinant +1.
+fn is_rotation(t: &Transform) -> bool {
+    let col = |j: usize| [t.m[0][j], t.m[1][j], t.m[2][j]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let orthonormal = (0..3)
+        .all(|i| (0..3).all(|j| (dot(col(i), col(j)) - f64::from(u8::from(i == j))).abs() < 1e-3));
+    orthonormal && t.det3() > 0.0
+}
+
+/// Mitsuba's `Bitmap::pad_to(2, 3)` (src/core/bitmap.cpp), as envmap.cpp
+/// applies it: columns extended by repeating the last one, then rows by
+/// repeating the last row.
+fn pad_to_2x3(w: usize, h: usize, texels: Vec<Rgb>) -> (usize, usize, Vec<Rgb>) {
+    let (nw, nh) = (w.max(2), h.max(3));
+    if (nw, nh) == (w, h) {
+        return (w, h, texels);
+    }
+    let mut out = Vec::with_capacity(nw * nh);
+    for y in 0..nh {
+        let row = &texels[y.min(h - 1) * w..][..w];
+        out.extend((0..nw).map(|x| row[x.min(w - 1)]));
+    }
+    (nw, nh, out)
 }
 
 /// Point or vector property `key` if given, else `from_to_world` of

@@ -54,7 +54,7 @@ use roxmltree::{Document, Node, NodeType};
 pub use bsdf::lookup_ior;
 use props::PROPERTY_TAGS;
 
-use super::{Scene, Texture};
+use super::{Light, Scene, Texture};
 
 /// Why a scene could not be loaded: where (`file:line:col`, 1-based, of the
 /// element at fault) and what. Displayed as one line.
@@ -565,7 +565,17 @@ impl<'a> Loader<'a> {
                 }
                 "emitter" if c.attribute("id").is_some() && self.attr(c, "type")?.as_deref() == Some("area") => {}
                 "shape" => shapes.push(self.shape(c)?),
-                "emitter" => lights.push(self.emitter(c)?),
+                "emitter" => {
+                    let light = self.emitter(c)?;
+                    if light.is_environment() && lights.iter().any(Light::is_environment) {
+                        // As Mitsuba's src/render/scene.cpp.
+                        return self.fail(
+                            c,
+                            "only one environment emitter (constant or envmap) can be specified per scene; remove the others",
+                        );
+                    }
+                    lights.push(light);
+                }
                 "bsdf" => {
                     // declared for <ref>; parsed now so that errors show even if unused
                     self.nested(c, Self::bsdf)?;
@@ -592,7 +602,7 @@ impl<'a> Loader<'a> {
         if lights.is_empty() && shapes.iter().all(|s| s.emission.is_none()) {
             return self.fail(
                 root,
-                "the scene has no light (an area emitter in a shape, or a point, spot or directional emitter)",
+                "the scene has no light (an area emitter in a shape, or a point, spot, directional, constant or envmap emitter)",
             );
         }
         Ok(Scene {
