@@ -221,3 +221,43 @@ fn orthographic_view_of_a_plane_under_a_directional_light() {
         0.004,
     );
 }
+
+#[test]
+fn diffuse_sphere_under_a_constant_environment_has_albedo_times_its_radiance() {
+    // A convex diffuse sphere alone under a constant environment L receives
+    // irradiance πL everywhere, so L_o = (a/π)·πL = aL on all of it; rays
+    // that miss it see L itself.
+    let (albedo, l) = (0.6f32, vec3(1.0, 0.5, 0.25));
+    let scene = |look: [f64; 3]| Scene {
+        camera: camera(
+            Transform::look_at([0.0, 0.0, -3.0], look, [0.0, 1.0, 0.0]).unwrap(),
+            // Half-angle 10°: inside the sphere's 19.5° when looking at it.
+            20.0,
+            24,
+        ),
+        shapes: vec![Shape {
+            // Seen from outside: normals outwards.
+            flip_normals: false,
+            ..sphere_shape(1.0, diffuse(albedo, false), None)
+        }],
+        lights: vec![Light::Constant { radiance: l }],
+        limits: PathLimits::default(),
+        warnings: vec![],
+    };
+    let imgs = iterations(&scene([0.0; 3]), 16, 0.03, 1_000_000, Kernel::Box);
+    for c in 0..3 {
+        check(
+            &format!("sphere under a constant sky, channel {c}"),
+            stat(&imgs, |i| image_mean(i, c)),
+            (albedo * [l.x, l.y, l.z][c]) as f64,
+            0.004,
+        );
+    }
+    // Looking away from the sphere: the environment alone, exactly.
+    let away = iterations(&scene([0.0, 0.0, -6.0]), 1, 0.03, 1000, Kernel::Box);
+    for y in 0..24 {
+        for x in 0..24 {
+            assert_eq!(away[0].pixel(x, y), [l.x, l.y, l.z], "pixel ({x}, {y})");
+        }
+    }
+}

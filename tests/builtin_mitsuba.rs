@@ -18,12 +18,16 @@ use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
 
-/// The scene file of a test scene: an example's, or a fixture.
+/// The scene file of a test scene: an example's, a fixture directory's
+/// (tests/fixtures/NAME/scene.xml), or a fixture.
 fn scene_path(scene: &str) -> std::path::PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let example = root.join("examples").join(scene).join("scene.xml");
+    let fixture_dir = root.join("tests/fixtures").join(scene).join("scene.xml");
     if example.exists() {
         example
+    } else if fixture_dir.exists() {
+        fixture_dir
     } else {
         root.join("tests/fixtures/mitsuba")
             .join(format!("{scene}.xml"))
@@ -470,4 +474,13 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
         (1.0 - ratios[2]).abs() < 0.005,
         "bias at the smallest radius: {ratios:?}"
     );
+}
+
+/// An environment map (Mitsuba's `envmap`: a lat-long EXR with a sun-like
+/// blob, scaled, rotated by to_world) lighting a diffuse floor, a diffuse
+/// sphere and a glass sphere: seen directly, through the glass, and as
+/// photons from the environment.
+#[test]
+fn an_environment_map_agrees_with_mitsuba() {
+    agrees_with_mitsuba("envmap-spheres", 0.05);
 }

@@ -344,14 +344,7 @@ mod tests {
         );
         assert_eq!(s.shapes[0].emission, Some(vec3(1.0, 2.0, 3.0)));
 
-        fails_with(
-            r#"<emitter type="constant"/>"#,
-            "environment emitters are not supported",
-        );
-        fails_with(
-            r#"<emitter type="envmap"><string name="filename" value="a.exr"/></emitter>"#,
-            "environment emitters are not supported",
-        );
+        fails_with(r#"<emitter type="sunsky"/>"#, "sky model is not supported");
         fails_with(
             r#"<emitter type="area"/>"#,
             "must be nested inside a <shape>",
@@ -386,5 +379,92 @@ mod tests {
         );
         let e = fails(&format!("<scene version=\"3.0.0\">{SENSOR}{RECT}</scene>"));
         assert!(e.message.contains("the scene has no light"), "{e}");
+    }
+
+    /// `constant` and `envmap` load; a second environment, a non-rotation
+    /// to_world, an RGBE file and a missing file are refused; images
+    /// smaller than 2x3 are padded as Mitsuba's `Bitmap::pad_to`.
+    #[test]
+    fn environment_emitters() {
+        use crate::image::{Image, write_exr};
+        use crate::scene::EnvMap;
+        let s = ok(&format!(
+            r#"{RECT}<emitter type="constant"><rgb name="radiance" value="0.5, 1, 2"/></emitter>"#
+        ));
+        assert_eq!(
+            s.lights[1],
+            Light::Constant {
+                radiance: vec3(0.5, 1.0, 2.0)
+            }
+        );
+        let s = ok(&format!(r#"{RECT}<emitter type="constant"/>"#));
+        assert_eq!(
+            s.lights[1],
+            Light::Constant {
+                radiance: Vec3::ONE
+            }
+        );
+
+        let dir = tempfile::tempdir().unwrap();
+        // 1x2: padded to 2x3 by repeating the last column, then the last row.
+        let img = Image::from_fn(1, 2, |_, y| [1.0 + y as f32, -0.5, 3.0]);
+        write_exr(&dir.path().join("env.exr"), &img).unwrap();
+        let xml = |body: &str| format!("<scene version=\"3.0.0\">{SENSOR}{RECT}{body}</scene>");
+        let envmap = r#"<emitter type="envmap"><string name="filename" value="env.exr"/>
+            <float name="scale" value="2"/><boolean name="mis_compensation" value="true"/>
+            <transform name="to_world"><rotate y="1" angle="90"/></transform></emitter>"#;
+        let s = load_in(dir.path(), &xml(envmap), &[]).unwrap_or_else(|e| panic!("{e}"));
+        let Light::EnvMap(EnvMap {
+            width,
+            height,
+            texels,
+            scale,
+            to_world,
+        }) = &s.lights[0]
+        else {
+            panic!("{:?}", s.lights[0])
+        };
+        assert_eq!((*width, *height, *scale), (2, 3, 2.0));
+        let (a, b) = (vec3(1.0, 0.0, 3.0), vec3(2.0, 0.0, 3.0));
+        assert_eq!(texels.as_slice(), &[a, a, b, b, b, b]);
+        assert!(close(
+            to_world.vector(vec3(1.0, 0.0, 0.0)),
+            vec3(0.0, 0.0, -1.0)
+        ));
+        assert!(
+            s.warnings.iter().any(|w| w.contains("negative channels")),
+            "{:?}",
+            s.warnings
+        );
+
+        let refused = |body: &str, needle: &str| {
+            let e = load_in(dir.path(), &xml(body), &[]).expect_err("should not load");
+            assert!(
+                e.to_string().starts_with("scene.xml:") && e.to_string().contains(needle),
+                "{e}"
+            );
+        };
+        refused(
+            &format!("{envmap}<emitter type=\"constant\"/>"),
+            "only one environment emitter",
+        );
+        refused(
+            r#"<emitter type="envmap"><string name="filename" value="env.exr"/>
+               <transform name="to_world"><scale value="2"/></transform></emitter>"#,
+            "must be a rotation",
+        );
+        refused(
+            r#"<emitter type="envmap"><string name="filename" value="sky.hdr"/></emitter>"#,
+            "convert it to OpenEXR",
+        );
+        refused(
+            r#"<emitter type="envmap"><string name="filename" value="none.exr"/></emitter>"#,
+            "not found",
+        );
+        refused(r#"<emitter type="envmap"/>"#, "missing property 'filename'");
+        refused(
+            r#"<emitter type="envmap"><string name="filename" value="env.exr"/><float name="gamma" value="2"/></emitter>"#,
+            "has no property 'gamma'",
+        );
     }
 }
