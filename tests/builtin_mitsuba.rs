@@ -522,3 +522,12 @@ fn spectra_agree_with_mitsuba() {
 fn serialized_meshes_and_instances_agree_with_mitsuba() {
     agrees_with_mitsuba("serialized-instances", 0.07);
 }
+
+/// An environment map (Mitsuba's `envmap`: a lat-long EXR with a sun-like
+/// blob, scaled, rotated by to_world) lighting a diffuse floor, a diffuse
+/// sphere and a glass sphere: seen directly, through the glass, and as
+/// photons from the environment.
+#[test]
+fn an_environment_map_agrees_with_mitsuba() {
+    agrees_with_mitsuba("envmap-spheres", 0.05);
+}

@@ -6,30 +6,54 @@
 //! * `directional`: `irradiance` (W/m², default 1), `direction` or
 //!   `to_world` (local +z).
 //! * `area`, only inside a `<shape>`: `radiance` (default 1); no `to_world`.
+//! * `constant` (an environment): `radiance` (default 1), a colour.
+//! * `envmap` (an environment): `filename` (a latitude-longitude image:
+//!   OpenEXR, or PNG/JPEG sRGB-decoded, as Mitsuba's `Bitmap::convert` to
+//!   linear RGB; RGBE `.hdr` is refused), `scale` (default 1), `to_world`
+//!   (a rotation; others are refused), `mis_compensation` (accepted and
+//!   ignored: it only changes how Mitsuba's own light sampling is
+//!   weighted, not the image it converges to). Negative texel channels
+//!   are taken as 0, with a warning (a photon's flux is never negative). Mitsuba's
+//!   (src/emitters/envmap.cpp) padding of images smaller than 2x3 is done
+//!   here, in [`EnvMap`]'s layout.
 //!
-//! Environment emitters (`constant`, `envmap`, `sunsky`, ...) are errors.
+//! A scene has at most one environment emitter (as Mitsuba's
+//! src/render/scene.cpp). The sky models (`sunsky`, `skysun`, `sky`, `sun`)
+//! are errors.
+
+use std::sync::Arc;
 
 use roxmltree::Node;
 
 use super::props::Element;
 use super::{Loader, SceneError};
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::{Light, Rgb};
+use crate::scene::texture::read_texels;
+use crate::scene::{EnvMap, Light, Rgb};
 
-const ENV_EMITTERS: &[&str] = &["constant", "envmap", "sunsky", "skysun", "sky", "sun"];
+const SKY_EMITTERS: &[&str] = &["sunsky", "skysun", "sky", "sun"];
 
 impl<'a> Loader<'a> {
     /// A top-level emitter.
     pub(super) fn emitter(&mut self, node: Node<'a, 'a>) -> Result<Light, SceneError> {
         let ty = self.required_attr(node, "type")?;
-        if ENV_EMITTERS.contains(&ty.as_str()) {
-            return self.fail(node, "environment emitters are not supported");
+        if SKY_EMITTERS.contains(&ty.as_str()) {
+            return self.fail(
+                node,
+                format!(
+                    "the '{ty}' sky model is not supported; use an 'envmap' (an image of the sky) or 'constant'"
+                ),
+            );
         }
         if ty == "area" {
             return self.fail(node, "an area emitter must be nested inside a <shape>");
         }
         // area is named as supported: it is, nested in a shape
-        self.type_among(node, "emitter", &["area", "point", "spot", "directional"])?;
+        self.type_among(
+            node,
+            "emitter",
+            &["area", "point", "spot", "directional", "constant", "envmap"],
+        )?;
         let el = self.element(node)?;
         if let Some(c) = el.nested.first() {
             return self.fail(*c, "an emitter has no nested objects here");
@@ -38,8 +62,95 @@ impl<'a> Loader<'a> {
         match ty.as_str() {
             "point" => point(&el, to_world),
             "spot" => spot(&el, to_world),
+            "constant" => {
+                // Mitsuba (src/emitters/constant.cpp): radiance defaults to 1.
+                let radiance = el.get_rgb("radiance", 1.0, true)?;
+                el.reject_unused("radiance")?;
+                Ok(Light::Constant { radiance })
+            }
+            "envmap" => self.envmap(&el, to_world),
             _ => directional(&el, to_world),
         }
+    }
+
+    /// An `envmap`: its image through the file resolver, padded as
+    /// Mitsuba pads it, its scale and rotation.
+    fn envmap(
+        &mut self,
+        el: &Element<'a>,
+        to_world: Option<Transform>,
+    ) -> Result<Light, SceneError> {
+        let scale = el.get_float("scale")?.unwrap_or(1.0);
+        el.ignore(&["mis_compensation"]);
+        let Some(filename) = el.get_string("filename")? else {
+            return self.fail(
+                el.node,
+                "missing property 'filename' (the environment image)",
+            );
+        };
+        el.reject_unused("filename, scale, to_world, mis_compensation")?;
+        if !(scale.is_finite() && scale >= 0.0 && scale <= f32::MAX as f64) {
+            return el.fail_at_property(
+                "scale",
+                format!("scale must be a finite number >= 0, not {scale}"),
+            );
+        }
+        let to_world = to_world.unwrap_or(Transform::IDENTITY);
+        if !is_rotation(&to_world) {
+            return el.fail_at_property(
+                "to_world",
+                "an envmap's to_world must be a rotation (no scale, shear or mirroring) in the built-in backend",
+            );
+        }
+        let path = self.resolver.resolve(&filename);
+        let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
+        if matches!(ext.as_deref(), Some("hdr" | "rgbe" | "pfm" | "tga" | "bmp")) {
+            return el.fail_at_property(
+                "filename",
+                format!(
+                    "'{filename}': this image format is not supported by the built-in backend; convert it to OpenEXR (.exr)"
+                ),
+            );
+        }
+        if !path.is_file() {
+            return el.fail_at_property(
+                "filename",
+                format!(
+                    "environment map '{filename}' not found or not a regular file (looked for {})",
+                    path.display()
+                ),
+            );
+        }
+        let (w, h, texels) = read_texels(&path, false).map_err(|e| self.err(el.node, e))?;
+        if let Some(i) = texels.iter().position(|t| !t.is_finite()) {
+            return el.fail_at_property(
+                "filename",
+                format!(
+                    "'{filename}': texel ({}, {}) is not finite; fix the image",
+                    i % w,
+                    i / w
+                ),
+            );
+        }
+        let negative = texels
+            .iter()
+            .filter(|t| t.min(Vec3::ZERO) != Vec3::ZERO)
+            .count();
+        if negative > 0 {
+            self.warn(
+                el.node,
+                format!("'{filename}': {negative} texels have negative channels, taken as 0"),
+            );
+        }
+        let texels = texels.into_iter().map(|t| t.max(Vec3::ZERO)).collect();
+        let (width, height, texels) = pad_to_2x3(w, h, texels);
+        Ok(Light::EnvMap(EnvMap {
+            width,
+            height,
+            texels: Arc::new(texels),
+            scale: scale as f32,
+            to_world,
+        }))
     }
 
     /// The radiance of an `area` emitter nested in a shape.
@@ -67,6 +178,32 @@ impl<'a> Loader<'a> {
         el.reject_unused("radiance")?;
         Ok(radiance)
     }
+}
+
+/// Whether the linear part of `t` is a rotation: orthonormal columns, to
+/// 1e-3 (the corpus writes rotation matrices with 6 digits), determinant +1.
+fn is_rotation(t: &Transform) -> bool {
+    let col = |j: usize| [t.m[0][j], t.m[1][j], t.m[2][j]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let orthonormal = (0..3)
+        .all(|i| (0..3).all(|j| (dot(col(i), col(j)) - f64::from(u8::from(i == j))).abs() < 1e-3));
+    orthonormal && t.det3() > 0.0
+}
+
+/// Mitsuba's `Bitmap::pad_to(2, 3)` (src/core/bitmap.cpp), as envmap.cpp
+/// applies it: columns extended by repeating the last one, then rows by
+/// repeating the last row.
+fn pad_to_2x3(w: usize, h: usize, texels: Vec<Rgb>) -> (usize, usize, Vec<Rgb>) {
+    let (nw, nh) = (w.max(2), h.max(3));
+    if (nw, nh) == (w, h) {
+        return (w, h, texels);
+    }
+    let mut out = Vec::with_capacity(nw * nh);
+    for y in 0..nh {
+        let row = &texels[y.min(h - 1) * w..][..w];
+        out.extend((0..nw).map(|x| row[x.min(w - 1)]));
+    }
+    (nw, nh, out)
 }
 
 /// Point or vector property `key` if given, else `from_to_world` of
@@ -209,14 +346,7 @@ mod tests {
         );
         assert_eq!(s.shapes[0].emission, Some(vec3(1.0, 2.0, 3.0)));
 
-        fails_with(
-            r#"<emitter type="constant"/>"#,
-            "environment emitters are not supported",
-        );
-        fails_with(
-            r#"<emitter type="envmap"><string name="filename" value="a.exr"/></emitter>"#,
-            "environment emitters are not supported",
-        );
+        fails_with(r#"<emitter type="sunsky"/>"#, "sky model is not supported");
         fails_with(
             r#"<emitter type="area"/>"#,
             "must be nested inside a <shape>",
@@ -251,5 +381,92 @@ mod tests {
         );
         let e = fails(&format!("<scene version=\"3.0.0\">{SENSOR}{RECT}</scene>"));
         assert!(e.message.contains("the scene has no light"), "{e}");
+    }
+
+    /// `constant` and `envmap` load; a second environment, a non-rotation
+    /// to_world, an RGBE file and a missing file are refused; images
+    /// smaller than 2x3 are padded as Mitsuba's `Bitmap::pad_to`.
+    #[test]
+    fn environment_emitters() {
+        use crate::image::{Image, write_exr};
+        use crate::scene::EnvMap;
+        let s = ok(&format!(
+            r#"{RECT}<emitter type="constant"><rgb name="radiance" value="0.5, 1, 2"/></emitter>"#
+        ));
+        assert_eq!(
+            s.lights[1],
+            Light::Constant {
+                radiance: vec3(0.5, 1.0, 2.0)
+            }
+        );
+        let s = ok(&format!(r#"{RECT}<emitter type="constant"/>"#));
+        assert_eq!(
+            s.lights[1],
+            Light::Constant {
+                radiance: Vec3::ONE
+            }
+        );
+
+        let dir = tempfile::tempdir().unwrap();
+        // 1x2: padded to 2x3 by repeating the last column, then the last row.
+        let img = Image::from_fn(1, 2, |_, y| [1.0 + y as f32, -0.5, 3.0]);
+        write_exr(&dir.path().join("env.exr"), &img).unwrap();
+        let xml = |body: &str| format!("<scene version=\"3.0.0\">{SENSOR}{RECT}{body}</scene>");
+        let envmap = r#"<emitter type="envmap"><string name="filename" value="env.exr"/>
+            <float name="scale" value="2"/><boolean name="mis_compensation" value="true"/>
+            <transform name="to_world"><rotate y="1" angle="90"/></transform></emitter>"#;
+        let s = load_in(dir.path(), &xml(envmap), &[]).unwrap_or_else(|e| panic!("{e}"));
+        let Light::EnvMap(EnvMap {
+            width,
+            height,
+            texels,
+            scale,
+            to_world,
+        }) = &s.lights[0]
+        else {
+            panic!("{:?}", s.lights[0])
+        };
+        assert_eq!((*width, *height, *scale), (2, 3, 2.0));
+        let (a, b) = (vec3(1.0, 0.0, 3.0), vec3(2.0, 0.0, 3.0));
+        assert_eq!(texels.as_slice(), &[a, a, b, b, b, b]);
+        assert!(close(
+            to_world.vector(vec3(1.0, 0.0, 0.0)),
+            vec3(0.0, 0.0, -1.0)
+        ));
+        assert!(
+            s.warnings.iter().any(|w| w.contains("negative channels")),
+            "{:?}",
+            s.warnings
+        );
+
+        let refused = |body: &str, needle: &str| {
+            let e = load_in(dir.path(), &xml(body), &[]).expect_err("should not load");
+            assert!(
+                e.to_string().starts_with("scene.xml:") && e.to_string().contains(needle),
+                "{e}"
+            );
+        };
+        refused(
+            &format!("{envmap}<emitter type=\"constant\"/>"),
+            "only one environment emitter",
+        );
+        refused(
+            r#"<emitter type="envmap"><string name="filename" value="env.exr"/>
+               <transform name="to_world"><scale value="2"/></transform></emitter>"#,
+            "must be a rotation",
+        );
+        refused(
+            r#"<emitter type="envmap"><string name="filename" value="sky.hdr"/></emitter>"#,
+            "convert it to OpenEXR",
+        );
+        refused(
+            r#"<emitter type="envmap"><string name="filename" value="none.exr"/></emitter>"#,
+            "not found",
+        );
+        refused(r#"<emitter type="envmap"/>"#, "missing property 'filename'");
+        refused(
+            r#"<emitter type="envmap"><string name="filename" value="env.exr"/><float name="gamma" value="2"/></emitter>"#,
+            "has no property 'gamma'",
+        );
     }
 }
