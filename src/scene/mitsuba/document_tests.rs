@@ -121,7 +121,7 @@ fn media_and_unknown_elements() {
     fails_with(r#"<phase type="isotropic"/>"#, "participating media");
     fails_with(
         r#"<shape type="bsplinecurve"/>"#,
-        "unsupported shape type 'bsplinecurve' (supported: rectangle, cube, disk, sphere, cylinder, obj, ply)",
+        "unsupported shape type 'bsplinecurve' (supported: rectangle, cube, disk, sphere, cylinder, obj, ply, serialized)",
     );
     fails_with(
         r#"<shapegroup id="g"/>"#,

@@ -655,4 +655,68 @@ mod tests {
         assert_eq!(m.positions[2], vec3(1.0, 1.0, 1.0));
         assert_eq!(m.normals.as_ref().unwrap()[0], vec3(0.0, 0.0, 1.0));
     }
+
+    /// `serialized` through the scene: shape_index, face_normals, the file
+    /// resolver, and errors naming the element and the file. (The reader
+    /// itself is checked against Mitsuba in mesh/serialized_tests.rs.)
+    #[test]
+    fn serialized_meshes_through_the_scene() {
+        let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/serialized");
+        let shape = |body: &str| {
+            format!(
+                "<shape type=\"serialized\"><string name=\"filename\" value=\"shapes.serialized\"/>{body}</shape>"
+            )
+        };
+        let s = load_in(
+            &data,
+            &with(&format!(
+                "{}{}{}",
+                shape(""),
+                shape(r#"<integer name="shape_index" value="1"/>"#),
+                shape(r#"<integer name="shape_index" value="0"/><boolean name="face_normals" value="true"/>"#)
+            )),
+            &[],
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let (quad, tet, flat) = (mesh(&s.shapes[0]), mesh(&s.shapes[1]), mesh(&s.shapes[2]));
+        assert_eq!((quad.triangles.len(), tet.triangles.len()), (2, 4));
+        assert!(quad.uvs.is_some() && tet.uvs.is_none());
+        assert!(flat.normals.is_none() && flat.positions == quad.positions);
+        for (body, needle) in [
+            (
+                r#"<integer name="shape_index" value="-1"/>"#,
+                "shape_index must be a non-negative",
+            ),
+            (
+                r#"<integer name="shape_index" value="7"/>"#,
+                "shape_index 7 is out of range",
+            ),
+            (
+                r#"<float name="max_smooth_angle" value="30"/>"#,
+                "has no property 'max_smooth_angle'",
+            ),
+            (
+                r#"<boolean name="flip_tex_coords" value="true"/>"#,
+                "has no property 'flip_tex_coords'",
+            ),
+        ] {
+            let xml = with(&format!("\n{}", shape(body)));
+            let e = load_in(&data, &xml, &[]).expect_err(body);
+            assert!(
+                e.to_string().contains(needle),
+                "expected '{needle}' in: {e}"
+            );
+            assert!(e.to_string().starts_with("scene.xml:"), "{e}");
+        }
+        let xml = with(
+            "\n<shape type=\"serialized\"><string name=\"filename\" value=\"shape0.obj\"/></shape>",
+        );
+        let e = load_in(&data, &xml, &[]).expect_err("an OBJ is not serialized");
+        assert_eq!(e.line, line_of(&xml, "<shape"));
+        assert!(
+            e.to_string()
+                .contains("shape0.obj: not a Mitsuba serialized mesh"),
+            "{e}"
+        );
+    }
 }
