@@ -196,9 +196,7 @@ mod tests {
         let sphere = r#"<shape type="sphere"/>"#;
         for (body, needle) in [
             (
-                format!(
-                    r#"<shape type="shapegroup" id="g"><shape type="sphere"><emitter type="area"/></shape></shape>"#
-                ),
+                r#"<shape type="shapegroup" id="g"><shape type="sphere"><emitter type="area"/></shape></shape>"#.to_string(),
                 "cannot emit light",
             ),
             (
@@ -220,9 +218,7 @@ mod tests {
                 "may only contain shapes",
             ),
             (
-                format!(
-                    r#"<shape type="shapegroup" id="g"><boolean name="flip_normals" value="true"/></shape>"#
-                ),
+                r#"<shape type="shapegroup" id="g"><boolean name="flip_normals" value="true"/></shape>"#.to_string(),
                 "has no property 'flip_normals'",
             ),
             (
@@ -235,11 +231,9 @@ mod tests {
                 format!(r#"{GROUP}<shape type="instance"><ref id="g"/><ref id="g"/></shape>"#),
                 "a single shapegroup",
             ),
-            (format!(r#"<shape type="instance"/>"#), "needs a <ref id"),
+            (r#"<shape type="instance"/>"#.to_string(), "needs a <ref id"),
             (
-                format!(
-                    r#"<shape type="sphere" id="s"/><shape type="instance"><ref id="s"/></shape>"#
-                ),
+                r#"<shape type="sphere" id="s"/><shape type="instance"><ref id="s"/></shape>"#.to_string(),
                 "points to <shape type=\"sphere\">",
             ),
             (
