@@ -19,7 +19,8 @@ What is read, and from where (Mitsuba 3.9.1):
 * the XYZ -> linear sRGB matrix of `xyz_to_srgb` (single-precision
   literals): by applying `mi.xyz_to_srgb` to the unit vectors.
 
-The build does not run this script; its output is committed.
+Then run `cargo fmt` (the committed file is formatted). The build does not
+run this script; its output is committed.
 """
 import os
 import re

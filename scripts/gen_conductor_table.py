@@ -11,7 +11,8 @@ data/ior/NAME.eta.spd and data/ior/NAME.k.spd of the installed module (what
 `complex_ior_from_file` in include/mitsuba/render/ior.h opens). The values
 are Mitsuba's own: mi.traverse(mi.load_dict({'type': 'conductor',
 'material': NAME}))['eta.value'] (and 'k.value') in scalar_rgb, as single
-precision. The build does not run this script; its output is committed.
+precision. Then run `cargo fmt` (the committed file is formatted). The
+build does not run this script; its output is committed.
 """
 import os
 import struct
