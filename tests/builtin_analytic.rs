@@ -221,3 +221,64 @@ fn orthographic_view_of_a_plane_under_a_directional_light() {
         0.004,
     );
 }
+
+/// The point-lit sphere of `inside_a_diffuse_sphere_with_a_point_light_radiance_is_one`
+/// with the wall's BSDF `bsdf`.
+fn point_lit_sphere(bsdf: Bsdf) -> Scene {
+    Scene {
+        camera: camera(
+            Transform::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]).unwrap(),
+            90.0,
+            32,
+        ),
+        shapes: vec![sphere_shape(1.0, bsdf, None)],
+        lights: vec![Light::Point {
+            position: Vec3::ZERO,
+            intensity: Vec3::splat(std::f32::consts::PI),
+        }],
+        limits: PathLimits::default(),
+        warnings: vec![],
+    }
+}
+
+#[test]
+fn a_blend_of_two_diffuse_walls_renders_as_their_mix() {
+    // blendbsdf(weight w, a, b) is (1 − w) f_a + w f_b: albedos 0.2 and 0.8
+    // at w = 0.5 are one wall of albedo 0.5, L = (a/π) (I/R²) / (1 − a) = 1
+    // (interreflections included: each bounce chooses anew). At w = 0.25,
+    // a = 0.35 and L = 0.35 / 0.65.
+    for (w, want) in [(0.5f32, 1.0), (0.25, 0.35 / 0.65)] {
+        let bsdf = Bsdf {
+            kind: BsdfKind::Blend {
+                weight: Vec3::splat(w).into(),
+                a: Box::new(diffuse(0.2, false)),
+                b: Box::new(diffuse(0.8, false)),
+            },
+            two_sided: false,
+        };
+        let imgs = iterations(&point_lit_sphere(bsdf), 6, 0.05, 100_000, Kernel::Box);
+        check(
+            &format!("blend w = {w}"),
+            stat(&imgs, |i| image_mean(i, 1)),
+            want,
+            0.003,
+        );
+    }
+}
+
+#[test]
+fn a_half_transparent_mask_lets_half_the_light_out() {
+    // mask(opacity 0.5, diffuse 1): from inside, half the hits pass through
+    // the wall and leave the sphere, the others reflect with albedo 1, so
+    // the wall has albedo 0.5 and L = 1 as above (eye paths and photons
+    // alike; photons deposit whether they pass or not).
+    let bsdf = Bsdf {
+        kind: BsdfKind::Mask {
+            opacity: Vec3::splat(0.5).into(),
+            inner: Box::new(diffuse(1.0, false)),
+        },
+        two_sided: false,
+    };
+    let imgs = iterations(&point_lit_sphere(bsdf), 6, 0.05, 100_000, Kernel::Box);
+    check("mask 0.5", stat(&imgs, |i| image_mean(i, 1)), 1.0, 0.003);
+}

@@ -234,9 +234,18 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
         };
         let sp = world.surface(&ray, &hit);
         let wi = -ray.d;
+        // A blend or mask deposits before it chooses ([`super::compose`]):
+        // the eye's choice there may gather what this photon's does not.
+        let composite = world.shapes[sp.shape as usize].bsdf.kind.is_composite();
+        if composite {
+            let n = if wi.dot(sp.ng) > 0.0 { sp.ng } else { -sp.ng };
+            out.add(sp.p, n, wi, phi, depth);
+        }
         match scatter(world, &sp, wi, rng, Transport::Importance) {
             Scatter::Diffuse { albedo, n } => {
-                out.add(sp.p, n, wi, phi, depth);
+                if !composite {
+                    out.add(sp.p, n, wi, phi, depth);
+                }
                 // Diffuse bounce with Russian roulette on the albedo.
                 let q = albedo.max_elem().min(1.0);
                 if q <= 0.0 || rng.f32() >= q {
@@ -247,7 +256,9 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
                 ray = Ray::leaving(sp.p, n, dir);
             }
             Scatter::Glossy { lobe, frame, n, .. } => {
-                out.add(sp.p, n, wi, phi, depth);
+                if !composite {
+                    out.add(sp.p, n, wi, phi, depth);
+                }
                 let Some((dir, weight)) =
                     sample_lobe(&lobe, &frame, n, wi, rng, Transport::Importance)
                 else {

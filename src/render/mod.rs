@@ -14,6 +14,7 @@
 //! * `glossy`: visible points on glossy surfaces and their splat (Fig. 9).
 //! * [`sampling`]: random numbers and warps.
 //! * `scatter`: the interaction at a hit: the lobe taken, gathered or sampled.
+//! * `compose`: blends and masks: the per-hit choice of a nested BSDF.
 //! * [`integrator`]: one iteration: eye pass, then the photon pass.
 //! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
 //! * [`splat`]: the kernel weight and the splatting of photon hits.
@@ -25,6 +26,7 @@ pub mod bsdf;
 #[cfg(test)]
 mod bsdf_tests;
 pub mod bvh;
+mod compose;
 mod glossy;
 mod grid;
 pub mod integrator;

@@ -7,6 +7,7 @@
 use super::bsdf::{
     Transport, fresnel_conductor, fresnel_dielectric, reflect, refract, thin_reflectance,
 };
+use super::compose::{Choice, choose};
 use super::lobe::{Frame, Lobe};
 use super::microfacet::{Microfacet, RoughConductor};
 use super::plastic::Plastic;
@@ -66,7 +67,8 @@ impl Side {
 
 /// The interaction at `sp` for a path arriving from direction `wi`
 /// (pointing away from the surface). BSDFs other than dielectrics are
-/// black from the back unless two-sided, as in Mitsuba.
+/// black from the back unless two-sided, as in Mitsuba. A blend or mask
+/// first chooses one of its BSDFs ([`super::compose`]).
 pub(super) fn scatter<'w>(
     world: &'w World,
     sp: &SurfacePoint,
@@ -74,7 +76,22 @@ pub(super) fn scatter<'w>(
     rng: &mut Rng,
     mode: Transport,
 ) -> Scatter<'w> {
-    let bsdf = &world.shapes[sp.shape as usize].bsdf;
+    let mut bsdf = &world.shapes[sp.shape as usize].bsdf;
+    let mut two_sided = bsdf.two_sided;
+    if bsdf.kind.is_composite() {
+        match choose(bsdf, sp.uv, rng) {
+            Choice::Leaf {
+                bsdf: b,
+                two_sided: t,
+            } => (bsdf, two_sided) = (b, t),
+            Choice::PassThrough => {
+                return Scatter::Specular {
+                    dir: -wi,
+                    weight: Vec3::ONE,
+                };
+            }
+        }
+    }
     let front = wi.dot(sp.ng) > 0.0;
     let ng = if front { sp.ng } else { -sp.ng };
     let ns = if sp.ns.dot(ng) >= 0.0 { sp.ns } else { -sp.ns };
@@ -86,7 +103,7 @@ pub(super) fn scatter<'w>(
             | BsdfKind::RoughDielectric { .. }
             | BsdfKind::ThinDielectric { .. }
     );
-    if one_sided && !(front || bsdf.two_sided) {
+    if one_sided && !(front || two_sided) {
         return Scatter::Absorbed;
     }
     let threshold = world.glossy_threshold;
@@ -175,6 +192,8 @@ pub(super) fn scatter<'w>(
                 side.specular(-wi, specular_transmittance.eval(uv), true)
             }
         }
+        // `choose` returned a plain BSDF.
+        BsdfKind::Blend { .. } | BsdfKind::Mask { .. } => Scatter::Absorbed,
     }
 }
 

@@ -9,7 +9,9 @@ use super::sampling::{
 };
 use super::uv::UvMap;
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
+use crate::scene::{
+    Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene, Shape,
+};
 use std::f32::consts::PI;
 
 /// Per-shape data the integrator needs at a hit.
@@ -401,10 +403,15 @@ impl World {
         for (si, s) in scene.shapes.iter().enumerate() {
             let shape = si as u32;
             // Surfaces that always hold visible points (a diffuse base).
-            let is_diffuse = matches!(
-                s.bsdf.kind,
-                BsdfKind::Diffuse { .. } | BsdfKind::Plastic { .. } | BsdfKind::RoughPlastic { .. }
-            );
+            // (For a blend or mask: any of its BSDFs has one.)
+            let is_diffuse = s.bsdf.kind.leaves().iter().any(|k| {
+                matches!(
+                    k,
+                    BsdfKind::Diffuse { .. }
+                        | BsdfKind::Plastic { .. }
+                        | BsdfKind::RoughPlastic { .. }
+                )
+            });
             let textured = s.bsdf.kind.is_textured();
             let mut normals = None;
             let mut uv = None;
@@ -479,7 +486,7 @@ impl World {
                 }
             }
             shapes.push(ShapeInfo {
-                rough_plastic: rough_plastic(&s.bsdf.kind, &mut coats),
+                rough_plastic: shape_rough_plastic(s, &mut coats)?,
                 bsdf: s.bsdf.clone(),
                 emission: s.emission,
                 flip: s.flip_normals,
@@ -563,6 +570,29 @@ impl World {
             shape,
             uv,
         }
+    }
+}
+
+/// The render-ready `roughplastic` of a shape's BSDF, or of the one inside
+/// its blend or mask. A blend of two different rough plastics is refused:
+/// a shape holds one set of coat tables.
+fn shape_rough_plastic(
+    s: &Shape,
+    coats: &mut Vec<RoughPlastic>,
+) -> Result<Option<RoughPlastic>, String> {
+    let mut found: Vec<&BsdfKind> = Vec::new();
+    for k in s.bsdf.kind.leaves() {
+        if matches!(k, BsdfKind::RoughPlastic { .. }) && !found.contains(&k) {
+            found.push(k);
+        }
+    }
+    match found.as_slice() {
+        [] => Ok(None),
+        [one] => Ok(rough_plastic(one, coats)),
+        _ => Err(format!(
+            "the shape at {} blends two different roughplastic BSDFs, which the built-in backend does not support; make them one",
+            s.origin
+        )),
     }
 }
 

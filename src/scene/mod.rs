@@ -23,6 +23,14 @@ use crate::math::{Transform, Vec3};
 /// An RGB triple (linear sRGB primaries, as Mitsuba's `rgb` variants).
 pub type Rgb = Vec3;
 
+/// The luminance of a linear sRGB colour (Mitsuba's `luminance`,
+/// include/mitsuba/core/spectrum.h): how a float parameter (a blend
+/// weight, an opacity) reads a colour or an RGB texture (`eval_1`).
+#[inline]
+pub fn luminance(c: Rgb) -> f32 {
+    0.212_671 * c.x + 0.715_160 * c.y + 0.072_169 * c.z
+}
+
 /// How the horizontal/vertical field of view is specified (Mitsuba `fov_axis`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FovAxis {
@@ -130,6 +138,17 @@ pub enum BsdfKind {
         specular_reflectance: Texture,
         specular_transmittance: Texture,
     },
+    /// Mitsuba's `blendbsdf`: `a` where the `weight` (its luminance,
+    /// clamped to [0, 1]) is 0, `b` where it is 1, their linear mix between.
+    Blend {
+        weight: Texture,
+        a: Box<Bsdf>,
+        b: Box<Bsdf>,
+    },
+    /// Mitsuba's `mask`: `inner` where `opacity` (its luminance, clamped to
+    /// [0, 1]) is 1; elsewhere light passes straight through with
+    /// probability 1 − opacity (a null interaction, from either side).
+    Mask { opacity: Texture, inner: Box<Bsdf> },
 }
 
 /// Microfacet normal distribution (Mitsuba's `distribution`).
@@ -209,6 +228,52 @@ impl BsdfKind {
                 specular_reflectance,
                 ..
             } => !(diffuse_reflectance.is_const() && specular_reflectance.is_const()),
+            BsdfKind::Blend { weight, a, b } => {
+                !weight.is_const() || a.kind.is_textured() || b.kind.is_textured()
+            }
+            BsdfKind::Mask { opacity, inner } => !opacity.is_const() || inner.kind.is_textured(),
+        }
+    }
+
+    /// Whether this is a `blendbsdf` or `mask`, which choose per hit.
+    pub fn is_composite(&self) -> bool {
+        matches!(self, BsdfKind::Blend { .. } | BsdfKind::Mask { .. })
+    }
+
+    /// Every BSDF that is not a blend or mask inside this one (itself if
+    /// it is neither), in file order.
+    pub fn leaves(&self) -> Vec<&BsdfKind> {
+        match self {
+            BsdfKind::Blend { a, b, .. } => {
+                let mut v = a.kind.leaves();
+                v.extend(b.kind.leaves());
+                v
+            }
+            BsdfKind::Mask { inner, .. } => inner.kind.leaves(),
+            leaf => vec![leaf],
+        }
+    }
+
+    /// Whether any part transmits (a dielectric or a mask's null
+    /// interaction): Mitsuba's `BSDFFlags::Transmission`, which includes
+    /// `Null` (include/mitsuba/render/bsdf.h).
+    pub fn transmits(&self) -> bool {
+        self.has_mask()
+            || self.leaves().iter().any(|k| {
+                matches!(
+                    k,
+                    BsdfKind::Dielectric { .. }
+                        | BsdfKind::RoughDielectric { .. }
+                        | BsdfKind::ThinDielectric { .. }
+                )
+            })
+    }
+
+    fn has_mask(&self) -> bool {
+        match self {
+            BsdfKind::Blend { a, b, .. } => a.kind.has_mask() || b.kind.has_mask(),
+            BsdfKind::Mask { .. } => true,
+            _ => false,
         }
     }
 }

@@ -20,11 +20,12 @@
 //!   (false). `roughplastic`: the same plus `distribution` and one
 //!   isotropic `alpha` (default 0.1), `sample_visible` (accepted).
 //! * `twosided`: one nested BSDF (not a dielectric), used on both sides.
+//! * `blendbsdf`, `mask`: see `bsdf_compose.rs`.
 //!
 //! `reflectance`, `diffuse_reflectance`, `specular_reflectance` and
 //! `specular_transmittance` may be textures (`texture.rs`).
 //!
-//! The other BSDFs (principled, blends, masks, bump and normal maps, measured,
+//! The other BSDFs (principled, bump and normal maps, measured,
 //! polarizing ones) are errors naming them.
 
 use roxmltree::Node;
@@ -33,13 +34,11 @@ use super::props::{Element, Value};
 use super::{Loader, SceneError};
 use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb};
 
-const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided";
+const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask";
 /// Mitsuba 3 BSDFs this renderer does not draw yet, with what they are.
 const UNSUPPORTED_BSDFS: &[(&str, &str)] = &[
     ("principled", "the principled BSDF"),
     ("principledthin", "the thin principled BSDF"),
-    ("blendbsdf", "a blend of two BSDFs"),
-    ("mask", "an opacity mask"),
     ("bumpmap", "a bump map"),
     ("normalmap", "a normal map"),
     ("hair", "a hair BSDF"),
@@ -142,6 +141,8 @@ impl<'a> Loader<'a> {
             "plastic",
             "roughplastic",
             "twosided",
+            "blendbsdf",
+            "mask",
         ]
         .contains(&ty.as_str())
         {
@@ -151,7 +152,7 @@ impl<'a> Loader<'a> {
             );
         }
         let el = self.element(node)?;
-        if ty != "twosided"
+        if !["twosided", "blendbsdf", "mask"].contains(&ty.as_str())
             && let Some(c) = el.nested.first()
         {
             return self.fail(*c, format!("a '{ty}' BSDF has no nested objects"));
@@ -167,6 +168,8 @@ impl<'a> Loader<'a> {
             "dielectric" | "thindielectric" => dielectric(&el, &ty)?,
             "roughdielectric" => rough_dielectric(&el)?,
             "plastic" | "roughplastic" => plastic(&el, &ty)?,
+            "blendbsdf" => self.blend_bsdf(&el)?,
+            "mask" => self.mask_bsdf(&el)?,
             _ => return self.twosided(&el),
         };
         Ok(Bsdf {
@@ -189,17 +192,13 @@ impl<'a> Loader<'a> {
             return self.fail(inner, "a twosided BSDF can only contain a BSDF");
         }
         let b = self.nested(inner, Self::bsdf)?;
-        if matches!(
-            b.kind,
-            BsdfKind::Dielectric { .. }
-                | BsdfKind::ThinDielectric { .. }
-                | BsdfKind::RoughDielectric { .. }
-        ) {
+        if b.kind.transmits() {
             // Mitsuba (src/bsdfs/twosided.cpp): "Only materials without
-            // a transmission component can be nested!"
+            // a transmission component can be nested!" (a mask's null
+            // interaction counts as one); put twosided inside the mask.
             return self.fail(
                 el.node,
-                "twosided cannot wrap a dielectric (it transmits; Mitsuba rejects it too)",
+                "twosided cannot wrap a dielectric or a mask, or a blend of one (it transmits; Mitsuba rejects it too)",
             );
         }
         Ok(Bsdf {
@@ -542,7 +541,7 @@ mod tests {
         let line = line_of(&xml, "principled");
         assert!(
             e.to_string().starts_with(&format!(
-                "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided)"
+                "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask)"
             )),
             "{e}"
         );
@@ -553,7 +552,7 @@ mod tests {
         for (ty, what) in [
             ("measured_polarized", "a measured polarized BSDF"),
             ("bumpmap", "a bump map"),
-            ("mask", "an opacity mask"),
+            ("null", "the null BSDF"),
             ("polarizer", "a polarizer"),
             ("hair", "a hair BSDF"),
         ] {
@@ -568,14 +567,7 @@ mod tests {
                 "{e}"
             );
         }
-        for ty in [
-            "principledthin",
-            "principled",
-            "blendbsdf",
-            "mask",
-            "bumpmap",
-            "normalmap",
-        ] {
+        for ty in ["principledthin", "principled", "bumpmap", "normalmap"] {
             let e = fails_with(
                 &format!("<shape type=\"cube\"><bsdf type=\"{ty}\"/></shape>"),
                 "not supported yet",
@@ -635,7 +627,10 @@ mod tests {
             "has no property 'colour0'",
         );
         // an unused top-level BSDF is still checked
-        fails_with(r#"<bsdf type="blendbsdf" id="unused"/>"#, "'blendbsdf'");
+        fails_with(
+            r#"<bsdf type="blendbsdf" id="unused"/>"#,
+            "needs a 'weight'",
+        );
     }
 
     #[test]
