@@ -471,3 +471,81 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
         "bias at the smallest radius: {ratios:?}"
     );
 }
+
+/// `img` with the pixels around the light (x 20..44, y 0..12 of the 64x64
+/// image) taken from `reference`, so that a comparison leaves them out.
+fn without_light(img: &Image, reference: &Image) -> Image {
+    let mut out = img.clone();
+    for y in 0..12 {
+        for x in 20..44 {
+            let k = 3 * (y * img.width + x);
+            out.data[k..k + 3].copy_from_slice(&reference.data[k..k + 3]);
+        }
+    }
+    out
+}
+
+/// Mitsuba's `blendbsdf` and `mask` (cornell-blend-mask: a sphere blending
+/// a diffuse orange and rough aluminium by a checkerboard weight, a panel
+/// with checkerboard holes): the per-hit choice converges to Mitsuba's
+/// image, checked as `agrees_with_mitsuba` does but without the pixels
+/// around the light. Their error (the light's edge, worst at pixel (26, 7)
+/// as in cornell-rough) is no part of the blend or mask, yet makes up
+/// about 2/3 of the squared error of this scene, which has no caustic
+/// noise to hide it (measured: rel. RMSE 0.099 with them, 0.059 without,
+/// against a noise of 0.058 and 0.043). The same scene with the panel
+/// solid (opacity 1) must be told apart.
+#[test]
+fn blends_and_masks_agree_with_mitsuba() {
+    let scene = "cornell-blend-mask";
+    let reference = reference(scene);
+    let a_full = ppm(scene, 32, 250_000, 0.7, 1);
+    let [early, a, b] = [
+        ppm(scene, 4, 250_000, 0.7, 1),
+        a_full.clone(),
+        ppm(scene, 32, 250_000, 0.7, 2),
+    ]
+    .map(|img| without_light(&img, &reference));
+    let noise = compare(&a, &b).rel_rmse / std::f64::consts::SQRT_2;
+    let (e4, e32) = (compare(&early, &reference), compare(&a, &reference));
+    let bound = 1.25 * (noise * noise + 0.05 * 0.05).sqrt();
+    let brightness = masked_brightness(&a_full, &reference, f32::INFINITY);
+    let (_dir, solid) = scene_variant(
+        scene,
+        |text| {
+            text.replace(
+                r#"<rgb name="color1" value="0"/>"#,
+                r#"<rgb name="color1" value="1"/>"#,
+            )
+        },
+        &[],
+    );
+    let wrong = compare(
+        &without_light(&ppm_file(&solid, 64, 32, 250_000, 0.7, 1), &reference),
+        &reference,
+    );
+    eprintln!(
+        "{scene} (without the light): rel. RMSE vs Mitsuba {:.4} (4 it.) -> {:.4} (32 it.); noise {noise:.4}; bound {bound:.4}; brightness ratio {brightness:.4}; with a solid panel {:.4}",
+        e4.rel_rmse, e32.rel_rmse, wrong.rel_rmse
+    );
+    assert!(
+        (brightness - 1.0).abs() < 0.01,
+        "mean brightness off by {:.2} %",
+        100.0 * (brightness - 1.0)
+    );
+    assert!(
+        e32.rel_rmse < 0.8 * e4.rel_rmse,
+        "error must fall with iterations"
+    );
+    assert!(
+        e32.rel_rmse < bound,
+        "error {:.4} not explained by noise {noise:.4}",
+        e32.rel_rmse
+    );
+    assert!(
+        wrong.rel_rmse > 1.5 * e32.rel_rmse,
+        "a solid panel must be told apart ({} vs {})",
+        wrong.rel_rmse,
+        e32.rel_rmse
+    );
+}

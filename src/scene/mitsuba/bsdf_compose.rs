@@ -3,6 +3,7 @@
 //!
 //! * `blendbsdf` (Mitsuba: src/bsdfs/blendbsdf.cpp): `weight`, a float or
 //!   a texture (required; its luminance, clamped to [0, 1], as Mitsuba's
+//!   `eval_1`; a checkerboard's two colours trade places, as in Mitsuba's
 //!   `eval_1`): 0 gives the first of the two nested BSDFs, 1 the second.
 //! * `mask` (src/bsdfs/mask.cpp): `opacity`, a float or a texture (default
 //!   0.5; a bitmap's luminance: its alpha channel is dropped, as Mitsuba's
@@ -124,7 +125,14 @@ pub fn compose_depth(kind: &BsdfKind) -> usize {
 /// Mitsuba clamps any value into [0, 1]; a constant outside it is surely
 /// a mistake, so it is refused here.
 fn fraction(el: &Element, name: &str, default: f64) -> Result<Texture, SceneError> {
-    let t = el.get_texture(name, default, false)?;
+    let mut t = el.get_texture(name, default, false)?;
+    // Mitsuba's checkerboard read as a float (`eval_1`, src/textures/
+    // checkerboard.cpp) gives `color0` where its colour `eval` gives
+    // `color1` and the other way round (`!=` against `==`): swapped here,
+    // so that the same squares come out as in Mitsuba.
+    if let Texture::Checkerboard { color0, color1, .. } = &mut t {
+        std::mem::swap(color0, color1);
+    }
     if let Some(c) = t.as_const() {
         let v = luminance(c);
         if !(0.0..=1.0).contains(&v) {
@@ -175,7 +183,13 @@ mod tests {
         let BsdfKind::Blend { weight, a, b } = &b.kind else {
             panic!("{b:?}")
         };
-        assert!(matches!(weight, Texture::Checkerboard { .. }));
+        // Mitsuba's checkerboard read as a float swaps its colours: with
+        // Mitsuba 3.9.1 (scalar_rgb), checkerboard(color0 0.1, color1 0.9)
+        // at uv (0.25, 0.25) gives eval 0.1 but eval_1 0.9 (t.eval(si),
+        // t.eval_1(si) on a SurfaceInteraction3f with that uv). Defaults
+        // color0 0.4, color1 0.2 (src/textures/checkerboard.cpp).
+        assert_eq!(weight.eval((0.25, 0.25)), Vec3::splat(0.2));
+        assert_eq!(weight.eval((0.75, 0.25)), Vec3::splat(0.4));
         assert_eq!(**a, diffuse(0.4, false));
         // Mitsuba's mask opacity defaults to 0.5 (src/bsdfs/mask.cpp).
         assert_eq!(
