@@ -1,6 +1,7 @@
 //! The built-in renderer against Mitsuba 3: the examples (and the fixtures
 //! cornell-thinlens, with a thin lens, cornell-rough, with a rough
-//! conductor floor, and cornell-textured, with textures) rendered by
+//! conductor floor, cornell-textured, with textures, and cornell-blend-mask,
+//! with a blendbsdf and a mask) rendered by
 //! Mitsuba's `path` integrator at 65536 spp (`ppm-drive reference`;
 //! settings in tests/data/references/README.md) and by ppm-drive for a fixed
 //! number of iterations with the shrinking radius of Eq. 15. Checks the

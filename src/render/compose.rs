@@ -32,7 +32,9 @@ pub(super) enum Choice<'b> {
 }
 
 /// Walks down from `bsdf` (a blend or mask) to one plain BSDF, drawing one
-/// random number per level, with the parameters at `uv`.
+/// random number per level, with the parameters at `uv`. Out of line, so
+/// that `scatter` stays as small for scenes without blends or masks.
+#[inline(never)]
 pub(super) fn choose<'b>(bsdf: &'b Bsdf, uv: (f32, f32), rng: &mut Rng) -> Choice<'b> {
     let mut node = bsdf;
     let mut two_sided = bsdf.two_sided;
