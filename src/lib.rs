@@ -21,6 +21,7 @@
 //!   verdicts, checkpoints, output files, budget, progress, report, summary).
 //! * [`merge`]: combining partial accumulators of a distributed run, and the
 //!   `merge` command.
+//! * [`slurm`]: a run as a Slurm job array (`slurm`, `slurm-status`).
 //! * [`doctor`]: which backends can run here.
 //! * [`cli`]: the command line, turned into validated configurations.
 
@@ -41,4 +42,5 @@ pub mod run;
 pub mod scene;
 pub mod schedule;
 pub mod seed;
+pub mod slurm;
 pub mod special;

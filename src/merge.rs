@@ -6,7 +6,12 @@
 //! [`merge`] combines the parts; [`merge_and_write`] is the whole command:
 //! it also writes the outputs and prints what it did.
 //!
-//! Uses the accumulator files, the run state and the run's output writers.
+//! When the parts are those of a `ppm-drive slurm` run, a report of missing
+//! iterations names the tasks and the `sbatch --array=K` command that
+//! re-renders them ([`crate::slurm::rerun_hint`]).
+//!
+//! Uses the accumulator files, the run state, the run's output writers and
+//! the Slurm plan.
 
 use crate::accum::Accumulator;
 use crate::error::{DriveError, input};
@@ -111,10 +116,14 @@ pub fn merge_and_write(
         .collect();
     outputs.check(&inputs)?;
     let m = merge(parts)?;
+    let hint = (!m.missing.is_empty())
+        .then(|| crate::slurm::rerun_hint(&parts[0], &m.state.identity, &m.missing))
+        .flatten();
     if complete && !m.missing.is_empty() {
         return Err(input(format!(
-            "the parts do not cover the run: iterations {} are missing",
-            format_ranges(&m.missing)
+            "the parts do not cover the run: iterations {} are missing{}",
+            format_ranges(&m.missing),
+            hint.map_or(String::new(), |h| format!(": {h}"))
         )));
     }
     write_images(outputs, &m.acc).map_err(|(what, p, e)| {
@@ -124,6 +133,9 @@ pub fn merge_and_write(
         save_accumulator(p, &m.acc, &m.state)?;
     }
     eprint!("{}", summary(parts.len(), &m, outputs));
+    if let Some(h) = hint {
+        eprintln!("{h}");
+    }
     Ok(())
 }
 

@@ -7,6 +7,7 @@
 
 mod analysis;
 mod render;
+mod slurm;
 
 pub use render::{ExtraImages, MitsubaArgs, RenderArgs};
 
@@ -17,7 +18,7 @@ use crate::run::config;
 use crate::run::{self, RunEnv};
 use crate::schedule::{self, Dim, TableFormat};
 use crate::{doctor, merge};
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{ArgMatches, Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use render::parse_count;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -47,6 +48,12 @@ pub enum Command {
     Schedule(ScheduleArgs),
     /// Combine partial accumulators (--partial) of one distributed run.
     Merge(MergeArgs),
+    /// Render as a Slurm job array: write (and with --submit, submit) the
+    /// array of --range blocks and the merge job that depends on it.
+    Slurm(Box<slurm::SlurmArgs>),
+    /// The tasks of a `slurm` run (done, running, failed) and the
+    /// iterations averaged so far, with a preview of the current average.
+    SlurmStatus(slurm::SlurmStatusArgs),
     /// Say which backends can run here, and how to install the missing ones.
     Doctor,
     /// Install what a backend needs: `setup mitsuba` creates (or updates) the
@@ -205,8 +212,9 @@ impl ScheduleArgs {
 
 /// Runs the CLI and returns the process exit code.
 pub fn main() -> i32 {
-    let cli = Cli::parse();
-    match dispatch(cli) {
+    let matches = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    match dispatch(cli, &matches) {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("error: {e}");
@@ -215,8 +223,15 @@ pub fn main() -> i32 {
     }
 }
 
-fn dispatch(cli: Cli) -> Result<(), DriveError> {
+fn dispatch(cli: Cli, matches: &ArgMatches) -> Result<(), DriveError> {
     match cli.command {
+        Command::Slurm(args) => {
+            let m = matches
+                .subcommand_matches("slurm")
+                .expect("the slurm command has its matches");
+            slurm::run(&args, m)
+        }
+        Command::SlurmStatus(args) => slurm::status(&args),
         Command::Render(args) => render(&args),
         Command::Schedule(args) => {
             print!("{}", args.to_table()?.text());

@@ -24,6 +24,7 @@ pub mod state;
 mod verdict;
 
 pub use outputs::{load_accumulator, save_accumulator, write_images};
+pub use start::run_identity;
 pub use verdict::check_image;
 
 use crate::accum::Accumulator;

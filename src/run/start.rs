@@ -156,6 +156,20 @@ impl Start {
     }
 }
 
+/// The identity of the run `cfg` describes with `backend`, as a render of
+/// it computes it (preflight, photons, the reference radius and its
+/// checks), without rendering anything: what `slurm` records for the tasks
+/// it submits, so that their parts can be recognised.
+pub fn run_identity(cfg: &RenderConfig, backend: &dyn Backend) -> Result<RunIdentity, DriveError> {
+    backend.preflight().map_err(|e| input(e.to_string()))?;
+    let photons = cfg.photons.unwrap_or_else(|| backend.default_photons());
+    let r1 = reference_radius(cfg, backend, photons)?;
+    for w in check_radii(cfg, backend, r1)? {
+        eprintln!("warning: {w}");
+    }
+    identity(cfg, backend, r1, photons)
+}
+
 /// The reference radius r1: `--radius`, or the backend's default (said
 /// unless `--quiet`); an input error for backends that have none.
 fn reference_radius(

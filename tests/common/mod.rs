@@ -298,6 +298,23 @@ impl Need {
         }
     }
 
+    /// What scripts/slurm-test-cluster.sh needs to start a real one-node
+    /// Slurm cluster: root, and Slurm's and munge's programs.
+    pub fn slurm() -> Need {
+        const INSTALL: &str = "apt-get install slurmctld slurmd slurm-client munge";
+        let root = std::fs::read_to_string("/proc/self/status").is_ok_and(|s| {
+            s.lines()
+                .any(|l| l.starts_with("Uid:") && l.split_whitespace().nth(2) == Some("0"))
+        });
+        let root = Need {
+            missing: (!root)
+                .then(|| "the Slurm tests start slurmctld and slurmd and need root".into()),
+        };
+        ["sbatch", "slurmctld", "slurmd", "munged"]
+            .into_iter()
+            .fold(root, |need, p| need.and(Need::program(p, INSTALL)))
+    }
+
     /// The Mitsuba environment that `ppm-drive setup mitsuba` makes.
     pub fn mitsuba() -> Need {
         let venv = ppm_drive::backend::mitsuba::venv::default_venv();
