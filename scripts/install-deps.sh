@@ -19,6 +19,11 @@
 #                  15) abort with "LLVM ERROR: Cannot select ... fminimum".
 #                  ppm-drive finds it and hands it to Dr.Jit as
 #                  DRJIT_LIBLLVM_PATH.
+#   slurmctld slurmd slurm-client munge
+#                  Slurm 22.05 and munge (Debian 12): tests/slurm.rs starts a
+#                  real one-node cluster with scripts/slurm-test-cluster.sh
+#                  (as root) to run `ppm-drive slurm` job arrays.
+#   parallel       GNU parallel, for the README's no-scheduler recipe.
 #   cargo-fuzz    from crates.io, for the fuzz targets in fuzz/ (needs the
 #                  nightly toolchain that this machine kind has).
 #   the Mitsuba environment
@@ -54,6 +59,9 @@ need_apt=()
 command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
 command -v povray >/dev/null 2>&1 || need_apt+=(povray)
 [ -d /usr/share/doc/povray/examples ] || need_apt+=(povray-examples)
+for prog in sbatch:slurm-client slurmctld:slurmctld slurmd:slurmd munged:munge parallel:parallel; do
+    command -v "${prog%%:*}" >/dev/null 2>&1 || need_apt+=("${prog#*:}")
+done
 
 if [ ${#need_apt[@]} -gt 0 ]; then
     echo "install-deps: installing ${need_apt[*]} from Debian"
@@ -61,6 +69,7 @@ if [ ${#need_apt[@]} -gt 0 ]; then
 fi
 echo "install-deps: python3 $(python3 -c 'import sys; print(sys.version.split()[0])')"
 echo "install-deps: $(HOME= povray --version 2>&1 | grep -m1 '^POV-Ray')"
+echo "install-deps: $(slurmd -V 2>&1 | head -n1), $(munged --version 2>&1 | head -n1)"
 
 # --- cargo-fuzz (the fuzz targets of scripts/fuzz.sh; needs nightly Rust) ------
 if cargo +nightly --version >/dev/null 2>&1; then

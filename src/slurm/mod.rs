@@ -177,12 +177,14 @@ fn render_script(plan: &Plan, jobs: &Jobs) -> String {
     let q = |p: &Path| shell_quote(&p.display().to_string());
     let mut s = String::from("#!/bin/bash\n");
     s.push_str(&format!(
-        "# Written by `ppm-drive slurm`: {} iterations of {} in {} tasks; task K renders\n\
-         # the K-th block of the global iteration sequence (RANGES below) into\n\
-         # parts/task-K.ppmacc. Re-run task K alone with: sbatch --array=K {}\n",
+        "# Written by `ppm-drive slurm`: {} iterations in {} tasks of\n\
+         # {}\n\
+         # Task K renders the K-th block of the global iteration sequence (RANGES\n\
+         # below) into parts/task-K.ppmacc. Re-run task K alone with:\n\
+         #   sbatch --array=K {}\n",
         plan.iterations,
-        plan.identity.scene,
         plan.tasks.len(),
+        plan.identity.scene,
         q(&plan.render_script())
     ));
     s.push_str(&format!("#SBATCH --job-name={name}\n"));
