@@ -68,8 +68,8 @@ no_steps() { ! compgen -G "$dir/spool/localhost_*" >/dev/null; }
 stop_cluster() {
     if [ -f "$dir/slurmctld.pid" ] && alive "$(cat "$dir/slurmctld.pid")"; then
         scancel --full --quiet --user="$(id -un)" >/dev/null 2>&1 || true
-        if ! wait_for 60 no_steps; then
-            echo "slurm-test-cluster: job steps still running after 60 s: $(ls "$dir/spool")" >&2
+        if ! wait_for 120 no_steps; then
+            echo "slurm-test-cluster: job steps still running after 120 s: $(ls "$dir/spool")" >&2
         fi
     fi
     stop_pid "$dir/slurmd.pid"
@@ -142,13 +142,13 @@ start_cluster() {
     echo $! >"$dir/slurmctld.pid"
     setsid slurmd -D -N localhost -f "$conf" </dev/null >>"$dir/slurmd.out" 2>&1 &
     echo $! >"$dir/slurmd.pid"
-    if ! wait_for 60 node_idle; then
-        echo "slurm-test-cluster: the node did not become idle in 60 s; see $dir/slurmctld.log" >&2
+    if ! wait_for 120 node_idle; then
+        echo "slurm-test-cluster: the node did not become idle in 120 s; see $dir/slurmctld.log" >&2
         false
     fi
     # slurmctld schedules nothing right after it starts: run one job to be sure.
-    if ! wait_for 60 srun --quiet -N1 -n1 -t 1 true; then
-        echo "slurm-test-cluster: a test job did not run in 60 s; see $dir/slurmd.log" >&2
+    if ! wait_for 120 srun --quiet -N1 -n1 -t 1 true; then
+        echo "slurm-test-cluster: a test job did not run in 120 s; see $dir/slurmd.log" >&2
         false
     fi
     trap - ERR

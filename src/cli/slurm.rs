@@ -301,3 +301,84 @@ pub fn status(args: &SlurmStatusArgs) -> Result<(), DriveError> {
     print!("{text}");
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    fn passed(args: &[&str]) -> Result<Vec<String>, DriveError> {
+        let argv = ["ppm-drive", "slurm", "s.xml", "-n", "8", "--tasks", "2"];
+        let m = crate::cli::Cli::command()
+            .try_get_matches_from(argv.iter().chain(args))
+            .unwrap();
+        passed_on(m.subcommand_matches("slurm").unwrap())
+    }
+
+    /// Exactly the render options given reach the tasks, in `--name=value`
+    /// form, paths absolute; slurm's own options, the outputs (the merge
+    /// job's) and the defaults do not.
+    #[test]
+    fn only_the_given_render_options_are_passed_on() {
+        let got = passed(&[
+            "-b",
+            "mitsuba",
+            "-m",
+            "1e3",
+            "-D",
+            "res=32",
+            "--define",
+            "spp=2",
+            "-o",
+            "x.exr",
+            "--seed",
+            "7",
+            "--kernel",
+            "gaussian",
+            "--mitsuba-venv",
+            "venv",
+            "--partition",
+            "p",
+            "--preview",
+            "x.png",
+            "--iteration-timeout",
+            "10m",
+        ])
+        .unwrap();
+        let venv = std::path::absolute("venv").unwrap();
+        assert_eq!(
+            got,
+            [
+                "--backend=mitsuba".to_string(),
+                "--photons=1e3".into(),
+                "--seed=7".into(),
+                "--kernel=gaussian".into(),
+                "--define=res=32".into(),
+                "--define=spp=2".into(),
+                format!("--mitsuba-venv={}", venv.display()),
+                "--iteration-timeout=10m".into(),
+            ]
+        );
+        assert_eq!(passed(&[]).unwrap(), Vec::<String>::new());
+        assert_eq!(
+            passed(&["--povray-arg", "+Q9", "-r", "-0.5"]).unwrap(),
+            ["--radius=-0.5", "--povray-arg=+Q9"]
+        );
+    }
+
+    #[test]
+    fn options_slurm_sets_itself_are_refused_with_the_reason() {
+        for (args, want) in [
+            (
+                &["--range", "1..2"][..],
+                "--range cannot be used with slurm",
+            ),
+            (&["--partial", "p.ppmacc"], "its --partial file"),
+            (&["--checkpoint", "c", "--resume"], "re-run a failed task"),
+            (&["--report", "r.json"], "DIR/reports/task-K.json"),
+        ] {
+            let e = passed(args).unwrap_err().to_string();
+            assert!(e.contains(want), "{args:?}: {e}");
+        }
+    }
+}
