@@ -29,15 +29,13 @@ export SLURM_CONF="$conf"
 
 # Waits up to $1 seconds for the command "${@:2}" to succeed.
 wait_for() {
-    local limit="$1"
+    local deadline=$((SECONDS + $1))
     shift
-    local t=0
     until "$@" >/dev/null 2>&1; do
-        sleep 0.2
-        t=$((t + 1))
-        if [ "$t" -ge $((limit * 5)) ]; then
+        if [ "$SECONDS" -ge "$deadline" ]; then
             return 1
         fi
+        sleep 0.2
     done
 }
 

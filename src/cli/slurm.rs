@@ -223,6 +223,14 @@ pub fn run(args: &SlurmArgs, m: &ArgMatches) -> Result<(), DriveError> {
         exposure: extra.exposure,
         ..crate::run::config::Outputs::none()
     };
+    for (flag, p) in [
+        ("--preview", &outputs.preview),
+        ("--std-error", &outputs.std_error),
+    ] {
+        if let Some(p) = p {
+            check_shared(flag, p, args.node_local)?;
+        }
+    }
     outputs.check(&[("the scene", cfg.scene.as_path())])?;
     let backend = cfg
         .backend
