@@ -146,11 +146,29 @@ pub fn status(dir: &Path, preview: Option<&Path>, exposure: f32) -> Result<Strin
             ));
         }
     }
-    if let (Some(m), Some(state)) = (&plan.merge_job, merge_state) {
+    let complete = done == plan.tasks.len();
+    let merged = complete && newer_than(&plan.output, &parts);
+    if let (Some(m), Some(state)) = (&plan.merge_job, merge_state)
+        && (state == "COMPLETED" || !merged)
+    {
         out.push_str(&format!("merge job {m}: {state}\n"));
     }
-    if plan.output.is_file() && done == plan.tasks.len() {
+    if merged {
         out.push_str(&format!("result: {}\n", plan.output.display()));
+    } else if complete {
+        out.push_str(&format!(
+            "every task is done; merge with `sbatch {}`\n",
+            shell_quote(&plan.merge_script().display().to_string())
+        ));
     }
     Ok(out)
+}
+
+/// Whether `file` exists and was written after every one of `inputs`.
+fn newer_than(file: &Path, inputs: &[PathBuf]) -> bool {
+    let time = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let Some(t) = time(file) else {
+        return false;
+    };
+    inputs.iter().all(|p| time(p).is_some_and(|u| u <= t))
 }
