@@ -59,6 +59,30 @@ impl Cluster {
         cluster
     }
 
+    /// The daemons' PIDs, as the script recorded them.
+    fn pids(&self) -> Vec<i32> {
+        ["munged", "slurmctld", "slurmd"]
+            .iter()
+            .map(|d| {
+                let f = self.dir.join(format!("{d}.pid"));
+                std::fs::read_to_string(&f).unwrap().trim().parse().unwrap()
+            })
+            .collect()
+    }
+
+    /// Stops the cluster and checks that no daemon and no job step is left.
+    fn stop_and_check(self) {
+        let (pids, spool) = (self.pids(), self.dir.join("spool"));
+        drop(self);
+        common::assert_gone(&pids);
+        let steps: Vec<_> = std::fs::read_dir(&spool)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().starts_with("localhost_"))
+            .collect();
+        assert!(steps.is_empty(), "job steps left: {steps:?}");
+    }
+
     /// A command with this cluster's SLURM_CONF.
     fn cmd(&self, program: &str) -> Command {
         let mut c = Command::new(program);
@@ -242,6 +266,7 @@ fn a_four_task_array_equals_a_local_run() {
     );
     assert!(preview.is_file());
     check_against_local(d.path(), &run, &run.join("ppm-drive.exr"));
+    c.stop_and_check();
 }
 
 fn a_cancelled_task_is_named_and_rerun_alone() {
@@ -313,6 +338,7 @@ fn a_cancelled_task_is_named_and_rerun_alone() {
         "{status}"
     );
     check_against_local(d.path(), &run, &run.join("ppm-drive.exr"));
+    c.stop_and_check();
 }
 
 /// `ppm-drive slurm` with `args` (after the scene) must fail with exit 2,
