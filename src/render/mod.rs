@@ -30,6 +30,7 @@ mod grid;
 pub mod integrator;
 mod lobe;
 pub mod microfacet;
+pub mod perturb;
 pub mod plastic;
 pub mod rough_dielectric;
 pub mod rough_plastic;

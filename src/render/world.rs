@@ -3,6 +3,7 @@
 //! their power (for choosing which light emits each photon).
 
 use super::bvh::{Bvh, Hit, Prim, Ray};
+use super::perturb::Perturbation;
 use super::rough_plastic::RoughPlastic;
 use super::sampling::{
     Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
@@ -24,6 +25,8 @@ pub struct ShapeInfo {
     /// How hits get their uv: only for shapes whose BSDF is textured (the
     /// others' [`SurfacePoint::uv`] is (0, 0), never computed).
     pub uv: Option<UvMap>,
+    /// A `normalmap` or `bumpmap`'s perturbation (only for shapes with one).
+    pub perturb: Option<Perturbation>,
 }
 
 /// A point on a surface.
@@ -405,9 +408,10 @@ impl World {
                 s.bsdf.kind,
                 BsdfKind::Diffuse { .. } | BsdfKind::Plastic { .. } | BsdfKind::RoughPlastic { .. }
             );
-            let textured = s.bsdf.kind.is_textured();
+            let textured = s.bsdf.needs_uv();
             let mut normals = None;
             let mut uv = None;
+            let mut perturb = None;
             match &s.geometry {
                 Geometry::Mesh(m) => {
                     let mut tris = Vec::new();
@@ -433,6 +437,9 @@ impl World {
                     }
                     if textured {
                         uv = Some(UvMap::of_mesh(m));
+                    }
+                    if let Some(p) = &s.bsdf.perturb {
+                        perturb = Some(Perturbation::of_mesh(m, s.flip_normals, p.clone()));
                     }
                     if let Some(ns) = &m.normals {
                         normals = Some(
@@ -464,6 +471,9 @@ impl World {
                     if textured {
                         uv = Some(UvMap::Sphere { center: *center });
                     }
+                    if let Some(p) = &s.bsdf.perturb {
+                        perturb = Some(Perturbation::of_sphere(*center, *radius, p.clone()));
+                    }
                     if is_diffuse {
                         diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);
                     }
@@ -485,6 +495,7 @@ impl World {
                 flip: s.flip_normals,
                 normals,
                 uv,
+                perturb,
             });
         }
         let bvh = Bvh::build(prims);
@@ -556,6 +567,13 @@ impl World {
                 map.at(index, hit.b1, hit.b2, p)
             }
         };
+        if let Some(pm) = &info.perturb {
+            let index = match *prim {
+                Prim::Triangle { index, .. } => index,
+                Prim::Sphere { .. } => 0,
+            };
+            ns = pm.normal(index, p, ng, ns, uv, -ray.d);
+        }
         SurfacePoint {
             p,
             ng,

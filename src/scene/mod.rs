@@ -18,6 +18,8 @@ pub use mitsuba::{SceneError, load_scene, load_scene_str};
 
 pub use texture::Texture;
 
+use std::sync::Arc;
+
 use crate::math::{Transform, Vec3};
 
 /// An RGB triple (linear sRGB primaries, as Mitsuba's `rgb` variants).
@@ -146,6 +148,28 @@ pub enum MicrofacetDistribution {
 pub struct Bsdf {
     pub kind: BsdfKind,
     pub two_sided: bool,
+    /// Mitsuba's `normalmap` or `bumpmap` around the BSDF: the shading
+    /// normal at a hit is perturbed before the BSDF sees it.
+    pub perturb: Option<Arc<NormalPerturb>>,
+}
+
+/// How a `normalmap` or `bumpmap` perturbs the shading normal
+/// (Mitsuba 3.9.1, src/bsdfs/normalmap.cpp, bumpmap.cpp).
+#[derive(Clone, Debug, PartialEq)]
+pub enum NormalPerturb {
+    /// Tangent-space normals `2 t − 1` of the texture `normals`, relative
+    /// to the hit's shading frame (tangent along dp/du).
+    NormalMap {
+        normals: Texture,
+        flip_invalid_normals: bool,
+    },
+    /// A height texture (its luminance) times `scale`, added along the
+    /// shading normal to dp/du and dp/dv.
+    BumpMap {
+        height: Texture,
+        scale: f32,
+        flip_invalid_normals: bool,
+    },
 }
 
 /// A triangle mesh in world space.
@@ -169,6 +193,14 @@ pub struct Mesh {
     /// is their interpolation in polar form (r, φ/2π), as Mitsuba's
     /// analytic disk.
     pub polar_uv: bool,
+}
+
+impl Bsdf {
+    /// Whether hits need their uv: a parameter varies over the surface or
+    /// the normal is perturbed.
+    pub fn needs_uv(&self) -> bool {
+        self.kind.is_textured() || self.perturb.is_some()
+    }
 }
 
 impl BsdfKind {

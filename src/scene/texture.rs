@@ -127,6 +127,15 @@ impl Texture {
         }
     }
 
+    /// The gradient of the luminance at `uv` ([`Bitmap::grad1`]); zero for
+    /// the others (the loader gives a bump map only bitmaps).
+    pub fn grad1(&self, uv: (f32, f32)) -> (f32, f32) {
+        match self {
+            Texture::Bitmap(b) => b.grad1(uv),
+            _ => (0.0, 0.0),
+        }
+    }
+
     /// Whether the value is the same everywhere (no uv needed).
     pub fn is_const(&self) -> bool {
         matches!(self, Texture::Const(_))
@@ -213,6 +222,36 @@ impl Bitmap {
                 top * (1.0 - fy) + bottom * fy
             }
         }
+    }
+}
+
+impl Bitmap {
+    /// The gradient (d/du, d/dv) of the bilinear luminance at `uv` (before
+    /// `to_uv`), as Mitsuba's `eval_1_grad` (src/textures/bitmap.cpp): zero
+    /// for `nearest`; the texel-space partials times the transpose of
+    /// `to_uv`'s linear part, then times the resolution per axis.
+    pub fn grad1(&self, uv: (f32, f32)) -> (f32, f32) {
+        if self.filter == Filter::Nearest {
+            return (0.0, 0.0);
+        }
+        let (u, v) = self.to_uv.apply(uv);
+        let (w, h) = (self.width as f32, self.height as f32);
+        let (px, py) = (u * w - 0.5, v * h - 0.5);
+        let (x0, y0) = (px.floor(), py.floor());
+        let (fx, fy) = (px - x0, py - y0);
+        let (x, y) = (x0 as i64, y0 as i64);
+        let lum = |t: Rgb| 0.212671 * t.x + 0.715160 * t.y + 0.072169 * t.z;
+        let f00 = lum(self.texel(x, y));
+        let f10 = lum(self.texel(x + 1, y));
+        let f01 = lum(self.texel(x, y + 1));
+        let f11 = lum(self.texel(x + 1, y + 1));
+        let dx = (1.0 - fy) * (f10 - f00) + fy * (f11 - f01);
+        let dy = (1.0 - fx) * (f01 - f00) + fx * (f11 - f10);
+        let m = &self.to_uv.m;
+        (
+            w * (m[0][0] * dx + m[1][0] * dy),
+            h * (m[0][1] * dx + m[1][1] * dy),
+        )
     }
 }
 

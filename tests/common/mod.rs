@@ -144,6 +144,7 @@ pub fn diffuse(a: f32, two_sided: bool) -> Bsdf {
             reflectance: Vec3::splat(a).into(),
         },
         two_sided,
+        perturb: None,
     }
 }
 

@@ -33,15 +33,13 @@ use super::props::{Element, Value};
 use super::{Loader, SceneError};
 use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb};
 
-const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided";
+const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, normalmap, bumpmap";
 /// Mitsuba 3 BSDFs this renderer does not draw yet, with what they are.
 const UNSUPPORTED_BSDFS: &[(&str, &str)] = &[
     ("principled", "the principled BSDF"),
     ("principledthin", "the thin principled BSDF"),
     ("blendbsdf", "a blend of two BSDFs"),
     ("mask", "an opacity mask"),
-    ("bumpmap", "a bump map"),
-    ("normalmap", "a normal map"),
     ("hair", "a hair BSDF"),
     ("measured", "a measured BSDF"),
     ("measured_polarized", "a measured polarized BSDF"),
@@ -142,6 +140,8 @@ impl<'a> Loader<'a> {
             "plastic",
             "roughplastic",
             "twosided",
+            "normalmap",
+            "bumpmap",
         ]
         .contains(&ty.as_str())
         {
@@ -151,6 +151,9 @@ impl<'a> Loader<'a> {
             );
         }
         let el = self.element(node)?;
+        if ty == "normalmap" || ty == "bumpmap" {
+            return self.normal_perturbed(&el, &ty);
+        }
         if ty != "twosided"
             && let Some(c) = el.nested.first()
         {
@@ -172,6 +175,7 @@ impl<'a> Loader<'a> {
         Ok(Bsdf {
             kind,
             two_sided: false,
+            perturb: None,
         })
     }
 
@@ -203,8 +207,8 @@ impl<'a> Loader<'a> {
             );
         }
         Ok(Bsdf {
-            kind: b.kind,
             two_sided: true,
+            ..b
         })
     }
 }
@@ -542,7 +546,7 @@ mod tests {
         let line = line_of(&xml, "principled");
         assert!(
             e.to_string().starts_with(&format!(
-                "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided)"
+                "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, normalmap, bumpmap)"
             )),
             "{e}"
         );
@@ -552,7 +556,6 @@ mod tests {
         );
         for (ty, what) in [
             ("measured_polarized", "a measured polarized BSDF"),
-            ("bumpmap", "a bump map"),
             ("mask", "an opacity mask"),
             ("polarizer", "a polarizer"),
             ("hair", "a hair BSDF"),
@@ -568,14 +571,7 @@ mod tests {
                 "{e}"
             );
         }
-        for ty in [
-            "principledthin",
-            "principled",
-            "blendbsdf",
-            "mask",
-            "bumpmap",
-            "normalmap",
-        ] {
+        for ty in ["principledthin", "principled", "blendbsdf", "mask"] {
             let e = fails_with(
                 &format!("<shape type=\"cube\"><bsdf type=\"{ty}\"/></shape>"),
                 "not supported yet",

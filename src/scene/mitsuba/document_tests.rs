@@ -81,7 +81,8 @@ fn ids_refs_and_aliases() {
             kind: BsdfKind::Diffuse {
                 reflectance: Vec3::splat(0.8).into()
             },
-            two_sided: true
+            two_sided: true,
+            perturb: None,
         }
     );
     let e = fails_with(

@@ -31,6 +31,7 @@
 //! * A second `<sensor>` is ignored with a warning (Mitsuba renders sensor 0).
 
 mod bsdf;
+mod bsdf_normal;
 mod emitter;
 mod film;
 mod include;

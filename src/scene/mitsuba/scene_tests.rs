@@ -29,7 +29,8 @@ fn minimal_scene_takes_mitsuba_defaults() {
             kind: BsdfKind::Diffuse {
                 reflectance: Vec3::splat(0.5).into()
             },
-            two_sided: false
+            two_sided: false,
+            perturb: None,
         }
     );
     assert_eq!((sh.emission, sh.flip_normals), (None, false));

@@ -51,7 +51,7 @@ impl<'a> Loader<'a> {
         let geometry = match ty.as_str() {
             "sphere" => {
                 let (sphere, mirrored, aligned) = sphere(&el, &to_world)?;
-                if !aligned && bsdf.as_ref().is_some_and(|b| b.kind.is_textured()) {
+                if !aligned && bsdf.as_ref().is_some_and(Bsdf::needs_uv) {
                     return self.fail(
                         node,
                         "a textured sphere's to_world may only translate and scale it (a rotated or mirrored sphere's uv is not supported)",
@@ -63,7 +63,7 @@ impl<'a> Loader<'a> {
             }
             "obj" | "ply" => Geometry::Mesh(self.mesh_file(&el, &ty, &to_world)?),
             "cylinder" => {
-                if bsdf.as_ref().is_some_and(|b| b.kind.is_textured()) {
+                if bsdf.as_ref().is_some_and(Bsdf::needs_uv) {
                     return self.fail(node, "a textured cylinder is not supported (no uvs)");
                 }
                 let t = cylinder_to_world(&el, &to_world)?;
@@ -71,6 +71,12 @@ impl<'a> Loader<'a> {
             }
             builtin => {
                 el.reject_unused("to_world, flip_normals")?;
+                if builtin == "disk" && bsdf.as_ref().is_some_and(|b| b.perturb.is_some()) {
+                    return self.fail(
+                        node,
+                        "a normalmap or bumpmap on a disk is not supported (its polar uv has no dp/du here); use a rectangle or a mesh",
+                    );
+                }
                 let local = match builtin {
                     "rectangle" => shapes::rectangle(),
                     "cube" => shapes::cube(),
@@ -92,6 +98,7 @@ impl<'a> Loader<'a> {
                     reflectance: Vec3::splat(0.5).into(),
                 },
                 two_sided: false,
+                perturb: None,
             }),
             emission,
             flip_normals,
