@@ -22,8 +22,11 @@ use std::path::Path;
 fn scene_path(scene: &str) -> std::path::PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let example = root.join("examples").join(scene).join("scene.xml");
+    let fixture = root.join("tests/fixtures").join(scene).join("scene.xml");
     if example.exists() {
         example
+    } else if fixture.exists() {
+        fixture
     } else {
         root.join("tests/fixtures/mitsuba")
             .join(format!("{scene}.xml"))
@@ -469,5 +472,37 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
     assert!(
         (1.0 - ratios[2]).abs() < 0.005,
         "bias at the smallest radius: {ratios:?}"
+    );
+}
+
+/// Mitsuba's `normalmap`, `bumpmap` and `mesh_attribute` (cornell-normalmap:
+/// a bump-mapped back wall, a normal-mapped sphere, a PLY pyramid coloured
+/// by its vertex colours). The same scene with the bumps inverted (scale
+/// negated), the sphere's normal map dropped and the face colours instead
+/// of the vertex colours must be told apart.
+#[test]
+fn normal_maps_and_mesh_attributes_agree_with_mitsuba() {
+    agrees_with_mitsuba("cornell-normalmap", 0.05);
+    let (_dir, wrong) = scene_variant(
+        "cornell-normalmap",
+        |text| {
+            text.replace(r#"value="0.05"/>"#, r#"value="-0.05"/>"#)
+                .replace(r#"<ref id="dented"/>"#, r#"<bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.7, 0.5"/></bsdf>"#)
+                .replace(r#"value="vertex_color""#, r#"value="face_color""#)
+        },
+        &["height.png", "normalmap.png", "pyramid.ply"],
+    );
+    let reference = reference("cornell-normalmap");
+    let right = compare(&ppm("cornell-normalmap", 32, 250_000, 0.7, 1), &reference);
+    let wrong = compare(&ppm_file(&wrong, 64, 32, 250_000, 0.7, 1), &reference);
+    eprintln!(
+        "cornell-normalmap: rel. RMSE {:.4}; inverted bumps, no normal map, face colours {:.4}",
+        right.rel_rmse, wrong.rel_rmse
+    );
+    assert!(
+        wrong.rel_rmse > 1.5 * right.rel_rmse,
+        "wrong perturbations must be told apart ({} vs {})",
+        wrong.rel_rmse,
+        right.rel_rmse
     );
 }

@@ -79,7 +79,7 @@ pub(super) fn scatter<'w>(
     let ng = if front { sp.ng } else { -sp.ng };
     let ns = if sp.ns.dot(ng) >= 0.0 { sp.ns } else { -sp.ns };
     let side = Side { wi, ng, ns };
-    let uv = sp.uv;
+    let uv = sp.lookup();
     let one_sided = !matches!(
         bsdf.kind,
         BsdfKind::Dielectric { .. }
@@ -204,7 +204,11 @@ fn dielectric(
     };
     let (r, cos_t, eta_ti) = fresnel_dielectric(wi.dot(n), *eta);
     if rng.f32() < r {
-        side.specular(reflect(wi, n), specular_reflectance.eval(sp.uv), false)
+        side.specular(
+            reflect(wi, n),
+            specular_reflectance.eval(sp.lookup()),
+            false,
+        )
     } else {
         let factor = if mode == Transport::Radiance {
             eta_ti * eta_ti
@@ -213,7 +217,7 @@ fn dielectric(
         };
         side.specular(
             refract(wi, n, cos_t, eta_ti),
-            specular_transmittance.eval(sp.uv) * factor,
+            specular_transmittance.eval(sp.lookup()) * factor,
             true,
         )
     }
@@ -330,8 +334,8 @@ fn rough_dielectric(
             alpha_v: *alpha_v,
         },
         eta: *eta,
-        specular_reflectance: specular_reflectance.eval(sp.uv),
-        specular_transmittance: specular_transmittance.eval(sp.uv),
+        specular_reflectance: specular_reflectance.eval(sp.lookup()),
+        specular_transmittance: specular_transmittance.eval(sp.lookup()),
     };
     let n = if sp.ns.dot(sp.ng) >= 0.0 {
         sp.ns

@@ -5,9 +5,14 @@
 //! towards +y, θ from +z). Built only for shapes whose BSDF is textured
 //! ([`crate::scene::BsdfKind::is_textured`]), so untextured scenes never
 //! compute one.
+//!
+//! The same for mesh attributes (Mitsuba's `shape.eval_attribute`, read by
+//! `mesh_attribute` textures): a PLY's vertex colours interpolated with the
+//! hit's barycentrics, or its face colour; built only for shapes whose BSDF
+//! reads one.
 
 use crate::math::Vec3;
-use crate::scene::Mesh;
+use crate::scene::{Mesh, MeshAttribute, Rgb};
 use std::f32::consts::{FRAC_1_PI, PI};
 
 /// How a shape's hits get their uv.
@@ -63,6 +68,45 @@ impl UvMap {
                 }
                 (phi * (0.5 * FRAC_1_PI), theta * FRAC_1_PI)
             }
+        }
+    }
+}
+
+/// A shape's mesh attribute at hits.
+pub enum AttrMap {
+    /// Per triangle, its corners' vertex colours.
+    Vertex(Vec<[Rgb; 3]>),
+    /// Per triangle, its face colour.
+    Face(Vec<Rgb>),
+}
+
+impl AttrMap {
+    /// The map of attribute `a` of a mesh, if the mesh has it (the loader
+    /// checks that it does).
+    pub fn of_mesh(m: &Mesh, a: MeshAttribute) -> Option<AttrMap> {
+        Some(match a {
+            MeshAttribute::VertexColor => {
+                let c = m.vertex_colors.as_ref()?;
+                AttrMap::Vertex(
+                    m.triangles
+                        .iter()
+                        .map(|t| t.map(|i| c[i as usize]))
+                        .collect(),
+                )
+            }
+            MeshAttribute::FaceColor => AttrMap::Face(m.face_colors.clone()?),
+        })
+    }
+
+    /// The attribute at barycentric (`b1`, `b2`) of triangle `index`.
+    #[inline(never)]
+    pub fn at(&self, index: u32, b1: f32, b2: f32) -> Rgb {
+        match self {
+            AttrMap::Vertex(c) => {
+                let [a, b, c] = c[index as usize];
+                a * (1.0 - b1 - b2) + b * b1 + c * b2
+            }
+            AttrMap::Face(c) => c[index as usize],
         }
     }
 }

@@ -120,3 +120,61 @@ fn untextured_shapes_compute_no_uv() {
     let hit = world.bvh.intersect(&ray, f32::INFINITY).unwrap();
     assert_eq!(world.surface(&ray, &hit).uv, (0.0, 0.0));
 }
+
+/// The PLY's vertex colours (scale 0.5) and face colours at hits, as
+/// Mitsuba 3.9.1's `mesh_attribute` texture has them: the shapes of
+/// tests/data/mesh_attribute_reference.py (the fixture's pyramid.ply, its
+/// base two triangles of face colours 0.5 and 0.4) and the rows it prints
+/// (ray origin, direction, `bsdf.eval_diffuse_reflectance(si)`).
+#[test]
+fn mesh_attributes_match_mitsuba() {
+    const SHAPES: &str = r#"
+<shape type="ply"><string name="filename" value="tests/fixtures/cornell-normalmap/pyramid.ply"/>
+  <boolean name="face_normals" value="true"/>
+  <transform name="to_world"><rotate y="1" angle="30"/></transform>
+  <bsdf type="diffuse"><texture type="mesh_attribute" name="reflectance">
+    <string name="name" value="vertex_color"/><float name="scale" value="0.5"/></texture></bsdf>
+</shape>
+<shape type="ply"><string name="filename" value="tests/fixtures/cornell-normalmap/pyramid.ply"/>
+  <boolean name="face_normals" value="true"/>
+  <transform name="to_world"><translate x="3"/></transform>
+  <bsdf type="diffuse"><texture type="mesh_attribute" name="reflectance">
+    <string name="name" value="face_color"/></texture></bsdf>
+</shape>"#;
+    #[rustfmt::skip]
+    const MITSUBA: [([f32; 3], [f32; 3], [f32; 3]); 8] = [
+        ([0.1, 0.3, 5.0], [0.0, 0.0, -1.0], [0.336820, 0.336820, 0.225680]),
+        ([-0.3, 0.2, 5.0], [0.0, 0.0, -1.0], [0.407319, 0.407319, 0.117681]),
+        ([0.2, 5.0, 0.3], [0.0, -1.0, 0.0], [0.364982, 0.364982, 0.373104]),
+        ([5.0, 0.2, -0.1], [-1.0, 0.0, 0.0], [0.200000, 0.700000, 0.200000]),
+        ([3.1, 0.3, 5.0], [0.0, 0.0, -1.0], [0.200000, 0.200000, 0.700000]),
+        ([3.2, 5.0, -0.4], [0.0, -1.0, 0.0], [0.700000, 0.200000, 0.200000]),
+        ([3.3, -5.0, 0.2], [0.0, 1.0, 0.0], [0.500000, 0.500000, 0.500000]),
+        ([2.8, -5.0, 0.4], [0.0, 1.0, 0.0], [0.400000, 0.400000, 0.400000]),
+    ];
+    let xml = format!(
+        r#"<scene version="3.0.0"><sensor type="perspective"/>
+        <emitter type="point"><point name="position" value="0, 0, 10"/></emitter>{SHAPES}</scene>"#
+    );
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let world = World::new(&load_scene_str(&xml, "attr.xml", root, &[]).unwrap()).unwrap();
+    for (o, d, want) in MITSUBA {
+        let ray = Ray {
+            o: vec3(o[0], o[1], o[2]),
+            d: vec3(d[0], d[1], d[2]),
+        };
+        let hit = world.bvh.intersect(&ray, f32::INFINITY).expect("a hit");
+        let sp = world.surface(&ray, &hit);
+        let crate::scene::BsdfKind::Diffuse { reflectance } =
+            &world.shapes[sp.shape as usize].bsdf.kind
+        else {
+            panic!("diffuse");
+        };
+        let got = reflectance.eval(sp.lookup());
+        let want = vec3(want[0], want[1], want[2]);
+        assert!(
+            (got - want).length() < 1e-5,
+            "{o:?}: {got:?}, Mitsuba {want:?}"
+        );
+    }
+}

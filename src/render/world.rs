@@ -8,9 +8,11 @@ use super::rough_plastic::RoughPlastic;
 use super::sampling::{
     Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
 };
-use super::uv::UvMap;
+use super::uv::{AttrMap, UvMap};
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene};
+use crate::scene::{
+    Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, Lookup, PathLimits, Rgb, Scene,
+};
 use std::f32::consts::PI;
 
 /// Per-shape data the integrator needs at a hit.
@@ -27,6 +29,9 @@ pub struct ShapeInfo {
     pub uv: Option<UvMap>,
     /// A `normalmap` or `bumpmap`'s perturbation (only for shapes with one).
     pub perturb: Option<Perturbation>,
+    /// The mesh attribute the BSDF's `mesh_attribute` texture reads (only
+    /// for shapes with one; the others' [`SurfacePoint::attr`] is zero).
+    pub attr: Option<AttrMap>,
 }
 
 /// A point on a surface.
@@ -41,6 +46,19 @@ pub struct SurfacePoint {
     /// Texture coordinates (Mitsuba's `si.uv`) if the shape is textured,
     /// else (0, 0).
     pub uv: (f32, f32),
+    /// The mesh attribute at the hit if the BSDF reads one, else zero.
+    pub attr: Rgb,
+}
+
+impl SurfacePoint {
+    /// What the BSDF's textures are looked up with here.
+    #[inline]
+    pub fn lookup(&self) -> Lookup {
+        Lookup {
+            uv: self.uv,
+            attr: self.attr,
+        }
+    }
 }
 
 /// The pinhole camera of Mitsuba's `perspective` sensor, the thin lens
@@ -412,6 +430,7 @@ impl World {
             let mut normals = None;
             let mut uv = None;
             let mut perturb = None;
+            let mut attr = None;
             match &s.geometry {
                 Geometry::Mesh(m) => {
                     let mut tris = Vec::new();
@@ -440,6 +459,9 @@ impl World {
                     }
                     if let Some(p) = &s.bsdf.perturb {
                         perturb = Some(Perturbation::of_mesh(m, s.flip_normals, p.clone()));
+                    }
+                    if let Some(&a) = s.bsdf.kind.attributes().first() {
+                        attr = AttrMap::of_mesh(m, a);
                     }
                     if let Some(ns) = &m.normals {
                         normals = Some(
@@ -496,6 +518,7 @@ impl World {
                 normals,
                 uv,
                 perturb,
+                attr,
             });
         }
         let bvh = Bvh::build(prims);
@@ -557,29 +580,28 @@ impl World {
             ng = -ng;
             ns = -ns;
         }
+        let index = match *prim {
+            Prim::Triangle { index, .. } => index,
+            Prim::Sphere { .. } => 0,
+        };
         let uv = match &info.uv {
             None => (0.0, 0.0),
-            Some(map) => {
-                let index = match *prim {
-                    Prim::Triangle { index, .. } => index,
-                    Prim::Sphere { .. } => 0,
-                };
-                map.at(index, hit.b1, hit.b2, p)
-            }
+            Some(map) => map.at(index, hit.b1, hit.b2, p),
         };
         if let Some(pm) = &info.perturb {
-            let index = match *prim {
-                Prim::Triangle { index, .. } => index,
-                Prim::Sphere { .. } => 0,
-            };
             ns = pm.normal(index, p, ng, ns, uv, -ray.d);
         }
+        let attr = match &info.attr {
+            None => Rgb::ZERO,
+            Some(map) => map.at(index, hit.b1, hit.b2),
+        };
         SurfacePoint {
             p,
             ng,
             ns,
             shape,
             uv,
+            attr,
         }
     }
 }

@@ -16,7 +16,7 @@ pub mod texture;
 
 pub use mitsuba::{SceneError, load_scene, load_scene_str};
 
-pub use texture::Texture;
+pub use texture::{Lookup, MeshAttribute, Texture};
 
 use std::sync::Arc;
 
@@ -193,6 +193,13 @@ pub struct Mesh {
     /// is their interpolation in polar form (r, φ/2π), as Mitsuba's
     /// analytic disk.
     pub polar_uv: bool,
+    /// A PLY's per-vertex colour (Mitsuba's `vertex_color` attribute: its
+    /// `r`,`g`,`b` or `red`,`green`,`blue` properties, as stored: integers
+    /// are not scaled to [0, 1], as in Mitsuba), same length as `positions`.
+    pub vertex_colors: Option<Vec<Rgb>>,
+    /// A PLY's per-face colour (`face_color`), one per triangle (a
+    /// polygon's for each of its triangles).
+    pub face_colors: Option<Vec<Rgb>>,
 }
 
 impl Bsdf {
@@ -204,10 +211,10 @@ impl Bsdf {
 }
 
 impl BsdfKind {
-    /// Whether a parameter varies over the surface (the hit's uv is needed).
-    pub fn is_textured(&self) -> bool {
+    /// Its spatially varying parameters' textures (constants included).
+    pub fn textures(&self) -> Vec<&Texture> {
         match self {
-            BsdfKind::Diffuse { reflectance } => !reflectance.is_const(),
+            BsdfKind::Diffuse { reflectance } => vec![reflectance],
             BsdfKind::Conductor {
                 specular_reflectance,
                 ..
@@ -215,7 +222,7 @@ impl BsdfKind {
             | BsdfKind::RoughConductor {
                 specular_reflectance,
                 ..
-            } => !specular_reflectance.is_const(),
+            } => vec![specular_reflectance],
             BsdfKind::Dielectric {
                 specular_reflectance,
                 specular_transmittance,
@@ -230,7 +237,7 @@ impl BsdfKind {
                 specular_reflectance,
                 specular_transmittance,
                 ..
-            } => !(specular_reflectance.is_const() && specular_transmittance.is_const()),
+            } => vec![specular_reflectance, specular_transmittance],
             BsdfKind::Plastic {
                 diffuse_reflectance,
                 specular_reflectance,
@@ -240,8 +247,24 @@ impl BsdfKind {
                 diffuse_reflectance,
                 specular_reflectance,
                 ..
-            } => !(diffuse_reflectance.is_const() && specular_reflectance.is_const()),
+            } => vec![diffuse_reflectance, specular_reflectance],
         }
+    }
+
+    /// Whether a parameter varies over the surface (the hit's uv is needed).
+    pub fn is_textured(&self) -> bool {
+        self.textures().iter().any(|t| !t.is_const())
+    }
+
+    /// The mesh attributes its `mesh_attribute` textures read.
+    pub fn attributes(&self) -> Vec<MeshAttribute> {
+        let mut a: Vec<MeshAttribute> = self
+            .textures()
+            .iter()
+            .filter_map(|t| t.attribute())
+            .collect();
+        a.dedup();
+        a
     }
 }
 

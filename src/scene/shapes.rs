@@ -30,6 +30,7 @@ pub fn rectangle() -> Mesh {
         triangles: vec![[0, 1, 2], [0, 2, 3]],
         uvs: Some(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
         polar_uv: false,
+        ..Mesh::default()
     }
 }
 
@@ -92,6 +93,7 @@ pub fn disk() -> Mesh {
         triangles,
         uvs,
         polar_uv: true,
+        ..Mesh::default()
     }
 }
 
@@ -131,6 +133,7 @@ pub fn cylinder() -> Mesh {
         triangles,
         uvs: None,
         polar_uv: false,
+        ..Mesh::default()
     }
 }
 
@@ -179,11 +182,21 @@ pub fn world_mesh(mut m: Mesh, t: &Transform, face_normals: bool) -> Result<(Mes
     }
     let before = m.triangles.len();
     let pos = &m.positions;
-    m.triangles.retain(|&[a, b, c]| {
-        let (p0, p1, p2) = (pos[a as usize], pos[b as usize], pos[c as usize]);
-        let n = (p1 - p0).cross(p2 - p0);
-        n.length_squared() > 0.0 && n.is_finite()
-    });
+    let keep: Vec<bool> = m
+        .triangles
+        .iter()
+        .map(|&[a, b, c]| {
+            let (p0, p1, p2) = (pos[a as usize], pos[b as usize], pos[c as usize]);
+            let n = (p1 - p0).cross(p2 - p0);
+            n.length_squared() > 0.0 && n.is_finite()
+        })
+        .collect();
+    let mut k = keep.iter();
+    m.triangles.retain(|_| *k.next().unwrap_or(&false));
+    if let Some(fc) = &mut m.face_colors {
+        let mut k = keep.iter();
+        fc.retain(|_| *k.next().unwrap_or(&false));
+    }
     if m.triangles.is_empty() {
         return Err(format!(
             "all {before} triangles of the mesh are degenerate (zero area)"

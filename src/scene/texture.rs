@@ -78,10 +78,43 @@ pub struct Bitmap {
     pub to_uv: UvTransform,
 }
 
+/// What a texture is looked up with at a hit: its uv and, for a shape
+/// whose BSDF reads one, its mesh attribute (Mitsuba's
+/// `shape.eval_attribute`), else zero.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Lookup {
+    pub uv: (f32, f32),
+    pub attr: Rgb,
+}
+
+impl From<(f32, f32)> for Lookup {
+    fn from(uv: (f32, f32)) -> Lookup {
+        Lookup {
+            uv,
+            attr: Rgb::ZERO,
+        }
+    }
+}
+
+/// A mesh attribute a `mesh_attribute` texture reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeshAttribute {
+    /// `vertex_color`: interpolated with the hit's barycentrics.
+    VertexColor,
+    /// `face_color`: the hit triangle's.
+    FaceColor,
+}
+
 /// A reflectance-like BSDF parameter.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Texture {
     Const(Rgb),
+    /// Mitsuba's `mesh_attribute` (src/textures/mesh_attribute.cpp): the
+    /// attribute at the hit times `scale`.
+    Attribute {
+        attribute: MeshAttribute,
+        scale: f32,
+    },
     Bitmap(Arc<Bitmap>),
     Checkerboard {
         color0: Rgb,
@@ -97,20 +130,22 @@ impl From<Rgb> for Texture {
 }
 
 impl Texture {
-    /// The value at surface coordinates `uv`: a constant at once, the
-    /// others out of line.
+    /// The value at surface coordinates `at` (a uv, or a [`Lookup`]): a
+    /// constant at once, the others out of line.
     #[inline]
-    pub fn eval(&self, uv: (f32, f32)) -> Rgb {
+    pub fn eval(&self, at: impl Into<Lookup>) -> Rgb {
         match self {
             Texture::Const(c) => *c,
-            _ => self.eval_varying(uv),
+            _ => self.eval_varying(at.into()),
         }
     }
 
     #[inline(never)]
-    fn eval_varying(&self, uv: (f32, f32)) -> Rgb {
+    fn eval_varying(&self, at: Lookup) -> Rgb {
+        let uv = at.uv;
         match self {
             Texture::Const(c) => *c,
+            Texture::Attribute { scale, .. } => at.attr * *scale,
             Texture::Bitmap(b) => b.eval(uv),
             Texture::Checkerboard {
                 color0,
@@ -133,6 +168,14 @@ impl Texture {
         match self {
             Texture::Bitmap(b) => b.grad1(uv),
             _ => (0.0, 0.0),
+        }
+    }
+
+    /// The mesh attribute the texture reads, if it is a `mesh_attribute`.
+    pub fn attribute(&self) -> Option<MeshAttribute> {
+        match self {
+            Texture::Attribute { attribute, .. } => Some(*attribute),
+            _ => None,
         }
     }
 
@@ -166,6 +209,8 @@ impl Texture {
                 )
             }
             Texture::Checkerboard { color0, color1, .. } => (*color0 + *color1) * 0.5,
+            // Not known before a hit (only roughplastic's coat tables ask).
+            Texture::Attribute { scale, .. } => Rgb::splat(0.5 * *scale),
         }
     }
 
@@ -177,6 +222,7 @@ impl Texture {
             Texture::Checkerboard { color0, color1, .. } => {
                 color0.max_elem().max(color1.max_elem())
             }
+            Texture::Attribute { scale, .. } => *scale,
         }
     }
 }

@@ -8,6 +8,10 @@ numpy and Mitsuba's Bitmap writer):
   of the height field h(x, y) = 0.15 sin(2 pi 2x) sin(2 pi 2y) on the unit
   square (the normal of z = h is (-dh/dx, -dh/dy, 1), normalised).
 * height.png: 32x32 8-bit grey 0.5 + 0.5 sin(2 pi 3x) sin(2 pi 3y).
+* pyramid.ply: ascii, a square pyramid (base [-1, 1]^2 at y = 0, apex at
+  y = 1.2) with float vertex colours (`red`, `green`, `blue`) and float
+  face colours (`r`, `g`, `b`), the base two triangles (Mitsuba's PLY
+  reader takes triangles only).
 """
 import os
 
@@ -41,7 +45,39 @@ def height_map():
     return np.round(h * 255).astype(np.uint8)[..., None]
 
 
+PYRAMID = """ply
+format ascii 1.0
+comment tests/data/gen_cornell_normalmap.py
+element vertex 5
+property float x
+property float y
+property float z
+property float red
+property float green
+property float blue
+element face 6
+property list uchar int vertex_indices
+property float r
+property float g
+property float b
+end_header
+-1 0 -1 0.8 0.1 0.1
+1 0 -1 0.1 0.8 0.1
+1 0 1 0.1 0.1 0.8
+-1 0 1 0.8 0.8 0.1
+0 1.2 0 0.9 0.9 0.9
+3 0 1 2 0.5 0.5 0.5
+3 0 2 3 0.4 0.4 0.4
+3 0 4 1 0.7 0.2 0.2
+3 1 4 2 0.2 0.7 0.2
+3 2 4 3 0.2 0.2 0.7
+3 3 4 0 0.7 0.7 0.2
+"""
+
+
 def main():
+    with open(os.path.join(OUT, "pyramid.ply"), "w") as f:
+        f.write(PYRAMID)
     mi.Bitmap(normal_map()).write(os.path.join(OUT, "normalmap.png"))
     mi.Bitmap(height_map()).write(os.path.join(OUT, "height.png"))
 

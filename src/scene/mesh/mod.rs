@@ -6,8 +6,9 @@
 //! file's per-vertex normals when it has them (not renormalised or
 //! transformed; the scene loader does that), texture coordinates as
 //! Mitsuba reads them, and counter-clockwise triangles, polygons
-//! fan-triangulated from their first vertex. Colours and every other
-//! attribute are read past and dropped.
+//! fan-triangulated from their first vertex. A PLY's vertex and face
+//! colours are kept (Mitsuba's `vertex_color`, `face_color`); every other
+//! attribute is read past and dropped.
 
 mod obj;
 mod ply;

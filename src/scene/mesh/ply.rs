@@ -350,7 +350,7 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
                 vertex_count = Some(el.count);
             }
             "face" => {
-                read_faces(el, &mut body, &mut mesh.triangles)?;
+                read_faces(el, &mut body, &mut mesh)?;
                 faces_seen = true;
             }
             // An element without properties takes no bytes, whatever its
@@ -391,6 +391,44 @@ fn uv_properties(el: &ElementDecl) -> Option<[usize; 2]> {
         .find_map(|(u, v)| Some([el.find(u)?, el.find(v)?]))
 }
 
+/// The properties that hold a colour, as Mitsuba's PLY loader groups them
+/// into the `vertex_color`/`face_color` attribute (src/shapes/ply.h
+/// `find_other_fields`): `r`,`g`,`b` or `red`,`green`,`blue` (an alpha is
+/// left out), or the attribute of prefix `color` with the postfixes
+/// `0,1,2`, `1,2,3` or `x,y,z`; scalars only.
+fn color_properties(el: &ElementDecl) -> Result<Option<[usize; 3]>, MeshError> {
+    let Some(idx) = [
+        ("r", "g", "b"),
+        ("red", "green", "blue"),
+        ("color_0", "color_1", "color_2"),
+        ("color_1", "color_2", "color_3"),
+        ("color_x", "color_y", "color_z"),
+    ]
+    .iter()
+    .find_map(|(r, g, b)| Some([el.find(r)?, el.find(g)?, el.find(b)?])) else {
+        return Ok(None);
+    };
+    if let Some(&i) = idx
+        .iter()
+        .find(|&&i| matches!(el.properties[i].ty, PropertyType::List { .. }))
+    {
+        return fail(format!(
+            "{} property '{}' must not be a list",
+            el.name, el.properties[i].name
+        ));
+    }
+    Ok(Some(idx))
+}
+
+/// The colour at `idx` of one element's values, which must be finite.
+fn color(vals: &[f64], [r, g, b]: [usize; 3], what: &str, k: usize) -> Result<Vec3, MeshError> {
+    let c = vec3(vals[r] as f32, vals[g] as f32, vals[b] as f32);
+    if !c.is_finite() {
+        return fail(format!("the colour of {what} {k} is not finite"));
+    }
+    Ok(c)
+}
+
 /// Reads the `vertex` element's positions into `mesh` (and its uvs, if it
 /// has them; and normals, if it has `nx`, `ny`, `nz`: then it returns true).
 fn read_vertices(
@@ -401,7 +439,9 @@ fn read_vertices(
 ) -> Result<bool, MeshError> {
     let positions = &mut mesh.positions;
     let uv_idx = uv_properties(el);
+    let color_idx = color_properties(el)?;
     let mut uvs = Vec::new();
+    let mut colors = Vec::new();
     let (Some(ix), Some(iy), Some(iz)) = (el.find("x"), el.find("y"), el.find("z")) else {
         return fail("element 'vertex' lacks one of the properties x, y, z");
     };
@@ -457,19 +497,26 @@ fn read_vertices(
             }
             uvs.push(uv);
         }
+        if let Some(idx) = color_idx {
+            colors.push(color(&vals, idx, "vertex", k)?);
+        }
     }
     if uv_idx.is_some() {
         mesh.uvs = Some(uvs);
     }
+    if color_idx.is_some() {
+        mesh.vertex_colors = Some(colors);
+    }
     Ok(normal_idx.is_some())
 }
 
-/// Reads the `face` element's polygons, fan-triangulated.
-fn read_faces(
-    el: &ElementDecl,
-    body: &mut Body,
-    triangles: &mut Vec<[u32; 3]>,
-) -> Result<(), MeshError> {
+/// Reads the `face` element's polygons, fan-triangulated, into `mesh`
+/// (and their colours, one per triangle, if the faces have them).
+fn read_faces(el: &ElementDecl, body: &mut Body, mesh: &mut Mesh) -> Result<(), MeshError> {
+    let color_idx = color_properties(el)?;
+    let mut vals = vec![0f64; el.properties.len()];
+    let triangles = &mut mesh.triangles;
+    let mut colors = Vec::new();
     let Some(li) = el
         .properties
         .iter()
@@ -485,9 +532,16 @@ fn read_faces(
     }
     let mut poly: Vec<u32> = Vec::new();
     for k in 0..el.count {
+        let before = triangles.len();
         for (j, prop) in el.properties.iter().enumerate() {
             if j != li {
-                body.skip_property(prop).map_err(|e| el.body_error(k, e))?;
+                let read = match prop.ty {
+                    PropertyType::Scalar(ty) if color_idx.is_some() => {
+                        body.read(ty).map(|v| vals[j] = v)
+                    }
+                    _ => body.skip_property(prop),
+                };
+                read.map_err(|e| el.body_error(k, e))?;
                 continue;
             }
             let n = body.read_len(count).map_err(|e| el.body_error(k, e))?;
@@ -506,6 +560,13 @@ fn read_faces(
             }
             fan(&poly, triangles);
         }
+        if let Some(idx) = color_idx {
+            let c = color(&vals, idx, "face", k)?;
+            colors.extend(std::iter::repeat_n(c, triangles.len() - before));
+        }
+    }
+    if color_idx.is_some() {
+        mesh.face_colors = Some(colors);
     }
     Ok(())
 }
@@ -695,5 +756,38 @@ property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2
                 "{u},{v}"
             );
         }
+    }
+
+    /// Colours as Mitsuba groups them (`red`,`green`,`blue` per vertex,
+    /// `r`,`g`,`b` per face), kept as stored (integers not scaled, as
+    /// Mitsuba 3.9.1's `eval_attribute` gives 255 for a uchar 255); a quad's
+    /// colour goes to both its triangles; a list colour is refused.
+    #[test]
+    fn colours_under_mitsubas_names() {
+        let ply = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
+                   property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n\
+                   element face 2\nproperty float r\nproperty list uchar int vertex_indices\nproperty float g\nproperty float b\nend_header\n\
+                   0 0 0 255 0 0 9\n1 0 0 0 255 0 9\n1 1 0 0 0 128 9\n0 1 0 1 2 3 9\n\
+                   0.25 4 0 1 2 3 0.5 0.75\n0.1 3 0 1 2 0.2 0.3\n";
+        let m = parse_ply(ply.as_bytes()).unwrap();
+        let vc = m.vertex_colors.unwrap();
+        assert_eq!(vc[0], vec3(255.0, 0.0, 0.0));
+        assert_eq!(vc[2], vec3(0.0, 0.0, 128.0));
+        assert_eq!(vc[3], vec3(1.0, 2.0, 3.0));
+        let fc = m.face_colors.unwrap();
+        assert_eq!(fc.len(), m.triangles.len());
+        assert_eq!(
+            fc,
+            vec![
+                vec3(0.25, 0.5, 0.75),
+                vec3(0.25, 0.5, 0.75),
+                vec3(0.1, 0.2, 0.3)
+            ]
+        );
+        let plain = parse_ply(ply_bytes("ascii", false).as_slice()).unwrap();
+        assert!(plain.vertex_colors.is_none() && plain.face_colors.is_none());
+        let list = ply.replace("property uchar red\n", "property list uchar uchar red\n");
+        let e = parse_ply(list.as_bytes()).unwrap_err();
+        assert!(e.0.contains("'red' must not be a list"), "{e}");
     }
 }

@@ -29,7 +29,7 @@ use roxmltree::Node;
 use super::props::Element;
 use super::{Loader, SceneError};
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::{Bsdf, BsdfKind, Geometry, Mesh, Rgb, Shape, mesh, shapes};
+use crate::scene::{Bsdf, BsdfKind, Geometry, Mesh, MeshAttribute, Rgb, Shape, mesh, shapes};
 
 const SHAPE_TYPES: &[&str] = &[
     "rectangle",
@@ -85,6 +85,9 @@ impl<'a> Loader<'a> {
                 Geometry::Mesh(self.world_mesh(node, local, &to_world, true)?)
             }
         };
+        if let Some(b) = &bsdf {
+            self.check_attributes(node, &b.kind, &geometry)?;
+        }
         if let Geometry::Sphere { center, radius } = &geometry {
             let reach = center.abs().max_elem() as f64 + radius.abs() as f64;
             if !reach.is_finite() || reach > shapes::COORDINATE_LIMIT {
@@ -104,6 +107,46 @@ impl<'a> Loader<'a> {
             flip_normals,
             origin: self.origin(node),
         })
+    }
+
+    /// The mesh attributes the BSDF's `mesh_attribute` textures read must
+    /// be the mesh's (Mitsuba fails at render time; here at load), and at
+    /// most one per BSDF.
+    fn check_attributes(
+        &self,
+        node: Node,
+        kind: &BsdfKind,
+        geometry: &Geometry,
+    ) -> Result<(), SceneError> {
+        let wanted = kind.attributes();
+        let Some(&first) = wanted.first() else {
+            return Ok(());
+        };
+        if wanted.len() > 1 {
+            return self.fail(
+                node,
+                "a BSDF reading both vertex_color and face_color is not supported; use one",
+            );
+        }
+        let name = match first {
+            MeshAttribute::VertexColor => "vertex_color",
+            MeshAttribute::FaceColor => "face_color",
+        };
+        let has = match geometry {
+            Geometry::Mesh(m) => match first {
+                MeshAttribute::VertexColor => m.vertex_colors.is_some(),
+                MeshAttribute::FaceColor => m.face_colors.is_some(),
+            },
+            Geometry::Sphere { .. } => false,
+        };
+        if has {
+            return Ok(());
+        }
+        self.fail(
+            node,
+            format!("the BSDF reads the mesh attribute '{name}', which this shape does not have (a PLY with r, g, b (or red, green, blue) {} properties has it)",
+                if first == MeshAttribute::VertexColor { "vertex" } else { "face" }),
+        )
     }
 
     /// The shape's BSDF and area emission, each at most once.

@@ -12,8 +12,11 @@
 //! `to_uv` is a `<transform>`; its 2-D affine part (rows and columns x, y
 //! and the translation) maps uv, as Mitsuba's `ScalarAffineTransform3f`
 //! from a 4x4. A texture is read once however often it is referenced.
-//! Other texture types (`mesh_attribute`, `volume`, ...) are errors naming
-//! them.
+//! * `mesh_attribute`: `name` (`vertex_color` or `face_color`, a PLY's
+//!   colours; other attributes are errors) and `scale` (default 1); the
+//!   shape loader checks that the mesh has it.
+//!
+//! Other texture types (`volume`, ...) are errors naming them.
 
 use std::sync::Arc;
 
@@ -21,10 +24,10 @@ use roxmltree::Node;
 
 use super::props::{Element, Value};
 use super::{Loader, SceneError};
-use crate::scene::Texture;
 use crate::scene::texture::{Bitmap, Filter, UvTransform, Wrap, read_texels};
+use crate::scene::{MeshAttribute, Texture};
 
-const TEXTURE_TYPES: &[&str] = &["bitmap", "checkerboard"];
+const TEXTURE_TYPES: &[&str] = &["bitmap", "checkerboard", "mesh_attribute"];
 
 impl<'a> Loader<'a> {
     /// If `c`, a child of `parent`, is a `<texture>` or a `<ref>` to one:
@@ -71,6 +74,13 @@ impl<'a> Loader<'a> {
         let el = self.element(node)?;
         if let Some(c) = el.nested.first() {
             return self.fail(*c, "a texture has no nested objects here");
+        }
+        if ty == "mesh_attribute" {
+            let t = mesh_attribute(&el)?;
+            self.textures
+                .borrow_mut()
+                .insert(self.node_key(node), t.clone());
+            return Ok(t);
         }
         let to_uv = to_uv(&el)?;
         let t = if ty == "checkerboard" {
@@ -139,6 +149,39 @@ impl<'a> Loader<'a> {
             to_uv,
         })
     }
+}
+
+/// A `mesh_attribute` texture (Mitsuba 3.9.1,
+/// src/textures/mesh_attribute.cpp).
+fn mesh_attribute(el: &Element) -> Result<Texture, SceneError> {
+    let Some(name) = el.get_string("name")? else {
+        return el.fail(
+            el.node,
+            "a mesh_attribute texture needs its attribute: <string name=\"name\" value=\"vertex_color\"/>",
+        );
+    };
+    let attribute = match name.as_str() {
+        "vertex_color" => MeshAttribute::VertexColor,
+        "face_color" => MeshAttribute::FaceColor,
+        n if n.starts_with("vertex_") || n.starts_with("face_") => {
+            return el.fail_at_property(
+                "name",
+                format!("mesh attribute '{n}' is not supported (only vertex_color and face_color, a PLY's r, g, b)"),
+            );
+        }
+        n => {
+            return el.fail_at_property(
+                "name",
+                format!("invalid mesh attribute name '{n}': it must start with vertex_ or face_"),
+            );
+        }
+    };
+    let scale = el.get_float("scale")?.unwrap_or(1.0) as f32;
+    if !scale.is_finite() {
+        return el.fail_at_property("scale", "scale must be finite");
+    }
+    el.reject_unused("name, scale")?;
+    Ok(Texture::Attribute { attribute, scale })
 }
 
 /// The `to_uv` property (identity if absent): the 2-D affine part of the

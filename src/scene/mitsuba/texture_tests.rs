@@ -99,8 +99,8 @@ fn texture_mistakes_are_refused_with_their_reason() {
         "{e}"
     );
     fails_in(
-        r#"<shape type="cube"><bsdf type="diffuse"><texture type="mesh_attribute" name="reflectance"/></bsdf></shape>"#,
-        "unsupported texture type 'mesh_attribute' (supported: bitmap, checkerboard)",
+        r#"<shape type="cube"><bsdf type="diffuse"><texture type="volume" name="reflectance"/></bsdf></shape>"#,
+        "unsupported texture type 'volume' (supported: bitmap, checkerboard, mesh_attribute)",
     );
     fails_in(
         r#"<texture type="checkerboard" id="c"/><shape type="cube"><bsdf type="diffuse"><ref id="c"/></bsdf></shape>"#,
