@@ -475,29 +475,63 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
     );
 }
 
+/// `img` without its first `rows` rows.
+fn below_row(img: &Image, rows: usize) -> Image {
+    Image {
+        width: img.width,
+        height: img.height - rows,
+        data: img.data[rows * img.width * 3..].to_vec(),
+    }
+}
+
 /// Mitsuba's `normalmap`, `bumpmap` and `mesh_attribute` (cornell-normalmap:
 /// a bump-mapped back wall, a normal-mapped sphere, a PLY pyramid coloured
-/// by its vertex colours). The same scene with the bumps inverted (scale
-/// negated), the sphere's normal map dropped and the face colours instead
-/// of the vertex colours must be told apart.
+/// by its vertex colours), below the light's rows (the top 8 of 64: this
+/// scene's noise is low enough, 0.03, that the kernel's bias at the light's
+/// edge, the same in every fixture, would dominate the error): brightness
+/// within 3 %, the error explained by the noise of two seeds plus 0.05 of
+/// bias, as `agrees_with_mitsuba`. The same scene with the bumps inverted
+/// (scale negated), the sphere's normal map dropped and the face colours
+/// instead of the vertex colours must be told apart.
 #[test]
 fn normal_maps_and_mesh_attributes_agree_with_mitsuba() {
-    agrees_with_mitsuba("cornell-normalmap", 0.05);
+    const ROWS: usize = 8;
+    let reference = below_row(&reference("cornell-normalmap"), ROWS);
+    let a = below_row(&ppm("cornell-normalmap", 32, 250_000, 0.7, 1), ROWS);
+    let b = below_row(&ppm("cornell-normalmap", 32, 250_000, 0.7, 2), ROWS);
+    let noise = compare(&a, &b).rel_rmse / std::f64::consts::SQRT_2;
+    let right = compare(&a, &reference);
+    let bound = 1.25 * (noise * noise + 0.05 * 0.05).sqrt();
+    let brightness = masked_brightness(&a, &reference, f32::INFINITY);
     let (_dir, wrong) = scene_variant(
         "cornell-normalmap",
         |text| {
-            text.replace(r#"value="0.05"/>"#, r#"value="-0.05"/>"#)
-                .replace(r#"<ref id="dented"/>"#, r#"<bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.7, 0.5"/></bsdf>"#)
+            text.replace(r#"value="0.02"/>"#, r#"value="-0.02"/>"#)
+                .replace(
+                    r#"<ref id="dented"/>"#,
+                    r#"<bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.7, 0.5"/></bsdf>"#,
+                )
                 .replace(r#"value="vertex_color""#, r#"value="face_color""#)
         },
         &["height.png", "normalmap.png", "pyramid.ply"],
     );
-    let reference = reference("cornell-normalmap");
-    let right = compare(&ppm("cornell-normalmap", 32, 250_000, 0.7, 1), &reference);
-    let wrong = compare(&ppm_file(&wrong, 64, 32, 250_000, 0.7, 1), &reference);
+    let wrong = compare(
+        &below_row(&ppm_file(&wrong, 64, 32, 250_000, 0.7, 1), ROWS),
+        &reference,
+    );
     eprintln!(
-        "cornell-normalmap: rel. RMSE {:.4}; inverted bumps, no normal map, face colours {:.4}",
+        "cornell-normalmap below row {ROWS}: rel. RMSE {:.4}, noise {noise:.4}, bound {bound:.4}, brightness {brightness:.4}; inverted bumps, no normal map, face colours {:.4}",
         right.rel_rmse, wrong.rel_rmse
+    );
+    assert!(
+        (brightness - 1.0).abs() < 0.03,
+        "mean brightness off by {:.2} %",
+        100.0 * (brightness - 1.0)
+    );
+    assert!(
+        right.rel_rmse < bound,
+        "error {:.4} not explained by noise {noise:.4} and bias 0.05",
+        right.rel_rmse
     );
     assert!(
         wrong.rel_rmse > 1.5 * right.rel_rmse,

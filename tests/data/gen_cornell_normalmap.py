@@ -5,7 +5,7 @@ numpy and Mitsuba's Bitmap writer):
     python tests/data/gen_cornell_normalmap.py
 
 * normalmap.png: 32x32 8-bit RGB tangent-space normals (x, y, z) * 0.5 + 0.5
-  of the height field h(x, y) = 0.15 sin(2 pi 2x) sin(2 pi 2y) on the unit
+  of the height field h(x, y) = 0.04 sin(2 pi 2x) sin(2 pi 2y) on the unit
   square (the normal of z = h is (-dh/dx, -dh/dy, 1), normalised).
 * height.png: 32x32 8-bit grey 0.5 + 0.5 sin(2 pi 3x) sin(2 pi 3y).
 * pyramid.ply: ascii, a square pyramid (base [-1, 1]^2 at y = 0, apex at
@@ -31,8 +31,8 @@ def grid():
 def normal_map():
     x, y = grid()
     k = 2 * np.pi * 2
-    dhdx = 0.15 * k * np.cos(k * x) * np.sin(k * y)
-    dhdy = 0.15 * k * np.sin(k * x) * np.cos(k * y)
+    dhdx = 0.04 * k * np.cos(k * x) * np.sin(k * y)
+    dhdy = 0.04 * k * np.sin(k * x) * np.cos(k * y)
     n = np.stack([-dhdx, -dhdy, np.ones_like(x)], axis=-1)
     n /= np.linalg.norm(n, axis=-1, keepdims=True)
     return np.round((n * 0.5 + 0.5) * 255).astype(np.uint8)

@@ -146,3 +146,142 @@ impl<'a> Loader<'a> {
         Ok(b)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::*;
+    use crate::scene::{BsdfKind, NormalPerturb, Texture};
+
+    const NM: &str = r#"<texture type="bitmap" name="normalmap"><string name="filename" value="tests/fixtures/cornell-normalmap/normalmap.png"/><boolean name="raw" value="true"/></texture>"#;
+    const H: &str = r#"<texture type="bitmap" name="bumps"><string name="filename" value="tests/fixtures/cornell-normalmap/height.png"/></texture>"#;
+
+    #[test]
+    fn normal_and_bump_maps_wrap_their_bsdf() {
+        let s = ok(&format!(
+            r#"<shape type="cube"><bsdf type="twosided"><bsdf type="normalmap">{NM}<bsdf type="roughplastic"/></bsdf></bsdf></shape>
+               <shape type="sphere"><bsdf type="bumpmap"><float name="scale" value="0.02"/><boolean name="flip_invalid_normals" value="false"/>{H}<bsdf type="diffuse"/></bsdf></shape>"#
+        ));
+        let a = &s.shapes[0].bsdf;
+        assert!(a.two_sided && matches!(a.kind, BsdfKind::RoughPlastic { .. }));
+        assert!(matches!(
+            a.perturb.as_deref(),
+            Some(NormalPerturb::NormalMap {
+                normals: Texture::Bitmap(_),
+                flip_invalid_normals: true
+            })
+        ));
+        let b = &s.shapes[1].bsdf;
+        assert!(!b.two_sided && matches!(b.kind, BsdfKind::Diffuse { .. }));
+        assert!(matches!(
+            b.perturb.as_deref(),
+            Some(NormalPerturb::BumpMap {
+                scale: 0.02,
+                flip_invalid_normals: false,
+                ..
+            })
+        ));
+        // the default shadowing function is left out, with a warning
+        assert!(
+            s.warnings
+                .iter()
+                .any(|w| w.contains("use_shadowing_function")),
+            "{:?}",
+            s.warnings
+        );
+    }
+
+    #[test]
+    fn malformed_perturbations_are_errors() {
+        for (body, needle) in [
+            (
+                r#"<bsdf type="normalmap"><bsdf type="diffuse"/></bsdf>"#.to_string(),
+                "needs its texture",
+            ),
+            (format!(r#"<bsdf type="normalmap">{NM}</bsdf>"#), "needs one nested BSDF"),
+            (
+                format!(r#"<bsdf type="normalmap">{NM}<bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>"#),
+                "only one nested BSDF",
+            ),
+            (
+                format!(r#"<bsdf type="normalmap">{NM}<bsdf type="dielectric"/></bsdf>"#),
+                "around a dielectric",
+            ),
+            (
+                format!(r#"<bsdf type="bumpmap">{H}<bsdf type="bumpmap">{H}<bsdf type="diffuse"/></bsdf></bsdf>"#),
+                "around a normalmap or bumpmap",
+            ),
+            (r#"<bsdf type="bumpmap"><bsdf type="diffuse"/></bsdf>"#.to_string(), "one height texture"),
+            (
+                r#"<bsdf type="bumpmap"><texture type="checkerboard" name="h"/><bsdf type="diffuse"/></bsdf>"#.to_string(),
+                "must be a bitmap",
+            ),
+            (
+                format!(r#"<bsdf type="bumpmap">{H}<texture type="checkerboard" name="h2"/><bsdf type="diffuse"/></bsdf>"#),
+                "only one texture",
+            ),
+            (
+                format!(r#"<bsdf type="bumpmap">{H}<float name="strength" value="1"/><bsdf type="diffuse"/></bsdf>"#),
+                "strength",
+            ),
+        ] {
+            fails_with(&format!(r#"<shape type="cube">{body}</shape>"#), needle);
+        }
+        fails_with(
+            &format!(
+                r#"<shape type="disk"><bsdf type="normalmap">{NM}<bsdf type="diffuse"/></bsdf></shape>"#
+            ),
+            "on a disk is not supported",
+        );
+        fails_with(
+            &format!(
+                r#"<shape type="cylinder"><bsdf type="normalmap">{NM}<bsdf type="diffuse"/></bsdf></shape>"#
+            ),
+            "textured cylinder",
+        );
+        fails_with(
+            &format!(
+                r#"<shape type="sphere"><transform name="to_world"><rotate x="1" angle="30"/></transform><bsdf type="normalmap">{NM}<bsdf type="diffuse"/></bsdf></shape>"#
+            ),
+            "may only translate and scale",
+        );
+    }
+
+    #[test]
+    fn mesh_attributes_must_be_the_meshs() {
+        let attr = |name: &str| {
+            format!(
+                r#"<bsdf type="diffuse"><texture type="mesh_attribute" name="reflectance"><string name="name" value="{name}"/></texture></bsdf>"#
+            )
+        };
+        let ply =
+            r#"<string name="filename" value="tests/fixtures/cornell-normalmap/pyramid.ply"/>"#;
+        let s = ok(&format!(
+            r#"<shape type="ply">{ply}{}</shape>"#,
+            attr("face_color")
+        ));
+        assert_eq!(
+            mesh(&s.shapes[0]).face_colors.as_ref().map(Vec::len),
+            Some(6)
+        );
+        fails_with(
+            &format!(r#"<shape type="cube">{}</shape>"#, attr("vertex_color")),
+            "does not have",
+        );
+        fails_with(
+            &format!(r#"<shape type="sphere">{}</shape>"#, attr("face_color")),
+            "does not have",
+        );
+        fails_with(
+            &format!(r#"<shape type="ply">{ply}{}</shape>"#, attr("vertex_uv")),
+            "'vertex_uv' is not supported",
+        );
+        fails_with(
+            &format!(r#"<shape type="ply">{ply}{}</shape>"#, attr("color")),
+            "must start with vertex_ or face_",
+        );
+        fails_with(
+            r#"<shape type="cube"><bsdf type="diffuse"><texture type="mesh_attribute" name="reflectance"/></bsdf></shape>"#,
+            "needs its attribute",
+        );
+    }
+}
