@@ -3,7 +3,7 @@
 //! the disk's polar (r, φ/2π) of the interpolated object-space point, and
 //! the sphere's (φ/2π, θ/π) of the direction from its centre (φ from +x
 //! towards +y, θ from +z). Built only for shapes whose BSDF is textured
-//! ([`crate::scene::BsdfKind::is_textured`]), so untextured scenes never
+//! or perturbed ([`crate::scene::Bsdf::needs_uv`]), so other scenes never
 //! compute one.
 //!
 //! The same for mesh attributes (Mitsuba's `shape.eval_attribute`, read by
