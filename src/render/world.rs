@@ -580,20 +580,20 @@ impl World {
             ng = -ng;
             ns = -ns;
         }
-        let index = match *prim {
+        let index = || match *prim {
             Prim::Triangle { index, .. } => index,
             Prim::Sphere { .. } => 0,
         };
         let uv = match &info.uv {
             None => (0.0, 0.0),
-            Some(map) => map.at(index, hit.b1, hit.b2, p),
+            Some(map) => map.at(index(), hit.b1, hit.b2, p),
         };
         if let Some(pm) = &info.perturb {
-            ns = pm.normal(index, p, ng, ns, uv, -ray.d);
+            ns = pm.normal(index(), p, ng, ns, uv, -ray.d);
         }
         let attr = match &info.attr {
             None => Rgb::ZERO,
-            Some(map) => map.at(index, hit.b1, hit.b2),
+            Some(map) => map.at(index(), hit.b1, hit.b2),
         };
         SurfacePoint {
             p,
