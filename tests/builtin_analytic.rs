@@ -294,6 +294,7 @@ fn a_blend_of_two_diffuse_walls_renders_as_their_mix() {
                 b: Box::new(diffuse(0.8, false)),
             },
             two_sided: false,
+            perturb: None,
         };
         let imgs = iterations(&point_lit_sphere(bsdf), 6, 0.05, 100_000, Kernel::Box);
         check(
@@ -317,6 +318,7 @@ fn a_half_transparent_mask_lets_half_the_light_out() {
             inner: Box::new(diffuse(1.0, false)),
         },
         two_sided: false,
+        perturb: None,
     };
     let imgs = iterations(&point_lit_sphere(bsdf), 6, 0.05, 100_000, Kernel::Box);
     check("mask 0.5", stat(&imgs, |i| image_mean(i, 1)), 1.0, 0.003);

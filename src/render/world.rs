@@ -5,11 +5,14 @@
 use super::bvh::{Bvh, Hit, Prim, Ray};
 use super::emitter::{Emitter, check_power, light_emitter};
 use super::environment::Environment;
+use super::perturb::Perturbation;
 use super::rough_plastic::RoughPlastic;
 use super::sampling::Distribution;
-use super::uv::UvMap;
+use super::uv::{AttrMap, UvMap};
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, PathLimits, Rgb, Scene, Shape};
+use crate::scene::{
+    Bsdf, BsdfKind, Camera, FovAxis, Geometry, Lookup, PathLimits, Rgb, Scene, Shape,
+};
 use std::sync::Arc;
 
 /// Per-shape data the integrator needs at a hit.
@@ -24,6 +27,11 @@ pub struct ShapeInfo {
     /// How hits get their uv: only for shapes whose BSDF is textured (the
     /// others' [`SurfacePoint::uv`] is (0, 0), never computed).
     pub uv: Option<UvMap>,
+    /// A `normalmap` or `bumpmap`'s perturbation (only for shapes with one).
+    pub perturb: Option<Perturbation>,
+    /// The mesh attribute the BSDF's `mesh_attribute` texture reads (only
+    /// for shapes with one; the others' [`SurfacePoint::attr`] is zero).
+    pub attr: Option<AttrMap>,
 }
 
 /// A point on a surface.
@@ -38,6 +46,19 @@ pub struct SurfacePoint {
     /// Texture coordinates (Mitsuba's `si.uv`) if the shape is textured,
     /// else (0, 0).
     pub uv: (f32, f32),
+    /// The mesh attribute at the hit if the BSDF reads one, else zero.
+    pub attr: Rgb,
+}
+
+impl SurfacePoint {
+    /// What the BSDF's textures are looked up with here.
+    #[inline]
+    pub fn lookup(&self) -> Lookup {
+        Lookup {
+            uv: self.uv,
+            attr: self.attr,
+        }
+    }
 }
 
 /// The pinhole camera of Mitsuba's `perspective` sensor, the thin lens
@@ -238,9 +259,11 @@ impl World {
                         | BsdfKind::RoughPlastic { .. }
                 )
             });
-            let textured = s.bsdf.kind.is_textured();
+            let textured = s.bsdf.needs_uv();
             let mut normals = None;
             let mut uv = None;
+            let mut perturb = None;
+            let mut attr = None;
             match &s.geometry {
                 Geometry::Mesh(m) => {
                     let mut tris = Vec::new();
@@ -266,6 +289,12 @@ impl World {
                     }
                     if textured {
                         uv = Some(UvMap::of_mesh(m));
+                    }
+                    if let Some(p) = &s.bsdf.perturb {
+                        perturb = Some(Perturbation::of_mesh(m, s.flip_normals, p.clone()));
+                    }
+                    if let Some(&a) = s.bsdf.kind.attributes().first() {
+                        attr = AttrMap::of_mesh(m, a);
                     }
                     if let Some(ns) = &m.normals {
                         normals = Some(
@@ -297,6 +326,9 @@ impl World {
                     if textured {
                         uv = Some(UvMap::Sphere { center: *center });
                     }
+                    if let Some(p) = &s.bsdf.perturb {
+                        perturb = Some(Perturbation::of_sphere(*center, *radius, p.clone()));
+                    }
                     if is_diffuse {
                         diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);
                     }
@@ -318,6 +350,8 @@ impl World {
                 flip: s.flip_normals,
                 normals,
                 uv,
+                perturb,
+                attr,
             });
         }
         let bvh = Bvh::build(prims);
@@ -384,15 +418,20 @@ impl World {
             ng = -ng;
             ns = -ns;
         }
+        let index = || match *prim {
+            Prim::Triangle { index, .. } => index,
+            Prim::Sphere { .. } => 0,
+        };
         let uv = match &info.uv {
             None => (0.0, 0.0),
-            Some(map) => {
-                let index = match *prim {
-                    Prim::Triangle { index, .. } => index,
-                    Prim::Sphere { .. } => 0,
-                };
-                map.at(index, hit.b1, hit.b2, p)
-            }
+            Some(map) => map.at(index(), hit.b1, hit.b2, p),
+        };
+        if let Some(pm) = &info.perturb {
+            ns = pm.normal(index(), p, ng, ns, uv, -ray.d);
+        }
+        let attr = match &info.attr {
+            None => Rgb::ZERO,
+            Some(map) => map.at(index(), hit.b1, hit.b2),
         };
         SurfacePoint {
             p,
@@ -400,6 +439,7 @@ impl World {
             ns,
             shape,
             uv,
+            attr,
         }
     }
 }

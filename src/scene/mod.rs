@@ -17,7 +17,7 @@ pub mod texture;
 
 pub use mitsuba::{SceneError, load_scene, load_scene_str};
 
-pub use texture::Texture;
+pub use texture::{Lookup, MeshAttribute, Texture};
 
 use std::sync::Arc;
 
@@ -168,6 +168,28 @@ pub enum MicrofacetDistribution {
 pub struct Bsdf {
     pub kind: BsdfKind,
     pub two_sided: bool,
+    /// Mitsuba's `normalmap` or `bumpmap` around the BSDF: the shading
+    /// normal at a hit is perturbed before the BSDF sees it.
+    pub perturb: Option<Arc<NormalPerturb>>,
+}
+
+/// How a `normalmap` or `bumpmap` perturbs the shading normal
+/// (Mitsuba 3.9.1, src/bsdfs/normalmap.cpp, bumpmap.cpp).
+#[derive(Clone, Debug, PartialEq)]
+pub enum NormalPerturb {
+    /// Tangent-space normals `2 t − 1` of the texture `normals`, relative
+    /// to the hit's shading frame (tangent along dp/du).
+    NormalMap {
+        normals: Texture,
+        flip_invalid_normals: bool,
+    },
+    /// A height texture (its luminance) times `scale`, added along the
+    /// shading normal to dp/du and dp/dv.
+    BumpMap {
+        height: Texture,
+        scale: f32,
+        flip_invalid_normals: bool,
+    },
 }
 
 /// A triangle mesh in world space.
@@ -191,13 +213,28 @@ pub struct Mesh {
     /// is their interpolation in polar form (r, φ/2π), as Mitsuba's
     /// analytic disk.
     pub polar_uv: bool,
+    /// A PLY's per-vertex colour (Mitsuba's `vertex_color` attribute: its
+    /// `r`,`g`,`b` or `red`,`green`,`blue` properties, as stored: integers
+    /// are not scaled to [0, 1], as in Mitsuba), same length as `positions`.
+    pub vertex_colors: Option<Vec<Rgb>>,
+    /// A PLY's per-face colour (`face_color`), one per triangle (a
+    /// polygon's for each of its triangles).
+    pub face_colors: Option<Vec<Rgb>>,
+}
+
+impl Bsdf {
+    /// Whether hits need their uv: a parameter varies over the surface or
+    /// the normal is perturbed.
+    pub fn needs_uv(&self) -> bool {
+        self.kind.is_textured() || self.perturb.is_some()
+    }
 }
 
 impl BsdfKind {
-    /// Whether a parameter varies over the surface (the hit's uv is needed).
-    pub fn is_textured(&self) -> bool {
+    /// Its spatially varying parameters' textures (constants included).
+    pub fn textures(&self) -> Vec<&Texture> {
         match self {
-            BsdfKind::Diffuse { reflectance } => !reflectance.is_const(),
+            BsdfKind::Diffuse { reflectance } => vec![reflectance],
             BsdfKind::Conductor {
                 specular_reflectance,
                 ..
@@ -205,7 +242,7 @@ impl BsdfKind {
             | BsdfKind::RoughConductor {
                 specular_reflectance,
                 ..
-            } => !specular_reflectance.is_const(),
+            } => vec![specular_reflectance],
             BsdfKind::Dielectric {
                 specular_reflectance,
                 specular_transmittance,
@@ -220,7 +257,7 @@ impl BsdfKind {
                 specular_reflectance,
                 specular_transmittance,
                 ..
-            } => !(specular_reflectance.is_const() && specular_transmittance.is_const()),
+            } => vec![specular_reflectance, specular_transmittance],
             BsdfKind::Plastic {
                 diffuse_reflectance,
                 specular_reflectance,
@@ -230,11 +267,18 @@ impl BsdfKind {
                 diffuse_reflectance,
                 specular_reflectance,
                 ..
-            } => !(diffuse_reflectance.is_const() && specular_reflectance.is_const()),
+            } => vec![diffuse_reflectance, specular_reflectance],
             BsdfKind::Blend { weight, a, b } => {
-                !weight.is_const() || a.kind.is_textured() || b.kind.is_textured()
+                let mut v = vec![weight];
+                v.extend(a.kind.textures());
+                v.extend(b.kind.textures());
+                v
             }
-            BsdfKind::Mask { opacity, inner } => !opacity.is_const() || inner.kind.is_textured(),
+            BsdfKind::Mask { opacity, inner } => {
+                let mut v = vec![opacity];
+                v.extend(inner.kind.textures());
+                v
+            }
         }
     }
 
@@ -278,6 +322,22 @@ impl BsdfKind {
             BsdfKind::Mask { .. } => true,
             _ => false,
         }
+    }
+
+    /// Whether a parameter varies over the surface (the hit's uv is needed).
+    pub fn is_textured(&self) -> bool {
+        self.textures().iter().any(|t| !t.is_const())
+    }
+
+    /// The mesh attributes its `mesh_attribute` textures read.
+    pub fn attributes(&self) -> Vec<MeshAttribute> {
+        let mut a: Vec<MeshAttribute> = self
+            .textures()
+            .iter()
+            .filter_map(|t| t.attribute())
+            .collect();
+        a.dedup();
+        a
     }
 }
 

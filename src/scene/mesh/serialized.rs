@@ -292,6 +292,9 @@ impl Layout {
             triangles,
             uvs,
             polar_uv: false,
+            // The file's vertex colours are skipped (read past above).
+            vertex_colors: None,
+            face_colors: None,
         })
     }
 }

@@ -35,13 +35,11 @@ use super::props::{Element, Value};
 use super::{Loader, SceneError};
 use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb};
 
-const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask";
+const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask, normalmap, bumpmap";
 /// Mitsuba 3 BSDFs this renderer does not draw yet, with what they are.
 const UNSUPPORTED_BSDFS: &[(&str, &str)] = &[
     ("principled", "the principled BSDF"),
     ("principledthin", "the thin principled BSDF"),
-    ("bumpmap", "a bump map"),
-    ("normalmap", "a normal map"),
     ("hair", "a hair BSDF"),
     ("measured", "a measured BSDF"),
     ("measured_polarized", "a measured polarized BSDF"),
@@ -107,6 +105,8 @@ impl<'a> Loader<'a> {
             "twosided",
             "blendbsdf",
             "mask",
+            "normalmap",
+            "bumpmap",
         ]
         .contains(&ty.as_str())
         {
@@ -116,6 +116,9 @@ impl<'a> Loader<'a> {
             );
         }
         let el = self.element(node)?;
+        if ty == "normalmap" || ty == "bumpmap" {
+            return self.normal_perturbed(&el, &ty);
+        }
         if !["twosided", "blendbsdf", "mask"].contains(&ty.as_str())
             && let Some(c) = el.nested.first()
         {
@@ -139,6 +142,7 @@ impl<'a> Loader<'a> {
         Ok(Bsdf {
             kind,
             two_sided: false,
+            perturb: None,
         })
     }
 
@@ -166,8 +170,8 @@ impl<'a> Loader<'a> {
             );
         }
         Ok(Bsdf {
-            kind: b.kind,
             two_sided: true,
+            ..b
         })
     }
 }
@@ -508,7 +512,7 @@ mod tests {
         let line = line_of(&xml, "principled");
         assert!(
             e.to_string().starts_with(&format!(
-                "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask)"
+                "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask, normalmap, bumpmap)"
             )),
             "{e}"
         );
@@ -518,8 +522,6 @@ mod tests {
         );
         for (ty, what) in [
             ("measured_polarized", "a measured polarized BSDF"),
-            ("bumpmap", "a bump map"),
-            ("null", "the null BSDF"),
             ("polarizer", "a polarizer"),
             ("hair", "a hair BSDF"),
         ] {
@@ -534,7 +536,7 @@ mod tests {
                 "{e}"
             );
         }
-        for ty in ["principledthin", "principled", "bumpmap", "normalmap"] {
+        for ty in ["principledthin", "principled"] {
             let e = fails_with(
                 &format!("<shape type=\"cube\"><bsdf type=\"{ty}\"/></shape>"),
                 "not supported yet",

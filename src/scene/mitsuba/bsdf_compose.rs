@@ -93,7 +93,18 @@ impl<'a> Loader<'a> {
                     &format!("a {ty} can only contain BSDFs"),
                 ));
             }
-            out.push(self.nested(target, Self::bsdf)?);
+            let bsdf = self.nested(target, Self::bsdf)?;
+            if bsdf.perturb.is_some() {
+                // The perturbed normal is a property of the hit, built once
+                // per shape (render/perturb.rs), not of one nested choice.
+                return self.fail(
+                    node,
+                    format!(
+                        "a normalmap or bumpmap inside a {ty} is not supported; put it around the {ty} instead"
+                    ),
+                );
+            }
+            out.push(bsdf);
         }
         Ok(out)
     }
@@ -159,6 +170,7 @@ mod tests {
                 reflectance: Vec3::splat(a).into(),
             },
             two_sided,
+            perturb: None,
         }
     }
 

@@ -32,6 +32,7 @@
 
 mod bsdf;
 mod bsdf_compose;
+mod bsdf_normal;
 mod cie_tables;
 mod conductor_table;
 mod emitter;
