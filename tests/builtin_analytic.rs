@@ -261,3 +261,52 @@ fn diffuse_sphere_under_a_constant_environment_has_albedo_times_its_radiance() {
         }
     }
 }
+
+#[test]
+fn a_mirror_shows_the_environment_from_max_depth_two() {
+    // A perfect mirror sphere (Fresnel 1) filling the view under a constant
+    // environment L: each eye ray reflects once and escapes, so the image
+    // is L exactly when max_depth allows the escaped second segment
+    // (Mitsuba's path counts it like one ending on an emitter), and black
+    // at max_depth 1, where only emitters seen directly count.
+    let l = vec3(0.3, 0.6, 0.9);
+    let scene = |max_depth| Scene {
+        camera: camera(
+            Transform::look_at([0.0, 0.0, -3.0], [0.0; 3], [0.0, 1.0, 0.0]).unwrap(),
+            20.0,
+            16,
+        ),
+        shapes: vec![Shape {
+            flip_normals: false,
+            ..sphere_shape(
+                1.0,
+                Bsdf {
+                    kind: BsdfKind::Conductor {
+                        specular_reflectance: Vec3::ONE.into(),
+                        eta_k: None,
+                    },
+                    two_sided: false,
+                },
+                None,
+            )
+        }],
+        lights: vec![Light::Constant { radiance: l }],
+        limits: PathLimits {
+            max_depth: Some(max_depth),
+            rr_depth: 5,
+        },
+        warnings: vec![],
+    };
+    for (depth, want) in [(1, [0.0; 3]), (2, [l.x, l.y, l.z]), (5, [l.x, l.y, l.z])] {
+        let img = &iterations(&scene(depth), 1, 0.03, 1000, Kernel::Box)[0];
+        for y in 0..16 {
+            for x in 0..16 {
+                let got = img.pixel(x, y);
+                assert!(
+                    (0..3).all(|c| (got[c] - want[c]).abs() <= 1e-6),
+                    "max_depth {depth}, pixel ({x}, {y}): {got:?} vs {want:?}"
+                );
+            }
+        }
+    }
+}
