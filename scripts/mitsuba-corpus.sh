@@ -4,8 +4,8 @@
 # scenes/cbox/*.xml) and prints the tally: rendered (and, with --mitsuba,
 # whether the brightness agrees with Mitsuba 3's own render within 3 %),
 # refused by design (polarization, measured BSDFs, hair), refused (the
-# type named) and failing (a crash, a timeout, an error that is not a
-# refusal).
+# type named), failing (a crash, a timeout, an error that is not a
+# refusal) and, with --mitsuba, broken (Mitsuba 3 cannot load it either).
 #
 #   scripts/mitsuba-corpus.sh ~/mitsuba-data                # the tally only
 #   scripts/mitsuba-corpus.sh ~/mitsuba-data --mitsuba      # + brightness
@@ -16,15 +16,18 @@
 #                      `ppm-drive reference` (the scene's integrator becomes
 #                      `path` with its max_depth) and compare the means
 #   --iterations N     built-in iterations per scene, each with one eye
-#                      sample per pixel (--spp 1) [8]
-#   --photons M        built-in photons per iteration [200000]
+#                      sample per pixel (--spp 1) [16]
+#   --photons M        built-in photons per iteration [1000000]; fewer
+#                      photons mean a larger default radius, and the
+#                      radius bias shows in the brightness (matpreview's
+#                      diffuse object: 0.955 at 8 x 200k, 0.981 at 16 x 1M)
 #   --spp S            Mitsuba samples per pixel [16]
 #   --timeout SEC      per render [600]
 #   --out DIR          where images, logs and tally.tsv go [mitsuba-corpus]
 #   --only REGEX       only the scenes whose path matches
 #
 # Scenes render at their own film size (most are 960x720), so the whole run
-# takes a while: about 20 minutes on 2 cores without --mitsuba, an hour with.
+# takes a while: about 30 minutes on 2 cores without --mitsuba, 45 with.
 # The files in DIR are only read.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -33,7 +36,7 @@ usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'
 [ $# -ge 1 ] || usage
 case "$1" in -h|--help) usage ;; esac
 data="$1"; shift
-mitsuba=0 iterations=8 photons=200000 spp=16 timeout=600 out=mitsuba-corpus only=.
+mitsuba=0 iterations=16 photons=1000000 spp=16 timeout=600 out=mitsuba-corpus only=.
 while [ $# -gt 0 ]; do
     case "$1" in
         --mitsuba) mitsuba=1 ;;
@@ -122,6 +125,14 @@ for scene in $scenes; do
         verdict="failing	timeout after ${timeout}s"
     else
         verdict="$(verdict_of "$log")"
+        # A scene Mitsuba cannot load either (e.g. a mesh path that only
+        # resolves with a search path the docs renderer does not add).
+        if [ $mitsuba -eq 1 ] && [ "${verdict%%	*}" = failing ] \
+            && ! "$bin" reference "$scene" --spp 1 -o "$out/$name.mitsuba.exr" \
+                >"$out/$name.mitsuba.log" 2>&1 \
+            && grep -q "Mitsuba cannot load" "$out/$name.mitsuba.log"; then
+            verdict="broken	Mitsuba cannot load it either: $(grep -m1 -oE 'not found|[^:]*$' "$out/$name.mitsuba.log" | head -1 | cut -c1-100)"
+        fi
     fi
     printf '%s\t%s\t%.1f\t%s\n' "$rel" "$verdict" "$secs" "$ratio" | tee -a "$tally"
 done
@@ -135,11 +146,15 @@ awk -F'\t' 'NR > 1 { n[$2]++; total++ }
         printf "  %d scenes: %d rendered", total, ok
         if (n["agrees"] + n["differs"] > 0)
             printf " (%d agree with Mitsuba 3 within 3 %%, %d differ)", n["agrees"], n["differs"]
-        printf ", %d refused by design, %d refused, %d failing\n", design, n["refused"], n["failing"]
-        if (total > design)
-            printf "  rendered: %.0f %% of the %d scenes that need no polarization, measured BSDF or hair\n",
-                100 * ok / (total - design), total - design
+        printf ", %d refused by design, %d refused, %d failing", design, n["refused"], n["failing"]
+        printf ", %d that Mitsuba cannot load either\n", n["broken"]
+        base = total - design - n["broken"]
+        if (base > 0)
+            printf "  rendered: %.0f %% of the %d scenes that load in Mitsuba and need no polarization, measured BSDF or hair\n",
+                100 * ok / base, base
+        if (n["agrees"] + n["differs"] > 0 && base > 0)
+            printf "  agree with Mitsuba 3 within 3 %%: %.0f %% of them\n", 100 * n["agrees"] / base
     }' "$tally"
 echo "  refusals by reason:"
-awk -F'\t' 'NR > 1 && ($2 == "refused" || $2 == "failing") { print "    " $2 ": " $3 }' "$tally" \
+awk -F'\t' 'NR > 1 && ($2 == "refused" || $2 == "failing" || $2 == "broken") { print "    " $2 ": " $3 }' "$tally" \
     | sed "s/ (supported:.*//" | sort | uniq -c | sort -rn

@@ -16,7 +16,8 @@ use super::rough_plastic::Colours;
 use super::sampling::Rng;
 use super::world::{SurfacePoint, World};
 use crate::math::Vec3;
-use crate::scene::{BsdfKind, Rgb};
+use crate::scene::{BsdfKind, Lookup, Rgb, Texture, luminance};
+use std::sync::Arc;
 
 /// What a path does at a hit.
 pub(super) enum Scatter<'w> {
@@ -136,13 +137,15 @@ pub(super) fn scatter<'w>(
             distribution,
             alpha_u,
             alpha_v,
+            alpha_texture,
             specular_reflectance,
             eta_k,
         } => {
+            let (alpha_u, alpha_v) = roughness(*alpha_u, *alpha_v, alpha_texture, uv);
             let lobe = Lobe::RoughConductor(RoughConductor {
                 distribution: *distribution,
-                alpha_u: *alpha_u,
-                alpha_v: *alpha_v,
+                alpha_u,
+                alpha_v,
                 specular_reflectance: specular_reflectance.eval(uv),
                 eta_k: *eta_k,
             });
@@ -339,6 +342,7 @@ fn rough_dielectric(
         distribution,
         alpha_u,
         alpha_v,
+        alpha_texture,
         eta,
         specular_reflectance,
         specular_transmittance,
@@ -346,11 +350,12 @@ fn rough_dielectric(
     else {
         return None;
     };
+    let (alpha_u, alpha_v) = roughness(*alpha_u, *alpha_v, alpha_texture, sp.lookup());
     let rough = RoughDielectric {
         microfacet: Microfacet {
             distribution: *distribution,
-            alpha_u: *alpha_u,
-            alpha_v: *alpha_v,
+            alpha_u,
+            alpha_v,
         },
         eta: *eta,
         specular_reflectance: specular_reflectance.eval(sp.lookup()),
@@ -366,4 +371,22 @@ fn rough_dielectric(
     let smp = rough.sample(local, rng.f32(), rng.f32x2(), mode)?;
     let dir = frame.to_world(smp.wo);
     Some((dir, smp.weight, smp.wo.z * local.z < 0.0))
+}
+
+/// A rough BSDF's roughness at a hit: its numbers, or its textures' values
+/// read as Mitsuba's `eval_1` (the luminance), at least 1e-4 as Mitsuba's
+/// MicrofacetDistribution clamps them (include/mitsuba/render/microfacet.h).
+fn roughness(
+    alpha_u: f32,
+    alpha_v: f32,
+    textures: &Option<Arc<[Texture; 2]>>,
+    at: Lookup,
+) -> (f32, f32) {
+    match textures {
+        None => (alpha_u, alpha_v),
+        Some(t) => (
+            luminance(t[0].eval(at)).max(1e-4),
+            luminance(t[1].eval(at)).max(1e-4),
+        ),
+    }
 }

@@ -98,11 +98,14 @@ pub enum BsdfKind {
         specular_transmittance: Texture,
     },
     /// Mitsuba's `roughconductor`: a microfacet conductor with roughness
-    /// `alpha_u` (along the shading frame's first tangent) and `alpha_v`.
+    /// `alpha_u` (along the shading frame's first tangent) and `alpha_v`,
+    /// or, where `alpha_texture` is given, their textures' values at the
+    /// hit (then `alpha_u`/`alpha_v` are unused).
     RoughConductor {
         distribution: MicrofacetDistribution,
         alpha_u: f32,
         alpha_v: f32,
+        alpha_texture: Option<Arc<[Texture; 2]>>,
         specular_reflectance: Texture,
         eta_k: Option<(Rgb, Rgb)>,
     },
@@ -112,6 +115,7 @@ pub enum BsdfKind {
         distribution: MicrofacetDistribution,
         alpha_u: f32,
         alpha_v: f32,
+        alpha_texture: Option<Arc<[Texture; 2]>>,
         eta: f32,
         specular_reflectance: Texture,
         specular_transmittance: Texture,
@@ -230,6 +234,17 @@ impl Bsdf {
     }
 }
 
+/// `textures` and a rough BSDF's roughness textures, if it has them.
+fn with_alpha<'a>(
+    mut textures: Vec<&'a Texture>,
+    alpha: &'a Option<Arc<[Texture; 2]>>,
+) -> Vec<&'a Texture> {
+    if let Some(a) = alpha {
+        textures.extend(a.iter());
+    }
+    textures
+}
+
 impl BsdfKind {
     /// Its spatially varying parameters' textures (constants included).
     pub fn textures(&self) -> Vec<&Texture> {
@@ -238,11 +253,12 @@ impl BsdfKind {
             BsdfKind::Conductor {
                 specular_reflectance,
                 ..
-            }
-            | BsdfKind::RoughConductor {
-                specular_reflectance,
-                ..
             } => vec![specular_reflectance],
+            BsdfKind::RoughConductor {
+                specular_reflectance,
+                alpha_texture,
+                ..
+            } => with_alpha(vec![specular_reflectance], alpha_texture),
             BsdfKind::Dielectric {
                 specular_reflectance,
                 specular_transmittance,
@@ -252,12 +268,16 @@ impl BsdfKind {
                 specular_reflectance,
                 specular_transmittance,
                 ..
-            }
-            | BsdfKind::RoughDielectric {
+            } => vec![specular_reflectance, specular_transmittance],
+            BsdfKind::RoughDielectric {
                 specular_reflectance,
                 specular_transmittance,
+                alpha_texture,
                 ..
-            } => vec![specular_reflectance, specular_transmittance],
+            } => with_alpha(
+                vec![specular_reflectance, specular_transmittance],
+                alpha_texture,
+            ),
             BsdfKind::Plastic {
                 diffuse_reflectance,
                 specular_reflectance,

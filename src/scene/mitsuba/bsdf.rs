@@ -23,17 +23,22 @@
 //! * `blendbsdf`, `mask`: see `bsdf_compose.rs`.
 //!
 //! `reflectance`, `diffuse_reflectance`, `specular_reflectance` and
-//! `specular_transmittance` may be textures (`texture.rs`).
+//! `specular_transmittance` may be textures (`texture.rs`), and so may
+//! roughconductor's and roughdielectric's roughness (Mitsuba's
+//! `get_unbounded_texture`, read as `eval_1`).
+//! * `normalmap`, `bumpmap`: see `bsdf_normal.rs`.
 //!
-//! The other BSDFs (principled, bump and normal maps, measured,
-//! polarizing ones) are errors naming them.
+//! The other BSDFs (principled, measured, polarizing ones) are errors
+//! naming them.
 
 use roxmltree::Node;
 
 use super::conductor_table::CONDUCTOR_TABLE;
 use super::props::{Element, Value};
 use super::{Loader, SceneError};
-use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb};
+use crate::math::Vec3;
+use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb, Texture};
+use std::sync::Arc;
 
 const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask, normalmap, bumpmap";
 /// Mitsuba 3 BSDFs this renderer does not draw yet, with what they are.
@@ -233,7 +238,7 @@ fn conductor(el: &Element) -> Result<BsdfKind, SceneError> {
 fn rough_conductor(el: &Element) -> Result<BsdfKind, SceneError> {
     let specular_reflectance = el.get_texture("specular_reflectance", 1.0, true)?;
     let eta_k = conductor_ior(el)?;
-    let (distribution, alpha_u, alpha_v) = microfacet_params(el)?;
+    let (distribution, (alpha_u, alpha_v, alpha_texture)) = microfacet_params(el, true)?;
     // Only how directions are sampled; the image's expectation is the same.
     el.get_bool("sample_visible")?;
     el.reject_unused(
@@ -243,14 +248,24 @@ fn rough_conductor(el: &Element) -> Result<BsdfKind, SceneError> {
         distribution,
         alpha_u,
         alpha_v,
+        alpha_texture,
         specular_reflectance,
         eta_k,
     })
 }
 
+/// A rough BSDF's roughness: `alpha_u`, `alpha_v`, and their textures
+/// when either is given as one (then the numbers are unused).
+type Roughness = (f32, f32, Option<Arc<[Texture; 2]>>);
+
 /// `distribution`, `alpha` or `alpha_u`/`alpha_v` (Mitsuba's defaults:
-/// beckmann, 0.1), shared by the rough BSDFs.
-fn microfacet_params(el: &Element) -> Result<(MicrofacetDistribution, f32, f32), SceneError> {
+/// beckmann, 0.1), shared by the rough BSDFs; `textured`: the roughness
+/// may be a texture (roughconductor and roughdielectric take
+/// `get_unbounded_texture`, roughplastic a plain number).
+fn microfacet_params(
+    el: &Element,
+    textured: bool,
+) -> Result<(MicrofacetDistribution, Roughness), SceneError> {
     // Mitsuba (include/mitsuba/render/microfacet.h, MicrofacetDistribution
     // from properties): "beckmann" by default; alpha, or alpha_u and alpha_v.
     let distribution = match el.get_string("distribution")?.as_deref() {
@@ -263,8 +278,20 @@ fn microfacet_params(el: &Element) -> Result<(MicrofacetDistribution, f32, f32),
             );
         }
     };
-    let alpha = el.get_float("alpha")?;
-    let (au, av) = (el.get_float("alpha_u")?, el.get_float("alpha_v")?);
+    let texture = |name: &str| {
+        if textured {
+            el.get_float_texture(name)
+        } else {
+            None
+        }
+    };
+    let (ta, tu, tv) = (texture("alpha"), texture("alpha_u"), texture("alpha_v"));
+    let number = |name: &str, t: &Option<Texture>| match t {
+        Some(_) => Ok(Some(f64::NAN)),
+        None => el.get_float(name),
+    };
+    let alpha = number("alpha", &ta)?;
+    let (au, av) = (number("alpha_u", &tu)?, number("alpha_v", &tv)?);
     let (alpha_u, alpha_v) = match (alpha, au, av) {
         (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
             return el.fail_at_property(
@@ -287,17 +314,30 @@ fn microfacet_params(el: &Element) -> Result<(MicrofacetDistribution, f32, f32),
         ["alpha_u", "alpha_v"]
     };
     for (name, a) in names.into_iter().zip([alpha_u, alpha_v]) {
-        if !(a > 0.0 && a.is_finite()) {
+        if !a.is_nan() && !(a > 0.0 && a.is_finite()) {
             return el.fail_at_property(name, format!("'{name}' must be positive, not {a}"));
         }
     }
-    Ok((distribution, alpha_u as f32, alpha_v as f32))
+    let textures = match (ta, tu, tv) {
+        (Some(a), _, _) => Some([a.clone(), a]),
+        (None, None, None) => None,
+        (None, u, v) => {
+            let or_const = |t: Option<Texture>, a: f64| t.unwrap_or(Vec3::splat(a as f32).into());
+            Some([or_const(u, alpha_u), or_const(v, alpha_v)])
+        }
+    };
+    let (alpha_u, alpha_v) = if textures.is_some() {
+        (0.0, 0.0)
+    } else {
+        (alpha_u as f32, alpha_v as f32)
+    };
+    Ok((distribution, (alpha_u, alpha_v, textures.map(Arc::new))))
 }
 
 /// `roughdielectric`: Mitsuba's defaults int_ior "bk7", ext_ior "air";
 /// the indices must differ (Mitsuba refuses equal ones).
 fn rough_dielectric(el: &Element) -> Result<BsdfKind, SceneError> {
-    let (distribution, alpha_u, alpha_v) = microfacet_params(el)?;
+    let (distribution, (alpha_u, alpha_v, alpha_texture)) = microfacet_params(el, true)?;
     let eta = ior_ratio(el, "bk7", true)?;
     let specular_reflectance = el.get_texture("specular_reflectance", 1.0, true)?;
     let specular_transmittance = el.get_texture("specular_transmittance", 1.0, true)?;
@@ -310,6 +350,7 @@ fn rough_dielectric(el: &Element) -> Result<BsdfKind, SceneError> {
         distribution,
         alpha_u,
         alpha_v,
+        alpha_texture,
         eta,
         specular_reflectance,
         specular_transmittance,
@@ -349,7 +390,7 @@ fn plastic(el: &Element, ty: &str) -> Result<BsdfKind, SceneError> {
             nonlinear,
         });
     }
-    let (distribution, alpha_u, alpha_v) = microfacet_params(el)?;
+    let (distribution, (alpha_u, alpha_v, _)) = microfacet_params(el, false)?;
     if alpha_u != alpha_v {
         // Mitsuba (src/bsdfs/roughplastic.cpp) throws the same.
         return el.fail_at_property(
@@ -619,6 +660,7 @@ mod tests {
                 distribution: MicrofacetDistribution::Beckmann,
                 alpha_u: 0.1,
                 alpha_v: 0.1,
+                alpha_texture: None,
                 specular_reflectance: Vec3::ONE.into(),
                 eta_k: None
             }
@@ -631,6 +673,7 @@ mod tests {
                 distribution: MicrofacetDistribution::Ggx,
                 alpha_u: 0.2,
                 alpha_v: 0.4,
+                alpha_texture: None,
                 specular_reflectance: Vec3::splat(0.5).into(),
                 eta_k: Some((
                     vec3(1.657_500_9, 0.880_404_7, 0.521_244_47),
@@ -651,6 +694,42 @@ mod tests {
         };
         assert_eq!((alpha_u, alpha_v), (0.3, 0.3));
         assert_eq!(eta_k, Some((vec3(0.2, 0.9, 1.1), vec3(3.9, 2.4, 2.2))));
+        // Textured roughness (Mitsuba's get_unbounded_texture, read as
+        // eval_1): a checkerboard's float colours trade places, as Mitsuba's
+        // checkerboard eval_1 has them; a number beside a texture is a
+        // constant texture. Roughplastic takes numbers only, as Mitsuba.
+        let checker = |name: &str| {
+            format!(
+                r#"<texture name="{name}" type="checkerboard"><float name="color0" value="0.05"/><float name="color1" value="0.3"/></texture>"#
+            )
+        };
+        let BsdfKind::RoughConductor { alpha_texture, .. } = kind(&format!(
+            r#"<bsdf type="roughconductor">{}<float name="alpha_v" value="0.2"/></bsdf>"#,
+            checker("alpha_u")
+        )) else {
+            panic!()
+        };
+        let [u, v] = &*alpha_texture.expect("textured");
+        let crate::scene::Texture::Checkerboard { color0, color1, .. } = u else {
+            panic!("{u:?}")
+        };
+        assert_eq!((color0.x, color1.x), (0.3, 0.05));
+        assert_eq!(v.as_const(), Some(Vec3::splat(0.2)));
+        let BsdfKind::RoughDielectric { alpha_texture, .. } = kind(&format!(
+            r#"<bsdf type="roughdielectric">{}</bsdf>"#,
+            checker("alpha")
+        )) else {
+            panic!()
+        };
+        let [u, v] = &*alpha_texture.expect("textured");
+        assert_eq!(u, v);
+        fails_with(
+            &format!(
+                r#"<shape type="cube"><bsdf type="roughplastic">{}</bsdf></shape>"#,
+                checker("alpha")
+            ),
+            "'alpha' must be a float, not a texture",
+        );
         let b = ok(
             r#"<shape type="cube"><bsdf type="twosided"><bsdf type="roughconductor"/></bsdf></shape>"#,
         );
@@ -685,10 +764,6 @@ mod tests {
                 "has no property 'roughness' (it takes: distribution, alpha, alpha_u, alpha_v, sample_visible",
             ),
             (
-                r#"<texture name="alpha" type="checkerboard"/>"#,
-                "'alpha' must be a float, not a texture",
-            ),
-            (
                 r#"<string name="sample_visible" value="yes"/>"#,
                 "a boolean",
             ),
@@ -717,6 +792,7 @@ mod tests {
                 distribution: MicrofacetDistribution::Beckmann,
                 alpha_u: 0.1,
                 alpha_v: 0.1,
+                alpha_texture: None,
                 eta: (1.5046 / air) as f32,
                 specular_reflectance: Vec3::ONE.into(),
                 specular_transmittance: Vec3::ONE.into()
@@ -730,6 +806,7 @@ mod tests {
                 distribution: MicrofacetDistribution::Ggx,
                 alpha_u: 0.2,
                 alpha_v: 0.3,
+                alpha_texture: None,
                 eta: 1.333,
                 specular_reflectance: Vec3::ONE.into(),
                 specular_transmittance: Vec3::splat(0.5).into()

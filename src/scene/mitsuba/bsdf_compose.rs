@@ -136,14 +136,10 @@ pub fn compose_depth(kind: &BsdfKind) -> usize {
 /// Mitsuba clamps any value into [0, 1]; a constant outside it is surely
 /// a mistake, so it is refused here.
 fn fraction(el: &Element, name: &str, default: f64) -> Result<Texture, SceneError> {
-    let mut t = el.get_texture(name, default, false)?;
-    // Mitsuba's checkerboard read as a float (`eval_1`, src/textures/
-    // checkerboard.cpp) gives `color0` where its colour `eval` gives
-    // `color1` and the other way round (`!=` against `==`): swapped here,
-    // so that the same squares come out as in Mitsuba.
-    if let Texture::Checkerboard { color0, color1, .. } = &mut t {
-        std::mem::swap(color0, color1);
-    }
+    let t = match el.get_float_texture(name) {
+        Some(t) => t,
+        None => el.get_texture(name, default, false)?,
+    };
     if let Some(c) = t.as_const() {
         let v = luminance(c);
         if !(0.0..=1.0).contains(&v) {

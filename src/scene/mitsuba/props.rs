@@ -273,6 +273,26 @@ impl<'a> Element<'a> {
 
     /// A reflectance: a nested `<texture>` (or a `<ref>` to one) or a
     /// colour as [`Element::get_rgb`] reads it.
+    /// A `<texture>` given for a number-valued parameter (Mitsuba's
+    /// `eval_1`: the texture's luminance), or `None` when the property is
+    /// absent or not a texture (then read it with [`Element::get_float`]).
+    /// Mitsuba's checkerboard read as a float (`eval_1`,
+    /// src/textures/checkerboard.cpp) gives `color0` where its colour
+    /// `eval` gives `color1` and the other way round (`!=` against `==`):
+    /// swapped here, so that the same squares come out as in Mitsuba.
+    pub fn get_float_texture(&self, name: &str) -> Option<Texture> {
+        let p = self.properties.iter().find(|p| p.name == name)?;
+        let Value::Texture(t) = &p.value else {
+            return None;
+        };
+        p.used.set(true);
+        let mut t = t.clone();
+        if let Texture::Checkerboard { color0, color1, .. } = &mut t {
+            std::mem::swap(color0, color1);
+        }
+        Some(t)
+    }
+
     pub fn get_texture(
         &self,
         name: &str,
