@@ -374,3 +374,103 @@ fn a_mirror_shows_the_environment_from_max_depth_two() {
         }
     }
 }
+
+#[test]
+fn a_spot_projects_its_texture() {
+    // Mitsuba's spot with a projected `texture` (src/emitters/spot.cpp):
+    // in the spot's local direction d the intensity is I t(uv), uv = 0.5 +
+    // 0.5 (d.x, d.y) / (d.z tan(cutoff)), so a plane at distance h has
+    // L(x) = (a/π) I t(uv) cos θ / r². Here a checkerboard (0.2 and 1 in
+    // 2x2 squares of the uv square) from a spot at h = 1 looking down,
+    // its beam width equal to its 60° cutoff (no falloff inside).
+    let (h, intensity, albedo) = (1.0f32, 2.0f32, 0.7f32);
+    let cutoff = 60f32.to_radians();
+    let plane = Mesh {
+        positions: vec![
+            vec3(-20.0, -20.0, 0.0),
+            vec3(20.0, -20.0, 0.0),
+            vec3(20.0, 20.0, 0.0),
+            vec3(-20.0, 20.0, 0.0),
+        ],
+        triangles: vec![[0, 1, 2], [0, 2, 3]],
+        ..Mesh::default()
+    };
+    let texture = Texture::Checkerboard {
+        color0: Vec3::splat(0.2),
+        color1: Vec3::ONE,
+        to_uv: ppm_drive::scene::texture::UvTransform::IDENTITY,
+    };
+    let spot_to_world =
+        Transform::look_at([0.0, 0.0, h as f64], [0.0; 3], [0.0, 1.0, 0.0]).unwrap();
+    let scene = Scene {
+        camera: camera(
+            Transform::look_at([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0]).unwrap(),
+            60.0,
+            32,
+        ),
+        shapes: vec![Shape {
+            geometry: Geometry::Mesh(plane),
+            bsdf: diffuse(albedo, false),
+            emission: None,
+            flip_normals: false,
+            origin: "t".into(),
+        }],
+        lights: vec![Light::Spot {
+            to_world: spot_to_world,
+            intensity: Vec3::splat(intensity),
+            cutoff_angle: cutoff,
+            beam_width: cutoff,
+            texture: Some(texture.clone()),
+        }],
+        limits: PathLimits::default(),
+        warnings: vec![],
+    };
+    let world = World::new(&scene).unwrap();
+    // The spot's local frame: Mitsuba's lookat (local z towards the target).
+    let axes = [
+        vec3(1.0, 0.0, 0.0),
+        vec3(0.0, 1.0, 0.0),
+        vec3(0.0, 0.0, 1.0),
+    ]
+    .map(|a| spot_to_world.vector(a).normalize());
+    let analytic = |x: usize, y: usize| {
+        let ray = world.camera.ray(x as f32 + 0.5, y as f32 + 0.5, (0.5, 0.5));
+        let p = ray.o + ray.d * (-ray.o.z / ray.d.z);
+        let d = p - vec3(0.0, 0.0, h);
+        let r2 = d.dot(d);
+        let l = vec3(d.dot(axes[0]), d.dot(axes[1]), d.dot(axes[2])) / r2.sqrt();
+        if l.z <= cutoff.cos() {
+            return 0.0;
+        }
+        let k = 0.5 / (l.z * cutoff.tan());
+        let t = texture.eval((0.5 + k * l.x, 0.5 + k * l.y)).x;
+        (albedo / std::f32::consts::PI * intensity * t * l.z / r2) as f64
+    };
+    let mut want = 0.0;
+    for y in 0..32 {
+        for x in 0..32 {
+            want += analytic(x, y) / 1024.0;
+        }
+    }
+    let imgs = iterations(&scene, 8, 0.02, 400_000, Kernel::Box);
+    check(
+        "textured spot",
+        stat(&imgs, |i| image_mean(i, 0)),
+        want,
+        0.01,
+    );
+    // The squares are there: the texture is not averaged away.
+    let (bright, dark) = (analytic(12, 12), analytic(19, 12));
+    assert!(
+        (bright - dark).abs() > 0.5 * bright.max(dark),
+        "{bright} {dark}"
+    );
+    let pixel = |x, y| imgs.iter().map(|i| i.pixel(x, y)[0] as f64).sum::<f64>() / 8.0;
+    for (x, y) in [(12, 12), (19, 12), (12, 19), (19, 19)] {
+        let (got, want) = (pixel(x, y), analytic(x, y));
+        assert!(
+            (got - want).abs() < 0.15 * want.max(0.05),
+            "pixel ({x}, {y}): {got} vs {want}"
+        );
+    }
+}

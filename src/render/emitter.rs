@@ -10,7 +10,7 @@ use super::sampling::{
     Distribution, Rng, cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle,
 };
 use crate::math::{Vec3, vec3};
-use crate::scene::{Light, Rgb};
+use crate::scene::{Light, Rgb, Texture};
 use std::f32::consts::PI;
 use std::sync::Arc;
 
@@ -41,6 +41,8 @@ pub enum Emitter {
         cos_cutoff: f32,
         cutoff: f32,
         beam: f32,
+        /// The projected texture and tan(cutoff) (see [`Light::Spot`]).
+        texture: Option<(Texture, f32)>,
     },
     Directional {
         direction: Vec3,
@@ -79,8 +81,15 @@ impl Emitter {
                 intensity,
                 cutoff,
                 beam,
+                texture,
                 ..
             } => {
+                // (A projected texture: about its mean; only the share of
+                // photons this light emits depends on it, not the image.)
+                let intensity = match texture {
+                    Some((t, _)) => intensity.mul_elem(t.mean()),
+                    None => *intensity,
+                };
                 // 2π ∫ falloff(θ) sin θ dθ by the midpoint rule.
                 let n = 4096;
                 let h = cutoff / n as f32;
@@ -92,7 +101,7 @@ impl Emitter {
                     .sum::<f32>()
                     * 2.0
                     * PI;
-                *intensity * solid
+                intensity * solid
             }
             Emitter::Directional {
                 irradiance, radius, ..
@@ -147,14 +156,18 @@ impl Emitter {
                 cos_cutoff,
                 cutoff,
                 beam,
+                texture,
             } => {
                 let l = uniform_cone(*cos_cutoff, rng.f32x2());
                 let d = (axes[0] * l.x + axes[1] * l.y + axes[2] * l.z).normalize();
                 let pdf = 1.0 / (2.0 * PI * (1.0 - cos_cutoff));
-                (
-                    Ray { o: *origin, d },
-                    *intensity * (spot_falloff(l.z, *cutoff, *beam) / pdf),
-                )
+                let mut weight = *intensity * (spot_falloff(l.z, *cutoff, *beam) / pdf);
+                if let Some((t, uv_factor)) = texture {
+                    // Mitsuba's `direction_to_uv` (src/emitters/spot.cpp).
+                    let k = 0.5 / (l.z * uv_factor);
+                    weight = weight.mul_elem(t.eval((0.5 + k * l.x, 0.5 + k * l.y)));
+                }
+                (Ray { o: *origin, d }, weight)
             }
             Emitter::Directional {
                 direction,
@@ -183,8 +196,12 @@ impl Emitter {
             Emitter::Spot {
                 intensity,
                 cos_cutoff,
+                texture,
                 ..
-            } => intensity.max_elem() * 2.0 * PI * (1.0 - cos_cutoff),
+            } => {
+                let t = texture.as_ref().map_or(1.0, |(t, _)| t.max());
+                intensity.max_elem() * t * 2.0 * PI * (1.0 - cos_cutoff)
+            }
             Emitter::Environment(env) => env.max_weight(),
             e => e.power().max_elem(),
         }
@@ -212,6 +229,7 @@ pub(super) fn light_emitter(l: &Light, center: Vec3, radius: f32) -> Emitter {
             intensity,
             cutoff_angle,
             beam_width,
+            texture,
         } => {
             let axes = [
                 vec3(1.0, 0.0, 0.0),
@@ -226,6 +244,7 @@ pub(super) fn light_emitter(l: &Light, center: Vec3, radius: f32) -> Emitter {
                 cos_cutoff: cutoff_angle.cos(),
                 cutoff: *cutoff_angle,
                 beam: beam_width.min(*cutoff_angle),
+                texture: texture.clone().map(|t| (t, cutoff_angle.tan())),
             }
         }
         Light::Directional {

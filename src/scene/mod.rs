@@ -396,6 +396,10 @@ pub enum Light {
         intensity: Rgb,
         cutoff_angle: f32,
         beam_width: f32,
+        /// Mitsuba's projected `texture`: the intensity in local direction
+        /// d is scaled by its value at uv = 0.5 + 0.5 (d.x, d.y) / (d.z
+        /// tan(cutoff_angle)) (src/emitters/spot.cpp `direction_to_uv`).
+        texture: Option<Texture>,
     },
     /// Parallel light travelling along `direction` (unit), `irradiance` W/m²
     /// on a surface facing it.

@@ -29,7 +29,7 @@ use super::props::Element;
 use super::{Loader, SceneError};
 use crate::math::{Transform, Vec3, vec3};
 use crate::scene::texture::read_texels;
-use crate::scene::{EnvMap, Light, Rgb};
+use crate::scene::{EnvMap, Light, Rgb, Texture};
 
 const SKY_EMITTERS: &[&str] = &["sunsky", "skysun", "sky", "sun"];
 
@@ -239,7 +239,21 @@ fn spot(el: &Element, to_world: Option<Transform>) -> Result<Light, SceneError> 
     // Mitsuba (src/emitters/spot.cpp): cutoff 20°, beam = cutoff·3/4.
     let cutoff = el.get_float("cutoff_angle")?.unwrap_or(20.0);
     let beam = el.get_float("beam_width")?.unwrap_or(cutoff * 3.0 / 4.0);
-    el.reject_unused("to_world, intensity, cutoff_angle, beam_width")?;
+    // Mitsuba refuses a texture that does not vary ("must be spatially
+    // varying (e.g. bitmap type)").
+    let texture = match el.query("texture") {
+        None => None,
+        Some(_) => match el.get_texture("texture", 1.0, true)? {
+            Texture::Const(_) => {
+                return el.fail_at_property(
+                    "texture",
+                    "a spot's 'texture' must vary over the beam (e.g. a bitmap), as Mitsuba requires; for a constant colour scale 'intensity' instead",
+                );
+            }
+            t => Some(t),
+        },
+    };
+    el.reject_unused("to_world, intensity, cutoff_angle, beam_width, texture")?;
     if !(cutoff > 0.0 && cutoff <= 180.0) {
         return el.fail(
             el.node,
@@ -257,6 +271,7 @@ fn spot(el: &Element, to_world: Option<Transform>) -> Result<Light, SceneError> 
         intensity,
         cutoff_angle: cutoff.to_radians() as f32,
         beam_width: beam.to_radians() as f32,
+        texture,
     })
 }
 
@@ -279,6 +294,24 @@ mod tests {
     use super::super::test_support::*;
 
     #[test]
+    fn a_spot_takes_a_varying_texture() {
+        let s = ok(&format!(
+            r#"{RECT}<emitter type="spot"><texture name="texture" type="checkerboard"/></emitter>"#
+        ));
+        let Light::Spot { ref texture, .. } = s.lights[1] else {
+            panic!()
+        };
+        assert!(matches!(
+            texture,
+            Some(crate::scene::Texture::Checkerboard { .. })
+        ));
+        fails_with(
+            &format!(r#"{RECT}<emitter type="spot"><rgb name="texture" value="0.5"/></emitter>"#),
+            "a spot's 'texture' must vary over the beam",
+        );
+    }
+
+    #[test]
     fn emitters() {
         let s = ok(&format!(
             r#"{RECT}<emitter type="spot"><rgb name="intensity" value="2"/></emitter>
@@ -292,10 +325,12 @@ mod tests {
             intensity,
             cutoff_angle,
             beam_width,
+            ref texture,
         } = s.lights[1]
         else {
             panic!()
         };
+        assert_eq!(*texture, None);
         assert_eq!(
             (to_world, intensity),
             (Transform::IDENTITY, Vec3::splat(2.0))
