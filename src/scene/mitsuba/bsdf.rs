@@ -314,7 +314,8 @@ fn microfacet_params(
         ["alpha_u", "alpha_v"]
     };
     for (name, a) in names.into_iter().zip([alpha_u, alpha_v]) {
-        if !a.is_nan() && !(a > 0.0 && a.is_finite()) {
+        // (NaN stands for a texture here, checked when it is evaluated.)
+        if !(a.is_nan() || a > 0.0 && a.is_finite()) {
             return el.fail_at_property(name, format!("'{name}' must be positive, not {a}"));
         }
     }
