@@ -675,3 +675,14 @@ fn normal_maps_and_mesh_attributes_agree_with_mitsuba() {
         right.rel_rmse
     );
 }
+
+/// examples/mitsuba-materials, the example made for the mitsuba backend:
+/// `<path>`/`<include>`, a wavelength `<spectrum>`, the named conductor
+/// `Au` on a rough sphere, rough plastic, glass and a constant sky, all of
+/// which the built-in backend now reads. It must agree with the stored
+/// 65536-spp reference like the fixtures do (measured at 16 iterations of
+/// 250k photons: brightness 0.9996).
+#[test]
+fn the_mitsuba_materials_example_agrees_with_mitsuba() {
+    agrees_with_mitsuba("mitsuba-materials", 0.05);
+}
