@@ -291,7 +291,14 @@ fn agrees_with_the_reference(scene: &str, max_bias: f64, brightness: f64) -> (Im
 
 /// The built-in backend's 32-iteration average of the same scene, its
 /// noise, and the mitsuba backend's agreement with it.
-fn agrees_with_the_builtin(scene: &str, mitsuba: &Image, mitsuba_noise: f64) {
+/// `radius_tolerance`: how far the two backends' default radii may differ
+/// (relative).
+fn agrees_with_the_builtin(
+    scene: &str,
+    mitsuba: &Image,
+    mitsuba_noise: f64,
+    radius_tolerance: f64,
+) {
     let path = example(scene);
     let builtin = BuiltinBackend::load(&path, &defines(&[("res", "128")]), None).unwrap();
     let r1 = builtin.default_radius(PHOTONS).unwrap();
@@ -321,35 +328,31 @@ fn agrees_with_the_builtin(scene: &str, mitsuba: &Image, mitsuba_noise: f64) {
         .default_radius(PHOTONS)
         .unwrap();
     assert!(
-        (rm / r1 - 1.0).abs() < 0.01,
+        (rm / r1 - 1.0).abs() < radius_tolerance,
         "default radius {rm} vs the builtin's {r1}"
     );
 }
 
 fn cornell_caustic_agrees_with_mitsuba_path_and_the_builtin_backend() {
     let (img, noise) = agrees_with_the_reference("cornell-caustic", 0.05, 0.01);
-    agrees_with_the_builtin("cornell-caustic", &img, noise);
+    agrees_with_the_builtin("cornell-caustic", &img, noise, 0.01);
 }
 
 fn light_fixture_agrees_with_mitsuba_path_and_the_builtin_backend() {
     let (img, noise) = agrees_with_the_reference("light-fixture", 0.05, 0.01);
-    agrees_with_the_builtin("light-fixture", &img, noise);
+    agrees_with_the_builtin("light-fixture", &img, noise, 0.01);
 }
 
 /// Rough and layered BSDFs, `<path>` and `<include>`, a wavelength spectrum
-/// and a constant environment: all Mitsuba's own, through the worker. The
-/// built-in backend reads the `<path>` and the `<include>` and refuses what
-/// the included file holds.
-fn a_scene_the_builtin_backend_refuses_matches_its_path_reference() {
-    let path = example("mitsuba-materials");
-    let refused = BuiltinBackend::load(&path, &[], None)
-        .err()
-        .expect("the built-in backend refuses it");
-    assert!(
-        refused.contains("parts/materials.xml:"),
-        "refused for another reason: {refused}"
-    );
-    agrees_with_the_reference("mitsuba-materials", 0.05, 0.02);
+/// and a constant environment: all Mitsuba's own, through the worker; the
+/// built-in backend, which now reads all of it, must agree too. Their
+/// default radii differ by 4 % here (0.0402 and 0.0385 at 250k photons):
+/// the worker counts the surfaces whose BSDF has Mitsuba's `Smooth` flag,
+/// the built-in backend its diffuse bases, and the two rules classify
+/// this scene's materials differently (not yet reconciled).
+fn mitsuba_materials_agrees_with_mitsuba_path_and_the_builtin_backend() {
+    let (img, noise) = agrees_with_the_reference("mitsuba-materials", 0.05, 0.02);
+    agrees_with_the_builtin("mitsuba-materials", &img, noise, 0.06);
 }
 
 // ---- the CLI and the worker's failure modes ----------------------------
@@ -766,7 +769,7 @@ fn main() -> std::process::ExitCode {
         white_furnace_with_emitting_walls,
         cornell_caustic_agrees_with_mitsuba_path_and_the_builtin_backend,
         light_fixture_agrees_with_mitsuba_path_and_the_builtin_backend,
-        a_scene_the_builtin_backend_refuses_matches_its_path_reference,
+        mitsuba_materials_agrees_with_mitsuba_path_and_the_builtin_backend,
         a_worker_killed_mid_run_is_restarted_and_the_run_completes,
         without_llvm_the_scalar_variant_renders_with_a_warning,
         mitsuba_errors_stop_the_run_before_it_starts,
