@@ -150,6 +150,17 @@ fn text(o: &Output) -> String {
     )
 }
 
+/// `--node-local` when the scratch folders are themselves under a
+/// node-local path (a clone under /tmp, as CI's may be), which `slurm`
+/// refuses otherwise; right for the one-node test cluster.
+fn node_local() -> &'static [&'static str] {
+    let t = env!("CARGO_TARGET_TMPDIR");
+    let local = ["/tmp", "/var/tmp", "/dev/shm", "/run"]
+        .iter()
+        .any(|p| t == *p || t.starts_with(&format!("{p}/")));
+    if local { &["--node-local"] } else { &[] }
+}
+
 /// A scratch folder under target/ (not /tmp: that is node-local).
 fn scratch() -> tempfile::TempDir {
     tempfile::Builder::new()
@@ -228,6 +239,7 @@ fn submit(c: &Cluster, run: &Path, extra: &[&str]) -> (String, String) {
         .args(["--tasks", "4", "--dir"])
         .arg(run)
         .args(extra)
+        .args(node_local())
         .arg("--submit")
         .output()
         .unwrap();
@@ -348,7 +360,11 @@ fn refused(c: Option<&Cluster>, scene: &str, args: &[&str], want: &str) {
         Some(c) => c.cmd(BIN),
         None => Command::new(BIN),
     };
-    let out = cmd.args(["slurm", scene]).args(args).output().unwrap();
+    cmd.args(["slurm", scene]).args(args);
+    if !want.contains("compute nodes will not see it") {
+        cmd.args(node_local());
+    }
+    let out = cmd.output().unwrap();
     assert_eq!(out.status.code(), Some(2), "{args:?}: {}", text(&out));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains(want), "{args:?}: wanted '{want}' in {err}");
@@ -428,6 +444,7 @@ fn sbatch_missing_and_a_bad_partition_are_refused() {
         .args(OPTIONS)
         .args(["--tasks", "2", "--submit", "--dir"])
         .arg(&dir)
+        .args(node_local())
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
