@@ -132,11 +132,39 @@ pub fn merge_and_write(
     if let Some(p) = &outputs.partial {
         save_accumulator(p, &m.acc, &m.state)?;
     }
+    if let Some(p) = &outputs.report {
+        write_report(p, parts, &m, outputs)?;
+    }
     eprint!("{}", summary(parts.len(), &m, outputs));
     if let Some(h) = hint {
         eprintln!("{h}");
     }
     Ok(())
+}
+
+/// `merge --report`: the merged run as JSON, written atomically: the
+/// parts, the run's identity and state (iterations averaged and failed,
+/// the last records, the totals), the missing ranges and the files written.
+fn write_report(
+    path: &std::path::Path,
+    parts: &[PathBuf],
+    m: &Merged,
+    outputs: &Outputs,
+) -> Result<(), DriveError> {
+    let report = serde_json::json!({
+        "ppm_drive_version": env!("CARGO_PKG_VERSION"),
+        "parts": parts.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "averaged_iterations": m.acc.count,
+        "averaged": format_ranges(m.state.done.ranges()),
+        "missing": format_ranges(&m.missing),
+        "image": outputs.image.as_ref().map(|p| p.display().to_string()),
+        "run": &m.state,
+    });
+    let mut bytes = serde_json::to_vec_pretty(&report).expect("report serialises");
+    bytes.push(b'\n');
+    crate::fsutil::write_atomic(path, |tmp| std::fs::write(tmp, &bytes)).map_err(|e| {
+        DriveError::Runtime(format!("cannot write the report {}: {e}", path.display()))
+    })
 }
 
 /// "1 part", "2 parts".
@@ -159,6 +187,7 @@ pub fn summary(parts: usize, m: &Merged, outputs: &Outputs) -> String {
     ]
     .into_iter()
     .flatten()
+    .chain(&outputs.report)
     .map(|p| p.display().to_string())
     .collect();
     let mut out = format!(

@@ -277,6 +277,18 @@ fn a_four_task_array_equals_a_local_run() {
         "{status}"
     );
     assert!(preview.is_file());
+    // The merge job's report: the whole run, every iteration averaged.
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["averaged_iterations"], 8, "{report}");
+    assert_eq!(report["averaged"], "1..8", "{report}");
+    assert_eq!(report["missing"], "", "{report}");
+    assert_eq!(
+        report["parts"].as_array().map(Vec::len),
+        Some(4),
+        "{report}"
+    );
+    assert_eq!(report["run"]["identity"]["photons"], 3000, "{report}");
     check_against_local(d.path(), &run, &run.join("ppm-drive.exr"));
     c.stop_and_check();
 }

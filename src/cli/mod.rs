@@ -173,6 +173,10 @@ pub struct MergeArgs {
     /// Fail (exit 2) if some iterations of the run are missing.
     #[arg(long)]
     pub complete: bool,
+    /// Also write a JSON report of the merged run: the parts, the run's
+    /// identity, the iterations averaged, failed and missing.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
 }
 
 impl ScheduleArgs {
@@ -238,9 +242,11 @@ fn dispatch(cli: Cli, matches: &ArgMatches) -> Result<(), DriveError> {
             Ok(())
         }
         Command::Merge(args) => {
-            let outputs = args
-                .extra
-                .outputs(Some(args.output.clone()), None, args.partial.clone());
+            let outputs = args.extra.outputs(
+                Some(args.output.clone()),
+                args.report.clone(),
+                args.partial.clone(),
+            );
             merge::merge_and_write(&args.parts, &outputs, args.complete)
         }
         Command::Doctor => {

@@ -28,6 +28,8 @@ pub const PLAN_FILE: &str = "slurm-run.json";
 /// The job-array script and the merge script, in the run's folder.
 pub const RENDER_SCRIPT: &str = "render.sbatch";
 pub const MERGE_SCRIPT: &str = "merge.sbatch";
+/// The merged run's JSON report the merge job writes, in the run's folder.
+pub const MERGE_REPORT: &str = "report.json";
 
 /// A Slurm run, as recorded in `DIR/slurm-run.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -218,7 +220,8 @@ fn merge_script(plan: &Plan, jobs: &Jobs) -> String {
     let mut s = String::from("#!/bin/bash\n");
     s.push_str(&format!(
         "# Written by `ppm-drive slurm`: merges the parts of the run in {}\n\
-         # into {} (fails, naming the missing tasks, if some are missing).\n",
+         # into {} and report.json (fails, naming the missing tasks, if some\n\
+         # are missing).\n",
         plan.dir.display(),
         plan.output.display()
     ));
@@ -234,10 +237,11 @@ fn merge_script(plan: &Plan, jobs: &Jobs) -> String {
     s.push_str("set -euo pipefail\n");
     let args: Vec<String> = jobs.merge_args.iter().map(|a| shell_quote(a)).collect();
     s.push_str(&format!(
-        "exec {} merge {}/task-*.ppmacc {} --complete\n",
+        "exec {} merge {}/task-*.ppmacc {} --report {} --complete\n",
         q(&jobs.program),
         q(&plan.dir.join("parts")),
-        args.join(" ")
+        args.join(" "),
+        q(&plan.dir.join(MERGE_REPORT))
     ));
     s
 }
