@@ -119,6 +119,16 @@ fn agrees_with_mitsuba(scene: &str, max_bias: f64) {
     agrees_with_mitsuba_masked(scene, max_bias, f32::INFINITY);
 }
 
+/// A deliberately wrong variant of a scene (`what`) must be told apart
+/// from the right one: its relative RMSE against Mitsuba at least 1.5
+/// times the right one's.
+fn told_apart(what: &str, wrong: f64, right: f64) {
+    assert!(
+        wrong > 1.5 * right,
+        "{what} must be told apart ({wrong} vs {right})"
+    );
+}
+
 /// The same, with the brightness taken over the pixels whose reference
 /// stays at or below `mask_above` in every channel (to leave out a light
 /// seen directly, whose blurred edge dominates the mean's noise).
@@ -426,12 +436,7 @@ fn textures_agree_with_mitsuba() {
         "cornell-textured: rel. RMSE {:.4}; flipped and shifted textures {:.4}",
         right.rel_rmse, flipped.rel_rmse
     );
-    assert!(
-        flipped.rel_rmse > 1.5 * right.rel_rmse,
-        "wrong textures must be told apart ({} vs {})",
-        flipped.rel_rmse,
-        right.rel_rmse
-    );
+    told_apart("wrong textures", flipped.rel_rmse, right.rel_rmse);
 }
 
 /// With a fixed radius the expected error is the kernel bias, which the
@@ -602,12 +607,7 @@ fn blends_and_masks_agree_with_mitsuba() {
         "error {:.4} not explained by noise {noise:.4}",
         e32.rel_rmse
     );
-    assert!(
-        wrong.rel_rmse > 1.5 * e32.rel_rmse,
-        "a solid panel must be told apart ({} vs {})",
-        wrong.rel_rmse,
-        e32.rel_rmse
-    );
+    told_apart("a solid panel", wrong.rel_rmse, e32.rel_rmse);
 }
 
 /// `img` without its first `rows` rows.
@@ -668,12 +668,7 @@ fn normal_maps_and_mesh_attributes_agree_with_mitsuba() {
         "error {:.4} not explained by noise {noise:.4} and bias 0.05",
         right.rel_rmse
     );
-    assert!(
-        wrong.rel_rmse > 1.5 * right.rel_rmse,
-        "wrong perturbations must be told apart ({} vs {})",
-        wrong.rel_rmse,
-        right.rel_rmse
-    );
+    told_apart("wrong perturbations", wrong.rel_rmse, right.rel_rmse);
 }
 
 /// examples/mitsuba-materials, the example made for the mitsuba backend:
