@@ -3,12 +3,15 @@ use super::super::test_support::*;
 use super::{IOR_TABLE, lookup_ior};
 use crate::scene::MicrofacetDistribution;
 
+/// The BSDF of a cube whose `<shape>` holds `bsdf`.
+fn bsdf_of(bsdf: &str) -> Bsdf {
+    let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
+    s.shapes[0].bsdf.clone()
+}
+
 #[test]
 fn bsdfs() {
-    let kind = |bsdf: &str| -> Bsdf {
-        let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
-        s.shapes[0].bsdf.clone()
-    };
+    let kind = bsdf_of;
     let b = kind(
         r#"<bsdf type="conductor"><rgb name="eta" value="0.2, 0.9, 1.1"/><rgb name="k" value="3.9, 2.4, 2.2"/><rgb name="specular_reflectance" value="0.9"/></bsdf>"#,
     );
@@ -73,7 +76,11 @@ fn bsdfs() {
     assert!(b.two_sided && matches!(b.kind, BsdfKind::Diffuse { .. }));
     let b = kind(r#"<bsdf type="twosided"><bsdf type="conductor"/></bsdf>"#);
     assert!(b.two_sided && matches!(b.kind, BsdfKind::Conductor { eta_k: None, .. }));
+}
 
+/// Types this renderer does not draw are named, as Mitsuba names them.
+#[test]
+fn unsupported_bsdfs_are_named() {
     let xml = with(
         r#"<shape type="cube">
 <bsdf type="principled"/></shape>"#,
@@ -117,6 +124,11 @@ fn bsdfs() {
         r#"<shape type="cube"><bsdf type="lambert"/></shape>"#,
         "unknown BSDF type 'lambert'",
     );
+}
+
+#[test]
+fn malformed_bsdfs_are_errors() {
+    let kind = bsdf_of;
     fails_with(
         r#"<shape type="cube"><bsdf type="twosided"><bsdf type="dielectric"/></bsdf></shape>"#,
         "cannot wrap a dielectric",
