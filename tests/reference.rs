@@ -462,37 +462,45 @@ fn a_scene_with_a_medium_is_rendered_with_volpath() {
 }
 
 /// A scene whose integrator is Mitsuba's `direct` is rendered as `path` with
-/// max_depth 2, its meaning (as the built-in loader reads it): inside the
-/// diffuse sphere of sphere-point.xml the radiance is then (0.5/pi) I / R^2
-/// = 0.5 (full global illumination would give 1).
+/// max_depth 2, its meaning (as the built-in loader reads it), also when a
+/// wrapping integrator (`aov`) holds it: inside the diffuse sphere of
+/// sphere-point.xml the radiance is then (0.5/pi) I / R^2 = 0.5 (full global
+/// illumination would give 1).
 fn a_direct_integrator_is_rendered_as_two_segments() {
     let d = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(fixture("sphere-point.xml")).unwrap();
     let start = text.find("<integrator").unwrap();
     let end = text.find("</integrator>").unwrap() + "</integrator>".len();
-    let scene = d.path().join("direct.xml");
-    let edited = format!(
-        "{}<integrator type=\"direct\"/>{}",
-        &text[..start],
-        &text[end..]
-    );
-    std::fs::write(&scene, edited.replace("\"$max_depth\"", "\"-1\"")).unwrap();
-    let e = ok(
-        d.path(),
-        &[
-            scene.to_str().unwrap(),
-            "--spp",
-            "4",
-            "-D",
-            "res=8",
-            "-o",
-            "d.exr",
-        ],
-    );
-    assert!(e.contains("integrator: path, max_depth 2"), "{e}");
-    let img = image(d.path(), "d.exr");
-    let mean = img.data.iter().map(|&v| v as f64).sum::<f64>() / img.data.len() as f64;
-    assert!((mean - 0.5).abs() < 0.01, "mean {mean}, expected 0.5");
+    let wrapped = r#"<integrator type="aov"><string name="aovs" value="dd.y:depth"/>
+        <integer name="max_depth" value="9"/><integrator type="direct" name="image"/></integrator>"#;
+    for (name, integrator) in [
+        ("direct", r#"<integrator type="direct"/>"#),
+        ("aov", wrapped),
+    ] {
+        let scene = d.path().join(format!("{name}.xml"));
+        let edited = format!("{}{integrator}{}", &text[..start], &text[end..]);
+        std::fs::write(&scene, edited.replace("\"$max_depth\"", "\"-1\"")).unwrap();
+        let out = format!("{name}.exr");
+        let e = ok(
+            d.path(),
+            &[
+                scene.to_str().unwrap(),
+                "--spp",
+                "4",
+                "-D",
+                "res=8",
+                "-o",
+                &out,
+            ],
+        );
+        assert!(e.contains("integrator: path, max_depth 2"), "{name}: {e}");
+        let img = image(d.path(), &out);
+        let mean = img.data.iter().map(|&v| v as f64).sum::<f64>() / img.data.len() as f64;
+        assert!(
+            (mean - 0.5).abs() < 0.01,
+            "{name}: mean {mean}, expected 0.5"
+        );
+    }
 }
 
 fn main() -> std::process::ExitCode {

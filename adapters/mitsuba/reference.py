@@ -92,23 +92,29 @@ def with_path_integrator(path):
     try:
         with open(path, "rb") as f:
             data = f.read()
-        spans = element_spans(data, lambda d, n, a: (d == 2 and n == "integrator")
-                              or (d == 3 and a.get("name") in KEPT))
+        spans = element_spans(data, lambda d, n, a: (d >= 2 and n == "integrator")
+                              or (d >= 3 and a.get("name") in KEPT))
         data.decode("utf-8")
     except (OSError, expat.ExpatError, UnicodeDecodeError):
         return None
-    top = [s for s in spans if s[0] == 2]
+    top = [s for s in spans if s[0] == 2 and s[3] == "integrator"]
     if not top:
         # No integrator here (or one in an included file, which Mitsuba
         # would then see twice): Mitsuba loads the file as it is.
         return None
-    begin, end = top[0][1], top[0][2]
+    # A wrapping integrator (aov, moment, ...) takes the settings of the
+    # innermost one, as the built-in loader does
+    # (src/scene/mitsuba/integrator.rs).
+    inner = max((s for s in spans if s[3] == "integrator" and top[0][1] <= s[1] < top[0][2]),
+                key=lambda s: s[0])
+    depth, begin, end = inner[0], inner[1], inner[2]
     kept, names = [], set()
-    for _, a, b, _, attrs in spans:
-        if begin < a < end and attrs.get("name") not in names:
+    for d, a, b, n, attrs in spans:
+        if n != "integrator" and d == depth + 1 and begin < a < end \
+                and attrs.get("name") not in names:
             names.add(attrs.get("name"))
             kept.append(data[a:b])
-    if top[0][4].get("type") == "direct" and "max_depth" not in names:
+    if inner[4].get("type") == "direct" and "max_depth" not in names:
         # Mitsuba's `direct` is emitters seen directly plus one bounce to a
         # light: a path of at most two segments, as the built-in loader
         # reads it (src/scene/mitsuba/integrator.rs).

@@ -7,7 +7,8 @@
 //! is rendered as `max_depth` 2, with a note; its `emitter_samples` and
 //! `bsdf_samples` only change Mitsuba's noise and are ignored. A wrapping
 //! integrator (`aov`, `moment`, ...) with one nested integrator takes the
-//! innermost one's settings. Any other type is read as `path` with a
+//! innermost one's settings. `stokes` is an error (Mitsuba runs it only in
+//! its polarized variants). Any other type is read as `path` with a
 //! warning naming it.
 
 use roxmltree::Node;
@@ -29,6 +30,13 @@ impl<'a> Loader<'a> {
             inner.push(c);
         }
         let ty = self.required_attr(node, "type")?;
+        if ty == "stokes" {
+            // Mitsuba throws for it outside its polarized variants.
+            return self.fail(
+                node,
+                "unsupported integrator type 'stokes': it writes Stokes vectors and needs Mitsuba's polarized mode; this renderer carries RGB (render the nested integrator alone)",
+            );
+        }
         if ty == "direct" && inner.is_empty() {
             return self.direct(node, &el);
         }
@@ -160,6 +168,11 @@ mod tests {
         fails_with(
             r#"<integrator type="aov"><integrator type="path"/><integrator type="direct"/></integrator>"#,
             "more than one nested integrator",
+        );
+        // Mitsuba's stokes integrator throws outside its polarized variants.
+        fails_with(
+            r#"<integrator type="stokes"><integrator type="path"/></integrator>"#,
+            "polarized mode",
         );
     }
 
