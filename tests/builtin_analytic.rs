@@ -222,28 +222,51 @@ fn orthographic_view_of_a_plane_under_a_directional_light() {
     );
 }
 
+/// A unit sphere (normals outwards) of BSDF `bsdf` alone under a constant
+/// environment `sky`, seen from (0, 0, -3) looking at `look` with a
+/// half-angle of 10° (inside the sphere's 19.5° when looking at it).
+fn sphere_under_sky(
+    bsdf: Bsdf,
+    sky: Vec3,
+    look: [f64; 3],
+    res: usize,
+    limits: PathLimits,
+) -> Scene {
+    Scene {
+        camera: camera(
+            Transform::look_at([0.0, 0.0, -3.0], look, [0.0, 1.0, 0.0]).unwrap(),
+            20.0,
+            res,
+        ),
+        shapes: vec![Shape {
+            flip_normals: false,
+            ..sphere_shape(1.0, bsdf, None)
+        }],
+        lights: vec![Light::Constant { radiance: sky }],
+        limits,
+        warnings: vec![],
+    }
+}
+
+/// A perfect mirror (Fresnel 1).
+fn mirror() -> Bsdf {
+    Bsdf {
+        kind: BsdfKind::Conductor {
+            specular_reflectance: Vec3::ONE.into(),
+            eta_k: None,
+        },
+        two_sided: false,
+        perturb: None,
+    }
+}
+
 #[test]
 fn diffuse_sphere_under_a_constant_environment_has_albedo_times_its_radiance() {
     // A convex diffuse sphere alone under a constant environment L receives
     // irradiance πL everywhere, so L_o = (a/π)·πL = aL on all of it; rays
     // that miss it see L itself.
     let (albedo, l) = (0.6f32, vec3(1.0, 0.5, 0.25));
-    let scene = |look: [f64; 3]| Scene {
-        camera: camera(
-            Transform::look_at([0.0, 0.0, -3.0], look, [0.0, 1.0, 0.0]).unwrap(),
-            // Half-angle 10°: inside the sphere's 19.5° when looking at it.
-            20.0,
-            24,
-        ),
-        shapes: vec![Shape {
-            // Seen from outside: normals outwards.
-            flip_normals: false,
-            ..sphere_shape(1.0, diffuse(albedo, false), None)
-        }],
-        lights: vec![Light::Constant { radiance: l }],
-        limits: PathLimits::default(),
-        warnings: vec![],
-    };
+    let scene = |look| sphere_under_sky(diffuse(albedo, false), l, look, 24, PathLimits::default());
     let imgs = iterations(&scene([0.0; 3]), 16, 0.03, 1_000_000, Kernel::Box);
     for c in 0..3 {
         check(
@@ -308,6 +331,39 @@ fn a_blend_of_two_diffuse_walls_renders_as_their_mix() {
 }
 
 #[test]
+fn a_blend_of_a_mirror_and_a_diffuse_is_linear_in_its_weight() {
+    // blendbsdf(w, diffuse a, mirror) on the sphere under a constant sky L:
+    // the diffuse part returns a L (as above) and the mirror part L itself,
+    // so L_o = (1 − w) a L + w L. Mitsuba 3.9.1's blendbsdf is not linear
+    // in w when one lobe is a delta (its sample divides a mirror sample by
+    // w + (1 − w) pdf_diffuse, a probability plus a density): README,
+    // "Real Mitsuba 3 scenes".
+    let (albedo, l) = (0.6f32, vec3(1.0, 0.5, 0.25));
+    for w in [0.3f32, 0.7] {
+        let bsdf = Bsdf {
+            kind: BsdfKind::Blend {
+                weight: Vec3::splat(w).into(),
+                a: Box::new(diffuse(albedo, false)),
+                b: Box::new(mirror()),
+            },
+            two_sided: false,
+            perturb: None,
+        };
+        let scene = sphere_under_sky(bsdf, l, [0.0; 3], 24, PathLimits::default());
+        let imgs = iterations(&scene, 8, 0.03, 500_000, Kernel::Box);
+        let mix = (1.0 - w) * albedo + w;
+        for c in 0..3 {
+            check(
+                &format!("blend w = {w} under a constant sky, channel {c}"),
+                stat(&imgs, |i| image_mean(i, c)),
+                (mix * [l.x, l.y, l.z][c]) as f64,
+                0.004,
+            );
+        }
+    }
+}
+
+#[test]
 fn a_half_transparent_mask_lets_half_the_light_out() {
     // mask(opacity 0.5, diffuse 1): from inside, half the hits pass through
     // the wall and leave the sphere, the others reflect with albedo 1, so
@@ -333,33 +389,12 @@ fn a_mirror_shows_the_environment_from_max_depth_two() {
     // (Mitsuba's path counts it like one ending on an emitter), and black
     // at max_depth 1, where only emitters seen directly count.
     let l = vec3(0.3, 0.6, 0.9);
-    let scene = |max_depth| Scene {
-        camera: camera(
-            Transform::look_at([0.0, 0.0, -3.0], [0.0; 3], [0.0, 1.0, 0.0]).unwrap(),
-            20.0,
-            16,
-        ),
-        shapes: vec![Shape {
-            flip_normals: false,
-            ..sphere_shape(
-                1.0,
-                Bsdf {
-                    kind: BsdfKind::Conductor {
-                        specular_reflectance: Vec3::ONE.into(),
-                        eta_k: None,
-                    },
-                    two_sided: false,
-                    perturb: None,
-                },
-                None,
-            )
-        }],
-        lights: vec![Light::Constant { radiance: l }],
-        limits: PathLimits {
+    let scene = |max_depth| {
+        let limits = PathLimits {
             max_depth: Some(max_depth),
             rr_depth: 5,
-        },
-        warnings: vec![],
+        };
+        sphere_under_sky(mirror(), l, [0.0; 3], 16, limits)
     };
     for (depth, want) in [(1, [0.0; 3]), (2, [l.x, l.y, l.z]), (5, [l.x, l.y, l.z])] {
         let img = &iterations(&scene(depth), 1, 0.03, 1000, Kernel::Box)[0];
