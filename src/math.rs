@@ -178,7 +178,15 @@ impl Transform {
     /// Rotation by `degrees` about `axis` (right-handed, Rodrigues).
     pub fn rotate(axis: [f64; 3], degrees: f64) -> Transform {
         let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
-        let [x, y, z] = axis.map(|a| a / n);
+        Transform::rotate_as_given(axis.map(|a| a / n), degrees)
+    }
+
+    /// Rodrigues' formula with `axis` as given, not normalized: Mitsuba 3's
+    /// `<rotate>` (its parser passes the axis to `dr::rotate` as written,
+    /// so a non-unit axis gives a matrix that is no rotation; Mitsuba
+    /// 3.9.1 maps (0, 0, 1) by `<rotate x="1" y="1" angle="40"/>` to
+    /// (0.643, -0.643, 0.766)).
+    pub fn rotate_as_given([x, y, z]: [f64; 3], degrees: f64) -> Transform {
         let (s, c) = degrees.to_radians().sin_cos();
         let t = 1.0 - c;
         Transform {

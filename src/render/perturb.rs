@@ -28,15 +28,20 @@
 use std::f32::consts::PI;
 use std::sync::Arc;
 
+use super::uv::object_offset;
 use crate::math::{Vec3, vec3};
-use crate::scene::{Mesh, NormalPerturb};
+use crate::scene::{Axes, Mesh, NormalPerturb};
 
 /// Where a shape's dp/du and dp/dv come from.
 enum Tangents {
     /// Per triangle, (dp/du, dp/dv) in world space.
     Triangles(Vec<[Vec3; 2]>),
-    /// An unrotated sphere (the loader refuses rotated ones with uvs).
-    Sphere { center: Vec3, radius: f32 },
+    /// A sphere with its object axes.
+    Sphere {
+        center: Vec3,
+        radius: f32,
+        axes: Axes,
+    },
 }
 
 /// A shape's normal perturbation, ready to evaluate at hits.
@@ -89,10 +94,19 @@ impl Perturbation {
         }
     }
 
-    pub fn of_sphere(center: Vec3, radius: f32, perturb: Arc<NormalPerturb>) -> Perturbation {
+    pub fn of_sphere(
+        center: Vec3,
+        radius: f32,
+        axes: Axes,
+        perturb: Arc<NormalPerturb>,
+    ) -> Perturbation {
         Perturbation {
             perturb,
-            tangents: Tangents::Sphere { center, radius },
+            tangents: Tangents::Sphere {
+                center,
+                radius,
+                axes,
+            },
         }
     }
 
@@ -100,8 +114,13 @@ impl Perturbation {
     fn tangents(&self, index: u32, p: Vec3) -> [Vec3; 2] {
         match &self.tangents {
             Tangents::Triangles(t) => t[index as usize],
-            Tangents::Sphere { center, radius } => {
-                sphere_tangents((p - *center) / *radius, *radius)
+            Tangents::Sphere {
+                center,
+                radius,
+                axes: axes @ [x, y, z],
+            } => {
+                let local = object_offset(p - *center, axes) / *radius;
+                sphere_tangents(local, *radius).map(|t| *x * t.x + *y * t.y + *z * t.z)
             }
         }
     }

@@ -8,7 +8,8 @@ use crate::scene::load_scene_str;
 type Xyz = [f32; 3];
 
 /// The scene of tests/data/perturb_reference.py: a normal-mapped sphere
-/// and cube (rotated), a bump-mapped sphere and rectangle (rotated), the
+/// and cube (rotated), a bump-mapped sphere and rectangle (rotated), a
+/// mirrored and rotated normal-mapped sphere, a rotated bump-mapped one, the
 /// textures of tests/fixtures/cornell-normalmap.
 const SHAPES: &str = r#"
   <bsdf type="normalmap" id="nm">
@@ -44,6 +45,15 @@ const SHAPES: &str = r#"
     <transform name="to_world"><scale x="0.8" y="0.5"/><rotate x="1" angle="-60"/><translate x="3" y="3" z="0"/></transform>
     <ref id="bm"/>
   </shape>
+  <shape type="sphere">
+    <transform name="to_world"><scale x="-0.6" y="0.6" z="0.6"/><rotate x="0.6" y="0.8" angle="70"/><translate x="0" y="-3" z="0"/></transform>
+    <boolean name="flip_normals" value="true"/>
+    <ref id="nm"/>
+  </shape>
+  <shape type="sphere">
+    <transform name="to_world"><scale value="0.7"/><rotate z="1" angle="225"/><rotate x="1" angle="40"/><translate x="3" y="-3" z="0"/></transform>
+    <ref id="bm"/>
+  </shape>
 "#;
 
 /// Mitsuba's perturbed normal (world space) at the first hit of each ray
@@ -51,7 +61,7 @@ const SHAPES: &str = r#"
 /// tests/data/perturb_reference.py: read back from `bsdf.eval` of the
 /// normal-/bump-mapped white diffuse at three directions.
 #[rustfmt::skip]
-const MITSUBA: [(Xyz, Xyz, Xyz); 8] = [
+const MITSUBA: [(Xyz, Xyz, Xyz); 12] = [
         ([0.1, 0.15, 5.0], [0.0, 0.0, -1.0], [0.066487, 0.428534, 0.901076]),
         ([-0.2, 0.1, 5.0], [0.02, -0.01, -1.0], [0.079355, 0.226510, 0.970771]),
         ([3.2, -0.1, 5.0], [0.0, 0.0, -1.0], [0.197932, -0.225680, 0.953882]),
@@ -60,6 +70,10 @@ const MITSUBA: [(Xyz, Xyz, Xyz); 8] = [
         ([-0.1, 2.95, 5.0], [0.01, 0.01, -1.0], [0.452951, -0.436174, 0.777552]),
         ([3.1, 3.05, 5.0], [0.0, 0.0, -1.0], [-0.100692, 0.900537, 0.422960]),
         ([2.8, 2.9, 5.0], [0.0, 0.02, -1.0], [0.000000, 0.975985, 0.217837]),
+        ([0.1, -2.9, 5.0], [0.0, 0.0, -1.0], [0.124415, 0.059405, 0.990451]),
+        ([-0.25, -3.1, 5.0], [0.01, 0.0, -1.0], [-0.040622, -0.088114, 0.995282]),
+        ([3.15, -2.9, 5.0], [0.0, 0.0, -1.0], [0.211681, 0.258421, 0.942555]),
+        ([2.8, -3.2, 5.0], [0.0, 0.01, -1.0], [-0.365337, -0.089722, 0.926541]),
 ];
 
 #[test]

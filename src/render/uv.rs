@@ -11,8 +11,8 @@
 //! hit's barycentrics, or its face colour; built only for shapes whose BSDF
 //! reads one.
 
-use crate::math::Vec3;
-use crate::scene::{Mesh, MeshAttribute, Rgb};
+use crate::math::{Vec3, vec3};
+use crate::scene::{Axes, Mesh, MeshAttribute, Rgb};
 use std::f32::consts::{FRAC_1_PI, PI};
 
 /// How a shape's hits get their uv.
@@ -25,8 +25,9 @@ pub enum UvMap {
     },
     /// A mesh without uvs: the hit's barycentric (b1, b2).
     Barycentric,
-    /// A sphere (unrotated: the loader refuses rotated textured spheres).
-    Sphere { center: Vec3 },
+    /// A sphere: Mitsuba's uv of the object-space direction, whose world
+    /// axes are `axes`.
+    Sphere { center: Vec3, axes: Axes },
 }
 
 impl UvMap {
@@ -59,8 +60,8 @@ impl UvMap {
                 let v = a[1] * b0 + b[1] * b1 + c[1] * b2;
                 if *polar { polar_uv(u, v) } else { (u, v) }
             }
-            UvMap::Sphere { center } => {
-                let d = (p - *center).normalize();
+            UvMap::Sphere { center, axes } => {
+                let d = object_offset(p - *center, axes).normalize();
                 let theta = d.z.clamp(-1.0, 1.0).acos();
                 let mut phi = d.y.atan2(d.x);
                 if phi < 0.0 {
@@ -70,6 +71,12 @@ impl UvMap {
             }
         }
     }
+}
+
+/// World offset `d` from a sphere's centre in its object axes (`d` itself,
+/// to the bit, for [`crate::scene::WORLD_AXES`]).
+pub fn object_offset(d: Vec3, [x, y, z]: &Axes) -> Vec3 {
+    vec3(d.dot(*x), d.dot(*y), d.dot(*z))
 }
 
 /// A shape's mesh attribute at hits.

@@ -317,17 +317,24 @@ impl World {
                         });
                     }
                 }
-                Geometry::Sphere { center, radius } => {
+                Geometry::Sphere {
+                    center,
+                    radius,
+                    axes,
+                } => {
                     prims.push(Prim::Sphere {
                         center: *center,
                         radius: *radius,
                         shape,
                     });
                     if textured {
-                        uv = Some(UvMap::Sphere { center: *center });
+                        uv = Some(UvMap::Sphere {
+                            center: *center,
+                            axes: *axes,
+                        });
                     }
                     if let Some(p) = &s.bsdf.perturb {
-                        perturb = Some(Perturbation::of_sphere(*center, *radius, p.clone()));
+                        perturb = Some(Perturbation::of_sphere(*center, *radius, *axes, p.clone()));
                     }
                     if is_diffuse {
                         diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);

@@ -21,7 +21,7 @@ pub use texture::{Lookup, MeshAttribute, Texture};
 
 use std::sync::Arc;
 
-use crate::math::{Transform, Vec3};
+use crate::math::{Transform, Vec3, vec3};
 
 /// An RGB triple (linear sRGB primaries, as Mitsuba's `rgb` variants).
 pub type Rgb = Vec3;
@@ -368,8 +368,22 @@ pub enum Geometry {
     Sphere {
         center: Vec3,
         radius: f32,
+        /// The world directions of its object-space x, y and z axes (unit
+        /// and orthogonal; a left-handed set if its to_world mirrors): its
+        /// uv and dp/du are Mitsuba's of the object-space point.
+        axes: Axes,
     },
 }
+
+/// Three unit, orthogonal world directions: a sphere's object axes.
+pub type Axes = [Vec3; 3];
+
+/// The axes of a sphere that is not rotated.
+pub const WORLD_AXES: Axes = [
+    vec3(1.0, 0.0, 0.0),
+    vec3(0.0, 1.0, 0.0),
+    vec3(0.0, 0.0, 1.0),
+];
 
 /// One `<shape>`.
 #[derive(Clone, Debug, PartialEq)]

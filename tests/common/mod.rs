@@ -121,7 +121,7 @@ use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3};
 use ppm_drive::render::world::World;
 use ppm_drive::render::{IterationParams, render};
-use ppm_drive::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Rgb, Scene, Shape};
+use ppm_drive::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Rgb, Scene, Shape, WORLD_AXES};
 use ppm_drive::seed::iteration_seed;
 
 pub fn camera(to_world: Transform, fov: f64, size: usize) -> Camera {
@@ -153,6 +153,7 @@ pub fn sphere_shape(radius: f32, bsdf: Bsdf, emission: Option<Rgb>) -> Shape {
         geometry: Geometry::Sphere {
             center: Vec3::ZERO,
             radius,
+            axes: WORLD_AXES,
         },
         bsdf,
         emission,

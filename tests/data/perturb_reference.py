@@ -48,6 +48,15 @@ SCENE = """<scene version="3.0.0">
     <transform name="to_world"><scale x="0.8" y="0.5"/><rotate x="1" angle="-60"/><translate x="3" y="3" z="0"/></transform>
     <ref id="bm"/>
   </shape>
+  <shape type="sphere">
+    <transform name="to_world"><scale x="-0.6" y="0.6" z="0.6"/><rotate x="0.6" y="0.8" angle="70"/><translate x="0" y="-3" z="0"/></transform>
+    <boolean name="flip_normals" value="true"/>
+    <ref id="nm"/>
+  </shape>
+  <shape type="sphere">
+    <transform name="to_world"><scale value="0.7"/><rotate z="1" angle="225"/><rotate x="1" angle="40"/><translate x="3" y="-3" z="0"/></transform>
+    <ref id="bm"/>
+  </shape>
 </scene>"""
 
 # (origin, direction): rays from z = 5 at each shape, a little off-centre.
@@ -60,6 +69,10 @@ RAYS = [
     ((-0.1, 2.95, 5.0), (0.01, 0.01, -1.0)),
     ((3.1, 3.05, 5.0), (0.0, 0.0, -1.0)),
     ((2.8, 2.9, 5.0), (0.0, 0.02, -1.0)),
+    ((0.1, -2.9, 5.0), (0.0, 0.0, -1.0)),
+    ((-0.25, -3.1, 5.0), (0.01, 0.0, -1.0)),
+    ((3.15, -2.9, 5.0), (0.0, 0.0, -1.0)),
+    ((2.8, -3.2, 5.0), (0.0, 0.01, -1.0)),
 ]
 
 

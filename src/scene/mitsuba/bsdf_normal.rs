@@ -238,12 +238,6 @@ mod tests {
             ),
             "textured cylinder",
         );
-        fails_with(
-            &format!(
-                r#"<shape type="sphere"><transform name="to_world"><rotate x="1" angle="30"/></transform><bsdf type="normalmap">{NM}<bsdf type="diffuse"/></bsdf></shape>"#
-            ),
-            "may only translate and scale",
-        );
     }
 
     #[test]

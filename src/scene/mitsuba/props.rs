@@ -543,7 +543,7 @@ impl<'a> Loader<'a> {
                 if axis == [0.0; 3] {
                     return self.fail(op, "the rotation axis is zero");
                 }
-                Transform::rotate(axis, angle)
+                Transform::rotate_as_given(axis, angle)
             }
             "matrix" => {
                 self.check_attrs(op, &["value"])?;
@@ -632,6 +632,19 @@ mod tests {
             panic!()
         };
         assert!(close(position, vec3(0.0, 1.0, 0.0)), "{position:?}");
+        // a non-unit axis is used as written, as Mitsuba 3.9.1 does:
+        // (0, 0, 1) -> (0.642788, -0.642788, 0.766044) (mi.traverse of an
+        // OBJ vertex under <rotate x="1" y="1" angle="40"/>)
+        let s = ok(&format!(
+            r#"{RECT}<emitter type="point"><transform name="to_world"><translate z="1"/><rotate x="1" y="1" angle="40"/></transform></emitter>"#
+        ));
+        let Light::Point { position, .. } = s.lights[1] else {
+            panic!()
+        };
+        assert!(
+            close(position, vec3(0.642788, -0.642788, 0.766044)),
+            "{position:?}"
+        );
         // matrix: 16 numbers row-major, or 9 for the linear part
         let s = ok(&format!(
             r#"{RECT}<emitter type="point"><transform name="to_world"><matrix value="1 0 0 4  0 1 0 5  0 0 1 6  0 0 0 1"/></transform></emitter>
@@ -724,7 +737,8 @@ mod tests {
             s.shapes[5].geometry,
             Geometry::Sphere {
                 center: vec3(0.0, 2.0, 0.0),
-                radius: 1.0
+                radius: 1.0,
+                axes: crate::scene::WORLD_AXES,
             }
         );
 

@@ -154,7 +154,8 @@ fn a_typical_mitsuba_3_scene_loads() {
         s.shapes[4].geometry,
         Geometry::Sphere {
             center: vec3(-0.4, -0.6, -0.2),
-            radius: 0.4
+            radius: 0.4,
+            axes: crate::scene::WORLD_AXES,
         }
     );
     assert!(matches!(s.shapes[4].bsdf.kind, BsdfKind::Dielectric { .. }));

@@ -7,7 +7,9 @@
 //! * `sphere`: `center`, `radius` (default 1); `to_world` may only rotate,
 //!   translate and scale uniformly. A mirrored sphere gets its normals
 //!   flipped, as Mitsuba's does (src/shapes/sphere.cpp: a negative
-//!   polar-decomposition scale toggles `flip_normals`).
+//!   polar-decomposition scale toggles `flip_normals`). Its uv is that of
+//!   the object-space point, so a rotated or mirrored texture turns with it
+//!   ([`crate::scene::Geometry::Sphere`]'s `axes`).
 //! * `obj`, `ply`: `filename` (relative to the scene file), `face_normals`,
 //!   `flip_tex_coords` (v → 1 − v; Mitsuba's defaults: true for OBJ, false
 //!   for PLY). Files without normals get Mitsuba's angle-weighted vertex
@@ -22,8 +24,6 @@
 //!   vertex normals ([`crate::scene::shapes::cylinder`]). Elliptic,
 //!   sheared, mirrored or textured cylinders are refused.
 //!
-//! Textured spheres must not be rotated or mirrored (their uv would be).
-//!
 //! A mesh `to_world` with a negative determinant (a mirror) reverses every
 //! triangle so that the winding normal stays the transformed outward normal
 //! (what Mitsuba's analytic rectangle and disk do).
@@ -33,7 +33,9 @@ use roxmltree::Node;
 use super::props::Element;
 use super::{Loader, SceneError};
 use crate::math::{Transform, Vec3, vec3};
-use crate::scene::{Bsdf, BsdfKind, Geometry, Mesh, MeshAttribute, Rgb, Shape, mesh, shapes};
+use crate::scene::{
+    Bsdf, BsdfKind, Geometry, Mesh, MeshAttribute, Rgb, Shape, WORLD_AXES, mesh, shapes,
+};
 
 const SHAPE_TYPES: &[&str] = &[
     "rectangle",
@@ -66,13 +68,7 @@ impl<'a> Loader<'a> {
         let (bsdf, emission) = self.shape_children(&el)?;
         let geometry = match ty.as_str() {
             "sphere" => {
-                let (sphere, mirrored, aligned) = sphere(&el, &to_world)?;
-                if !aligned && bsdf.as_ref().is_some_and(Bsdf::needs_uv) {
-                    return self.fail(
-                        node,
-                        "a textured sphere's to_world may only translate and scale it (a rotated or mirrored sphere's uv is not supported)",
-                    );
-                }
+                let (sphere, mirrored) = sphere(&el, &to_world)?;
                 // mirror or negative radius: Mitsuba flips the normals
                 flip_normals ^= mirrored;
                 sphere
@@ -104,7 +100,7 @@ impl<'a> Loader<'a> {
         if let Some(b) = &bsdf {
             self.check_attributes(node, &b.kind, &geometry)?;
         }
-        if let Geometry::Sphere { center, radius } = &geometry {
+        if let Geometry::Sphere { center, radius, .. } = &geometry {
             let reach = center.abs().max_elem() as f64 + radius.abs() as f64;
             if !reach.is_finite() || reach > shapes::COORDINATE_LIMIT {
                 return self.fail(node, shapes::out_of_range("the sphere", reach));
@@ -361,7 +357,7 @@ fn cylinder_to_world(el: &Element, to_world: &Transform) -> Result<Transform, Sc
 /// The sphere in world space, whether `to_world` mirrors it, and whether
 /// it keeps the axes (only translates and scales: uv in world axes is
 /// Mitsuba's).
-fn sphere(el: &Element, to_world: &Transform) -> Result<(Geometry, bool, bool), SceneError> {
+fn sphere(el: &Element, to_world: &Transform) -> Result<(Geometry, bool), SceneError> {
     let center = el.get_xyz("center")?.unwrap_or([0.0; 3]);
     let radius = el.get_float("radius")?.unwrap_or(1.0);
     el.reject_unused("center, radius, to_world, flip_normals")?;
@@ -387,13 +383,22 @@ fn sphere(el: &Element, to_world: &Transform) -> Result<(Geometry, bool, bool), 
             "to_world scales the sphere non-uniformly (or shears it); only uniform scale, rotation and translation are supported",
         );
     }
+    let aligned = (0..3).all(|i| (0..3).all(|j| (i == j) || t.m[i][j].abs() <= tol))
+        && (0..3).all(|i| t.m[i][i] > 0.0);
+    let axes = if aligned {
+        WORLD_AXES
+    } else {
+        [0, 1, 2].map(|j| {
+            let c = col(j);
+            vec3(c[0] as f32, c[1] as f32, c[2] as f32).normalize()
+        })
+    };
     let sphere = Geometry::Sphere {
         center: t.point(Vec3::ZERO),
         radius: l[0] as f32,
+        axes,
     };
-    let aligned = (0..3).all(|i| (0..3).all(|j| (i == j) || t.m[i][j].abs() <= tol))
-        && (0..3).all(|i| t.m[i][i] > 0.0);
-    Ok((sphere, t.det3() < 0.0, aligned))
+    Ok((sphere, t.det3() < 0.0))
 }
 
 #[cfg(test)]
@@ -521,20 +526,35 @@ mod tests {
             s.shapes[0].geometry,
             Geometry::Sphere {
                 center: vec3(1.0, 0.0, 0.0),
-                radius: 2.0
+                radius: 2.0,
+                axes: crate::scene::WORLD_AXES,
             }
         );
-        let Geometry::Sphere { center, radius } = s.shapes[1].geometry else {
+        let Geometry::Sphere {
+            center,
+            radius,
+            axes,
+        } = s.shapes[1].geometry
+        else {
             panic!()
         };
         assert!(close(center, vec3(0.0, 1.0, 2.0)) && (radius - 1.5).abs() < 1e-6);
+        // rotated 30° about y: its object axes turn with it (its uv does)
+        let (c, s30) = (30f32.to_radians().cos(), 30f32.to_radians().sin());
+        let want = [vec3(c, 0.0, -s30), vec3(0.0, 1.0, 0.0), vec3(s30, 0.0, c)];
+        assert!((0..3).all(|k| close(axes[k], want[k])), "{axes:?}");
         // the center is transformed too: (1,0,0) -> scale 2 -> (2,0,0) -> +x -> (3,0,0)
-        let Geometry::Sphere { center, radius } = s.shapes[2].geometry else {
+        let Geometry::Sphere { center, radius, .. } = s.shapes[2].geometry else {
             panic!()
         };
         assert!(close(center, vec3(3.0, 0.0, 0.0)) && radius == 2.0);
-        // mirrored: Mitsuba flips the sphere's normals
+        // mirrored: Mitsuba flips the sphere's normals, and its uv is that
+        // of the mirrored object-space point
         assert!(!s.shapes[0].flip_normals && s.shapes[3].flip_normals);
+        let Geometry::Sphere { axes, .. } = s.shapes[3].geometry else {
+            panic!()
+        };
+        assert_eq!(axes[0], vec3(-1.0, 0.0, 0.0));
         fails_with(
             r#"<shape type="sphere"><transform name="to_world"><scale x="2"/></transform></shape>"#,
             "non-uniformly",

@@ -170,7 +170,7 @@ mod tests {
                 "{a:?} -> {b:?}"
             );
         }
-        let Geometry::Sphere { center, radius } = s.shapes[3].geometry else {
+        let Geometry::Sphere { center, radius, .. } = s.shapes[3].geometry else {
             panic!("a sphere")
         };
         assert!(close(center, vec3(0.0, 3.0, 0.0)) && (radius - 1.0).abs() < 1e-6);

@@ -122,14 +122,10 @@ fn texture_mistakes_are_refused_with_their_reason() {
         r#"<texture type="bitmap" id="c"><string name="filename" value="t.png"/><string name="filter_type" value="trilinear"/></texture>"#,
         "unknown filter_type 'trilinear'",
     );
-    fails_in(
-        r#"<shape type="sphere"><transform name="to_world"><rotate x="1" angle="30"/></transform><bsdf type="diffuse"><texture type="checkerboard" name="reflectance"/></bsdf></shape>"#,
-        "textured sphere",
-    );
-    // translated and scaled is fine
+    // translated, scaled and rotated is fine
     load_in(
         dir.path(),
-        &with(r#"<shape type="sphere"><transform name="to_world"><scale value="2"/><translate x="1"/></transform><bsdf type="diffuse"><texture type="checkerboard" name="reflectance"/></bsdf></shape>"#),
+        &with(r#"<shape type="sphere"><transform name="to_world"><scale value="2"/><rotate x="1" angle="30"/><translate x="1"/></transform><bsdf type="diffuse"><texture type="checkerboard" name="reflectance"/></bsdf></shape>"#),
         &[],
     )
     .unwrap();
