@@ -290,15 +290,9 @@ fn agrees_with_the_reference(scene: &str, max_bias: f64, brightness: f64) -> (Im
 }
 
 /// The built-in backend's 32-iteration average of the same scene, its
-/// noise, and the mitsuba backend's agreement with it.
-/// `radius_tolerance`: how far the two backends' default radii may differ
-/// (relative).
-fn agrees_with_the_builtin(
-    scene: &str,
-    mitsuba: &Image,
-    mitsuba_noise: f64,
-    radius_tolerance: f64,
-) {
+/// noise, and the mitsuba backend's agreement with it; both backends'
+/// default radii must agree within 1 %.
+fn agrees_with_the_builtin(scene: &str, mitsuba: &Image, mitsuba_noise: f64) {
     let path = example(scene);
     let builtin = BuiltinBackend::load(&path, &defines(&[("res", "128")]), None).unwrap();
     let r1 = builtin.default_radius(PHOTONS).unwrap();
@@ -328,31 +322,30 @@ fn agrees_with_the_builtin(
         .default_radius(PHOTONS)
         .unwrap();
     assert!(
-        (rm / r1 - 1.0).abs() < radius_tolerance,
+        (rm / r1 - 1.0).abs() < 0.01,
         "default radius {rm} vs the builtin's {r1}"
     );
 }
 
 fn cornell_caustic_agrees_with_mitsuba_path_and_the_builtin_backend() {
     let (img, noise) = agrees_with_the_reference("cornell-caustic", 0.05, 0.01);
-    agrees_with_the_builtin("cornell-caustic", &img, noise, 0.01);
+    agrees_with_the_builtin("cornell-caustic", &img, noise);
 }
 
 fn light_fixture_agrees_with_mitsuba_path_and_the_builtin_backend() {
     let (img, noise) = agrees_with_the_reference("light-fixture", 0.05, 0.01);
-    agrees_with_the_builtin("light-fixture", &img, noise, 0.01);
+    agrees_with_the_builtin("light-fixture", &img, noise);
 }
 
 /// Rough and layered BSDFs, `<path>` and `<include>`, a wavelength spectrum
 /// and a constant environment: all Mitsuba's own, through the worker; the
-/// built-in backend, which now reads all of it, must agree too. Their
-/// default radii differ by 4 % here (0.0402 and 0.0385 at 250k photons):
-/// the worker counts the surfaces whose BSDF has Mitsuba's `Smooth` flag,
-/// the built-in backend its diffuse bases, and the two rules classify
-/// this scene's materials differently (not yet reconciled).
+/// built-in backend, which now reads all of it, must agree too, with the
+/// same default radius (both count the surfaces with a diffuse lobe; the
+/// worker used to count Mitsuba's `Smooth` flag, glossy lobes too, and
+/// its radius was 4 % larger here).
 fn mitsuba_materials_agrees_with_mitsuba_path_and_the_builtin_backend() {
     let (img, noise) = agrees_with_the_reference("mitsuba-materials", 0.05, 0.02);
-    agrees_with_the_builtin("mitsuba-materials", &img, noise, 0.06);
+    agrees_with_the_builtin("mitsuba-materials", &img, noise);
 }
 
 // ---- the CLI and the worker's failure modes ----------------------------

@@ -190,13 +190,14 @@ class Worker:
 
     def radius_inputs(self):
         """What ppm-drive's default-radius rule needs: the area of surfaces
-        that can hold a gather (a smooth BSDF lobe), the footprint of the
-        centre pixel, and the scene's bounding radius."""
+        that always hold visible points (a BSDF with a diffuse lobe: Mitsuba's
+        `Diffuse` flag, the built-in backend's rule in src/render/world.rs),
+        the footprint of the centre pixel, and the scene's bounding radius."""
         mi, dr = self.mi, self.dr
         area = 0.0
         for shape in self.scene.shapes():
             bsdf = shape.bsdf()
-            if bsdf is not None and mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth):
+            if bsdf is not None and mi.has_flag(bsdf.flags(), mi.BSDFFlags.Diffuse):
                 area += num(shape.surface_area())
         film = self.sensor.film()
         full = mi.ScalarVector2f(film.size())
