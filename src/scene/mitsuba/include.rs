@@ -18,8 +18,9 @@
 //!   restores the resolver after the include), so mesh and bitmap names are
 //!   looked up in the main file's `<path>`s and directory, even when they
 //!   are written in an included file.
-//! * An included file whose root is `<scene>` contributes its children;
-//!   any other root element is spliced in itself. `<default>`s in included
+//! * An `<include>` may be anywhere (inside a shape, say): an included
+//!   file whose root is `<scene>` contributes its children where the
+//!   `<include>` was; any other root element is spliced in itself. `<default>`s in included
 //!   files are parameters like any other: the first declaration in reading
 //!   order wins.
 //! * Mitsuba stops at include depth 15 and has no cycle check (a cycle
@@ -217,20 +218,23 @@ impl Gatherer {
         let doc = parse(text, name)?;
         let root = doc.root_element();
         let fail = |node: Node, msg: String| err_at(name, &doc, node, msg);
-        for c in root.children().filter(Node::is_element) {
+        // Document order: `<include>`s at any depth (Mitsuba reads them
+        // wherever they are), `<default>` and `<path>` as children of the root.
+        for c in root.descendants().filter(Node::is_element) {
+            let top = c.parent() == Some(root);
             let value = |key: &str| match c.attribute(key) {
                 None => Err(fail(c, format!("missing attribute '{key}'"))),
                 Some(raw) => substitute_params(&self.params, raw).map_err(|m| fail(c, m)),
             };
             match c.tag_name().name() {
-                "default" => {
+                "default" if top => {
                     if let (Some(k), Some(v)) = (c.attribute("name"), c.attribute("value"))
                         && !self.params.iter().any(|(n, _)| n == k)
                     {
                         self.params.push((k.to_string(), v.to_string()));
                     }
                 }
-                "path" if root.tag_name().name() == "scene" => {
+                "path" if top && root.tag_name().name() == "scene" => {
                     let value = value("value")?;
                     let mut p = PathBuf::from(&value);
                     if p.is_relative() {
@@ -328,23 +332,21 @@ impl<'a> Loader<'a> {
         Ok(())
     }
 
-    /// The top-level elements of file `index`, with each `<include>`
-    /// replaced by those of the file it reads (in order).
+    /// The elements that file `index` contributes where it is included
+    /// (the main file: the scene's top level): a `<scene>` root's
+    /// children, any other root itself.
     pub(super) fn top_level(&self, index: usize) -> Result<Vec<Node<'a, 'a>>, SceneError> {
         let root = self.src.docs[index].doc.root_element();
         if root.tag_name().name() != "scene" {
             return Ok(vec![root]);
         }
-        let mut out = Vec::new();
-        for c in self.child_elements(root)? {
-            if c.tag_name().name() != "include" {
-                out.push(c);
-                continue;
-            }
-            let file = self.includes[&(index, c.range().start)];
-            out.extend(self.top_level(file)?);
-        }
-        Ok(out)
+        self.child_elements(root)
+    }
+
+    /// What the `<include>` element `node` stands for, read by [`gather`].
+    pub(super) fn included(&self, node: Node<'a, 'a>) -> Result<Vec<Node<'a, 'a>>, SceneError> {
+        let index = self.src.index(node);
+        self.top_level(self.includes[&(index, node.range().start)])
     }
 }
 
@@ -551,9 +553,39 @@ mod tests {
             r#"<shape type="cube"><path value="."/></shape>"#,
             "a <path> can only be a child of the root <scene>",
         );
+    }
+
+    #[test]
+    fn includes_inside_elements_are_spliced_there() {
+        // Mitsuba 3.9.1 loads this layout (mi.traverse): shape a's BSDF is
+        // red.xml's root <bsdf>; shape b gets parts.xml's <scene> children,
+        // a BSDF (0.2, 0.3, 0.4) and an area emitter of radiance 2.
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        write(d, "tri.obj", TRI);
+        let red = r#"<bsdf version="3.0.0" type="diffuse"><rgb name="reflectance" value="0.7, 0.1, 0.1"/></bsdf>"#;
+        write(d, "red.xml", red.as_bytes());
+        let parts = r#"<scene version="3.0.0"><bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.3, 0.4"/></bsdf>
+            <emitter type="area"><rgb name="radiance" value="2"/></emitter></scene>"#;
+        write(d, "parts.xml", parts.as_bytes());
+        let main = scene_file(
+            d,
+            "main.xml",
+            r#"<shape type="obj"><string name="filename" value="tri.obj"/><include filename="red.xml"/></shape>
+               <shape type="obj"><string name="filename" value="tri.obj"/><include filename="parts.xml"/></shape>"#,
+        );
+        let s = load_scene(&main, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let diffuse = |r: Vec3| BsdfKind::Diffuse {
+            reflectance: r.into(),
+        };
+        assert_eq!(s.shapes[0].bsdf.kind, diffuse(vec3(0.7, 0.1, 0.1)));
+        assert_eq!(s.shapes[0].emission, None);
+        assert_eq!(s.shapes[1].bsdf.kind, diffuse(vec3(0.2, 0.3, 0.4)));
+        assert_eq!(s.shapes[1].emission, Some(Vec3::splat(2.0)));
+        // a missing file nested in an element is named as at the top level
         fails_with(
             r#"<shape type="cube"><include filename="x.xml"/></shape>"#,
-            "an <include> is only read directly inside a <scene>",
+            "included file 'x.xml' not found",
         );
     }
 }

@@ -389,8 +389,11 @@ impl<'a> Loader<'a> {
     }
 
     fn check_attrs(&self, node: Node, allowed: &[&str]) -> Result<(), SceneError> {
+        // A file's root element (an included <bsdf>, say) may carry the
+        // file's `version` (read when the file was gathered).
+        let root = node.parent().is_some_and(|p| p.is_root());
         for a in node.attributes() {
-            if !allowed.contains(&a.name()) {
+            if !allowed.contains(&a.name()) && !(root && a.name() == "version") {
                 return self.fail(node, format!("unexpected attribute '{}'", a.name()));
             }
         }
@@ -424,11 +427,16 @@ impl<'a> Loader<'a> {
         })
     }
 
-    /// The element children; text other than whitespace is an error.
+    /// The element children, each `<include>` replaced by what its file
+    /// contributes (as Mitsuba 3.9 splices it, at any depth); text other
+    /// than whitespace is an error.
     fn child_elements(&self, node: Node<'a, 'a>) -> Result<Vec<Node<'a, 'a>>, SceneError> {
         let mut out = Vec::new();
         for c in node.children() {
             match c.node_type() {
+                NodeType::Element if c.tag_name().name() == "include" => {
+                    out.extend(self.included(c)?)
+                }
                 NodeType::Element => out.push(c),
                 NodeType::Text if !c.text().unwrap_or("").trim().is_empty() => {
                     return self.fail(
@@ -519,12 +527,6 @@ impl<'a> Loader<'a> {
         }
         if tag == "path" {
             return self.fail(node, "a <path> can only be a child of the root <scene>");
-        }
-        if tag == "include" {
-            return self.fail(
-                node,
-                "an <include> is only read directly inside a <scene> (Mitsuba also reads it nested)",
-            );
         }
         match parent {
             Some(p) => self.fail(node, format!("unexpected element inside {}", describe(p))),
