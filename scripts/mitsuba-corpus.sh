@@ -108,6 +108,14 @@ for scene in $scenes; do
             timeout "$timeout" "$bin" reference "$scene" --spp "$spp" --seed 1 \
                 -o "$out/$name.mitsuba.exr" >"$out/$name.mitsuba.log" 2>&1
             mrc=$?
+            # Some scenes use $spp before the included file that declares
+            # it; Mitsuba's documentation renderer always passes spp
+            # (render_documentation_images.py), so do the same.
+            if [ $mrc -ne 0 ] && grep -q 'undefined parameter: \$spp' "$out/$name.mitsuba.log"; then
+                timeout "$timeout" "$bin" reference "$scene" -D spp="$spp" --spp "$spp" --seed 1 \
+                    -o "$out/$name.mitsuba.exr" >"$out/$name.mitsuba.log" 2>&1
+                mrc=$?
+            fi
             set -e
             if [ $mrc -eq 0 ]; then
                 ratio=$("$bin" compare "$out/$name.builtin.exr" "$out/$name.mitsuba.exr" \
