@@ -344,9 +344,12 @@ pub fn read_texels(path: &Path, raw: bool) -> Result<(usize, usize, Vec<Rgb>), S
             .and_then(|r| r.with_guessed_format())
             .map_err(|e| format!("{}: cannot read the image: {e}", path.display()))
     };
-    let (w, h) = open()?
-        .into_dimensions()
-        .map_err(|e| format!("{}: not a readable PNG or JPEG image: {e}", path.display()))?;
+    let (w, h) = open()?.into_dimensions().map_err(|e| {
+        format!(
+            "{}: not a readable PNG, JPEG or RGBE (.hdr) image: {e}",
+            path.display()
+        )
+    })?;
     if w == 0 || h == 0 {
         return Err(format!("{}: the image is empty ({w}x{h})", path.display()));
     }
@@ -365,8 +368,12 @@ pub fn read_texels(path: &Path, raw: bool) -> Result<(usize, usize, Vec<Rgb>), S
     Ok((w as usize, h as usize, decode_texels(img, raw)))
 }
 
-/// An 8- or 16-bit image's texels, linear (sRGB-decoded unless `raw`).
+/// An 8- or 16-bit image's texels, linear (sRGB-decoded unless `raw`); a
+/// float image's (RGBE `.hdr`) as stored, linear, as Mitsuba reads them.
 fn decode_texels(img: image::DynamicImage, raw: bool) -> Vec<Rgb> {
+    if let image::DynamicImage::ImageRgb32F(c) = &img {
+        return c.pixels().map(|p| vec3(p.0[0], p.0[1], p.0[2])).collect();
+    }
     let grey = !img.color().has_color();
     let decode = |v: f64| if raw { v } else { srgb_to_linear(v) } as f32;
     if img.color().bytes_per_pixel() / img.color().channel_count() == 1 {

@@ -9,7 +9,7 @@
 //! * `constant` (an environment): `radiance` (default 1), a colour.
 //! * `envmap` (an environment): `filename` (a latitude-longitude image:
 //!   OpenEXR, or PNG/JPEG sRGB-decoded, as Mitsuba's `Bitmap::convert` to
-//!   linear RGB; RGBE `.hdr` is refused), `scale` (default 1), `to_world`
+//!   linear RGB, as is RGBE `.hdr`), `scale` (default 1), `to_world`
 //!   (a rotation; others are refused), `mis_compensation` (accepted and
 //!   ignored: it only changes how Mitsuba's own light sampling is
 //!   weighted, not the image it converges to). Negative texel channels
@@ -104,11 +104,11 @@ impl<'a> Loader<'a> {
         }
         let path = self.resolver.resolve(&filename);
         let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
-        if matches!(ext.as_deref(), Some("hdr" | "rgbe" | "pfm" | "tga" | "bmp")) {
+        if matches!(ext.as_deref(), Some("pfm" | "tga" | "bmp")) {
             return el.fail_at_property(
                 "filename",
                 format!(
-                    "'{filename}': this image format is not supported by the built-in backend; convert it to OpenEXR (.exr)"
+                    "'{filename}': this image format is not supported by the built-in backend; convert it to OpenEXR (.exr) or RGBE (.hdr)"
                 ),
             );
         }
@@ -419,7 +419,7 @@ mod tests {
     }
 
     /// `constant` and `envmap` load; a second environment, a non-rotation
-    /// to_world, an RGBE file and a missing file are refused; images
+    /// to_world, a PFM file and a missing file are refused, RGBE is read; images
     /// smaller than 2x3 are padded as Mitsuba's `Bitmap::pad_to`.
     #[test]
     fn environment_emitters() {
@@ -491,9 +491,29 @@ mod tests {
             "must be a rotation",
         );
         refused(
-            r#"<emitter type="envmap"><string name="filename" value="sky.hdr"/></emitter>"#,
+            r#"<emitter type="envmap"><string name="filename" value="sky.pfm"/></emitter>"#,
             "convert it to OpenEXR",
         );
+        // RGBE: linear as stored (these values are exact in RGBE)
+        let rgbe = [
+            image::Rgb([0.5f32, 1.0, 2.0]),
+            image::Rgb([0.25, 0.0, 4.0]),
+            image::Rgb([1.5, 3.0, 0.75]),
+            image::Rgb([8.0, 0.125, 1.0]),
+            image::Rgb([0.0, 0.0, 0.0]),
+            image::Rgb([1.0, 1.0, 1.0]),
+        ];
+        let f = std::fs::File::create(dir.path().join("sky.hdr")).unwrap();
+        image::codecs::hdr::HdrEncoder::new(f)
+            .encode(&rgbe, 2, 3)
+            .unwrap();
+        let hdr = r#"<emitter type="envmap"><string name="filename" value="sky.hdr"/></emitter>"#;
+        let s = load_in(dir.path(), &xml(hdr), &[]).unwrap_or_else(|e| panic!("{e}"));
+        let Light::EnvMap(EnvMap { texels, .. }) = &s.lights[0] else {
+            panic!("{:?}", s.lights[0])
+        };
+        let want: Vec<Vec3> = rgbe.iter().map(|p| vec3(p.0[0], p.0[1], p.0[2])).collect();
+        assert_eq!(texels.as_slice(), want.as_slice());
         refused(
             r#"<emitter type="envmap"><string name="filename" value="none.exr"/></emitter>"#,
             "not found",
