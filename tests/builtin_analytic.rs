@@ -10,7 +10,7 @@ use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3, vec3};
 use ppm_drive::render::world::World;
-use ppm_drive::render::{IterationParams, render};
+use ppm_drive::render::{EyeSampler, IterationParams, render};
 use ppm_drive::scene::*;
 
 #[test]
@@ -175,6 +175,7 @@ fn image_depends_on_the_seed_only_not_the_thread_count() {
         photons: 30_000,
         kernel: Kernel::Gaussian,
         cancelled: &|| false,
+        eye: EyeSampler::Independent,
     };
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

@@ -266,3 +266,110 @@ fn spp_replaces_the_scenes_sample_count() {
         assert!(err.contains(message), "{extra:?}: {err}");
     }
 }
+
+/// Every sampler keeps the memoryless property: `demo memoryless` averages
+/// the same iterations in order, one at a time shuffled (each its own
+/// `--range` run), with 4 jobs and as two merged `--range` halves, and all
+/// four agree to the last bit. The Sobol sampler is recorded in the
+/// identity, gives another image than the independent one, and is refused
+/// with other backends.
+#[test]
+fn every_sampler_gives_the_same_image_in_any_order_split_or_job_count() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    for sampler in ["independent", "sobol"] {
+        let out = format!("demo-{sampler}");
+        let o = run(
+            d.path(),
+            &[
+                "demo",
+                "memoryless",
+                &scene,
+                "-D",
+                "res=16",
+                "--photons",
+                "3000",
+                "-n",
+                "6",
+                "--sampler",
+                sampler,
+                "--out",
+                &out,
+            ],
+        );
+        assert!(
+            o.status.success(),
+            "{sampler}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let md = std::fs::read_to_string(d.path().join(&out).join("memoryless.md")).unwrap();
+        for way in [
+            "| in order |",
+            "| shuffled |",
+            "| 4 jobs |",
+            "| two halves |",
+        ] {
+            let line = md
+                .lines()
+                .find(|l| l.starts_with(way))
+                .unwrap_or_else(|| panic!("{way} in {md}"));
+            assert!(
+                line.ends_with("| 0.000e0 / 0.000e0 | yes |"),
+                "{sampler}: {line}"
+            );
+        }
+    }
+    let render = |sampler: &str, out: &str| {
+        run(
+            d.path(),
+            &[
+                "render",
+                &scene,
+                "-D",
+                "res=16",
+                "-n",
+                "2",
+                "--photons",
+                "2000",
+                "-q",
+                "--sampler",
+                sampler,
+                "-o",
+                out,
+                "--report",
+                &format!("{out}.json"),
+            ],
+        )
+    };
+    for (s, out) in [("independent", "i.exr"), ("sobol", "s.exr")] {
+        let o = render(s, out);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert_ne!(
+        std::fs::read(d.path().join("i.exr")).unwrap(),
+        std::fs::read(d.path().join("s.exr")).unwrap()
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("s.exr.json")).unwrap()).unwrap();
+    let config = report["parameters"]["backend_config"].to_string();
+    assert!(config.contains("sampler sobol"), "{config}");
+    let o = run(
+        d.path(),
+        &[
+            "render",
+            &scene,
+            "--backend",
+            "povray",
+            "--sampler",
+            "sobol",
+            "-o",
+            "p.exr",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--sampler is only used with --backend builtin"),
+        "{err}"
+    );
+}

@@ -11,10 +11,10 @@ mod common;
 
 use common::{compare, reference};
 use ppm_drive::accum::Accumulator;
-use ppm_drive::backend::builtin::{BuiltinBackend, BuiltinOptions};
+use ppm_drive::backend::builtin::{BuiltinBackend, BuiltinOptions, Sampler};
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
-use ppm_drive::render::{IterationParams, render};
+use ppm_drive::render::{EyeSampler, IterationParams, render};
 use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
@@ -105,6 +105,13 @@ fn ppm_with(
             photons,
             kernel: Kernel::Box,
             cancelled: &|| false,
+            eye: match options.sampler {
+                Sampler::Independent => EyeSampler::Independent,
+                Sampler::Sobol => EyeSampler::Stratified {
+                    master: seed,
+                    index: i,
+                },
+            },
         };
         acc.add(&render(backend.world(), &p).unwrap().0);
     }
@@ -117,6 +124,11 @@ fn ppm_with(
 /// must agree within 1 %.
 fn agrees_with_mitsuba(scene: &str, max_bias: f64) {
     agrees_with_mitsuba_masked(scene, max_bias, f32::INFINITY);
+}
+
+/// The same with the built-in backend's `options`.
+fn agrees_with_mitsuba_using(scene: &str, max_bias: f64, options: &BuiltinOptions) {
+    agrees_with_mitsuba_with(scene, max_bias, f32::INFINITY, options);
 }
 
 /// A deliberately wrong variant of a scene (`what`) must be told apart
@@ -133,10 +145,16 @@ fn told_apart(what: &str, wrong: f64, right: f64) {
 /// stays at or below `mask_above` in every channel (to leave out a light
 /// seen directly, whose blurred edge dominates the mean's noise).
 fn agrees_with_mitsuba_masked(scene: &str, max_bias: f64, mask_above: f32) {
+    agrees_with_mitsuba_with(scene, max_bias, mask_above, &BuiltinOptions::default());
+}
+
+fn agrees_with_mitsuba_with(scene: &str, max_bias: f64, mask_above: f32, options: &BuiltinOptions) {
     let reference = reference(scene);
-    let early = ppm(scene, 4, 250_000, 0.7, 1);
-    let a = ppm(scene, 32, 250_000, 0.7, 1);
-    let b = ppm(scene, 32, 250_000, 0.7, 2);
+    let path = scene_path(scene);
+    let ppm = |n, seed| ppm_with(&path, reference.width, n, 250_000, 0.7, seed, options);
+    let early = ppm(4, 1);
+    let a = ppm(32, 1);
+    let b = ppm(32, 2);
     // Noise of one 32-iteration ppm-drive image, from two independent seeds.
     let noise = compare(&a, &b).rel_rmse / std::f64::consts::SQRT_2;
     let (e4, e32) = (compare(&early, &reference), compare(&a, &reference));
@@ -173,6 +191,19 @@ fn cornell_caustic_agrees_with_mitsuba() {
 #[test]
 fn light_fixture_agrees_with_mitsuba() {
     agrees_with_mitsuba("light-fixture", 0.05);
+}
+
+/// The stratified eye sampler converges to the same reference, within the
+/// same bounds (its noise measured the same way, from two master seeds).
+#[test]
+fn the_sobol_sampler_converges_to_mitsuba_on_both_examples() {
+    let options = BuiltinOptions {
+        sampler: Sampler::Sobol,
+        ..BuiltinOptions::default()
+    };
+    for scene in ["cornell-caustic", "light-fixture"] {
+        agrees_with_mitsuba_using(scene, 0.05, &options);
+    }
 }
 
 /// Mitsuba's `thinlens` sensor: a new lens sample every iteration (the
@@ -457,6 +488,7 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
                 photons: 1_000_000,
                 kernel: Kernel::Box,
                 cancelled: &|| false,
+                eye: EyeSampler::Independent,
             };
             acc.add(&render(backend.world(), &p).unwrap().0);
         }

@@ -63,6 +63,7 @@ fn spec(work: &Path, index: u64, seed: u64, r: f64, photons: u64, kernel: Kernel
         radius: r,
         radius3: r,
         seed,
+        master_seed: 0,
         photons,
         kernel,
         scene: PathBuf::new(),

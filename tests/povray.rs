@@ -58,6 +58,7 @@ fn spec(
         radius,
         radius3: radius,
         seed,
+        master_seed: 0,
         photons,
         kernel: Kernel::Box,
         scene: PathBuf::new(),

@@ -7,7 +7,7 @@ use super::{
 };
 use crate::image::Image;
 use crate::render::world::World;
-use crate::render::{DEFAULT_GLOSSY_THRESHOLD, IterationParams, render};
+use crate::render::{DEFAULT_GLOSSY_THRESHOLD, EyeSampler, IterationParams, render};
 use crate::scene::Scene;
 use crate::scene::load_scene;
 use std::path::Path;
@@ -16,6 +16,18 @@ pub struct BuiltinBackend {
     world: World,
     /// `--spp` replaced the scene's sample count (part of the identity).
     spp_given: bool,
+    sampler: Sampler,
+}
+
+/// `--sampler`: where the eye pass's draws come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Sampler {
+    /// Independent draws per iteration (the paper's i.i.d. iterations).
+    #[default]
+    Independent,
+    /// Each pixel's iterations take consecutive points of a scrambled Sobol
+    /// sequence (stratified across iterations; `crate::render::sobol`).
+    Sobol,
 }
 
 /// The options of `--backend builtin`.
@@ -27,6 +39,8 @@ pub struct BuiltinOptions {
     /// Eye samples per pixel per iteration instead of the scene's sampler
     /// `sample_count` (`--spp`).
     pub spp: Option<u32>,
+    /// `--sampler`.
+    pub sampler: Sampler,
 }
 
 impl Default for BuiltinOptions {
@@ -34,6 +48,7 @@ impl Default for BuiltinOptions {
         BuiltinOptions {
             glossy_threshold: DEFAULT_GLOSSY_THRESHOLD,
             spp: None,
+            sampler: Sampler::default(),
         }
     }
 }
@@ -61,6 +76,7 @@ impl BuiltinBackend {
         Ok(BuiltinBackend {
             world: World::new(&scene)?,
             spp_given: false,
+            sampler: Sampler::default(),
         })
     }
 
@@ -85,6 +101,7 @@ impl BuiltinBackend {
             }
             None => {}
         }
+        self.sampler = options.sampler;
         Ok(self)
     }
 
@@ -104,8 +121,12 @@ impl Backend for BuiltinBackend {
         } else {
             String::new()
         };
+        let sampler = match self.sampler {
+            Sampler::Independent => "",
+            Sampler::Sobol => " sampler sobol",
+        };
         format!(
-            "ppm-drive builtin {} glossy-threshold {}{spp}",
+            "ppm-drive builtin {} glossy-threshold {}{spp}{sampler}",
             env!("CARGO_PKG_VERSION"),
             self.world.glossy_threshold
         )
@@ -169,6 +190,13 @@ impl Backend for BuiltinBackend {
             photons: spec.photons,
             kernel: spec.kernel,
             cancelled: &cancelled,
+            eye: match self.sampler {
+                Sampler::Independent => EyeSampler::Independent,
+                Sampler::Sobol => EyeSampler::Stratified {
+                    master: spec.master_seed,
+                    index: spec.index,
+                },
+            },
         };
         render(&self.world, &params)
             .map(|(img, _)| img)

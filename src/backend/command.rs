@@ -352,6 +352,7 @@ mod tests {
             radius: 0.1 + 0.2,
             radius3: 1e-20,
             seed: u64::MAX,
+            master_seed: 0,
             photons: 1000,
             kernel: crate::kernel::Kernel::Box,
             scene: "my scene.xml".into(),

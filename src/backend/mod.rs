@@ -29,6 +29,9 @@ pub struct IterationSpec {
     pub radius3: f64,
     /// Seed of this iteration's random streams (see `seed`).
     pub seed: u64,
+    /// The run's master seed, for samplers whose points are shared across
+    /// iterations (the built-in `--sampler sobol`).
+    pub master_seed: u64,
     /// Photons emitted in this iteration.
     pub photons: u64,
     /// Density-estimation kernel.

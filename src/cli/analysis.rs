@@ -7,6 +7,7 @@ use crate::analysis::compare::{self, Selection};
 use crate::analysis::convergence::Convergence;
 use crate::analysis::demo::Demo;
 use crate::analysis::reference::{self, DEFAULT_PASS_SPP, Reference};
+use crate::backend::builtin::Sampler;
 use crate::backend::mitsuba::venv;
 use crate::error::{DriveError, input};
 use crate::image::{exr_shape, read_exr};
@@ -143,6 +144,16 @@ pub struct BenchArgs {
     /// backend's].
     #[arg(long, short = 'm', value_delimiter = ',', value_parser = parse_count, value_name = "LIST")]
     pub photons: Vec<u64>,
+    /// Eye samplers of the built-in backend to compare, comma-separated
+    /// (independent, sobol) [default: --sampler's].
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_enum,
+        value_name = "LIST",
+        conflicts_with = "sampler"
+    )]
+    pub samplers: Vec<Sampler>,
     /// Iterations per run [default: 20 when --time is not given].
     #[arg(long, short = 'n', conflicts_with = "time", value_parser = parse_count)]
     pub iterations: Option<u64>,
@@ -202,13 +213,29 @@ impl BenchArgs {
         } else {
             self.photons.iter().map(|&p| Some(p)).collect()
         };
+        let samplers: Vec<Option<Sampler>> = if self.samplers.is_empty() {
+            vec![self.renderer.sampler]
+        } else {
+            self.samplers.iter().map(|&s| Some(s)).collect()
+        };
         let mut configs = Vec::new();
         for &entry in &backends {
             // NAME or NAME:D=V:D=V (defines of this backend's configurations).
             let mut parts = entry.map(|e| e.split(':'));
             let b = parts.as_mut().and_then(Iterator::next);
             let extra: Vec<String> = parts.map_or(vec![], |p| p.map(str::to_string).collect());
-            for &alpha in &self.alpha {
+            let pov = self
+                .scene
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("pov"));
+            let builtin = b.map_or(!pov, |b| b == "builtin");
+            // Samplers are the built-in backend's; others render once.
+            let samplers = if builtin { &samplers[..] } else { &[None][..] };
+            for (&alpha, &sampler) in self
+                .alpha
+                .iter()
+                .flat_map(|a| samplers.iter().map(move |s| (a, s)))
+            {
                 for &m in &photons {
                     // --command belongs to the command backend among several.
                     let mut renderer = self.renderer.clone();
@@ -216,17 +243,21 @@ impl BenchArgs {
                         renderer.command = None;
                     }
                     renderer.defines.extend(extra.iter().cloned());
+                    renderer.sampler = sampler;
                     let mut render = renderer.config(&self.scene, b, alpha, m, stop)?;
                     render.size = render.size.or(Some((reference.width, reference.height)));
                     render.quiet = true;
                     render.validate()?;
                     let backend = render.backend.name().to_string();
                     let m_label = m.map_or("default".to_string(), |m| m.to_string());
-                    let d = if extra.is_empty() {
+                    let mut d = if extra.is_empty() {
                         String::new()
                     } else {
                         format!(" {}", extra.join(" "))
                     };
+                    if let (Some(s), true) = (sampler, samplers.len() > 1) {
+                        d += &format!(" {}", s.to_possible_value().unwrap().get_name());
+                    }
                     configs.push(bench::Config {
                         label: format!("{backend}{d} a={alpha} m={m_label}"),
                         backend,

@@ -2,6 +2,7 @@
 //! turned into a validated [`RenderConfig`].
 
 use crate::backend::BackendChoice;
+use crate::backend::builtin::Sampler;
 use crate::backend::mitsuba::MitsubaOptions;
 use crate::error::{DriveError, input};
 use crate::kernel::Kernel;
@@ -161,6 +162,14 @@ pub struct RendererArgs {
     /// iteration, as the iterations average them).
     #[arg(long, value_name = "N")]
     pub spp: Option<u32>,
+    /// With --backend builtin: where the eye pass's pixel jitter, lens
+    /// samples and path choices come from. `independent`: fresh random
+    /// numbers in every iteration (the paper's i.i.d. iterations).
+    /// `sobol`: iteration i of each pixel takes point i of a scrambled Sobol
+    /// sequence, so the average over iterations is stratified. Any
+    /// iteration still renders alone, the same for the same seed and index.
+    #[arg(long, value_enum, value_name = "SAMPLER")]
+    pub sampler: Option<Sampler>,
     /// Limit each iteration's pixels so that no channel exceeds V (the
     /// colour is kept): removes fireflies, but BIASES the image, which then
     /// converges to a darker one than the exact image. Off by default.
@@ -297,6 +306,7 @@ impl RendererArgs {
         let builtin_only = [
             ("--glossy-threshold", self.glossy_threshold.is_some()),
             ("--spp", self.spp.is_some()),
+            ("--sampler", self.sampler.is_some()),
         ];
         if let Some((flag, _)) = builtin_only.iter().find(|(_, given)| *given)
             && !matches!(backend, BackendChoice::Builtin(_))
@@ -315,6 +325,7 @@ impl RendererArgs {
                     options.glossy_threshold = t;
                 }
                 options.spp = self.spp;
+                options.sampler = self.sampler.unwrap_or_default();
             }
             BackendChoice::Mitsuba(options) => {
                 *options = MitsubaOptions {

@@ -18,7 +18,7 @@
 //! Photons deposit at a blend or mask before they choose (the incident
 //! flux does not depend on the choice; see `trace_photon`).
 
-use super::sampling::Rng;
+use super::sampling::Random;
 use crate::scene::{Bsdf, BsdfKind, Texture, luminance};
 
 /// What the hit's choice came to.
@@ -35,7 +35,7 @@ pub(super) enum Choice<'b> {
 /// random number per level, with the parameters at `uv`. Out of line, so
 /// that `scatter` stays as small for scenes without blends or masks.
 #[inline(never)]
-pub(super) fn choose<'b>(bsdf: &'b Bsdf, uv: (f32, f32), rng: &mut Rng) -> Choice<'b> {
+pub(super) fn choose<'b>(bsdf: &'b Bsdf, uv: (f32, f32), rng: &mut impl Random) -> Choice<'b> {
     let mut node = bsdf;
     let mut two_sided = bsdf.two_sided;
     loop {

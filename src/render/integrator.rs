@@ -29,8 +29,9 @@ use super::bsdf::Transport;
 use super::bvh::Ray;
 use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
 use super::grid::{Grid, VisiblePoint};
-use super::sampling::{Rng, cosine_hemisphere, stream};
+use super::sampling::{Random, Rng, cosine_hemisphere, stream};
 use super::scatter::{Scatter, sample_lobe, scatter};
+use super::sobol::Stratified;
 use super::splat::{KernelWeight, PhotonHit, Splatter, add_estimates};
 use super::world::World;
 use crate::image::Image;
@@ -51,6 +52,20 @@ pub struct IterationParams<'a> {
     pub kernel: Kernel,
     /// Polled between rows and photon batches; `true` aborts the iteration.
     pub cancelled: &'a (dyn Fn() -> bool + Sync),
+    /// Where the eye pass's draws come from.
+    pub eye: EyeSampler,
+}
+
+/// The eye pass's sampler (`--sampler`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EyeSampler {
+    /// Independent draws from the iteration's seed: the paper's i.i.d.
+    /// iterations.
+    Independent,
+    /// Iteration `index` (1-based) takes its points of each pixel's
+    /// scrambled Sobol sequence seeded from the run's `master` seed
+    /// ([`super::sobol`]).
+    Stratified { master: u64, index: u64 },
 }
 
 /// What an iteration did, and the wall and CPU time of its phases (for
@@ -114,7 +129,7 @@ fn trace_eye<'w>(
     mut ray: Ray,
     mut weight: Rgb,
     pixel: u32,
-    rng: &mut Rng,
+    rng: &mut impl Random,
     out: &mut EyePoints<'w>,
 ) -> Rgb {
     let limits = world.limits;
@@ -314,6 +329,30 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     Ok((image, stats))
 }
 
+/// One eye sample of pixel (`x`, `y`) of weight `weight`: jitter, lens
+/// sample, path.
+fn eye_sample<'w>(
+    world: &'w World,
+    x: usize,
+    y: usize,
+    weight: f32,
+    rng: &mut impl Random,
+    points: &mut EyePoints<'w>,
+) -> Rgb {
+    let cam = &world.camera;
+    let (jx, jy) = rng.f32x2();
+    // A new lens sample per eye sample and iteration (the stochastic PPM of
+    // Sec. 4.3); a pinhole draws none, so its random sequence is unchanged.
+    let lens = if cam.has_lens() {
+        rng.f32x2()
+    } else {
+        (0.5, 0.5)
+    };
+    let ray = cam.ray(x as f32 + jx, y as f32 + jy, lens);
+    let pixel = (y * cam.width + x) as u32;
+    trace_eye(world, ray, Vec3::splat(weight), pixel, rng, points)
+}
+
 /// Step 1, the eye pass, row by row (rows are concatenated in order): the
 /// image of the emission seen directly or through specular chains, and the
 /// visible points in pixel order.
@@ -338,19 +377,20 @@ fn eye_pass<'w>(
             for (x, d) in direct.iter_mut().enumerate() {
                 let pixel = (y * w + x) as u32;
                 let mut rng = Rng::new(it.seed, stream::EYE, pixel as u64);
-                for _ in 0..spp {
-                    let (jx, jy) = rng.f32x2();
-                    // A new lens sample per eye sample and iteration (the
-                    // stochastic PPM of Sec. 4.3); a pinhole draws none,
-                    // so its random sequence is unchanged.
-                    let lens = if cam.has_lens() {
-                        rng.f32x2()
-                    } else {
-                        (0.5, 0.5)
+                for s in 0..spp {
+                    *d += match it.eye {
+                        EyeSampler::Independent => {
+                            eye_sample(world, x, y, inv_spp, &mut rng, &mut points)
+                        }
+                        EyeSampler::Stratified { master, index } => {
+                            let (spp, s) = (spp as u64, s as u64);
+                            let n = index.saturating_sub(1) * spp + s;
+                            let deep = pixel as u64 * spp + s;
+                            let deep = Rng::new(it.seed, stream::EYE_DEEP, deep);
+                            let mut st = Stratified::new(master, pixel, n, deep);
+                            eye_sample(world, x, y, inv_spp, &mut st, &mut points)
+                        }
                     };
-                    let ray = cam.ray(x as f32 + jx, y as f32 + jy, lens);
-                    let weight = Vec3::splat(inv_spp);
-                    *d += trace_eye(world, ray, weight, pixel, &mut rng, &mut points);
                 }
             }
             Ok((points, direct))

@@ -18,7 +18,7 @@ use super::bsdf::{BsdfSample, Transport};
 use super::microfacet::RoughConductor;
 use super::plastic::Plastic;
 use super::rough_plastic::{Colours, RoughPlastic};
-use super::sampling::{Rng, cosine_hemisphere};
+use super::sampling::{Random, cosine_hemisphere};
 use crate::math::{Vec3, vec3};
 use crate::scene::Rgb;
 use std::f32::consts::FRAC_1_PI;
@@ -99,7 +99,12 @@ impl Lobe<'_> {
 
     /// A sampled direction of the whole BSDF (delta lobes included),
     /// `weight = f |cos θo| / pdf`.
-    pub(super) fn sample(&self, wi: Vec3, rng: &mut Rng, mode: Transport) -> Option<BsdfSample> {
+    pub(super) fn sample(
+        &self,
+        wi: Vec3,
+        rng: &mut impl Random,
+        mode: Transport,
+    ) -> Option<BsdfSample> {
         match self {
             Lobe::Diffuse(albedo) => {
                 let wo = cosine_hemisphere(vec3(0.0, 0.0, 1.0), rng.f32x2());

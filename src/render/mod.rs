@@ -44,9 +44,10 @@ pub mod sampling;
 mod scatter;
 #[cfg(test)]
 mod shape_tests;
+pub mod sobol;
 mod splat;
 pub mod uv;
 pub mod world;
 
-pub use integrator::{Cancelled, IterationParams, Stats, render};
+pub use integrator::{Cancelled, EyeSampler, IterationParams, Stats, render};
 pub use lobe::DEFAULT_GLOSSY_THRESHOLD;

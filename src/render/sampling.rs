@@ -42,10 +42,32 @@ impl Rng {
     }
 }
 
+/// Where a path's uniform numbers come from: [`Rng`] (independent), or the
+/// eye pass's stratified sampler ([`super::sobol::Stratified`]).
+pub trait Random {
+    /// Uniform in [0, 1).
+    fn f32(&mut self) -> f32;
+    /// Two uniforms in [0, 1), one 2-D sample.
+    fn f32x2(&mut self) -> (f32, f32);
+}
+
+impl Random for Rng {
+    #[inline(always)]
+    fn f32(&mut self) -> f32 {
+        Rng::f32(self)
+    }
+    #[inline(always)]
+    fn f32x2(&mut self) -> (f32, f32) {
+        Rng::f32x2(self)
+    }
+}
+
 /// Streams of an iteration's random numbers.
 pub mod stream {
     pub const EYE: u64 = 1;
     pub const PHOTON: u64 = 2;
+    /// The stratified eye sampler's draws past its sequence's dimensions.
+    pub const EYE_DEEP: u64 = 3;
 }
 
 /// A point of the unit disk from `u` in [0, 1)², uniformly, by Shirley and

@@ -13,7 +13,7 @@ use super::microfacet::{Microfacet, RoughConductor};
 use super::plastic::Plastic;
 use super::rough_dielectric::RoughDielectric;
 use super::rough_plastic::Colours;
-use super::sampling::Rng;
+use super::sampling::Random;
 use super::world::{SurfacePoint, World};
 use crate::math::Vec3;
 use crate::scene::{BsdfKind, Lookup, Rgb, Texture, luminance};
@@ -74,7 +74,7 @@ pub(super) fn scatter<'w>(
     world: &'w World,
     sp: &SurfacePoint,
     wi: Vec3,
-    rng: &mut Rng,
+    rng: &mut impl Random,
     mode: Transport,
 ) -> Scatter<'w> {
     let mut bsdf = &world.shapes[sp.shape as usize].bsdf;
@@ -207,7 +207,7 @@ fn dielectric(
     kind: &BsdfKind,
     sp: &SurfacePoint,
     side: &Side,
-    rng: &mut Rng,
+    rng: &mut impl Random,
     mode: Transport,
 ) -> Scatter<'static> {
     let BsdfKind::Dielectric {
@@ -263,7 +263,7 @@ fn glossy<'w>(
     lobe: Lobe<'w>,
     side: &Side,
     threshold: f32,
-    rng: &mut Rng,
+    rng: &mut impl Random,
     mode: Transport,
 ) -> Scatter<'w> {
     let frame = Frame::new(side.ns);
@@ -285,7 +285,7 @@ pub(super) fn sample_lobe(
     frame: &Frame,
     ng: Vec3,
     wi: Vec3,
-    rng: &mut Rng,
+    rng: &mut impl Random,
     mode: Transport,
 ) -> Option<(Vec3, Rgb)> {
     let s = lobe.sample(frame.to_local(wi), rng, mode)?;
@@ -308,7 +308,7 @@ pub(super) fn sample_lobe(
 /// by sampling the whole BSDF; an eye path takes the coat's mirror with its
 /// probability `p` (weight F/p) or stops to gather the base (weight
 /// 1/(1 − p)), so both lobes are kept.
-fn plastic<'w>(lobe: Plastic, side: &Side, rng: &mut Rng, mode: Transport) -> Scatter<'w> {
+fn plastic<'w>(lobe: Plastic, side: &Side, rng: &mut impl Random, mode: Transport) -> Scatter<'w> {
     let frame = Frame::new(side.ns);
     let local = frame.to_local(side.wi);
     if mode == Transport::Importance || local.z <= 0.0 {
@@ -335,7 +335,7 @@ fn rough_dielectric(
     kind: &BsdfKind,
     sp: &SurfacePoint,
     wi: Vec3,
-    rng: &mut Rng,
+    rng: &mut impl Random,
     mode: Transport,
 ) -> Option<(Vec3, Rgb, bool)> {
     let BsdfKind::RoughDielectric {

@@ -78,6 +78,7 @@ impl IterationPlan {
             radius: schedule::radius(id.radius, index, id.alpha, Dim::Surface),
             radius3: schedule::radius(id.radius3, index, id.alpha, Dim::Volume),
             seed: iteration_seed(id.seed, index),
+            master_seed: id.seed,
             photons: id.photons,
             kernel: id.kernel,
             scene: self.scene.clone(),

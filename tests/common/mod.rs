@@ -120,7 +120,7 @@ impl Backend for TestBackend {
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3};
 use ppm_drive::render::world::World;
-use ppm_drive::render::{IterationParams, render};
+use ppm_drive::render::{EyeSampler, IterationParams, render};
 use ppm_drive::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Rgb, Scene, Shape, WORLD_AXES};
 use ppm_drive::seed::iteration_seed;
 
@@ -173,6 +173,7 @@ pub fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kern
                 photons,
                 kernel,
                 cancelled: &|| false,
+                eye: EyeSampler::Independent,
             };
             render(&world, &p).unwrap().0
         })

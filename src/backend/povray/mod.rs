@@ -550,6 +550,7 @@ mod tests {
             radius: 0.1 + 0.2,
             radius3: 1e-20,
             seed: u64::MAX,
+            master_seed: 0,
             photons: 20_000,
             kernel: crate::kernel::Kernel::Box,
             scene: "scene.pov".into(),
