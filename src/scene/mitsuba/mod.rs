@@ -393,7 +393,8 @@ impl<'a> Loader<'a> {
         // file's `version` (read when the file was gathered).
         let root = node.parent().is_some_and(|p| p.is_root());
         for a in node.attributes() {
-            if !allowed.contains(&a.name()) && !(root && a.name() == "version") {
+            let file_version = root && a.name() == "version";
+            if !allowed.contains(&a.name()) && !file_version {
                 return self.fail(node, format!("unexpected attribute '{}'", a.name()));
             }
         }
