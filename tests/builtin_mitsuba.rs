@@ -206,6 +206,19 @@ fn the_sobol_sampler_converges_to_mitsuba_on_both_examples() {
     }
 }
 
+/// Splitting eye paths at glass (both branches with their Fresnel weights
+/// at the first 2 dielectric hits) converges to the same references.
+#[test]
+fn glass_splitting_converges_to_mitsuba_on_both_examples() {
+    let options = BuiltinOptions {
+        split_glass: 2,
+        ..BuiltinOptions::default()
+    };
+    for scene in ["cornell-caustic", "light-fixture"] {
+        agrees_with_mitsuba_using(scene, 0.05, &options);
+    }
+}
+
 /// Mitsuba's `thinlens` sensor: a new lens sample every iteration (the
 /// stochastic PPM of Sec. 4.3) converges to Mitsuba's depth of field. The
 /// same scene through a pinhole must be far off (measured: relative RMSE

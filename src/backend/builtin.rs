@@ -19,6 +19,9 @@ pub struct BuiltinBackend {
     sampler: Sampler,
 }
 
+/// The largest `--split-glass`: up to 2^8 branches per eye sample.
+pub const MAX_SPLIT_GLASS: u32 = 8;
+
 /// `--sampler`: where the eye pass's draws come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Sampler {
@@ -41,6 +44,9 @@ pub struct BuiltinOptions {
     pub spp: Option<u32>,
     /// `--sampler`.
     pub sampler: Sampler,
+    /// `--split-glass`: eye paths follow both branches at their first this
+    /// many smooth dielectric hits.
+    pub split_glass: u32,
 }
 
 impl Default for BuiltinOptions {
@@ -49,6 +55,7 @@ impl Default for BuiltinOptions {
             glossy_threshold: DEFAULT_GLOSSY_THRESHOLD,
             spp: None,
             sampler: Sampler::default(),
+            split_glass: 0,
         }
     }
 }
@@ -102,6 +109,13 @@ impl BuiltinBackend {
             None => {}
         }
         self.sampler = options.sampler;
+        if options.split_glass > MAX_SPLIT_GLASS {
+            return Err(format!(
+                "--split-glass {}: at most {MAX_SPLIT_GLASS} (each split doubles an eye path's branches)",
+                options.split_glass
+            ));
+        }
+        self.world.split_glass = options.split_glass;
         Ok(self)
     }
 
@@ -125,8 +139,12 @@ impl Backend for BuiltinBackend {
             Sampler::Independent => "",
             Sampler::Sobol => " sampler sobol",
         };
+        let split = match self.world.split_glass {
+            0 => String::new(),
+            n => format!(" split-glass {n}"),
+        };
         format!(
-            "ppm-drive builtin {} glossy-threshold {}{spp}{sampler}",
+            "ppm-drive builtin {} glossy-threshold {}{spp}{sampler}{split}",
             env!("CARGO_PKG_VERSION"),
             self.world.glossy_threshold
         )

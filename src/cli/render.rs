@@ -170,6 +170,12 @@ pub struct RendererArgs {
     /// iteration still renders alone, the same for the same seed and index.
     #[arg(long, value_enum, value_name = "SAMPLER")]
     pub sampler: Option<Sampler>,
+    /// With --backend builtin: at the first N smooth-glass (`dielectric`)
+    /// hits of each eye path, follow both reflection and refraction with
+    /// their Fresnel weights instead of choosing one at random (at most 8;
+    /// each split doubles the path's branches). 0: off.
+    #[arg(long, value_name = "N")]
+    pub split_glass: Option<u32>,
     /// Limit each iteration's pixels so that no channel exceeds V (the
     /// colour is kept): removes fireflies, but BIASES the image, which then
     /// converges to a darker one than the exact image. Off by default.
@@ -307,6 +313,7 @@ impl RendererArgs {
             ("--glossy-threshold", self.glossy_threshold.is_some()),
             ("--spp", self.spp.is_some()),
             ("--sampler", self.sampler.is_some()),
+            ("--split-glass", self.split_glass.is_some()),
         ];
         if let Some((flag, _)) = builtin_only.iter().find(|(_, given)| *given)
             && !matches!(backend, BackendChoice::Builtin(_))
@@ -326,6 +333,7 @@ impl RendererArgs {
                 }
                 options.spp = self.spp;
                 options.sampler = self.sampler.unwrap_or_default();
+                options.split_glass = self.split_glass.unwrap_or(0);
             }
             BackendChoice::Mitsuba(options) => {
                 *options = MitsubaOptions {

@@ -30,7 +30,7 @@ use super::bvh::Ray;
 use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
 use super::grid::{Grid, VisiblePoint};
 use super::sampling::{Random, Rng, cosine_hemisphere, stream};
-use super::scatter::{Scatter, sample_lobe, scatter};
+use super::scatter::{Scatter, sample_lobe, scatter, split_dielectric};
 use super::sobol::Stratified;
 use super::splat::{KernelWeight, PhotonHit, Splatter, add_estimates};
 use super::world::World;
@@ -122,21 +122,48 @@ struct EyePoints<'w> {
     lobes: Vec<GlossyPoint<'w>>,
 }
 
-/// Traces one eye sample; pushes its visible point (if any) and returns the
-/// emission it saw directly or through specular chains.
+/// Traces one eye sample; pushes its visible points (one, or one per branch
+/// split at glass) and returns the emission it saw directly or through
+/// specular chains.
 fn trace_eye<'w>(
+    world: &'w World,
+    ray: Ray,
+    weight: Rgb,
+    pixel: u32,
+    rng: &mut impl Random,
+    out: &mut EyePoints<'w>,
+) -> Rgb {
+    let path = EyePath {
+        pixel,
+        w0: weight.max_elem().max(1e-30),
+    };
+    trace_eye_from(world, ray, weight, 1, world.split_glass, &path, rng, out)
+}
+
+/// What the branches of one eye sample share.
+struct EyePath {
+    pixel: u32,
+    /// The first segment's weight, for Russian roulette.
+    w0: f32,
+}
+
+/// [`trace_eye`] from segment `first` on, `splits` splits at glass left.
+#[allow(clippy::too_many_arguments)]
+fn trace_eye_from<'w>(
     world: &'w World,
     mut ray: Ray,
     mut weight: Rgb,
-    pixel: u32,
+    first: u32,
+    splits: u32,
+    path: &EyePath,
     rng: &mut impl Random,
     out: &mut EyePoints<'w>,
 ) -> Rgb {
     let limits = world.limits;
     let max_depth = limits.max_depth.unwrap_or(u32::MAX);
     let mut emitted = Vec3::ZERO;
-    let w0 = weight.max_elem().max(1e-30);
-    for depth in 1..=MAX_BOUNCES.min(max_depth) {
+    let (pixel, w0) = (path.pixel, path.w0);
+    for depth in first..=MAX_BOUNCES.min(max_depth) {
         let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else {
             // The escaped segment counts towards max_depth like one that
             // ends on an emitter (Mitsuba's src/integrators/path.cpp).
@@ -151,6 +178,21 @@ fn trace_eye<'w>(
             && wi.dot(sp.ng) > 0.0
         {
             emitted += weight.mul_elem(l);
+        }
+        // --split-glass: both branches, each with its Fresnel weight.
+        if splits > 0
+            && let Some(branches) = split_dielectric(world, &sp, wi)
+        {
+            for b in branches {
+                if let Scatter::Specular { dir, weight: w } = b
+                    && !w.is_zero()
+                {
+                    let ray = Ray::leaving(sp.p, sp.ng, dir);
+                    let w = weight.mul_elem(w);
+                    emitted += trace_eye_from(world, ray, w, depth + 1, splits - 1, path, rng, out);
+                }
+            }
+            break;
         }
         match scatter(world, &sp, wi, rng, Transport::Radiance) {
             Scatter::Diffuse { albedo, n } => {

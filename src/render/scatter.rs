@@ -210,13 +210,27 @@ fn dielectric(
     rng: &mut impl Random,
     mode: Transport,
 ) -> Scatter<'static> {
+    let Some((r, reflected, refracted)) = dielectric_branches(kind, sp, side, mode) else {
+        return Scatter::Absorbed;
+    };
+    if rng.f32() < r { reflected } else { refracted }
+}
+
+/// A smooth dielectric's Fresnel reflectance r and its two branches, each
+/// weighted as when it is chosen with probability r or 1 − r.
+fn dielectric_branches(
+    kind: &BsdfKind,
+    sp: &SurfacePoint,
+    side: &Side,
+    mode: Transport,
+) -> Option<(f32, Scatter<'static>, Scatter<'static>)> {
     let BsdfKind::Dielectric {
         eta,
         specular_reflectance,
         specular_transmittance,
     } = kind
     else {
-        return Scatter::Absorbed;
+        return None;
     };
     let wi = side.wi;
     let n = if sp.ns.dot(sp.ng) >= 0.0 {
@@ -225,24 +239,48 @@ fn dielectric(
         -sp.ns
     };
     let (r, cos_t, eta_ti) = fresnel_dielectric(wi.dot(n), *eta);
-    if rng.f32() < r {
-        side.specular(
-            reflect(wi, n),
-            specular_reflectance.eval(sp.lookup()),
-            false,
-        )
+    let reflected = side.specular(
+        reflect(wi, n),
+        specular_reflectance.eval(sp.lookup()),
+        false,
+    );
+    let factor = if mode == Transport::Radiance {
+        eta_ti * eta_ti
     } else {
-        let factor = if mode == Transport::Radiance {
-            eta_ti * eta_ti
-        } else {
-            1.0
-        };
-        side.specular(
-            refract(wi, n, cos_t, eta_ti),
-            specular_transmittance.eval(sp.lookup()) * factor,
-            true,
-        )
+        1.0
+    };
+    let refracted = side.specular(
+        refract(wi, n, cos_t, eta_ti),
+        specular_transmittance.eval(sp.lookup()) * factor,
+        true,
+    );
+    Some((r, reflected, refracted))
+}
+
+/// At a smooth `dielectric` (not inside a blend or mask): both branches of
+/// an eye path, with their Fresnel weights (`--split-glass`); `None`
+/// elsewhere.
+pub(super) fn split_dielectric(
+    world: &World,
+    sp: &SurfacePoint,
+    wi: Vec3,
+) -> Option<[Scatter<'static>; 2]> {
+    let kind = &world.shapes[sp.shape as usize].bsdf.kind;
+    if !matches!(kind, BsdfKind::Dielectric { .. }) {
+        return None;
     }
+    let ng = if wi.dot(sp.ng) > 0.0 { sp.ng } else { -sp.ng };
+    let ns = if sp.ns.dot(ng) >= 0.0 { sp.ns } else { -sp.ns };
+    let side = Side { wi, ng, ns };
+    let (r, reflected, refracted) = dielectric_branches(kind, sp, &side, Transport::Radiance)?;
+    let scaled = |s: Scatter<'static>, p: f32| match s {
+        Scatter::Specular { dir, weight } => Scatter::Specular {
+            dir,
+            weight: weight * p,
+        },
+        other => other,
+    };
+    Some([scaled(reflected, r), scaled(refracted, 1.0 - r)])
 }
 
 /// An eye path stops here with its weight times `scale`, photons deposit

@@ -232,6 +232,9 @@ pub struct World {
     /// Glossy lobes with at least this roughness are gathered, sharper ones
     /// sampled through (`--glossy-threshold`, [`super::lobe`]).
     pub glossy_threshold: f32,
+    /// Eye paths follow both branches at their first this many smooth
+    /// dielectric hits (`--split-glass`; 0: one branch chosen by Fresnel).
+    pub split_glass: u32,
 }
 
 fn tri_area(e1: Vec3, e2: Vec3) -> f32 {
@@ -389,6 +392,7 @@ impl World {
             bounds: (center, radius),
             diffuse_area,
             glossy_threshold: super::lobe::DEFAULT_GLOSSY_THRESHOLD,
+            split_glass: 0,
         })
     }
 
