@@ -154,6 +154,15 @@ pub struct BenchArgs {
         conflicts_with = "sampler"
     )]
     pub samplers: Vec<Sampler>,
+    /// --split-glass values of the built-in backend to compare,
+    /// comma-separated [default: --split-glass's].
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "LIST",
+        conflicts_with = "split_glass"
+    )]
+    pub splits: Vec<u32>,
     /// Iterations per run [default: 20 when --time is not given].
     #[arg(long, short = 'n', conflicts_with = "time", value_parser = parse_count)]
     pub iterations: Option<u64>,
@@ -178,7 +187,49 @@ pub struct BenchArgs {
     pub renderer: RendererArgs,
 }
 
+/// One combination of the built-in backend's `--samplers` and `--splits`
+/// in a bench (`None`: the renderer options'), with its label suffix.
+#[derive(Clone, Default)]
+struct Variant {
+    sampler: Option<Sampler>,
+    split_glass: Option<u32>,
+    label: String,
+}
+
 impl BenchArgs {
+    /// The built-in backend's variants to compare: `--samplers` x
+    /// `--splits`, labelled by what varies.
+    fn builtin_variants(&self) -> Vec<Variant> {
+        let samplers: Vec<Option<Sampler>> = if self.samplers.is_empty() {
+            vec![self.renderer.sampler]
+        } else {
+            self.samplers.iter().map(|&s| Some(s)).collect()
+        };
+        let splits: Vec<Option<u32>> = if self.splits.is_empty() {
+            vec![self.renderer.split_glass]
+        } else {
+            self.splits.iter().map(|&n| Some(n)).collect()
+        };
+        let mut out = Vec::new();
+        for &sampler in &samplers {
+            for &split_glass in &splits {
+                let mut label = String::new();
+                if let (Some(s), true) = (sampler, samplers.len() > 1) {
+                    label += &format!(" {}", s.to_possible_value().unwrap().get_name());
+                }
+                if let (Some(n), true) = (split_glass, splits.len() > 1) {
+                    label += &format!(" split={n}");
+                }
+                out.push(Variant {
+                    sampler,
+                    split_glass,
+                    label,
+                });
+            }
+        }
+        out
+    }
+
     /// The configurations and checks of a bench, before anything renders.
     pub fn to_bench(&self) -> Result<Bench, DriveError> {
         let reference = read_exr(&self.reference, None).map_err(input)?;
@@ -213,11 +264,7 @@ impl BenchArgs {
         } else {
             self.photons.iter().map(|&p| Some(p)).collect()
         };
-        let samplers: Vec<Option<Sampler>> = if self.samplers.is_empty() {
-            vec![self.renderer.sampler]
-        } else {
-            self.samplers.iter().map(|&s| Some(s)).collect()
-        };
+        let variants = self.builtin_variants();
         let mut configs = Vec::new();
         for &entry in &backends {
             // NAME or NAME:D=V:D=V (defines of this backend's configurations).
@@ -229,42 +276,35 @@ impl BenchArgs {
                 .extension()
                 .is_some_and(|e| e.eq_ignore_ascii_case("pov"));
             let builtin = b.map_or(!pov, |b| b == "builtin");
-            // Samplers are the built-in backend's; others render once.
-            let samplers = if builtin { &samplers[..] } else { &[None][..] };
-            for (&alpha, &sampler) in self
-                .alpha
-                .iter()
-                .flat_map(|a| samplers.iter().map(move |s| (a, s)))
-            {
-                for &m in &photons {
-                    // --command belongs to the command backend among several.
-                    let mut renderer = self.renderer.clone();
-                    if b.is_some_and(|b| b != "command") && self.backend.len() > 1 {
-                        renderer.command = None;
+            // Samplers and splitting are the built-in backend's; others
+            // render once.
+            let none = [Variant::default()];
+            let variants = if builtin { &variants[..] } else { &none[..] };
+            for &alpha in &self.alpha {
+                for v in variants {
+                    for &m in &photons {
+                        // --command belongs to the command backend among several.
+                        let mut renderer = self.renderer.clone();
+                        if b.is_some_and(|b| b != "command") && self.backend.len() > 1 {
+                            renderer.command = None;
+                        }
+                        renderer.defines.extend(extra.iter().cloned());
+                        (renderer.sampler, renderer.split_glass) = (v.sampler, v.split_glass);
+                        let mut render = renderer.config(&self.scene, b, alpha, m, stop)?;
+                        render.size = render.size.or(Some((reference.width, reference.height)));
+                        render.quiet = true;
+                        render.validate()?;
+                        let backend = render.backend.name().to_string();
+                        let m_label = m.map_or("default".to_string(), |m| m.to_string());
+                        let d: String = extra.iter().map(|e| format!(" {e}")).collect();
+                        configs.push(bench::Config {
+                            label: format!("{backend}{d}{} a={alpha} m={m_label}", v.label),
+                            backend,
+                            alpha,
+                            photons: m,
+                            render,
+                        });
                     }
-                    renderer.defines.extend(extra.iter().cloned());
-                    renderer.sampler = sampler;
-                    let mut render = renderer.config(&self.scene, b, alpha, m, stop)?;
-                    render.size = render.size.or(Some((reference.width, reference.height)));
-                    render.quiet = true;
-                    render.validate()?;
-                    let backend = render.backend.name().to_string();
-                    let m_label = m.map_or("default".to_string(), |m| m.to_string());
-                    let mut d = if extra.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" {}", extra.join(" "))
-                    };
-                    if let (Some(s), true) = (sampler, samplers.len() > 1) {
-                        d += &format!(" {}", s.to_possible_value().unwrap().get_name());
-                    }
-                    configs.push(bench::Config {
-                        label: format!("{backend}{d} a={alpha} m={m_label}"),
-                        backend,
-                        alpha,
-                        photons: m,
-                        render,
-                    });
                 }
             }
         }
