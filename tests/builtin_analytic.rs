@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{camera, check, diffuse, image_mean, iterations, sphere_shape, stat};
+use common::{camera, check, diffuse, image_mean, iterations, iterations_iid, sphere_shape, stat};
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3, vec3};
@@ -31,14 +31,23 @@ fn inside_a_diffuse_sphere_with_a_point_light_radiance_is_one() {
             limits: PathLimits::default(),
             warnings: vec![],
         };
-        let imgs = iterations(&scene, 6, 0.05, 100_000, kernel);
-        for c in 0..3 {
-            check(
-                &format!("sphere {kernel} ch{c}"),
-                stat(&imgs, |i| image_mean(i, c)),
-                1.0,
-                0.003,
-            );
+        // Both eye samplers (the default stratified one, and independent).
+        let both = [
+            ("sobol", iterations(&scene, 6, 0.05, 100_000, kernel)),
+            (
+                "independent",
+                iterations_iid(&scene, 6, 0.05, 100_000, kernel),
+            ),
+        ];
+        for (sampler, imgs) in both {
+            for c in 0..3 {
+                check(
+                    &format!("sphere {kernel} {sampler} ch{c}"),
+                    stat(&imgs, |i| image_mean(i, c)),
+                    1.0,
+                    0.003,
+                );
+            }
         }
     }
 }
@@ -190,6 +199,23 @@ fn image_depends_on_the_seed_only_not_the_thread_count() {
     assert_eq!(one, three);
     let other = render(&world, &IterationParams { seed: 6, ..p }).unwrap().0;
     assert_ne!(one, other);
+    // The stratified sampler too.
+    let sobol = IterationParams {
+        eye: EyeSampler::Stratified {
+            master: 3,
+            index: 2,
+        },
+        ..p
+    };
+    let on = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| render(&world, &sobol).unwrap().0)
+    };
+    assert_eq!(on(1), on(3));
+    assert_ne!(on(1), one);
 }
 
 #[test]

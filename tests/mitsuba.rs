@@ -99,10 +99,10 @@ fn iterations(
             } else {
                 radius(r1, i, alpha, Dim::Surface)
             };
-            render(
-                b,
-                &spec(work.path(), i, iteration_seed(seed, i), r, photons, kernel),
-            )
+            let mut s = spec(work.path(), i, iteration_seed(seed, i), r, photons, kernel);
+            // The built-in backend's stratified sampler scrambles by it.
+            s.master_seed = seed;
+            render(b, &s)
         })
         .collect()
 }

@@ -26,10 +26,13 @@ pub const MAX_SPLIT_GLASS: u32 = 8;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Sampler {
     /// Independent draws per iteration (the paper's i.i.d. iterations).
-    #[default]
     Independent,
     /// Each pixel's iterations take consecutive points of a scrambled Sobol
     /// sequence (stratified across iterations; `crate::render::sobol`).
+    /// The default: measured better at equal time on both examples and no
+    /// worse on the other reference scenes (README, "Stratified eye
+    /// samples").
+    #[default]
     Sobol,
 }
 
@@ -136,7 +139,7 @@ impl Backend for BuiltinBackend {
             String::new()
         };
         let sampler = match self.sampler {
-            Sampler::Independent => "",
+            Sampler::Independent => " sampler independent",
             Sampler::Sobol => " sampler sobol",
         };
         let split = match self.world.split_glass {

@@ -163,11 +163,13 @@ pub struct RendererArgs {
     #[arg(long, value_name = "N")]
     pub spp: Option<u32>,
     /// With --backend builtin: where the eye pass's pixel jitter, lens
-    /// samples and path choices come from. `independent`: fresh random
-    /// numbers in every iteration (the paper's i.i.d. iterations).
-    /// `sobol`: iteration i of each pixel takes point i of a scrambled Sobol
-    /// sequence, so the average over iterations is stratified. Any
-    /// iteration still renders alone, the same for the same seed and index.
+    /// samples and path choices come from [default: sobol]. `sobol`:
+    /// iteration i of each pixel takes point i of a scrambled Sobol
+    /// sequence, so the average over iterations is stratified (its error
+    /// falls at least as fast as the paper's Eq. 13/18 say, which become
+    /// bounds). `independent`: fresh random numbers in every iteration
+    /// (the paper's i.i.d. iterations). Any iteration still renders alone,
+    /// the same for the same seed and index.
     #[arg(long, value_enum, value_name = "SAMPLER")]
     pub sampler: Option<Sampler>,
     /// With --backend builtin: at the first N smooth-glass (`dielectric`)

@@ -187,4 +187,44 @@ mod tests {
         assert_eq!(a.f32(), r.f32());
         assert_eq!(a.f32x2(), r.f32x2());
     }
+
+    /// A path-like integrand: a 2-D draw, a branch on a 1-D draw whose arms
+    /// use different numbers of draws, and a rare large contribution.
+    fn path(r: &mut impl Random) -> f64 {
+        let (a, b) = r.f32x2();
+        let mut v = (a as f64 * 6.0).sin().abs() + b as f64;
+        if r.f32() < 0.3 {
+            let (d, e) = r.f32x2();
+            v += if d * d + e * e < 0.5 { 3.0 } else { 0.0 };
+        } else {
+            v += (r.f32() as f64).powi(3) * 2.0;
+        }
+        if r.f32x2().0 < 0.05 {
+            v += 20.0;
+        }
+        v
+    }
+
+    /// Over 2000 seeds, the mean of n = 256 stratified samples of `path`
+    /// agrees with the independent one (no bias from draws that serve
+    /// different purposes in different samples) and its variance is far
+    /// lower (measured: 4.5e-3 against 8.0e-2).
+    #[test]
+    fn stratified_means_are_unbiased_and_less_noisy() {
+        let (k, n) = (2000u64, 256u64);
+        let stats = |sample: &dyn Fn(u64, u64) -> f64| {
+            let means: Vec<f64> = (0..k)
+                .map(|seed| (0..n).map(|i| sample(seed, i)).sum::<f64>() / n as f64)
+                .collect();
+            let m = means.iter().sum::<f64>() / k as f64;
+            let v = means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1) as f64;
+            (m, v)
+        };
+        let (mi, vi) = stats(&|seed, i| path(&mut Rng::new(seed, 1, i)));
+        let (ms, vs) =
+            stats(&|seed, i| path(&mut Stratified::new(seed, 7, i, Rng::new(seed, 3, i))));
+        let se = ((vi + vs) / k as f64).sqrt();
+        assert!((mi - ms).abs() < 4.0 * se, "means {mi} and {ms} (se {se})");
+        assert!(vs < vi / 4.0, "variance {vs} vs independent {vi}");
+    }
 }

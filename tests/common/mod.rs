@@ -162,8 +162,40 @@ pub fn sphere_shape(radius: f32, bsdf: Bsdf, emission: Option<Rgb>) -> Shape {
     }
 }
 
-/// Renders `k` iterations; returns the per-iteration images.
+/// Renders iterations 1..=`k` of a run with master seed 11 and the
+/// default (stratified) eye sampler; returns the per-iteration images.
+/// (Their spread overstates the noise of their average, which the
+/// stratification lowers: checks built on it stay conservative.)
 pub fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kernel) -> Vec<Image> {
+    iterations_with(scene, k, radius, photons, kernel, |i| {
+        EyeSampler::Stratified {
+            master: 11,
+            index: i,
+        }
+    })
+}
+
+/// The same with independent eye samples (the paper's i.i.d. iterations).
+pub fn iterations_iid(
+    scene: &Scene,
+    k: u64,
+    radius: f64,
+    photons: u64,
+    kernel: Kernel,
+) -> Vec<Image> {
+    iterations_with(scene, k, radius, photons, kernel, |_| {
+        EyeSampler::Independent
+    })
+}
+
+fn iterations_with(
+    scene: &Scene,
+    k: u64,
+    radius: f64,
+    photons: u64,
+    kernel: Kernel,
+    eye: impl Fn(u64) -> EyeSampler,
+) -> Vec<Image> {
     let world = World::new(scene).unwrap();
     (1..=k)
         .map(|i| {
@@ -173,7 +205,7 @@ pub fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kern
                 photons,
                 kernel,
                 cancelled: &|| false,
-                eye: EyeSampler::Independent,
+                eye: eye(i),
             };
             render(&world, &p).unwrap().0
         })
