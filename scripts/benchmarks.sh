@@ -13,6 +13,8 @@
 #   backends  the built-in and mitsuba photon mappers, and Mitsuba 3's own
 #             path tracer (mitsuba-path, 16 samples per pixel per pass) given
 #             the same time: the unbiased method a user would otherwise pick
+#   time-to-error  the built-in backend's eye samplers x --split-glass 0/2
+#             racing to the error of Mitsuba 3's path at 1024 spp
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
 #             long run (64 iterations of 1M photons at a quarter of the
 #             radius): its light transport differs from Mitsuba's
@@ -55,6 +57,22 @@ for spec in "cornell-caustic 0.03" "light-fixture 0.05"; do
         -D PPM_GatherMax=1000000 --time "$T" --mask-above 2 --photons 1e5,4e5 --out "$out/$ex/povray"
 done
 
+# Time to Mitsuba's error: the relative MSE of Mitsuba 3's own path tracer at
+# 1024 spp (against the 65536-spp reference) is the level; the built-in
+# backend's eye samplers and --split-glass values race to it.
+for ex in cornell-caustic light-fixture; do
+    xml="examples/$ex/scene.xml" ref="tests/data/references/$ex.exr"
+    d="$out/$ex/time-to-error"
+    mkdir -p "$d"
+    "$bin" reference "$xml" -D res=128 --spp 1024 --seed 7 -o "$d/mitsuba-1024spp.exr" \
+        2> "$d/mitsuba-1024spp.log"
+    level=$("$bin" compare "$d/mitsuba-1024spp.exr" "$ref" --mask-above 2 | awk '$1 == "all" { print $3 }')
+    mcpu=$(grep -oE '[0-9.]+ s CPU' "$d/mitsuba-1024spp.log" | head -1 | cut -d' ' -f1)
+    echo "$level $mcpu" > "$d/mitsuba-1024spp.txt"
+    "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
+        --samplers independent,sobol --splits 0,2 --levels "$level" --out "$d"
+done
+
 # Paper Fig. 4 on a real scene: the variance and expected error of the
 # average at three pixels of cornell-caustic (the caustic under the glass,
 # the back wall, the floor) over 24 independent runs of 64 iterations.
@@ -81,6 +99,22 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo "(65536 spp, tests/data/references) after each iteration; times are CPU seconds of the"
     echo "whole process tree; pixels brighter than 2 in the reference (the lamps seen directly)"
     echo "are left out. Each configuration ran once (\`--runs 1\`): the curves are one sample each."
+    echo
+    echo "## Time to Mitsuba 3's error at 1024 spp"
+    echo
+    echo "The level is the relative MSE of Mitsuba 3's \`path\` at 1024 spp (one render, \`ppm-drive"
+    echo "reference --spp 1024\`) against the 65536-spp reference; the built-in backend at 250k photons"
+    echo "per iteration with each eye sampler and \`--split-glass\` 0 or 2 races to it."
+    for ex in cornell-caustic light-fixture; do
+        d="$out/$ex/time-to-error"
+        read -r level mcpu < "$d/mitsuba-1024spp.txt"
+        echo
+        echo "### $ex: Mitsuba path, 1024 spp: relative MSE $level in $mcpu CPU s"
+        echo
+        echo "![$ex time to error]($d/error-vs-time.png)"
+        echo
+        tail -n +2 "$d/summary.md" | sed 's/^## /#### /'
+    done
     for ex in cornell-caustic light-fixture; do
         for study in alpha photons backends povray; do
             d="$out/$ex/$study"
