@@ -331,18 +331,7 @@ fn demo_memoryless_agrees_with_itself_to_the_last_bit() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let md = std::fs::read_to_string(d.path().join("demo/memoryless.md")).unwrap();
-    for way in [
-        "| in order |",
-        "| shuffled |",
-        "| 4 jobs |",
-        "| two halves |",
-    ] {
-        let line = md
-            .lines()
-            .find(|l| l.starts_with(way))
-            .unwrap_or_else(|| panic!("{way} in {md}"));
-        assert!(line.ends_with("| 0.000e0 / 0.000e0 | yes |"), "{line}");
-    }
+    common::assert_memoryless_ways_identical(&md, "command backend");
     assert!(md.contains("identical to the last bit"), "{md}");
     assert!(md.contains("agree to") && md.contains("Appendix G"), "{md}");
     assert_eq!(png_size(&d.path().join("demo/radius.png")), (900, 560));

@@ -5,7 +5,9 @@
 
 mod common;
 
-use common::{camera, check, diffuse, image_mean, iterations, iterations_iid, sphere_shape, stat};
+use common::{
+    camera, check, check_rgb, diffuse, image_mean, iterations, iterations_iid, sphere_shape, stat,
+};
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3, vec3};
@@ -295,14 +297,8 @@ fn diffuse_sphere_under_a_constant_environment_has_albedo_times_its_radiance() {
     let (albedo, l) = (0.6f32, vec3(1.0, 0.5, 0.25));
     let scene = |look| sphere_under_sky(diffuse(albedo, false), l, look, 24, PathLimits::default());
     let imgs = iterations(&scene([0.0; 3]), 16, 0.03, 1_000_000, Kernel::Box);
-    for c in 0..3 {
-        check(
-            &format!("sphere under a constant sky, channel {c}"),
-            stat(&imgs, |i| image_mean(i, c)),
-            (albedo * [l.x, l.y, l.z][c]) as f64,
-            0.004,
-        );
-    }
+    let want = [l.x, l.y, l.z].map(|v| (albedo * v) as f64);
+    check_rgb("sphere under a constant sky", &imgs, want, 0.004);
     // Looking away from the sphere: the environment alone, exactly.
     let away = iterations(&scene([0.0, 0.0, -6.0]), 1, 0.03, 1000, Kernel::Box);
     for y in 0..24 {
@@ -378,15 +374,14 @@ fn a_blend_of_a_mirror_and_a_diffuse_is_linear_in_its_weight() {
         };
         let scene = sphere_under_sky(bsdf, l, [0.0; 3], 24, PathLimits::default());
         let imgs = iterations(&scene, 8, 0.03, 500_000, Kernel::Box);
-        let mix = (1.0 - w) * albedo + w;
-        for c in 0..3 {
-            check(
-                &format!("blend w = {w} under a constant sky, channel {c}"),
-                stat(&imgs, |i| image_mean(i, c)),
-                (mix * [l.x, l.y, l.z][c]) as f64,
-                0.004,
-            );
-        }
+        let mix = ((1.0 - w) * albedo + w) as f64;
+        let want = [l.x, l.y, l.z].map(|v| mix * v as f64);
+        check_rgb(
+            &format!("blend w = {w} under a constant sky"),
+            &imgs,
+            want,
+            0.004,
+        );
     }
 }
 

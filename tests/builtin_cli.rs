@@ -2,6 +2,8 @@
 //! main example at tiny settings, the default radius, and scene errors that
 //! must name the file, line and element, exit 2 and write nothing.
 
+mod common;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -303,21 +305,7 @@ fn every_sampler_gives_the_same_image_in_any_order_split_or_job_count() {
             String::from_utf8_lossy(&o.stderr)
         );
         let md = std::fs::read_to_string(d.path().join(&out).join("memoryless.md")).unwrap();
-        for way in [
-            "| in order |",
-            "| shuffled |",
-            "| 4 jobs |",
-            "| two halves |",
-        ] {
-            let line = md
-                .lines()
-                .find(|l| l.starts_with(way))
-                .unwrap_or_else(|| panic!("{way} in {md}"));
-            assert!(
-                line.ends_with("| 0.000e0 / 0.000e0 | yes |"),
-                "{sampler}: {line}"
-            );
-        }
+        common::assert_memoryless_ways_identical(&md, sampler);
     }
     let render = |sampler: &str, out: &str| {
         run(

@@ -246,6 +246,38 @@ pub fn check(name: &str, (mean, se): (f64, f64), want: f64, bias: f64) {
     );
 }
 
+/// [`check`] of each channel's image mean against `want`.
+pub fn check_rgb(name: &str, images: &[Image], want: [f64; 3], bias: f64) {
+    for (c, w) in want.into_iter().enumerate() {
+        check(
+            &format!("{name}, channel {c}"),
+            stat(images, |i| image_mean(i, c)),
+            w,
+            bias,
+        );
+    }
+}
+
+/// `demo memoryless`'s `DIR/memoryless.md` says that its four ways of
+/// averaging agree to the last bit.
+pub fn assert_memoryless_ways_identical(md: &str, what: &str) {
+    for way in [
+        "| in order |",
+        "| shuffled |",
+        "| 4 jobs |",
+        "| two halves |",
+    ] {
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(way))
+            .unwrap_or_else(|| panic!("{what}: {way} in {md}"));
+        assert!(
+            line.ends_with("| 0.000e0 / 0.000e0 | yes |"),
+            "{what}: {line}"
+        );
+    }
+}
+
 /// How an image compares with a reference.
 pub struct Comparison {
     /// RMSE over pixels and channels of the values clamped to [0, 1] (the
