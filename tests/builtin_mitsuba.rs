@@ -185,14 +185,22 @@ fn agrees_with_mitsuba_with(scene: &str, max_bias: f64, mask_above: f32, options
         ..a.clone()
     };
     let brightness = masked_brightness(&both, &reference, mask_above);
+    // Within 1 % plus twice the standard error of that mean of two
+    // (|b_a - b_b| / 2), measured: dof-glossy's masked brightness varies
+    // by 0.45 % between seeds.
+    let spread = (masked_brightness(&a, &reference, mask_above)
+        - masked_brightness(&b, &reference, mask_above))
+    .abs();
+    let tolerance = 0.01 + spread;
     eprintln!(
-        "{scene}: rel. RMSE vs Mitsuba {e4:.4} (4 i.i.d. it.) -> {e32:.4} (32 it.), means of 2 seeds; ppm-drive noise {noise:.4}; bound {:.4}; brightness ratio {brightness:.4}",
+        "{scene}: rel. RMSE vs Mitsuba {e4:.4} (4 i.i.d. it.) -> {e32:.4} (32 it.), means of 2 seeds; ppm-drive noise {noise:.4}; bound {:.4}; brightness ratio {brightness:.4} (seeds differ by {spread:.4})",
         1.25 * explained,
     );
     assert!(
-        (brightness - 1.0).abs() < 0.01,
-        "mean brightness off by {:.2} %",
-        100.0 * (brightness - 1.0)
+        (brightness - 1.0).abs() < tolerance,
+        "mean brightness off by {:.2} % (tolerance {:.2} %)",
+        100.0 * (brightness - 1.0),
+        100.0 * tolerance
     );
     assert!(e32 < 0.8 * e4, "error must fall with iterations");
     assert!(
@@ -226,12 +234,13 @@ fn the_independent_sampler_converges_to_mitsuba_on_both_examples() {
     }
 }
 
-/// Splitting eye paths at glass (both branches with their Fresnel weights
-/// at the first 2 dielectric hits) converges to the same references.
+/// The tests above split eye paths at glass (the default: both branches
+/// with their Fresnel weights at the first 2 dielectric hits); choosing
+/// one branch at random converges to the same references.
 #[test]
-fn glass_splitting_converges_to_mitsuba_on_both_examples() {
+fn unsplit_glass_converges_to_mitsuba_on_both_examples() {
     let options = BuiltinOptions {
-        split_glass: 2,
+        split_glass: 0,
         ..BuiltinOptions::default()
     };
     for scene in ["cornell-caustic", "light-fixture"] {

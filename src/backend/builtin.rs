@@ -21,6 +21,10 @@ pub struct BuiltinBackend {
 
 /// The largest `--split-glass`: up to 2^8 branches per eye sample.
 pub const MAX_SPLIT_GLASS: u32 = 8;
+/// `--split-glass`'s default: both branches at the first two glass hits
+/// (the README's measurements: the glass in cornell-caustic is half as
+/// noisy at equal time; light-fixture, with little glass, 2-10 % slower).
+pub const DEFAULT_SPLIT_GLASS: u32 = 2;
 
 /// `--sampler`: where the eye pass's draws come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -58,7 +62,7 @@ impl Default for BuiltinOptions {
             glossy_threshold: DEFAULT_GLOSSY_THRESHOLD,
             spp: None,
             sampler: Sampler::default(),
-            split_glass: 0,
+            split_glass: DEFAULT_SPLIT_GLASS,
         }
     }
 }
@@ -83,8 +87,10 @@ impl BuiltinBackend {
             scene.camera.width = w;
             scene.camera.height = h;
         }
+        let mut world = World::new(&scene)?;
+        world.split_glass = DEFAULT_SPLIT_GLASS;
         Ok(BuiltinBackend {
-            world: World::new(&scene)?,
+            world,
             spp_given: false,
             sampler: Sampler::default(),
         })
@@ -142,10 +148,7 @@ impl Backend for BuiltinBackend {
             Sampler::Independent => " sampler independent",
             Sampler::Sobol => " sampler sobol",
         };
-        let split = match self.world.split_glass {
-            0 => String::new(),
-            n => format!(" split-glass {n}"),
-        };
+        let split = format!(" split-glass {}", self.world.split_glass);
         format!(
             "ppm-drive builtin {} glossy-threshold {}{spp}{sampler}{split}",
             env!("CARGO_PKG_VERSION"),

@@ -2,7 +2,7 @@
 //! turned into a validated [`RenderConfig`].
 
 use crate::backend::BackendChoice;
-use crate::backend::builtin::Sampler;
+use crate::backend::builtin::{DEFAULT_SPLIT_GLASS, Sampler};
 use crate::backend::mitsuba::MitsubaOptions;
 use crate::error::{DriveError, input};
 use crate::kernel::Kernel;
@@ -175,7 +175,8 @@ pub struct RendererArgs {
     /// With --backend builtin: at the first N smooth-glass (`dielectric`)
     /// hits of each eye path, follow both reflection and refraction with
     /// their Fresnel weights instead of choosing one at random (at most 8;
-    /// each split doubles the path's branches). 0: off.
+    /// each split doubles the path's branches; 0: one branch chosen at
+    /// random) [default: 2].
     #[arg(long, value_name = "N")]
     pub split_glass: Option<u32>,
     /// Limit each iteration's pixels so that no channel exceeds V (the
@@ -335,7 +336,7 @@ impl RendererArgs {
                 }
                 options.spp = self.spp;
                 options.sampler = self.sampler.unwrap_or_default();
-                options.split_glass = self.split_glass.unwrap_or(0);
+                options.split_glass = self.split_glass.unwrap_or(DEFAULT_SPLIT_GLASS);
             }
             BackendChoice::Mitsuba(options) => {
                 *options = MitsubaOptions {
