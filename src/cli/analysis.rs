@@ -187,6 +187,17 @@ pub struct BenchArgs {
     pub renderer: RendererArgs,
 }
 
+/// One configuration of a bench, before it is checked.
+struct Entry<'a> {
+    /// The backend's name (`None`: the scene's default).
+    backend: Option<&'a str>,
+    /// Its own `D=V` scene parameters.
+    extra: &'a [String],
+    alpha: f64,
+    variant: &'a Variant,
+    photons: Option<u64>,
+}
+
 /// One combination of the built-in backend's `--samplers` and `--splits`
 /// in a bench (`None`: the renderer options'), with its label suffix.
 #[derive(Clone, Default)]
@@ -228,6 +239,37 @@ impl BenchArgs {
             }
         }
         out
+    }
+
+    /// The render configuration of `e`, checked, at the reference's `size`
+    /// unless the options give one.
+    fn config(
+        &self,
+        e: &Entry,
+        stop: crate::run::budget::Stop,
+        size: (usize, usize),
+    ) -> Result<bench::Config, DriveError> {
+        // --command belongs to the command backend among several.
+        let mut renderer = self.renderer.clone();
+        if e.backend.is_some_and(|b| b != "command") && self.backend.len() > 1 {
+            renderer.command = None;
+        }
+        renderer.defines.extend(e.extra.iter().cloned());
+        (renderer.sampler, renderer.split_glass) = (e.variant.sampler, e.variant.split_glass);
+        let mut render = renderer.config(&self.scene, e.backend, e.alpha, e.photons, stop)?;
+        render.size = render.size.or(Some(size));
+        render.quiet = true;
+        render.validate()?;
+        let backend = render.backend.name().to_string();
+        let m_label = e.photons.map_or("default".to_string(), |m| m.to_string());
+        let d: String = e.extra.iter().map(|x| format!(" {x}")).collect();
+        Ok(bench::Config {
+            label: format!("{backend}{d}{} a={} m={m_label}", e.variant.label, e.alpha),
+            backend,
+            alpha: e.alpha,
+            photons: e.photons,
+            render,
+        })
     }
 
     /// The configurations and checks of a bench, before anything renders.
@@ -283,27 +325,18 @@ impl BenchArgs {
             for &alpha in &self.alpha {
                 for v in variants {
                     for &m in &photons {
-                        // --command belongs to the command backend among several.
-                        let mut renderer = self.renderer.clone();
-                        if b.is_some_and(|b| b != "command") && self.backend.len() > 1 {
-                            renderer.command = None;
-                        }
-                        renderer.defines.extend(extra.iter().cloned());
-                        (renderer.sampler, renderer.split_glass) = (v.sampler, v.split_glass);
-                        let mut render = renderer.config(&self.scene, b, alpha, m, stop)?;
-                        render.size = render.size.or(Some((reference.width, reference.height)));
-                        render.quiet = true;
-                        render.validate()?;
-                        let backend = render.backend.name().to_string();
-                        let m_label = m.map_or("default".to_string(), |m| m.to_string());
-                        let d: String = extra.iter().map(|e| format!(" {e}")).collect();
-                        configs.push(bench::Config {
-                            label: format!("{backend}{d}{} a={alpha} m={m_label}", v.label),
-                            backend,
+                        let entry = Entry {
+                            backend: b,
+                            extra: &extra,
                             alpha,
+                            variant: v,
                             photons: m,
-                            render,
-                        });
+                        };
+                        configs.push(self.config(
+                            &entry,
+                            stop,
+                            (reference.width, reference.height),
+                        )?);
                     }
                 }
             }

@@ -122,6 +122,42 @@ struct EyePoints<'w> {
     lobes: Vec<GlossyPoint<'w>>,
 }
 
+impl<'w> EyePoints<'w> {
+    /// The visible point where an eye path of `weight` stops at `p` (from
+    /// direction `wi`): `s` is a diffuse or a gathered glossy interaction.
+    fn stop(&mut self, s: Scatter<'w>, p: Vec3, wi: Vec3, weight: Rgb, pixel: u32, depth: u32) {
+        match s {
+            Scatter::Diffuse { albedo, n } => self.diffuse.push(VisiblePoint {
+                p,
+                n,
+                weight: weight.mul_elem(albedo) * FRAC_1_PI,
+                pixel,
+                depth,
+            }),
+            Scatter::Glossy {
+                lobe,
+                frame,
+                n,
+                scale,
+            } => {
+                self.glossy.push(VisiblePoint {
+                    p,
+                    n,
+                    weight: weight * scale,
+                    pixel,
+                    depth,
+                });
+                self.lobes.push(GlossyPoint {
+                    frame,
+                    wo: frame.to_local(wi),
+                    lobe,
+                });
+            }
+            _ => unreachable!("only diffuse and glossy interactions hold visible points"),
+        }
+    }
+}
+
 /// Traces one eye sample; pushes its visible points (one, or one per branch
 /// split at glass) and returns the emission it saw directly or through
 /// specular chains.
@@ -195,37 +231,9 @@ fn trace_eye_from<'w>(
             break;
         }
         match scatter(world, &sp, wi, rng, Transport::Radiance) {
-            Scatter::Diffuse { albedo, n } => {
+            s @ (Scatter::Diffuse { .. } | Scatter::Glossy { .. }) => {
                 if depth < max_depth {
-                    out.diffuse.push(VisiblePoint {
-                        p: sp.p,
-                        n,
-                        weight: weight.mul_elem(albedo) * FRAC_1_PI,
-                        pixel,
-                        depth,
-                    });
-                }
-                break;
-            }
-            Scatter::Glossy {
-                lobe,
-                frame,
-                n,
-                scale,
-            } => {
-                if depth < max_depth {
-                    out.glossy.push(VisiblePoint {
-                        p: sp.p,
-                        n,
-                        weight: weight * scale,
-                        pixel,
-                        depth,
-                    });
-                    out.lobes.push(GlossyPoint {
-                        frame,
-                        wo: frame.to_local(wi),
-                        lobe,
-                    });
+                    out.stop(s, sp.p, wi, weight, pixel, depth);
                 }
                 break;
             }
