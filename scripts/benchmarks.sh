@@ -75,9 +75,12 @@ done
 
 # Paper Fig. 4 on a real scene: the variance and expected error of the
 # average at three pixels of cornell-caustic (the caustic under the glass,
-# the back wall, the floor) over 24 independent runs of 64 iterations.
+# the back wall, the floor) over 24 independent runs of 64 iterations, with
+# the paper's i.i.d. iterations (independent eye samples, no splitting:
+# the stratified default makes Eqs. 13 and 18 bounds, not predictions).
 echo "== convergence"
 "$bin" convergence examples/cornell-caustic/scene.xml -D res=128 --photons 1e5 --runs 24 -n 64 \
+    --sampler independent --split-glass 0 \
     --pixel 93,113 --pixel 64,60 --pixel 30,120 --reference tests/data/references/cornell-caustic.exr \
     --out "$out/convergence" > "$out/convergence/slopes.txt" 2> "$out/convergence.log" \
     || { cat "$out/convergence.log"; exit 1; }
@@ -131,7 +134,8 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo "## Convergence at three pixels (paper Fig. 4)"
     echo
     echo "cornell-caustic at 128x128, 100k photons per iteration, alpha 0.7, 24 independent runs of"
-    echo "64 iterations, 3x3 windows (\`ppm-drive convergence\`). Dashed: Eqs. 13 and 18 anchored"
+    echo "64 iterations, 3x3 windows (\`ppm-drive convergence --sampler independent --split-glass 0\`,"
+    echo "the paper's i.i.d. iterations). Dashed: Eqs. 13 and 18 anchored"
     echo "at n = 1. A '-' slope: the expected error changes sign within the fitted range, i.e."
     echo "the bias there is below the noise of the mean over the runs."
     echo
