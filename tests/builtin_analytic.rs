@@ -96,21 +96,25 @@ fn white_furnace_with_emitting_walls() {
     check("furnace", stat(&imgs, |i| image_mean(i, 0)), 5.0, 0.003);
 }
 
-#[test]
-fn diffuse_plane_under_a_point_light_follows_inverse_square_and_cosine() {
-    // L(x) = (a/π) I h / (h² + ρ²)^{3/2} on a plane at distance h below the light.
-    let (h, intensity, albedo) = (1.0f32, 2.0f32, 0.7f32);
-    let plane = Mesh {
+/// A 40 x 40 square in the plane z = 0, its winding normal +z.
+fn ground_plane() -> Mesh {
+    Mesh {
         positions: vec![
             vec3(-20.0, -20.0, 0.0),
             vec3(20.0, -20.0, 0.0),
             vec3(20.0, 20.0, 0.0),
             vec3(-20.0, 20.0, 0.0),
         ],
-        normals: None,
         triangles: vec![[0, 1, 2], [0, 2, 3]],
         ..Mesh::default()
-    };
+    }
+}
+
+#[test]
+fn diffuse_plane_under_a_point_light_follows_inverse_square_and_cosine() {
+    // L(x) = (a/π) I h / (h² + ρ²)^{3/2} on a plane at distance h below the light.
+    let (h, intensity, albedo) = (1.0f32, 2.0f32, 0.7f32);
+    let plane = ground_plane();
     let to_world = Transform::look_at([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]).unwrap();
     let scene = Scene {
         camera: camera(to_world, 60.0, 32),
@@ -442,16 +446,7 @@ fn a_spot_projects_its_texture() {
     // its beam width equal to its 60° cutoff (no falloff inside).
     let (h, intensity, albedo) = (1.0f32, 2.0f32, 0.7f32);
     let cutoff = 60f32.to_radians();
-    let plane = Mesh {
-        positions: vec![
-            vec3(-20.0, -20.0, 0.0),
-            vec3(20.0, -20.0, 0.0),
-            vec3(20.0, 20.0, 0.0),
-            vec3(-20.0, 20.0, 0.0),
-        ],
-        triangles: vec![[0, 1, 2], [0, 2, 3]],
-        ..Mesh::default()
-    };
+    let plane = ground_plane();
     let texture = Texture::Checkerboard {
         color0: Vec3::splat(0.2),
         color1: Vec3::ONE,

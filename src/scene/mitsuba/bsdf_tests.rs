@@ -9,10 +9,17 @@ fn bsdf_of(bsdf: &str) -> Bsdf {
     s.shapes[0].bsdf.clone()
 }
 
+/// The kind of [`bsdf_of`].
+fn kind_of(bsdf: &str) -> BsdfKind {
+    bsdf_of(bsdf).kind
+}
+
+/// Mitsuba's IOR of air, the default `ext_ior`.
+const AIR: f64 = 1.000277;
+
 #[test]
 fn bsdfs() {
-    let kind = bsdf_of;
-    let b = kind(
+    let b = bsdf_of(
         r#"<bsdf type="conductor"><rgb name="eta" value="0.2, 0.9, 1.1"/><rgb name="k" value="3.9, 2.4, 2.2"/><rgb name="specular_reflectance" value="0.9"/></bsdf>"#,
     );
     assert_eq!(
@@ -23,7 +30,7 @@ fn bsdfs() {
         }
     );
     // only eta given: k takes Mitsuba's default 1
-    let b = kind(
+    let b = bsdf_of(
         r#"<bsdf type="conductor"><string name="material" value="none"/><float name="eta" value="2"/></bsdf>"#,
     );
     assert_eq!(
@@ -33,7 +40,7 @@ fn bsdfs() {
             eta_k: Some((Vec3::splat(2.0), Vec3::ONE))
         }
     );
-    let b = kind(r#"<bsdf type="dielectric"/>"#);
+    let b = bsdf_of(r#"<bsdf type="dielectric"/>"#);
     let BsdfKind::Dielectric {
         eta,
         specular_reflectance,
@@ -47,7 +54,7 @@ fn bsdfs() {
             && specular_reflectance == crate::scene::Texture::Const(Vec3::ONE)
             && specular_transmittance == crate::scene::Texture::Const(Vec3::ONE)
     );
-    let b = kind(
+    let b = bsdf_of(
         r#"<bsdf type="dielectric"><string name="int_ior" value="Water"/><string name="ext_ior" value="vacuum"/></bsdf>"#,
     );
     assert_eq!(
@@ -58,7 +65,7 @@ fn bsdfs() {
             specular_transmittance: Vec3::ONE.into()
         }
     );
-    let b = kind(
+    let b = bsdf_of(
         r#"<bsdf type="thindielectric"><float name="int_ior" value="1.5"/><float name="ext_ior" value="1.25"/><rgb name="specular_transmittance" value="0.5"/></bsdf>"#,
     );
     assert_eq!(
@@ -72,9 +79,9 @@ fn bsdfs() {
     assert_eq!(lookup_ior("diamond"), Some(2.419));
     assert_eq!(lookup_ior("BK7"), Some(1.5046));
     assert_eq!(IOR_TABLE.len(), 23);
-    let b = kind(r#"<bsdf type="twosided"><bsdf type="diffuse"/></bsdf>"#);
+    let b = bsdf_of(r#"<bsdf type="twosided"><bsdf type="diffuse"/></bsdf>"#);
     assert!(b.two_sided && matches!(b.kind, BsdfKind::Diffuse { .. }));
-    let b = kind(r#"<bsdf type="twosided"><bsdf type="conductor"/></bsdf>"#);
+    let b = bsdf_of(r#"<bsdf type="twosided"><bsdf type="conductor"/></bsdf>"#);
     assert!(b.two_sided && matches!(b.kind, BsdfKind::Conductor { eta_k: None, .. }));
 }
 
@@ -128,7 +135,6 @@ fn unsupported_bsdfs_are_named() {
 
 #[test]
 fn malformed_bsdfs_are_errors() {
-    let kind = bsdf_of;
     fails_with(
         r#"<shape type="cube"><bsdf type="twosided"><bsdf type="dielectric"/></bsdf></shape>"#,
         "cannot wrap a dielectric",
@@ -149,7 +155,7 @@ fn malformed_bsdfs_are_errors() {
         r#"<shape type="cube"><bsdf type="conductor"><string name="material" value="au"/></bsdf></shape>"#,
         ", VN, VN_palik, W); give eta and k as <rgb>",
     );
-    let b = kind(r#"<bsdf type="conductor"><string name="material" value="Au"/></bsdf>"#);
+    let b = bsdf_of(r#"<bsdf type="conductor"><string name="material" value="Au"/></bsdf>"#);
     assert_eq!(
         b.kind,
         BsdfKind::Conductor {
@@ -190,13 +196,9 @@ fn malformed_bsdfs_are_errors() {
 
 #[test]
 fn rough_conductor() {
-    let kind = |bsdf: &str| -> BsdfKind {
-        let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
-        s.shapes[0].bsdf.kind.clone()
-    };
     // Mitsuba's defaults: beckmann, alpha 0.1, material none.
     assert_eq!(
-        kind(r#"<bsdf type="roughconductor"/>"#),
+        kind_of(r#"<bsdf type="roughconductor"/>"#),
         BsdfKind::RoughConductor {
             distribution: MicrofacetDistribution::Beckmann,
             alpha_u: 0.1,
@@ -207,7 +209,7 @@ fn rough_conductor() {
         }
     );
     assert_eq!(
-        kind(
+        kind_of(
             r#"<bsdf type="roughconductor"><string name="distribution" value="ggx"/><float name="alpha_u" value="0.2"/><float name="alpha_v" value="0.4"/><boolean name="sample_visible" value="false"/><string name="material" value="Al"/><rgb name="specular_reflectance" value="0.5"/></bsdf>"#
         ),
         BsdfKind::RoughConductor {
@@ -227,7 +229,7 @@ fn rough_conductor() {
         alpha_v,
         eta_k,
         ..
-    } = kind(
+    } = kind_of(
         r#"<bsdf type="roughconductor"><float name="alpha" value="0.3"/><rgb name="eta" value="0.2, 0.9, 1.1"/><rgb name="k" value="3.9, 2.4, 2.2"/></bsdf>"#,
     )
     else {
@@ -244,7 +246,7 @@ fn rough_conductor() {
             r#"<texture name="{name}" type="checkerboard"><float name="color0" value="0.05"/><float name="color1" value="0.3"/></texture>"#
         )
     };
-    let BsdfKind::RoughConductor { alpha_texture, .. } = kind(&format!(
+    let BsdfKind::RoughConductor { alpha_texture, .. } = kind_of(&format!(
         r#"<bsdf type="roughconductor">{}<float name="alpha_v" value="0.2"/></bsdf>"#,
         checker("alpha_u")
     )) else {
@@ -256,7 +258,7 @@ fn rough_conductor() {
     };
     assert_eq!((color0.x, color1.x), (0.3, 0.05));
     assert_eq!(v.as_const(), Some(Vec3::splat(0.2)));
-    let BsdfKind::RoughDielectric { alpha_texture, .. } = kind(&format!(
+    let BsdfKind::RoughDielectric { alpha_texture, .. } = kind_of(&format!(
         r#"<bsdf type="roughdielectric">{}</bsdf>"#,
         checker("alpha")
     )) else {
@@ -319,26 +321,21 @@ fn rough_conductor() {
 
 #[test]
 fn rough_dielectric() {
-    let kind = |bsdf: &str| -> BsdfKind {
-        let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
-        s.shapes[0].bsdf.kind.clone()
-    };
-    let air = 1.000277;
     // Mitsuba's defaults: beckmann, alpha 0.1, bk7 / air.
     assert_eq!(
-        kind(r#"<bsdf type="roughdielectric"/>"#),
+        kind_of(r#"<bsdf type="roughdielectric"/>"#),
         BsdfKind::RoughDielectric {
             distribution: MicrofacetDistribution::Beckmann,
             alpha_u: 0.1,
             alpha_v: 0.1,
             alpha_texture: None,
-            eta: (1.5046 / air) as f32,
+            eta: (1.5046 / AIR) as f32,
             specular_reflectance: Vec3::ONE.into(),
             specular_transmittance: Vec3::ONE.into()
         }
     );
     assert_eq!(
-        kind(
+        kind_of(
             r#"<bsdf type="roughdielectric"><string name="distribution" value="ggx"/><float name="alpha_u" value="0.2"/><float name="alpha_v" value="0.3"/><string name="int_ior" value="water"/><float name="ext_ior" value="1"/><rgb name="specular_transmittance" value="0.5"/><boolean name="sample_visible" value="false"/></bsdf>"#
         ),
         BsdfKind::RoughDielectric {
@@ -359,23 +356,18 @@ fn rough_dielectric() {
 
 #[test]
 fn plastics() {
-    let kind = |bsdf: &str| -> BsdfKind {
-        let s = ok(&format!("<shape type=\"cube\">{bsdf}</shape>"));
-        s.shapes[0].bsdf.kind.clone()
-    };
-    let air = 1.000277;
     // Mitsuba's defaults: 0.5 / 1, polypropylene / air, linear.
     assert_eq!(
-        kind(r#"<bsdf type="plastic"/>"#),
+        kind_of(r#"<bsdf type="plastic"/>"#),
         BsdfKind::Plastic {
             diffuse_reflectance: Vec3::splat(0.5).into(),
             specular_reflectance: Vec3::ONE.into(),
-            eta: (1.49 / air) as f32,
+            eta: (1.49 / AIR) as f32,
             nonlinear: false
         }
     );
     assert_eq!(
-        kind(
+        kind_of(
             r#"<bsdf type="plastic"><rgb name="diffuse_reflectance" value="0.6, 0.2, 0.1"/><float name="int_ior" value="1.9"/><float name="ext_ior" value="1"/><boolean name="nonlinear" value="true"/></bsdf>"#
         ),
         BsdfKind::Plastic {
@@ -386,18 +378,18 @@ fn plastics() {
         }
     );
     assert_eq!(
-        kind(r#"<bsdf type="roughplastic"/>"#),
+        kind_of(r#"<bsdf type="roughplastic"/>"#),
         BsdfKind::RoughPlastic {
             distribution: MicrofacetDistribution::Beckmann,
             alpha: 0.1,
             diffuse_reflectance: Vec3::splat(0.5).into(),
             specular_reflectance: Vec3::ONE.into(),
-            eta: (1.49 / air) as f32,
+            eta: (1.49 / AIR) as f32,
             nonlinear: false
         }
     );
     assert_eq!(
-        kind(
+        kind_of(
             r#"<bsdf type="roughplastic"><string name="distribution" value="ggx"/><float name="alpha" value="0.3"/><rgb name="specular_reflectance" value="0.8"/><string name="int_ior" value="pet"/></bsdf>"#
         ),
         BsdfKind::RoughPlastic {
@@ -405,7 +397,7 @@ fn plastics() {
             alpha: 0.3,
             diffuse_reflectance: Vec3::splat(0.5).into(),
             specular_reflectance: Vec3::splat(0.8).into(),
-            eta: (1.575 / air) as f32,
+            eta: (1.575 / AIR) as f32,
             nonlinear: false
         }
     );
