@@ -280,30 +280,46 @@ impl Grid {
             && p.z <= self.hi.z
     }
 
-    /// The splatting bucket of a photon at `p`: the first entry of its
-    /// cell, or the entry count if its cell holds none (neighbouring cells
-    /// may). `None` if no visible point can be within the support of it.
+    /// The cell key of a photon hit at `p`, or `None` if no visible point
+    /// can be within the support of it (outside the points' bounds, or in a
+    /// cell not next to an occupied one). Touches only the small cell set,
+    /// not the table: photon tracing stays free of the table's cache misses,
+    /// and [`Grid::bucket`] resolves the keys later in one tight loop.
     #[inline]
-    pub(super) fn bucket(&self, p: Vec3) -> Option<u32> {
+    pub(super) fn cell(&self, p: Vec3) -> Option<u64> {
         if !self.reaches(p) {
             return None;
         }
         let c = (p - self.origin).mul_elem(self.inv_cell);
         let (x, y, z) = (c.x as i32, c.y as i32, c.z as i32);
-        let run = self.cell_entries(x, y, z);
-        if !run.is_empty() {
-            return Some(run.start as u32);
-        }
         match &self.near {
             Some(set) if !set.contains([x as usize, y as usize, z as usize]) => None,
-            _ => Some(self.entry_vp.len() as u32),
+            _ => Some(cell_key(x, y, z)),
+        }
+    }
+
+    /// The splatting bucket of a cell key from [`Grid::cell`]: the first
+    /// entry of the cell, or the entry count if it holds none (neighbouring
+    /// cells may).
+    #[inline]
+    pub(super) fn bucket(&self, key: u64) -> u32 {
+        let run = self.entries_of(key);
+        if run.is_empty() {
+            self.entry_vp.len() as u32
+        } else {
+            run.start as u32
         }
     }
 
     /// The range of entries of one cell.
     #[inline]
     fn cell_entries(&self, x: i32, y: i32, z: i32) -> std::ops::Range<usize> {
-        let key = cell_key(x, y, z);
+        self.entries_of(cell_key(x, y, z))
+    }
+
+    /// The range of entries of the cell with key `key`.
+    #[inline]
+    fn entries_of(&self, key: u64) -> std::ops::Range<usize> {
         let mut slot = slot_of(key, self.mask);
         loop {
             let (k, s, e) = self.table[slot];
@@ -562,7 +578,7 @@ mod tests {
                     .collect();
                 want.sort_unstable();
                 // A photon dropped as traced (no bucket) has nothing near it.
-                if grid.bucket(p).is_none() {
+                if grid.cell(p).is_none() {
                     prop_assert!(want.is_empty(), "dropped a photon with {} points near", want.len());
                 }
                 prop_assert_eq!(got, want);

@@ -270,17 +270,17 @@ impl Deposits<'_> {
     /// towards where it came from) for the grids that have points near it.
     #[inline]
     fn add(&mut self, p: Vec3, n: Vec3, wi: Vec3, phi: Rgb, depth: u32) {
-        if let Some(bucket) = self.grid.bucket(p) {
+        if let Some(cell) = self.grid.cell(p) {
             self.hits.push(PhotonHit {
                 p,
                 n,
                 phi,
                 depth,
-                bucket,
+                cell,
             });
         }
         if let Some(g) = self.glossy
-            && g.bucket(p).is_some()
+            && g.cell(p).is_some()
         {
             self.glossy_hits.push(GlossyHit {
                 p,

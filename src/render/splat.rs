@@ -51,15 +51,17 @@ pub(super) struct PhotonHit {
     pub(super) phi: Rgb,
     /// Photon path segments from the light to `p`.
     pub(super) depth: u32,
-    /// [`Grid::bucket`] of `p`, to splat in cell order.
-    pub(super) bucket: u32,
+    /// [`Grid::cell`] of `p`, to splat in cell order.
+    pub(super) cell: u64,
 }
 
 /// One worker's photon hits and splat sums.
 pub(super) struct Splatter {
     /// Hits not yet splatted.
     pub(super) hits: Vec<PhotonHit>,
-    /// Scratch for the counting sort: per-bucket offsets and sorted hits.
+    /// Scratch for the counting sort: each hit's bucket, per-bucket
+    /// offsets and the sorted hits.
+    buckets: Vec<u32>,
     offsets: Vec<u32>,
     sorted: Vec<PhotonHit>,
     /// Fixed-point sums per grid entry.
@@ -71,6 +73,7 @@ impl Splatter {
     pub(super) fn new(entries: usize, capacity: usize) -> Splatter {
         Splatter {
             hits: Vec::with_capacity(capacity),
+            buckets: Vec::new(),
             offsets: Vec::new(),
             sorted: Vec::new(),
             acc: vec![[0u64; 3]; entries],
@@ -89,11 +92,16 @@ impl Splatter {
         support: f32,
         max_depth: u32,
     ) {
+        // Each hit's bucket, in a loop of independent table lookups (their
+        // cache misses overlap, unlike lookups made while tracing).
+        self.buckets.clear();
+        self.buckets
+            .extend(self.hits.iter().map(|h| grid.bucket(h.cell)));
         let buckets = grid.entry_vp.len() + 1;
         self.offsets.clear();
         self.offsets.resize(buckets + 1, 0);
-        for h in &self.hits {
-            self.offsets[h.bucket as usize + 1] += 1;
+        for &b in &self.buckets {
+            self.offsets[b as usize + 1] += 1;
         }
         for b in 1..=buckets {
             self.offsets[b] += self.offsets[b - 1];
@@ -101,8 +109,8 @@ impl Splatter {
         if self.sorted.len() < self.hits.len() {
             self.sorted.resize(self.hits.len(), PhotonHit::default());
         }
-        for h in &self.hits {
-            let at = &mut self.offsets[h.bucket as usize];
+        for (h, &b) in self.hits.iter().zip(&self.buckets) {
+            let at = &mut self.offsets[b as usize];
             self.sorted[*at as usize] = *h;
             *at += 1;
         }
