@@ -91,6 +91,22 @@ impl Kernel {
         }
     }
 
+    /// The share of the kernel's mass within `u` supports of its centre
+    /// (`u` in [0, 1]): `2π ∫_0^{u s} k_r(ρ) ρ dρ` for support `s`, which
+    /// does not depend on r. 0 at the centre, 1 at the support.
+    pub fn mass_within(self, u: f64) -> f64 {
+        let u2 = u.clamp(0.0, 1.0).powi(2);
+        match self {
+            Kernel::Box => u2,
+            Kernel::Epanechnikov => 2.0 * u2 - u2 * u2,
+            Kernel::Biweight => 1.0 - (1.0 - u2).powi(3),
+            Kernel::Gaussian => {
+                let t2 = GAUSSIAN_TRUNCATION * GAUSSIAN_TRUNCATION;
+                (1.0 - (-0.5 * t2 * u2).exp()) / (1.0 - (-0.5 * t2).exp())
+            }
+        }
+    }
+
     /// The largest value of `eval2` for radius `r` (at the centre).
     pub fn peak2(self, r: f64) -> f64 {
         self.eval2(0.0, r)
@@ -118,6 +134,26 @@ impl FromStr for Kernel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mass_within_is_the_integral_of_the_kernel() {
+        for k in Kernel::ALL {
+            let r = 0.7;
+            let s = k.support() * r;
+            for u in [0.0, 0.1, 0.35, 0.5, 0.8, 1.0] {
+                let n = 100_000;
+                let h = u * s / n as f64;
+                let mass: f64 = (0..n)
+                    .map(|i| {
+                        let rho = (i as f64 + 0.5) * h;
+                        k.eval2(rho * rho, r) * 2.0 * std::f64::consts::PI * rho * h
+                    })
+                    .sum();
+                let got = k.mass_within(u);
+                assert!((got - mass).abs() < 1e-6, "{k} u={u}: {got} vs {mass}");
+            }
+        }
+    }
 
     #[test]
     fn every_kernel_integrates_to_one_over_its_support() {

@@ -183,7 +183,9 @@ fn image_depends_on_the_seed_only_not_the_thread_count() {
         limits: PathLimits::default(),
         warnings: vec![],
     };
-    let world = World::new(&scene).unwrap();
+    let mut world = World::new(&scene).unwrap();
+    // Boundary rays run too (a sphere's inside has no walls to find).
+    world.boundary_rays = 8;
     let p = IterationParams {
         radius: 0.05,
         seed: 5,
@@ -524,5 +526,72 @@ fn a_spot_projects_its_texture() {
             (got - want).abs() < 0.15 * want.max(0.05),
             "pixel ({x}, {y}): {got} vs {want}"
         );
+    }
+}
+
+/// Inside a closed cube whose walls (albedo 0.5) all emit L_e = 1, L = 2
+/// everywhere, up to the walls and into the corners (a furnace with
+/// edges). Eq. 1 at a fixed radius darkens every point within the radius of
+/// a wall (by up to 1/2 at a wall, 3/4 in a corner); `--boundary-rays`
+/// removes that. Pixel averages over 8 iterations, in 4x4 blocks.
+#[test]
+fn boundary_rays_remove_the_darkening_of_corners_in_a_furnace_cube() {
+    let xml = r#"<scene version="3.0.0">
+      <sensor type="perspective"><float name="fov" value="60"/>
+        <transform name="to_world"><lookat origin="-0.2,-0.2,-0.2" target="1,1,1" up="0,1,0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="48"/></film></sensor>
+      <shape type="cube"><boolean name="flip_normals" value="true"/>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0.5"/></bsdf>
+        <emitter type="area"><rgb name="radiance" value="1"/></emitter></shape></scene>"#;
+    let scene = load_scene_str(xml, "corner.xml", std::path::Path::new("."), &[]).unwrap();
+    let blocks = |rays: u32, kernel: Kernel| {
+        let mut world = World::new(&scene).unwrap();
+        world.boundary_rays = rays;
+        let images: Vec<Image> = (1..=8)
+            .map(|i| {
+                let p = IterationParams {
+                    radius: 0.15,
+                    seed: ppm_drive::seed::iteration_seed(3, i),
+                    photons: 100_000,
+                    kernel,
+                    cancelled: &|| false,
+                    eye: EyeSampler::Stratified {
+                        master: 3,
+                        index: i,
+                    },
+                };
+                render(&world, &p).unwrap().0
+            })
+            .collect();
+        let (mean, se) = stat(&images, |i| image_mean(i, 1));
+        let mut block = vec![0.0f64; 144];
+        for img in &images {
+            for (k, px) in img.data.chunks(3).enumerate() {
+                let (x, y) = (k % 48, k / 48);
+                block[(y / 4) * 12 + x / 4] += px[1] as f64 / (16.0 * 8.0);
+            }
+        }
+        let lowest = block.iter().cloned().fold(f64::INFINITY, f64::min);
+        (mean, se, lowest)
+    };
+    for kernel in [Kernel::Box, Kernel::Epanechnikov] {
+        let (mean, se, lowest) = blocks(0, kernel);
+        // The bias the correction is for: measured 1.958 mean, 1.70 lowest block.
+        assert!(
+            mean < 2.0 - 4.0 * se - 0.02,
+            "{kernel} uncorrected mean {mean}"
+        );
+        assert!(lowest < 1.8, "{kernel} uncorrected lowest block {lowest}");
+        for rays in [4, 8] {
+            let (mean, se, lowest) = blocks(rays, kernel);
+            check(
+                &format!("corners {kernel} rays {rays}"),
+                (mean, se),
+                2.0,
+                0.005,
+            );
+            // Measured 1.973 (box) and 1.967 (epanechnikov) with 4 to 16 rays.
+            assert!(lowest > 1.94, "{kernel} rays {rays}: lowest block {lowest}");
+        }
     }
 }

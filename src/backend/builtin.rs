@@ -6,6 +6,7 @@ use super::{
     Backend, BackendError, Control, IterationSpec, check_radius_scale, default_reference_radius,
 };
 use crate::image::Image;
+use crate::render::boundary::MAX_BOUNDARY_RAYS;
 use crate::render::world::World;
 use crate::render::{DEFAULT_GLOSSY_THRESHOLD, EyeSampler, IterationParams, render};
 use crate::scene::Scene;
@@ -25,6 +26,10 @@ pub const MAX_SPLIT_GLASS: u32 = 8;
 /// (the README's measurements: the glass in cornell-caustic is half as
 /// noisy at equal time; light-fixture, with little glass, 2-10 % slower).
 pub const DEFAULT_SPLIT_GLASS: u32 = 2;
+/// `--boundary-rays`'s default ([`crate::render::boundary`]; the README's
+/// measurements: relative MSE 35 % lower on cornell-caustic and 50 % on
+/// light-fixture at 32 iterations, for at most a few per cent of the time).
+pub const DEFAULT_BOUNDARY_RAYS: u32 = 8;
 
 /// `--sampler`: where the eye pass's draws come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -54,6 +59,9 @@ pub struct BuiltinOptions {
     /// `--split-glass`: eye paths follow both branches at their first this
     /// many smooth dielectric hits.
     pub split_glass: u32,
+    /// `--boundary-rays`: tangent rays per visible point that find nearby
+    /// walls and the share of the kernel in front of them.
+    pub boundary_rays: u32,
 }
 
 impl Default for BuiltinOptions {
@@ -63,6 +71,7 @@ impl Default for BuiltinOptions {
             spp: None,
             sampler: Sampler::default(),
             split_glass: DEFAULT_SPLIT_GLASS,
+            boundary_rays: DEFAULT_BOUNDARY_RAYS,
         }
     }
 }
@@ -89,6 +98,7 @@ impl BuiltinBackend {
         }
         let mut world = World::new(&scene)?;
         world.split_glass = DEFAULT_SPLIT_GLASS;
+        world.boundary_rays = DEFAULT_BOUNDARY_RAYS;
         Ok(BuiltinBackend {
             world,
             spp_given: false,
@@ -125,6 +135,14 @@ impl BuiltinBackend {
             ));
         }
         self.world.split_glass = options.split_glass;
+        if options.boundary_rays > MAX_BOUNDARY_RAYS {
+            return Err(format!(
+                "--boundary-rays {}: at most {MAX_BOUNDARY_RAYS} (8 already measure a wall's \
+                 share of the kernel to a few per cent; 0 turns the correction off)",
+                options.boundary_rays
+            ));
+        }
+        self.world.boundary_rays = options.boundary_rays;
         Ok(self)
     }
 
@@ -148,7 +166,10 @@ impl Backend for BuiltinBackend {
             Sampler::Independent => " sampler independent",
             Sampler::Sobol => " sampler sobol",
         };
-        let split = format!(" split-glass {}", self.world.split_glass);
+        let split = format!(
+            " split-glass {} boundary-rays {}",
+            self.world.split_glass, self.world.boundary_rays
+        );
         format!(
             "ppm-drive builtin {} glossy-threshold {}{spp}{sampler}{split}",
             env!("CARGO_PKG_VERSION"),

@@ -163,6 +163,15 @@ pub struct BenchArgs {
         conflicts_with = "split_glass"
     )]
     pub splits: Vec<u32>,
+    /// --boundary-rays values of the built-in backend to compare,
+    /// comma-separated [default: --boundary-rays's].
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "LIST",
+        conflicts_with = "boundary_rays"
+    )]
+    pub boundaries: Vec<u32>,
     /// Iterations per run [default: 20 when --time is not given].
     #[arg(long, short = 'n', conflicts_with = "time", value_parser = parse_count)]
     pub iterations: Option<u64>,
@@ -198,44 +207,54 @@ struct Entry<'a> {
     photons: Option<u64>,
 }
 
-/// One combination of the built-in backend's `--samplers` and `--splits`
-/// in a bench (`None`: the renderer options'), with its label suffix.
+/// One combination of the built-in backend's `--samplers`, `--splits` and
+/// `--boundaries` in a bench (`None`: the renderer options'), with its
+/// label suffix.
 #[derive(Clone, Default)]
 struct Variant {
     sampler: Option<Sampler>,
     split_glass: Option<u32>,
+    boundary_rays: Option<u32>,
     label: String,
+}
+
+/// A bench list's values, or the renderer option's value if it is empty.
+fn listed<T: Copy>(list: &[T], option: Option<T>) -> Vec<Option<T>> {
+    if list.is_empty() {
+        vec![option]
+    } else {
+        list.iter().map(|&v| Some(v)).collect()
+    }
 }
 
 impl BenchArgs {
     /// The built-in backend's variants to compare: `--samplers` x
-    /// `--splits`, labelled by what varies.
+    /// `--splits` x `--boundaries`, labelled by what varies.
     fn builtin_variants(&self) -> Vec<Variant> {
-        let samplers: Vec<Option<Sampler>> = if self.samplers.is_empty() {
-            vec![self.renderer.sampler]
-        } else {
-            self.samplers.iter().map(|&s| Some(s)).collect()
-        };
-        let splits: Vec<Option<u32>> = if self.splits.is_empty() {
-            vec![self.renderer.split_glass]
-        } else {
-            self.splits.iter().map(|&n| Some(n)).collect()
-        };
+        let samplers = listed(&self.samplers, self.renderer.sampler);
+        let splits = listed(&self.splits, self.renderer.split_glass);
+        let boundaries = listed(&self.boundaries, self.renderer.boundary_rays);
         let mut out = Vec::new();
         for &sampler in &samplers {
             for &split_glass in &splits {
-                let mut label = String::new();
-                if let (Some(s), true) = (sampler, samplers.len() > 1) {
-                    label += &format!(" {}", s.to_possible_value().unwrap().get_name());
+                for &boundary_rays in &boundaries {
+                    let mut label = String::new();
+                    if let (Some(s), true) = (sampler, samplers.len() > 1) {
+                        label += &format!(" {}", s.to_possible_value().unwrap().get_name());
+                    }
+                    if let (Some(n), true) = (split_glass, splits.len() > 1) {
+                        label += &format!(" split={n}");
+                    }
+                    if let (Some(n), true) = (boundary_rays, boundaries.len() > 1) {
+                        label += &format!(" boundary={n}");
+                    }
+                    out.push(Variant {
+                        sampler,
+                        split_glass,
+                        boundary_rays,
+                        label,
+                    });
                 }
-                if let (Some(n), true) = (split_glass, splits.len() > 1) {
-                    label += &format!(" split={n}");
-                }
-                out.push(Variant {
-                    sampler,
-                    split_glass,
-                    label,
-                });
             }
         }
         out
@@ -255,7 +274,9 @@ impl BenchArgs {
             renderer.command = None;
         }
         renderer.defines.extend(e.extra.iter().cloned());
-        (renderer.sampler, renderer.split_glass) = (e.variant.sampler, e.variant.split_glass);
+        let v = e.variant;
+        (renderer.sampler, renderer.split_glass) = (v.sampler, v.split_glass);
+        renderer.boundary_rays = v.boundary_rays;
         let mut render = renderer.config(&self.scene, e.backend, e.alpha, e.photons, stop)?;
         render.size = render.size.or(Some(size));
         render.quiet = true;

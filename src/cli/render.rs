@@ -2,7 +2,7 @@
 //! turned into a validated [`RenderConfig`].
 
 use crate::backend::BackendChoice;
-use crate::backend::builtin::{DEFAULT_SPLIT_GLASS, Sampler};
+use crate::backend::builtin::{DEFAULT_BOUNDARY_RAYS, DEFAULT_SPLIT_GLASS, Sampler};
 use crate::backend::mitsuba::MitsubaOptions;
 use crate::error::{DriveError, input};
 use crate::kernel::Kernel;
@@ -179,6 +179,14 @@ pub struct RendererArgs {
     /// random) [default: 2].
     #[arg(long, value_name = "N")]
     pub split_glass: Option<u32>,
+    /// With --backend builtin: from each visible point, N rays along the
+    /// surface find walls closer than the gather radius, and the point's
+    /// estimate is divided by the share of the kernel in front of them
+    /// (removes the darkening of Eq. 1 along walls and in corners; the
+    /// correction vanishes as the radius shrinks, so the image converges
+    /// to the same answer). At most 64; 0: off [default: 8].
+    #[arg(long, value_name = "N")]
+    pub boundary_rays: Option<u32>,
     /// Limit each iteration's pixels so that no channel exceeds V (the
     /// colour is kept): removes fireflies, but BIASES the image, which then
     /// converges to a darker one than the exact image. Off by default.
@@ -317,6 +325,7 @@ impl RendererArgs {
             ("--spp", self.spp.is_some()),
             ("--sampler", self.sampler.is_some()),
             ("--split-glass", self.split_glass.is_some()),
+            ("--boundary-rays", self.boundary_rays.is_some()),
         ];
         if let Some((flag, _)) = builtin_only.iter().find(|(_, given)| *given)
             && !matches!(backend, BackendChoice::Builtin(_))
@@ -337,6 +346,7 @@ impl RendererArgs {
                 options.spp = self.spp;
                 options.sampler = self.sampler.unwrap_or_default();
                 options.split_glass = self.split_glass.unwrap_or(DEFAULT_SPLIT_GLASS);
+                options.boundary_rays = self.boundary_rays.unwrap_or(DEFAULT_BOUNDARY_RAYS);
             }
             BackendChoice::Mitsuba(options) => {
                 *options = MitsubaOptions {

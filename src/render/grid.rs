@@ -184,7 +184,7 @@ fn slot_of(key: u64, mask: usize) -> usize {
 /// above which the photon counts: it must hit the same side of a surface of
 /// nearly the same orientation (no light through thin walls or around
 /// corners).
-const NORMAL_AGREEMENT: f32 = 0.8;
+pub(super) const NORMAL_AGREEMENT: f32 = 0.8;
 
 /// A visible point counts only within this fraction of the support from the
 /// plane tangent to the photon's surface (a curved surface of curvature

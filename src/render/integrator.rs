@@ -25,6 +25,7 @@
 //! integer sums do not depend on the order, so the image depends only on the
 //! seed, never on the thread count.
 
+use super::boundary;
 use super::bsdf::Transport;
 use super::bvh::Ray;
 use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
@@ -359,7 +360,11 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
 /// Renders one iteration.
 pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Cancelled> {
     let eye_timer = Timer::start();
-    let (mut image, points) = eye_pass(world, it)?;
+    let (mut image, mut points) = eye_pass(world, it)?;
+    let kernel = (it.kernel, (it.kernel.support() * it.radius) as f32);
+    let (rays, first) = (world.boundary_rays, points.diffuse.len() as u64);
+    boundary::compensate(world, &mut points.diffuse, 0, kernel, rays, it.seed);
+    boundary::compensate(world, &mut points.glossy, first, kernel, rays, it.seed);
     let cam = &world.camera;
     let (eye_seconds, eye_cpu_seconds) = eye_timer.stop();
     let mut stats = Stats {

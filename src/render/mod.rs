@@ -18,12 +18,14 @@
 //! * `scatter`: the interaction at a hit: the lobe taken, gathered or sampled.
 //! * `compose`: blends and masks: the per-hit choice of a nested BSDF.
 //! * [`integrator`]: one iteration: eye pass, then the photon pass.
+//! * [`boundary`]: visible points near walls: the share of the kernel they can gather from.
 //! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
 //! * [`splat`]: the kernel weight and the splatting of photon hits.
 //!
 //! `unsafe` code lives only in `bvh` and `grid`, each block with its SAFETY
 //! comment.
 
+pub mod boundary;
 pub mod bsdf;
 #[cfg(test)]
 mod bsdf_tests;

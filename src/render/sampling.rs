@@ -68,6 +68,8 @@ pub mod stream {
     pub const PHOTON: u64 = 2;
     /// The stratified eye sampler's draws past its sequence's dimensions.
     pub const EYE_DEEP: u64 = 3;
+    /// The rotation of each visible point's boundary rays (`render::boundary`).
+    pub const BOUNDARY: u64 = 4;
 }
 
 /// A point of the unit disk from `u` in [0, 1)², uniformly, by Shirley and

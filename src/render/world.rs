@@ -235,6 +235,9 @@ pub struct World {
     /// Eye paths follow both branches at their first this many smooth
     /// dielectric hits (`--split-glass`; 0: one branch chosen by Fresnel).
     pub split_glass: u32,
+    /// Tangent rays per visible point that measure the share of the kernel
+    /// in front of nearby walls (`--boundary-rays`, [`super::boundary`]; 0: none).
+    pub boundary_rays: u32,
 }
 
 fn tri_area(e1: Vec3, e2: Vec3) -> f32 {
@@ -393,6 +396,7 @@ impl World {
             diffuse_area,
             glossy_threshold: super::lobe::DEFAULT_GLOSSY_THRESHOLD,
             split_glass: 0,
+            boundary_rays: 0,
         })
     }
 

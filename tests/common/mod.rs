@@ -117,6 +117,7 @@ impl Backend for TestBackend {
 
 // ---- Scenes with closed-form answers for the built-in renderer ---------------
 
+use ppm_drive::backend::builtin::DEFAULT_BOUNDARY_RAYS;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3};
 use ppm_drive::render::world::World;
@@ -162,12 +163,14 @@ pub fn sphere_shape(radius: f32, bsdf: Bsdf, emission: Option<Rgb>) -> Shape {
     }
 }
 
-/// Renders iterations 1..=`k` of a run with master seed 11 and the
-/// default (stratified) eye sampler; returns the per-iteration images.
+/// Renders iterations 1..=`k` of a run with master seed 11, the default
+/// (stratified) eye sampler and the default `--boundary-rays`; returns the
+/// per-iteration images.
 /// (Their spread overstates the noise of their average, which the
 /// stratification lowers: checks built on it stay conservative.)
 pub fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kernel) -> Vec<Image> {
-    iterations_with(scene, k, radius, photons, kernel, |i| {
+    let rays = DEFAULT_BOUNDARY_RAYS;
+    iterations_with(scene, k, radius, photons, (kernel, rays), |i| {
         EyeSampler::Stratified {
             master: 11,
             index: i,
@@ -175,7 +178,8 @@ pub fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kern
     })
 }
 
-/// The same with independent eye samples (the paper's i.i.d. iterations).
+/// The same with independent eye samples and no boundary rays (the
+/// paper's i.i.d. iterations of Eq. 1 as it stands).
 pub fn iterations_iid(
     scene: &Scene,
     k: u64,
@@ -183,7 +187,7 @@ pub fn iterations_iid(
     photons: u64,
     kernel: Kernel,
 ) -> Vec<Image> {
-    iterations_with(scene, k, radius, photons, kernel, |_| {
+    iterations_with(scene, k, radius, photons, (kernel, 0), |_| {
         EyeSampler::Independent
     })
 }
@@ -193,10 +197,11 @@ fn iterations_with(
     k: u64,
     radius: f64,
     photons: u64,
-    kernel: Kernel,
+    (kernel, boundary_rays): (Kernel, u32),
     eye: impl Fn(u64) -> EyeSampler,
 ) -> Vec<Image> {
-    let world = World::new(scene).unwrap();
+    let mut world = World::new(scene).unwrap();
+    world.boundary_rays = boundary_rays;
     (1..=k)
         .map(|i| {
             let p = IterationParams {

@@ -1,0 +1,200 @@
+//! Less bias where a surface ends at a wall (the paper's Sec. 7 names
+//! "corners and boundaries" as future work). Eq. 1 divides the photons
+//! found within the kernel's support by the kernel's whole mass; a visible
+//! point closer than the support to a wall gathers only from the part of
+//! the disc in front of the wall, so the estimate there is too dark (by up
+//! to 1/2 at a wall, 3/4 in a corner, at any radius).
+//!
+//! The remedy measures that part: from each visible point, `rays` rays in
+//! the tangent plane (evenly spaced, rotated by a random angle per point)
+//! find how far the surface reaches in each direction before another
+//! surface blocks it, up to the support s. In polar coordinates the
+//! kernel's mass on the reachable region is
+//! `(1/2π) ∫ F(min(t(θ), s)/s) dθ`, with `F` the kernel's cumulative mass
+//! ([`Kernel::mass_within`]); the rays estimate it, and the point's weight
+//! is divided by it. Away from walls every ray runs the whole support and
+//! the weight is unchanged, so as the radius shrinks (Eq. 16's schedule)
+//! the correction vanishes everywhere but on the walls themselves: the
+//! estimator stays consistent.
+//!
+//! Only blocking surfaces count: a hit whose normal is within
+//! [`NORMAL_AGREEMENT`] of the point's (a curved continuation of the same
+//! surface, where the gather still finds photons) does not shorten a ray.
+//! A surface that ends without a wall (a table's edge) is not corrected.
+
+use super::bvh::Ray;
+use super::grid::{NORMAL_AGREEMENT, VisiblePoint};
+use super::sampling::{Rng, stream};
+use super::world::World;
+use crate::kernel::Kernel;
+use crate::math::Vec3;
+use rayon::prelude::*;
+use std::f32::consts::TAU;
+
+/// Most boundary rays per visible point (`--boundary-rays`).
+pub const MAX_BOUNDARY_RAYS: u32 = 64;
+
+/// The smallest share of the kernel a point's weight is divided by: a
+/// point deep in a wedge sharper than about 35° keeps some darkening rather
+/// than a large, noisy weight.
+const MIN_SHARE: f32 = 0.1;
+
+/// Divides each point's weight by the share of the kernel's mass that lies
+/// on its own side of any wall within `support` (see the module header).
+/// Point `k`'s rays are rotated by a draw of stream `BOUNDARY`, index
+/// `first + k`, of the iteration's `seed`: the result does not depend on
+/// threads.
+pub(super) fn compensate(
+    world: &World,
+    points: &mut [VisiblePoint],
+    first: u64,
+    (kernel, support): (Kernel, f32),
+    rays: u32,
+    seed: u64,
+) {
+    if rays == 0 {
+        return;
+    }
+    points.par_iter_mut().enumerate().for_each(|(k, v)| {
+        let turn = Rng::new(seed, stream::BOUNDARY, first + k as u64).f32();
+        let share = reachable_share(world, v.p, v.n, kernel, support, rays, turn);
+        v.weight = v.weight / share.max(MIN_SHARE);
+    });
+}
+
+/// The estimated share of the kernel's mass around `p` (unit normal `n` on
+/// the viewer's side) not cut off by a blocking surface: the mean of
+/// `F(t_k / s)` over `rays` tangent directions at angles `2π (k + turn) / rays`.
+fn reachable_share(
+    world: &World,
+    p: Vec3,
+    n: Vec3,
+    kernel: Kernel,
+    support: f32,
+    rays: u32,
+    turn: f32,
+) -> f32 {
+    let (t1, t2) = n.basis();
+    let mut sum = 0.0f64;
+    for k in 0..rays {
+        let (sin, cos) = (TAU * (k as f32 + turn) / rays as f32).sin_cos();
+        let ray = Ray::leaving(p, n, t1 * cos + t2 * sin);
+        let t = match world.bvh.intersect(&ray, support) {
+            Some(hit) if world.surface(&ray, &hit).ng.dot(n).abs() < NORMAL_AGREEMENT => hit.t,
+            _ => support,
+        };
+        sum += kernel.mass_within((t / support) as f64);
+    }
+    (sum / rays as f64) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::load_scene_str;
+    use std::path::Path;
+
+    /// A floor (y = 0, facing up) meeting two walls (x = 0 facing +x, z = 0
+    /// facing +z) in a corner at the origin.
+    fn wall_and_floor() -> World {
+        let xml = r#"<scene version="3.0.0">
+            <sensor type="perspective"><float name="fov" value="40"/>
+                <transform name="to_world"><lookat origin="3,3,3" target="0,0,0" up="0,1,0"/></transform>
+                <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film>
+            </sensor>
+            <shape type="rectangle">
+                <transform name="to_world"><rotate x="1" angle="-90"/><scale value="4"/></transform>
+            </shape>
+            <shape type="rectangle">
+                <transform name="to_world"><rotate y="1" angle="90"/><scale value="4"/></transform>
+            </shape>
+            <shape type="rectangle">
+                <transform name="to_world"><scale value="4"/></transform>
+            </shape>
+            <emitter type="constant"/>
+        </scene>"#;
+        World::new(&load_scene_str(xml, "corner.xml", Path::new("."), &[]).unwrap()).unwrap()
+    }
+
+    /// The box kernel's share of a disc of radius 1 on one side of a chord
+    /// at distance `d` from the centre.
+    fn disc_share(d: f64) -> f64 {
+        1.0 - (d.acos() - d * (1.0 - d * d).sqrt()) / std::f64::consts::PI
+    }
+
+    #[test]
+    fn share_of_a_disc_cut_by_a_wall_matches_the_circular_segment() {
+        let world = wall_and_floor();
+        let up = Vec3 {
+            x: 0.0,
+            y: 1.0,
+            z: 0.0,
+        };
+        let s = 0.2f32;
+        for d in [0.0f32, 0.05, 0.1, 0.15, 0.19, 0.3] {
+            let p = Vec3 {
+                x: d,
+                y: 0.0,
+                z: 0.5,
+            };
+            // Mean over rotations: the estimate is unbiased for the share.
+            let n = 256;
+            let mean: f64 = (0..n)
+                .map(|i| {
+                    let turn = (i as f32 + 0.5) / n as f32;
+                    reachable_share(&world, p, up, Kernel::Box, s, 16, turn) as f64
+                })
+                .sum::<f64>()
+                / n as f64;
+            let want = if d >= s {
+                1.0
+            } else {
+                disc_share((d / s) as f64)
+            };
+            assert!((mean - want).abs() < 2e-3, "d = {d}: {mean} vs {want}");
+        }
+    }
+
+    #[test]
+    fn far_from_walls_nothing_changes() {
+        let world = wall_and_floor();
+        let up = Vec3 {
+            x: 0.0,
+            y: 1.0,
+            z: 0.0,
+        };
+        for k in Kernel::ALL {
+            let s = 0.2 * k.support() as f32;
+            let p = Vec3 {
+                x: s * 1.01,
+                y: 0.0,
+                z: 2.0,
+            };
+            assert_eq!(reachable_share(&world, p, up, k, s, 8, 0.3), 1.0, "{k}");
+        }
+    }
+
+    #[test]
+    fn a_wall_keeps_half_the_disc_and_a_corner_a_quarter() {
+        let world = wall_and_floor();
+        let up = Vec3 {
+            x: 0.0,
+            y: 1.0,
+            z: 0.0,
+        };
+        let on_wall = Vec3 {
+            x: 1e-4,
+            y: 0.0,
+            z: 0.5,
+        };
+        let share = reachable_share(&world, on_wall, up, Kernel::Box, 0.2, 64, 0.5);
+        assert!((share - 0.5).abs() < 0.02, "wall: {share}");
+        let corner = Vec3 {
+            x: 1e-4,
+            y: 0.0,
+            z: 1e-4,
+        };
+        let share = reachable_share(&world, corner, up, Kernel::Box, 0.2, 64, 0.5);
+        assert!((share - 0.25).abs() < 0.02, "corner: {share}");
+    }
+}
