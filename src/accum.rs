@@ -275,6 +275,10 @@ impl Accumulator {
     }
 }
 
+/// Pixels count in a noise estimate ([`Accumulator::relative_noise`]) when
+/// their luminance is at least this fraction of the mean luminance.
+pub const LIT_FRACTION: f64 = 0.25;
+
 /// What [`Accumulator::relative_noise`] measures.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RelativeNoise {

@@ -373,3 +373,99 @@ fn every_sampler_gives_the_same_image_in_any_order_split_or_job_count() {
         "{err}"
     );
 }
+
+/// `--photons auto`: the pilot's choice is printed, recorded in the report
+/// (and is the count the run used), kept by a resume without a new pilot,
+/// and refused for the parts of a distributed run.
+#[test]
+fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    let args = |n: &str, extra: &[&str]| {
+        let mut a = vec![
+            "render",
+            &scene,
+            "-D",
+            "res=32",
+            "-m",
+            "auto",
+            "-n",
+            n,
+            "--checkpoint",
+            "ck",
+        ]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let report = |name: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(d.path().join(name)).unwrap()).unwrap()
+    };
+    let a = args("2", &["--report", "r1.json", "-o", "a.exr"]);
+    let o = run(d.path(), &a.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("--photons auto: pilot of 4 iterations at 62500 and 250000"),
+        "{err}"
+    );
+    let r1 = report("r1.json");
+    let pilot = &r1["parameters"]["photon_pilot"];
+    let chosen = pilot["chosen"].as_u64().unwrap();
+    assert_eq!(
+        r1["parameters"]["photons"].as_u64(),
+        Some(chosen),
+        "{pilot}"
+    );
+    assert!(
+        err.contains(&format!("chose {chosen} photons per iteration")),
+        "{err}"
+    );
+    // Within 1/32 .. 16 times the default, rounded to a coarse step.
+    assert!((30_000..=15_000_000).contains(&chosen), "{pilot}");
+    for k in [
+        "cost_fixed",
+        "cost_per_photon",
+        "variance_eye",
+        "variance_photons",
+    ] {
+        assert!(pilot[k].as_f64().unwrap() > 0.0, "{k}: {pilot}");
+    }
+    let b = args("3", &["--resume", "--report", "r2.json", "-o", "b.exr"]);
+    let o = run(d.path(), &b.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("pilot of"), "a resume ran a new pilot: {err}");
+    let r2 = report("r2.json");
+    assert_eq!(r2["parameters"]["photons"].as_u64(), Some(chosen));
+    assert_eq!(r2["parameters"]["photon_pilot"], *pilot);
+    assert_eq!(r2["totals"]["averaged"].as_u64(), Some(3));
+    for (extra, message) in [
+        (
+            &["-m", "auto", "--range", "1..2", "--partial", "p.ppmacc"][..],
+            "--photons auto measures this machine",
+        ),
+        (
+            &["-m", "autom"][..],
+            "is not a number (write e.g. 1000 or 1e6), or auto",
+        ),
+        (
+            &["-m", "auto", "--tasks", "2", "--node-local"][..],
+            "the tasks of a distributed run could choose different counts",
+        ),
+    ] {
+        let command = if extra.contains(&"--tasks") {
+            "slurm"
+        } else {
+            "render"
+        };
+        let mut c = vec![command, &scene, "-D", "res=16", "-n", "2"];
+        c.extend_from_slice(extra);
+        let o = run(d.path(), &c);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(message), "{extra:?}: {err}");
+    }
+}

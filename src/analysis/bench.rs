@@ -31,7 +31,7 @@ pub struct Config {
     pub backend: String,
     pub alpha: f64,
     /// `None`: the backend's default.
-    pub photons: Option<u64>,
+    pub photons: Option<crate::run::config::PhotonCount>,
     /// The render, with its master seed for run 1 (run k adds k - 1).
     pub render: RenderConfig,
 }

@@ -40,9 +40,7 @@ pub const MAX_PASSES: u64 = SEED_STRIDE;
 pub const DEFAULT_PASS_SPP: u64 = 1024;
 /// The state file is the output's name with this appended.
 pub const STATE_SUFFIX: &str = ".ppmacc";
-/// Pixels count in the noise estimate when their luminance is at least this
-/// fraction of the mean luminance.
-pub const LIT_FRACTION: f64 = 0.25;
+pub use crate::accum::LIT_FRACTION;
 
 /// A validated `reference` command.
 #[derive(Clone, Debug)]

@@ -1,7 +1,7 @@
 //! The flags of the measuring commands: `compare`, `bench`, `convergence`,
 //! `demo` and `reference`.
 
-use super::render::{RendererArgs, parse_count, stop};
+use super::render::{RendererArgs, parse_count, parse_photons, stop};
 use crate::analysis::bench::{self, Bench};
 use crate::analysis::compare::{self, Selection};
 use crate::analysis::convergence::Convergence;
@@ -11,6 +11,7 @@ use crate::backend::builtin::Sampler;
 use crate::backend::mitsuba::venv;
 use crate::error::{DriveError, input};
 use crate::image::{exr_shape, read_exr};
+use crate::run::config::PhotonCount;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 
@@ -140,10 +141,10 @@ pub struct BenchArgs {
         value_name = "LIST"
     )]
     pub alpha: Vec<f64>,
-    /// Photons per iteration to compare, comma-separated [default: each
-    /// backend's].
-    #[arg(long, short = 'm', value_delimiter = ',', value_parser = parse_count, value_name = "LIST")]
-    pub photons: Vec<u64>,
+    /// Photons per iteration to compare, comma-separated: counts, or auto
+    /// (render's --photons auto: a pilot chooses) [default: each backend's].
+    #[arg(long, short = 'm', value_delimiter = ',', value_parser = parse_photons, value_name = "LIST")]
+    pub photons: Vec<PhotonCount>,
     /// Eye samplers of the built-in backend to compare, comma-separated
     /// (independent, sobol) [default: --sampler's].
     #[arg(
@@ -204,7 +205,7 @@ struct Entry<'a> {
     extra: &'a [String],
     alpha: f64,
     variant: &'a Variant,
-    photons: Option<u64>,
+    photons: Option<PhotonCount>,
 }
 
 /// One combination of the built-in backend's `--samplers`, `--splits` and
@@ -322,7 +323,7 @@ impl BenchArgs {
         } else {
             self.backend.iter().map(|b| Some(b.as_str())).collect()
         };
-        let photons: Vec<Option<u64>> = if self.photons.is_empty() {
+        let photons: Vec<Option<PhotonCount>> = if self.photons.is_empty() {
             vec![None]
         } else {
             self.photons.iter().map(|&p| Some(p)).collect()
@@ -406,7 +407,7 @@ impl OneConfig {
             scene,
             self.backend.as_deref(),
             self.alpha,
-            self.photons,
+            self.photons.map(PhotonCount::Fixed),
             stop,
         )
     }

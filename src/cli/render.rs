@@ -7,7 +7,7 @@ use crate::backend::mitsuba::MitsubaOptions;
 use crate::error::{DriveError, input};
 use crate::kernel::Kernel;
 use crate::run::budget::{AtDeadline, Stop, parse_duration};
-use crate::run::config::{self, CheckpointConfig, Outputs, RenderConfig};
+use crate::run::config::{self, CheckpointConfig, Outputs, PhotonCount, RenderConfig};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 
@@ -61,9 +61,13 @@ pub struct RenderArgs {
     pub alpha: f64,
     /// Photons emitted per iteration [default: 1000000 for the built-in
     /// renderer and mitsuba, 100000 for the others]. With povray: the
-    /// photons each light shoots at each PPM_Target.
-    #[arg(long, short = 'm', value_parser = parse_count)]
-    pub photons: Option<u64>,
+    /// photons each light shoots at each PPM_Target. `auto`: a short pilot
+    /// (4 iterations at each of two counts, not averaged) measures the
+    /// cost and noise of both passes and picks the count with the fastest
+    /// error decrease per second; the choice is printed and recorded in the
+    /// report and checkpoint (a resume keeps it; not with --range or slurm).
+    #[arg(long, short = 'm', value_parser = parse_photons, value_name = "M|auto")]
+    pub photons: Option<PhotonCount>,
     /// The averaged image, 32-bit float EXR [default: ppm-drive.exr].
     #[arg(long, short = 'o')]
     pub output: Option<PathBuf>,
@@ -264,6 +268,16 @@ pub enum DeadlineArg {
 
 /// A count: digits (with optional `_` separators) or scientific notation
 /// that names a whole number, such as `1e6` or `2.5e3`.
+/// `--photons`: a count as [`parse_count`] reads it, or `auto`.
+pub(super) fn parse_photons(text: &str) -> Result<PhotonCount, String> {
+    if text.trim().eq_ignore_ascii_case("auto") {
+        return Ok(PhotonCount::Auto);
+    }
+    parse_count(text)
+        .map(PhotonCount::Fixed)
+        .map_err(|e| format!("{e}, or auto"))
+}
+
 pub(super) fn parse_count(text: &str) -> Result<u64, String> {
     let t = text.trim().replace('_', "");
     if let Ok(n) = t.parse::<u64>() {
@@ -304,7 +318,7 @@ impl RendererArgs {
         scene: &std::path::Path,
         name: Option<&str>,
         alpha: f64,
-        photons: Option<u64>,
+        photons: Option<PhotonCount>,
         stop: Stop,
     ) -> Result<RenderConfig, DriveError> {
         let name = name.map(str::to_string).unwrap_or_else(|| {
@@ -365,7 +379,11 @@ impl RendererArgs {
         cfg.alpha = alpha;
         cfg.radius = self.radius;
         cfg.radius3 = self.radius3;
-        cfg.photons = photons;
+        match photons {
+            Some(PhotonCount::Fixed(m)) => cfg.photons = Some(m),
+            Some(PhotonCount::Auto) => cfg.photons_auto = true,
+            None => {}
+        }
         cfg.seed = self.seed;
         cfg.kernel = self.kernel;
         cfg.clamp = self.clamp;

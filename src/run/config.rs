@@ -124,6 +124,23 @@ impl CheckpointConfig {
     }
 }
 
+/// `--photons`: a count per iteration, or `auto` (chosen by a pilot,
+/// [`super::pilot`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PhotonCount {
+    Fixed(u64),
+    Auto,
+}
+
+impl std::fmt::Display for PhotonCount {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PhotonCount::Fixed(m) => write!(f, "{m}"),
+            PhotonCount::Auto => f.write_str("auto"),
+        }
+    }
+}
+
 /// A fully specified render.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderConfig {
@@ -137,6 +154,8 @@ pub struct RenderConfig {
     pub radius3: Option<f64>,
     /// Photons per iteration; `None` = the backend's default.
     pub photons: Option<u64>,
+    /// `--photons auto`: a pilot picks the count ([`super::pilot`]).
+    pub photons_auto: bool,
     pub seed: u64,
     pub kernel: Kernel,
     /// `--clamp V`: limit each iteration's pixels so no channel exceeds V.
@@ -172,6 +191,7 @@ impl RenderConfig {
             radius: None,
             radius3: None,
             photons: None,
+            photons_auto: false,
             seed: 0,
             kernel: Kernel::Box,
             clamp: None,
@@ -279,6 +299,13 @@ impl RenderConfig {
         }
         if self.photons == Some(0) {
             return Err(input("--photons must be at least 1"));
+        }
+        if self.photons_auto && self.range.is_some() {
+            return Err(input(
+                "--photons auto measures this machine, so the parts of a distributed run \
+                 (--range, slurm) could choose different counts: give every part the same \
+                 --photons M (for instance the count a short local `--photons auto` run prints)",
+            ));
         }
         if let Some(v) = self.clamp
             && !(v > 0.0 && v.is_finite())

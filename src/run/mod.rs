@@ -11,11 +11,12 @@
 //! of one session: the average, the run state, the counters) and its event
 //! loop. Starting a run is in `start`, the worker threads in `pool`, the
 //! verdict on each finished iteration and the checkpoint rule in `verdict`,
-//! the files a run writes in `outputs`.
+//! the files a run writes in `outputs`, `--photons auto`'s pilot in `pilot`.
 
 pub mod budget;
 pub mod config;
 mod outputs;
+pub mod pilot;
 mod pool;
 pub mod progress;
 pub mod report;
@@ -88,7 +89,7 @@ pub fn render(
         acc,
         state,
         jobs,
-    } = Start::prepare(cfg, backend)?;
+    } = Start::prepare(cfg, backend, env.interrupt)?;
     let mut run = Run::new(cfg, &plan, acc, state, jobs, env.clock);
     run.observe = env.observe;
     if let Some(p) = &cfg.outputs.records {

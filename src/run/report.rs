@@ -62,6 +62,9 @@ struct Parameters<'a> {
     range: (u64, u64),
     jobs: usize,
     iteration_timeout_seconds: Option<f64>,
+    /// `--photons auto`: what the pilot measured and chose.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    photon_pilot: Option<&'a crate::run::pilot::PhotonPilot>,
 }
 
 #[derive(Serialize)]
@@ -136,6 +139,7 @@ pub fn render(
             range: state.range,
             jobs,
             iteration_timeout_seconds: cfg.iteration_timeout.map(|t| t.as_secs_f64()),
+            photon_pilot: state.photon_pilot.as_ref(),
         },
         iterations,
         totals,

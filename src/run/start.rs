@@ -19,6 +19,7 @@ use crate::schedule::{self, Dim};
 use crate::seed::iteration_seed;
 use std::path::PathBuf;
 use std::sync::OnceLock;
+use std::sync::atomic::AtomicBool;
 use tempfile::TempDir;
 
 /// What every iteration of a run shares; [`IterationPlan::spec`] adds what
@@ -101,8 +102,13 @@ pub(super) struct Start {
 }
 
 impl Start {
-    /// Checks `cfg` and the backend and sets up the run, fresh or resumed.
-    pub fn prepare(cfg: &RenderConfig, backend: &dyn Backend) -> Result<Self, DriveError> {
+    /// Checks `cfg` and the backend and sets up the run, fresh or resumed
+    /// (with `--photons auto`, after the pilot, which `interrupt` stops).
+    pub fn prepare(
+        cfg: &RenderConfig,
+        backend: &dyn Backend,
+        interrupt: &AtomicBool,
+    ) -> Result<Self, DriveError> {
         cfg.validate()?;
         backend.preflight().map_err(|e| input(e.to_string()))?;
         let photons = cfg.photons.unwrap_or_else(|| backend.default_photons());
@@ -112,10 +118,10 @@ impl Start {
         for w in warnings {
             eprintln!("warning: {w}");
         }
-        let id = identity(cfg, backend, r1, photons)?;
-        let (acc, state) = match (&cfg.checkpoint, cfg.resume) {
-            (Some(c), true) => resume(cfg, &id, load_accumulator(&c.file())?)?,
-            _ => (None, fresh_state(cfg, &id)),
+        let mut id = identity(cfg, backend, r1, photons)?;
+        let saved = match (&cfg.checkpoint, cfg.resume) {
+            (Some(c), true) => Some(load_accumulator(&c.file())?),
+            _ => None,
         };
         let lock = match &cfg.checkpoint {
             Some(c) => {
@@ -129,6 +135,30 @@ impl Start {
             }
             None => None,
         };
+        // --photons auto: a resume keeps the checkpoint's count and pilot.
+        let pilot = match (&saved, cfg.photons_auto) {
+            (_, false) => None,
+            (Some((_, state)), true) => {
+                id.photons = state.identity.photons;
+                state.photon_pilot.clone()
+            }
+            (None, true) => {
+                let p = super::pilot::choose(cfg, backend, &id, interrupt)?;
+                if !cfg.quiet {
+                    eprintln!("{}", p.summary());
+                }
+                id.photons = p.chosen;
+                Some(p)
+            }
+        };
+        let (acc, mut state) = match saved {
+            Some(saved) => resume(cfg, &id, saved)?,
+            None => (None, fresh_state(cfg, &id)),
+        };
+        if pilot.is_some() {
+            state.photon_pilot = pilot;
+        }
+        let photons = id.photons;
         let jobs = cfg.jobs.unwrap_or_else(|| backend.default_jobs()).max(1);
         let cores = super::config::cores();
         if jobs > 4 * cores && !cfg.quiet {
@@ -162,6 +192,13 @@ impl Start {
 /// checks), without rendering anything: what `slurm` records for the tasks
 /// it submits, so that their parts can be recognised.
 pub fn run_identity(cfg: &RenderConfig, backend: &dyn Backend) -> Result<RunIdentity, DriveError> {
+    if cfg.photons_auto {
+        return Err(input(
+            "--photons auto measures this machine, so the tasks of a distributed run could \
+             choose different counts: give --photons M (for instance the count a short local \
+             `ppm-drive render --photons auto` run prints)",
+        ));
+    }
     backend.preflight().map_err(|e| input(e.to_string()))?;
     let photons = cfg.photons.unwrap_or_else(|| backend.default_photons());
     let r1 = reference_radius(cfg, backend, photons)?;
@@ -322,6 +359,7 @@ pub(super) fn fresh_state(cfg: &RenderConfig, id: &RunIdentity) -> RunState {
         tally: Default::default(),
         elapsed: 0.0,
         driver_seconds: 0.0,
+        photon_pilot: None,
     }
 }
 

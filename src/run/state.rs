@@ -365,6 +365,9 @@ pub struct RunState {
     pub elapsed: f64,
     /// Seconds the driver itself spent (reading, checking, averaging, checkpoints).
     pub driver_seconds: f64,
+    /// What `--photons auto`'s pilot measured and chose, if it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub photon_pilot: Option<super::pilot::PhotonPilot>,
 }
 
 impl RunState {
@@ -438,6 +441,7 @@ mod tests {
             tally: Tally::default(),
             elapsed: 0.0,
             driver_seconds: 0.0,
+            photon_pilot: None,
         };
         for i in 1..=10_000 {
             s.record(record(
