@@ -14,7 +14,8 @@
 #             path tracer (mitsuba-path, 16 samples per pixel per pass) given
 #             the same time: the unbiased method a user would otherwise pick
 #   time-to-error  the built-in backend's eye samplers x --split-glass 0/2
-#             racing to the error of Mitsuba 3's path at 1024 spp
+#             x --boundary-rays 0/8 racing to the error of Mitsuba 3's path
+#             at 1024 spp, and --photons auto against fixed counts
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
 #             long run (64 iterations of 1M photons at a quarter of the
 #             radius): its light transport differs from Mitsuba's
@@ -59,7 +60,8 @@ done
 
 # Time to Mitsuba's error: the relative MSE of Mitsuba 3's own path tracer at
 # 1024 spp (against the 65536-spp reference) is the level; the built-in
-# backend's eye samplers and --split-glass values race to it.
+# backend's eye samplers, --split-glass and --boundary-rays values race to
+# it, and then (with the defaults) --photons auto and two fixed counts.
 for ex in cornell-caustic light-fixture; do
     xml="examples/$ex/scene.xml" ref="tests/data/references/$ex.exr"
     d="$out/$ex/time-to-error"
@@ -70,7 +72,9 @@ for ex in cornell-caustic light-fixture; do
     mcpu=$(grep -oE '[0-9.]+ s CPU' "$d/mitsuba-1024spp.log" | head -1 | cut -d' ' -f1)
     echo "$level $mcpu" > "$d/mitsuba-1024spp.txt"
     "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
-        --samplers independent,sobol --splits 0,2 --levels "$level" --out "$d"
+        --samplers independent,sobol --splits 0,2 --boundaries 0,8 --levels "$level" --out "$d"
+    "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 \
+        --photons 250000,1000000,auto --levels "$level" --out "$d/photons"
 done
 
 # Paper Fig. 4 on a real scene: the variance and expected error of the
@@ -80,7 +84,7 @@ done
 # the stratified default makes Eqs. 13 and 18 bounds, not predictions).
 echo "== convergence"
 "$bin" convergence examples/cornell-caustic/scene.xml -D res=128 --photons 1e5 --runs 24 -n 64 \
-    --sampler independent --split-glass 0 \
+    --sampler independent --split-glass 0 --boundary-rays 0 \
     --pixel 93,113 --pixel 64,60 --pixel 30,120 --reference tests/data/references/cornell-caustic.exr \
     --out "$out/convergence" > "$out/convergence/slopes.txt" 2> "$out/convergence.log" \
     || { cat "$out/convergence.log"; exit 1; }
@@ -107,7 +111,10 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo
     echo "The level is the relative MSE of Mitsuba 3's \`path\` at 1024 spp (one render, \`ppm-drive"
     echo "reference --spp 1024\`) against the 65536-spp reference; the built-in backend at 250k photons"
-    echo "per iteration with each eye sampler and \`--split-glass\` 0 or 2 races to it."
+    echo "per iteration with each eye sampler, \`--split-glass\` 0 or 2 and \`--boundary-rays\` 0 or 8"
+    echo "races to it (\`independent split=0 boundary=0\` is the paper's method as it stands, \`sobol"
+    echo "split=2 boundary=8\` today's defaults); then, with the defaults, \`--photons auto\` (its pilot's"
+    echo "time included) against 250k and 1M photons per iteration."
     for ex in cornell-caustic light-fixture; do
         d="$out/$ex/time-to-error"
         read -r level mcpu < "$d/mitsuba-1024spp.txt"
@@ -117,6 +124,10 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
         echo "![$ex time to error]($d/error-vs-time.png)"
         echo
         tail -n +2 "$d/summary.md" | sed 's/^## /#### /'
+        echo
+        echo "#### $ex: --photons auto"
+        echo
+        tail -n +2 "$d/photons/summary.md" | sed 's/^## /##### /'
     done
     for ex in cornell-caustic light-fixture; do
         for study in alpha photons backends povray; do
@@ -134,7 +145,7 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo "## Convergence at three pixels (paper Fig. 4)"
     echo
     echo "cornell-caustic at 128x128, 100k photons per iteration, alpha 0.7, 24 independent runs of"
-    echo "64 iterations, 3x3 windows (\`ppm-drive convergence --sampler independent --split-glass 0\`,"
+    echo "64 iterations, 3x3 windows (\`ppm-drive convergence --sampler independent --split-glass 0 --boundary-rays 0\`,"
     echo "the paper's i.i.d. iterations). Dashed: Eqs. 13 and 18 anchored"
     echo "at n = 1. A '-' slope: the expected error changes sign within the fitted range, i.e."
     echo "the bias there is below the noise of the mean over the runs."

@@ -71,6 +71,8 @@ struct Finals {
     runs: u64,
     sum: Vec<f64>,
     sq: Vec<f64>,
+    /// `--photons auto`: each run's pilot, as it summarises itself.
+    pilots: Vec<String>,
 }
 
 impl Finals {
@@ -79,6 +81,7 @@ impl Finals {
             runs: 0,
             sum: vec![0.0; n],
             sq: vec![0.0; n],
+            pilots: Vec::new(),
         }
     }
 
@@ -148,9 +151,13 @@ pub fn bench(b: &Bench, interrupt: &AtomicBool) -> Result<Vec<Row>, DriveError> 
                 cfg.seed
             );
             match run_one(b, ci, k, &cfg, interrupt) {
-                Ok((mut got, mean)) => {
+                Ok((mut got, mean, pilot)) => {
                     rows.append(&mut got);
                     finals[ci].add(&mean);
+                    if let Some(p) = pilot {
+                        eprintln!("bench: {}: {}", c.label, p.summary());
+                        finals[ci].pilots.push(p.summary());
+                    }
                 }
                 Err(e) => {
                     result = Err(e);
@@ -171,7 +178,7 @@ fn run_one(
     run: u64,
     cfg: &RenderConfig,
     interrupt: &AtomicBool,
-) -> Result<(Vec<Row>, Image), DriveError> {
+) -> Result<(Vec<Row>, Image, Option<crate::run::pilot::PhotonPilot>), DriveError> {
     let backend = cfg
         .backend
         .create(&cfg.scene, &cfg.defines, cfg.size)
@@ -201,7 +208,8 @@ fn run_one(
         observe: Some(&observe),
     };
     let out = run::render(cfg, backend.as_ref(), &env)?;
-    Ok((rows.into_inner(), out.accumulator.mean()))
+    let mean = out.accumulator.mean();
+    Ok((rows.into_inner(), mean, out.state.photon_pilot))
 }
 
 /// Writes bench.csv, error-vs-time.png and summary.md from what is done.
@@ -454,6 +462,11 @@ fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
                 "| {} | {} | {:.2} | {:.2} | {:.4e} | {:.4e} |",
                 c.label, f[0], f[1], f[2], f[3], f[4]
             );
+        }
+    }
+    for (c, f) in b.configs.iter().zip(finals) {
+        for (k, p) in f.pilots.iter().enumerate() {
+            let _ = writeln!(md, "\n{} run {}: {p}", c.label, k + 1);
         }
     }
     let levels = levels(b, rows);
