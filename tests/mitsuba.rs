@@ -18,7 +18,7 @@ mod common;
 
 use common::{Need, assert_gone, check, compare, image_mean, reference, stat, workers_of};
 use ppm_drive::accum::Accumulator;
-use ppm_drive::backend::builtin::BuiltinBackend;
+use ppm_drive::backend::builtin::{BuiltinBackend, BuiltinOptions};
 use ppm_drive::backend::mitsuba::worker::{Launch, Worker};
 use ppm_drive::backend::mitsuba::{self, MitsubaBackend, MitsubaOptions};
 use ppm_drive::backend::{Backend, Control, IterationSpec};
@@ -295,7 +295,15 @@ fn agrees_with_the_reference(scene: &str, max_bias: f64, brightness: f64) -> (Im
 /// default radii must agree within 1 %.
 fn agrees_with_the_builtin(scene: &str, mitsuba: &Image, mitsuba_noise: f64) {
     let path = example(scene);
-    let builtin = BuiltinBackend::load(&path, &defines(&[("res", "128")]), None).unwrap();
+    // Eq. 1 as both estimate it: without the built-in backend's boundary
+    // rays, which the mitsuba integrator does not have.
+    let plain = BuiltinOptions {
+        boundary_rays: 0,
+        ..BuiltinOptions::default()
+    };
+    let builtin = BuiltinBackend::load(&path, &defines(&[("res", "128")]), None)
+        .and_then(|b| b.with_options(&plain))
+        .unwrap();
     let r1 = builtin.default_radius(PHOTONS).unwrap();
     let a = mean_of(&iterations(&builtin, 32, r1, 0.7, PHOTONS, Kernel::Box, 1));
     let b = mean_of(&iterations(&builtin, 32, r1, 0.7, PHOTONS, Kernel::Box, 2));

@@ -11,6 +11,7 @@
 use super::budget::Stop;
 use super::config::RenderConfig;
 use super::outputs::load_accumulator;
+use super::pilot::PhotonPilot;
 use super::state::{RangeSet, RunIdentity, RunState, content_hash};
 use crate::accum::Accumulator;
 use crate::backend::{Backend, IterationSpec};
@@ -124,33 +125,11 @@ impl Start {
             _ => None,
         };
         let lock = match &cfg.checkpoint {
-            Some(c) => {
-                std::fs::create_dir_all(&c.dir).map_err(|e| {
-                    input(format!(
-                        "cannot create checkpoint directory {}: {e}",
-                        c.dir.display()
-                    ))
-                })?;
-                Some(lock_checkpoint(&c.dir)?)
-            }
+            Some(c) => Some(lock_checkpoint(&c.dir)?),
             None => None,
         };
-        // --photons auto: a resume keeps the checkpoint's count and pilot.
-        let pilot = match (&saved, cfg.photons_auto) {
-            (_, false) => None,
-            (Some((_, state)), true) => {
-                id.photons = state.identity.photons;
-                state.photon_pilot.clone()
-            }
-            (None, true) => {
-                let p = super::pilot::choose(cfg, backend, &id, interrupt)?;
-                if !cfg.quiet {
-                    eprintln!("{}", p.summary());
-                }
-                id.photons = p.chosen;
-                Some(p)
-            }
-        };
+        let saved_state = saved.as_ref().map(|(_, state)| state);
+        let pilot = auto_photons(cfg, backend, &mut id, saved_state, interrupt)?;
         let (acc, mut state) = match saved {
             Some(saved) => resume(cfg, &id, saved)?,
             None => (None, fresh_state(cfg, &id)),
@@ -233,9 +212,40 @@ fn reference_radius(
     Ok(r)
 }
 
-/// Takes the lock of a checkpoint directory, so that two runs never write
-/// one checkpoint (the last writer would win).
+/// `--photons auto`: the pilot's choice for a fresh run (said unless
+/// `--quiet`), the checkpoint's count and pilot for a resume; sets
+/// `id.photons`. `None` without `auto`.
+fn auto_photons(
+    cfg: &RenderConfig,
+    backend: &dyn Backend,
+    id: &mut RunIdentity,
+    saved: Option<&RunState>,
+    interrupt: &AtomicBool,
+) -> Result<Option<PhotonPilot>, DriveError> {
+    if !cfg.photons_auto {
+        return Ok(None);
+    }
+    if let Some(state) = saved {
+        id.photons = state.identity.photons;
+        return Ok(state.photon_pilot.clone());
+    }
+    let p = super::pilot::choose(cfg, backend, id, interrupt)?;
+    if !cfg.quiet {
+        eprintln!("{}", p.summary());
+    }
+    id.photons = p.chosen;
+    Ok(Some(p))
+}
+
+/// Creates a checkpoint directory and takes its lock, so that two runs
+/// never write one checkpoint (the last writer would win).
 fn lock_checkpoint(dir: &std::path::Path) -> Result<std::fs::File, DriveError> {
+    std::fs::create_dir_all(dir).map_err(|e| {
+        input(format!(
+            "cannot create checkpoint directory {}: {e}",
+            dir.display()
+        ))
+    })?;
     let path = dir.join("lock");
     crate::os::lock_exclusive(&path).map_err(|e| {
         input(format!(
