@@ -423,6 +423,19 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
         err.contains(&format!("chose {chosen} photons per iteration")),
         "{err}"
     );
+    // `--photons M --radius R` with the recorded count and radius (the
+    // default radius for the default count) repeats the run exactly.
+    let (m, r) = (chosen.to_string(), r1["parameters"]["radius"].to_string());
+    let again = [
+        "render", &scene, "-D", "res=32", "-m", &m, "--radius", &r, "-n", "2", "-o", "c.exr", "-q",
+    ];
+    let o = run(d.path(), &again);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |f: &str| std::fs::read(d.path().join(f)).unwrap();
+    assert!(
+        read("a.exr") == read("c.exr"),
+        "-m {m} --radius {r} did not repeat the auto run"
+    );
     // Within 1/32 .. 16 times the default, rounded to a coarse step.
     assert!((30_000..=15_000_000).contains(&chosen), "{pilot}");
     for k in [

@@ -21,9 +21,14 @@
 //!
 //! The choice depends on measured time, so two runs may choose differently:
 //! it is printed and recorded (report and checkpoint); a resume keeps the
-//! checkpoint's count, and `--photons M` repeats a run exactly. With the
-//! Sobol sampler the eye noise of the average falls faster than 1/N, so the
-//! pilot's A overstates it, which also errs towards more photons.
+//! checkpoint's count, and `--photons M --radius R` with the recorded count
+//! and radius (the default count's, unless `--radius` was given: the pilot
+//! trades photons per iteration against iterations, never the radius)
+//! repeats a run exactly. With the Sobol sampler the eye noise of the
+//! average falls faster than 1/N, so the pilot's A overstates it, which
+//! also errs towards more photons. (A bias estimate from the pilot, the
+//! means at r1 and r1/√2 over 4 iterations each, was tried: it was below
+//! its own noise and drove the choice to the fewest photons.)
 
 use super::config::RenderConfig;
 use super::start::IterationPlan;
