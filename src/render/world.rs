@@ -11,7 +11,7 @@ use super::sampling::Distribution;
 use super::uv::{AttrMap, UvMap};
 use crate::math::{Transform, Vec3, vec3};
 use crate::scene::{
-    Bsdf, BsdfKind, Camera, FovAxis, Geometry, Lookup, PathLimits, Rgb, Scene, Shape,
+    Bsdf, BsdfKind, Camera, FovAxis, Geometry, Lookup, Mesh, PathLimits, Rgb, Scene, Shape,
 };
 use std::sync::Arc;
 
@@ -244,20 +244,121 @@ fn tri_area(e1: Vec3, e2: Vec3) -> f32 {
     0.5 * e1.cross(e2).length()
 }
 
+/// What [`World::new`] gathers shape by shape: the primitives, the
+/// emitting shapes (with what each comes from, for messages) and the area
+/// that can hold visible points.
+#[derive(Default)]
+struct Gathered {
+    prims: Vec<Prim>,
+    emitters: Vec<Emitter>,
+    sources: Vec<String>,
+    diffuse_area: f64,
+}
+
+/// A shape's per-hit lookups ([`ShapeInfo`]'s optional maps).
+#[derive(Default)]
+struct Lookups {
+    normals: Option<Vec<[Vec3; 3]>>,
+    uv: Option<UvMap>,
+    perturb: Option<Perturbation>,
+    attr: Option<AttrMap>,
+}
+
+impl Gathered {
+    /// Mesh `m` of shape `s` (index `shape`): its triangles, its emitter,
+    /// its lookups.
+    fn mesh(&mut self, s: &Shape, shape: u32, m: &Mesh, holds_points: bool) -> Lookups {
+        let mut tris = Vec::new();
+        for (k, t) in m.triangles.iter().enumerate() {
+            let [a, b, c] = t.map(|i| m.positions[i as usize]);
+            let (e1, e2) = (b - a, c - a);
+            self.prims.push(Prim::Triangle {
+                p0: a,
+                e1,
+                e2,
+                shape,
+                index: k as u32,
+            });
+            if holds_points {
+                self.diffuse_area += tri_area(e1, e2) as f64;
+            }
+            let n = e1.cross(e2).normalize();
+            tris.push((a, e1, e2, if s.flip_normals { -n } else { n }));
+        }
+        if let Some(l) = s.emission {
+            let dist = Distribution::new(tris.iter().map(|t| tri_area(t.1, t.2) as f64));
+            let area = dist.total() as f32;
+            self.sources
+                .push(format!("the emitting shape at {}", s.origin));
+            self.emitters.push(Emitter::Mesh {
+                tris,
+                dist,
+                radiance: l,
+                area,
+            });
+        }
+        let normals = m.normals.as_ref().map(|ns| {
+            m.triangles
+                .iter()
+                .map(|t| t.map(|i| ns[i as usize].normalize()))
+                .collect()
+        });
+        Lookups {
+            normals,
+            uv: s.bsdf.needs_uv().then(|| UvMap::of_mesh(m)),
+            perturb: (s.bsdf.perturb.as_ref())
+                .map(|p| Perturbation::of_mesh(m, s.flip_normals, p.clone())),
+            attr: (s.bsdf.kind.attributes().first()).and_then(|&a| AttrMap::of_mesh(m, a)),
+        }
+    }
+
+    /// The sphere of shape `s` (index `shape`).
+    fn sphere(&mut self, s: &Shape, shape: u32, holds_points: bool) -> Lookups {
+        let Geometry::Sphere {
+            center,
+            radius,
+            axes,
+        } = s.geometry
+        else {
+            unreachable!("Gathered::sphere is given spheres");
+        };
+        self.prims.push(Prim::Sphere {
+            center,
+            radius,
+            shape,
+        });
+        if holds_points {
+            self.diffuse_area += 4.0 * std::f64::consts::PI * (radius as f64).powi(2);
+        }
+        if let Some(l) = s.emission {
+            self.sources
+                .push(format!("the emitting sphere at {}", s.origin));
+            self.emitters.push(Emitter::Sphere {
+                center,
+                radius,
+                inward: s.flip_normals,
+                radiance: l,
+            });
+        }
+        Lookups {
+            normals: None,
+            uv: s.bsdf.needs_uv().then_some(UvMap::Sphere { center, axes }),
+            perturb: (s.bsdf.perturb.as_ref())
+                .map(|p| Perturbation::of_sphere(center, radius, axes, p.clone())),
+            attr: None,
+        }
+    }
+}
+
 impl World {
     pub fn new(scene: &Scene) -> Result<World, String> {
-        let mut prims = Vec::new();
+        let mut g = Gathered::default();
         let mut shapes = Vec::new();
-        let mut emitters = Vec::new();
-        let mut diffuse_area = 0.0f64;
         let mut coats = Vec::new();
-        // What each emitter comes from, for messages.
-        let mut sources: Vec<String> = Vec::new();
         for (si, s) in scene.shapes.iter().enumerate() {
-            let shape = si as u32;
             // Surfaces that always hold visible points (a diffuse base).
             // (For a blend or mask: any of its BSDFs has one.)
-            let is_diffuse = s.bsdf.kind.leaves().iter().any(|k| {
+            let holds_points = s.bsdf.kind.leaves().iter().any(|k| {
                 matches!(
                     k,
                     BsdfKind::Diffuse { .. }
@@ -265,108 +366,27 @@ impl World {
                         | BsdfKind::RoughPlastic { .. }
                 )
             });
-            let textured = s.bsdf.needs_uv();
-            let mut normals = None;
-            let mut uv = None;
-            let mut perturb = None;
-            let mut attr = None;
-            match &s.geometry {
-                Geometry::Mesh(m) => {
-                    let mut tris = Vec::new();
-                    for (k, t) in m.triangles.iter().enumerate() {
-                        let [a, b, c] = t.map(|i| m.positions[i as usize]);
-                        let (e1, e2) = (b - a, c - a);
-                        prims.push(Prim::Triangle {
-                            p0: a,
-                            e1,
-                            e2,
-                            shape,
-                            index: k as u32,
-                        });
-                        let area = tri_area(e1, e2);
-                        if is_diffuse {
-                            diffuse_area += area as f64;
-                        }
-                        let mut n = e1.cross(e2).normalize();
-                        if s.flip_normals {
-                            n = -n;
-                        }
-                        tris.push((a, e1, e2, n));
-                    }
-                    if textured {
-                        uv = Some(UvMap::of_mesh(m));
-                    }
-                    if let Some(p) = &s.bsdf.perturb {
-                        perturb = Some(Perturbation::of_mesh(m, s.flip_normals, p.clone()));
-                    }
-                    if let Some(&a) = s.bsdf.kind.attributes().first() {
-                        attr = AttrMap::of_mesh(m, a);
-                    }
-                    if let Some(ns) = &m.normals {
-                        normals = Some(
-                            m.triangles
-                                .iter()
-                                .map(|t| t.map(|i| ns[i as usize].normalize()))
-                                .collect(),
-                        );
-                    }
-                    if let Some(l) = s.emission {
-                        let dist =
-                            Distribution::new(tris.iter().map(|t| tri_area(t.1, t.2) as f64));
-                        let area = dist.total() as f32;
-                        sources.push(format!("the emitting shape at {}", s.origin));
-                        emitters.push(Emitter::Mesh {
-                            tris,
-                            dist,
-                            radiance: l,
-                            area,
-                        });
-                    }
-                }
-                Geometry::Sphere {
-                    center,
-                    radius,
-                    axes,
-                } => {
-                    prims.push(Prim::Sphere {
-                        center: *center,
-                        radius: *radius,
-                        shape,
-                    });
-                    if textured {
-                        uv = Some(UvMap::Sphere {
-                            center: *center,
-                            axes: *axes,
-                        });
-                    }
-                    if let Some(p) = &s.bsdf.perturb {
-                        perturb = Some(Perturbation::of_sphere(*center, *radius, *axes, p.clone()));
-                    }
-                    if is_diffuse {
-                        diffuse_area += 4.0 * std::f64::consts::PI * (*radius as f64).powi(2);
-                    }
-                    if let Some(l) = s.emission {
-                        sources.push(format!("the emitting sphere at {}", s.origin));
-                        emitters.push(Emitter::Sphere {
-                            center: *center,
-                            radius: *radius,
-                            inward: s.flip_normals,
-                            radiance: l,
-                        });
-                    }
-                }
-            }
+            let l = match &s.geometry {
+                Geometry::Mesh(m) => g.mesh(s, si as u32, m, holds_points),
+                Geometry::Sphere { .. } => g.sphere(s, si as u32, holds_points),
+            };
             shapes.push(ShapeInfo {
                 rough_plastic: shape_rough_plastic(s, &mut coats)?,
                 bsdf: s.bsdf.clone(),
                 emission: s.emission,
                 flip: s.flip_normals,
-                normals,
-                uv,
-                perturb,
-                attr,
+                normals: l.normals,
+                uv: l.uv,
+                perturb: l.perturb,
+                attr: l.attr,
             });
         }
+        let Gathered {
+            prims,
+            mut emitters,
+            mut sources,
+            diffuse_area,
+        } = g;
         let bvh = Bvh::build(prims);
         let (lo, hi) = bvh.bounds();
         let center = (lo + hi) * 0.5;
