@@ -154,9 +154,9 @@ pub fn bench(b: &Bench, interrupt: &AtomicBool) -> Result<Vec<Row>, DriveError> 
                 Ok((mut got, mean, pilot)) => {
                     rows.append(&mut got);
                     finals[ci].add(&mean);
-                    if let Some(p) = pilot {
-                        eprintln!("bench: {}: {}", c.label, p.summary());
-                        finals[ci].pilots.push(p.summary());
+                    if let Some(p) = pilot.map(|p| p.summary()) {
+                        eprintln!("bench: {}: {p}", c.label);
+                        finals[ci].pilots.push(p);
                     }
                 }
                 Err(e) => {

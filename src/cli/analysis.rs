@@ -323,11 +323,7 @@ impl BenchArgs {
         } else {
             self.backend.iter().map(|b| Some(b.as_str())).collect()
         };
-        let photons: Vec<Option<PhotonCount>> = if self.photons.is_empty() {
-            vec![None]
-        } else {
-            self.photons.iter().map(|&p| Some(p)).collect()
-        };
+        let photons = listed(&self.photons, None);
         let variants = self.builtin_variants();
         let mut configs = Vec::new();
         for &entry in &backends {

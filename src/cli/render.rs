@@ -266,8 +266,6 @@ pub enum DeadlineArg {
     Drop,
 }
 
-/// A count: digits (with optional `_` separators) or scientific notation
-/// that names a whole number, such as `1e6` or `2.5e3`.
 /// `--photons`: a count as [`parse_count`] reads it, or `auto`.
 pub(super) fn parse_photons(text: &str) -> Result<PhotonCount, String> {
     if text.trim().eq_ignore_ascii_case("auto") {
@@ -278,6 +276,8 @@ pub(super) fn parse_photons(text: &str) -> Result<PhotonCount, String> {
         .map_err(|e| format!("{e}, or auto"))
 }
 
+/// A count: digits (with optional `_` separators) or scientific notation
+/// that names a whole number, such as `1e6` or `2.5e3`.
 pub(super) fn parse_count(text: &str) -> Result<u64, String> {
     let t = text.trim().replace('_', "");
     if let Ok(n) = t.parse::<u64>() {

@@ -91,6 +91,7 @@ fn reachable_share(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::math::vec3;
     use crate::scene::load_scene_str;
     use std::path::Path;
 
@@ -125,18 +126,10 @@ mod tests {
     #[test]
     fn share_of_a_disc_cut_by_a_wall_matches_the_circular_segment() {
         let world = wall_and_floor();
-        let up = Vec3 {
-            x: 0.0,
-            y: 1.0,
-            z: 0.0,
-        };
+        let up = vec3(0.0, 1.0, 0.0);
         let s = 0.2f32;
         for d in [0.0f32, 0.05, 0.1, 0.15, 0.19, 0.3] {
-            let p = Vec3 {
-                x: d,
-                y: 0.0,
-                z: 0.5,
-            };
+            let p = vec3(d, 0.0, 0.5);
             // Mean over rotations: the estimate is unbiased for the share.
             let n = 256;
             let mean: f64 = (0..n)
@@ -158,18 +151,10 @@ mod tests {
     #[test]
     fn far_from_walls_nothing_changes() {
         let world = wall_and_floor();
-        let up = Vec3 {
-            x: 0.0,
-            y: 1.0,
-            z: 0.0,
-        };
+        let up = vec3(0.0, 1.0, 0.0);
         for k in Kernel::ALL {
             let s = 0.2 * k.support() as f32;
-            let p = Vec3 {
-                x: s * 1.01,
-                y: 0.0,
-                z: 2.0,
-            };
+            let p = vec3(s * 1.01, 0.0, 2.0);
             assert_eq!(reachable_share(&world, p, up, k, s, 8, 0.3), 1.0, "{k}");
         }
     }
@@ -177,23 +162,11 @@ mod tests {
     #[test]
     fn a_wall_keeps_half_the_disc_and_a_corner_a_quarter() {
         let world = wall_and_floor();
-        let up = Vec3 {
-            x: 0.0,
-            y: 1.0,
-            z: 0.0,
-        };
-        let on_wall = Vec3 {
-            x: 1e-4,
-            y: 0.0,
-            z: 0.5,
-        };
+        let up = vec3(0.0, 1.0, 0.0);
+        let on_wall = vec3(1e-4, 0.0, 0.5);
         let share = reachable_share(&world, on_wall, up, Kernel::Box, 0.2, 64, 0.5);
         assert!((share - 0.5).abs() < 0.02, "wall: {share}");
-        let corner = Vec3 {
-            x: 1e-4,
-            y: 0.0,
-            z: 1e-4,
-        };
+        let corner = vec3(1e-4, 0.0, 1e-4);
         let share = reachable_share(&world, corner, up, Kernel::Box, 0.2, 64, 0.5);
         assert!((share - 0.25).abs() < 0.02, "corner: {share}");
     }

@@ -113,9 +113,8 @@ pub(super) fn choose(
             let mut spec = plan.spec(k + c as u64 * PILOT_ITERATIONS);
             // Both counts at the reference radius: only M differs.
             (spec.photons, spec.radius, spec.radius3) = (m, id.radius, id.radius3);
-            let t = Instant::now();
-            let img = render_one(backend, &spec, interrupt)?;
-            seconds[c] += t.elapsed().as_secs_f64() / PILOT_ITERATIONS as f64;
+            let (img, took) = render_one(backend, &spec, interrupt)?;
+            seconds[c] += took / PILOT_ITERATIONS as f64;
             super::check_image(&img, spec.expect_size).map_err(|e| {
                 DriveError::Runtime(format!("--photons auto: a pilot iteration failed: {e}"))
             })?;
@@ -143,15 +142,21 @@ pub(super) fn choose(
     Ok(p)
 }
 
-/// Renders one pilot iteration, cancelling it when `interrupt` is raised.
+/// Renders one pilot iteration, cancelling it when `interrupt` is raised;
+/// returns the image and the wall seconds of the render itself (timed on
+/// the rendering thread, free of the interrupt watch's polling interval).
 fn render_one(
     backend: &dyn Backend,
     spec: &crate::backend::IterationSpec,
     interrupt: &AtomicBool,
-) -> Result<crate::image::Image, DriveError> {
+) -> Result<(crate::image::Image, f64), DriveError> {
     let ctl = Control::default();
     std::thread::scope(|s| {
-        let job = s.spawn(|| backend.render(spec, &ctl));
+        let job = s.spawn(|| {
+            let t = Instant::now();
+            let img = backend.render(spec, &ctl);
+            img.map(|img| (img, t.elapsed().as_secs_f64()))
+        });
         while !job.is_finished() {
             if interrupt.load(Ordering::SeqCst) {
                 ctl.cancel();
