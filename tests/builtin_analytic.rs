@@ -31,6 +31,8 @@ fn inside_a_diffuse_sphere_with_a_point_light_radiance_is_one() {
                 intensity: Vec3::splat(std::f32::consts::PI),
             }],
             limits: PathLimits::default(),
+            media: vec![],
+            camera_medium: None,
             warnings: vec![],
         };
         // Both eye samplers (the default stratified one, and independent).
@@ -72,6 +74,8 @@ fn max_depth_two_keeps_only_direct_light() {
             max_depth: Some(2),
             rr_depth: 5,
         },
+        media: vec![],
+        camera_medium: None,
         warnings: vec![],
     };
     let imgs = iterations(&scene, 6, 0.1, 50_000, Kernel::Box);
@@ -90,6 +94,8 @@ fn white_furnace_with_emitting_walls() {
         shapes: vec![sphere_shape(1.5, diffuse(0.8, false), Some(Vec3::ONE))],
         lights: vec![],
         limits: PathLimits::default(),
+        media: vec![],
+        camera_medium: None,
         warnings: vec![],
     };
     let imgs = iterations(&scene, 6, 0.08, 100_000, Kernel::Epanechnikov);
@@ -123,6 +129,8 @@ fn diffuse_plane_under_a_point_light_follows_inverse_square_and_cosine() {
             bsdf: diffuse(albedo, false),
             emission: None,
             flip_normals: false,
+            interior: None,
+            exterior: None,
             origin: "t".into(),
         }],
         lights: vec![Light::Point {
@@ -130,6 +138,8 @@ fn diffuse_plane_under_a_point_light_follows_inverse_square_and_cosine() {
             intensity: Vec3::splat(intensity),
         }],
         limits: PathLimits::default(),
+        media: vec![],
+        camera_medium: None,
         warnings: vec![],
     };
     let world = World::new(&scene).unwrap();
@@ -181,6 +191,8 @@ fn image_depends_on_the_seed_only_not_the_thread_count() {
             intensity: Vec3::ONE,
         }],
         limits: PathLimits::default(),
+        media: vec![],
+        camera_medium: None,
         warnings: vec![],
     };
     let mut world = World::new(&scene).unwrap();
@@ -275,10 +287,14 @@ fn sphere_under_sky(
         ),
         shapes: vec![Shape {
             flip_normals: false,
+            interior: None,
+            exterior: None,
             ..sphere_shape(1.0, bsdf, None)
         }],
         lights: vec![Light::Constant { radiance: sky }],
         limits,
+        media: vec![],
+        camera_medium: None,
         warnings: vec![],
     }
 }
@@ -329,6 +345,8 @@ fn point_lit_sphere(bsdf: Bsdf) -> Scene {
             intensity: Vec3::splat(std::f32::consts::PI),
         }],
         limits: PathLimits::default(),
+        media: vec![],
+        camera_medium: None,
         warnings: vec![],
     }
 }
@@ -467,6 +485,8 @@ fn a_spot_projects_its_texture() {
             bsdf: diffuse(albedo, false),
             emission: None,
             flip_normals: false,
+            interior: None,
+            exterior: None,
             origin: "t".into(),
         }],
         lights: vec![Light::Spot {
@@ -477,6 +497,8 @@ fn a_spot_projects_its_texture() {
             texture: Some(texture.clone()),
         }],
         limits: PathLimits::default(),
+        media: vec![],
+        camera_medium: None,
         warnings: vec![],
     };
     let world = World::new(&scene).unwrap();

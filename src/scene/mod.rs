@@ -393,6 +393,36 @@ pub struct Shape {
     /// `area` emitter radiance, emitted on the side the normal points to.
     pub emission: Option<Rgb>,
     pub flip_normals: bool,
+    /// Mitsuba's `interior` and `exterior` media (indices into
+    /// [`Scene::media`]): a ray that crosses the surface into the side the
+    /// normal points away from enters `interior`, one that leaves (or is
+    /// reflected) is in `exterior`; `None` is vacuum. A shape with neither
+    /// does not change the medium of the rays that meet it (Mitsuba's
+    /// `is_medium_transition`).
+    pub interior: Option<usize>,
+    pub exterior: Option<usize>,
+    /// Where it was defined, for messages (`file:line`).
+    pub origin: String,
+}
+
+/// Mitsuba's `phase` plugins this renderer supports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Phase {
+    /// `isotropic`: 1/(4π).
+    Isotropic,
+    /// `hg`: Henyey–Greenstein with mean cosine `g` in (−1, 1) (positive
+    /// scatters forward).
+    HenyeyGreenstein { g: f32 },
+}
+
+/// Mitsuba's `homogeneous` medium, with `scale` applied.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Medium {
+    /// Extinction coefficient per channel, per scene unit (>= 0).
+    pub sigma_t: Rgb,
+    /// Single-scattering albedo sigma_s / sigma_t per channel, in [0, 1].
+    pub albedo: Rgb,
+    pub phase: Phase,
     /// Where it was defined, for messages (`file:line`).
     pub origin: String,
 }
@@ -478,6 +508,11 @@ pub struct Scene {
     pub shapes: Vec<Shape>,
     pub lights: Vec<Light>,
     pub limits: PathLimits,
+    /// The participating media that shapes and the sensor refer to.
+    pub media: Vec<Medium>,
+    /// The medium the sensor is in (Mitsuba's sensor `medium`); `None` is
+    /// vacuum. Point, spot and directional lights are in it too.
+    pub camera_medium: Option<usize>,
     /// Things accepted with a caveat (e.g. a non-box reconstruction filter,
     /// degenerate triangles skipped); printed before rendering.
     pub warnings: Vec<String>,

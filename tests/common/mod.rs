@@ -159,6 +159,8 @@ pub fn sphere_shape(radius: f32, bsdf: Bsdf, emission: Option<Rgb>) -> Shape {
         bsdf,
         emission,
         flip_normals: true,
+        interior: None,
+        exterior: None,
         origin: "test".into(),
     }
 }

@@ -619,6 +619,8 @@ impl<'a> Loader<'a> {
             shapes,
             lights,
             limits: limits.unwrap_or_default(),
+            media: Vec::new(),
+            camera_medium: None,
             warnings: std::mem::take(&mut self.warnings),
         })
     }

@@ -117,6 +117,8 @@ impl<'a> Loader<'a> {
             }),
             emission,
             flip_normals,
+            interior: None,
+            exterior: None,
             origin: self.origin(node),
         })
     }
