@@ -47,6 +47,7 @@ fn main() {
         for i in 1..=n {
             let p = IterationParams {
                 radius: radius(r1, i, 0.7, Dim::Surface),
+                radius3: radius(r1, i, 0.7, Dim::Volume),
                 seed: iteration_seed(0, i),
                 photons,
                 kernel: Kernel::Box,

@@ -168,6 +168,7 @@ fn speed(name: &str, photons: u64, res: u64, n: u64) {
     for i in 1..=n {
         let p = IterationParams {
             radius: radius(rb, i, 0.7, Dim::Surface),
+            radius3: radius(rb, i, 0.7, Dim::Volume),
             seed: iteration_seed(0, i),
             photons,
             kernel: Kernel::Box,
@@ -273,6 +274,7 @@ fn error_after_cpu(name: &str, budget: f64) {
         i += 1;
         let p = IterationParams {
             radius: radius(rb, i, 0.7, Dim::Surface),
+            radius3: radius(rb, i, 0.7, Dim::Volume),
             seed: iteration_seed(0, i),
             photons: PHOTONS,
             kernel: Kernel::Box,

@@ -111,6 +111,57 @@ impl Kernel {
     pub fn peak2(self, r: f64) -> f64 {
         self.eval2(0.0, r)
     }
+
+    /// The 3D kernel for volume photons (Sec. 4.2: the same profile as
+    /// `eval2`, normalised to unit integral over space) at squared distance
+    /// `d2` for radius `r`. Zero outside the support.
+    pub fn eval3(self, d2: f64, r: f64) -> f64 {
+        let u2 = d2 / (r * r);
+        let t2 = self.support() * self.support();
+        if u2 >= t2 {
+            return 0.0;
+        }
+        let profile = match self {
+            Kernel::Box => 1.0,
+            Kernel::Epanechnikov => 1.0 - u2,
+            Kernel::Biweight => (1.0 - u2) * (1.0 - u2),
+            Kernel::Gaussian => (-0.5 * u2).exp(),
+        };
+        profile / (self.profile_volume() * r * r * r)
+    }
+
+    /// The largest value of `eval3` for radius `r` (at the centre).
+    pub fn peak3(self, r: f64) -> f64 {
+        self.eval3(0.0, r)
+    }
+
+    /// `∫ profile(|u|²) d³u` over the support, for unit radius.
+    fn profile_volume(self) -> f64 {
+        use std::f64::consts::PI;
+        match self {
+            Kernel::Box => 4.0 / 3.0 * PI,
+            // 4π ∫_0^1 (1 − u²) u² du = 4π · 2/15.
+            Kernel::Epanechnikov => 8.0 / 15.0 * PI,
+            // 4π ∫_0^1 (1 − u²)² u² du = 4π · 8/105.
+            Kernel::Biweight => 32.0 / 105.0 * PI,
+            // 4π ∫_0^T e^{−u²/2} u² du = 4π (√(π/2) erf(T/√2) − T e^{−T²/2}).
+            Kernel::Gaussian => {
+                let t = GAUSSIAN_TRUNCATION;
+                4.0 * PI * ((PI / 2.0).sqrt() * erf(t / 2f64.sqrt()) - t * (-0.5 * t * t).exp())
+            }
+        }
+    }
+}
+
+/// The error function by its Maclaurin series (accurate to rounding for
+/// the small arguments `profile_volume` needs, |x| < 3).
+fn erf(x: f64) -> f64 {
+    let (mut term, mut sum) = (x, x);
+    for n in 1..60 {
+        term *= -x * x / n as f64;
+        sum += term / (2 * n + 1) as f64;
+    }
+    sum * 2.0 / std::f64::consts::PI.sqrt()
 }
 
 impl fmt::Display for Kernel {
@@ -134,6 +185,26 @@ impl FromStr for Kernel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_volume_kernels_integrate_to_one() {
+        // 4π ∫ k(ρ) ρ² dρ by the midpoint rule, for two radii.
+        for k in Kernel::ALL {
+            for r in [0.3, 2.0] {
+                let (s, n) = (k.support() * r, 20_000);
+                let h = s / n as f64;
+                let total: f64 = (0..n)
+                    .map(|i| {
+                        let rho = (i as f64 + 0.5) * h;
+                        4.0 * std::f64::consts::PI * k.eval3(rho * rho, r) * rho * rho * h
+                    })
+                    .sum();
+                assert!((total - 1.0).abs() < 1e-6, "{k}: {total}");
+                assert_eq!(k.eval3(s * s * 1.0001, r), 0.0);
+            }
+        }
+        assert!((erf(1.0) - 0.842_700_792_949_714_9).abs() < 1e-15);
+    }
 
     #[test]
     fn mass_within_is_the_integral_of_the_kernel() {

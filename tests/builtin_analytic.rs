@@ -200,6 +200,7 @@ fn image_depends_on_the_seed_only_not_the_thread_count() {
     world.boundary_rays = 8;
     let p = IterationParams {
         radius: 0.05,
+        radius3: 0.05,
         seed: 5,
         photons: 30_000,
         kernel: Kernel::Gaussian,
@@ -573,6 +574,7 @@ fn boundary_rays_remove_the_darkening_of_corners_in_a_furnace_cube() {
             .map(|i| {
                 let p = IterationParams {
                     radius: 0.15,
+                    radius3: 0.15,
                     seed: ppm_drive::seed::iteration_seed(3, i),
                     photons: 100_000,
                     kernel,

@@ -101,6 +101,7 @@ fn ppm_with(
     for i in 1..=n {
         let p = IterationParams {
             radius: radius(r1, i, alpha, Dim::Surface),
+            radius3: radius(r1, i, alpha, Dim::Volume),
             seed: iteration_seed(seed, i),
             photons,
             kernel: Kernel::Box,
@@ -526,6 +527,7 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
         for i in 1..=8u64 {
             let p = IterationParams {
                 radius: r1,
+                radius3: r1,
                 seed: iteration_seed(3, i),
                 photons: 1_000_000,
                 kernel: Kernel::Box,

@@ -231,6 +231,7 @@ impl Backend for BuiltinBackend {
         let cancelled = || ctl.is_cancelled();
         let params = IterationParams {
             radius: spec.radius,
+            radius3: spec.radius3,
             seed: spec.seed,
             photons: spec.photons,
             kernel: spec.kernel,

@@ -343,13 +343,16 @@ impl Grid {
         p: Vec3,
         n: Vec3,
         support: f32,
-        mut f: impl FnMut(usize, u8, f32),
+        f: impl FnMut(usize, u8, f32),
     ) {
-        if !self.reaches(p) {
-            return;
-        }
-        let r2 = support * support;
         let slab = PLANE_TOLERANCE * support;
+        let query = Query {
+            p,
+            n,
+            r2: support * support,
+            slab,
+            agree: NORMAL_AGREEMENT,
+        };
         // A point d with |d| < support and |n·d| <= slab has, along axis i,
         // |d_i| <= slab |n_i| + support sqrt(1 − n_i²): only those cells are visited.
         let reach =
@@ -359,16 +362,39 @@ impl Grid {
             y: reach(n.y),
             z: reach(n.z),
         };
-        let a = (p - ext - self.origin).mul_elem(self.inv_cell);
-        let b = (p + ext - self.origin).mul_elem(self.inv_cell);
-        let query = Query { p, n, r2, slab };
+        self.visit(&query, ext, f);
+    }
+
+    /// Calls `f(entry, depth, d²)` for every visible point within `support`
+    /// of `p`, whatever its normal: the query of points in a medium (whose
+    /// normals are zero, so the plane and normal tests always pass).
+    #[inline]
+    pub(super) fn for_each_within(&self, p: Vec3, support: f32, f: impl FnMut(usize, u8, f32)) {
+        let query = Query {
+            p,
+            n: Vec3::ZERO,
+            r2: support * support,
+            slab: 0.0,
+            agree: -1.0,
+        };
+        self.visit(&query, Vec3::splat(support), f);
+    }
+
+    /// The entries of the cells that the box `p ± ext` overlaps that pass `q`.
+    #[inline]
+    fn visit(&self, q: &Query, ext: Vec3, mut f: impl FnMut(usize, u8, f32)) {
+        if !self.reaches(q.p) {
+            return;
+        }
+        let a = (q.p - ext - self.origin).mul_elem(self.inv_cell);
+        let b = (q.p + ext - self.origin).mul_elem(self.inv_cell);
         for x in a.x as i32..=b.x as i32 {
             for y in a.y as i32..=b.y as i32 {
                 for z in a.z as i32..=b.z as i32 {
                     let run = self.cell_entries(x, y, z);
                     let mut j = run.start;
                     while j < run.end {
-                        let (bits, d2) = self.near(j, &query);
+                        let (bits, d2) = self.near(j, q);
                         // Lanes past the run's end are masked off.
                         let mut bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
                         while bits != 0 {
@@ -385,8 +411,8 @@ impl Grid {
 
     /// Tests entries `j .. j + LANES` against a query: bit `l` is set if
     /// entry `j + l` is within `r2` of `p`, within `slab` of the plane
-    /// through `p` normal to `n` and has a normal within
-    /// `NORMAL_AGREEMENT` of `n`; also returns the squared distances.
+    /// through `p` normal to `n` and has a normal within `q.agree` of `n`
+    /// (cosine); also returns the squared distances.
     /// Entries past the end are the infinitely far, normal-less pads.
     /// All forms compute the same operations in the same order (no fused
     /// multiply-add), so they agree bit for bit.
@@ -450,7 +476,7 @@ impl Grid {
                     _mm_cmplt_ps(d2, _mm_set1_ps(q.r2)),
                     _mm_cmple_ps(h, _mm_set1_ps(q.slab)),
                 ),
-                _mm_cmpgt_ps(agree, _mm_set1_ps(NORMAL_AGREEMENT)),
+                _mm_cmpgt_ps(agree, _mm_set1_ps(q.agree)),
             );
             let mut out = [0.0f32; 4];
             _mm_storeu_ps(out.as_mut_ptr(), d2);
@@ -476,7 +502,7 @@ impl Grid {
                 z: self.nz[e],
             };
             *d2 = d.length_squared();
-            if *d2 < q.r2 && q.n.dot(d).abs() <= q.slab && m.dot(q.n) > NORMAL_AGREEMENT {
+            if *d2 < q.r2 && q.n.dot(d).abs() <= q.slab && m.dot(q.n) > q.agree {
                 bits |= 1 << l;
             }
         }
@@ -491,6 +517,8 @@ struct Query {
     n: Vec3,
     r2: f32,
     slab: f32,
+    /// Smallest accepted cosine between the entry's normal and `n`.
+    agree: f32,
 }
 
 #[cfg(test)]
@@ -557,7 +585,7 @@ mod tests {
                 grid.for_each_near(p, normal, support, |slot, depth, d2| {
                     got.push((grid.entry_vp[slot], depth, d2.to_bits()));
                 });
-                let query = Query { p, n: normal, r2: support * support, slab: PLANE_TOLERANCE * support };
+                let query = Query { p, n: normal, r2: support * support, slab: PLANE_TOLERANCE * support, agree: NORMAL_AGREEMENT };
                 for j in (0..n).step_by(LANES) {
                     let slow = grid.near_scalar(j, &query);
                     let fast = grid.near(j, &query);
@@ -582,6 +610,14 @@ mod tests {
                     prop_assert!(want.is_empty(), "dropped a photon with {} points near", want.len());
                 }
                 prop_assert_eq!(got, want);
+                // The volume query: every point within the support, any normal.
+                let mut within = Vec::new();
+                grid.for_each_within(p, support, |slot, _, _| within.push(grid.entry_vp[slot]));
+                within.sort_unstable();
+                let all: Vec<u32> = (0..n as u32)
+                    .filter(|&i| (vps[i as usize].p - p).length_squared() < support * support)
+                    .collect();
+                prop_assert_eq!(within, all);
             }
         }
     }

@@ -30,11 +30,13 @@ use super::bsdf::Transport;
 use super::bvh::Ray;
 use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
 use super::grid::{Grid, VisiblePoint};
+use super::medium::{Flight, Medium};
 use super::sampling::{Random, Rng, cosine_hemisphere, stream};
 use super::scatter::{Scatter, sample_lobe, scatter, split_dielectric};
 use super::sobol::Stratified;
 use super::splat::{KernelWeight, PhotonHit, Splatter, add_estimates};
-use super::world::World;
+use super::volume::{VolumeHit, VolumePoint, VolumePoints, VolumeSplatter};
+use super::world::{SurfacePoint, World};
 use crate::image::Image;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
@@ -48,6 +50,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 pub struct IterationParams<'a> {
     /// Global gather radius r_i (world units).
     pub radius: f64,
+    /// Global volume gather radius (Eq. 20), for photons in media.
+    pub radius3: f64,
     pub seed: u64,
     pub photons: u64,
     pub kernel: Kernel,
@@ -121,6 +125,9 @@ struct EyePoints<'w> {
     diffuse: Vec<VisiblePoint>,
     glossy: Vec<VisiblePoint>,
     lobes: Vec<GlossyPoint<'w>>,
+    /// In media ([`super::volume`]), with their phase functions (same index).
+    volume: Vec<VisiblePoint>,
+    phases: Vec<VolumePoint>,
 }
 
 impl<'w> EyePoints<'w> {
@@ -157,6 +164,30 @@ impl<'w> EyePoints<'w> {
             _ => unreachable!("only diffuse and glossy interactions hold visible points"),
         }
     }
+
+    /// The visible point where an eye path of `weight` stops in medium `m`
+    /// at `p`, `wo` towards the eye.
+    fn stop_in(&mut self, m: &Medium, p: Vec3, wo: Vec3, weight: Rgb, pixel: u32, depth: u32) {
+        self.volume.push(VisiblePoint {
+            p,
+            n: Vec3::ZERO,
+            weight,
+            pixel,
+            depth,
+        });
+        self.phases.push(VolumePoint { wo, phase: m.phase });
+    }
+}
+
+/// Where a ray segment in `medium` that meets a surface at `t_max` (infinity
+/// if none) first interacts ([`Medium::flight`]); in vacuum, at its end
+/// with weight 1, drawing nothing.
+#[inline]
+fn fly(world: &World, medium: Option<u16>, t_max: f32, rng: &mut impl Random) -> Flight {
+    match medium {
+        None => Flight::Pass { weight: Vec3::ONE },
+        Some(m) => world.media[m as usize].flight(t_max, rng.f32(), rng.f32()),
+    }
 }
 
 /// Traces one eye sample; pushes its visible points (one, or one per branch
@@ -174,7 +205,21 @@ fn trace_eye<'w>(
         pixel,
         w0: weight.max_elem().max(1e-30),
     };
-    trace_eye_from(world, ray, weight, 1, world.split_glass, &path, rng, out)
+    let start = Segment {
+        ray,
+        weight,
+        medium: world.camera_medium,
+    };
+    trace_eye_from(world, start, 1, world.split_glass, &path, rng, out)
+}
+
+/// A path's state on one segment: the ray, the throughput so far, the
+/// medium it travels in.
+#[derive(Clone, Copy)]
+struct Segment {
+    ray: Ray,
+    weight: Rgb,
+    medium: Option<u16>,
 }
 
 /// What the branches of one eye sample share.
@@ -185,11 +230,9 @@ struct EyePath {
 }
 
 /// [`trace_eye`] from segment `first` on, `splits` splits at glass left.
-#[allow(clippy::too_many_arguments)]
 fn trace_eye_from<'w>(
     world: &'w World,
-    mut ray: Ray,
-    mut weight: Rgb,
+    mut seg: Segment,
     first: u32,
     splits: u32,
     path: &EyePath,
@@ -201,11 +244,24 @@ fn trace_eye_from<'w>(
     let mut emitted = Vec3::ZERO;
     let (pixel, w0) = (path.pixel, path.w0);
     for depth in first..=MAX_BOUNCES.min(max_depth) {
-        let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else {
+        let ray = seg.ray;
+        let hit = world.bvh.intersect(&ray, f32::INFINITY);
+        match fly(world, seg.medium, hit.map_or(f32::INFINITY, |h| h.t), rng) {
+            Flight::Scatter { t, weight } => {
+                if depth < max_depth {
+                    let m = &world.media[seg.medium.unwrap_or_default() as usize];
+                    let w = seg.weight.mul_elem(weight);
+                    out.stop_in(m, ray.o + ray.d * t, -ray.d, w, pixel, depth);
+                }
+                break;
+            }
+            Flight::Pass { weight } => seg.weight = seg.weight.mul_elem(weight),
+        }
+        let Some(hit) = hit else {
             // The escaped segment counts towards max_depth like one that
             // ends on an emitter (Mitsuba's src/integrators/path.cpp).
             if let Some(env) = &world.environment {
-                emitted += weight.mul_elem(env.eval(ray.d));
+                emitted += seg.weight.mul_elem(env.eval(ray.d));
             }
             break;
         };
@@ -214,7 +270,7 @@ fn trace_eye_from<'w>(
         if let Some(l) = world.shapes[sp.shape as usize].emission
             && wi.dot(sp.ng) > 0.0
         {
-            emitted += weight.mul_elem(l);
+            emitted += seg.weight.mul_elem(l);
         }
         // --split-glass: both branches, each with its Fresnel weight.
         if splits > 0
@@ -224,9 +280,12 @@ fn trace_eye_from<'w>(
                 if let Scatter::Specular { dir, weight: w } = b
                     && !w.is_zero()
                 {
-                    let ray = Ray::leaving(sp.p, sp.ng, dir);
-                    let w = weight.mul_elem(w);
-                    emitted += trace_eye_from(world, ray, w, depth + 1, splits - 1, path, rng, out);
+                    let branch = Segment {
+                        ray: Ray::leaving(sp.p, sp.ng, dir),
+                        weight: seg.weight.mul_elem(w),
+                        medium: world.medium_after(&sp, dir, seg.medium),
+                    };
+                    emitted += trace_eye_from(world, branch, depth + 1, splits - 1, path, rng, out);
                 }
             }
             break;
@@ -234,12 +293,12 @@ fn trace_eye_from<'w>(
         match scatter(world, &sp, wi, rng, Transport::Radiance) {
             s @ (Scatter::Diffuse { .. } | Scatter::Glossy { .. }) => {
                 if depth < max_depth {
-                    out.stop(s, sp.p, wi, weight, pixel, depth);
+                    out.stop(s, sp.p, wi, seg.weight, pixel, depth);
                 }
                 break;
             }
             Scatter::Specular { dir, weight: w } => {
-                weight = weight.mul_elem(w);
+                let mut weight = seg.weight.mul_elem(w);
                 if depth >= limits.rr_depth {
                     let q = (weight.max_elem() / w0).min(1.0);
                     if rng.f32() >= q {
@@ -250,7 +309,11 @@ fn trace_eye_from<'w>(
                 if weight.is_zero() {
                     break;
                 }
-                ray = Ray::leaving(sp.p, sp.ng, dir);
+                seg = Segment {
+                    ray: Ray::leaving(sp.p, sp.ng, dir),
+                    weight,
+                    medium: world.medium_after(&sp, dir, seg.medium),
+                };
             }
             Scatter::Absorbed => break,
         }
@@ -262,8 +325,10 @@ fn trace_eye_from<'w>(
 struct Deposits<'a> {
     grid: &'a Grid,
     glossy: Option<&'a Grid>,
+    volume: Option<&'a Grid>,
     hits: &'a mut Vec<PhotonHit>,
     glossy_hits: &'a mut Vec<GlossyHit>,
+    volume_hits: &'a mut Vec<VolumeHit>,
 }
 
 impl Deposits<'_> {
@@ -292,68 +357,116 @@ impl Deposits<'_> {
             });
         }
     }
+
+    /// Records a photon scattering in a medium at `p` (`wi` towards where
+    /// it came from) if volume visible points are near.
+    #[inline]
+    fn add_in_medium(&mut self, p: Vec3, wi: Vec3, phi: Rgb, depth: u32) {
+        if let Some(g) = self.volume
+            && g.cell(p).is_some()
+        {
+            self.volume_hits.push(VolumeHit { p, wi, phi, depth });
+        }
+    }
 }
 
 /// Traces one photon from a light chosen by power and records where it
-/// meets non-delta surfaces near the visible points.
+/// meets non-delta surfaces, or scatters in media, near the visible points.
 #[inline]
 fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out: &mut Deposits) {
     let (li, pl) = world.light_dist.sample(rng.f32());
     let (mut ray, w0) = world.emitters[li].emit(rng);
     let mut phi = w0 * (1.0 / (pl * photons) as f32);
+    let mut medium = world.emitter_media[li];
     for depth in 1..MAX_BOUNCES.min(max_depth) {
-        let Some(hit) = world.bvh.intersect(&ray, f32::INFINITY) else {
+        let hit = world.bvh.intersect(&ray, f32::INFINITY);
+        if let Some(m) = medium {
+            let m = &world.media[m as usize];
+            let t_max = hit.map_or(f32::INFINITY, |h| h.t);
+            match m.flight(t_max, rng.f32(), rng.f32()) {
+                Flight::Scatter { t, weight } => {
+                    // Stored with the flux it carries on (`super::volume`).
+                    let p = ray.o + ray.d * t;
+                    let carried = phi.mul_elem(weight.mul_elem(m.sigma_s));
+                    out.add_in_medium(p, -ray.d, carried, depth);
+                    // Russian roulette on the collision's weight.
+                    let q = (carried.max_elem() / phi.max_elem()).min(1.0);
+                    if q.is_nan() || q <= 0.0 || rng.f32() >= q {
+                        break;
+                    }
+                    phi = carried / q;
+                    ray = Ray {
+                        o: p,
+                        d: m.phase.sample(ray.d, rng.f32x2()),
+                    };
+                    continue;
+                }
+                Flight::Pass { weight } => phi = phi.mul_elem(weight),
+            }
+        }
+        let Some(hit) = hit else {
             break;
         };
         let sp = world.surface(&ray, &hit);
-        let wi = -ray.d;
-        // A blend or mask deposits before it chooses ([`super::compose`]):
-        // the eye's choice there may gather what this photon's does not.
-        let composite = world.shapes[sp.shape as usize].bsdf.kind.is_composite();
-        if composite {
-            let n = if wi.dot(sp.ng) > 0.0 { sp.ng } else { -sp.ng };
-            out.add(sp.p, n, wi, phi, depth);
+        let Some(dir) = photon_at_surface(world, &sp, -ray.d, depth, &mut phi, rng, out) else {
+            break;
+        };
+        medium = world.medium_after(&sp, dir, medium);
+        ray = Ray::leaving(sp.p, sp.ng, dir);
+    }
+}
+
+/// A photon of flux `phi` arriving at `sp` from `wi`: deposits it where the
+/// surface gathers and returns the direction it goes on in (with `phi`
+/// updated), or `None` where it ends.
+#[inline]
+fn photon_at_surface(
+    world: &World,
+    sp: &SurfacePoint,
+    wi: Vec3,
+    depth: u32,
+    phi: &mut Rgb,
+    rng: &mut Rng,
+    out: &mut Deposits,
+) -> Option<Vec3> {
+    // A blend or mask deposits before it chooses ([`super::compose`]):
+    // the eye's choice there may gather what this photon's does not.
+    let composite = world.shapes[sp.shape as usize].bsdf.kind.is_composite();
+    if composite {
+        let n = if wi.dot(sp.ng) > 0.0 { sp.ng } else { -sp.ng };
+        out.add(sp.p, n, wi, *phi, depth);
+    }
+    match scatter(world, sp, wi, rng, Transport::Importance) {
+        Scatter::Diffuse { albedo, n } => {
+            if !composite {
+                out.add(sp.p, n, wi, *phi, depth);
+            }
+            // Diffuse bounce with Russian roulette on the albedo.
+            let q = albedo.max_elem().min(1.0);
+            if q <= 0.0 || rng.f32() >= q {
+                return None;
+            }
+            *phi = phi.mul_elem(albedo) / q;
+            Some(cosine_hemisphere(n, rng.f32x2()))
         }
-        match scatter(world, &sp, wi, rng, Transport::Importance) {
-            Scatter::Diffuse { albedo, n } => {
-                if !composite {
-                    out.add(sp.p, n, wi, phi, depth);
-                }
-                // Diffuse bounce with Russian roulette on the albedo.
-                let q = albedo.max_elem().min(1.0);
-                if q <= 0.0 || rng.f32() >= q {
-                    break;
-                }
-                phi = phi.mul_elem(albedo) / q;
-                let dir = cosine_hemisphere(n, rng.f32x2());
-                ray = Ray::leaving(sp.p, n, dir);
+        Scatter::Glossy { lobe, frame, n, .. } => {
+            if !composite {
+                out.add(sp.p, n, wi, *phi, depth);
             }
-            Scatter::Glossy { lobe, frame, n, .. } => {
-                if !composite {
-                    out.add(sp.p, n, wi, phi, depth);
-                }
-                let Some((dir, weight)) =
-                    sample_lobe(&lobe, &frame, n, wi, rng, Transport::Importance)
-                else {
-                    break;
-                };
-                // Russian roulette on the sampled weight.
-                let q = weight.max_elem().min(1.0);
-                if q <= 0.0 || rng.f32() >= q {
-                    break;
-                }
-                phi = phi.mul_elem(weight) / q;
-                ray = Ray::leaving(sp.p, n, dir);
+            let (dir, weight) = sample_lobe(&lobe, &frame, n, wi, rng, Transport::Importance)?;
+            // Russian roulette on the sampled weight.
+            let q = weight.max_elem().min(1.0);
+            if q <= 0.0 || rng.f32() >= q {
+                return None;
             }
-            Scatter::Specular { dir, weight } => {
-                phi = phi.mul_elem(weight);
-                if phi.is_zero() {
-                    break;
-                }
-                ray = Ray::leaving(sp.p, sp.ng, dir);
-            }
-            Scatter::Absorbed => break,
+            *phi = phi.mul_elem(weight) / q;
+            Some(dir)
         }
+        Scatter::Specular { dir, weight } => {
+            *phi = phi.mul_elem(weight);
+            (!phi.is_zero()).then_some(dir)
+        }
+        Scatter::Absorbed => None,
     }
 }
 
@@ -369,7 +482,7 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     let (eye_seconds, eye_cpu_seconds) = eye_timer.stop();
     let mut stats = Stats {
         eye_samples: (cam.width * cam.height) as u64 * cam.spp as u64,
-        visible_points: (points.diffuse.len() + points.glossy.len()) as u64,
+        visible_points: (points.diffuse.len() + points.glossy.len() + points.volume.len()) as u64,
         eye_seconds,
         eye_cpu_seconds,
         ..Stats::default()
@@ -460,52 +573,143 @@ fn eye_pass<'w>(
         points.diffuse.extend(row.diffuse);
         points.glossy.extend(row.glossy);
         points.lobes.extend(row.lobes);
+        points.volume.extend(row.volume);
+        points.phases.extend(row.phases);
     }
     Ok((image, points))
+}
+
+/// The grids an iteration's photons are splatted into, with their kernel
+/// weights and supports.
+struct Targets<'w> {
+    grid: Grid,
+    vps: Vec<VisiblePoint>,
+    glossy: Option<GlossyPoints<'w>>,
+    volume: Option<VolumePoints>,
+    /// The surface kernel (fixed-point unit `1 / inv_unit`) and its support.
+    weight: KernelWeight,
+    support: f32,
+    inv_unit: f64,
+    /// The volume kernel at the volume radius (its own unit), and its support.
+    weight3: KernelWeight,
+    support3: f32,
+    inv_unit3: f64,
+    max_depth: u32,
+}
+
+/// One worker's splat sums.
+struct Partial {
+    diffuse: Splatter,
+    glossy: GlossySplatter,
+    volume: VolumeSplatter,
+}
+
+impl<'w> Targets<'w> {
+    fn new(world: &World, it: &IterationParams, points: EyePoints<'w>) -> Targets<'w> {
+        let support = (it.kernel.support() * it.radius) as f32;
+        let support3 = (it.kernel.support() * it.radius3) as f32;
+        let m = it.photons as f64;
+        let phi_max = world
+            .emitters
+            .iter()
+            .zip(0..)
+            .map(|(e, k)| e.max_weight() as f64 / (world.light_dist.pdf(k) * m))
+            .fold(0.0, f64::max);
+        // Fixed-point units: the largest possible single diffuse splat maps
+        // to 2^32, and so does a photon of the largest flux at the centre of
+        // the volume kernel.
+        let inv_unit = (1u64 << 32) as f64 / (it.kernel.peak2(it.radius) * phi_max);
+        let inv_unit3 = (1u64 << 32) as f64 / (it.kernel.peak3(it.radius3) * phi_max);
+        Targets {
+            grid: Grid::build(&points.diffuse, support),
+            vps: points.diffuse,
+            glossy: GlossyPoints::build(points.glossy, points.lobes, support),
+            volume: VolumePoints::build(points.volume, points.phases, support3),
+            weight: KernelWeight::new(it.kernel, it.radius, inv_unit),
+            support,
+            inv_unit,
+            weight3: KernelWeight::volume(it.kernel, it.radius3, inv_unit3),
+            support3,
+            inv_unit3,
+            max_depth: world.limits.max_depth.unwrap_or(u32::MAX),
+        }
+    }
+
+    fn partial(&self, window: usize) -> Partial {
+        Partial {
+            diffuse: Splatter::new(self.vps.len(), window + 4 * BATCH as usize),
+            glossy: GlossySplatter::new(self.glossy.as_ref()),
+            volume: VolumeSplatter::new(self.volume.as_ref()),
+        }
+    }
+
+    /// Splats a worker's pending hits: the diffuse ones once there are
+    /// `window` (or all, if `all`), the glossy and volume ones always.
+    fn flush(&self, w: &mut Partial, window: usize, all: bool) {
+        if all || w.diffuse.hits.len() >= window {
+            (w.diffuse).flush(&self.grid, &self.weight, self.support, self.max_depth);
+        }
+        if let Some(gp) = &self.glossy {
+            (w.glossy).flush(gp, &self.weight, self.support, self.max_depth);
+        }
+        if let Some(vp) = &self.volume {
+            (w.volume).flush(vp, &self.weight3, self.support3, self.max_depth);
+        }
+    }
+
+    /// Adds the workers' sums to `image`; returns the number of deposits.
+    fn resolve(&self, partials: Vec<Partial>, image: &mut Image) -> u64 {
+        add_estimates(image, &self.grid, &self.vps, 1.0 / self.inv_unit, |slot| {
+            let mut s = [0u64; 3];
+            for w in &partials {
+                (0..3).for_each(|c| s[c] += w.diffuse.acc[slot][c]);
+            }
+            s.map(|v| v as f64)
+        });
+        let mut deposits = 0;
+        let (mut glossy, mut volume) = (Vec::new(), Vec::new());
+        for w in partials {
+            deposits += w.diffuse.deposits + w.glossy.deposits + w.volume.deposits;
+            glossy.push(w.glossy);
+            volume.push(w.volume);
+        }
+        if let Some(gp) = &self.glossy {
+            gp.resolve(&glossy, 1.0 / self.inv_unit, image);
+        }
+        if let Some(vp) = &self.volume {
+            vp.resolve(&volume, 1.0 / self.inv_unit3, image);
+        }
+        deposits
+    }
 }
 
 /// Steps 2 and 3: the grids over the visible points, the photons in fixed
 /// batches (each with its own random stream), and the splatted sums added
 /// to `image` (L = weight · Σ k Φ on diffuse points, weight · Σ k Φ f on
-/// glossy ones). Returns the number of deposits.
+/// glossy ones, weight · Σ k³ Φ p in media). Returns the number of deposits.
 fn photon_pass(
     world: &World,
     it: &IterationParams,
     points: EyePoints<'_>,
     image: &mut Image,
 ) -> Result<u64, Cancelled> {
-    let support = (it.kernel.support() * it.radius) as f32;
-    let vps = &points.diffuse;
-    let grid = Grid::build(vps, support);
-    let glossy = GlossyPoints::build(points.glossy, points.lobes, support);
+    let targets = Targets::new(world, it, points);
     let m = it.photons as f64;
-    let phi_max = world
-        .emitters
-        .iter()
-        .zip(0..)
-        .map(|(e, k)| e.max_weight() as f64 / (world.light_dist.pdf(k) * m))
-        .fold(0.0, f64::max);
-    // Fixed-point unit: the largest possible single diffuse splat maps to 2^32.
-    let c_max = it.kernel.peak2(it.radius) * phi_max;
-    let inv_unit = (1u64 << 32) as f64 / c_max;
-    let weight = KernelWeight::new(it.kernel, it.radius, inv_unit);
     let batches = it.photons.div_ceil(BATCH);
-    let max_depth = world.limits.max_depth.unwrap_or(u32::MAX);
     let next_batch = AtomicU64::new(0);
     // Hits are splatted once a worker holds about as many as there are
     // visible points: then each grid cell has several hits per splat and
     // its entries and accumulators are loaded once for all of them (about
     // 10 % faster than splatting every 4096-photon batch). The buffer is
     // bounded by the image, not by the photon count.
-    let window = vps.len().max(BATCH as usize);
+    let window = targets.vps.len().max(BATCH as usize);
     // One integer accumulator per worker; integer sums do not depend on which
     // worker traced which batch, so the result is the same on any thread count.
     let workers = rayon::current_num_threads().max(1);
-    let partials: Vec<(Splatter, GlossySplatter)> = (0..workers)
+    let partials: Vec<Partial> = (0..workers)
         .into_par_iter()
         .map(|_| {
-            let mut w = Splatter::new(vps.len(), window + 4 * BATCH as usize);
-            let mut g = GlossySplatter::new(glossy.as_ref());
+            let mut w = targets.partial(window);
             loop {
                 let b = next_batch.fetch_add(1, Ordering::Relaxed);
                 if b >= batches {
@@ -516,38 +720,21 @@ fn photon_pass(
                 }
                 let mut rng = Rng::new(it.seed, stream::PHOTON, b);
                 let mut out = Deposits {
-                    grid: &grid,
-                    glossy: glossy.as_ref().map(|g| &g.grid),
-                    hits: &mut w.hits,
-                    glossy_hits: &mut g.hits,
+                    grid: &targets.grid,
+                    glossy: targets.glossy.as_ref().map(|g| &g.grid),
+                    volume: targets.volume.as_ref().map(|v| &v.grid),
+                    hits: &mut w.diffuse.hits,
+                    glossy_hits: &mut w.glossy.hits,
+                    volume_hits: &mut w.volume.hits,
                 };
                 for _ in b * BATCH..((b + 1) * BATCH).min(it.photons) {
-                    trace_photon(world, max_depth, m, &mut rng, &mut out);
+                    trace_photon(world, targets.max_depth, m, &mut rng, &mut out);
                 }
-                if w.hits.len() >= window {
-                    w.flush(&grid, &weight, support, max_depth);
-                }
-                if let Some(gp) = &glossy {
-                    g.flush(gp, &weight, support, max_depth);
-                }
+                targets.flush(&mut w, window, false);
             }
-            w.flush(&grid, &weight, support, max_depth);
-            Ok((w, g))
+            targets.flush(&mut w, window, true);
+            Ok(w)
         })
         .collect::<Result<_, _>>()?;
-    let unit = 1.0 / inv_unit;
-    add_estimates(image, &grid, vps, unit, |slot| {
-        let mut s = [0u64; 3];
-        for (w, _) in &partials {
-            (0..3).for_each(|c| s[c] += w.acc[slot][c]);
-        }
-        s.map(|v| v as f64)
-    });
-    let (diffuse, glossy_partials): (Vec<Splatter>, Vec<GlossySplatter>) =
-        partials.into_iter().unzip();
-    if let Some(gp) = &glossy {
-        gp.resolve(&glossy_partials, unit, image);
-    }
-    Ok(diffuse.iter().map(|w| w.deposits).sum::<u64>()
-        + glossy_partials.iter().map(|g| g.deposits).sum::<u64>())
+    Ok(targets.resolve(partials, image))
 }

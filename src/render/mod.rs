@@ -37,6 +37,7 @@ mod glossy;
 mod grid;
 pub mod integrator;
 mod lobe;
+pub mod medium;
 pub mod microfacet;
 pub mod perturb;
 pub mod plastic;
@@ -49,6 +50,7 @@ mod shape_tests;
 pub mod sobol;
 mod splat;
 pub mod uv;
+mod volume;
 pub mod world;
 
 pub use integrator::{Cancelled, EyeSampler, IterationParams, Stats, render};

@@ -79,6 +79,12 @@ pub(super) fn scatter<'w>(
 ) -> Scatter<'w> {
     let mut bsdf = &world.shapes[sp.shape as usize].bsdf;
     let mut two_sided = bsdf.two_sided;
+    if matches!(bsdf.kind, BsdfKind::Null) {
+        return Scatter::Specular {
+            dir: -wi,
+            weight: Vec3::ONE,
+        };
+    }
     if bsdf.kind.is_composite() {
         match choose(bsdf, sp.uv, rng) {
             Choice::Leaf {
@@ -195,8 +201,8 @@ pub(super) fn scatter<'w>(
                 side.specular(-wi, specular_transmittance.eval(uv), true)
             }
         }
-        // `choose` returned a plain BSDF.
-        BsdfKind::Blend { .. } | BsdfKind::Mask { .. } => Scatter::Absorbed,
+        // `choose` returned a plain BSDF; a null one returned above.
+        BsdfKind::Blend { .. } | BsdfKind::Mask { .. } | BsdfKind::Null => Scatter::Absorbed,
     }
 }
 

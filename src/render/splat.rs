@@ -28,6 +28,15 @@ impl KernelWeight {
         }
     }
 
+    /// The 3-D kernel (`Kernel::eval3`) at volume radius `r`, for photons in media.
+    pub(super) fn volume(kernel: Kernel, r: f64, scale: f64) -> KernelWeight {
+        KernelWeight {
+            kernel,
+            inv_r2: (1.0 / (r * r)) as f32,
+            scale: (kernel.peak3(r) * scale) as f32,
+        }
+    }
+
     /// Weight at squared distance `d2`, which the caller keeps inside the support.
     #[inline]
     pub(super) fn at(&self, d2: f32) -> f32 {

@@ -5,6 +5,7 @@
 use super::bvh::{Bvh, Hit, Prim, Ray};
 use super::emitter::{Emitter, check_power, light_emitter};
 use super::environment::Environment;
+use super::medium::Medium;
 use super::perturb::Perturbation;
 use super::rough_plastic::RoughPlastic;
 use super::sampling::Distribution;
@@ -32,6 +33,10 @@ pub struct ShapeInfo {
     /// The mesh attribute the BSDF's `mesh_attribute` texture reads (only
     /// for shapes with one; the others' [`SurfacePoint::attr`] is zero).
     pub attr: Option<AttrMap>,
+    /// The shape's media, `[interior, exterior]` (indices into
+    /// [`World::media`], `None` = vacuum), if it has either: then rays
+    /// leaving it are in one of them ([`World::medium_after`]).
+    pub interface: Option<[Option<u16>; 2]>,
 }
 
 /// A point on a surface.
@@ -238,6 +243,15 @@ pub struct World {
     /// Tangent rays per visible point that measure the share of the kernel
     /// in front of nearby walls (`--boundary-rays`, [`super::boundary`]; 0: none).
     pub boundary_rays: u32,
+    /// The participating media ([`super::medium`]); empty for most scenes,
+    /// which then do no volume work at all.
+    pub media: Vec<Medium>,
+    /// The medium the camera is in (also that of point, spot and
+    /// directional lights).
+    pub camera_medium: Option<u16>,
+    /// The medium each of `emitters` emits into: an area light's shape's
+    /// exterior if it has media, else the camera's.
+    pub emitter_media: Vec<Option<u16>>,
 }
 
 fn tri_area(e1: Vec3, e2: Vec3) -> f32 {
@@ -252,7 +266,16 @@ struct Gathered {
     prims: Vec<Prim>,
     emitters: Vec<Emitter>,
     sources: Vec<String>,
+    /// The medium each emitter emits into.
+    emitter_media: Vec<Option<u16>>,
+    camera_medium: Option<u16>,
     diffuse_area: f64,
+}
+
+/// A shape's `[interior, exterior]` media, if it has either.
+fn interface(s: &Shape) -> Option<[Option<u16>; 2]> {
+    (s.interior.is_some() || s.exterior.is_some())
+        .then(|| [s.interior, s.exterior].map(|m| m.map(|i| i as u16)))
 }
 
 /// A shape's per-hit lookups ([`ShapeInfo`]'s optional maps).
@@ -265,6 +288,15 @@ struct Lookups {
 }
 
 impl Gathered {
+    /// The medium an emitting shape's light starts in: its exterior (the
+    /// side its normal points to, where it emits) if it has media, else the camera's.
+    fn emits_into(&self, s: &Shape) -> Option<u16> {
+        match interface(s) {
+            Some([_, exterior]) => exterior,
+            None => self.camera_medium,
+        }
+    }
+
     /// Mesh `m` of shape `s` (index `shape`): its triangles, its emitter,
     /// its lookups.
     fn mesh(&mut self, s: &Shape, shape: u32, m: &Mesh, holds_points: bool) -> Lookups {
@@ -290,6 +322,7 @@ impl Gathered {
             let area = dist.total() as f32;
             self.sources
                 .push(format!("the emitting shape at {}", s.origin));
+            self.emitter_media.push(self.emits_into(s));
             self.emitters.push(Emitter::Mesh {
                 tris,
                 dist,
@@ -333,6 +366,7 @@ impl Gathered {
         if let Some(l) = s.emission {
             self.sources
                 .push(format!("the emitting sphere at {}", s.origin));
+            self.emitter_media.push(self.emits_into(s));
             self.emitters.push(Emitter::Sphere {
                 center,
                 radius,
@@ -352,7 +386,18 @@ impl Gathered {
 
 impl World {
     pub fn new(scene: &Scene) -> Result<World, String> {
-        let mut g = Gathered::default();
+        if scene.media.len() > u16::MAX as usize {
+            return Err(format!(
+                "the scene has {} media; at most {}",
+                scene.media.len(),
+                u16::MAX
+            ));
+        }
+        let camera_medium = scene.camera_medium.map(|m| m as u16);
+        let mut g = Gathered {
+            camera_medium,
+            ..Gathered::default()
+        };
         let mut shapes = Vec::new();
         let mut coats = Vec::new();
         for (si, s) in scene.shapes.iter().enumerate() {
@@ -379,13 +424,16 @@ impl World {
                 uv: l.uv,
                 perturb: l.perturb,
                 attr: l.attr,
+                interface: interface(s),
             });
         }
         let Gathered {
             prims,
             mut emitters,
             mut sources,
+            mut emitter_media,
             diffuse_area,
+            ..
         } = g;
         let bvh = Bvh::build(prims);
         let (lo, hi) = bvh.bounds();
@@ -394,12 +442,22 @@ impl World {
         for l in &scene.lights {
             sources.push(format!("light {} of the scene", sources.len() + 1));
             emitters.push(light_emitter(l, center, radius));
+            emitter_media.push(camera_medium);
         }
         check_power(&emitters, &sources)?;
         let environment = emitters.iter().find_map(|e| match e {
             Emitter::Environment(env) => Some(env.clone()),
             _ => None,
         });
+        if environment.is_some() && camera_medium.is_some() {
+            return Err(
+                "the sensor is in a medium and the scene has an environment light \
+                 (constant or envmap): its light would cross an unbounded medium. Put the \
+                 medium inside a shape instead (a cube with a null-like boundary and \
+                 <ref name=\"interior\" .../>) and leave the sensor in vacuum"
+                    .into(),
+            );
+        }
         let light_dist = Distribution::new(emitters.iter().map(|e| e.power().mean() as f64));
         if emitters.is_empty() || light_dist.total() <= 0.0 {
             return Err("the scene has no light that emits any power".into());
@@ -417,7 +475,29 @@ impl World {
             glossy_threshold: super::lobe::DEFAULT_GLOSSY_THRESHOLD,
             split_glass: 0,
             boundary_rays: 0,
+            media: scene.media.iter().map(Medium::new).collect(),
+            camera_medium,
+            emitter_media,
         })
+    }
+
+    /// The medium of a ray leaving `sp` in direction `dir`, from a path
+    /// that was in `current`: Mitsuba's rule (`is_medium_transition`,
+    /// `target_medium`): a shape with media sends it into its exterior if
+    /// `dir` leaves on the normal's side, else into its interior; other
+    /// shapes leave the medium unchanged.
+    #[inline]
+    pub fn medium_after(&self, sp: &SurfacePoint, dir: Vec3, current: Option<u16>) -> Option<u16> {
+        match self.shapes[sp.shape as usize].interface {
+            None => current,
+            Some([interior, exterior]) => {
+                if dir.dot(sp.ng) > 0.0 {
+                    exterior
+                } else {
+                    interior
+                }
+            }
+        }
     }
 
     /// The surface point of `hit` on `ray`.

@@ -156,6 +156,9 @@ pub enum BsdfKind {
     /// [0, 1]) is 1; elsewhere light passes straight through with
     /// probability 1 − opacity (a null interaction, from either side).
     Mask { opacity: Texture, inner: Box<Bsdf> },
+    /// Mitsuba's `null`: light passes straight through unchanged (the
+    /// boundary of a medium that is not a surface); counts as a bounce.
+    Null,
 }
 
 /// Microfacet normal distribution (Mitsuba's `distribution`).
@@ -249,6 +252,7 @@ impl BsdfKind {
     /// Its spatially varying parameters' textures (constants included).
     pub fn textures(&self) -> Vec<&Texture> {
         match self {
+            BsdfKind::Null => vec![],
             BsdfKind::Diffuse { reflectance } => vec![reflectance],
             BsdfKind::Conductor {
                 specular_reflectance,
@@ -323,7 +327,7 @@ impl BsdfKind {
 
     /// Whether any part transmits (a dielectric or a mask's null
     /// interaction): Mitsuba's `BSDFFlags::Transmission`, which includes
-    /// `Null` (include/mitsuba/render/bsdf.h).
+    /// `Null` (include/mitsuba/render/bsdf.h), or the null BSDF itself.
     pub fn transmits(&self) -> bool {
         self.has_mask()
             || self.leaves().iter().any(|k| {
@@ -332,6 +336,7 @@ impl BsdfKind {
                     BsdfKind::Dielectric { .. }
                         | BsdfKind::RoughDielectric { .. }
                         | BsdfKind::ThinDielectric { .. }
+                        | BsdfKind::Null
                 )
             })
     }

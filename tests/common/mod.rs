@@ -208,6 +208,7 @@ fn iterations_with(
         .map(|i| {
             let p = IterationParams {
                 radius,
+                radius3: radius,
                 seed: iteration_seed(11, i),
                 photons,
                 kernel,

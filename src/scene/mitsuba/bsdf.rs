@@ -40,7 +40,7 @@ use crate::math::Vec3;
 use crate::scene::{Bsdf, BsdfKind, MicrofacetDistribution, Rgb, Texture};
 use std::sync::Arc;
 
-const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask, normalmap, bumpmap";
+const SUPPORTED_BSDFS: &str = "diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask, null, normalmap, bumpmap";
 /// Mitsuba 3 BSDFs this renderer does not draw yet, with what they are.
 const UNSUPPORTED_BSDFS: &[(&str, &str)] = &[
     ("principled", "the principled BSDF"),
@@ -52,7 +52,6 @@ const UNSUPPORTED_BSDFS: &[(&str, &str)] = &[
     ("polarizer", "a polarizer"),
     ("retarder", "a retarder"),
     ("circular", "a circular polarizer"),
-    ("null", "the null BSDF"),
 ];
 
 /// Named indices of refraction, from Mitsuba 3's include/mitsuba/render/ior.h
@@ -110,6 +109,7 @@ impl<'a> Loader<'a> {
             "twosided",
             "blendbsdf",
             "mask",
+            "null",
             "normalmap",
             "bumpmap",
         ]
@@ -142,6 +142,11 @@ impl<'a> Loader<'a> {
             "plastic" | "roughplastic" => plastic(&el, &ty)?,
             "blendbsdf" => self.blend_bsdf(&el)?,
             "mask" => self.mask_bsdf(&el)?,
+            // A medium's boundary: light passes unchanged (src/bsdfs/null.cpp).
+            "null" => {
+                el.reject_unused("no properties")?;
+                BsdfKind::Null
+            }
             _ => return self.twosided(&el),
         };
         Ok(Bsdf {

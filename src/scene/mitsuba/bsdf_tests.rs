@@ -96,7 +96,7 @@ fn unsupported_bsdfs_are_named() {
     let line = line_of(&xml, "principled");
     assert!(
         e.to_string().starts_with(&format!(
-            "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask, normalmap, bumpmap)"
+            "scene.xml:{line}:1: <bsdf type=\"principled\">: unsupported BSDF type 'principled' (supported: diffuse, conductor, roughconductor, dielectric, thindielectric, roughdielectric, plastic, roughplastic, twosided, blendbsdf, mask, null, normalmap, bumpmap)"
         )),
         "{e}"
     );

@@ -101,7 +101,7 @@ fn ids_refs_and_aliases() {
     assert!(e.message.starts_with("<ref>"), "{e}");
     fails_with(
         r#"<film type="hdrfilm" id="t"/><shape type="cube"><ref id="t"/></shape>"#,
-        "a <shape> may only contain a <bsdf> and an area <emitter> (or <ref>s to them); <ref id=\"t\"> points to <film type=\"hdrfilm\">",
+        "a <shape> may only contain a <bsdf>, an area <emitter> and interior/exterior <medium>s (or <ref>s to them); <ref id=\"t\"> points to <film type=\"hdrfilm\">",
     );
     fails_with(
         r#"<shape type="cube"><bsdf type="diffuse"/><bsdf type="diffuse"/></shape>"#,
@@ -110,16 +110,12 @@ fn ids_refs_and_aliases() {
 }
 
 #[test]
-fn media_and_unknown_elements() {
+fn volumes_and_unknown_elements() {
+    // media themselves: medium_tests.rs
     fails_with(
-        r#"<medium type="homogeneous" id="fog"/>"#,
-        "participating media are not supported yet",
+        r#"<volume type="gridvolume" id="density"/>"#,
+        "volumes (gridvolume, constvolume) are not supported",
     );
-    fails_with(
-        r#"<shape type="cube"><medium type="homogeneous" name="interior"/></shape>"#,
-        "participating media",
-    );
-    fails_with(r#"<phase type="isotropic"/>"#, "participating media");
     fails_with(
         r#"<shape type="bsplinecurve"/>"#,
         "unsupported shape type 'bsplinecurve' (supported: rectangle, cube, disk, sphere, cylinder, obj, ply, serialized)",
@@ -256,7 +252,7 @@ fn top_level_declarations_used_by_ref() {
     let wrong = xml.replace(r#"<ref id="smp"/><ref id="flm"/>"#, r#"<ref id="white"/>"#);
     let e = fails(&wrong);
     assert!(
-        e.message.starts_with("<ref>: a <sensor> may only contain a <film> and a <sampler>; <ref id=\"white\"> points to <bsdf type=\"diffuse\"> (scene.xml:7)"),
+        e.message.starts_with("<ref>: a <sensor> may only contain a <film>, a <sampler> and a <medium>; <ref id=\"white\"> points to <bsdf type=\"diffuse\"> (scene.xml:7)"),
         "{e}"
     );
     let wrong = xml.replace(r#"<ref id="rf"/>"#, r#"<ref id="smp"/>"#);

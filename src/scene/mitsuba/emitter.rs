@@ -19,7 +19,9 @@
 //!
 //! A scene has at most one environment emitter (as Mitsuba's
 //! src/render/scene.cpp). The sky models (`sunsky`, `skysun`, `sky`, `sun`)
-//! are errors.
+//! are errors. A `<medium>` in an emitter is an error (Mitsuba's emitters
+//! take one): lights are in the sensor's medium, and an area light emits
+//! into its shape's exterior (`medium.rs`).
 
 use std::sync::Arc;
 
@@ -56,7 +58,7 @@ impl<'a> Loader<'a> {
         )?;
         let el = self.element(node)?;
         if let Some(c) = el.nested.first() {
-            return self.fail(*c, "an emitter has no nested objects here");
+            return Err(self.emitter_child(*c, "an emitter has no nested objects here"));
         }
         let to_world = el.get_transform("to_world")?.map(|(t, _)| t);
         match ty.as_str() {
@@ -164,7 +166,7 @@ impl<'a> Loader<'a> {
         }
         let el = self.element(node)?;
         if let Some(c) = el.nested.first() {
-            return self.fail(*c, "an area emitter has no nested objects");
+            return Err(self.emitter_child(*c, "an area emitter has no nested objects"));
         }
         if let Some(p) = el.query("to_world") {
             // Mitsuba (src/emitters/area.cpp) rejects it the same way.

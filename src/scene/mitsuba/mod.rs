@@ -9,11 +9,12 @@
 //! the one file resolver for every file name). `props.rs` reads an element's properties; one file per element
 //! kind (`sensor.rs` with its sampler, `film.rs` with its rfilter,
 //! `integrator.rs`, `bsdf.rs`, `emitter.rs`, `shape.rs` with
-//! `shape_group.rs`) turns them into the scene's types.
+//! `shape_group.rs`, `medium.rs` with its phase functions) turns them into
+//! the scene's types.
 //!
 //! Conventions follow Mitsuba 3 and are cited where they are not obvious:
 //! `src/core/parser.cpp` (parameters, properties, transforms, files), the plugins under
-//! `src/{sensors,shapes,bsdfs,emitters}` and `include/mitsuba/render/ior.h`.
+//! `src/{sensors,shapes,bsdfs,emitters,media,phase}` and `include/mitsuba/render/ior.h`.
 //!
 //! Choices where Mitsuba leaves room or where this renderer differs:
 //! * `<default>` elements are gathered from all files before anything
@@ -39,6 +40,9 @@ mod emitter;
 mod film;
 mod include;
 mod integrator;
+mod medium;
+#[cfg(test)]
+mod medium_tests;
 mod props;
 #[cfg(test)]
 mod scene_tests;
@@ -142,6 +146,7 @@ pub fn load_scene_str(
         old_files: Vec::new(),
         warnings: Vec::new(),
         textures: RefCell::new(HashMap::new()),
+        media: medium::Media::default(),
     };
     loader.scene(defines)
 }
@@ -150,7 +155,6 @@ pub fn load_scene_str(
 const MAX_NESTING: usize = 32;
 
 const TRANSFORM_OPS: &[&str] = &["translate", "rotate", "scale", "matrix", "lookat"];
-const MEDIA_TAGS: &[&str] = &["medium", "volume", "phase"];
 
 /// One scene file: its name and parsed text.
 struct DocInfo<'a> {
@@ -249,6 +253,8 @@ struct Loader<'a> {
     warnings: Vec<String>,
     /// `<texture>` elements read so far, so that each file is read once.
     textures: RefCell<HashMap<NodeKey, Texture>>,
+    /// The media that shapes and the sensor use, each read once.
+    media: medium::Media,
 }
 
 /// An element of the scene's files: (file index, node).
@@ -517,8 +523,8 @@ impl<'a> Loader<'a> {
                 "a <texture> can only set a BSDF's reflectance-like parameter (or be declared with an id at the top level)",
             );
         }
-        if MEDIA_TAGS.contains(&tag) {
-            return self.fail(node, "participating media are not supported yet");
+        if tag == "volume" {
+            return self.fail(node, medium::VOLUME);
         }
         if TRANSFORM_OPS.contains(&tag) {
             return self.fail(
@@ -548,6 +554,7 @@ impl<'a> Loader<'a> {
         self.collect_ids(&top)?;
 
         let mut camera = None;
+        let mut camera_medium = None;
         let mut limits = None;
         let mut shapes = Vec::new();
         let mut lights = Vec::new();
@@ -556,9 +563,10 @@ impl<'a> Loader<'a> {
             match tag.as_str() {
                 "default" | "alias" | "path" => {}
                 "sensor" => {
-                    let cam = self.sensor(c)?;
+                    let (cam, medium) = self.sensor(c)?;
                     if camera.is_none() {
                         camera = Some(cam);
+                        camera_medium = medium.map(|m| self.medium_index(m)).transpose()?;
                     } else {
                         self.warn(
                             c,
@@ -592,6 +600,7 @@ impl<'a> Loader<'a> {
                 "texture" => {
                     self.texture(c)?;
                 }
+                "medium" | "phase" => self.declared_medium(c)?,
                 // declared for <ref> (read where referenced)
                 "film" | "sampler" | "rfilter" if c.attribute("id").is_some() => {}
                 "film" | "sampler" | "rfilter" => self.warn(
@@ -619,8 +628,8 @@ impl<'a> Loader<'a> {
             shapes,
             lights,
             limits: limits.unwrap_or_default(),
-            media: Vec::new(),
-            camera_medium: None,
+            media: std::mem::take(&mut self.media.list),
+            camera_medium,
             warnings: std::mem::take(&mut self.warnings),
         })
     }

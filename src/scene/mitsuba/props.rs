@@ -42,6 +42,8 @@ pub(super) const OBJECT_TAGS: &[&str] = &[
     "sampler",
     "rfilter",
     "integrator",
+    "medium",
+    "phase",
 ];
 
 /// The value of a property element.

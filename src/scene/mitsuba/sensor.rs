@@ -11,9 +11,11 @@
 //! `focus_distance` (default `far_clip`, as in Mitsuba); for `perspective`
 //! `focus_distance` is accepted and ignored; `shutter_open`,
 //! `shutter_close` are accepted and ignored; a non-zero `principal_point_offset_x`/`_y` is an error. Nested:
-//! one `<film>` ([`super::film`]) and one `<sampler>`, any type, of which
+//! one `<film>` ([`super::film`]), one `<sampler>`, any type, of which
 //! only `sample_count` is read (`seed` is ignored; anything else is a
-//! warning).
+//! warning), and one `<medium>` (or `<ref>` to one) under any name or none,
+//! as Mitsuba's `Endpoint` takes it: the medium the camera is in
+//! (`medium.rs`).
 
 use roxmltree::Node;
 
@@ -23,7 +25,12 @@ use crate::math::Transform;
 use crate::scene::{Camera, FovAxis, Lens};
 
 impl<'a> Loader<'a> {
-    pub(super) fn sensor(&mut self, node: Node<'a, 'a>) -> Result<Camera, SceneError> {
+    /// The camera and its medium (checked; the scene takes it for the
+    /// first sensor).
+    pub(super) fn sensor(
+        &mut self,
+        node: Node<'a, 'a>,
+    ) -> Result<(Camera, Option<Node<'a, 'a>>), SceneError> {
         let kind = self.type_among(node, "sensor", &["perspective", "thinlens", "orthographic"])?;
         let el = self.element(node)?;
         let orthographic = kind == "orthographic";
@@ -54,7 +61,7 @@ impl<'a> Loader<'a> {
         })?;
 
         let (mut width, mut height, mut spp) = (768usize, 576usize, 4u32);
-        let (mut film_seen, mut sampler_seen) = (false, false);
+        let (mut film_seen, mut sampler_seen, mut medium) = (false, false, None);
         for r in el.nested.iter().copied() {
             let c = self.resolve(r)?;
             match c.tag_name().name() {
@@ -66,14 +73,18 @@ impl<'a> Loader<'a> {
                     sampler_seen = true;
                     spp = self.sampler(c)?;
                 }
-                "film" | "sampler" => return self.fail(c, "the sensor already has one"),
+                "medium" if medium.is_none() => {
+                    self.nested(c, Self::medium)?;
+                    medium = Some(c);
+                }
+                "film" | "sampler" | "medium" => return self.fail(c, "the sensor already has one"),
                 _ => {
-                    let msg = "a <sensor> may only contain a <film> and a <sampler>";
+                    let msg = "a <sensor> may only contain a <film>, a <sampler> and a <medium>";
                     return Err(self.misplaced(r, c, msg));
                 }
             }
         }
-        Ok(Camera {
+        let camera = Camera {
             to_world,
             orthographic,
             fov,
@@ -83,7 +94,8 @@ impl<'a> Loader<'a> {
             height,
             samples_per_pixel: spp,
             lens,
-        })
+        };
+        Ok((camera, medium))
     }
 
     /// The sampler's `sample_count` (eye samples per pixel per iteration).

@@ -1,5 +1,6 @@
 //! `<shape>` → [`Shape`]: its geometry, its BSDF (nested or a `<ref>`;
-//! default diffuse 0.5) and its nested `area` emitter.
+//! default diffuse 0.5), its nested `area` emitter and its `interior` and
+//! `exterior` media (`medium.rs`).
 //!
 //! Every shape takes `to_world` and `flip_normals`.
 //! * `rectangle`, `cube`, `disk`: Mitsuba's, tessellated and flat
@@ -30,6 +31,7 @@
 
 use roxmltree::Node;
 
+use super::medium::Boundary;
 use super::props::Element;
 use super::{Loader, SceneError};
 use crate::math::{Transform, Vec3, vec3};
@@ -65,7 +67,7 @@ impl<'a> Loader<'a> {
         let el = self.element(node)?;
         let to_world = outer.then_after(&el.to_world()?);
         let mut flip_normals = el.get_bool("flip_normals")?.unwrap_or(false);
-        let (bsdf, emission) = self.shape_children(&el)?;
+        let (bsdf, emission, media) = self.shape_children(&el)?;
         let geometry = match ty.as_str() {
             "sphere" => {
                 let (sphere, mirrored) = sphere(&el, &to_world)?;
@@ -117,8 +119,8 @@ impl<'a> Loader<'a> {
             }),
             emission,
             flip_normals,
-            interior: None,
-            exterior: None,
+            interior: media.interior,
+            exterior: media.exterior,
             origin: self.origin(node),
         })
     }
@@ -163,13 +165,12 @@ impl<'a> Loader<'a> {
         )
     }
 
-    /// The shape's BSDF and area emission, each at most once.
+    /// The shape's BSDF, area emission and media, each at most once.
     fn shape_children(
         &mut self,
         el: &Element<'a>,
-    ) -> Result<(Option<Bsdf>, Option<Rgb>), SceneError> {
-        let mut bsdf = None;
-        let mut emission = None;
+    ) -> Result<(Option<Bsdf>, Option<Rgb>, Boundary), SceneError> {
+        let (mut bsdf, mut emission, mut media) = (None, None, Boundary::default());
         for c in el.nested.iter().copied() {
             let target = self.resolve(c)?;
             match target.tag_name().name() {
@@ -189,13 +190,14 @@ impl<'a> Loader<'a> {
                     }
                     emission = Some(self.area_emitter(target)?);
                 }
+                "medium" => self.shape_medium(c, target, &mut media)?,
                 _ => {
-                    let msg = "a <shape> may only contain a <bsdf> and an area <emitter> (or <ref>s to them)";
+                    let msg = "a <shape> may only contain a <bsdf>, an area <emitter> and interior/exterior <medium>s (or <ref>s to them)";
                     return Err(self.misplaced(c, target, msg));
                 }
             }
         }
-        Ok((bsdf, emission))
+        Ok((bsdf, emission, media))
     }
 
     /// An `obj`, `ply` or `serialized` mesh file, in world space.
