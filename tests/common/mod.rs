@@ -171,8 +171,19 @@ pub fn sphere_shape(radius: f32, bsdf: Bsdf, emission: Option<Rgb>) -> Shape {
 /// (Their spread overstates the noise of their average, which the
 /// stratification lowers: checks built on it stay conservative.)
 pub fn iterations(scene: &Scene, k: u64, radius: f64, photons: u64, kernel: Kernel) -> Vec<Image> {
+    iterations3(scene, k, (radius, radius), photons, kernel)
+}
+
+/// [`iterations`] with the surface and the volume radius (`--radius3`) apart.
+pub fn iterations3(
+    scene: &Scene,
+    k: u64,
+    radii: (f64, f64),
+    photons: u64,
+    kernel: Kernel,
+) -> Vec<Image> {
     let rays = DEFAULT_BOUNDARY_RAYS;
-    iterations_with(scene, k, radius, photons, (kernel, rays), |i| {
+    iterations_with(scene, k, radii, photons, (kernel, rays), |i| {
         EyeSampler::Stratified {
             master: 11,
             index: i,
@@ -189,7 +200,7 @@ pub fn iterations_iid(
     photons: u64,
     kernel: Kernel,
 ) -> Vec<Image> {
-    iterations_with(scene, k, radius, photons, (kernel, 0), |_| {
+    iterations_with(scene, k, (radius, radius), photons, (kernel, 0), |_| {
         EyeSampler::Independent
     })
 }
@@ -197,7 +208,7 @@ pub fn iterations_iid(
 fn iterations_with(
     scene: &Scene,
     k: u64,
-    radius: f64,
+    (radius, radius3): (f64, f64),
     photons: u64,
     (kernel, boundary_rays): (Kernel, u32),
     eye: impl Fn(u64) -> EyeSampler,
@@ -208,7 +219,7 @@ fn iterations_with(
         .map(|i| {
             let p = IterationParams {
                 radius,
-                radius3: radius,
+                radius3,
                 seed: iteration_seed(11, i),
                 photons,
                 kernel,
