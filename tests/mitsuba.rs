@@ -488,7 +488,8 @@ fn a_missing_environment_is_exit_2_with_the_setup_command() {
     assert!(!d.path().join("out.exr").exists());
 }
 
-/// Mitsuba's own messages stop the run before any iteration.
+/// Mitsuba's own messages, and scenes its photon mapper cannot draw
+/// (media), stop the run before any iteration.
 fn mitsuba_errors_stop_the_run_before_it_starts() {
     let d = tempfile::tempdir().unwrap();
     let bad_xml = d.path().join("bad.xml");
@@ -498,6 +499,7 @@ fn mitsuba_errors_stop_the_run_before_it_starts() {
     )
     .unwrap();
     let (cornell, broken) = (example("cornell-caustic"), fixture("broken.xml"));
+    let fog = example("fog-caustic");
     let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
         (
             vec![bad_xml.to_str().unwrap()],
@@ -527,6 +529,10 @@ fn mitsuba_errors_stop_the_run_before_it_starts() {
         (
             vec![cornell.to_str().unwrap(), "--size", "40x30"],
             vec!["another aspect ratio"],
+        ),
+        (
+            vec![fog.to_str().unwrap(), "-D", "res=16"],
+            vec!["participating media", "--backend builtin"],
         ),
     ];
     for (args, says) in cases {

@@ -89,6 +89,14 @@ def scene_error(path, defines, err):
     return f"Mitsuba cannot load {path}: {msg}"
 
 
+def has_media(scene):
+    """Whether a shape bounds a medium or the sensor sits in one."""
+    for shape in scene.shapes():
+        if shape.interior_medium() is not None or shape.exterior_medium() is not None:
+            return True
+    return any(s.get_medium() is not None for s in scene.sensors())
+
+
 def integrator_limits(scene):
     """max_depth and rr_depth of the scene's own integrator, if it says
     (Mitsuba's `direct` means paths of two segments: max_depth 2)."""
@@ -143,6 +151,10 @@ class Worker:
             raise Failure("scene", scene_error(path, defines, e)) from None
         if not self.scene.sensors():
             raise Failure("scene", f"{path} has no <sensor>")
+        if self.integrator_type == "ppm_direct" and has_media(self.scene):
+            raise Failure("scene", f"{path} has participating media (a shape's interior or exterior, or the "
+                          "sensor's medium); the mitsuba backend's photon mapper (ppm_direct) stores no volume "
+                          "photons and would render them as vacuum: render it with --backend builtin")
         self.sensor = self.scene.sensors()[0]
         film = self.sensor.film()
         crop = tuple(int(v) for v in film.crop_size())

@@ -43,7 +43,7 @@ from xml.parsers import expat
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from ppm_worker import Failure, integrator_limits, reply, scene_error  # noqa: E402
+from ppm_worker import Failure, has_media, integrator_limits, reply, scene_error  # noqa: E402
 
 # The properties of the scene's integrator that the reference keeps.
 KEPT = ("max_depth", "rr_depth")
@@ -126,14 +126,6 @@ def with_path_integrator(path):
         new += b"\n" * (data[a:b].count(b"\n") - new.count(b"\n"))
         data = data[:a] + new + data[b:]
     return data.decode()
-
-
-def has_media(scene):
-    """Whether a shape bounds a medium or the sensor sits in one."""
-    for shape in scene.shapes():
-        if shape.interior_medium() is not None or shape.exterior_medium() is not None:
-            return True
-    return any(s.get_medium() is not None for s in scene.sensors())
 
 
 class Reference:
