@@ -1,6 +1,7 @@
 //! Speed of the built-in photon mapper (`cargo bench --bench builtin`):
 //! photon paths traced per CPU-second, eye samples per second and time per
-//! iteration for the examples (cornell-caustic, light-fixture, dof-glossy)
+//! iteration for the examples (cornell-caustic, light-fixture, dof-glossy,
+//! fog-caustic with its volume photons)
 //! at 512x512 and 1M photons per iteration.
 //! Prints figures; never fails on time.
 
@@ -32,7 +33,7 @@ fn main() {
         "built-in renderer, {res}x{res}, 1 spp, {photons} photons per iteration, {threads} threads"
     );
     let scenes = std::env::var("PPM_BENCH_SCENES")
-        .unwrap_or("cornell-caustic,light-fixture,dof-glossy".into());
+        .unwrap_or("cornell-caustic,light-fixture,dof-glossy,fog-caustic".into());
     for name in scenes.split(',') {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("examples")
@@ -41,13 +42,14 @@ fn main() {
         let backend =
             BuiltinBackend::load(&path, &[("spp".into(), "1".into())], Some((res, res))).unwrap();
         let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
+        let r3 = ppm_drive::backend::Backend::default_radius3(&backend, r1);
         let (mut wall, mut cpu, mut ph_cpu, mut ph_wall, mut eye_wall, mut eye, mut deposits) =
             (0.0, 0.0, 0.0, 0.0, 0.0, 0u64, 0u64);
         let n = env("PPM_BENCH_ITERATIONS", 4);
         for i in 1..=n {
             let p = IterationParams {
                 radius: radius(r1, i, 0.7, Dim::Surface),
-                radius3: radius(r1, i, 0.7, Dim::Volume),
+                radius3: radius(r3, i, 0.7, Dim::Volume),
                 seed: iteration_seed(0, i),
                 photons,
                 kernel: Kernel::Box,

@@ -97,11 +97,12 @@ fn ppm_with(
         .with_options(options)
         .unwrap();
     let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
+    let r3 = ppm_drive::backend::Backend::default_radius3(&backend, r1);
     let mut acc = Accumulator::new(res, res);
     for i in 1..=n {
         let p = IterationParams {
             radius: radius(r1, i, alpha, Dim::Surface),
-            radius3: radius(r1, i, alpha, Dim::Volume),
+            radius3: radius(r3, i, alpha, Dim::Volume),
             seed: iteration_seed(seed, i),
             photons,
             kernel: Kernel::Box,
@@ -218,6 +219,30 @@ fn cornell_caustic_agrees_with_mitsuba() {
 #[test]
 fn light_fixture_agrees_with_mitsuba() {
     agrees_with_mitsuba("light-fixture", 0.05);
+}
+
+/// Participating media (Sec. 4.2): `examples/fog-caustic`, a volumetric
+/// caustic in homogeneous fog, against Mitsuba 3's `volpath`, with the
+/// default radii (the volume radius follows Eq. 20 from 2 r1).
+/// The same scene without fog must be told apart (it lacks the beam).
+#[test]
+fn fog_caustic_agrees_with_mitsuba_volpath() {
+    agrees_with_mitsuba("fog-caustic", 0.05);
+    let (_dir, clear) = scene_variant(
+        "fog-caustic",
+        |t| {
+            t.replace(
+                r#"name="sigma_t" value="0.35""#,
+                r#"name="sigma_t" value="0""#,
+            )
+        },
+        &[],
+    );
+    let reference = reference("fog-caustic");
+    let fog = compare(&ppm("fog-caustic", 32, 250_000, 0.7, 1), &reference).rel_rmse;
+    let none = compare(&ppm_file(&clear, 128, 32, 250_000, 0.7, 1), &reference).rel_rmse;
+    eprintln!("fog-caustic: rel. RMSE {fog:.4}, without the fog {none:.4}");
+    told_apart("the scene without fog", none, fog);
 }
 
 /// The tests above use the default, stratified eye sampler; the

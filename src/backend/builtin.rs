@@ -227,6 +227,20 @@ impl Backend for BuiltinBackend {
         ))
     }
 
+    /// Twice the surface radius in scenes with media (as many photons
+    /// spread through a volume are sparser in a sphere than on a surface in
+    /// a disc of the same radius: on `examples/fog-caustic`, 128x128, 32
+    /// iterations of 250k photons, 2 r1 had 0.38 of r1's relative MSE
+    /// against Mitsuba, 3.6 r1 0.39 but 2.8 % dark, 7 r1 0.70); `r1`
+    /// where there is no medium (unused).
+    fn default_radius3(&self, r1: f64) -> f64 {
+        if self.world.media.is_empty() {
+            r1
+        } else {
+            2.0 * r1
+        }
+    }
+
     fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
         let cancelled = || ctl.is_cancelled();
         let params = IterationParams {

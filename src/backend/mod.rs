@@ -112,6 +112,12 @@ pub trait Backend: Send + Sync {
     fn default_radius(&self, _photons: u64) -> Option<f64> {
         None
     }
+    /// The volume reference radius (Eq. 20) when the user gives no
+    /// `--radius3`, from the surface one `r1`: `r1` itself unless the
+    /// backend knows better.
+    fn default_radius3(&self, r1: f64) -> f64 {
+        r1
+    }
     /// Renders one iteration. Long-running backends poll `ctl.is_cancelled()`
     /// or register their child process with `ctl` so that it can be stopped.
     fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError>;

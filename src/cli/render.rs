@@ -119,7 +119,8 @@ pub struct RendererArgs {
     /// Global reference radius r1 in scene units (the radius of iteration 1).
     #[arg(long, short = 'r', allow_negative_numbers = true)]
     pub radius: Option<f64>,
-    /// Reference radius for volume photons (Eq. 20) [default: --radius].
+    /// Reference radius for volume photons (Eq. 20) [default: the surface
+    /// r1; the built-in backend takes 2 r1 in scenes with media].
     #[arg(long, allow_negative_numbers = true)]
     pub radius3: Option<f64>,
     /// Master seed; iteration i uses SplitMix64(seed, i).

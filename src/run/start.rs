@@ -208,6 +208,13 @@ fn reference_radius(
             "using the {} backend's default reference radius r1 = {r:.6} (set it with --radius)",
             backend.name()
         );
+        let r3 = backend.default_radius3(r);
+        if cfg.radius3.is_none() && r3 != r {
+            eprintln!(
+                "using the {} backend's default volume radius {r3:.6} (set it with --radius3)",
+                backend.name()
+            );
+        }
     }
     Ok(r)
 }
@@ -340,7 +347,7 @@ fn identity(
         backend_config: backend.identity(),
         alpha: cfg.alpha,
         radius: r1,
-        radius3: cfg.radius3.unwrap_or(r1),
+        radius3: cfg.radius3.unwrap_or_else(|| backend.default_radius3(r1)),
         seed: cfg.seed,
         photons,
         kernel: cfg.kernel,
