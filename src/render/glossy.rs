@@ -12,17 +12,10 @@
 //! geometric normals agree.
 //!
 //! These points live in their own grid, built only when an iteration has
-//! any, so scenes without glossy surfaces do no work here. The BSDF factor
-//! is unbounded (a sharp lobe seen at grazing angles), so the fixed-point
-//! sums are 128-bit: with the diffuse splat's unit (the largest diffuse
-//! contribution is 2^32) they hold contributions up to 2^96 times that
-//! without overflow, and integer sums keep the image independent of the
-//! order and the thread count.
+//! any, with 128-bit sums ([`super::splat::PointSet`]).
 
-use super::grid::{Grid, VisiblePoint};
 use super::lobe::{Frame, Lobe};
-use super::splat::{KernelWeight, add_estimates};
-use crate::image::Image;
+use super::splat::{KernelWeight, PointSet, WideSums};
 use crate::math::Vec3;
 use crate::scene::Rgb;
 
@@ -49,51 +42,19 @@ pub(super) struct GlossyHit {
 }
 
 /// The glossy visible points of an iteration and their grid.
-pub(super) struct GlossyPoints<'w> {
-    pub(super) vps: Vec<VisiblePoint>,
-    pub(super) points: Vec<GlossyPoint<'w>>,
-    pub(super) grid: Grid,
-}
+pub(super) type GlossyPoints<'w> = PointSet<GlossyPoint<'w>>;
 
-impl<'w> GlossyPoints<'w> {
-    /// `None` when there are no glossy visible points (no work at all).
-    pub(super) fn build(
-        vps: Vec<VisiblePoint>,
-        points: Vec<GlossyPoint<'w>>,
-        support: f32,
-    ) -> Option<GlossyPoints<'w>> {
-        if vps.is_empty() {
-            return None;
-        }
-        let grid = Grid::build(&vps, support);
-        Some(GlossyPoints { vps, points, grid })
-    }
-
-    /// Adds the summed estimates to `image` (`unit` = the fixed-point unit).
-    pub(super) fn resolve(&self, partials: &[GlossySplatter], unit: f64, image: &mut Image) {
-        add_estimates(image, &self.grid, &self.vps, unit, |slot| {
-            let mut s = [0u128; 3];
-            for w in partials {
-                (0..3).for_each(|c| s[c] = s[c].saturating_add(w.acc[slot][c]));
-            }
-            s.map(|v| v as f64)
-        });
-    }
-}
-
-/// One worker's pending glossy hits and its 128-bit sums per grid entry.
+/// One worker's pending glossy hits and its sums.
 pub(super) struct GlossySplatter {
     pub(super) hits: Vec<GlossyHit>,
-    acc: Vec<[u128; 3]>,
-    pub(super) deposits: u64,
+    pub(super) sums: WideSums,
 }
 
 impl GlossySplatter {
     pub(super) fn new(g: Option<&GlossyPoints<'_>>) -> GlossySplatter {
         GlossySplatter {
             hits: Vec::new(),
-            acc: vec![[0; 3]; g.map_or(0, |g| g.grid.entry_vp.len())],
-            deposits: 0,
+            sums: WideSums::new(g),
         }
     }
 
@@ -106,28 +67,20 @@ impl GlossySplatter {
         support: f32,
         max_depth: u32,
     ) {
-        let (acc, deposits) = (&mut self.acc, &mut self.deposits);
+        let sums = &mut self.sums;
         for h in &self.hits {
             g.grid.for_each_near(h.p, h.n, support, |slot, depth, d2| {
                 if depth as u32 + h.depth > max_depth {
                     return;
                 }
-                let gp = &g.points[g.grid.entry_vp[slot] as usize];
+                let gp = g.point(slot);
                 // The photon's own surface: its density is per area there.
                 let cos_g = h.wi.dot(h.n).abs();
                 if cos_g <= 0.0 {
                     return;
                 }
                 let f = gp.lobe.eval(gp.wo, gp.frame.to_local(h.wi)) / cos_g;
-                let c = h.phi.mul_elem(f) * weight.at(d2);
-                if !c.is_finite() {
-                    return;
-                }
-                let a = &mut acc[slot];
-                a[0] = a[0].saturating_add((c.x + 0.5) as u128);
-                a[1] = a[1].saturating_add((c.y + 0.5) as u128);
-                a[2] = a[2].saturating_add((c.z + 0.5) as u128);
-                *deposits += 1;
+                sums.add(slot, h.phi.mul_elem(f) * weight.at(d2));
             });
         }
         self.hits.clear();

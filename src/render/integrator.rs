@@ -666,20 +666,24 @@ impl<'w> Targets<'w> {
             }
             s.map(|v| v as f64)
         });
-        let mut deposits = 0;
-        let (mut glossy, mut volume) = (Vec::new(), Vec::new());
-        for w in partials {
-            deposits += w.diffuse.deposits + w.glossy.deposits + w.volume.deposits;
-            glossy.push(w.glossy);
-            volume.push(w.volume);
-        }
         if let Some(gp) = &self.glossy {
-            gp.resolve(&glossy, 1.0 / self.inv_unit, image);
+            gp.resolve(
+                partials.iter().map(|w| &w.glossy.sums),
+                1.0 / self.inv_unit,
+                image,
+            );
         }
         if let Some(vp) = &self.volume {
-            vp.resolve(&volume, 1.0 / self.inv_unit3, image);
+            vp.resolve(
+                partials.iter().map(|w| &w.volume.sums),
+                1.0 / self.inv_unit3,
+                image,
+            );
         }
-        deposits
+        let deposits = partials
+            .iter()
+            .map(|w| w.diffuse.deposits + w.glossy.sums.deposits + w.volume.sums.deposits);
+        deposits.sum()
     }
 }
 

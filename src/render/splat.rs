@@ -155,6 +155,82 @@ impl Splatter {
     }
 }
 
+/// Visible points that need more than a [`VisiblePoint`] at each splat
+/// (a glossy lobe, a phase function: `points`, same index), in a grid of
+/// their own that is built only when there are any, so scenes without them
+/// do no work. Their factors are unbounded (a sharp lobe at grazing
+/// angles, a peaked phase function), so the fixed-point sums are 128-bit
+/// ([`WideSums`]): with the diffuse splat's unit (the largest diffuse
+/// contribution is 2^32) they hold contributions up to 2^96 times that
+/// without overflow.
+pub(super) struct PointSet<P> {
+    pub(super) vps: Vec<VisiblePoint>,
+    pub(super) points: Vec<P>,
+    pub(super) grid: Grid,
+}
+
+impl<P> PointSet<P> {
+    /// `None` when there are no points (no work at all).
+    pub(super) fn build(vps: Vec<VisiblePoint>, points: Vec<P>, support: f32) -> Option<Self> {
+        if vps.is_empty() {
+            return None;
+        }
+        let grid = Grid::build(&vps, support);
+        Some(PointSet { vps, points, grid })
+    }
+
+    /// The extra data of grid entry `slot`.
+    #[inline]
+    pub(super) fn point(&self, slot: usize) -> &P {
+        &self.points[self.grid.entry_vp[slot] as usize]
+    }
+
+    /// Adds the workers' summed estimates to `image` (`unit` = the fixed-point unit).
+    pub(super) fn resolve<'a>(
+        &self,
+        partials: impl Iterator<Item = &'a WideSums> + Clone,
+        unit: f64,
+        image: &mut Image,
+    ) {
+        add_estimates(image, &self.grid, &self.vps, unit, |slot| {
+            let mut s = [0u128; 3];
+            for w in partials.clone() {
+                (0..3).for_each(|c| s[c] = s[c].saturating_add(w.acc[slot][c]));
+            }
+            s.map(|v| v as f64)
+        });
+    }
+}
+
+/// One worker's 128-bit fixed-point sums per entry of a [`PointSet`]'s grid.
+pub(super) struct WideSums {
+    acc: Vec<[u128; 3]>,
+    pub(super) deposits: u64,
+}
+
+impl WideSums {
+    pub(super) fn new<P>(set: Option<&PointSet<P>>) -> WideSums {
+        WideSums {
+            acc: vec![[0; 3]; set.map_or(0, |s| s.grid.entry_vp.len())],
+            deposits: 0,
+        }
+    }
+
+    /// Adds contribution `c` (in fixed-point units) to entry `slot`;
+    /// non-finite ones are dropped.
+    #[inline]
+    pub(super) fn add(&mut self, slot: usize, c: Rgb) {
+        if !c.is_finite() {
+            return;
+        }
+        let a = &mut self.acc[slot];
+        a[0] = a[0].saturating_add((c.x + 0.5) as u128);
+        a[1] = a[1].saturating_add((c.y + 0.5) as u128);
+        a[2] = a[2].saturating_add((c.z + 0.5) as u128);
+        self.deposits += 1;
+    }
+}
+
 /// Adds each grid entry's estimate to its pixel: the visible point's weight
 /// times its fixed-point sum over the workers, `sum(slot)`, times `unit`.
 pub(super) fn add_estimates(

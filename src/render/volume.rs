@@ -16,14 +16,12 @@
 //! the estimate converges as the surface one does (Sec. 4.2, Fig. 12).
 //!
 //! The points live in their own grid (queried without normals), built only
-//! when an iteration has any: scenes without media do no work here. The
-//! phase factor is unbounded for `hg` near |g| = 1, so the fixed-point sums
-//! are 128-bit, as the glossy ones.
+//! when an iteration has any, so scenes without media do no work here; the
+//! phase factor is unbounded for `hg` near |g| = 1, so the sums are 128-bit
+//! ([`super::splat::PointSet`]).
 
-use super::grid::{Grid, VisiblePoint};
 use super::medium::Phase;
-use super::splat::{KernelWeight, add_estimates};
-use crate::image::Image;
+use super::splat::{KernelWeight, PointSet, WideSums};
 use crate::math::Vec3;
 use crate::scene::Rgb;
 
@@ -47,51 +45,19 @@ pub(super) struct VolumeHit {
 }
 
 /// The volume visible points of an iteration and their grid.
-pub(super) struct VolumePoints {
-    pub(super) vps: Vec<VisiblePoint>,
-    pub(super) points: Vec<VolumePoint>,
-    pub(super) grid: Grid,
-}
+pub(super) type VolumePoints = PointSet<VolumePoint>;
 
-impl VolumePoints {
-    /// `None` when there are no volume visible points (no work at all).
-    pub(super) fn build(
-        vps: Vec<VisiblePoint>,
-        points: Vec<VolumePoint>,
-        support: f32,
-    ) -> Option<VolumePoints> {
-        if vps.is_empty() {
-            return None;
-        }
-        let grid = Grid::build(&vps, support);
-        Some(VolumePoints { vps, points, grid })
-    }
-
-    /// Adds the summed estimates to `image` (`unit` = the fixed-point unit).
-    pub(super) fn resolve(&self, partials: &[VolumeSplatter], unit: f64, image: &mut Image) {
-        add_estimates(image, &self.grid, &self.vps, unit, |slot| {
-            let mut s = [0u128; 3];
-            for w in partials {
-                (0..3).for_each(|c| s[c] = s[c].saturating_add(w.acc[slot][c]));
-            }
-            s.map(|v| v as f64)
-        });
-    }
-}
-
-/// One worker's pending volume photons and its 128-bit sums per grid entry.
+/// One worker's pending volume photons and its sums.
 pub(super) struct VolumeSplatter {
     pub(super) hits: Vec<VolumeHit>,
-    acc: Vec<[u128; 3]>,
-    pub(super) deposits: u64,
+    pub(super) sums: WideSums,
 }
 
 impl VolumeSplatter {
     pub(super) fn new(v: Option<&VolumePoints>) -> VolumeSplatter {
         VolumeSplatter {
             hits: Vec::new(),
-            acc: vec![[0; 3]; v.map_or(0, |v| v.grid.entry_vp.len())],
-            deposits: 0,
+            sums: WideSums::new(v),
         }
     }
 
@@ -104,22 +70,13 @@ impl VolumeSplatter {
         support: f32,
         max_depth: u32,
     ) {
-        let (acc, deposits) = (&mut self.acc, &mut self.deposits);
+        let sums = &mut self.sums;
         for h in &self.hits {
             v.grid.for_each_within(h.p, support, |slot, depth, d2| {
-                if depth as u32 + h.depth > max_depth {
-                    return;
+                if depth as u32 + h.depth <= max_depth {
+                    let vp = v.point(slot);
+                    sums.add(slot, h.phi * (vp.phase.eval(vp.wo, h.wi) * weight.at(d2)));
                 }
-                let vp = &v.points[v.grid.entry_vp[slot] as usize];
-                let c = h.phi * (vp.phase.eval(vp.wo, h.wi) * weight.at(d2));
-                if !c.is_finite() {
-                    return;
-                }
-                let a = &mut acc[slot];
-                a[0] = a[0].saturating_add((c.x + 0.5) as u128);
-                a[1] = a[1].saturating_add((c.y + 0.5) as u128);
-                a[2] = a[2].saturating_add((c.z + 0.5) as u128);
-                *deposits += 1;
             });
         }
         self.hits.clear();
