@@ -198,3 +198,56 @@ fn an_absorbing_slab_transmits_exp_of_minus_its_optical_depth() {
     // Not a degenerate test: the channels differ by a factor of e^-0.9 and more.
     assert!(want[0] > 1.5 * want[1] && want[1] > 2.0 * want[2]);
 }
+
+#[test]
+fn bad_media_are_exit_2_with_a_message_and_no_output() {
+    let d = tempfile::tempdir().unwrap();
+    let base = |medium: &str| {
+        format!(
+            r#"<scene version="3.0.0">{}
+               <shape type="sphere"><bsdf type="null"/>{medium}</shape>
+               <emitter type="point"><point name="position" x="0" y="0" z="3"/></emitter></scene>"#,
+            sensor("0, 0, 5", "0, 0, 0", 40.0, "")
+        )
+    };
+    let hom = |inner: &str| {
+        base(&format!(
+            r#"<medium type="homogeneous" name="interior">{inner}</medium>"#
+        ))
+    };
+    let cases = [
+        (
+            base(r#"<medium type="heterogeneous" name="interior"/>"#),
+            "unsupported medium type 'heterogeneous'",
+        ),
+        (hom(r#"<phase type="rayleigh"/>"#), "rayleigh"),
+        (hom(r#"<float name="sigma_t" value="-1"/>"#), "sigma_t"),
+        (hom(r#"<float name="albedo" value="1.5"/>"#), "albedo"),
+        (
+            hom(r#"<phase type="hg"><float name="g" value="1"/></phase>"#),
+            "g",
+        ),
+    ];
+    for (xml, says) in cases {
+        let scene = d.path().join("bad.xml");
+        std::fs::write(&scene, &xml).unwrap();
+        let out = d.path().join("out.exr");
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_ppm-drive"))
+            .args([
+                "render",
+                scene.to_str().unwrap(),
+                "-n",
+                "1",
+                "-m",
+                "1000",
+                "-o",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{says}: {e}");
+        assert!(e.contains("bad.xml:") && e.contains(says), "{says}: {e}");
+        assert!(!out.exists());
+    }
+}
