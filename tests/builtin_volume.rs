@@ -251,3 +251,26 @@ fn bad_media_are_exit_2_with_a_message_and_no_output() {
         assert!(!out.exists());
     }
 }
+
+#[test]
+fn a_null_boundary_is_not_a_bounce() {
+    // As in Mitsuba's volpath (which counts only non-null BSDF events): at
+    // max_depth 1 an emitter seen through a null cube (with a clear medium
+    // inside) is still seen, radiance 1 in every pixel.
+    let s = scene(&format!(
+        r#"<integrator type="volpath"><integer name="max_depth" value="1"/></integrator>
+           <medium type="homogeneous" id="m"><float name="sigma_t" value="0"/></medium>
+           {}
+           <shape type="cube"><bsdf type="null"/><ref name="interior" id="m"/></shape>
+           <shape type="rectangle"><transform name="to_world"><scale x="20" y="20"/><translate z="-3"/></transform>
+             <bsdf type="diffuse"><float name="reflectance" value="0"/></bsdf>
+             <emitter type="area"><float name="radiance" value="1"/></emitter></shape>"#,
+        sensor("0, 0, 4", "0, 0, 0", 20.0, "")
+    ));
+    let imgs = iterations3(&s, 1, (0.05, 0.05), 1000, Kernel::Box);
+    assert!(
+        imgs[0].data.iter().all(|&v| v == 1.0),
+        "{:?}",
+        &imgs[0].data[..6]
+    );
+}

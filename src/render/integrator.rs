@@ -243,7 +243,8 @@ fn trace_eye_from<'w>(
     let max_depth = limits.max_depth.unwrap_or(u32::MAX);
     let mut emitted = Vec3::ZERO;
     let (pixel, w0) = (path.pixel, path.w0);
-    for depth in first..=MAX_BOUNCES.min(max_depth) {
+    let (mut depth, mut nulls) = (first, 0);
+    while depth <= MAX_BOUNCES.min(max_depth) {
         let ray = seg.ray;
         let hit = world.bvh.intersect(&ray, f32::INFINITY);
         match fly(world, seg.medium, hit.map_or(f32::INFINITY, |h| h.t), rng) {
@@ -271,6 +272,15 @@ fn trace_eye_from<'w>(
             && wi.dot(sp.ng) > 0.0
         {
             emitted += seg.weight.mul_elem(l);
+        }
+        if world.passes(&sp) {
+            nulls += 1;
+            if nulls > MAX_BOUNCES {
+                break;
+            }
+            seg.medium = world.medium_after(&sp, ray.d, seg.medium);
+            seg.ray = Ray::leaving(sp.p, sp.ng, ray.d);
+            continue;
         }
         // --split-glass: both branches, each with its Fresnel weight.
         if splits > 0
@@ -314,6 +324,7 @@ fn trace_eye_from<'w>(
                     weight,
                     medium: world.medium_after(&sp, dir, seg.medium),
                 };
+                depth += 1;
             }
             Scatter::Absorbed => break,
         }
@@ -378,7 +389,8 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
     let (mut ray, w0) = world.emitters[li].emit(rng);
     let mut phi = w0 * (1.0 / (pl * photons) as f32);
     let mut medium = world.emitter_media[li];
-    for depth in 1..MAX_BOUNCES.min(max_depth) {
+    let (mut depth, mut nulls) = (1, 0);
+    while depth < MAX_BOUNCES.min(max_depth) {
         let hit = world.bvh.intersect(&ray, f32::INFINITY);
         if let Some(m) = medium {
             let m = &world.media[m as usize];
@@ -399,6 +411,7 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
                         o: p,
                         d: m.phase.sample(ray.d, rng.f32x2()),
                     };
+                    depth += 1;
                     continue;
                 }
                 Flight::Pass { weight } => phi = phi.mul_elem(weight),
@@ -408,11 +421,21 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
             break;
         };
         let sp = world.surface(&ray, &hit);
+        if world.passes(&sp) {
+            nulls += 1;
+            if nulls > MAX_BOUNCES {
+                break;
+            }
+            medium = world.medium_after(&sp, ray.d, medium);
+            ray = Ray::leaving(sp.p, sp.ng, ray.d);
+            continue;
+        }
         let Some(dir) = photon_at_surface(world, &sp, -ray.d, depth, &mut phi, rng, out) else {
             break;
         };
         medium = world.medium_after(&sp, dir, medium);
         ray = Ray::leaving(sp.p, sp.ng, dir);
+        depth += 1;
     }
 }
 

@@ -481,6 +481,14 @@ impl World {
         })
     }
 
+    /// Whether `sp` is on a `null` BSDF (a medium's boundary): paths go
+    /// straight on, and, as in Mitsuba's `volpath` (which counts only
+    /// `non_null_bsdf` events), it is not a bounce against `max_depth`.
+    #[inline]
+    pub fn passes(&self, sp: &SurfacePoint) -> bool {
+        matches!(self.shapes[sp.shape as usize].bsdf.kind, BsdfKind::Null)
+    }
+
     /// The medium of a ray leaving `sp` in direction `dir`, from a path
     /// that was in `current`: Mitsuba's rule (`is_medium_transition`,
     /// `target_medium`): a shape with media sends it into its exterior if
