@@ -130,6 +130,26 @@ impl Kernel {
         profile / (self.profile_volume() * r * r * r)
     }
 
+    /// The share of the 3-D kernel's mass within `u` supports of its
+    /// centre (`u` in [0, 1]): `4π ∫_0^{u s} k³_r(ρ) ρ² dρ` for support `s`,
+    /// which does not depend on r. 0 at the centre, 1 at the support.
+    pub fn mass_within3(self, u: f64) -> f64 {
+        let u = u.clamp(0.0, 1.0);
+        let (u3, u5) = (u.powi(3), u.powi(5));
+        match self {
+            Kernel::Box => u3,
+            Kernel::Epanechnikov => (5.0 * u3 - 3.0 * u5) / 2.0,
+            Kernel::Biweight => (35.0 * u3 - 42.0 * u5 + 15.0 * u.powi(7)) / 8.0,
+            Kernel::Gaussian => {
+                let g = |x: f64| {
+                    (std::f64::consts::PI / 2.0).sqrt() * erf(x / 2f64.sqrt())
+                        - x * (-0.5 * x * x).exp()
+                };
+                g(GAUSSIAN_TRUNCATION * u) / g(GAUSSIAN_TRUNCATION)
+            }
+        }
+    }
+
     /// The largest value of `eval3` for radius `r` (at the centre).
     pub fn peak3(self, r: f64) -> f64 {
         self.eval3(0.0, r)
@@ -204,6 +224,20 @@ mod tests {
             }
         }
         assert!((erf(1.0) - 0.842_700_792_949_714_9).abs() < 1e-15);
+        // The cumulative 3-D mass is the integral of eval3 up to u supports.
+        for k in Kernel::ALL {
+            let (r, n) = (0.5, 20_000);
+            for u in [0.0, 0.3, 0.7, 1.0] {
+                let h = u * k.support() * r / n as f64;
+                let mass: f64 = (0..n)
+                    .map(|i| {
+                        let rho = (i as f64 + 0.5) * h;
+                        4.0 * std::f64::consts::PI * k.eval3(rho * rho, r) * rho * rho * h
+                    })
+                    .sum();
+                assert!((mass - k.mass_within3(u)).abs() < 1e-6, "{k} at {u}");
+            }
+        }
     }
 
     #[test]

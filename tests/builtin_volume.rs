@@ -57,8 +57,9 @@ fn an_albedo_one_medium_in_a_furnace_conserves_energy() {
         ));
         assert_eq!(s.camera_medium, Some(0));
         let imgs = iterations3(&s, 8, (0.05, 0.1), 300_000, kernel);
-        // The kernel loses the part of its support beyond the wall for the
-        // few scattering points within 0.1 of it (about 1 %).
+        // Points within 0.1 of the wall lose the part of the kernel beyond
+        // it (about 1 % of the image without the boundary rays, which
+        // restore it: measured 1.001 and 0.999 with them).
         check(
             &format!("furnace {kernel}"),
             stat(&imgs, |i| image_mean(i, 1)),

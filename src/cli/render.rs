@@ -189,7 +189,9 @@ pub struct RendererArgs {
     /// estimate is divided by the share of the kernel in front of them
     /// (removes the darkening of Eq. 1 along walls and in corners; the
     /// correction vanishes as the radius shrinks, so the image converges
-    /// to the same answer). At most 64; 0: off [default: 8].
+    /// to the same answer). Points in a medium send N rays in all
+    /// directions and divide by the share of the kernel's sphere they see.
+    /// At most 64; 0: off [default: 8].
     #[arg(long, value_name = "N")]
     pub boundary_rays: Option<u32>,
     /// Limit each iteration's pixels so that no channel exceeds V (the

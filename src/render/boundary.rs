@@ -21,10 +21,13 @@
 //! [`NORMAL_AGREEMENT`] of the point's (a curved continuation of the same
 //! surface, where the gather still finds photons) does not shorten a ray.
 //! A surface that ends without a wall (a table's edge) is not corrected.
+//!
+//! Points in a medium get the 3-D form ([`compensate_volume`]): the
+//! share of the kernel's sphere that the point sees before a surface.
 
 use super::bvh::Ray;
 use super::grid::{NORMAL_AGREEMENT, VisiblePoint};
-use super::sampling::{Rng, stream};
+use super::sampling::{Rng, stream, uniform_sphere};
 use super::world::World;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
@@ -60,6 +63,58 @@ pub(super) fn compensate(
         let share = reachable_share(world, v.p, v.n, kernel, support, rays, turn);
         v.weight = v.weight / share.max(MIN_SHARE);
     });
+}
+
+/// The same for points in a medium (`super::volume`), whose 3-D kernel
+/// loses the part beyond the medium's boundary (or any surface: no photon
+/// of this medium is behind it): `rays` rays from each point, in opposite
+/// pairs of uniformly random directions (stream `BOUNDARY`, index `first +
+/// k`), find how far the point sees within `support`, and the weight is
+/// divided by the mean of `F₃(t / s)` ([`Kernel::mass_within3`]): the
+/// kernel's share on the part of the sphere the point sees. Far from
+/// surfaces every ray runs the whole support and nothing changes.
+pub(super) fn compensate_volume(
+    world: &World,
+    points: &mut [VisiblePoint],
+    first: u64,
+    (kernel, support): (Kernel, f32),
+    rays: u32,
+    seed: u64,
+) {
+    if rays == 0 {
+        return;
+    }
+    points.par_iter_mut().enumerate().for_each(|(k, v)| {
+        let mut rng = Rng::new(seed, stream::BOUNDARY, first + k as u64);
+        let share = visible_share(world, v.p, kernel, support, rays, &mut rng);
+        v.weight = v.weight / share.max(MIN_SHARE);
+    });
+}
+
+/// The estimated share of the 3-D kernel's mass around `p` that `p` sees:
+/// the mean of `F₃(t / s)` over `rays` (rounded up to even) directions in
+/// opposite pairs.
+fn visible_share(
+    world: &World,
+    p: Vec3,
+    kernel: Kernel,
+    support: f32,
+    rays: u32,
+    rng: &mut Rng,
+) -> f32 {
+    let pairs = rays.div_ceil(2);
+    let mut sum = 0.0f64;
+    for _ in 0..pairs {
+        let d = uniform_sphere(rng.f32x2());
+        for d in [d, -d] {
+            let t = world
+                .bvh
+                .intersect(&Ray { o: p, d }, support)
+                .map_or(support, |h| h.t);
+            sum += kernel.mass_within3((t / support) as f64);
+        }
+    }
+    (sum / (2 * pairs) as f64) as f32
 }
 
 /// The estimated share of the kernel's mass around `p` (unit normal `n` on
@@ -145,6 +200,28 @@ mod tests {
                 disc_share((d / s) as f64)
             };
             assert!((mean - want).abs() < 2e-3, "d = {d}: {mean} vs {want}");
+        }
+    }
+
+    #[test]
+    fn share_of_a_ball_cut_by_a_plane_matches_the_spherical_cap() {
+        let world = wall_and_floor();
+        let s = 0.2f32;
+        for d in [0.0f32, 0.05, 0.1, 0.19, 0.3] {
+            // Above the floor, far from the walls; the mean over points.
+            let p = vec3(1.5, d + 1e-4, 1.5);
+            let n = 2000;
+            let mean: f64 = (0..n)
+                .map(|i| {
+                    let mut rng = Rng::new(1, 0, i);
+                    visible_share(&world, p, Kernel::Box, s, 8, &mut rng) as f64
+                })
+                .sum::<f64>()
+                / n as f64;
+            // The box kernel's share is 1 minus the cap's: (1 − h)²(2 + h)/4.
+            let h = ((d + 1e-4) / s).min(1.0) as f64;
+            let want = 1.0 - (1.0 - h).powi(2) * (2.0 + h) / 4.0;
+            assert!((mean - want).abs() < 5e-3, "d = {d}: {mean} vs {want}");
         }
     }
 

@@ -501,6 +501,11 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     let (rays, first) = (world.boundary_rays, points.diffuse.len() as u64);
     boundary::compensate(world, &mut points.diffuse, 0, kernel, rays, it.seed);
     boundary::compensate(world, &mut points.glossy, first, kernel, rays, it.seed);
+    let (kernel3, first3) = (
+        (it.kernel, (it.kernel.support() * it.radius3) as f32),
+        first + points.glossy.len() as u64,
+    );
+    boundary::compensate_volume(world, &mut points.volume, first3, kernel3, rays, it.seed);
     let cam = &world.camera;
     let (eye_seconds, eye_cpu_seconds) = eye_timer.stop();
     let mut stats = Stats {
