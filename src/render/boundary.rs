@@ -55,13 +55,27 @@ pub(super) fn compensate(
     rays: u32,
     seed: u64,
 ) {
+    divide_by_share(points, first, rays, seed, |v, rng| {
+        reachable_share(world, v.p, v.n, kernel, support, rays, rng.f32())
+    });
+}
+
+/// Divides the weight of each of `points` by `share(point, rng)` (at least
+/// `MIN_SHARE`), point `k` drawing from stream `BOUNDARY`, index `first +
+/// k`, of `seed`; nothing with no rays.
+fn divide_by_share(
+    points: &mut [VisiblePoint],
+    first: u64,
+    rays: u32,
+    seed: u64,
+    share: impl Fn(&VisiblePoint, &mut Rng) -> f32 + Sync,
+) {
     if rays == 0 {
         return;
     }
     points.par_iter_mut().enumerate().for_each(|(k, v)| {
-        let turn = Rng::new(seed, stream::BOUNDARY, first + k as u64).f32();
-        let share = reachable_share(world, v.p, v.n, kernel, support, rays, turn);
-        v.weight = v.weight / share.max(MIN_SHARE);
+        let mut rng = Rng::new(seed, stream::BOUNDARY, first + k as u64);
+        v.weight = v.weight / share(v, &mut rng).max(MIN_SHARE);
     });
 }
 
@@ -81,13 +95,8 @@ pub(super) fn compensate_volume(
     rays: u32,
     seed: u64,
 ) {
-    if rays == 0 {
-        return;
-    }
-    points.par_iter_mut().enumerate().for_each(|(k, v)| {
-        let mut rng = Rng::new(seed, stream::BOUNDARY, first + k as u64);
-        let share = visible_share(world, v.p, kernel, support, rays, &mut rng);
-        v.weight = v.weight / share.max(MIN_SHARE);
+    divide_by_share(points, first, rays, seed, |v, rng| {
+        visible_share(world, v.p, kernel, support, rays, rng)
     });
 }
 

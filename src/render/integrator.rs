@@ -179,17 +179,6 @@ impl<'w> EyePoints<'w> {
     }
 }
 
-/// Where a ray segment in `medium` that meets a surface at `t_max` (infinity
-/// if none) first interacts ([`Medium::flight`]); in vacuum, at its end
-/// with weight 1, drawing nothing.
-#[inline]
-fn fly(world: &World, medium: Option<u16>, t_max: f32, rng: &mut impl Random) -> Flight {
-    match medium {
-        None => Flight::Pass { weight: Vec3::ONE },
-        Some(m) => world.media[m as usize].flight(t_max, rng.f32(), rng.f32()),
-    }
-}
-
 /// Traces one eye sample; pushes its visible points (one, or one per branch
 /// split at glass) and returns the emission it saw directly or through
 /// specular chains.
@@ -247,16 +236,20 @@ fn trace_eye_from<'w>(
     while depth <= MAX_BOUNCES.min(max_depth) {
         let ray = seg.ray;
         let hit = world.bvh.intersect(&ray, f32::INFINITY);
-        match fly(world, seg.medium, hit.map_or(f32::INFINITY, |h| h.t), rng) {
-            Flight::Scatter { t, weight } => {
-                if depth < max_depth {
-                    let m = &world.media[seg.medium.unwrap_or_default() as usize];
-                    let w = seg.weight.mul_elem(weight);
-                    out.stop_in(m, ray.o + ray.d * t, -ray.d, w, pixel, depth);
+        // In a medium, the first interaction ([`Medium::flight`]); in
+        // vacuum no draw at all.
+        if let Some(m) = seg.medium {
+            let m = &world.media[m as usize];
+            match m.flight(hit.map_or(f32::INFINITY, |h| h.t), rng.f32(), rng.f32()) {
+                Flight::Scatter { t, weight } => {
+                    if depth < max_depth {
+                        let w = seg.weight.mul_elem(weight);
+                        out.stop_in(m, ray.o + ray.d * t, -ray.d, w, pixel, depth);
+                    }
+                    break;
                 }
-                break;
+                Flight::Pass { weight } => seg.weight = seg.weight.mul_elem(weight),
             }
-            Flight::Pass { weight } => seg.weight = seg.weight.mul_elem(weight),
         }
         let Some(hit) = hit else {
             // The escaped segment counts towards max_depth like one that
@@ -278,8 +271,7 @@ fn trace_eye_from<'w>(
             if nulls > MAX_BOUNCES {
                 break;
             }
-            seg.medium = world.medium_after(&sp, ray.d, seg.medium);
-            seg.ray = Ray::leaving(sp.p, sp.ng, ray.d);
+            (seg.ray, seg.medium) = world.leave(&sp, ray.d, seg.medium);
             continue;
         }
         // --split-glass: both branches, each with its Fresnel weight.
@@ -290,10 +282,12 @@ fn trace_eye_from<'w>(
                 if let Scatter::Specular { dir, weight: w } = b
                     && !w.is_zero()
                 {
+                    let (ray, medium) = world.leave(&sp, dir, seg.medium);
+                    let weight = seg.weight.mul_elem(w);
                     let branch = Segment {
-                        ray: Ray::leaving(sp.p, sp.ng, dir),
-                        weight: seg.weight.mul_elem(w),
-                        medium: world.medium_after(&sp, dir, seg.medium),
+                        ray,
+                        weight,
+                        medium,
                     };
                     emitted += trace_eye_from(world, branch, depth + 1, splits - 1, path, rng, out);
                 }
@@ -319,10 +313,11 @@ fn trace_eye_from<'w>(
                 if weight.is_zero() {
                     break;
                 }
+                let (ray, medium) = world.leave(&sp, dir, seg.medium);
                 seg = Segment {
-                    ray: Ray::leaving(sp.p, sp.ng, dir),
+                    ray,
                     weight,
-                    medium: world.medium_after(&sp, dir, seg.medium),
+                    medium,
                 };
                 depth += 1;
             }
@@ -426,15 +421,13 @@ fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out:
             if nulls > MAX_BOUNCES {
                 break;
             }
-            medium = world.medium_after(&sp, ray.d, medium);
-            ray = Ray::leaving(sp.p, sp.ng, ray.d);
+            (ray, medium) = world.leave(&sp, ray.d, medium);
             continue;
         }
         let Some(dir) = photon_at_surface(world, &sp, -ray.d, depth, &mut phi, rng, out) else {
             break;
         };
-        medium = world.medium_after(&sp, dir, medium);
-        ray = Ray::leaving(sp.p, sp.ng, dir);
+        (ray, medium) = world.leave(&sp, dir, medium);
         depth += 1;
     }
 }

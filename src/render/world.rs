@@ -489,6 +489,16 @@ impl World {
         matches!(self.shapes[sp.shape as usize].bsdf.kind, BsdfKind::Null)
     }
 
+    /// The ray leaving `sp` in direction `dir` and its medium
+    /// ([`World::medium_after`]), for a path that was in `medium`.
+    #[inline]
+    pub fn leave(&self, sp: &SurfacePoint, dir: Vec3, medium: Option<u16>) -> (Ray, Option<u16>) {
+        (
+            Ray::leaving(sp.p, sp.ng, dir),
+            self.medium_after(sp, dir, medium),
+        )
+    }
+
     /// The medium of a ray leaving `sp` in direction `dir`, from a path
     /// that was in `current`: Mitsuba's rule (`is_medium_transition`,
     /// `target_medium`): a shape with media sends it into its exterior if
