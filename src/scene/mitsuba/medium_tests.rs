@@ -14,11 +14,16 @@ fn with_sensor_medium(medium: &str, body: &str) -> String {
     )
 }
 
+/// A sphere whose interior is a homogeneous medium with `body` inside.
+fn sphere_of(body: &str) -> String {
+    format!(
+        r#"<shape type="sphere"><medium type="homogeneous" name="interior">{body}</medium></shape>"#
+    )
+}
+
 /// The one medium of a scene with a sphere whose interior is `medium`.
 fn interior(medium: &str) -> Medium {
-    let s = ok(&format!(
-        r#"<shape type="sphere"><medium type="homogeneous" name="interior">{medium}</medium></shape>"#
-    ));
+    let s = ok(&sphere_of(medium));
     assert_eq!(s.media.len(), 1);
     s.media[0].clone()
 }
@@ -190,11 +195,6 @@ fn unused_declarations_are_warned_about() {
 
 #[test]
 fn values_mitsuba_would_not_take_or_that_are_not_physical() {
-    let medium = |body: &str| {
-        format!(
-            r#"<shape type="sphere"><medium type="homogeneous" name="interior">{body}</medium></shape>"#
-        )
-    };
     for (body, needle) in [
         (
             r#"<float name="sigma_t" value="-1"/>"#,
@@ -261,17 +261,12 @@ fn values_mitsuba_would_not_take_or_that_are_not_physical() {
             "<medium type=\"homogeneous\" name=\"interior\"> has no property 'density' (it takes: sigma_t, albedo (or sigma_a, sigma_s), scale",
         ),
     ] {
-        fails_with(&medium(body), needle);
+        fails_with(&sphere_of(body), needle);
     }
 }
 
 #[test]
 fn phase_functions_mitsuba_would_not_take() {
-    let phase = |p: &str| {
-        format!(
-            r#"<shape type="sphere"><medium type="homogeneous" name="interior">{p}</medium></shape>"#
-        )
-    };
     for (body, needle) in [
         (
             r#"<phase type="hg"><float name="g" value="1"/></phase>"#,
@@ -319,7 +314,7 @@ fn phase_functions_mitsuba_would_not_take() {
             "a <medium> may only contain a <phase> (or a <ref> to one)",
         ),
     ] {
-        fails_with(&phase(body), needle);
+        fails_with(&sphere_of(body), needle);
     }
 }
 
