@@ -11,7 +11,7 @@ use ppm_drive::os::process_cpu_seconds;
 use ppm_drive::render::bvh::Ray;
 use ppm_drive::render::sampling::{Rng, uniform_sphere};
 use ppm_drive::render::world::World;
-use ppm_drive::render::{EyeSampler, IterationParams, render};
+use ppm_drive::render::{EyeSampler, IterationParams, Radii, render};
 use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
@@ -54,6 +54,7 @@ fn main() {
                 photons,
                 kernel: Kernel::Box,
                 cancelled: &|| false,
+                radii: Radii::Global,
                 eye: EyeSampler::Independent,
             };
             let (t, c) = (Instant::now(), process_cpu_seconds());

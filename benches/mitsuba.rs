@@ -23,7 +23,7 @@ use ppm_drive::backend::mitsuba::{self, read_raw_rgb, venv};
 use ppm_drive::image::{Image, read_exr};
 use ppm_drive::kernel::Kernel;
 use ppm_drive::os::process_cpu_seconds;
-use ppm_drive::render::{EyeSampler, IterationParams, render};
+use ppm_drive::render::{EyeSampler, IterationParams, Radii, render};
 use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use serde_json::{Value, json};
@@ -173,6 +173,7 @@ fn speed(name: &str, photons: u64, res: u64, n: u64) {
             photons,
             kernel: Kernel::Box,
             cancelled: &|| false,
+            radii: Radii::Global,
             eye: EyeSampler::Independent,
         };
         let (t, c) = (Instant::now(), process_cpu_seconds());
@@ -279,6 +280,7 @@ fn error_after_cpu(name: &str, budget: f64) {
             photons: PHOTONS,
             kernel: Kernel::Box,
             cancelled: &|| false,
+            radii: Radii::Global,
             eye: EyeSampler::Independent,
         };
         acc.add(&render(b.world(), &p).unwrap().0);

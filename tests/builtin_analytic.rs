@@ -12,7 +12,7 @@ use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3, vec3};
 use ppm_drive::render::world::World;
-use ppm_drive::render::{EyeSampler, IterationParams, render};
+use ppm_drive::render::{EyeSampler, IterationParams, Radii, render};
 use ppm_drive::scene::*;
 
 #[test]
@@ -205,6 +205,7 @@ fn image_depends_on_the_seed_only_not_the_thread_count() {
         photons: 30_000,
         kernel: Kernel::Gaussian,
         cancelled: &|| false,
+        radii: Radii::Global,
         eye: EyeSampler::Independent,
     };
     let one = rayon::ThreadPoolBuilder::new()
@@ -579,6 +580,7 @@ fn boundary_rays_remove_the_darkening_of_corners_in_a_furnace_cube() {
                     photons: 100_000,
                     kernel,
                     cancelled: &|| false,
+                    radii: Radii::Global,
                     eye: EyeSampler::Stratified {
                         master: 3,
                         index: i,

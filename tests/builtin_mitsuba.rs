@@ -14,7 +14,7 @@ use ppm_drive::accum::Accumulator;
 use ppm_drive::backend::builtin::{BuiltinBackend, BuiltinOptions, Sampler};
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
-use ppm_drive::render::{EyeSampler, IterationParams, render};
+use ppm_drive::render::{EyeSampler, IterationParams, Radii, render};
 use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
@@ -107,6 +107,7 @@ fn ppm_with(
             photons,
             kernel: Kernel::Box,
             cancelled: &|| false,
+            radii: Radii::Global,
             eye: match options.sampler {
                 Sampler::Independent => EyeSampler::Independent,
                 Sampler::Sobol => EyeSampler::Stratified {
@@ -557,6 +558,7 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
                 photons: 1_000_000,
                 kernel: Kernel::Box,
                 cancelled: &|| false,
+                radii: Radii::Global,
                 eye: EyeSampler::Independent,
             };
             acc.add(&render(backend.world(), &p).unwrap().0);

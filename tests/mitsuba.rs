@@ -62,6 +62,8 @@ fn spec(work: &Path, index: u64, seed: u64, r: f64, photons: u64, kernel: Kernel
         index,
         radius: r,
         radius3: r,
+        reference_radius: r,
+        reference_radius3: r,
         seed,
         master_seed: 0,
         photons,

@@ -57,6 +57,8 @@ fn spec(
         index,
         radius,
         radius3: radius,
+        reference_radius: radius,
+        reference_radius3: radius,
         seed,
         master_seed: 0,
         photons,

@@ -8,7 +8,9 @@ use super::{
 use crate::image::Image;
 use crate::render::boundary::MAX_BOUNDARY_RAYS;
 use crate::render::world::World;
-use crate::render::{DEFAULT_GLOSSY_THRESHOLD, EyeSampler, IterationParams, render};
+use crate::render::{
+    DEFAULT_GLOSSY_THRESHOLD, EyeSampler, IterationParams, LocalRadii, Radii, Reference, render,
+};
 use crate::scene::Scene;
 use crate::scene::load_scene;
 use std::path::Path;
@@ -18,7 +20,13 @@ pub struct BuiltinBackend {
     /// `--spp` replaced the scene's sample count (part of the identity).
     spp_given: bool,
     sampler: Sampler,
+    radii: RadiusOptions,
 }
+
+/// Surface hits kept per photon path that `memory_needed` counts with in
+/// the local-radius modes (cornell-caustic keeps about 2.6, light-fixture
+/// about 3.4).
+pub const KEPT_HITS_PER_PHOTON: u64 = 4;
 
 /// The largest `--split-glass`: up to 2^8 branches per eye sample.
 pub const MAX_SPLIT_GLASS: u32 = 8;
@@ -45,6 +53,142 @@ pub enum Sampler {
     Sobol,
 }
 
+/// `--radius-mode`: where each visible point's reference radius comes
+/// from (paper Sec. 4.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum RadiusMode {
+    /// One reference radius r1 for the whole image (the only mode a
+    /// black-box backend can take).
+    #[default]
+    Global,
+    /// The distance to the k-th nearest photon of the iteration.
+    Knn,
+    /// The pixel footprint, carried along the eye path with ray
+    /// differentials.
+    Footprint,
+}
+
+/// `--knn-k`'s default (the issue's; the paper's Table II used 200).
+pub const DEFAULT_KNN_K: u32 = 100;
+/// `--footprint-pixels` when the centre pixel's ray meets nothing (else
+/// the default makes the centre's reference radius the global r1).
+pub const FALLBACK_FOOTPRINT_PIXELS: f32 = 4.0;
+/// Without `--radius-min`/`--radius-max`, local reference radii are kept
+/// within this factor of the global r1 either way.
+pub const LOCAL_RADIUS_RANGE: f64 = 10.0;
+
+/// The local-radius options of `--backend builtin`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RadiusOptions {
+    pub mode: RadiusMode,
+    /// `--knn-k`.
+    pub knn_k: u32,
+    /// `--footprint-pixels` (`None`: r1 over the centre pixel's footprint).
+    pub footprint_pixels: Option<f32>,
+    /// `--radius-min`, `--radius-max` (world units).
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+}
+
+impl Default for RadiusOptions {
+    fn default() -> Self {
+        RadiusOptions {
+            mode: RadiusMode::Global,
+            knn_k: DEFAULT_KNN_K,
+            footprint_pixels: None,
+            min: None,
+            max: None,
+        }
+    }
+}
+
+impl RadiusOptions {
+    /// Refuses what cannot render: k = 0, a footprint of no pixels, bounds
+    /// that are not positive numbers or in the wrong order.
+    fn check(&self) -> Result<(), String> {
+        if self.knn_k == 0 {
+            return Err(
+                "--knn-k 0: the reference radius is the distance to the k-th nearest \
+                        photon; give at least 1 (the default is 100)"
+                    .into(),
+            );
+        }
+        if let Some(p) = self.footprint_pixels
+            && !(p > 0.0 && p.is_finite())
+        {
+            return Err(format!(
+                "--footprint-pixels {p}: give a positive number of pixel widths (or leave it \
+                 out: then the centre pixel's reference radius is the global r1)"
+            ));
+        }
+        for (flag, v) in [("--radius-min", self.min), ("--radius-max", self.max)] {
+            if let Some(v) = v
+                && !(v > 0.0 && v.is_finite())
+            {
+                return Err(format!("{flag} {v}: give a positive radius in scene units"));
+            }
+        }
+        if let (Some(lo), Some(hi)) = (self.min, self.max)
+            && lo > hi
+        {
+            return Err(format!(
+                "--radius-min {lo} is above --radius-max {hi}: the reference radii are clamped \
+                 to [min, max], so min must not exceed max"
+            ));
+        }
+        Ok(())
+    }
+
+    /// The renderer's radii for iteration `spec` (its global radii shrunk
+    /// from the reference radii), where the centre pixel's footprint at
+    /// its first hit is `centre` (0 if its ray meets nothing).
+    fn radii(&self, spec: &IterationSpec, centre: f64) -> Radii {
+        let r1 = spec.reference_radius;
+        let reference = match self.mode {
+            RadiusMode::Global => return Radii::Global,
+            RadiusMode::Knn => Reference::Knn { k: self.knn_k },
+            RadiusMode::Footprint => Reference::Footprint {
+                pixels: self.footprint_pixels.unwrap_or(if centre > 0.0 {
+                    (r1 / centre) as f32
+                } else {
+                    FALLBACK_FOOTPRINT_PIXELS
+                }),
+            },
+        };
+        // A bound given alone moves the other's default out of its way.
+        let max = self
+            .max
+            .unwrap_or((LOCAL_RADIUS_RANGE * r1).max(self.min.unwrap_or(0.0)));
+        let min = self.min.unwrap_or((r1 / LOCAL_RADIUS_RANGE).min(max));
+        Radii::Local(LocalRadii {
+            reference,
+            min,
+            max,
+            shrink: spec.radius / r1,
+            shrink3: spec.radius3 / spec.reference_radius3,
+        })
+    }
+
+    /// The part of the run's identity these options decide ("" in the
+    /// global mode, so that its identity is what it always was).
+    fn identity(&self) -> String {
+        let bound = |b: Option<f64>| b.map_or("auto".to_string(), |v| format!("{v:e}"));
+        let reference = match self.mode {
+            RadiusMode::Global => return String::new(),
+            RadiusMode::Knn => format!("knn k {}", self.knn_k),
+            RadiusMode::Footprint => match self.footprint_pixels {
+                Some(p) => format!("footprint pixels {p}"),
+                None => "footprint pixels auto".to_string(),
+            },
+        };
+        format!(
+            " radius-mode {reference} min {} max {}",
+            bound(self.min),
+            bound(self.max)
+        )
+    }
+}
+
 /// The options of `--backend builtin`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BuiltinOptions {
@@ -62,6 +206,8 @@ pub struct BuiltinOptions {
     /// `--boundary-rays`: tangent rays per visible point that find nearby
     /// walls and the share of the kernel in front of them.
     pub boundary_rays: u32,
+    /// `--radius-mode` and its parameters.
+    pub radii: RadiusOptions,
 }
 
 impl Default for BuiltinOptions {
@@ -72,6 +218,7 @@ impl Default for BuiltinOptions {
             sampler: Sampler::default(),
             split_glass: DEFAULT_SPLIT_GLASS,
             boundary_rays: DEFAULT_BOUNDARY_RAYS,
+            radii: RadiusOptions::default(),
         }
     }
 }
@@ -103,6 +250,7 @@ impl BuiltinBackend {
             world,
             spp_given: false,
             sampler: Sampler::default(),
+            radii: RadiusOptions::default(),
         })
     }
 
@@ -143,11 +291,24 @@ impl BuiltinBackend {
             ));
         }
         self.world.boundary_rays = options.boundary_rays;
+        options.radii.check()?;
+        self.radii = options.radii;
         Ok(self)
     }
 
     pub fn world(&self) -> &World {
         &self.world
+    }
+
+    /// The footprint of the centre pixel where its ray first meets the
+    /// scene (0 if it meets nothing).
+    fn centre_footprint(&self) -> f64 {
+        let cam = &self.world.camera;
+        let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0, (0.5, 0.5));
+        self.world
+            .bvh
+            .intersect(&centre, f32::INFINITY)
+            .map_or(0.0, |h| cam.pixel_footprint(h.t) as f64)
     }
 }
 
@@ -171,9 +332,10 @@ impl Backend for BuiltinBackend {
             self.world.split_glass, self.world.boundary_rays
         );
         format!(
-            "ppm-drive builtin {} glossy-threshold {}{spp}{sampler}{split}",
+            "ppm-drive builtin {} glossy-threshold {}{spp}{sampler}{split}{}",
             env!("CARGO_PKG_VERSION"),
-            self.world.glossy_threshold
+            self.world.glossy_threshold,
+            self.radii.identity()
         )
     }
 
@@ -196,11 +358,19 @@ impl Backend for BuiltinBackend {
 
     /// About 155 bytes per visible point (the point, its grid entry and
     /// table slot, the splat sums of two workers, the sort) and 24 per
-    /// pixel; memory does not grow with the photon count.
-    fn memory_needed(&self, _photons: u64) -> Option<u64> {
+    /// pixel; in the global mode memory does not grow with the photon
+    /// count. The local modes keep the photons: 64 bytes for each hit (a
+    /// stored hit and its position in the tree), taken as
+    /// [`KEPT_HITS_PER_PHOTON`] per photon.
+    fn memory_needed(&self, photons: u64) -> Option<u64> {
         let c = &self.world.camera;
         let pixels = c.width as u64 * c.height as u64;
-        Some(pixels.saturating_mul(u64::from(c.spp).saturating_mul(155).saturating_add(24)))
+        let points = pixels.saturating_mul(u64::from(c.spp).saturating_mul(155).saturating_add(24));
+        let kept = match self.radii.mode {
+            RadiusMode::Global => 0,
+            _ => photons.saturating_mul(64 * KEPT_HITS_PER_PHOTON),
+        };
+        Some(points.saturating_add(kept))
     }
 
     /// The kernel support against the scene's f32 resolution and size.
@@ -213,15 +383,9 @@ impl Backend for BuiltinBackend {
     /// [`default_reference_radius`] with the scene's diffuse area.
     fn default_radius(&self, photons: u64) -> Option<f64> {
         let w = &self.world;
-        let cam = &w.camera;
-        let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0, (0.5, 0.5));
-        let footprint = w
-            .bvh
-            .intersect(&centre, f32::INFINITY)
-            .map_or(0.0, |h| cam.pixel_footprint(h.t) as f64);
         Some(default_reference_radius(
             w.diffuse_area,
-            footprint,
+            self.centre_footprint(),
             w.bounds.1 as f64,
             photons,
         ))
@@ -250,6 +414,7 @@ impl Backend for BuiltinBackend {
             photons: spec.photons,
             kernel: spec.kernel,
             cancelled: &cancelled,
+            radii: self.radii.radii(spec, self.centre_footprint()),
             eye: match self.sampler {
                 Sampler::Independent => EyeSampler::Independent,
                 Sampler::Sobol => EyeSampler::Stratified {

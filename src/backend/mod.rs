@@ -27,6 +27,10 @@ pub struct IterationSpec {
     pub radius: f64,
     /// Global volume gather radius (Eq. 20), world units.
     pub radius3: f64,
+    /// The run's reference radii r1 (surface and volume) that `radius` and
+    /// `radius3` shrink from: local-radius modes take the same factors.
+    pub reference_radius: f64,
+    pub reference_radius3: f64,
     /// Seed of this iteration's random streams (see `seed`).
     pub seed: u64,
     /// The run's master seed, for samplers whose points are shared across

@@ -2,7 +2,9 @@
 //! turned into a validated [`RenderConfig`].
 
 use crate::backend::BackendChoice;
-use crate::backend::builtin::{DEFAULT_BOUNDARY_RAYS, DEFAULT_SPLIT_GLASS, Sampler};
+use crate::backend::builtin::{
+    DEFAULT_BOUNDARY_RAYS, DEFAULT_KNN_K, DEFAULT_SPLIT_GLASS, RadiusMode, RadiusOptions, Sampler,
+};
 use crate::backend::mitsuba::MitsubaOptions;
 use crate::error::{DriveError, input};
 use crate::kernel::Kernel;
@@ -194,6 +196,34 @@ pub struct RendererArgs {
     /// At most 64; 0: off [default: 8].
     #[arg(long, value_name = "N")]
     pub boundary_rays: Option<u32>,
+    /// With --backend builtin: where each visible point's reference radius
+    /// comes from (paper Sec. 4.3) [default: global]. `global`: one r1 for
+    /// the whole image (--radius), the only mode a black-box backend can
+    /// take. `knn`: the distance to the k-th nearest photon of the
+    /// iteration (--knn-k). `footprint`: the pixel footprint, carried
+    /// along the eye path with ray differentials through reflection and
+    /// refraction (--footprint-pixels). Local radii shrink by the same
+    /// Eq. 15/20 factor as the global one, are clamped to
+    /// --radius-min/--radius-max, and keep each iteration's photons in
+    /// memory (about 256 bytes per photon) to gather at every point.
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub radius_mode: Option<RadiusMode>,
+    /// With --radius-mode knn: the k of the k-th nearest photon [default: 100].
+    #[arg(long, value_name = "K")]
+    pub knn_k: Option<u32>,
+    /// With --radius-mode footprint: the reference radius in pixel widths
+    /// of the footprint [default: r1 over the centre pixel's footprint,
+    /// which gives the centre pixel the global reference radius r1].
+    #[arg(long, value_name = "P")]
+    pub footprint_pixels: Option<f32>,
+    /// With a local --radius-mode: the smallest reference radius, in scene
+    /// units [default: r1/10, with r1 the global reference radius].
+    #[arg(long, value_name = "R")]
+    pub radius_min: Option<f64>,
+    /// With a local --radius-mode: the largest reference radius, in scene
+    /// units [default: 10 r1].
+    #[arg(long, value_name = "R")]
+    pub radius_max: Option<f64>,
     /// Limit each iteration's pixels so that no channel exceeds V (the
     /// colour is kept): removes fireflies, but BIASES the image, which then
     /// converges to a darker one than the exact image. Off by default.
@@ -343,7 +373,23 @@ impl RendererArgs {
             ("--sampler", self.sampler.is_some()),
             ("--split-glass", self.split_glass.is_some()),
             ("--boundary-rays", self.boundary_rays.is_some()),
+            ("--knn-k", self.knn_k.is_some()),
+            ("--footprint-pixels", self.footprint_pixels.is_some()),
+            ("--radius-min", self.radius_min.is_some()),
+            ("--radius-max", self.radius_max.is_some()),
         ];
+        if let Some(mode) = self.radius_mode.filter(|m| *m != RadiusMode::Global)
+            && !matches!(backend, BackendChoice::Builtin(_))
+        {
+            return Err(input(format!(
+                "--radius-mode {} needs --backend builtin: a black-box photon mapper (--backend \
+                 {name}) takes one global radius per iteration, which is --radius-mode global \
+                 (paper Sec. 4.3); local radii need the renderer's own photon map",
+                mode.to_possible_value()
+                    .map_or(String::new(), |v| v.get_name().to_string())
+            )));
+        }
+        self.check_radius_flags()?;
         if let Some((flag, _)) = builtin_only.iter().find(|(_, given)| *given)
             && !matches!(backend, BackendChoice::Builtin(_))
         {
@@ -364,6 +410,7 @@ impl RendererArgs {
                 options.sampler = self.sampler.unwrap_or_default();
                 options.split_glass = self.split_glass.unwrap_or(DEFAULT_SPLIT_GLASS);
                 options.boundary_rays = self.boundary_rays.unwrap_or(DEFAULT_BOUNDARY_RAYS);
+                options.radii = self.radius_options();
             }
             BackendChoice::Mitsuba(options) => {
                 *options = MitsubaOptions {
@@ -406,6 +453,59 @@ impl RendererArgs {
         cfg.max_consecutive_failures = self.max_failures.max(1);
         cfg.outputs = Outputs::none();
         Ok(cfg)
+    }
+}
+
+impl RendererArgs {
+    /// The local-radius flags belong to the modes that use them.
+    fn check_radius_flags(&self) -> Result<(), DriveError> {
+        let mode = self.radius_mode.unwrap_or_default();
+        let misplaced = [
+            (
+                "--knn-k",
+                self.knn_k.is_some(),
+                mode == RadiusMode::Knn,
+                "knn",
+            ),
+            (
+                "--footprint-pixels",
+                self.footprint_pixels.is_some(),
+                mode == RadiusMode::Footprint,
+                "footprint",
+            ),
+            (
+                "--radius-min",
+                self.radius_min.is_some(),
+                mode != RadiusMode::Global,
+                "knn or footprint",
+            ),
+            (
+                "--radius-max",
+                self.radius_max.is_some(),
+                mode != RadiusMode::Global,
+                "knn or footprint",
+            ),
+        ];
+        match misplaced
+            .iter()
+            .find(|(_, given, used, _)| *given && !*used)
+        {
+            Some((flag, _, _, modes)) => Err(input(format!(
+                "{flag} is only used with --radius-mode {modes}"
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    /// `--radius-mode` and its parameters, defaults filled in.
+    fn radius_options(&self) -> RadiusOptions {
+        RadiusOptions {
+            mode: self.radius_mode.unwrap_or_default(),
+            knn_k: self.knn_k.unwrap_or(DEFAULT_KNN_K),
+            footprint_pixels: self.footprint_pixels,
+            min: self.radius_min,
+            max: self.radius_max,
+        }
     }
 }
 

@@ -22,7 +22,7 @@
 //! surface, where the gather still finds photons) does not shorten a ray.
 //! A surface that ends without a wall (a table's edge) is not corrected.
 //!
-//! Points in a medium get the 3-D form ([`compensate_volume`]): the
+//! Points in a medium get the 3-D form ([`share`]): the
 //! share of the kernel's sphere that the point sees before a surface.
 
 use super::bvh::Ray;
@@ -42,62 +42,53 @@ pub const MAX_BOUNDARY_RAYS: u32 = 64;
 /// than a large, noisy weight.
 const MIN_SHARE: f32 = 0.1;
 
-/// Divides each point's weight by the share of the kernel's mass that lies
-/// on its own side of any wall within `support` (see the module header).
-/// Point `k`'s rays are rotated by a draw of stream `BOUNDARY`, index
+/// Divides each point's weight by its [`share`] at `support` (see the
+/// module header): the share of the kernel's mass on its own side of any
+/// wall, or for a point in a medium (zero normal) the share of the 3-D
+/// kernel's sphere it sees. Point `k` draws from stream `BOUNDARY`, index
 /// `first + k`, of the iteration's `seed`: the result does not depend on
 /// threads.
 pub(super) fn compensate(
     world: &World,
     points: &mut [VisiblePoint],
     first: u64,
-    (kernel, support): (Kernel, f32),
+    kernel: (Kernel, f32),
     rays: u32,
     seed: u64,
-) {
-    divide_by_share(points, first, rays, seed, |v, rng| {
-        reachable_share(world, v.p, v.n, kernel, support, rays, rng.f32())
-    });
-}
-
-/// Divides the weight of each of `points` by `share(point, rng)` (at least
-/// `MIN_SHARE`), point `k` drawing from stream `BOUNDARY`, index `first +
-/// k`, of `seed`; nothing with no rays.
-fn divide_by_share(
-    points: &mut [VisiblePoint],
-    first: u64,
-    rays: u32,
-    seed: u64,
-    share: impl Fn(&VisiblePoint, &mut Rng) -> f32 + Sync,
 ) {
     if rays == 0 {
         return;
     }
     points.par_iter_mut().enumerate().for_each(|(k, v)| {
-        let mut rng = Rng::new(seed, stream::BOUNDARY, first + k as u64);
-        v.weight = v.weight / share(v, &mut rng).max(MIN_SHARE);
+        v.weight = v.weight / share(world, v, kernel, rays, seed, first + k as u64);
     });
 }
 
-/// The same for points in a medium (`super::volume`), whose 3-D kernel
-/// loses the part beyond the medium's boundary (or any surface: no photon
-/// of this medium is behind it): `rays` rays from each point, in opposite
-/// pairs of uniformly random directions (stream `BOUNDARY`, index `first +
-/// k`), find how far the point sees within `support`, and the weight is
-/// divided by the mean of `F₃(t / s)` ([`Kernel::mass_within3`]): the
-/// kernel's share on the part of the sphere the point sees. Far from
-/// surfaces every ray runs the whole support and nothing changes.
-pub(super) fn compensate_volume(
+/// What point `v`'s weight is divided by for a kernel of `support`: the
+/// share of the kernel's mass in front of walls ([`reachable_share`]), or
+/// in a medium (zero normal) the share of the 3-D kernel the point sees
+/// ([`visible_share`]: the kernel loses the part beyond the medium's
+/// boundary, or any surface, as no photon of the medium is behind it; `rays`
+/// rays in opposite pairs of random directions), at least `MIN_SHARE`; 1
+/// with no rays. Its draws are stream `BOUNDARY`, index `index`, of `seed`.
+pub(super) fn share(
     world: &World,
-    points: &mut [VisiblePoint],
-    first: u64,
+    v: &VisiblePoint,
     (kernel, support): (Kernel, f32),
     rays: u32,
     seed: u64,
-) {
-    divide_by_share(points, first, rays, seed, |v, rng| {
-        visible_share(world, v.p, kernel, support, rays, rng)
-    });
+    index: u64,
+) -> f32 {
+    if rays == 0 {
+        return 1.0;
+    }
+    let mut rng = Rng::new(seed, stream::BOUNDARY, index);
+    let s = if v.n.is_zero() {
+        visible_share(world, v.p, kernel, support, rays, &mut rng)
+    } else {
+        reachable_share(world, v.p, v.n, kernel, support, rays, rng.f32())
+    };
+    s.max(MIN_SHARE)
 }
 
 /// The estimated share of the 3-D kernel's mass around `p` that `p` sees:

@@ -29,6 +29,21 @@ pub(super) struct GlossyPoint<'w> {
     pub(super) lobe: Lobe<'w>,
 }
 
+impl GlossyPoint<'_> {
+    /// `f(ωe, ωj) / |ωj·ng_j|` for photon `h` (the BSDF and the adjoint
+    /// cosine ratio of the module header; the shading cosine is in the
+    /// lobe), or `None` for a photon arriving edge-on to its own surface.
+    #[inline]
+    pub(super) fn photon_factor(&self, h: &GlossyHit) -> Option<Rgb> {
+        // The photon's own surface: its density is per area there.
+        let cos_g = h.wi.dot(h.n).abs();
+        if cos_g <= 0.0 {
+            return None;
+        }
+        Some(self.lobe.eval(self.wo, self.frame.to_local(h.wi)) / cos_g)
+    }
+}
+
 /// A photon hit near a glossy visible point.
 #[derive(Clone, Copy)]
 pub(super) struct GlossyHit {
@@ -73,14 +88,9 @@ impl GlossySplatter {
                 if depth as u32 + h.depth > max_depth {
                     return;
                 }
-                let gp = g.point(slot);
-                // The photon's own surface: its density is per area there.
-                let cos_g = h.wi.dot(h.n).abs();
-                if cos_g <= 0.0 {
-                    return;
+                if let Some(f) = g.point(slot).photon_factor(h) {
+                    sums.add(slot, h.phi.mul_elem(f) * weight.at(d2));
                 }
-                let f = gp.lobe.eval(gp.wo, gp.frame.to_local(h.wi)) / cos_g;
-                sums.add(slot, h.phi.mul_elem(f) * weight.at(d2));
             });
         }
         self.hits.clear();

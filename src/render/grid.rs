@@ -191,7 +191,7 @@ pub(super) const NORMAL_AGREEMENT: f32 = 0.8;
 /// radius ρ stays inside while the support is below 1.2 ρ; parallel surfaces
 /// closer than the support, such as the two faces of a thin panel, do not
 /// share photons).
-const PLANE_TOLERANCE: f32 = 0.6;
+pub(super) const PLANE_TOLERANCE: f32 = 0.6;
 
 impl Grid {
     pub(super) fn build(vps: &[VisiblePoint], support: f32) -> Grid {

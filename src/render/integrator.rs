@@ -1,11 +1,9 @@
 //! One photon-mapping iteration (paper Fig. 3, lines 4–13) at a given
 //! global radius and seed, in memory independent of the photon count:
 //!
-//! 1. **Eye pass.** A jittered eye sample per pixel and `sample_count`
-//!    (so antialiasing converges too) follows delta BSDFs, adds emission seen
-//!    directly or through specular chains (the environment's where the path
-//!    escapes), and stops at the first non-delta
-//!    surface as a *visible point* (as in pbrt-v4's SPPM).
+//! 1. **Eye pass** ([`super::eye`]): visible points where eye paths first
+//!    meet a non-delta surface or scatter in a medium, and the emission
+//!    they see on the way.
 //! 2. **Grid.** Visible points go into a hashed uniform grid with cells of
 //!    1.5 kernel supports ([`super::grid`]).
 //! 3. **Photon pass.** Photons leave the lights (the environment too, from a
@@ -24,18 +22,22 @@
 //! Splats are summed in 64-bit fixed point, one accumulator per worker:
 //! integer sums do not depend on the order, so the image depends only on the
 //! seed, never on the thread count.
+//!
+//! With local reference radii (`--radius-mode knn|footprint`) steps 2 and 3
+//! are [`super::local`]'s instead: the photons are kept and gathered.
 
 use super::boundary;
 use super::bsdf::Transport;
 use super::bvh::Ray;
-use super::glossy::{GlossyHit, GlossyPoint, GlossyPoints, GlossySplatter};
+use super::eye::{EyePoints, eye_pass};
+use super::glossy::{GlossyHit, GlossyPoints, GlossySplatter};
 use super::grid::{Grid, VisiblePoint};
-use super::medium::{Flight, Medium};
-use super::sampling::{Random, Rng, cosine_hemisphere, stream};
-use super::scatter::{Scatter, sample_lobe, scatter, split_dielectric};
-use super::sobol::Stratified;
+use super::local::{self, Radii};
+use super::medium::Flight;
+use super::sampling::{Rng, cosine_hemisphere, stream};
+use super::scatter::{Scatter, sample_lobe, scatter};
 use super::splat::{KernelWeight, PhotonHit, Splatter, add_estimates};
-use super::volume::{VolumeHit, VolumePoint, VolumePoints, VolumeSplatter};
+use super::volume::{VolumeHit, VolumePoints, VolumeSplatter};
 use super::world::{SurfacePoint, World};
 use crate::image::Image;
 use crate::kernel::Kernel;
@@ -43,7 +45,6 @@ use crate::math::Vec3;
 use crate::os::process_cpu_seconds;
 use crate::scene::Rgb;
 use rayon::prelude::*;
-use std::f32::consts::FRAC_1_PI;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Per-iteration parameters from the driver.
@@ -59,6 +60,8 @@ pub struct IterationParams<'a> {
     pub cancelled: &'a (dyn Fn() -> bool + Sync),
     /// Where the eye pass's draws come from.
     pub eye: EyeSampler,
+    /// One radius for the image, or one per visible point (`--radius-mode`).
+    pub radii: Radii,
 }
 
 /// The eye pass's sampler (`--sampler`).
@@ -113,218 +116,19 @@ impl Timer {
 pub struct Cancelled;
 
 /// Photons per random stream: a worker traces a whole batch.
-const BATCH: u64 = 4096;
+pub(super) const BATCH: u64 = 4096;
 
 /// Longest specular chain followed when the scene sets no `max_depth`.
-const MAX_BOUNCES: u32 = 256;
+pub(super) const MAX_BOUNCES: u32 = 256;
 
-/// The visible points an eye pass collects: on diffuse surfaces, and on
-/// glossy ones with their BSDF ([`GlossyPoint`], same index).
-#[derive(Default)]
-struct EyePoints<'w> {
-    diffuse: Vec<VisiblePoint>,
-    glossy: Vec<VisiblePoint>,
-    lobes: Vec<GlossyPoint<'w>>,
-    /// In media ([`super::volume`]), with their phase functions (same index).
-    volume: Vec<VisiblePoint>,
-    phases: Vec<VolumePoint>,
-}
-
-impl<'w> EyePoints<'w> {
-    /// The visible point where an eye path of `weight` stops at `p` (from
-    /// direction `wi`): `s` is a diffuse or a gathered glossy interaction.
-    fn stop(&mut self, s: Scatter<'w>, p: Vec3, wi: Vec3, weight: Rgb, pixel: u32, depth: u32) {
-        match s {
-            Scatter::Diffuse { albedo, n } => self.diffuse.push(VisiblePoint {
-                p,
-                n,
-                weight: weight.mul_elem(albedo) * FRAC_1_PI,
-                pixel,
-                depth,
-            }),
-            Scatter::Glossy {
-                lobe,
-                frame,
-                n,
-                scale,
-            } => {
-                self.glossy.push(VisiblePoint {
-                    p,
-                    n,
-                    weight: weight * scale,
-                    pixel,
-                    depth,
-                });
-                self.lobes.push(GlossyPoint {
-                    frame,
-                    wo: frame.to_local(wi),
-                    lobe,
-                });
-            }
-            _ => unreachable!("only diffuse and glossy interactions hold visible points"),
-        }
-    }
-
-    /// The visible point where an eye path of `weight` stops in medium `m`
-    /// at `p`, `wo` towards the eye.
-    fn stop_in(&mut self, m: &Medium, p: Vec3, wo: Vec3, weight: Rgb, pixel: u32, depth: u32) {
-        self.volume.push(VisiblePoint {
-            p,
-            n: Vec3::ZERO,
-            weight,
-            pixel,
-            depth,
-        });
-        self.phases.push(VolumePoint { wo, phase: m.phase });
-    }
-}
-
-/// Traces one eye sample; pushes its visible points (one, or one per branch
-/// split at glass) and returns the emission it saw directly or through
-/// specular chains.
-fn trace_eye<'w>(
-    world: &'w World,
-    ray: Ray,
-    weight: Rgb,
-    pixel: u32,
-    rng: &mut impl Random,
-    out: &mut EyePoints<'w>,
-) -> Rgb {
-    let path = EyePath {
-        pixel,
-        w0: weight.max_elem().max(1e-30),
-    };
-    let start = Segment {
-        ray,
-        weight,
-        medium: world.camera_medium,
-    };
-    trace_eye_from(world, start, 1, world.split_glass, &path, rng, out)
-}
-
-/// A path's state on one segment: the ray, the throughput so far, the
-/// medium it travels in.
-#[derive(Clone, Copy)]
-struct Segment {
-    ray: Ray,
-    weight: Rgb,
-    medium: Option<u16>,
-}
-
-/// What the branches of one eye sample share.
-struct EyePath {
-    pixel: u32,
-    /// The first segment's weight, for Russian roulette.
-    w0: f32,
-}
-
-/// [`trace_eye`] from segment `first` on, `splits` splits at glass left.
-fn trace_eye_from<'w>(
-    world: &'w World,
-    mut seg: Segment,
-    first: u32,
-    splits: u32,
-    path: &EyePath,
-    rng: &mut impl Random,
-    out: &mut EyePoints<'w>,
-) -> Rgb {
-    let limits = world.limits;
-    let max_depth = limits.max_depth.unwrap_or(u32::MAX);
-    let mut emitted = Vec3::ZERO;
-    let (pixel, w0) = (path.pixel, path.w0);
-    let (mut depth, mut nulls) = (first, 0);
-    while depth <= MAX_BOUNCES.min(max_depth) {
-        let ray = seg.ray;
-        let hit = world.bvh.intersect(&ray, f32::INFINITY);
-        // In a medium, the first interaction ([`Medium::flight`]); in
-        // vacuum no draw at all.
-        if let Some(m) = seg.medium {
-            let m = &world.media[m as usize];
-            match m.flight(hit.map_or(f32::INFINITY, |h| h.t), rng.f32(), rng.f32()) {
-                Flight::Scatter { t, weight } => {
-                    if depth < max_depth {
-                        let w = seg.weight.mul_elem(weight);
-                        out.stop_in(m, ray.o + ray.d * t, -ray.d, w, pixel, depth);
-                    }
-                    break;
-                }
-                Flight::Pass { weight } => seg.weight = seg.weight.mul_elem(weight),
-            }
-        }
-        let Some(hit) = hit else {
-            // The escaped segment counts towards max_depth like one that
-            // ends on an emitter (Mitsuba's src/integrators/path.cpp).
-            if let Some(env) = &world.environment {
-                emitted += seg.weight.mul_elem(env.eval(ray.d));
-            }
-            break;
-        };
-        let sp = world.surface(&ray, &hit);
-        let wi = -ray.d;
-        if let Some(l) = world.shapes[sp.shape as usize].emission
-            && wi.dot(sp.ng) > 0.0
-        {
-            emitted += seg.weight.mul_elem(l);
-        }
-        if world.passes(&sp) {
-            nulls += 1;
-            if nulls > MAX_BOUNCES {
-                break;
-            }
-            (seg.ray, seg.medium) = world.leave(&sp, ray.d, seg.medium);
-            continue;
-        }
-        // --split-glass: both branches, each with its Fresnel weight.
-        if splits > 0
-            && let Some(branches) = split_dielectric(world, &sp, wi)
-        {
-            for b in branches {
-                if let Scatter::Specular { dir, weight: w } = b
-                    && !w.is_zero()
-                {
-                    let (ray, medium) = world.leave(&sp, dir, seg.medium);
-                    let weight = seg.weight.mul_elem(w);
-                    let branch = Segment {
-                        ray,
-                        weight,
-                        medium,
-                    };
-                    emitted += trace_eye_from(world, branch, depth + 1, splits - 1, path, rng, out);
-                }
-            }
-            break;
-        }
-        match scatter(world, &sp, wi, rng, Transport::Radiance) {
-            s @ (Scatter::Diffuse { .. } | Scatter::Glossy { .. }) => {
-                if depth < max_depth {
-                    out.stop(s, sp.p, wi, seg.weight, pixel, depth);
-                }
-                break;
-            }
-            Scatter::Specular { dir, weight: w } => {
-                let mut weight = seg.weight.mul_elem(w);
-                if depth >= limits.rr_depth {
-                    let q = (weight.max_elem() / w0).min(1.0);
-                    if rng.f32() >= q {
-                        break;
-                    }
-                    weight = weight / q;
-                }
-                if weight.is_zero() {
-                    break;
-                }
-                let (ray, medium) = world.leave(&sp, dir, seg.medium);
-                seg = Segment {
-                    ray,
-                    weight,
-                    medium,
-                };
-                depth += 1;
-            }
-            Scatter::Absorbed => break,
-        }
-    }
-    emitted
+/// Where a traced photon's hits go: the splat's buffers ([`Deposits`]),
+/// or the store of the local-radius modes ([`super::local`]).
+pub(super) trait PhotonSink {
+    /// A photon hit at `p` on a surface that gathers (normal `n` on the
+    /// photon's side, `wi` towards where it came from).
+    fn add(&mut self, p: Vec3, n: Vec3, wi: Vec3, phi: Rgb, depth: u32);
+    /// A photon scattering in a medium at `p` (`wi` towards where it came from).
+    fn add_in_medium(&mut self, p: Vec3, wi: Vec3, phi: Rgb, depth: u32);
 }
 
 /// Where photons are deposited: the visible points' grids and the hit buffers.
@@ -337,9 +141,8 @@ struct Deposits<'a> {
     volume_hits: &'a mut Vec<VolumeHit>,
 }
 
-impl Deposits<'_> {
-    /// Records a photon hit at `p` (normal `n` on the photon's side, `wi`
-    /// towards where it came from) for the grids that have points near it.
+/// Records photon hits for the grids that have points near them.
+impl PhotonSink for Deposits<'_> {
     #[inline]
     fn add(&mut self, p: Vec3, n: Vec3, wi: Vec3, phi: Rgb, depth: u32) {
         if let Some(cell) = self.grid.cell(p) {
@@ -364,8 +167,6 @@ impl Deposits<'_> {
         }
     }
 
-    /// Records a photon scattering in a medium at `p` (`wi` towards where
-    /// it came from) if volume visible points are near.
     #[inline]
     fn add_in_medium(&mut self, p: Vec3, wi: Vec3, phi: Rgb, depth: u32) {
         if let Some(g) = self.volume
@@ -379,7 +180,13 @@ impl Deposits<'_> {
 /// Traces one photon from a light chosen by power and records where it
 /// meets non-delta surfaces, or scatters in media, near the visible points.
 #[inline]
-fn trace_photon(world: &World, max_depth: u32, photons: f64, rng: &mut Rng, out: &mut Deposits) {
+pub(super) fn trace_photon(
+    world: &World,
+    max_depth: u32,
+    photons: f64,
+    rng: &mut Rng,
+    out: &mut impl PhotonSink,
+) {
     let (li, pl) = world.light_dist.sample(rng.f32());
     let (mut ray, w0) = world.emitters[li].emit(rng);
     let mut phi = w0 * (1.0 / (pl * photons) as f32);
@@ -443,7 +250,7 @@ fn photon_at_surface(
     depth: u32,
     phi: &mut Rgb,
     rng: &mut Rng,
-    out: &mut Deposits,
+    out: &mut impl PhotonSink,
 ) -> Option<Vec3> {
     // A blend or mask deposits before it chooses ([`super::compose`]):
     // the eye's choice there may gather what this photon's does not.
@@ -490,15 +297,18 @@ fn photon_at_surface(
 pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Cancelled> {
     let eye_timer = Timer::start();
     let (mut image, mut points) = eye_pass(world, it)?;
-    let kernel = (it.kernel, (it.kernel.support() * it.radius) as f32);
-    let (rays, first) = (world.boundary_rays, points.diffuse.len() as u64);
-    boundary::compensate(world, &mut points.diffuse, 0, kernel, rays, it.seed);
-    boundary::compensate(world, &mut points.glossy, first, kernel, rays, it.seed);
-    let (kernel3, first3) = (
-        (it.kernel, (it.kernel.support() * it.radius3) as f32),
-        first + points.glossy.len() as u64,
-    );
-    boundary::compensate_volume(world, &mut points.volume, first3, kernel3, rays, it.seed);
+    if it.radii == Radii::Global {
+        // With local radii each point's share is taken at its own radius.
+        let (rays, first) = (world.boundary_rays, points.diffuse.len() as u64);
+        let kernel = (it.kernel, (it.kernel.support() * it.radius) as f32);
+        boundary::compensate(world, &mut points.diffuse, 0, kernel, rays, it.seed);
+        boundary::compensate(world, &mut points.glossy, first, kernel, rays, it.seed);
+        let (kernel3, first3) = (
+            (it.kernel, (it.kernel.support() * it.radius3) as f32),
+            first + points.glossy.len() as u64,
+        );
+        boundary::compensate(world, &mut points.volume, first3, kernel3, rays, it.seed);
+    }
     let cam = &world.camera;
     let (eye_seconds, eye_cpu_seconds) = eye_timer.stop();
     let mut stats = Stats {
@@ -512,92 +322,13 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
         return Ok((image, stats));
     }
     let photon_timer = Timer::start();
-    stats.photon_deposits = photon_pass(world, it, points, &mut image)?;
+    stats.photon_deposits = match &it.radii {
+        Radii::Global => photon_pass(world, it, points, &mut image)?,
+        Radii::Local(local) => local::photon_pass(world, it, local, points, &mut image)?,
+    };
     stats.photon_paths = it.photons;
     (stats.photon_seconds, stats.photon_cpu_seconds) = photon_timer.stop();
     Ok((image, stats))
-}
-
-/// One eye sample of pixel (`x`, `y`) of weight `weight`: jitter, lens
-/// sample, path.
-fn eye_sample<'w>(
-    world: &'w World,
-    x: usize,
-    y: usize,
-    weight: f32,
-    rng: &mut impl Random,
-    points: &mut EyePoints<'w>,
-) -> Rgb {
-    let cam = &world.camera;
-    let (jx, jy) = rng.f32x2();
-    // A new lens sample per eye sample and iteration (the stochastic PPM of
-    // Sec. 4.3); a pinhole draws none, so its random sequence is unchanged.
-    let lens = if cam.has_lens() {
-        rng.f32x2()
-    } else {
-        (0.5, 0.5)
-    };
-    let ray = cam.ray(x as f32 + jx, y as f32 + jy, lens);
-    let pixel = (y * cam.width + x) as u32;
-    trace_eye(world, ray, Vec3::splat(weight), pixel, rng, points)
-}
-
-/// Step 1, the eye pass, row by row (rows are concatenated in order): the
-/// image of the emission seen directly or through specular chains, and the
-/// visible points in pixel order.
-fn eye_pass<'w>(
-    world: &'w World,
-    it: &IterationParams,
-) -> Result<(Image, EyePoints<'w>), Cancelled> {
-    let cam = &world.camera;
-    let (w, h, spp) = (cam.width, cam.height, cam.spp);
-    let inv_spp = 1.0 / spp as f32;
-    let rows: Vec<(EyePoints, Vec<Rgb>)> = (0..h)
-        .into_par_iter()
-        .map(|y| {
-            if (it.cancelled)() {
-                return Err(Cancelled);
-            }
-            let mut points = EyePoints {
-                diffuse: Vec::with_capacity(w * spp as usize),
-                ..EyePoints::default()
-            };
-            let mut direct = vec![Vec3::ZERO; w];
-            for (x, d) in direct.iter_mut().enumerate() {
-                let pixel = (y * w + x) as u32;
-                let mut rng = Rng::new(it.seed, stream::EYE, pixel as u64);
-                for s in 0..spp {
-                    *d += match it.eye {
-                        EyeSampler::Independent => {
-                            eye_sample(world, x, y, inv_spp, &mut rng, &mut points)
-                        }
-                        EyeSampler::Stratified { master, index } => {
-                            let (spp, s) = (spp as u64, s as u64);
-                            let n = index.saturating_sub(1) * spp + s;
-                            let deep = pixel as u64 * spp + s;
-                            let deep = Rng::new(it.seed, stream::EYE_DEEP, deep);
-                            let mut st = Stratified::new(master, pixel, n, deep);
-                            eye_sample(world, x, y, inv_spp, &mut st, &mut points)
-                        }
-                    };
-                }
-            }
-            Ok((points, direct))
-        })
-        .collect::<Result<_, _>>()?;
-    let mut image = Image::new(w, h);
-    let mut points = EyePoints::default();
-    for (y, (row, direct)) in rows.into_iter().enumerate() {
-        for (x, d) in direct.iter().enumerate() {
-            image.set(x, y, [d.x, d.y, d.z]);
-        }
-        points.diffuse.extend(row.diffuse);
-        points.glossy.extend(row.glossy);
-        points.lobes.extend(row.lobes);
-        points.volume.extend(row.volume);
-        points.phases.extend(row.phases);
-    }
-    Ok((image, points))
 }
 
 /// The grids an iteration's photons are splatted into, with their kernel

@@ -18,6 +18,10 @@
 //! * `scatter`: the interaction at a hit: the lobe taken, gathered or sampled.
 //! * `compose`: blends and masks: the per-hit choice of a nested BSDF.
 //! * [`integrator`]: one iteration: eye pass, then the photon pass.
+//! * `eye`: the eye pass: visible points and the emission seen on the way.
+//! * `footprint`: ray differentials carried along eye paths (`--radius-mode footprint`).
+//! * `local`: local reference radii (`--radius-mode knn|footprint`): photons kept and gathered.
+//! * `kdtree`: the k-d tree of kept photons: k-th nearest and range queries.
 //! * [`boundary`]: visible points near walls: the share of the kernel they can gather from.
 //! * [`grid`]: the visible points in a hashed grid, and its SIMD query.
 //! * [`splat`]: the kernel weight and the splatting of photon hits.
@@ -33,10 +37,14 @@ pub mod bvh;
 mod compose;
 pub mod emitter;
 pub mod environment;
+mod eye;
+mod footprint;
 mod glossy;
 mod grid;
 pub mod integrator;
+mod kdtree;
 mod lobe;
+mod local;
 pub mod medium;
 pub mod microfacet;
 pub mod perturb;
@@ -55,3 +63,4 @@ pub mod world;
 
 pub use integrator::{Cancelled, EyeSampler, IterationParams, Stats, render};
 pub use lobe::DEFAULT_GLOSSY_THRESHOLD;
+pub use local::{LocalRadii, Radii, Reference};

@@ -79,6 +79,8 @@ impl IterationPlan {
             index,
             radius: schedule::radius(id.radius, index, id.alpha, Dim::Surface),
             radius3: schedule::radius(id.radius3, index, id.alpha, Dim::Volume),
+            reference_radius: id.radius,
+            reference_radius3: id.radius3,
             seed: iteration_seed(id.seed, index),
             master_seed: id.seed,
             photons: id.photons,

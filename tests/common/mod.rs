@@ -121,7 +121,7 @@ use ppm_drive::backend::builtin::DEFAULT_BOUNDARY_RAYS;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3};
 use ppm_drive::render::world::World;
-use ppm_drive::render::{EyeSampler, IterationParams, render};
+use ppm_drive::render::{EyeSampler, IterationParams, Radii, render};
 use ppm_drive::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Rgb, Scene, Shape, WORLD_AXES};
 use ppm_drive::seed::iteration_seed;
 
@@ -224,6 +224,7 @@ fn iterations_with(
                 photons,
                 kernel,
                 cancelled: &|| false,
+                radii: Radii::Global,
                 eye: eye(i),
             };
             render(&world, &p).unwrap().0

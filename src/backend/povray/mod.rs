@@ -549,6 +549,8 @@ mod tests {
             index: 3,
             radius: 0.1 + 0.2,
             radius3: 1e-20,
+            reference_radius: 1e-20,
+            reference_radius3: 1e-20,
             seed: u64::MAX,
             master_seed: 0,
             photons: 20_000,
