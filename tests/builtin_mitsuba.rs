@@ -11,7 +11,10 @@ mod common;
 
 use common::{compare, reference};
 use ppm_drive::accum::Accumulator;
-use ppm_drive::backend::builtin::{BuiltinBackend, BuiltinOptions, Sampler};
+use ppm_drive::backend::builtin::{
+    BuiltinBackend, BuiltinOptions, RadiusMode, RadiusOptions, Sampler,
+};
+use ppm_drive::backend::{Backend, Control, IterationSpec};
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::render::{EyeSampler, IterationParams, Radii, render};
@@ -96,27 +99,30 @@ fn ppm_with(
         .unwrap()
         .with_options(options)
         .unwrap();
-    let r1 = ppm_drive::backend::Backend::default_radius(&backend, photons).unwrap();
-    let r3 = ppm_drive::backend::Backend::default_radius3(&backend, r1);
+    let r1 = backend.default_radius(photons).unwrap();
+    let r3 = backend.default_radius3(r1);
     let mut acc = Accumulator::new(res, res);
+    // Through the backend, as a run calls it (its options decide the
+    // sampler and the radius mode).
     for i in 1..=n {
-        let p = IterationParams {
+        let spec = IterationSpec {
+            index: i,
             radius: radius(r1, i, alpha, Dim::Surface),
             radius3: radius(r3, i, alpha, Dim::Volume),
+            reference_radius: r1,
+            reference_radius3: r3,
             seed: iteration_seed(seed, i),
+            master_seed: seed,
             photons,
             kernel: Kernel::Box,
-            cancelled: &|| false,
-            radii: Radii::Global,
-            eye: match options.sampler {
-                Sampler::Independent => EyeSampler::Independent,
-                Sampler::Sobol => EyeSampler::Stratified {
-                    master: seed,
-                    index: i,
-                },
-            },
+            scene: path.to_path_buf(),
+            defines: Vec::new(),
+            size: None,
+            expect_size: None,
+            work_dir: std::path::PathBuf::new(),
+            threads: 1,
         };
-        acc.add(&render(backend.world(), &p).unwrap().0);
+        acc.add(&backend.render(&spec, &Control::default()).unwrap());
     }
     acc.mean()
 }
@@ -264,6 +270,31 @@ fn the_independent_sampler_converges_to_mitsuba_on_both_examples() {
 /// The tests above split eye paths at glass (the default: both branches
 /// with their Fresnel weights at the first 2 dielectric hits); choosing
 /// one branch at random converges to the same references.
+/// Local reference radii (paper Sec. 4.3): the distance to the 100th
+/// nearest photon and the pixel footprint carried with ray differentials
+/// converge to the same references as the global radius on both examples,
+/// within the same bounds (the error explained by the measured noise and a
+/// 5 % bias allowance, the brightness within 1 % plus the seeds' spread):
+/// each mode's radii lie between `--radius-min` and `--radius-max`, and
+/// shrink by the same Eq. 15 factor, so the bias vanishes as the global
+/// one's does.
+#[test]
+fn local_radii_converge_to_mitsuba_on_both_examples() {
+    for mode in [RadiusMode::Knn, RadiusMode::Footprint] {
+        let options = BuiltinOptions {
+            radii: RadiusOptions {
+                mode,
+                ..RadiusOptions::default()
+            },
+            ..BuiltinOptions::default()
+        };
+        for scene in ["cornell-caustic", "light-fixture"] {
+            eprintln!("--radius-mode {mode:?}");
+            agrees_with_mitsuba_using(scene, 0.05, &options);
+        }
+    }
+}
+
 #[test]
 fn unsplit_glass_converges_to_mitsuba_on_both_examples() {
     let options = BuiltinOptions {

@@ -7,11 +7,12 @@
 
 mod common;
 
-use common::{check, image_mean, iterations3, stat};
+use common::{check, image_mean, iterations_local, iterations3, stat};
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
 use ppm_drive::math::vec3;
 use ppm_drive::render::world::World;
+use ppm_drive::render::{LocalRadii, Radii, Reference};
 use ppm_drive::scene::{Scene, load_scene_str};
 use std::f64::consts::PI;
 use std::path::Path;
@@ -32,12 +33,28 @@ fn sensor(origin: &str, target: &str, fov: f64, extra: &str) -> String {
     )
 }
 
+/// Walls of albedo 0.5 emitting 0.5 around a non-absorbing medium of
+/// phase function `phase`: every path ends on a wall, so L = 0.5 / (1 −
+/// 0.5) = 1 everywhere, in the medium as on the walls. The sphere's normals
+/// point inwards, so its "exterior" (the side the normals point to) is the
+/// inside.
+fn furnace(phase: &str) -> Scene {
+    let s = scene(&format!(
+        r#"<medium type="homogeneous" id="m"><float name="sigma_t" value="1.2"/>
+             <float name="albedo" value="1"/>{phase}</medium>
+           {}
+           <shape type="sphere"><float name="radius" value="1.5"/><boolean name="flip_normals" value="true"/>
+             <bsdf type="diffuse"><float name="reflectance" value="0.5"/></bsdf>
+             <emitter type="area"><float name="radiance" value="0.5"/></emitter>
+             <ref name="exterior" id="m"/></shape>"#,
+        sensor("0.1, 0, 0", "0, 0.3, 1", 70.0, r#"<ref id="m"/>"#)
+    ));
+    assert_eq!(s.camera_medium, Some(0));
+    s
+}
+
 #[test]
 fn an_albedo_one_medium_in_a_furnace_conserves_energy() {
-    // Walls of albedo 0.5 emitting 0.5 around a non-absorbing medium: every
-    // path ends on a wall, so L = 0.5 / (1 − 0.5) = 1 everywhere, in the
-    // medium as on the walls. The sphere's normals point inwards, so its
-    // "exterior" (the side the normals point to) is the inside.
     for (phase, kernel) in [
         (r#"<phase type="isotropic"/>"#, Kernel::Box),
         (
@@ -45,23 +62,44 @@ fn an_albedo_one_medium_in_a_furnace_conserves_energy() {
             Kernel::Epanechnikov,
         ),
     ] {
-        let s = scene(&format!(
-            r#"<medium type="homogeneous" id="m"><float name="sigma_t" value="1.2"/>
-                 <float name="albedo" value="1"/>{phase}</medium>
-               {}
-               <shape type="sphere"><float name="radius" value="1.5"/><boolean name="flip_normals" value="true"/>
-                 <bsdf type="diffuse"><float name="reflectance" value="0.5"/></bsdf>
-                 <emitter type="area"><float name="radiance" value="0.5"/></emitter>
-                 <ref name="exterior" id="m"/></shape>"#,
-            sensor("0.1, 0, 0", "0, 0.3, 1", 70.0, r#"<ref id="m"/>"#)
-        ));
-        assert_eq!(s.camera_medium, Some(0));
+        let s = furnace(phase);
         let imgs = iterations3(&s, 8, (0.05, 0.1), 300_000, kernel);
         // Points within 0.1 of the wall lose the part of the kernel beyond
         // it (about 1 % of the image without the boundary rays, which
         // restore it: measured 1.001 and 0.999 with them).
         check(
             &format!("furnace {kernel}"),
+            stat(&imgs, |i| image_mean(i, 1)),
+            1.0,
+            0.01,
+        );
+    }
+}
+
+/// Local reference radii (Sec. 4.3) in the furnace: the distance to the
+/// 8th nearest volume photon (the 8th nearest surface photon on the
+/// walls), and the pixel footprint (here about 2.5 pixel widths, as the
+/// radius is clamped to [0.02, 0.5] and shrunk by 0.8), keep L = 1. With
+/// k = 8, counting the k-th photon on the kernel's edge would make the
+/// volume estimate k / (k − 1) = 14 % too bright; the 3-D boundary rays
+/// restore the walls' share (see the test above).
+#[test]
+fn local_radii_in_a_furnace_conserve_energy() {
+    let s = furnace(r#"<phase type="isotropic"/>"#);
+    for reference in [
+        Reference::Knn { k: 8 },
+        Reference::Footprint { pixels: 2.5 },
+    ] {
+        let local = Radii::Local(LocalRadii {
+            reference,
+            min: 0.02,
+            max: 0.5,
+            shrink: 0.8,
+            shrink3: 0.8,
+        });
+        let imgs = iterations_local(&s, 8, (0.05, 0.1), 300_000, Kernel::Box, |_| local);
+        check(
+            &format!("furnace {reference:?}"),
             stat(&imgs, |i| image_mean(i, 1)),
             1.0,
             0.01,

@@ -218,11 +218,11 @@ pub struct RendererArgs {
     pub footprint_pixels: Option<f32>,
     /// With a local --radius-mode: the smallest reference radius, in scene
     /// units [default: r1/10, with r1 the global reference radius].
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
     pub radius_min: Option<f64>,
     /// With a local --radius-mode: the largest reference radius, in scene
     /// units [default: 10 r1].
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
     pub radius_max: Option<f64>,
     /// Limit each iteration's pixels so that no channel exceeds V (the
     /// colour is kept): removes fireflies, but BIASES the image, which then

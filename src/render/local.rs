@@ -172,22 +172,29 @@ struct Gather<'a> {
 type Estimate = (Rgb, u64);
 
 impl Gather<'_> {
-    /// The clamped reference radius at `p`: the k-th nearest of `tree`'s
-    /// photons, or the footprint `footprint`.
-    fn reference<T: Copy + Send + Sync>(
+    /// The gather radius at `p` after the iteration's factor `shrink`,
+    /// and the squared kernel support: from the clamped reference radius,
+    /// the k-th nearest of `tree`'s photons or the footprint `footprint`.
+    /// The square is taken from the k-th photon's own squared distance
+    /// (exact at factor 1), so that the strict test `d² < support²` leaves
+    /// that photon out: the estimate counts the k − 1 inside.
+    fn radius<T: Copy + Send + Sync>(
         &self,
         tree: &KdTree<T>,
         p: Vec3,
         footprint: Option<&f32>,
-    ) -> f64 {
+        shrink: f64,
+    ) -> (f64, f32) {
         let (lo, hi) = (self.local.min, self.local.max);
-        let r = match self.local.reference {
+        let r2 = match self.local.reference {
             Reference::Knn { k } => tree
                 .kth_nearest_d2(p, k as usize, (hi * hi) as f32)
-                .map_or(hi, |d2| (d2 as f64).sqrt()),
-            Reference::Footprint { .. } => footprint.copied().unwrap_or(0.0) as f64,
+                .map_or(hi * hi, |d2| d2 as f64),
+            Reference::Footprint { .. } => (footprint.copied().unwrap_or(0.0) as f64).powi(2),
         };
-        r.clamp(lo, hi)
+        let r2 = r2.clamp(lo * lo, hi * hi);
+        let reach = shrink * self.kernel.support();
+        (r2.sqrt() * shrink, (r2 * reach * reach) as f32)
     }
 
     /// Eq. 1 at surface point `v` (boundary stream index `index`): the
@@ -202,11 +209,11 @@ impl Gather<'_> {
         footprint: Option<&f32>,
         factor: impl Fn(&GlossyHit) -> Option<Rgb>,
     ) -> Estimate {
-        let r = self.reference(tree, v.p, footprint) * self.local.shrink;
-        let support = (self.kernel.support() * r) as f32;
+        let (r, support2) = self.radius(tree, v.p, footprint, self.local.shrink);
+        let support = support2.sqrt();
         let slab = PLANE_TOLERANCE * support;
         let (mut sum, mut n) = ([0.0f64; 3], 0);
-        tree.for_each_within(v.p, support * support, |h, d2| {
+        tree.for_each_within(v.p, support2, |h, d2| {
             if v.depth + h.depth > self.max_depth
                 || v.n.dot(h.n) <= NORMAL_AGREEMENT
                 || h.n.dot(v.p - h.p).abs() > slab
@@ -231,10 +238,10 @@ impl Gather<'_> {
         index: u64,
         footprint: Option<&f32>,
     ) -> Estimate {
-        let r = self.reference(tree, v.p, footprint) * self.local.shrink3;
-        let support = (self.kernel.support() * r) as f32;
+        let (r, support2) = self.radius(tree, v.p, footprint, self.local.shrink3);
+        let support = support2.sqrt();
         let (mut sum, mut n) = ([0.0f64; 3], 0);
-        tree.for_each_within(v.p, support * support, |h, d2| {
+        tree.for_each_within(v.p, support2, |h, d2| {
             if v.depth + h.depth <= self.max_depth {
                 let k = self.kernel.eval3(d2 as f64, r);
                 add(&mut sum, h.phi * vp.phase.eval(vp.wo, h.wi), k);

@@ -182,13 +182,25 @@ pub fn iterations3(
     photons: u64,
     kernel: Kernel,
 ) -> Vec<Image> {
+    iterations_local(scene, k, radii, photons, kernel, |_| Radii::Global)
+}
+
+/// [`iterations3`] with iteration i's radius mode `mode(i)` (local
+/// reference radii, `--radius-mode knn|footprint`).
+pub fn iterations_local(
+    scene: &Scene,
+    k: u64,
+    radii: (f64, f64),
+    photons: u64,
+    kernel: Kernel,
+    mode: impl Fn(u64) -> Radii,
+) -> Vec<Image> {
     let rays = DEFAULT_BOUNDARY_RAYS;
-    iterations_with(scene, k, radii, photons, (kernel, rays), |i| {
-        EyeSampler::Stratified {
-            master: 11,
-            index: i,
-        }
-    })
+    let eye = |i| EyeSampler::Stratified {
+        master: 11,
+        index: i,
+    };
+    iterations_with(scene, k, radii, photons, (kernel, rays), eye, mode)
 }
 
 /// The same with independent eye samples and no boundary rays (the
@@ -200,9 +212,16 @@ pub fn iterations_iid(
     photons: u64,
     kernel: Kernel,
 ) -> Vec<Image> {
-    iterations_with(scene, k, (radius, radius), photons, (kernel, 0), |_| {
-        EyeSampler::Independent
-    })
+    let eye = |_| EyeSampler::Independent;
+    iterations_with(
+        scene,
+        k,
+        (radius, radius),
+        photons,
+        (kernel, 0),
+        eye,
+        |_| Radii::Global,
+    )
 }
 
 fn iterations_with(
@@ -212,6 +231,7 @@ fn iterations_with(
     photons: u64,
     (kernel, boundary_rays): (Kernel, u32),
     eye: impl Fn(u64) -> EyeSampler,
+    mode: impl Fn(u64) -> Radii,
 ) -> Vec<Image> {
     let mut world = World::new(scene).unwrap();
     world.boundary_rays = boundary_rays;
@@ -224,7 +244,7 @@ fn iterations_with(
                 photons,
                 kernel,
                 cancelled: &|| false,
-                radii: Radii::Global,
+                radii: mode(i),
                 eye: eye(i),
             };
             render(&world, &p).unwrap().0
