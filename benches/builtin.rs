@@ -2,10 +2,14 @@
 //! photon paths traced per CPU-second, eye samples per second and time per
 //! iteration for the examples (cornell-caustic, light-fixture, dof-glossy,
 //! fog-caustic with its volume photons)
-//! at 512x512 and 1M photons per iteration.
+//! at 512x512 and 1M photons per iteration, and each `--radius-mode`'s
+//! cost per iteration next to the global one's (the paper's Table II:
+//! photon tracing, the radiance estimate, the eye pass; PPM_BENCH_MODES
+//! picks the modes).
 //! Prints figures; never fails on time.
 
-use ppm_drive::backend::builtin::BuiltinBackend;
+use ppm_drive::backend::IterationSpec;
+use ppm_drive::backend::builtin::{BuiltinBackend, BuiltinOptions, RadiusMode, RadiusOptions};
 use ppm_drive::kernel::Kernel;
 use ppm_drive::os::process_cpu_seconds;
 use ppm_drive::render::bvh::Ray;
@@ -88,6 +92,67 @@ fn main() {
             "  rays per second, one thread  {:8.0}   (nearest hit, random rays inside the scene)",
             ray_rate(backend.world())
         );
+        let modes = std::env::var("PPM_BENCH_MODES").unwrap_or("global,knn,footprint".into());
+        table_ii(backend, &modes, (r1, r3), photons, n);
+    }
+}
+
+/// Seconds per iteration of each radius mode in `modes` (comma-separated
+/// `--radius-mode` names) on one scene, over `n` iterations: the eye pass,
+/// the photon pass (tracing, and with local radii keeping the photons) and
+/// the radiance estimate (the global mode's splat runs inside its photon
+/// tracing; the local modes' k-d trees and gather come after it), wall
+/// time, and the CPU time of the whole iteration.
+fn table_ii(backend: BuiltinBackend, modes: &str, (r1, r3): (f64, f64), photons: u64, n: u64) {
+    println!("  radius mode   eye s   photons s   of which estimate s   total s   CPU s");
+    let mut backend = Some(backend);
+    for mode in modes.split(',') {
+        let mode = <RadiusMode as clap::ValueEnum>::from_str(mode, true).unwrap();
+        let options = BuiltinOptions {
+            radii: RadiusOptions {
+                mode,
+                ..RadiusOptions::default()
+            },
+            ..BuiltinOptions::default()
+        };
+        let b = backend.take().unwrap().with_options(&options).unwrap();
+        let (mut eye, mut ph, mut est, mut wall, mut cpu) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for i in 1..=n {
+            let spec = IterationSpec {
+                index: i,
+                radius: radius(r1, i, 0.7, Dim::Surface),
+                radius3: radius(r3, i, 0.7, Dim::Volume),
+                reference_radius: r1,
+                reference_radius3: r3,
+                seed: iteration_seed(0, i),
+                master_seed: 0,
+                photons,
+                kernel: Kernel::Box,
+                scene: Default::default(),
+                defines: Vec::new(),
+                size: None,
+                expect_size: None,
+                work_dir: Default::default(),
+                threads: rayon::current_num_threads(),
+            };
+            let p = b.iteration_params(&spec, &|| false);
+            let (t, c) = (Instant::now(), process_cpu_seconds());
+            let (_, s) = render(b.world(), &p).unwrap();
+            wall += t.elapsed().as_secs_f64();
+            cpu += process_cpu_seconds() - c;
+            (eye, ph, est) = (eye + s.eye_seconds, ph + s.photon_seconds, est + s.gather_seconds);
+        }
+        let nf = n as f64;
+        println!(
+            "  {:<12} {:6.3}   {:9.3}   {:19.3}   {:7.3}   {:5.3}",
+            format!("{mode:?}").to_lowercase(),
+            eye / nf,
+            ph / nf,
+            est / nf,
+            wall / nf,
+            cpu / nf
+        );
+        backend = Some(b);
     }
 }
 

@@ -23,9 +23,10 @@ pub struct BuiltinBackend {
     radii: RadiusOptions,
 }
 
-/// Surface hits kept per photon path that `memory_needed` counts with in
-/// the local-radius modes (cornell-caustic keeps about 2.6, light-fixture
-/// about 3.4).
+/// Hits kept per photon path that `memory_needed` counts with in the
+/// local-radius modes, an upper estimate (measured: cornell-caustic keeps
+/// 1.7, light-fixture 2.7, dof-glossy 1.4, fog-caustic 1.0 on surfaces and
+/// 0.15 in the fog).
 pub const KEPT_HITS_PER_PHOTON: u64 = 4;
 
 /// The largest `--split-glass`: up to 2^8 branches per eye sample.
@@ -300,6 +301,32 @@ impl BuiltinBackend {
         &self.world
     }
 
+    /// The renderer's parameters for iteration `spec` with these options
+    /// (what [`Backend::render`] renders; benchmarks call the renderer
+    /// with them for its phase timings).
+    pub fn iteration_params<'a>(
+        &self,
+        spec: &IterationSpec,
+        cancelled: &'a (dyn Fn() -> bool + Sync),
+    ) -> IterationParams<'a> {
+        IterationParams {
+            radius: spec.radius,
+            radius3: spec.radius3,
+            seed: spec.seed,
+            photons: spec.photons,
+            kernel: spec.kernel,
+            cancelled,
+            radii: self.radii.radii(spec, self.centre_footprint()),
+            eye: match self.sampler {
+                Sampler::Independent => EyeSampler::Independent,
+                Sampler::Sobol => EyeSampler::Stratified {
+                    master: spec.master_seed,
+                    index: spec.index,
+                },
+            },
+        }
+    }
+
     /// The footprint of the centre pixel where its ray first meets the
     /// scene (0 if it meets nothing).
     fn centre_footprint(&self) -> f64 {
@@ -407,22 +434,7 @@ impl Backend for BuiltinBackend {
 
     fn render(&self, spec: &IterationSpec, ctl: &Control) -> Result<Image, BackendError> {
         let cancelled = || ctl.is_cancelled();
-        let params = IterationParams {
-            radius: spec.radius,
-            radius3: spec.radius3,
-            seed: spec.seed,
-            photons: spec.photons,
-            kernel: spec.kernel,
-            cancelled: &cancelled,
-            radii: self.radii.radii(spec, self.centre_footprint()),
-            eye: match self.sampler {
-                Sampler::Independent => EyeSampler::Independent,
-                Sampler::Sobol => EyeSampler::Stratified {
-                    master: spec.master_seed,
-                    index: spec.index,
-                },
-            },
-        };
+        let params = self.iteration_params(spec, &cancelled);
         render(&self.world, &params)
             .map(|(img, _)| img)
             .map_err(|_| BackendError::Cancelled)

@@ -205,7 +205,8 @@ pub struct RendererArgs {
     /// refraction (--footprint-pixels). Local radii shrink by the same
     /// Eq. 15/20 factor as the global one, are clamped to
     /// --radius-min/--radius-max, and keep each iteration's photons in
-    /// memory (about 256 bytes per photon) to gather at every point.
+    /// memory (64 bytes per hit, 1 to 3 hits per photon on the examples) to
+    /// gather at every point.
     #[arg(long, value_enum, value_name = "MODE")]
     pub radius_mode: Option<RadiusMode>,
     /// With --radius-mode knn: the k of the k-th nearest photon [default: 100].

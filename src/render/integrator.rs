@@ -88,6 +88,10 @@ pub struct Stats {
     pub eye_cpu_seconds: f64,
     pub photon_seconds: f64,
     pub photon_cpu_seconds: f64,
+    /// Wall seconds of the photon pass spent on the k-d trees and the
+    /// gather, with local radii (0 in the global mode, whose splat runs
+    /// inside the photon tracing).
+    pub gather_seconds: f64,
 }
 
 /// Wall and CPU seconds since a starting point.
@@ -324,7 +328,11 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     let photon_timer = Timer::start();
     stats.photon_deposits = match &it.radii {
         Radii::Global => photon_pass(world, it, points, &mut image)?,
-        Radii::Local(local) => local::photon_pass(world, it, local, points, &mut image)?,
+        Radii::Local(local) => {
+            let (deposits, gather) = local::photon_pass(world, it, local, points, &mut image)?;
+            stats.gather_seconds = gather;
+            deposits
+        }
     };
     stats.photon_paths = it.photons;
     (stats.photon_seconds, stats.photon_cpu_seconds) = photon_timer.stop();

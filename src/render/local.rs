@@ -289,16 +289,18 @@ fn add(sum: &mut [f64; 3], c: Rgb, k: f64) {
 
 /// Steps 2 and 3 with local radii: the photons traced and kept, a k-d
 /// tree over them, and each visible point's estimate gathered at its own
-/// radius and added to `image`. Returns the number of photons counted.
+/// radius and added to `image`. Returns the number of photons counted and
+/// the wall seconds spent on the trees and the gather.
 pub(super) fn photon_pass(
     world: &World,
     it: &IterationParams,
     local: &LocalRadii,
     points: EyePoints<'_>,
     image: &mut Image,
-) -> Result<u64, Cancelled> {
+) -> Result<(u64, f64), Cancelled> {
     let on_surfaces = !(points.diffuse.is_empty() && points.glossy.is_empty());
     let store = store_photons(world, it, on_surfaces, !points.volume.is_empty())?;
+    let gather_timer = std::time::Instant::now();
     let surface = KdTree::build(store.surface, |h| h.p);
     let volume = KdTree::build(store.volume, |h| h.p);
     let g = Gather {
@@ -359,5 +361,5 @@ pub(super) fn photon_pass(
             deposits += n;
         }
     }
-    Ok(deposits)
+    Ok((deposits, gather_timer.elapsed().as_secs_f64()))
 }
