@@ -140,7 +140,11 @@ fn table_ii(backend: BuiltinBackend, modes: &str, (r1, r3): (f64, f64), photons:
             let (_, s) = render(b.world(), &p).unwrap();
             wall += t.elapsed().as_secs_f64();
             cpu += process_cpu_seconds() - c;
-            (eye, ph, est) = (eye + s.eye_seconds, ph + s.photon_seconds, est + s.gather_seconds);
+            (eye, ph, est) = (
+                eye + s.eye_seconds,
+                ph + s.photon_seconds,
+                est + s.gather_seconds,
+            );
         }
         let nf = n as f64;
         println!(

@@ -276,3 +276,42 @@ fn bad_radius_options_are_refused_with_exit_2() {
     assert!(err.contains("--backend povray"), "{err}");
     assert!(!d.path().join("x.exr").exists());
 }
+
+/// `bench --radius-modes global,knn` measures both modes, each with the
+/// flags it takes (`--knn-k` goes to knn only, where the global mode would
+/// refuse it).
+#[test]
+fn bench_compares_radius_modes() {
+    let d = tempfile::tempdir().unwrap();
+    let reference = format!(
+        "{}/tests/data/references/cornell-caustic.exr",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let o = run(
+        d.path(),
+        &[
+            "bench",
+            &example("cornell-caustic"),
+            "--reference",
+            &reference,
+            "--radius-modes",
+            "global,knn",
+            "--knn-k",
+            "20",
+            "-n",
+            "2",
+            "--photons",
+            "3000",
+            "--out",
+            "b",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = std::fs::read_to_string(d.path().join("b/summary.md")).unwrap();
+    for mode in ["radius=global", "radius=knn"] {
+        assert!(
+            summary.contains(&format!("| builtin {mode} a=0.7 m=3000 | 2 |")),
+            "{summary}"
+        );
+    }
+}

@@ -7,7 +7,7 @@ use crate::analysis::compare::{self, Selection};
 use crate::analysis::convergence::Convergence;
 use crate::analysis::demo::Demo;
 use crate::analysis::reference::{self, DEFAULT_PASS_SPP, Reference};
-use crate::backend::builtin::Sampler;
+use crate::backend::builtin::{RadiusMode, Sampler};
 use crate::backend::mitsuba::venv;
 use crate::error::{DriveError, input};
 use crate::image::{exr_shape, read_exr};
@@ -173,6 +173,16 @@ pub struct BenchArgs {
         conflicts_with = "boundary_rays"
     )]
     pub boundaries: Vec<u32>,
+    /// --radius-mode values of the built-in backend to compare,
+    /// comma-separated [default: --radius-mode's].
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_enum,
+        value_name = "LIST",
+        conflicts_with = "radius_mode"
+    )]
+    pub radius_modes: Vec<RadiusMode>,
     /// Iterations per run [default: 20 when --time is not given].
     #[arg(long, short = 'n', conflicts_with = "time", value_parser = parse_count)]
     pub iterations: Option<u64>,
@@ -216,7 +226,32 @@ struct Variant {
     sampler: Option<Sampler>,
     split_glass: Option<u32>,
     boundary_rays: Option<u32>,
+    radius_mode: Option<RadiusMode>,
     label: String,
+}
+
+/// Every variant of `variants` times each of `values` (`None`: the
+/// renderer option's, unchanged), `set` applying a value and giving its
+/// label, which is added only where the list has several values.
+fn expand<T: Copy>(
+    variants: &mut Vec<Variant>,
+    values: &[Option<T>],
+    set: impl Fn(&mut Variant, T) -> String,
+) {
+    let mut out = Vec::with_capacity(variants.len() * values.len());
+    for v in variants.iter() {
+        for &value in values {
+            let mut v = v.clone();
+            if let Some(x) = value {
+                let label = set(&mut v, x);
+                if values.len() > 1 {
+                    v.label += &label;
+                }
+            }
+            out.push(v);
+        }
+    }
+    *variants = out;
 }
 
 /// A bench list's values, or the renderer option's value if it is empty.
@@ -230,34 +265,34 @@ fn listed<T: Copy>(list: &[T], option: Option<T>) -> Vec<Option<T>> {
 
 impl BenchArgs {
     /// The built-in backend's variants to compare: `--samplers` x
-    /// `--splits` x `--boundaries`, labelled by what varies.
+    /// `--splits` x `--boundaries` x `--radius-modes`, labelled by what varies.
     fn builtin_variants(&self) -> Vec<Variant> {
-        let samplers = listed(&self.samplers, self.renderer.sampler);
-        let splits = listed(&self.splits, self.renderer.split_glass);
-        let boundaries = listed(&self.boundaries, self.renderer.boundary_rays);
-        let mut out = Vec::new();
-        for &sampler in &samplers {
-            for &split_glass in &splits {
-                for &boundary_rays in &boundaries {
-                    let mut label = String::new();
-                    if let (Some(s), true) = (sampler, samplers.len() > 1) {
-                        label += &format!(" {}", s.to_possible_value().unwrap().get_name());
-                    }
-                    if let (Some(n), true) = (split_glass, splits.len() > 1) {
-                        label += &format!(" split={n}");
-                    }
-                    if let (Some(n), true) = (boundary_rays, boundaries.len() > 1) {
-                        label += &format!(" boundary={n}");
-                    }
-                    out.push(Variant {
-                        sampler,
-                        split_glass,
-                        boundary_rays,
-                        label,
-                    });
-                }
-            }
-        }
+        let r = &self.renderer;
+        let mut out = vec![Variant::default()];
+        expand(&mut out, &listed(&self.samplers, r.sampler), |v, s| {
+            v.sampler = Some(s);
+            format!(" {}", s.to_possible_value().unwrap().get_name())
+        });
+        expand(&mut out, &listed(&self.splits, r.split_glass), |v, n| {
+            v.split_glass = Some(n);
+            format!(" split={n}")
+        });
+        expand(
+            &mut out,
+            &listed(&self.boundaries, r.boundary_rays),
+            |v, n| {
+                v.boundary_rays = Some(n);
+                format!(" boundary={n}")
+            },
+        );
+        expand(
+            &mut out,
+            &listed(&self.radius_modes, r.radius_mode),
+            |v, m| {
+                v.radius_mode = Some(m);
+                format!(" radius={}", m.to_possible_value().unwrap().get_name())
+            },
+        );
         out
     }
 
@@ -278,6 +313,9 @@ impl BenchArgs {
         let v = e.variant;
         (renderer.sampler, renderer.split_glass) = (v.sampler, v.split_glass);
         renderer.boundary_rays = v.boundary_rays;
+        if let Some(mode) = v.radius_mode {
+            renderer.set_radius_mode(mode);
+        }
         let mut render = renderer.config(&self.scene, e.backend, e.alpha, e.photons, stop)?;
         render.size = render.size.or(Some(size));
         render.quiet = true;

@@ -455,9 +455,7 @@ impl RendererArgs {
         cfg.outputs = Outputs::none();
         Ok(cfg)
     }
-}
 
-impl RendererArgs {
     /// The local-radius flags belong to the modes that use them.
     fn check_radius_flags(&self) -> Result<(), DriveError> {
         let mode = self.radius_mode.unwrap_or_default();
@@ -495,6 +493,21 @@ impl RendererArgs {
                 "{flag} is only used with --radius-mode {modes}"
             ))),
             None => Ok(()),
+        }
+    }
+
+    /// `--radius-mode mode`, with the radius flags that mode does not use
+    /// dropped (a bench comparing modes gives each the flags it takes).
+    pub(super) fn set_radius_mode(&mut self, mode: RadiusMode) {
+        self.radius_mode = Some(mode);
+        if mode != RadiusMode::Knn {
+            self.knn_k = None;
+        }
+        if mode != RadiusMode::Footprint {
+            self.footprint_pixels = None;
+        }
+        if mode == RadiusMode::Global {
+            (self.radius_min, self.radius_max) = (None, None);
         }
     }
 
