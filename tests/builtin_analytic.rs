@@ -429,6 +429,52 @@ fn a_half_transparent_mask_lets_half_the_light_out() {
     check("mask 0.5", stat(&imgs, |i| image_mean(i, 1)), 1.0, 0.003);
 }
 
+/// A half transparent wall lets a sky outside in: inside the sphere of
+/// `point_lit_sphere` with a white diffuse wall that passes half the light,
+/// under a constant sky of 1, the wall's radiance is
+/// `L = 0.5 L_sky + 0.5 (1 + L)`, so L = 2. The wall as a mask (opacity
+/// 0.5) and as a blend of `null` and the diffuse (weight 0.5) alike: a
+/// chosen `null` passes the path on. (It was absorbed while the null check
+/// came before the blend's choice, which reads L = 1: the sky unseen.)
+#[test]
+fn a_mask_and_a_blend_with_null_let_the_sky_in() {
+    let null = Bsdf {
+        kind: BsdfKind::Null,
+        two_sided: false,
+        perturb: None,
+    };
+    let walls = [
+        BsdfKind::Mask {
+            opacity: Vec3::splat(0.5).into(),
+            inner: Box::new(diffuse(1.0, false)),
+        },
+        BsdfKind::Blend {
+            weight: Vec3::splat(0.5).into(),
+            a: Box::new(null),
+            b: Box::new(diffuse(1.0, false)),
+        },
+    ];
+    for kind in walls {
+        let name = format!("{kind:?}").chars().take(5).collect::<String>();
+        let bsdf = Bsdf {
+            kind,
+            two_sided: false,
+            perturb: None,
+        };
+        let mut scene = point_lit_sphere(bsdf);
+        scene.lights.push(Light::Constant {
+            radiance: Vec3::ONE,
+        });
+        let imgs = iterations(&scene, 6, 0.05, 200_000, Kernel::Box);
+        check(
+            &format!("{name} under a sky"),
+            stat(&imgs, |i| image_mean(i, 1)),
+            2.0,
+            0.01,
+        );
+    }
+}
+
 #[test]
 fn a_mirror_shows_the_environment_from_max_depth_two() {
     // A perfect mirror sphere (Fresnel 1) filling the view under a constant

@@ -79,12 +79,6 @@ pub(super) fn scatter<'w>(
 ) -> Scatter<'w> {
     let mut bsdf = &world.shapes[sp.shape as usize].bsdf;
     let mut two_sided = bsdf.two_sided;
-    if matches!(bsdf.kind, BsdfKind::Null) {
-        return Scatter::Specular {
-            dir: -wi,
-            weight: Vec3::ONE,
-        };
-    }
     if bsdf.kind.is_composite() {
         match choose(bsdf, sp.uv, rng) {
             Choice::Leaf {
@@ -98,6 +92,14 @@ pub(super) fn scatter<'w>(
                 };
             }
         }
+    }
+    // The null BSDF, alone or chosen in a blend, passes light on unchanged,
+    // as a mask's pass-through does.
+    if matches!(bsdf.kind, BsdfKind::Null) {
+        return Scatter::Specular {
+            dir: -wi,
+            weight: Vec3::ONE,
+        };
     }
     let front = wi.dot(sp.ng) > 0.0;
     let ng = if front { sp.ng } else { -sp.ng };
