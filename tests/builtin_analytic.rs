@@ -6,7 +6,8 @@
 mod common;
 
 use common::{
-    camera, check, check_rgb, diffuse, image_mean, iterations, iterations_iid, sphere_shape, stat,
+    camera, check, check_rgb, diffuse, image_mean, iterations, iterations_iid, point_lit_sphere,
+    sphere_shape, stat,
 };
 use ppm_drive::image::Image;
 use ppm_drive::kernel::Kernel;
@@ -19,22 +20,7 @@ use ppm_drive::scene::*;
 fn inside_a_diffuse_sphere_with_a_point_light_radiance_is_one() {
     // Albedo 0.5, intensity π, radius 1: L = (a/π) (I/R²) / (1 − a) = 1 (pbrt's integrator test).
     for kernel in Kernel::ALL {
-        let scene = Scene {
-            camera: camera(
-                Transform::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]).unwrap(),
-                90.0,
-                32,
-            ),
-            shapes: vec![sphere_shape(1.0, diffuse(0.5, false), None)],
-            lights: vec![Light::Point {
-                position: Vec3::ZERO,
-                intensity: Vec3::splat(std::f32::consts::PI),
-            }],
-            limits: PathLimits::default(),
-            media: vec![],
-            camera_medium: None,
-            warnings: vec![],
-        };
+        let scene = point_lit_sphere(diffuse(0.5, false), 32);
         // Both eye samplers (the default stratified one, and independent).
         let both = [
             ("sobol", iterations(&scene, 6, 0.05, 100_000, kernel)),
@@ -332,27 +318,6 @@ fn diffuse_sphere_under_a_constant_environment_has_albedo_times_its_radiance() {
     }
 }
 
-/// The point-lit sphere of `inside_a_diffuse_sphere_with_a_point_light_radiance_is_one`
-/// with the wall's BSDF `bsdf`.
-fn point_lit_sphere(bsdf: Bsdf) -> Scene {
-    Scene {
-        camera: camera(
-            Transform::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]).unwrap(),
-            90.0,
-            32,
-        ),
-        shapes: vec![sphere_shape(1.0, bsdf, None)],
-        lights: vec![Light::Point {
-            position: Vec3::ZERO,
-            intensity: Vec3::splat(std::f32::consts::PI),
-        }],
-        limits: PathLimits::default(),
-        media: vec![],
-        camera_medium: None,
-        warnings: vec![],
-    }
-}
-
 #[test]
 fn a_blend_of_two_diffuse_walls_renders_as_their_mix() {
     // blendbsdf(weight w, a, b) is (1 − w) f_a + w f_b: albedos 0.2 and 0.8
@@ -369,7 +334,7 @@ fn a_blend_of_two_diffuse_walls_renders_as_their_mix() {
             two_sided: false,
             perturb: None,
         };
-        let imgs = iterations(&point_lit_sphere(bsdf), 6, 0.05, 100_000, Kernel::Box);
+        let imgs = iterations(&point_lit_sphere(bsdf, 32), 6, 0.05, 100_000, Kernel::Box);
         check(
             &format!("blend w = {w}"),
             stat(&imgs, |i| image_mean(i, 1)),
@@ -425,7 +390,7 @@ fn a_half_transparent_mask_lets_half_the_light_out() {
         two_sided: false,
         perturb: None,
     };
-    let imgs = iterations(&point_lit_sphere(bsdf), 6, 0.05, 100_000, Kernel::Box);
+    let imgs = iterations(&point_lit_sphere(bsdf, 32), 6, 0.05, 100_000, Kernel::Box);
     check("mask 0.5", stat(&imgs, |i| image_mean(i, 1)), 1.0, 0.003);
 }
 
@@ -461,7 +426,7 @@ fn a_mask_and_a_blend_with_null_let_the_sky_in() {
             two_sided: false,
             perturb: None,
         };
-        let mut scene = point_lit_sphere(bsdf);
+        let mut scene = point_lit_sphere(bsdf, 32);
         scene.lights.push(Light::Constant {
             radiance: Vec3::ONE,
         });

@@ -281,6 +281,35 @@ fn spp_replaces_the_scenes_sample_count() {
     }
 }
 
+/// `demo memoryless` of `scene` with `flags` (16x16, 3000 photons, 6
+/// iterations): its four ways of rendering agree to the last bit.
+fn demo_ways_identical(dir: &Path, scene: &str, flags: &[&str]) {
+    let out = format!("demo{}", flags.join(""));
+    let mut args = vec![
+        "demo",
+        "memoryless",
+        scene,
+        "-D",
+        "res=16",
+        "--photons",
+        "3000",
+        "-n",
+        "6",
+        "--out",
+    ];
+    args.push(&out);
+    args.extend(flags);
+    let o = run(dir, &args);
+    let what = flags.join(" ");
+    assert!(
+        o.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let md = std::fs::read_to_string(dir.join(&out).join("memoryless.md")).unwrap();
+    common::assert_memoryless_ways_identical(&md, &what);
+}
+
 /// Every sampler keeps the memoryless property: `demo memoryless` averages
 /// the same iterations in order, one at a time shuffled (each its own
 /// `--range` run), with 4 jobs and as two merged `--range` halves, and all
@@ -292,32 +321,7 @@ fn every_sampler_gives_the_same_image_in_any_order_split_or_job_count() {
     let d = tempfile::tempdir().unwrap();
     let scene = example("cornell-caustic");
     for sampler in ["independent", "sobol"] {
-        let out = format!("demo-{sampler}");
-        let o = run(
-            d.path(),
-            &[
-                "demo",
-                "memoryless",
-                &scene,
-                "-D",
-                "res=16",
-                "--photons",
-                "3000",
-                "-n",
-                "6",
-                "--sampler",
-                sampler,
-                "--out",
-                &out,
-            ],
-        );
-        assert!(
-            o.status.success(),
-            "{sampler}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let md = std::fs::read_to_string(d.path().join(&out).join("memoryless.md")).unwrap();
-        common::assert_memoryless_ways_identical(&md, sampler);
+        demo_ways_identical(d.path(), &scene, &["--sampler", sampler]);
     }
     let render = |sampler: &str, out: &str| {
         run(
@@ -480,5 +484,172 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
         assert!(err.contains(message), "{extra:?}: {err}");
+    }
+}
+
+/// `demo memoryless` in both local modes: the iterations in order, one at
+/// a time shuffled (each its own `--range` run), with 4 jobs and as two
+/// merged `--range` halves all agree to the last bit; the mode is part of
+/// the run's identity.
+#[test]
+fn local_radii_give_the_same_image_in_any_order_split_or_job_count() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    for mode in ["knn", "footprint"] {
+        demo_ways_identical(d.path(), &scene, &["--radius-mode", mode]);
+        let report = format!("{mode}.json");
+        let o = run(
+            d.path(),
+            &[
+                "render",
+                &scene,
+                "-D",
+                "res=16",
+                "-n",
+                "1",
+                "--photons",
+                "2000",
+                "-q",
+                "--radius-mode",
+                mode,
+                "-o",
+                &format!("{mode}.exr"),
+                "--report",
+                &report,
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.path().join(&report)).unwrap()).unwrap();
+        let config = report["parameters"]["backend_config"].to_string();
+        assert!(config.contains(&format!("radius-mode {mode}")), "{config}");
+    }
+}
+
+/// Impossible parameters, flags without the mode that uses them, and a
+/// local mode with a black-box backend: a message naming the problem,
+/// exit 2, no image.
+#[test]
+fn bad_radius_options_are_refused_with_exit_2() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    let pov = format!(
+        "{}/tests/fixtures/povray/caustic.pov",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--radius-mode", "knn", "--knn-k", "0"], "--knn-k 0"),
+        (
+            vec![
+                "--radius-mode",
+                "knn",
+                "--radius-min",
+                "0.5",
+                "--radius-max",
+                "0.1",
+            ],
+            "is above --radius-max",
+        ),
+        (
+            vec!["--radius-mode", "footprint", "--radius-min", "-1"],
+            "--radius-min -1: give a positive radius",
+        ),
+        (
+            vec!["--radius-mode", "footprint", "--footprint-pixels", "0"],
+            "--footprint-pixels 0",
+        ),
+        (
+            vec!["--knn-k", "5"],
+            "--knn-k is only used with --radius-mode knn",
+        ),
+        (
+            vec!["--radius-mode", "knn", "--footprint-pixels", "3"],
+            "--footprint-pixels is only used with --radius-mode footprint",
+        ),
+        (
+            vec!["--radius-max", "1"],
+            "--radius-max is only used with --radius-mode knn or footprint",
+        ),
+        (
+            vec!["--radius-mode", "knn", "--backend", "mitsuba"],
+            "--radius-mode knn needs --backend builtin",
+        ),
+        (
+            vec![
+                "--radius-mode",
+                "footprint",
+                "--backend",
+                "command",
+                "--command",
+                "true {output}",
+            ],
+            "--radius-mode footprint needs --backend builtin",
+        ),
+        (vec!["--radius-mode", "nearest"], "invalid value 'nearest'"),
+    ];
+    for (extra, want) in cases {
+        let mut args = vec!["render", &scene, "-n", "1", "-o", "x.exr"];
+        args.extend(&extra);
+        let o = run(d.path(), &args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+    }
+    let o = run(
+        d.path(),
+        &[
+            "render",
+            &pov,
+            "--radius-mode",
+            "knn",
+            "-n",
+            "1",
+            "-o",
+            "x.exr",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("needs --backend builtin"), "{err}");
+    assert!(err.contains("--backend povray"), "{err}");
+    assert!(!d.path().join("x.exr").exists());
+}
+
+/// `bench --radius-modes global,knn` measures both modes, each with the
+/// flags it takes (`--knn-k` goes to knn only, where the global mode would
+/// refuse it).
+#[test]
+fn bench_compares_radius_modes() {
+    let d = tempfile::tempdir().unwrap();
+    let reference = format!(
+        "{}/tests/data/references/cornell-caustic.exr",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let o = run(
+        d.path(),
+        &[
+            "bench",
+            &example("cornell-caustic"),
+            "--reference",
+            &reference,
+            "--radius-modes",
+            "global,knn",
+            "--knn-k",
+            "20",
+            "-n",
+            "2",
+            "--photons",
+            "3000",
+            "--out",
+            "b",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = std::fs::read_to_string(d.path().join("b/summary.md")).unwrap();
+    for mode in ["radius=global", "radius=knn"] {
+        assert!(
+            summary.contains(&format!("| builtin {mode} a=0.7 m=3000 | 2 |")),
+            "{summary}"
+        );
     }
 }

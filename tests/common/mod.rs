@@ -122,7 +122,9 @@ use ppm_drive::kernel::Kernel;
 use ppm_drive::math::{Transform, Vec3};
 use ppm_drive::render::world::World;
 use ppm_drive::render::{EyeSampler, IterationParams, Radii, render};
-use ppm_drive::scene::{Bsdf, BsdfKind, Camera, FovAxis, Geometry, Rgb, Scene, Shape, WORLD_AXES};
+use ppm_drive::scene::{
+    Bsdf, BsdfKind, Camera, FovAxis, Geometry, Light, PathLimits, Rgb, Scene, Shape, WORLD_AXES,
+};
 use ppm_drive::seed::iteration_seed;
 
 pub fn camera(to_world: Transform, fov: f64, size: usize) -> Camera {
@@ -162,6 +164,29 @@ pub fn sphere_shape(radius: f32, bsdf: Bsdf, emission: Option<Rgb>) -> Shape {
         interior: None,
         exterior: None,
         origin: "test".into(),
+    }
+}
+
+/// Inside a sphere of radius 1 with walls of BSDF `bsdf` around a point
+/// light of intensity π at its centre, seen from the centre at `size` x
+/// `size`: with a diffuse wall of albedo 0.5, L = 1 everywhere (pbrt's
+/// integrator test) and the photons are spread uniformly.
+pub fn point_lit_sphere(bsdf: Bsdf, size: usize) -> Scene {
+    Scene {
+        camera: camera(
+            Transform::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]).unwrap(),
+            90.0,
+            size,
+        ),
+        shapes: vec![sphere_shape(1.0, bsdf, None)],
+        lights: vec![Light::Point {
+            position: Vec3::ZERO,
+            intensity: Vec3::splat(std::f32::consts::PI),
+        }],
+        limits: PathLimits::default(),
+        media: vec![],
+        camera_medium: None,
+        warnings: vec![],
     }
 }
 
