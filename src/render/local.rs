@@ -12,7 +12,7 @@
 //! Either is clamped to `[min, max]` (the paper's footnote 1: a zero-area
 //! footprint, or a k-th neighbour far away in a dark region). Any radius
 //! between the two bounds keeps the average converging (the paper's
-//! argument after Eq. 20's section: the variance is below that of always
+//! argument in Sec. 4.3: the variance is below that of always
 //! taking the minimum, the bias below that of always taking the maximum).
 //!
 //! A radius that depends on the point needs every photon before any
