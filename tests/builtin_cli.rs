@@ -563,6 +563,14 @@ fn bad_radius_options_are_refused_with_exit_2() {
             "--knn-k is only used with --radius-mode knn",
         ),
         (
+            vec!["--radius-mode", "knn", "--knn-k", "4000000000"],
+            "--knn-k 4000000000: at most",
+        ),
+        (
+            vec!["--radius-mode", "knn", "--radius-max", "1e30"],
+            "exceeds the scene's bounding radius",
+        ),
+        (
             vec!["--radius-mode", "knn", "--footprint-pixels", "3"],
             "--footprint-pixels is only used with --radius-mode footprint",
         ),

@@ -71,6 +71,8 @@ pub enum RadiusMode {
 
 /// `--knn-k`'s default (the issue's; the paper's Table II used 200).
 pub const DEFAULT_KNN_K: u32 = 100;
+/// The largest `--knn-k`: each visible point's query holds k candidates.
+pub const MAX_KNN_K: u32 = 10_000;
 /// `--footprint-pixels` when the centre pixel's ray meets nothing (else
 /// the default makes the centre's reference radius the global r1).
 pub const FALLBACK_FOOTPRINT_PIXELS: f32 = 4.0;
@@ -104,15 +106,24 @@ impl Default for RadiusOptions {
 }
 
 impl RadiusOptions {
-    /// Refuses what cannot render: k = 0, a footprint of no pixels, bounds
-    /// that are not positive numbers or in the wrong order.
-    fn check(&self) -> Result<(), String> {
+    /// Refuses what cannot render: k = 0 or above [`MAX_KNN_K`], a
+    /// footprint of no pixels, bounds that are not positive numbers, in the
+    /// wrong order, or (the largest) beyond the scene's `bounding_radius`,
+    /// where a point in the dark would gather the whole photon map.
+    fn check(&self, bounding_radius: f64) -> Result<(), String> {
         if self.knn_k == 0 {
             return Err(
                 "--knn-k 0: the reference radius is the distance to the k-th nearest \
                         photon; give at least 1 (the default is 100)"
                     .into(),
             );
+        }
+        if self.knn_k > MAX_KNN_K {
+            return Err(format!(
+                "--knn-k {}: at most {MAX_KNN_K} (each visible point's query holds k photons; \
+                 the paper used 200)",
+                self.knn_k
+            ));
         }
         if let Some(p) = self.footprint_pixels
             && !(p > 0.0 && p.is_finite())
@@ -129,6 +140,15 @@ impl RadiusOptions {
                 return Err(format!("{flag} {v}: give a positive radius in scene units"));
             }
         }
+        if let Some(hi) = self.max
+            && hi > bounding_radius
+        {
+            return Err(format!(
+                "--radius-max {hi} exceeds the scene's bounding radius {bounding_radius:.4e}: a \
+                 point in the dark would gather every photon; give at most that (the default is \
+                 10 r1)"
+            ));
+        }
         if let (Some(lo), Some(hi)) = (self.min, self.max)
             && lo > hi
         {
@@ -142,8 +162,9 @@ impl RadiusOptions {
 
     /// The renderer's radii for iteration `spec` (its global radii shrunk
     /// from the reference radii), where the centre pixel's footprint at
-    /// its first hit is `centre` (0 if its ray meets nothing).
-    fn radii(&self, spec: &IterationSpec, centre: f64) -> Radii {
+    /// its first hit is `centre` (0 if its ray meets nothing); the default
+    /// largest radius stays within the scene's `bounding_radius`.
+    fn radii(&self, spec: &IterationSpec, centre: f64, bounding_radius: f64) -> Radii {
         let r1 = spec.reference_radius;
         let reference = match self.mode {
             RadiusMode::Global => return Radii::Global,
@@ -157,9 +178,11 @@ impl RadiusOptions {
             },
         };
         // A bound given alone moves the other's default out of its way.
-        let max = self
-            .max
-            .unwrap_or((LOCAL_RADIUS_RANGE * r1).max(self.min.unwrap_or(0.0)));
+        let max = self.max.unwrap_or(
+            (LOCAL_RADIUS_RANGE * r1)
+                .min(bounding_radius)
+                .max(self.min.unwrap_or(0.0)),
+        );
         let min = self.min.unwrap_or((r1 / LOCAL_RADIUS_RANGE).min(max));
         Radii::Local(LocalRadii {
             reference,
@@ -292,7 +315,7 @@ impl BuiltinBackend {
             ));
         }
         self.world.boundary_rays = options.boundary_rays;
-        options.radii.check()?;
+        options.radii.check(self.world.bounds.1 as f64)?;
         self.radii = options.radii;
         Ok(self)
     }
@@ -316,7 +339,7 @@ impl BuiltinBackend {
             photons: spec.photons,
             kernel: spec.kernel,
             cancelled,
-            radii: self.radii.radii(spec, self.centre_footprint()),
+            radii: (self.radii).radii(spec, self.centre_footprint(), self.world.bounds.1 as f64),
             eye: match self.sampler {
                 Sampler::Independent => EyeSampler::Independent,
                 Sampler::Sobol => EyeSampler::Stratified {

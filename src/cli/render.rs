@@ -222,7 +222,7 @@ pub struct RendererArgs {
     #[arg(long, value_name = "R", allow_negative_numbers = true)]
     pub radius_min: Option<f64>,
     /// With a local --radius-mode: the largest reference radius, in scene
-    /// units [default: 10 r1].
+    /// units, at most the scene's bounding radius [default: 10 r1, within that].
     #[arg(long, value_name = "R", allow_negative_numbers = true)]
     pub radius_max: Option<f64>,
     /// Limit each iteration's pixels so that no channel exceeds V (the

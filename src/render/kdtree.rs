@@ -81,7 +81,7 @@ impl<T: Copy + Send + Sync> KdTree<T> {
         }
         // A max-heap of the k smallest squared distances so far (their
         // bits order as the non-negative floats they are).
-        let mut heap = BinaryHeap::with_capacity(k + 1);
+        let mut heap = BinaryHeap::with_capacity(k.min(self.items.len()) + 1);
         let span = Span {
             node: 0,
             level: 0,
