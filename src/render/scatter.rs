@@ -64,6 +64,34 @@ impl Side {
             Scatter::Specular { dir, weight }
         }
     }
+
+    /// A smooth `conductor`: the mirror direction, weighted by the
+    /// conductor's Fresnel term (`eta_k`, none = a perfect mirror).
+    #[inline]
+    fn mirror(&self, reflectance: Rgb, eta_k: Option<(Rgb, Rgb)>) -> Scatter<'static> {
+        let f = match eta_k {
+            Some((eta, k)) => fresnel_conductor(self.wi.dot(self.ns).clamp(1e-6, 1.0), eta, k),
+            None => Vec3::ONE,
+        };
+        self.specular(reflect(self.wi, self.ns), reflectance.mul_elem(f), false)
+    }
+
+    /// A `thindielectric` (`textures` = its reflectance and transmittance):
+    /// reflection with the slab's total reflectance, else straight through.
+    #[inline]
+    fn thin_dielectric(
+        &self,
+        eta: f32,
+        [reflectance, transmittance]: [&Texture; 2],
+        uv: Lookup,
+        rng: &mut impl Random,
+    ) -> Scatter<'static> {
+        if rng.f32() < thin_reflectance(self.wi.dot(self.ns), eta) {
+            self.specular(reflect(self.wi, self.ns), reflectance.eval(uv), false)
+        } else {
+            self.specular(-self.wi, transmittance.eval(uv), true)
+        }
+    }
 }
 
 /// The interaction at `sp` for a path arriving from direction `wi`
@@ -105,7 +133,6 @@ pub(super) fn scatter<'w>(
     let ng = if front { sp.ng } else { -sp.ng };
     let ns = if sp.ns.dot(ng) >= 0.0 { sp.ns } else { -sp.ns };
     let side = Side { wi, ng, ns };
-    let uv = sp.lookup();
     let one_sided = !matches!(
         bsdf.kind,
         BsdfKind::Dielectric { .. }
@@ -115,13 +142,28 @@ pub(super) fn scatter<'w>(
     if one_sided && !(front || two_sided) {
         return Scatter::Absorbed;
     }
+    leaf(world, &bsdf.kind, sp, &side, rng, mode)
+}
+
+/// The interaction with a plain (not composite, not null) BSDF `kind`,
+/// the hit seen from `side`.
+#[inline]
+fn leaf<'w>(
+    world: &'w World,
+    kind: &BsdfKind,
+    sp: &SurfacePoint,
+    side: &Side,
+    rng: &mut impl Random,
+    mode: Transport,
+) -> Scatter<'w> {
+    let (uv, wi, ns, ng) = (sp.lookup(), side.wi, side.ns, side.ng);
     let threshold = world.glossy_threshold;
-    match &bsdf.kind {
+    match kind {
         BsdfKind::Diffuse { reflectance } if sp.ns != sp.ng => {
             // Interpolated shading normals: Lambert in the shading frame,
             // with the adjoint factor (see `Lobe::Diffuse`).
             let lobe = Lobe::Diffuse(reflectance.eval(uv));
-            gather(lobe, Frame::new(ns), &side, 1.0)
+            gather(lobe, Frame::new(ns), side, 1.0)
         }
         BsdfKind::Diffuse { reflectance } => Scatter::Diffuse {
             albedo: reflectance.eval(uv),
@@ -130,37 +172,13 @@ pub(super) fn scatter<'w>(
         BsdfKind::Conductor {
             specular_reflectance,
             eta_k,
-        } => {
-            let f = match eta_k {
-                Some((eta, k)) => fresnel_conductor(wi.dot(ns).clamp(1e-6, 1.0), *eta, *k),
-                None => Vec3::ONE,
-            };
-            side.specular(
-                reflect(wi, ns),
-                specular_reflectance.eval(uv).mul_elem(f),
-                false,
-            )
-        }
-        BsdfKind::RoughConductor {
-            distribution,
-            alpha_u,
-            alpha_v,
-            alpha_texture,
-            specular_reflectance,
-            eta_k,
-        } => {
-            let (alpha_u, alpha_v) = roughness(*alpha_u, *alpha_v, alpha_texture, uv);
-            let lobe = Lobe::RoughConductor(RoughConductor {
-                distribution: *distribution,
-                alpha_u,
-                alpha_v,
-                specular_reflectance: specular_reflectance.eval(uv),
-                eta_k: *eta_k,
-            });
-            glossy(lobe, &side, threshold, rng, mode)
-        }
-        BsdfKind::Dielectric { .. } => dielectric(&bsdf.kind, sp, &side, rng, mode),
-        BsdfKind::RoughDielectric { .. } => match rough_dielectric(&bsdf.kind, sp, wi, rng, mode) {
+        } => side.mirror(specular_reflectance.eval(uv), *eta_k),
+        BsdfKind::RoughConductor { .. } => rough_conductor(kind, uv)
+            .map_or(Scatter::Absorbed, |lobe| {
+                glossy(lobe, side, threshold, rng, mode)
+            }),
+        BsdfKind::Dielectric { .. } => dielectric(kind, sp, side, rng, mode),
+        BsdfKind::RoughDielectric { .. } => match rough_dielectric(kind, sp, wi, rng, mode) {
             Some((dir, weight, crosses)) => side.specular(dir, weight, crosses),
             None => Scatter::Absorbed,
         },
@@ -176,7 +194,7 @@ pub(super) fn scatter<'w>(
                 eta: *eta,
                 nonlinear: *nonlinear,
             };
-            plastic(lobe, &side, rng, mode)
+            plastic(lobe, side, rng, mode)
         }
         BsdfKind::RoughPlastic {
             diffuse_reflectance,
@@ -188,7 +206,7 @@ pub(super) fn scatter<'w>(
                     diffuse: diffuse_reflectance.eval(uv),
                     specular: specular_reflectance.eval(uv),
                 };
-                glossy(Lobe::RoughPlastic(b, colours), &side, threshold, rng, mode)
+                glossy(Lobe::RoughPlastic(b, colours), side, threshold, rng, mode)
             }
             None => Scatter::Absorbed,
         },
@@ -197,15 +215,37 @@ pub(super) fn scatter<'w>(
             specular_reflectance,
             specular_transmittance,
         } => {
-            if rng.f32() < thin_reflectance(wi.dot(ns), *eta) {
-                side.specular(reflect(wi, ns), specular_reflectance.eval(uv), false)
-            } else {
-                side.specular(-wi, specular_transmittance.eval(uv), true)
-            }
+            let textures = [specular_reflectance, specular_transmittance];
+            side.thin_dielectric(*eta, textures, uv, rng)
         }
         // `choose` returned a plain BSDF; a null one returned above.
         BsdfKind::Blend { .. } | BsdfKind::Mask { .. } | BsdfKind::Null => Scatter::Absorbed,
     }
+}
+
+/// The lobe of a `roughconductor` `kind` at `uv` (its roughness and
+/// reflectance textures looked up); `None` for other kinds.
+#[inline]
+fn rough_conductor(kind: &BsdfKind, uv: Lookup) -> Option<Lobe<'static>> {
+    let BsdfKind::RoughConductor {
+        distribution,
+        alpha_u,
+        alpha_v,
+        alpha_texture,
+        specular_reflectance,
+        eta_k,
+    } = kind
+    else {
+        return None;
+    };
+    let (alpha_u, alpha_v) = roughness(*alpha_u, *alpha_v, alpha_texture, uv);
+    Some(Lobe::RoughConductor(RoughConductor {
+        distribution: *distribution,
+        alpha_u,
+        alpha_v,
+        specular_reflectance: specular_reflectance.eval(uv),
+        eta_k: *eta_k,
+    }))
 }
 
 /// A smooth `dielectric`: Fresnel-weighted choice of reflection or
