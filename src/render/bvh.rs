@@ -164,6 +164,93 @@ fn area(min: Vec3, max: Vec3) -> f32 {
     2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
 }
 
+/// Deepest level of the binary tree (the root is 1): deeper nodes become
+/// leaves, however many primitives they hold. The 4-wide tree is at most
+/// as deep, so [`Bvh::intersect`]'s stack of 128 (3 per level, plus 4)
+/// cannot overflow, even for input built to defeat the SAH (primitives at
+/// geometrically shrinking distances make a wide tree 44 levels deep).
+const MAX_DEPTH: usize = 42;
+
+/// Centroid bins along one axis of a node's centroid bounds.
+struct Binning {
+    axis: usize,
+    lo: f32,
+    ext: f32,
+}
+
+impl Binning {
+    fn of(&self, c: Vec3) -> usize {
+        (((c[self.axis] - self.lo) / self.ext * BINS as f32) as usize).min(BINS - 1)
+    }
+}
+
+/// The binned SAH's best cut of `order` over the widest centroid axis
+/// (`cbounds`; `bounds` is the node's box): the bins and the first bin of
+/// the right side, or `None` where a leaf is cheaper or nothing separates.
+fn sah_cut(
+    order: &[u32],
+    bounds: &[(Vec3, Vec3)],
+    centroids: &[Vec3],
+    (cmin, cmax): (Vec3, Vec3),
+    (bmin, bmax): (Vec3, Vec3),
+) -> Option<(Binning, usize)> {
+    let ext = cmax - cmin;
+    let axis = if ext.x >= ext.y && ext.x >= ext.z {
+        0
+    } else if ext.y >= ext.z {
+        1
+    } else {
+        2
+    };
+    if ext[axis] <= 0.0 {
+        return None;
+    }
+    let bins_of = Binning {
+        axis,
+        lo: cmin[axis],
+        ext: ext[axis],
+    };
+    let none = (
+        Vec3::splat(f32::INFINITY),
+        Vec3::splat(f32::NEG_INFINITY),
+        0usize,
+    );
+    let mut bins = [none; BINS];
+    for &i in order.iter() {
+        let b = &mut bins[bins_of.of(centroids[i as usize])];
+        b.0 = b.0.min(bounds[i as usize].0);
+        b.1 = b.1.max(bounds[i as usize].1);
+        b.2 += 1;
+    }
+    let mut best = (f32::INFINITY, 0);
+    for s in 1..BINS {
+        let side = |range: std::ops::Range<usize>| {
+            range.fold(none, |acc, k| {
+                (
+                    acc.0.min(bins[k].0),
+                    acc.1.max(bins[k].1),
+                    acc.2 + bins[k].2,
+                )
+            })
+        };
+        let (l, r) = (side(0..s), side(s..BINS));
+        if l.2 == 0 || r.2 == 0 {
+            continue;
+        }
+        let cost = area(l.0, l.1) * l.2 as f32 + area(r.0, r.1) * r.2 as f32;
+        if cost < best.0 {
+            best = (cost, s);
+        }
+    }
+    // SAH: split if traversal plus the expected tests beat testing all here.
+    let leaf_cost = order.len() as f32;
+    let split_cost = TRAVERSAL_COST + best.0 / area(bmin, bmax).max(f32::MIN_POSITIVE);
+    if best.0 == f32::INFINITY || (order.len() <= 8 && split_cost >= leaf_cost) {
+        return None;
+    }
+    Some((bins_of, best.1))
+}
+
 impl Bvh {
     pub fn build(mut prims: Vec<Prim>) -> Bvh {
         let bounds: Vec<(Vec3, Vec3)> = prims.iter().map(Prim::bounds).collect();
@@ -177,7 +264,7 @@ impl Bvh {
             count: 0,
         });
         if !prims.is_empty() {
-            Self::split(&mut nodes, 0, &mut order, 0, &bounds, &centroids);
+            Self::split(&mut nodes, 0, &mut order, (0, 1), &bounds, &centroids);
         }
         let sorted = order.iter().map(|&i| prims[i as usize]).collect();
         prims = sorted;
@@ -244,11 +331,15 @@ impl Bvh {
         index as u32
     }
 
+    /// Builds the binary subtree at `node` over the primitives `order`
+    /// (which it reorders; they are `offset..` of the final order), at
+    /// `depth` (the root is 1): a leaf when small, when the SAH finds no
+    /// better split, or at [`MAX_DEPTH`].
     fn split(
         nodes: &mut Vec<Node>,
         node: usize,
         order: &mut [u32],
-        offset: usize,
+        (offset, depth): (usize, usize),
         bounds: &[(Vec3, Vec3)],
         centroids: &[Vec3],
     ) {
@@ -263,95 +354,36 @@ impl Bvh {
         }
         nodes[node].min = bmin;
         nodes[node].max = bmax;
-        let make_leaf = |nodes: &mut Vec<Node>| {
+        let cut = if order.len() <= LEAF || depth >= MAX_DEPTH {
+            None
+        } else {
+            sah_cut(order, bounds, centroids, (cmin, cmax), (bmin, bmax))
+        };
+        let Some((bins, cut)) = cut else {
             nodes[node].first = offset as u32;
             nodes[node].count = order.len() as u32;
+            return;
         };
-        if order.len() <= LEAF {
-            return make_leaf(nodes);
-        }
-        // Binned SAH over the widest centroid axis.
-        let ext = cmax - cmin;
-        let axis = if ext.x >= ext.y && ext.x >= ext.z {
-            0
-        } else if ext.y >= ext.z {
-            1
-        } else {
-            2
-        };
-        if ext[axis] <= 0.0 {
-            return make_leaf(nodes);
-        }
-        let bin_of =
-            |c: Vec3| (((c[axis] - cmin[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
-        let mut bins = [(
-            Vec3::splat(f32::INFINITY),
-            Vec3::splat(f32::NEG_INFINITY),
-            0usize,
-        ); BINS];
-        for &i in order.iter() {
-            let b = &mut bins[bin_of(centroids[i as usize])];
-            b.0 = b.0.min(bounds[i as usize].0);
-            b.1 = b.1.max(bounds[i as usize].1);
-            b.2 += 1;
-        }
-        let mut best = (f32::INFINITY, 0);
-        for s in 1..BINS {
-            let side = |range: std::ops::Range<usize>| {
-                range.fold(
-                    (
-                        Vec3::splat(f32::INFINITY),
-                        Vec3::splat(f32::NEG_INFINITY),
-                        0usize,
-                    ),
-                    |acc, k| {
-                        (
-                            acc.0.min(bins[k].0),
-                            acc.1.max(bins[k].1),
-                            acc.2 + bins[k].2,
-                        )
-                    },
-                )
-            };
-            let (l, r) = (side(0..s), side(s..BINS));
-            if l.2 == 0 || r.2 == 0 {
-                continue;
-            }
-            let cost = area(l.0, l.1) * l.2 as f32 + area(r.0, r.1) * r.2 as f32;
-            if cost < best.0 {
-                best = (cost, s);
-            }
-        }
-        // SAH: split if traversal plus the expected tests beat testing all here.
-        let leaf_cost = order.len() as f32;
-        let split_cost = TRAVERSAL_COST + best.0 / area(bmin, bmax).max(f32::MIN_POSITIVE);
-        if best.0 == f32::INFINITY || (order.len() <= 8 && split_cost >= leaf_cost) {
-            return make_leaf(nodes);
-        }
         // Partition (stable, for a build that does not depend on anything but the input).
         let (mut left, mut right): (Vec<u32>, Vec<u32>) = order
             .iter()
-            .partition(|&&i| bin_of(centroids[i as usize]) < best.1);
+            .partition(|&&i| bins.of(centroids[i as usize]) < cut);
         let mid = left.len();
         left.append(&mut right);
         order.copy_from_slice(&left);
         let child = nodes.len();
-        nodes.push(Node {
+        let empty = Node {
             min: Vec3::ZERO,
             max: Vec3::ZERO,
             first: 0,
             count: 0,
-        });
-        nodes.push(Node {
-            min: Vec3::ZERO,
-            max: Vec3::ZERO,
-            first: 0,
-            count: 0,
-        });
+        };
+        nodes.extend([empty, empty]);
         nodes[node].first = child as u32;
         let (lo, hi) = order.split_at_mut(mid);
-        Self::split(nodes, child, lo, offset, bounds, centroids);
-        Self::split(nodes, child + 1, hi, offset + mid, bounds, centroids);
+        Self::split(nodes, child, lo, (offset, depth + 1), bounds, centroids);
+        let right = (offset + mid, depth + 1);
+        Self::split(nodes, child + 1, hi, right, bounds, centroids);
     }
 
     /// The bounds of the whole scene.
@@ -371,7 +403,7 @@ impl Bvh {
         // (0 = interior), distance at which the ray enters its box). Not
         // zero-filled: only entries below `sp` are ever read. A wide node
         // pushes at most 4 (and pops 1), so 128 entries cover trees 42 wide
-        // levels deep, beyond what a binned SAH build makes.
+        // levels deep, which the build never exceeds ([`MAX_DEPTH`]).
         let mut stack = [std::mem::MaybeUninit::<(u32, u32, f32)>::uninit(); 128];
         let mut sp = 0;
         let mut node = 0u32;
@@ -584,6 +616,64 @@ mod tests {
                     other => prop_assert!(false, "mismatch {:?}", other),
                 }
             }
+        }
+    }
+
+    /// Spheres at geometrically shrinking distances along an axis: each
+    /// binned split peels off only the few in the outer bins, so an
+    /// uncapped build goes far deeper than the traversal stack allows.
+    #[test]
+    fn a_chain_built_to_defeat_the_sah_stays_within_the_stack() {
+        let mut prims = Vec::new();
+        let mut x = 1.0f32;
+        while x > 1e-40 {
+            let shape = prims.len() as u32;
+            prims.push(Prim::Sphere {
+                center: vec3(x, 0.0, 0.0),
+                radius: x * 0.01,
+                shape,
+            });
+            x /= 1.02;
+        }
+        let bvh = Bvh::build(prims.clone());
+        fn depth(w: &[Node4], n: u32) -> usize {
+            let node = &w[n as usize];
+            let inner = (0..4).filter(|&s| node.valid & (1 << s) != 0 && node.count[s] == 0);
+            1 + inner.map(|s| depth(w, node.child[s])).max().unwrap_or(0)
+        }
+        let d = depth(&bvh.wide, 0);
+        // Uncapped, this chain's wide tree is 44 levels deep.
+        assert!(
+            d <= 42,
+            "wide depth {d}: beyond what the traversal stack holds"
+        );
+        // Rays across each sphere and along the chain from both ends.
+        let mut rays: Vec<Ray> = prims
+            .iter()
+            .step_by(7)
+            .map(|p| {
+                let (lo, hi) = p.bounds();
+                Ray {
+                    o: (lo + hi) * 0.5 + vec3(0.0, 2.0, 0.0),
+                    d: vec3(0.0, -1.0, 0.0),
+                }
+            })
+            .collect();
+        rays.push(Ray {
+            o: vec3(-1.0, 0.0, 0.0),
+            d: vec3(1.0, 0.0, 0.0),
+        });
+        rays.push(Ray {
+            o: vec3(3.0, 0.0, 0.0),
+            d: vec3(-1.0, 0.0, 0.0),
+        });
+        for ray in &rays {
+            let brute = prims
+                .iter()
+                .filter_map(|p| p.intersect(ray, f32::INFINITY).map(|h| h.0))
+                .min_by(f32::total_cmp);
+            let got = bvh.intersect(ray, f32::INFINITY).map(|h| h.t);
+            assert_eq!(brute, got, "{:?}", ray.o);
         }
     }
 
