@@ -470,7 +470,7 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
         ),
         (
             &["-m", "auto", "--tasks", "2", "--node-local"][..],
-            "the tasks of a distributed run could choose different counts",
+            "the parts of a distributed run (--range, slurm) could choose different counts",
         ),
     ] {
         let command = if extra.contains(&"--tasks") {

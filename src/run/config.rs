@@ -222,6 +222,18 @@ pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
+/// The refusal of `--photons auto` in a part of a distributed run
+/// (`--range`, the tasks `slurm` submits): each part would measure its own
+/// machine and could choose a different count.
+pub fn auto_in_a_distributed_run() -> DriveError {
+    input(
+        "--photons auto measures this machine, so the parts of a distributed run \
+         (--range, slurm) could choose different counts: give every part the same \
+         --photons M (for instance the count a short local `ppm-drive render --photons auto` \
+         run prints)",
+    )
+}
+
 /// Checks α ∈ (0, 1) (Eq. 11 requires it).
 pub fn check_alpha(alpha: f64) -> Result<(), DriveError> {
     if alpha.is_finite() && alpha > 0.0 && alpha < 1.0 {
@@ -301,11 +313,7 @@ impl RenderConfig {
             return Err(input("--photons must be at least 1"));
         }
         if self.photons_auto && self.range.is_some() {
-            return Err(input(
-                "--photons auto measures this machine, so the parts of a distributed run \
-                 (--range, slurm) could choose different counts: give every part the same \
-                 --photons M (for instance the count a short local `--photons auto` run prints)",
-            ));
+            return Err(auto_in_a_distributed_run());
         }
         if let Some(v) = self.clamp
             && !(v > 0.0 && v.is_finite())

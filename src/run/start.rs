@@ -174,11 +174,7 @@ impl Start {
 /// it submits, so that their parts can be recognised.
 pub fn run_identity(cfg: &RenderConfig, backend: &dyn Backend) -> Result<RunIdentity, DriveError> {
     if cfg.photons_auto {
-        return Err(input(
-            "--photons auto measures this machine, so the tasks of a distributed run could \
-             choose different counts: give --photons M (for instance the count a short local \
-             `ppm-drive render --photons auto` run prints)",
-        ));
+        return Err(super::config::auto_in_a_distributed_run());
     }
     backend.preflight().map_err(|e| input(e.to_string()))?;
     let photons = cfg.photons.unwrap_or_else(|| backend.default_photons());
