@@ -355,6 +355,44 @@ impl RendererArgs {
         photons: Option<PhotonCount>,
         stop: Stop,
     ) -> Result<RenderConfig, DriveError> {
+        let backend = self.backend(scene, name)?;
+        let mut cfg = RenderConfig::new(scene.to_path_buf(), backend);
+        cfg.alpha = alpha;
+        cfg.radius = self.radius;
+        cfg.radius3 = self.radius3;
+        match photons {
+            Some(PhotonCount::Fixed(m)) => cfg.photons = Some(m),
+            Some(PhotonCount::Auto) => cfg.photons_auto = true,
+            None => {}
+        }
+        cfg.seed = self.seed;
+        cfg.kernel = self.kernel;
+        cfg.clamp = self.clamp;
+        cfg.defines = self
+            .defines
+            .iter()
+            .map(|d| config::parse_define(d))
+            .collect::<Result<_, _>>()?;
+        cfg.size = self.size.as_deref().map(config::parse_size).transpose()?;
+        cfg.jobs = self.jobs;
+        cfg.stop = stop;
+        cfg.iteration_timeout = self
+            .iteration_timeout
+            .as_deref()
+            .map(|t| duration("--iteration-timeout", t))
+            .transpose()?;
+        cfg.max_consecutive_failures = self.max_failures.max(1);
+        cfg.outputs = Outputs::none();
+        Ok(cfg)
+    }
+
+    /// The backend `--backend` names (by default povray for a `.pov`
+    /// scene, else builtin) with the options given for it.
+    fn backend(
+        &self,
+        scene: &std::path::Path,
+        name: Option<&str>,
+    ) -> Result<BackendChoice, DriveError> {
         let name = name.map(str::to_string).unwrap_or_else(|| {
             let pov = scene
                 .extension()
@@ -362,6 +400,41 @@ impl RendererArgs {
             (if pov { "povray" } else { "builtin" }).to_string()
         });
         let mut backend = BackendChoice::parse(&name, self.command.as_deref()).map_err(input)?;
+        self.check_backend_flags(&backend, &name)?;
+        match &mut backend {
+            BackendChoice::Povray(options) => {
+                options.clock = self.povray_clock;
+                options.args = self.povray_arg.clone();
+            }
+            BackendChoice::Builtin(options) if !self.mitsuba.given() => {
+                if let Some(t) = self.glossy_threshold {
+                    options.glossy_threshold = t;
+                }
+                options.spp = self.spp;
+                options.sampler = self.sampler.unwrap_or_default();
+                options.split_glass = self.split_glass.unwrap_or(DEFAULT_SPLIT_GLASS);
+                options.boundary_rays = self.boundary_rays.unwrap_or(DEFAULT_BOUNDARY_RAYS);
+                options.radii = self.radius_options();
+            }
+            BackendChoice::Mitsuba(options) => {
+                *options = MitsubaOptions {
+                    path_tracer: options.path_tracer,
+                    ..self.mitsuba.options()
+                }
+            }
+            _ if self.mitsuba.given() => {
+                return Err(input(format!(
+                    "the --mitsuba-* options are only used with --backend mitsuba, not with --backend {name}"
+                )));
+            }
+            _ => {}
+        }
+        Ok(backend)
+    }
+
+    /// Options that belong to another backend than `backend` (named `name`)
+    /// are refused.
+    fn check_backend_flags(&self, backend: &BackendChoice, name: &str) -> Result<(), DriveError> {
         let povray_given = self.povray_clock.is_some() || !self.povray_arg.is_empty();
         if povray_given && !matches!(backend, BackendChoice::Povray(_)) {
             return Err(input(format!(
@@ -398,62 +471,7 @@ impl RendererArgs {
                 "{flag} is only used with --backend builtin, not with --backend {name}"
             )));
         }
-        match &mut backend {
-            BackendChoice::Povray(options) => {
-                options.clock = self.povray_clock;
-                options.args = self.povray_arg.clone();
-            }
-            BackendChoice::Builtin(options) if !self.mitsuba.given() => {
-                if let Some(t) = self.glossy_threshold {
-                    options.glossy_threshold = t;
-                }
-                options.spp = self.spp;
-                options.sampler = self.sampler.unwrap_or_default();
-                options.split_glass = self.split_glass.unwrap_or(DEFAULT_SPLIT_GLASS);
-                options.boundary_rays = self.boundary_rays.unwrap_or(DEFAULT_BOUNDARY_RAYS);
-                options.radii = self.radius_options();
-            }
-            BackendChoice::Mitsuba(options) => {
-                *options = MitsubaOptions {
-                    path_tracer: options.path_tracer,
-                    ..self.mitsuba.options()
-                }
-            }
-            _ if self.mitsuba.given() => {
-                return Err(input(format!(
-                    "the --mitsuba-* options are only used with --backend mitsuba, not with --backend {name}"
-                )));
-            }
-            _ => {}
-        }
-        let mut cfg = RenderConfig::new(scene.to_path_buf(), backend);
-        cfg.alpha = alpha;
-        cfg.radius = self.radius;
-        cfg.radius3 = self.radius3;
-        match photons {
-            Some(PhotonCount::Fixed(m)) => cfg.photons = Some(m),
-            Some(PhotonCount::Auto) => cfg.photons_auto = true,
-            None => {}
-        }
-        cfg.seed = self.seed;
-        cfg.kernel = self.kernel;
-        cfg.clamp = self.clamp;
-        cfg.defines = self
-            .defines
-            .iter()
-            .map(|d| config::parse_define(d))
-            .collect::<Result<_, _>>()?;
-        cfg.size = self.size.as_deref().map(config::parse_size).transpose()?;
-        cfg.jobs = self.jobs;
-        cfg.stop = stop;
-        cfg.iteration_timeout = self
-            .iteration_timeout
-            .as_deref()
-            .map(|t| duration("--iteration-timeout", t))
-            .transpose()?;
-        cfg.max_consecutive_failures = self.max_failures.max(1);
-        cfg.outputs = Outputs::none();
-        Ok(cfg)
+        Ok(())
     }
 
     /// The local-radius flags belong to the modes that use them.

@@ -174,9 +174,6 @@ fn is_current(venv: &Path) -> bool {
 /// `log`. Quick when everything is already in place.
 pub fn setup(venv: &Path, log: &mut dyn Write) -> Result<(), String> {
     let (mitsuba, drjit) = pinned_versions();
-    let say = |log: &mut dyn Write, s: String| {
-        let _ = writeln!(log, "setup mitsuba: {s}");
-    };
     if is_current(venv) {
         say(
             log,
@@ -186,75 +183,101 @@ pub fn setup(venv: &Path, log: &mut dyn Write) -> Result<(), String> {
             ),
         );
     } else {
-        let py = python(venv);
-        if !py.is_file() {
-            let python3 = find_program("python3").ok_or(
-                "python3 is not installed; install it with `apt-get install python3 python3-venv`",
-            )?;
-            if let Some(parent) = venv.parent() {
-                std::fs::create_dir_all(parent)
-                    .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
-            }
-            say(
-                log,
-                format!("creating the virtual environment {}", venv.display()),
-            );
-            let out = Command::new(&python3)
-                .args(["-m", "venv"])
-                .arg(venv)
-                .stdin(Stdio::null())
-                .output()
-                .map_err(|e| format!("cannot run {}: {e}", python3.display()))?;
-            if !out.status.success() {
-                let _ = std::fs::remove_dir_all(venv);
-                return Err(format!(
-                    "`python3 -m venv {}` failed: {}; on Debian install the venv module with \
-                     `apt-get install python3-venv`",
-                    venv.display(),
-                    String::from_utf8_lossy(&out.stderr).trim()
-                ));
-            }
+        if !python(venv).is_file() {
+            create_venv(venv, log)?;
         }
-        let req = venv.join("ppm-drive-requirements.txt");
-        std::fs::write(&req, REQUIREMENTS)
-            .map_err(|e| format!("cannot write {}: {e}", req.display()))?;
-        say(
-            log,
-            format!("installing mitsuba {mitsuba} and drjit {drjit} from PyPI"),
-        );
-        let status = Command::new(&py)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--disable-pip-version-check",
-                "-q",
-                "-r",
-            ])
-            .arg(&req)
-            .stdin(Stdio::null())
-            .status()
-            .map_err(|e| format!("cannot run {}: {e}", py.display()))?;
-        if !status.success() {
-            return Err(format!(
-                "pip could not install the Mitsuba packages into {} ({status}); \
-                 check the network access to PyPI and rerun `{}`",
-                venv.display(),
-                setup_command(venv)
-            ));
-        }
-        if !is_current(venv) {
-            return Err(format!(
-                "after installing, {} still does not import mitsuba {mitsuba} and drjit {drjit}: {}",
-                venv.display(),
-                installed_versions(venv).err().unwrap_or_default()
-            ));
-        }
-        say(
-            log,
-            format!("{} has mitsuba {mitsuba} and drjit {drjit}", venv.display()),
-        );
+        install_packages(venv, log)?;
     }
+    say_llvm(log);
+    Ok(())
+}
+
+/// One line of `setup mitsuba`'s log.
+fn say(log: &mut dyn Write, s: String) {
+    let _ = writeln!(log, "setup mitsuba: {s}");
+}
+
+/// `python3 -m venv venv` (removed again if that fails).
+fn create_venv(venv: &Path, log: &mut dyn Write) -> Result<(), String> {
+    let python3 = find_program("python3").ok_or(
+        "python3 is not installed; install it with `apt-get install python3 python3-venv`",
+    )?;
+    if let Some(parent) = venv.parent() {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+    }
+    say(
+        log,
+        format!("creating the virtual environment {}", venv.display()),
+    );
+    let out = Command::new(&python3)
+        .args(["-m", "venv"])
+        .arg(venv)
+        .stdin(Stdio::null())
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", python3.display()))?;
+    if !out.status.success() {
+        let _ = std::fs::remove_dir_all(venv);
+        return Err(format!(
+            "`python3 -m venv {}` failed: {}; on Debian install the venv module with \
+             `apt-get install python3-venv`",
+            venv.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    Ok(())
+}
+
+/// Installs the pinned Mitsuba and Dr.Jit into `venv` with pip, and checks
+/// that they import.
+fn install_packages(venv: &Path, log: &mut dyn Write) -> Result<(), String> {
+    let (mitsuba, drjit) = pinned_versions();
+    let py = python(venv);
+    let req = venv.join("ppm-drive-requirements.txt");
+    std::fs::write(&req, REQUIREMENTS)
+        .map_err(|e| format!("cannot write {}: {e}", req.display()))?;
+    say(
+        log,
+        format!("installing mitsuba {mitsuba} and drjit {drjit} from PyPI"),
+    );
+    let status = Command::new(&py)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--disable-pip-version-check",
+            "-q",
+            "-r",
+        ])
+        .arg(&req)
+        .stdin(Stdio::null())
+        .status()
+        .map_err(|e| format!("cannot run {}: {e}", py.display()))?;
+    if !status.success() {
+        return Err(format!(
+            "pip could not install the Mitsuba packages into {} ({status}); \
+             check the network access to PyPI and rerun `{}`",
+            venv.display(),
+            setup_command(venv)
+        ));
+    }
+    if !is_current(venv) {
+        return Err(format!(
+            "after installing, {} still does not import mitsuba {mitsuba} and drjit {drjit}: {}",
+            venv.display(),
+            installed_versions(venv).err().unwrap_or_default()
+        ));
+    }
+    say(
+        log,
+        format!("{} has mitsuba {mitsuba} and drjit {drjit}", venv.display()),
+    );
+    Ok(())
+}
+
+/// Says which LLVM library the `llvm_ad_rgb` variant will use, or warns
+/// that there is none.
+fn say_llvm(log: &mut dyn Write) {
     match find_llvm() {
         Llvm::FromEnv(p) => say(
             log,
@@ -278,7 +301,6 @@ pub fn setup(venv: &Path, log: &mut dyn Write) -> Result<(), String> {
             ),
         ),
     }
-    Ok(())
 }
 
 #[cfg(test)]
