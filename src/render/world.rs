@@ -288,6 +288,41 @@ struct Lookups {
 }
 
 impl Gathered {
+    /// The primitives, emitters and diffuse area of every shape of `scene`,
+    /// and each shape's rendering information, in shape order.
+    fn shapes(&mut self, scene: &Scene) -> Result<Vec<ShapeInfo>, String> {
+        let mut shapes = Vec::new();
+        let mut coats = Vec::new();
+        for (si, s) in scene.shapes.iter().enumerate() {
+            // Surfaces that always hold visible points (a diffuse base).
+            // (For a blend or mask: any of its BSDFs has one.)
+            let holds_points = s.bsdf.kind.leaves().iter().any(|k| {
+                matches!(
+                    k,
+                    BsdfKind::Diffuse { .. }
+                        | BsdfKind::Plastic { .. }
+                        | BsdfKind::RoughPlastic { .. }
+                )
+            });
+            let l = match &s.geometry {
+                Geometry::Mesh(m) => self.mesh(s, si as u32, m, holds_points),
+                Geometry::Sphere { .. } => self.sphere(s, si as u32, holds_points),
+            };
+            shapes.push(ShapeInfo {
+                rough_plastic: shape_rough_plastic(s, &mut coats)?,
+                bsdf: s.bsdf.clone(),
+                emission: s.emission,
+                flip: s.flip_normals,
+                normals: l.normals,
+                uv: l.uv,
+                perturb: l.perturb,
+                attr: l.attr,
+                interface: interface(s),
+            });
+        }
+        Ok(shapes)
+    }
+
     /// The medium an emitting shape's light starts in: its exterior (the
     /// side its normal points to, where it emits) if it has media, else the camera's.
     fn emits_into(&self, s: &Shape) -> Option<u16> {
@@ -398,35 +433,7 @@ impl World {
             camera_medium,
             ..Gathered::default()
         };
-        let mut shapes = Vec::new();
-        let mut coats = Vec::new();
-        for (si, s) in scene.shapes.iter().enumerate() {
-            // Surfaces that always hold visible points (a diffuse base).
-            // (For a blend or mask: any of its BSDFs has one.)
-            let holds_points = s.bsdf.kind.leaves().iter().any(|k| {
-                matches!(
-                    k,
-                    BsdfKind::Diffuse { .. }
-                        | BsdfKind::Plastic { .. }
-                        | BsdfKind::RoughPlastic { .. }
-                )
-            });
-            let l = match &s.geometry {
-                Geometry::Mesh(m) => g.mesh(s, si as u32, m, holds_points),
-                Geometry::Sphere { .. } => g.sphere(s, si as u32, holds_points),
-            };
-            shapes.push(ShapeInfo {
-                rough_plastic: shape_rough_plastic(s, &mut coats)?,
-                bsdf: s.bsdf.clone(),
-                emission: s.emission,
-                flip: s.flip_normals,
-                normals: l.normals,
-                uv: l.uv,
-                perturb: l.perturb,
-                attr: l.attr,
-                interface: interface(s),
-            });
-        }
+        let shapes = g.shapes(scene)?;
         let Gathered {
             prims,
             mut emitters,
