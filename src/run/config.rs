@@ -331,6 +331,15 @@ impl RenderConfig {
                 cores()
             )));
         }
+        self.check_stop_and_range()?;
+        if self.iteration_timeout.is_some_and(|t| t.is_zero()) {
+            return Err(input("--iteration-timeout must be positive"));
+        }
+        self.check_files()
+    }
+
+    /// The stopping rule, and `--range` within it.
+    fn check_stop_and_range(&self) -> Result<(), DriveError> {
         match self.stop {
             Stop::Iterations(0) => return Err(input("--iterations must be at least 1")),
             Stop::Iterations(n) if n >= MAX_INDEX => {
@@ -360,9 +369,12 @@ impl RenderConfig {
                 "--range renders part of a run: give --partial FILE to save it for `ppm-drive merge`",
             ));
         }
-        if self.iteration_timeout.is_some_and(|t| t.is_zero()) {
-            return Err(input("--iteration-timeout must be positive"));
-        }
+        Ok(())
+    }
+
+    /// The scene is readable, the outputs writable and distinct from the
+    /// inputs, and the checkpoint directory fits `--resume`.
+    fn check_files(&self) -> Result<(), DriveError> {
         check_scene(&self.scene)?;
         if self.resume && self.checkpoint.is_none() {
             return Err(input(
