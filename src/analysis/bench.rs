@@ -432,10 +432,9 @@ fn with_ratio(v: Option<f64>, best: f64) -> String {
     }
 }
 
-/// summary.md: the configurations, time to error, error at times, and the
-/// variance and bias of the final average.
-fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
-    let n = b.configs.len();
+/// The summary's opening: what was measured, and each configuration's
+/// final figures (and its pilots' choices).
+fn header(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
     let mut md = format!(
         "# ppm-drive bench: {}\n\nReference {} ({}x{}); {} run(s) per configuration, master seeds {} + run - 1; \
          {} cores. Errors are relative MSE (mean of (a - b)^2 / (b^2 + 0.01)) of the average after each \
@@ -469,25 +468,43 @@ fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
             let _ = writeln!(md, "\n{} run {}: {p}", c.label, k + 1);
         }
     }
+    md
+}
+
+/// For each of the `n` configurations and each point, the median over its
+/// runs of `f(run, point)` (a time to an error level, an error at a time).
+fn medians(
+    rows: &[Row],
+    n: usize,
+    points: &[f64],
+    f: fn(&[&Row], f64) -> Option<f64>,
+) -> Vec<Vec<Option<f64>>> {
+    (0..n)
+        .map(|ci| {
+            let runs: Vec<Vec<&Row>> = runs_of(rows, ci)
+                .into_iter()
+                .map(|k| run_rows(rows, ci, k))
+                .collect();
+            points
+                .iter()
+                .map(|&x| median(&runs.iter().map(|r| f(r, x)).collect::<Vec<_>>()))
+                .collect()
+        })
+        .collect()
+}
+
+/// summary.md: the configurations, time to error, error at times, and the
+/// variance and bias of the final average.
+fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
+    let n = b.configs.len();
+    let mut md = header(b, rows, finals);
     let levels = levels(b, rows);
     md += "\n## CPU seconds to reach an error (ratio to the fastest)\n\n| configuration |";
     for l in &levels {
         let _ = write!(md, " rel MSE <= {l:.3e} |");
     }
     md += &format!("\n|---|{}\n", "---|".repeat(levels.len()));
-    let times: Vec<Vec<Option<f64>>> = (0..n)
-        .map(|ci| {
-            let runs: Vec<Vec<&Row>> = runs_of(rows, ci)
-                .into_iter()
-                .map(|k| run_rows(rows, ci, k))
-                .collect();
-            levels
-                .iter()
-                .map(|&l| median(&runs.iter().map(|r| time_to(r, l)).collect::<Vec<_>>()))
-                .collect()
-        })
-        .collect();
-    table(&mut md, b, &times);
+    table(&mut md, b, &medians(rows, n, &levels, time_to));
     // Four times from when every configuration has its first measurement
     // to when the quickest to finish finished, evenly in log time.
     let t_end = (0..n)
@@ -511,18 +528,7 @@ fn summary(b: &Bench, rows: &[Row], finals: &[Finals]) -> String {
         let _ = write!(md, " at {t:.2} s |");
     }
     md += &format!("\n|---|{}\n", "---|".repeat(at.len()));
-    let errors: Vec<Vec<Option<f64>>> = (0..n)
-        .map(|ci| {
-            let runs: Vec<Vec<&Row>> = runs_of(rows, ci)
-                .into_iter()
-                .map(|k| run_rows(rows, ci, k))
-                .collect();
-            at.iter()
-                .map(|&t| median(&runs.iter().map(|r| error_at(r, t)).collect::<Vec<_>>()))
-                .collect()
-        })
-        .collect();
-    table(&mut md, b, &errors);
+    table(&mut md, b, &medians(rows, n, &at, error_at));
     md += &variance_and_bias(b, finals);
     md
 }
