@@ -66,6 +66,17 @@ use props::PROPERTY_TAGS;
 
 use super::{Light, Scene, Texture};
 
+/// What the elements directly inside `<scene>` declare: the first sensor
+/// (and the medium it is in), the integrator's limits, shapes and lights.
+#[derive(Default)]
+struct TopLevel {
+    camera: Option<super::Camera>,
+    camera_medium: Option<usize>,
+    limits: Option<super::PathLimits>,
+    shapes: Vec<super::Shape>,
+    lights: Vec<Light>,
+}
+
 /// Why a scene could not be loaded: where (`file:line:col`, 1-based, of the
 /// element at fault) and what. Displayed as one line.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -553,66 +564,17 @@ impl<'a> Loader<'a> {
         self.parameters(&top, defines)?;
         self.collect_ids(&top)?;
 
-        let mut camera = None;
-        let mut camera_medium = None;
-        let mut limits = None;
-        let mut shapes = Vec::new();
-        let mut lights = Vec::new();
+        let mut t = TopLevel::default();
         for c in top {
-            let tag = self.tag(c);
-            match tag.as_str() {
-                "default" | "alias" | "path" => {}
-                "sensor" => {
-                    let (cam, medium) = self.sensor(c)?;
-                    if camera.is_none() {
-                        camera = Some(cam);
-                        camera_medium = medium.map(|m| self.medium_index(m)).transpose()?;
-                    } else {
-                        self.warn(
-                            c,
-                            "only the first <sensor> is rendered; this one is ignored",
-                        );
-                    }
-                }
-                "integrator" => {
-                    if limits.is_some() {
-                        return self.fail(c, "the scene has more than one <integrator>");
-                    }
-                    limits = Some(self.nested(c, Self::integrator)?);
-                }
-                "emitter" if c.attribute("id").is_some() && self.attr(c, "type")?.as_deref() == Some("area") => {}
-                "shape" => self.top_shape(c, &mut shapes)?,
-                "emitter" => {
-                    let light = self.emitter(c)?;
-                    if light.is_environment() && lights.iter().any(Light::is_environment) {
-                        // As Mitsuba's src/render/scene.cpp.
-                        return self.fail(
-                            c,
-                            "only one environment emitter (constant or envmap) can be specified per scene; remove the others",
-                        );
-                    }
-                    lights.push(light);
-                }
-                "bsdf" => {
-                    // declared for <ref>; parsed now so that errors show even if unused
-                    self.nested(c, Self::bsdf)?;
-                }
-                "texture" => {
-                    self.texture(c)?;
-                }
-                "medium" | "phase" => self.declared_medium(c)?,
-                // declared for <ref> (read where referenced)
-                "film" | "sampler" | "rfilter" if c.attribute("id").is_some() => {}
-                "film" | "sampler" | "rfilter" => self.warn(
-                    c,
-                    format!("a <{tag}> outside the <sensor> without an id is ignored (as in Mitsuba); nest it in the <sensor> or <ref> it from there"),
-                ),
-                t if PROPERTY_TAGS.contains(&t) => {
-                    return self.fail(c, "properties cannot appear directly inside <scene>");
-                }
-                t => return self.unexpected(c, t, None),
-            }
+            self.top_element(c, &mut t)?;
         }
+        let TopLevel {
+            camera,
+            camera_medium,
+            limits,
+            shapes,
+            lights,
+        } = t;
         let camera = camera.ok_or_else(|| self.err(root, "the scene has no <sensor>"))?;
         if shapes.is_empty() {
             return self.fail(root, "the scene has no <shape>");
@@ -632,6 +594,64 @@ impl<'a> Loader<'a> {
             camera_medium,
             warnings: std::mem::take(&mut self.warnings),
         })
+    }
+
+    /// One element directly inside `<scene>`, added to what `t` holds.
+    fn top_element(&mut self, c: Node<'a, 'a>, t: &mut TopLevel) -> Result<(), SceneError> {
+        let tag = self.tag(c);
+        match tag.as_str() {
+            "default" | "alias" | "path" => {}
+            "sensor" => {
+                let (cam, medium) = self.sensor(c)?;
+                if t.camera.is_none() {
+                    t.camera = Some(cam);
+                    t.camera_medium = medium.map(|m| self.medium_index(m)).transpose()?;
+                } else {
+                    self.warn(
+                        c,
+                        "only the first <sensor> is rendered; this one is ignored",
+                    );
+                }
+            }
+            "integrator" => {
+                if t.limits.is_some() {
+                    return self.fail(c, "the scene has more than one <integrator>");
+                }
+                t.limits = Some(self.nested(c, Self::integrator)?);
+            }
+            "emitter" if c.attribute("id").is_some() && self.attr(c, "type")?.as_deref() == Some("area") => {}
+            "shape" => self.top_shape(c, &mut t.shapes)?,
+            "emitter" => {
+                let light = self.emitter(c)?;
+                if light.is_environment() && t.lights.iter().any(Light::is_environment) {
+                    // As Mitsuba's src/render/scene.cpp.
+                    return self.fail(
+                        c,
+                        "only one environment emitter (constant or envmap) can be specified per scene; remove the others",
+                    );
+                }
+                t.lights.push(light);
+            }
+            "bsdf" => {
+                // declared for <ref>; parsed now so that errors show even if unused
+                self.nested(c, Self::bsdf)?;
+            }
+            "texture" => {
+                self.texture(c)?;
+            }
+            "medium" | "phase" => self.declared_medium(c)?,
+            // declared for <ref> (read where referenced)
+            "film" | "sampler" | "rfilter" if c.attribute("id").is_some() => {}
+            "film" | "sampler" | "rfilter" => self.warn(
+                c,
+                format!("a <{tag}> outside the <sensor> without an id is ignored (as in Mitsuba); nest it in the <sensor> or <ref> it from there"),
+            ),
+            other if PROPERTY_TAGS.contains(&other) => {
+                return self.fail(c, "properties cannot appear directly inside <scene>");
+            }
+            other => return self.unexpected(c, other, None),
+        }
+        Ok(())
     }
 
     /// The major number of the root's `version="major.minor.patch"`.
