@@ -184,8 +184,7 @@ fn bench_writes_its_csv_plot_and_summary_and_separates_bias_from_variance() {
     let split = |label: &str| -> (f64, f64) {
         let line = md
             .lines()
-            .filter(|l| l.starts_with(&format!("| {label} |")))
-            .last()
+            .rfind(|l| l.starts_with(&format!("| {label} |")))
             .unwrap();
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
         (cells[3].parse().unwrap(), cells[4].parse().unwrap())

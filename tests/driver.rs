@@ -183,6 +183,33 @@ fn nan_inf_and_wrong_size_images_fail_their_iteration_only() {
     assert!(report.contains("1 NaN and 0 infinite values"));
 }
 
+/// A panic in the backend (a bug) fails its iteration, says so, and
+/// leaves the rest of the run, on other worker threads too, untouched.
+#[test]
+fn a_panicking_backend_fails_its_iteration_only() {
+    let d = tempfile::tempdir().unwrap();
+    let mut cfg = config(d.path(), 8);
+    cfg.jobs = Some(2);
+    let backend = TestBackend {
+        rules: [(2, Behaviour::Panic), (5, Behaviour::Panic)].into(),
+        ..Default::default()
+    };
+    let out = go(&cfg, &backend).unwrap();
+    assert_eq!((out.totals.averaged, out.totals.failed), (6, 2));
+    assert_close(
+        &mean_of(&out),
+        &expected_mean(&cfg, [1, 3, 4, 6, 7, 8].into_iter()),
+        1e-12,
+    );
+    let record = out.state.records.iter().find(|r| r.index == 5).unwrap();
+    let reason = record.reason.clone().unwrap();
+    assert!(
+        reason.contains("the test backend panicked in iteration 5: simulated bug in iteration 5"),
+        "{reason}"
+    );
+    assert!(d.path().join("out.exr").is_file());
+}
+
 #[test]
 fn negative_and_huge_values_are_kept_and_counted() {
     let d = tempfile::tempdir().unwrap();

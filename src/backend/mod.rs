@@ -196,6 +196,31 @@ impl Control {
     }
 }
 
+/// `backend.render(spec, ctl)`, with a panic inside the backend (a bug: the
+/// built-in renderer or a backend's glue code) turned into the failure of
+/// this iteration, named as such, instead of the end of the whole run: the
+/// iterations already averaged, and the others, go on as after any failure.
+pub fn render_caught(
+    backend: &dyn Backend,
+    spec: &IterationSpec,
+    ctl: &Control,
+) -> Result<Image, BackendError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| backend.render(spec, ctl)))
+        .unwrap_or_else(|payload| {
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "no message".into());
+            Err(BackendError::Failed(format!(
+                "the {} backend panicked in iteration {}: {what} (a bug in ppm-drive: please \
+                 report it with the scene and command; the run goes on without this iteration)",
+                backend.name(),
+                spec.index
+            )))
+        })
+}
+
 /// Photons expected inside one gather disc on a uniformly lit surface at the
 /// default radius.
 pub const PHOTONS_PER_GATHER: f64 = 40.0;

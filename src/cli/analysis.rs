@@ -508,7 +508,7 @@ fn parse_pixel(text: &str) -> Result<(usize, usize), DriveError> {
 
 impl ConvergenceArgs {
     pub fn to_convergence(&self) -> Result<Convergence, DriveError> {
-        if self.window % 2 == 0 || self.window > 63 {
+        if self.window.is_multiple_of(2) || self.window > 63 {
             return Err(input(format!(
                 "--window {} must be odd and at most 63",
                 self.window

@@ -154,7 +154,7 @@ fn render_one(
     std::thread::scope(|s| {
         let job = s.spawn(|| {
             let t = Instant::now();
-            let img = backend.render(spec, &ctl);
+            let img = crate::backend::render_caught(backend, spec, &ctl);
             img.map(|img| (img, t.elapsed().as_secs_f64()))
         });
         while !job.is_finished() {
@@ -163,7 +163,9 @@ fn render_one(
             }
             std::thread::sleep(Duration::from_millis(10));
         }
-        let result = job.join().expect("a pilot iteration panicked");
+        let result = job
+            .join()
+            .expect("render_caught returns the panics of a backend");
         if interrupt.load(Ordering::SeqCst) {
             return Err(DriveError::Interrupted(
                 "interrupted during the --photons auto pilot; nothing was averaged".into(),

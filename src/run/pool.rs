@@ -154,7 +154,7 @@ impl<'a> Pool<'a> {
             );
             let spec = plan.spec(index);
             let t0 = Instant::now();
-            let result = backend.render(&spec, &control);
+            let result = crate::backend::render_caught(backend, &spec, &control);
             let seconds = t0.elapsed().as_secs_f64();
             let finished = Finished {
                 index,

@@ -1,6 +1,6 @@
 //! A test-only backend for exercising the driver without any renderer: its
 //! image is a pure function of the iteration spec, and it can be told to
-//! fail, produce NaNs, change size, take time, or raise the interrupt flag.
+//! fail, panic, produce NaNs, change size, take time, or raise the interrupt flag.
 #![allow(dead_code)]
 
 use ppm_drive::backend::{Backend, BackendError, Control, IterationSpec};
@@ -30,6 +30,8 @@ pub enum Behaviour {
     /// Raise the interrupt flag, then render normally.
     Interrupt,
     Unavailable,
+    /// Panic, as a bug in a backend would.
+    Panic,
 }
 
 #[derive(Default)]
@@ -90,6 +92,7 @@ impl Backend for TestBackend {
             Some(Behaviour::Unavailable) => {
                 return Err(BackendError::Unavailable("renderer vanished".into()));
             }
+            Some(Behaviour::Panic) => panic!("simulated bug in iteration {}", spec.index),
             Some(Behaviour::Nan) => img.data[4] = f32::NAN,
             Some(Behaviour::Inf) => img.data[0] = f32::INFINITY,
             Some(Behaviour::WrongSize) => img = Image::new(W + 1, H),

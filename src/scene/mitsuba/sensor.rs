@@ -166,7 +166,7 @@ fn thin_lens(el: &Element, far_clip: f64) -> Result<Lens, SceneError> {
             "a thinlens sensor needs an 'aperture_radius' (Mitsuba requires it too)",
         );
     };
-    if !(aperture >= 0.0 && aperture < 1e15) {
+    if !(0.0..1e15).contains(&aperture) {
         return el.fail_at_property(
             "aperture_radius",
             format!("aperture_radius must be 0 or more, not {aperture}"),
