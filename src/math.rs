@@ -58,14 +58,6 @@ impl Vec3 {
     pub fn max_elem(self) -> f32 {
         self.x.max(self.y).max(self.z)
     }
-    /// Component `i` (0: x, 1: y, else z).
-    pub fn axis(self, i: usize) -> f32 {
-        match i {
-            0 => self.x,
-            1 => self.y,
-            _ => self.z,
-        }
-    }
     pub fn mean(self) -> f32 {
         (self.x + self.y + self.z) / 3.0
     }

@@ -112,7 +112,7 @@ impl<T: Copy + Send + Sync> KdTree<T> {
             }
             return;
         }
-        let off = q.axis(self.axis[s.node] as usize) - self.split[s.node];
+        let off = q[self.axis[s.node] as usize] - self.split[s.node];
         let (left, right) = s.children(self.depth);
         let (near, far) = if off < 0.0 {
             (left, right)
@@ -146,7 +146,7 @@ impl<T: Copy + Send + Sync> KdTree<T> {
             }
             return;
         }
-        let off = q.axis(self.axis[s.node] as usize) - self.split[s.node];
+        let off = q[self.axis[s.node] as usize] - self.split[s.node];
         let (left, right) = s.children(self.depth);
         if off < 0.0 || off * off < r2 {
             self.within(left, q, r2, f);
@@ -209,12 +209,10 @@ fn build_level(recs: &mut [(Vec3, u32)], levels: u32, axis: &mut [u8], split: &m
     };
     let mid = recs.len() / 2;
     if !recs.is_empty() {
-        recs.select_nth_unstable_by(mid.min(recs.len() - 1), |x, y| {
-            x.0.axis(k).total_cmp(&y.0.axis(k))
-        });
+        recs.select_nth_unstable_by(mid.min(recs.len() - 1), |x, y| x.0[k].total_cmp(&y.0[k]));
     }
     axis[0] = k as u8;
-    split[0] = recs.get(mid).map_or(0.0, |r| r.0.axis(k));
+    split[0] = recs.get(mid).map_or(0.0, |r| r.0[k]);
     let (left, right) = recs.split_at_mut(mid);
     let half = (1usize << (levels - 1)) - 1;
     let (la, ra) = axis[1..].split_at_mut(half);
