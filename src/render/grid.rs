@@ -502,12 +502,22 @@ impl Grid {
                 z: self.nz[e],
             };
             *d2 = d.length_squared();
-            if *d2 < q.r2 && q.n.dot(d).abs() <= q.slab && m.dot(q.n) > q.agree {
+            if *d2 < q.r2 && same_surface(q.n, d, m, q.slab, q.agree) {
                 bits |= 1 << l;
             }
         }
         (bits, out)
     }
+}
+
+/// Whether a visible point at offset `d` from a photon, with normal `m`,
+/// is on the photon's surface: within `slab` of the plane through the
+/// photon normal to its normal `n`, and `m` within `agree` (cosine) of `n`.
+/// The test of every photon query, here and in the gather of the local
+/// radius modes (`super::local`).
+#[inline]
+pub(super) fn same_surface(n: Vec3, d: Vec3, m: Vec3, slab: f32, agree: f32) -> bool {
+    n.dot(d).abs() <= slab && m.dot(n) > agree
 }
 
 /// A photon's query of the grid.

@@ -33,7 +33,7 @@
 use super::boundary;
 use super::eye::EyePoints;
 use super::glossy::{GlossyHit, GlossyPoint};
-use super::grid::{NORMAL_AGREEMENT, PLANE_TOLERANCE, VisiblePoint};
+use super::grid::{NORMAL_AGREEMENT, PLANE_TOLERANCE, VisiblePoint, same_surface};
 use super::integrator::{BATCH, Cancelled, IterationParams, PhotonSink, trace_photon};
 use super::kdtree::KdTree;
 use super::sampling::{Rng, stream};
@@ -215,8 +215,7 @@ impl Gather<'_> {
         let (mut sum, mut n) = ([0.0f64; 3], 0);
         tree.for_each_within(v.p, support2, |h, d2| {
             if v.depth + h.depth > self.max_depth
-                || v.n.dot(h.n) <= NORMAL_AGREEMENT
-                || h.n.dot(v.p - h.p).abs() > slab
+                || !same_surface(h.n, v.p - h.p, v.n, slab, NORMAL_AGREEMENT)
             {
                 return;
             }
