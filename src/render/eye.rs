@@ -52,6 +52,14 @@ pub(super) struct Footprints {
 }
 
 impl<'w> EyePoints<'w> {
+    /// The boundary stream index of the first glossy and the first volume
+    /// point: the diffuse points take indices from 0, then the glossy,
+    /// then the volume ones ([`super::boundary::share`]), in every radius mode.
+    pub(super) fn boundary_firsts(&self) -> (u64, u64) {
+        let glossy = self.diffuse.len() as u64;
+        (glossy, glossy + self.glossy.len() as u64)
+    }
+
     /// The visible point where an eye path of `weight` stops at `p` (from
     /// direction `wi`): `s` is a diffuse or a gathered glossy interaction.
     fn stop(&mut self, s: Scatter<'w>, p: Vec3, wi: Vec3, weight: Rgb, at: &Stop) {

@@ -303,14 +303,11 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     let (mut image, mut points) = eye_pass(world, it)?;
     if it.radii == Radii::Global {
         // With local radii each point's share is taken at its own radius.
-        let (rays, first) = (world.boundary_rays, points.diffuse.len() as u64);
+        let (rays, (first, first3)) = (world.boundary_rays, points.boundary_firsts());
         let kernel = (it.kernel, (it.kernel.support() * it.radius) as f32);
         boundary::compensate(world, &mut points.diffuse, 0, kernel, rays, it.seed);
         boundary::compensate(world, &mut points.glossy, first, kernel, rays, it.seed);
-        let (kernel3, first3) = (
-            (it.kernel, (it.kernel.support() * it.radius3) as f32),
-            first + points.glossy.len() as u64,
-        );
+        let kernel3 = (it.kernel, (it.kernel.support() * it.radius3) as f32);
         boundary::compensate(world, &mut points.volume, first3, kernel3, rays, it.seed);
     }
     let cam = &world.camera;

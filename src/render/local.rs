@@ -310,9 +310,7 @@ pub(super) fn photon_pass(
         max_depth: world.limits.max_depth.unwrap_or(u32::MAX),
     };
     let fp = &points.footprints;
-    // Boundary stream indices as in the global mode: diffuse, glossy, volume.
-    let first_glossy = points.diffuse.len() as u64;
-    let first_volume = first_glossy + points.glossy.len() as u64;
+    let (first_glossy, first_volume) = points.boundary_firsts();
     let each = |n: usize, f: &(dyn Fn(usize) -> Estimate + Sync)| {
         (0..n)
             .into_par_iter()
