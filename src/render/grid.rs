@@ -1,10 +1,11 @@
-//! The visible points of an iteration in a hashed uniform grid, and the
+//! The visible points of an iteration in a uniform grid, and the
 //! photon queries against it (paper Eq. 1's range search, reversed: each
 //! photon hit finds the visible points within the kernel support).
 //!
 //! Cells are at least [`CELL_SIZE`] kernel supports wide, a whole number per
 //! axis across the points' bounds; entries are stored in cell order as
-//! per-axis columns, and a query tests [`LANES`] entries at once with SSE
+//! per-axis columns, found through a dense cell array (a hash table when
+//! the grid is sparse), and a query tests [`LANES`] entries at once with SSE
 //! (or a portable loop elsewhere; both agree bit for bit). The grid also
 //! knows which cells are near an occupied one, so that a photon hit far from
 //! every visible point is dropped as it is traced.
@@ -43,17 +44,16 @@ const CELL_SIZE: f32 = 1.5;
 
 /// Visible points in a uniform grid with cells of at least `CELL_SIZE`
 /// kernel supports (a whole number per axis across the points' bounds),
-/// sorted by cell; an open-addressing table maps each occupied cell (by its
-/// full coordinates, so distinct cells never share an entry) to its run of
-/// entries.
+/// sorted by cell; a [`CellIndex`] maps each cell to its run of entries
+/// (an array over all cells, or for sparse grids a table of the occupied
+/// ones by their full coordinates, so distinct cells never share an entry).
 #[derive(Clone)]
 pub(super) struct Grid {
     origin: Vec3,
     /// Reciprocal cell size per axis.
     inv_cell: Vec3,
-    /// Occupied cells: key, first entry, end of entries. `u64::MAX` = empty.
-    table: Vec<(u64, u32, u32)>,
-    mask: usize,
+    /// Which entries each cell holds.
+    index: CellIndex,
     /// Entry positions, in cell order, plus `LANES` infinitely far pads.
     xs: Vec<f32>,
     ys: Vec<f32>,
@@ -77,6 +77,26 @@ pub(super) struct Grid {
 /// Largest grid (in cells) for which [`Grid::near`] is kept: 16 MiB of bits.
 const NEAR_CELLS_MAX: usize = 1 << 27;
 
+/// A grid of at most this many cells per entry (plus [`DENSE_CELLS_MIN`])
+/// indexes its cells directly; a sparser one hashes them.
+const DENSE_CELLS_PER_ENTRY: usize = 8;
+const DENSE_CELLS_MIN: usize = 1 << 16;
+
+/// Where each cell's entries are. Entries are sorted by cell, x-major and
+/// z-minor, in both forms.
+#[derive(Clone)]
+enum CellIndex {
+    /// `start[c]` is the first entry of the cell with linear index `c`
+    /// (`(x · dims[1] + y) · dims[2] + z`), and `start[c + 1]` its end; one
+    /// array lookup per cell, and the cells along z in one column of the
+    /// query are one run of entries (one scan, no lookup per cell).
+    Dense { dims: [usize; 3], start: Vec<u32> },
+    /// An open-addressing table of the occupied cells: key (see
+    /// `cell_key`), first entry, end of entries; `u64::MAX` = empty. For
+    /// sparse grids, whose dense array would be mostly empty.
+    Hashed { table: Vec<(u64, u32, u32)>, mask: usize },
+}
+
 /// A set of cells of a `dims` grid, one bit each.
 #[derive(Clone)]
 struct CellSet {
@@ -93,7 +113,7 @@ impl CellSet {
     }
 
     fn index(&self, c: [usize; 3]) -> usize {
-        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+        linear(c, self.dims)
     }
 
     /// Adds cell `c` and its 26 neighbours (those inside the grid).
@@ -140,33 +160,61 @@ fn fit_cells(lo: Vec3, hi: Vec3, support: f32) -> Vec3 {
     }
 }
 
-/// The open-addressing table of the occupied cells of `keyed` (entries
-/// sorted by cell key): each slot holds a cell's key and its run of
-/// entries; `u64::MAX` marks an empty slot. Also marks each occupied cell's
-/// neighbourhood in `near`. Returns the table and its index mask.
-fn cell_table(
-    keyed: &[(u64, u32)],
-    mut near: Option<&mut CellSet>,
-) -> (Vec<(u64, u32, u32)>, usize) {
-    let cells = keyed.chunk_by(|a, b| a.0 == b.0).count();
-    let size = (2 * cells).next_power_of_two().max(2);
+/// Marks the neighbourhood of each occupied cell of `keyed` (entries
+/// sorted by cell key) in `near`.
+fn mark_near(keyed: &[(u64, u32)], near: &mut CellSet) {
+    for run in keyed.chunk_by(|a, b| a.0 == b.0) {
+        near.insert_around(key_cell(run[0].0));
+    }
+}
+
+/// The index of the cells of a `dims` grid holding `keyed` (entries sorted
+/// by cell key): dense if the grid has few cells per entry, else hashed.
+fn cell_index(keyed: &[(u64, u32)], dims: [usize; 3]) -> CellIndex {
+    let cells = dims.iter().product::<usize>();
+    if cells <= (DENSE_CELLS_PER_ENTRY * keyed.len() + DENSE_CELLS_MIN).min(DENSE_CELLS_MAX) {
+        // Counting the entries per cell, then a prefix sum: keys sort in
+        // the same order as linear indices (x-major, z-minor).
+        let mut start = vec![0u32; cells + 1];
+        for &(key, _) in keyed {
+            start[linear(key_cell(key), dims) + 1] += 1;
+        }
+        for c in 1..=cells {
+            start[c] += start[c - 1];
+        }
+        return CellIndex::Dense { dims, start };
+    }
+    let occupied = keyed.chunk_by(|a, b| a.0 == b.0).count();
+    let size = (2 * occupied).next_power_of_two().max(2);
     let mask = size - 1;
     let mut table = vec![(u64::MAX, 0u32, 0u32); size];
-    let mut start = 0usize;
+    let mut first = 0usize;
     for run in keyed.chunk_by(|a, b| a.0 == b.0) {
         let key = run[0].0;
         let mut slot = slot_of(key, mask);
         while table[slot].0 != u64::MAX {
             slot = (slot + 1) & mask;
         }
-        table[slot] = (key, start as u32, (start + run.len()) as u32);
-        start += run.len();
-        if let Some(set) = near.as_deref_mut() {
-            let c = |shift: u32| (key >> shift & 0x1F_FFFF) as usize;
-            set.insert_around([c(42), c(21), c(0)]);
-        }
+        table[slot] = (key, first as u32, (first + run.len()) as u32);
+        first += run.len();
     }
-    (table, mask)
+    CellIndex::Hashed { table, mask }
+}
+
+/// Largest dense cell index: 256 MiB of `u32`.
+const DENSE_CELLS_MAX: usize = 1 << 26;
+
+/// The linear index of cell `c` of a `dims` grid.
+#[inline]
+fn linear(c: [usize; 3], dims: [usize; 3]) -> usize {
+    (c[0] * dims[1] + c[1]) * dims[2] + c[2]
+}
+
+/// The coordinates of the cell with key `key`.
+#[inline]
+fn key_cell(key: u64) -> [usize; 3] {
+    let c = |shift: u32| (key >> shift & 0x1F_FFFF) as usize;
+    [c(42), c(21), c(0)]
 }
 
 /// Packs cell coordinates (each below 2^21 after offsetting) into a key.
@@ -248,13 +296,14 @@ impl Grid {
         let dims = [top.x as usize + 2, top.y as usize + 2, top.z as usize + 2];
         let mut near =
             (dims.iter().product::<usize>() <= NEAR_CELLS_MAX).then(|| CellSet::new(dims));
-        let (table, mask) = cell_table(&keyed, near.as_mut());
+        if let Some(set) = near.as_mut() {
+            mark_near(&keyed, set);
+        }
         Grid {
             near,
             origin,
             inv_cell,
-            table,
-            mask,
+            index: cell_index(&keyed, dims),
             xs,
             ys,
             zs,
@@ -280,7 +329,8 @@ impl Grid {
             && p.z <= self.hi.z
     }
 
-    /// The cell key of a photon hit at `p`, or `None` if no visible point
+    /// The cell of a photon hit at `p` (its linear index in a dense grid,
+    /// its key in a hashed one), or `None` if no visible point
     /// can be within the support of it (outside the points' bounds, or in a
     /// cell not next to an occupied one). Touches only the small cell set,
     /// not the table: photon tracing stays free of the table's cache misses,
@@ -292,44 +342,49 @@ impl Grid {
         }
         let c = (p - self.origin).mul_elem(self.inv_cell);
         let (x, y, z) = (c.x as i32, c.y as i32, c.z as i32);
-        match &self.near {
-            Some(set) if !set.contains([x as usize, y as usize, z as usize]) => None,
+        let c = [x as usize, y as usize, z as usize];
+        match (&self.near, &self.index) {
+            (Some(set), _) if !set.contains(c) => None,
+            (_, CellIndex::Dense { dims, .. }) => Some(linear(c, *dims) as u64),
             _ => Some(cell_key(x, y, z)),
         }
     }
 
-    /// The splatting bucket of a cell key from [`Grid::cell`]: the first
-    /// entry of the cell, or the entry count if it holds none (neighbouring
-    /// cells may).
+    /// The splatting bucket of a cell from [`Grid::cell`]: the first
+    /// entry of the cell (or, in a hashed grid, the entry count if it holds
+    /// none; neighbouring cells may). Hits sorted by bucket visit the
+    /// entries in order.
     #[inline]
-    pub(super) fn bucket(&self, key: u64) -> u32 {
-        let run = self.entries_of(key);
-        if run.is_empty() {
-            self.entry_vp.len() as u32
-        } else {
-            run.start as u32
+    pub(super) fn bucket(&self, cell: u64) -> u32 {
+        match &self.index {
+            CellIndex::Dense { start, .. } => start[cell as usize],
+            CellIndex::Hashed { .. } => {
+                let run = self.entries_of(cell);
+                if run.is_empty() {
+                    self.entry_vp.len() as u32
+                } else {
+                    run.start as u32
+                }
+            }
         }
     }
 
-    /// The range of entries of one cell.
-    #[inline]
-    fn cell_entries(&self, x: i32, y: i32, z: i32) -> std::ops::Range<usize> {
-        self.entries_of(cell_key(x, y, z))
-    }
-
-    /// The range of entries of the cell with key `key`.
+    /// The range of entries of the cell with key `key` in a hashed grid.
     #[inline]
     fn entries_of(&self, key: u64) -> std::ops::Range<usize> {
-        let mut slot = slot_of(key, self.mask);
+        let CellIndex::Hashed { table, mask } = &self.index else {
+            unreachable!("entries_of is the hashed grid's lookup")
+        };
+        let mut slot = slot_of(key, *mask);
         loop {
-            let (k, s, e) = self.table[slot];
+            let (k, s, e) = table[slot];
             if k == key {
                 return s as usize..e as usize;
             }
             if k == u64::MAX {
                 return 0..0;
             }
-            slot = (slot + 1) & self.mask;
+            slot = (slot + 1) & mask;
         }
     }
 
@@ -388,24 +443,46 @@ impl Grid {
         }
         let a = (q.p - ext - self.origin).mul_elem(self.inv_cell);
         let b = (q.p + ext - self.origin).mul_elem(self.inv_cell);
-        for x in a.x as i32..=b.x as i32 {
-            for y in a.y as i32..=b.y as i32 {
-                for z in a.z as i32..=b.z as i32 {
-                    let run = self.cell_entries(x, y, z);
-                    let mut j = run.start;
-                    while j < run.end {
-                        let (bits, d2) = self.near(j, q);
-                        // Lanes past the run's end are masked off.
-                        let mut bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
-                        while bits != 0 {
-                            let l = bits.trailing_zeros() as usize;
-                            bits &= bits - 1;
-                            f(j + l, self.depth[j + l], d2[l]);
-                        }
-                        j += LANES;
+        match &self.index {
+            CellIndex::Dense { dims, start } => {
+                // Inside the points' bounds the box stays inside the grid;
+                // the clamps only guard against rounding.
+                let span = |a: f32, b: f32, k: usize| a as usize..=(b as usize).min(dims[k] - 1);
+                let zs = span(a.z, b.z, 2);
+                for x in span(a.x, b.x, 0) {
+                    for y in span(a.y, b.y, 1) {
+                        let c = linear([x, y, 0], *dims);
+                        let run = start[c + zs.start()] as usize..start[c + zs.end() + 1] as usize;
+                        self.scan(run, q, &mut f);
                     }
                 }
             }
+            CellIndex::Hashed { .. } => {
+                for x in a.x as i32..=b.x as i32 {
+                    for y in a.y as i32..=b.y as i32 {
+                        for z in a.z as i32..=b.z as i32 {
+                            self.scan(self.entries_of(cell_key(x, y, z)), q, &mut f);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The entries of `run` that pass `q`.
+    #[inline]
+    fn scan(&self, run: std::ops::Range<usize>, q: &Query, f: &mut impl FnMut(usize, u8, f32)) {
+        let mut j = run.start;
+        while j < run.end {
+            let (bits, d2) = self.near(j, q);
+            // Lanes past the run's end are masked off.
+            let mut bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
+            while bits != 0 {
+                let l = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                f(j + l, self.depth[j + l], d2[l]);
+            }
+            j += LANES;
         }
     }
 
@@ -572,6 +649,17 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    /// The brute-force comparison below covers both cell indexes: the
+    /// small supports of its range make sparse (hashed) grids, the large
+    /// ones dense grids.
+    #[test]
+    fn the_support_range_makes_both_kinds_of_cell_index() {
+        let vps = visible_points(1, 3000);
+        let dense = |support| matches!(Grid::build(&vps, support).index, CellIndex::Dense { .. });
+        assert!(!dense(0.005));
+        assert!(dense(0.4));
     }
 
     proptest! {
