@@ -469,8 +469,10 @@ impl Grid {
         }
     }
 
-    /// The entries of `run` that pass `q`.
-    #[inline]
+    /// The entries of `run` that pass `q`. Always inlined: called from
+    /// two places in `visit`, it was sometimes left out of line, which
+    /// cost the splat 5-10 %.
+    #[inline(always)]
     fn scan(&self, run: std::ops::Range<usize>, q: &Query, f: &mut impl FnMut(usize, u8, f32)) {
         let mut j = run.start;
         while j < run.end {
