@@ -11,7 +11,8 @@
 //! every visible point is dropped as it is traced.
 //!
 //! The only `unsafe` code is the SSE block of [`Grid::near`], whose
-//! bounds are asserted for every column before it runs.
+//! bounds are asserted before it runs (the columns' equal length once, when
+//! the grid is built).
 
 use crate::math::Vec3;
 use crate::scene::Rgb;
@@ -35,12 +36,14 @@ pub(super) struct VisiblePoint {
 /// 8 lanes test most runs in one step.
 const LANES: usize = 8;
 
-/// Smallest grid cell, in kernel supports. Per photon, cells of 1.5
-/// supports cost 12 % fewer instructions in the splat than cells of 2 (more
-/// lookups, fewer entries tested), and cells of 1 cost 15 % more. Above 1.2
-/// a plane lying mid-cell is one layer of cells for a photon on it (the
-/// query reaches 0.6 supports off the plane).
-const CELL_SIZE: f32 = 1.5;
+/// Smallest grid cell, in kernel supports. With the dense cell index,
+/// cells of 1.25 supports cost 5-7 % fewer instructions in the splat than
+/// cells of 1.5 on cornell-caustic (callgrind, 256x256 and 512x512, 300k
+/// photons), 2 cost 8 % more, and 1 costs far more (a plane at the bounds
+/// then spans two layers of cells). Above 1.2 a plane lying mid-cell is one
+/// layer of cells for a photon on it (the query reaches 0.6 supports off
+/// the plane).
+const CELL_SIZE: f32 = 1.25;
 
 /// Visible points in a uniform grid with cells of at least `CELL_SIZE`
 /// kernel supports (a whole number per axis across the points' bounds),
@@ -288,6 +291,10 @@ impl Grid {
             .iter()
             .map(|&(_, i)| vps[i as usize].depth.min(255) as u8)
             .collect();
+        assert!(
+            [&ys, &zs, &nx, &ny, &nz].iter().all(|c| c.len() == xs.len()),
+            "grid columns of unequal length"
+        );
         let entry_vp = keyed.iter().map(|&(_, i)| i).collect();
         // Cells a photon may deposit from: the occupied ones and their
         // neighbours (a query reaches one support, under a cell, so at most
@@ -497,13 +504,10 @@ impl Grid {
     /// multiply-add), so they agree bit for bit.
     #[inline]
     fn near(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+        // The six columns have the same length (asserted in `Grid::build`,
+        // never changed after): one bound covers them all.
         let end = j + LANES;
-        assert!(
-            [&self.xs, &self.ys, &self.zs, &self.nx, &self.ny, &self.nz]
-                .iter()
-                .all(|c| end <= c.len()),
-            "grid columns shorter than entry {end}"
-        );
+        assert!(end <= self.xs.len(), "grid columns shorter than entry {end}");
         #[cfg(target_arch = "x86_64")]
         {
             // SAFETY: SSE2 is part of every x86_64 target; entries j..j+8
