@@ -477,38 +477,10 @@ impl RendererArgs {
     /// The local-radius flags belong to the modes that use them.
     fn check_radius_flags(&self) -> Result<(), DriveError> {
         let mode = self.radius_mode.unwrap_or_default();
-        let misplaced = [
-            (
-                "--knn-k",
-                self.knn_k.is_some(),
-                mode == RadiusMode::Knn,
-                "knn",
-            ),
-            (
-                "--footprint-pixels",
-                self.footprint_pixels.is_some(),
-                mode == RadiusMode::Footprint,
-                "footprint",
-            ),
-            (
-                "--radius-min",
-                self.radius_min.is_some(),
-                mode != RadiusMode::Global,
-                "knn or footprint",
-            ),
-            (
-                "--radius-max",
-                self.radius_max.is_some(),
-                mode != RadiusMode::Global,
-                "knn or footprint",
-            ),
-        ];
-        match misplaced
-            .iter()
-            .find(|(_, given, used, _)| *given && !*used)
-        {
-            Some((flag, _, _, modes)) => Err(input(format!(
-                "{flag} is only used with --radius-mode {modes}"
+        match RADIUS_FLAGS.iter().find(|f| (f.given)(self) && !(f.uses)(mode)) {
+            Some(f) => Err(input(format!(
+                "{} is only used with --radius-mode {}",
+                f.name, f.modes
             ))),
             None => Ok(()),
         }
@@ -518,14 +490,8 @@ impl RendererArgs {
     /// dropped (a bench comparing modes gives each the flags it takes).
     pub(super) fn set_radius_mode(&mut self, mode: RadiusMode) {
         self.radius_mode = Some(mode);
-        if mode != RadiusMode::Knn {
-            self.knn_k = None;
-        }
-        if mode != RadiusMode::Footprint {
-            self.footprint_pixels = None;
-        }
-        if mode == RadiusMode::Global {
-            (self.radius_min, self.radius_max) = (None, None);
+        for f in RADIUS_FLAGS.iter().filter(|f| !(f.uses)(mode)) {
+            (f.clear)(self);
         }
     }
 
@@ -540,6 +506,48 @@ impl RendererArgs {
         }
     }
 }
+
+/// A flag of the local radius modes: its name, the modes that use it (as a
+/// refusal names them), whether a mode uses it, whether it is given, and
+/// dropping it. The one table of which flag belongs to which mode.
+struct RadiusFlag {
+    name: &'static str,
+    modes: &'static str,
+    uses: fn(RadiusMode) -> bool,
+    given: fn(&RendererArgs) -> bool,
+    clear: fn(&mut RendererArgs),
+}
+
+const RADIUS_FLAGS: [RadiusFlag; 4] = [
+    RadiusFlag {
+        name: "--knn-k",
+        modes: "knn",
+        uses: |m| m == RadiusMode::Knn,
+        given: |a| a.knn_k.is_some(),
+        clear: |a| a.knn_k = None,
+    },
+    RadiusFlag {
+        name: "--footprint-pixels",
+        modes: "footprint",
+        uses: |m| m == RadiusMode::Footprint,
+        given: |a| a.footprint_pixels.is_some(),
+        clear: |a| a.footprint_pixels = None,
+    },
+    RadiusFlag {
+        name: "--radius-min",
+        modes: "knn or footprint",
+        uses: |m| m != RadiusMode::Global,
+        given: |a| a.radius_min.is_some(),
+        clear: |a| a.radius_min = None,
+    },
+    RadiusFlag {
+        name: "--radius-max",
+        modes: "knn or footprint",
+        uses: |m| m != RadiusMode::Global,
+        given: |a| a.radius_max.is_some(),
+        clear: |a| a.radius_max = None,
+    },
+];
 
 fn duration(flag: &str, t: &str) -> Result<std::time::Duration, DriveError> {
     parse_duration(t).map_err(|e| input(format!("{flag}: {e}")))
