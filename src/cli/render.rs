@@ -477,7 +477,10 @@ impl RendererArgs {
     /// The local-radius flags belong to the modes that use them.
     fn check_radius_flags(&self) -> Result<(), DriveError> {
         let mode = self.radius_mode.unwrap_or_default();
-        match RADIUS_FLAGS.iter().find(|f| (f.given)(self) && !(f.uses)(mode)) {
+        match RADIUS_FLAGS
+            .iter()
+            .find(|f| (f.given)(self) && !(f.uses)(mode))
+        {
             Some(f) => Err(input(format!(
                 "{} is only used with --radius-mode {}",
                 f.name, f.modes

@@ -97,7 +97,10 @@ enum CellIndex {
     /// An open-addressing table of the occupied cells: key (see
     /// `cell_key`), first entry, end of entries; `u64::MAX` = empty. For
     /// sparse grids, whose dense array would be mostly empty.
-    Hashed { table: Vec<(u64, u32, u32)>, mask: usize },
+    Hashed {
+        table: Vec<(u64, u32, u32)>,
+        mask: usize,
+    },
 }
 
 /// A set of cells of a `dims` grid, one bit each.
@@ -292,7 +295,9 @@ impl Grid {
             .map(|&(_, i)| vps[i as usize].depth.min(255) as u8)
             .collect();
         assert!(
-            [&ys, &zs, &nx, &ny, &nz].iter().all(|c| c.len() == xs.len()),
+            [&ys, &zs, &nx, &ny, &nz]
+                .iter()
+                .all(|c| c.len() == xs.len()),
             "grid columns of unequal length"
         );
         let entry_vp = keyed.iter().map(|&(_, i)| i).collect();
@@ -507,7 +512,10 @@ impl Grid {
         // The six columns have the same length (asserted in `Grid::build`,
         // never changed after): one bound covers them all.
         let end = j + LANES;
-        assert!(end <= self.xs.len(), "grid columns shorter than entry {end}");
+        assert!(
+            end <= self.xs.len(),
+            "grid columns shorter than entry {end}"
+        );
         #[cfg(target_arch = "x86_64")]
         {
             // SAFETY: SSE2 is part of every x86_64 target; entries j..j+8
