@@ -537,3 +537,10 @@ pub fn assert_gone(pids: &[i32]) {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// A POV-Ray scene of `tests/fixtures/povray`.
+pub fn povray_fixture(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/povray")
+        .join(name)
+}
