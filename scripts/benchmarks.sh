@@ -15,7 +15,8 @@
 #             the same time: the unbiased method a user would otherwise pick
 #   time-to-error  the built-in backend's eye samplers x --split-glass 0/2
 #             x --boundary-rays 0/8 racing to the error of Mitsuba 3's path
-#             at 1024 spp, and --photons auto against fixed counts
+#             at 1024 spp, --photons auto against fixed counts, and 1, 2, 4
+#             and 8 eye samples per pixel per iteration
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
 #             long run (64 iterations of 1M photons at a quarter of the
 #             radius): its light transport differs from Mitsuba's
@@ -75,6 +76,9 @@ for ex in cornell-caustic light-fixture; do
         --samplers independent,sobol --splits 0,2 --boundaries 0,8 --levels "$level" --out "$d"
     "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 \
         --photons 250000,1000000,auto --levels "$level" --out "$d/photons"
+    "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
+        --backend builtin:spp=1,builtin:spp=2,builtin:spp=4,builtin:spp=8 --levels "$level" \
+        --out "$d/eye-samples"
 done
 
 # Paper Fig. 4 on a real scene: the variance and expected error of the
@@ -114,7 +118,8 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo "per iteration with each eye sampler, \`--split-glass\` 0 or 2 and \`--boundary-rays\` 0 or 8"
     echo "races to it (\`independent split=0 boundary=0\` is the paper's method as it stands, \`sobol"
     echo "split=2 boundary=8\` today's defaults); then, with the defaults, \`--photons auto\` (its pilot's"
-    echo "time included) against 250k and 1M photons per iteration."
+    echo "time included) against 250k and 1M photons per iteration, and 1, 2, 4 and 8 eye samples per"
+    echo "pixel per iteration (\`--spp\`; the examples ask for 1) at 250k photons."
     for ex in cornell-caustic light-fixture; do
         d="$out/$ex/time-to-error"
         read -r level mcpu < "$d/mitsuba-1024spp.txt"
@@ -128,6 +133,12 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
         echo "#### $ex: --photons auto"
         echo
         tail -n +2 "$d/photons/summary.md" | sed 's/^## /##### /'
+        echo
+        echo "#### $ex: eye samples per pixel per iteration (the scene's spp, defaults otherwise)"
+        echo
+        echo "![$ex eye samples]($d/eye-samples/error-vs-time.png)"
+        echo
+        tail -n +2 "$d/eye-samples/summary.md" | sed 's/^## /##### /'
     done
     for ex in cornell-caustic light-fixture; do
         for study in alpha photons backends povray; do
