@@ -178,7 +178,12 @@ fn mark_near(keyed: &[(u64, u32)], near: &mut CellSet) {
 /// by cell key): dense if the grid has few cells per entry, else hashed.
 fn cell_index(keyed: &[(u64, u32)], dims: [usize; 3]) -> CellIndex {
     let cells = dims.iter().product::<usize>();
-    if cells <= (DENSE_CELLS_PER_ENTRY * keyed.len() + DENSE_CELLS_MIN).min(DENSE_CELLS_MAX) {
+    // Every entry's cell inside `dims` (so it is for finite points; a
+    // hashed grid takes whatever else a scene produces).
+    let inside = |&(key, _): &(u64, u32)| (0..3).all(|k| key_cell(key)[k] < dims[k]);
+    if cells <= (DENSE_CELLS_PER_ENTRY * keyed.len() + DENSE_CELLS_MIN).min(DENSE_CELLS_MAX)
+        && keyed.iter().all(inside)
+    {
         // Counting the entries per cell, then a prefix sum: keys sort in
         // the same order as linear indices (x-major, z-minor).
         let mut start = vec![0u32; cells + 1];
