@@ -234,6 +234,23 @@ fn cell_key(x: i32, y: i32, z: i32) -> u64 {
     ((x as u64 & 0x1F_FFFF) << 42) | ((y as u64 & 0x1F_FFFF) << 21) | (z as u64 & 0x1F_FFFF)
 }
 
+/// The range of entries of the cell with key `key` in a hashed index's
+/// `table` (`mask`: its size minus one); empty if the cell holds none.
+#[inline]
+fn hashed_run(table: &[(u64, u32, u32)], mask: usize, key: u64) -> std::ops::Range<usize> {
+    let mut slot = slot_of(key, mask);
+    loop {
+        let (k, s, e) = table[slot];
+        if k == key {
+            return s as usize..e as usize;
+        }
+        if k == u64::MAX {
+            return 0..0;
+        }
+        slot = (slot + 1) & mask;
+    }
+}
+
 #[inline]
 fn slot_of(key: u64, mask: usize) -> usize {
     (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & mask
@@ -375,33 +392,14 @@ impl Grid {
     pub(super) fn bucket(&self, cell: u64) -> u32 {
         match &self.index {
             CellIndex::Dense { start, .. } => start[cell as usize],
-            CellIndex::Hashed { .. } => {
-                let run = self.entries_of(cell);
+            CellIndex::Hashed { table, mask } => {
+                let run = hashed_run(table, *mask, cell);
                 if run.is_empty() {
                     self.entry_vp.len() as u32
                 } else {
                     run.start as u32
                 }
             }
-        }
-    }
-
-    /// The range of entries of the cell with key `key` in a hashed grid.
-    #[inline]
-    fn entries_of(&self, key: u64) -> std::ops::Range<usize> {
-        let CellIndex::Hashed { table, mask } = &self.index else {
-            unreachable!("entries_of is the hashed grid's lookup")
-        };
-        let mut slot = slot_of(key, *mask);
-        loop {
-            let (k, s, e) = table[slot];
-            if k == key {
-                return s as usize..e as usize;
-            }
-            if k == u64::MAX {
-                return 0..0;
-            }
-            slot = (slot + 1) & mask;
         }
     }
 
@@ -474,11 +472,12 @@ impl Grid {
                     }
                 }
             }
-            CellIndex::Hashed { .. } => {
+            CellIndex::Hashed { table, mask } => {
                 for x in a.x as i32..=b.x as i32 {
                     for y in a.y as i32..=b.y as i32 {
                         for z in a.z as i32..=b.z as i32 {
-                            self.scan(self.entries_of(cell_key(x, y, z)), q, &mut f);
+                            let run = hashed_run(table, *mask, cell_key(x, y, z));
+                            self.scan(run, q, &mut f);
                         }
                     }
                 }
