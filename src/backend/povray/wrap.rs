@@ -24,9 +24,10 @@
 //! transformation before its look_at; a photons block with directives.
 
 mod camera;
+mod globals;
 mod target;
 
-use super::scan::{Kind, Token, global_photons_blocks, matching_brace, tokens};
+use super::scan::{Kind, Token, matching_brace, tokens};
 use std::path::Path;
 
 /// The wrapped scene and what was done to it.
@@ -55,9 +56,7 @@ pub fn wrap(text: &str, dirs: Option<Dirs>) -> Result<Wrapped, String> {
         return Err("the scene already includes ppm.inc: it is wrapped already".into());
     }
     let mut w = Wrapper::new(text, t);
-    let mut declares = w.global_photons();
-    declares.extend(w.assumed_gamma());
-    w.include(&declares);
+    w.globals();
     w.cameras();
     w.lights();
     w.targets();
@@ -190,93 +189,6 @@ impl<'a> Wrapper<'a> {
         k > 0 && self.t[k - 1].is_punct('=')
     }
 
-    /// Removes each global photons block and returns the `#declare`s that
-    /// keep what it set.
-    fn global_photons(&mut self) -> Vec<String> {
-        let mut declares = Vec::new();
-        for (kw, close) in global_photons_blocks(&self.t) {
-            let line = self.line(kw);
-            if self.t[kw + 2..close]
-                .iter()
-                .any(|t| t.text.starts_with('#'))
-            {
-                self.left.push(format!(
-                    "line {line}: the global photons block holds directives; move its settings \
-                     to PPM_* declarations before the include by hand and delete it"
-                ));
-                continue;
-            }
-            let (mut kept, mut dropped) = (Vec::new(), Vec::new());
-            for (name, value) in self.items(kw + 1, close, |_| true) {
-                let v = self.text_of(value.0, value.1);
-                match self.t[name].text.as_str() {
-                    "jitter" => kept.push(("PPM_Jitter", v)),
-                    "max_trace_level" => kept.push(("PPM_MaxTraceLevel", v)),
-                    "adc_bailout" => kept.push(("PPM_AdcBailout", v)),
-                    "autostop" => kept.push(("PPM_Autostop", v)),
-                    "media" => {
-                        let mut parts = v.splitn(2, ',');
-                        kept.push(("PPM_Media", parts.next().unwrap_or("").trim().to_string()));
-                        if let Some(f) = parts.next() {
-                            kept.push(("PPM_MediaFactor", f.trim().to_string()));
-                        }
-                    }
-                    other => dropped.push(format!("{other} {v}").trim().to_string()),
-                }
-            }
-            let mut note = format!("line {line}: the global photons block is removed");
-            if !kept.is_empty() {
-                let names: Vec<String> = kept.iter().map(|(n, v)| format!("{n} = {v}")).collect();
-                note += &format!("; kept as {}", names.join(", "));
-            }
-            if !dropped.is_empty() {
-                note += &format!(
-                    "; dropped `{}` (the driver sets spacing, radius and gather: --photons, \
-                     --radius, --radius3)",
-                    dropped.join("`, `")
-                );
-            }
-            if let Some(count) = dropped.iter().find_map(|d| d.strip_prefix("count ")) {
-                note += &format!(
-                    "; the scene asked for {count} photons in all: --photons is per target and \
-                     light, so about {count} / (targets x lights) matches it"
-                );
-            }
-            self.done.push(note);
-            declares.extend(
-                kept.into_iter()
-                    .map(|(n, v)| format!("#declare {n} = {v};")),
-            );
-            let (s, e) = (self.t[kw].start, self.t[close].end);
-            self.remove(s, e);
-        }
-        declares
-    }
-
-    /// Moves the scene's `assumed_gamma` to PPM_AssumedGamma: POV-Ray
-    /// ignores a second one, and ppm.inc's global_settings comes first.
-    fn assumed_gamma(&mut self) -> Option<String> {
-        let ks: Vec<usize> = (1..self.t.len().saturating_sub(1))
-            .filter(|&k| self.t[k].is_word("assumed_gamma"))
-            .filter(|&k| {
-                self.parent[k].is_some_and(|o| o > 0 && self.t[o - 1].is_word("global_settings"))
-            })
-            .filter(|&k| self.t[k + 1].kind == Kind::Word)
-            .collect();
-        let last = *ks.last()?;
-        for &k in &ks {
-            let (s, e) = (self.t[k].start, self.t[k + 1].end);
-            self.remove(s, e);
-        }
-        let v = self.t[last + 1].text.clone();
-        self.done.push(format!(
-            "line {}: assumed_gamma {v} moved to PPM_AssumedGamma (ppm.inc's global_settings \
-             comes first, and POV-Ray ignores a second one)",
-            self.line(last)
-        ));
-        Some(format!("#declare PPM_AssumedGamma = {v};"))
-    }
-
     /// The items directly inside the block `open..close`: each keyword that
     /// `starts` accepts, with the token range of its value.
     fn items(
@@ -303,42 +215,6 @@ impl<'a> Wrapper<'a> {
             }
         }
         out
-    }
-
-    /// Inserts the declarations and the include after `#version ...;`.
-    fn include(&mut self, declares: &[String]) {
-        let at = self
-            .t
-            .iter()
-            .position(|t| t.is_word("#version"))
-            .and_then(|v| {
-                self.t[v..]
-                    .iter()
-                    .position(|t| t.is_punct(';'))
-                    .map(|s| v + s)
-            })
-            .map_or(0, |semi| self.t[semi].end);
-        let media = declares
-            .iter()
-            .any(|d| d.starts_with("#declare PPM_Media ="));
-        let mut text = format!(
-            "\n// Wrapped by `ppm-drive povray-wrap`: render with\n\
-             //   ppm-drive render THIS.pov --backend povray --radius R{} --photons M -n N\n",
-            if media {
-                " --radius3 R3 (media photons, Eq. 20)"
-            } else {
-                ""
-            }
-        );
-        for d in declares {
-            text += d;
-            text.push('\n');
-        }
-        text += "#include \"ppm.inc\"\n";
-        let line = self.src[..at].matches('\n').count() + 1;
-        self.done
-            .push(format!("line {line}: #include \"ppm.inc\" added"));
-        self.edit(at, at, text);
     }
 
     /// Adds photon flags to each light without a photons block. POV-Ray
