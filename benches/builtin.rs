@@ -60,6 +60,7 @@ fn main() {
                 cancelled: &|| false,
                 radii: Radii::Global,
                 eye: EyeSampler::Independent,
+                eye_samples: None,
             };
             let (t, c) = (Instant::now(), process_cpu_seconds());
             let (_, s) = render(backend.world(), &p).unwrap();
@@ -127,6 +128,7 @@ fn table_ii(backend: BuiltinBackend, modes: &str, (r1, r3): (f64, f64), photons:
                 seed: iteration_seed(0, i),
                 master_seed: 0,
                 photons,
+                eye_samples: None,
                 kernel: Kernel::Box,
                 scene: Default::default(),
                 defines: Vec::new(),

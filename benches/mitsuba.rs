@@ -175,6 +175,7 @@ fn speed(name: &str, photons: u64, res: u64, n: u64) {
             cancelled: &|| false,
             radii: Radii::Global,
             eye: EyeSampler::Independent,
+            eye_samples: None,
         };
         let (t, c) = (Instant::now(), process_cpu_seconds());
         let (_, s) = render(b.world(), &p).unwrap();
@@ -282,6 +283,7 @@ fn error_after_cpu(name: &str, budget: f64) {
             cancelled: &|| false,
             radii: Radii::Global,
             eye: EyeSampler::Independent,
+            eye_samples: None,
         };
         acc.add(&render(b.world(), &p).unwrap().0);
     }

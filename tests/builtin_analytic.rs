@@ -193,6 +193,7 @@ fn image_depends_on_the_seed_only_not_the_thread_count() {
         cancelled: &|| false,
         radii: Radii::Global,
         eye: EyeSampler::Independent,
+        eye_samples: None,
     };
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
@@ -596,6 +597,7 @@ fn boundary_rays_remove_the_darkening_of_corners_in_a_furnace_cube() {
                         master: 3,
                         index: i,
                     },
+                    eye_samples: None,
                 };
                 render(&world, &p).unwrap().0
             })

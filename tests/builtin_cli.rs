@@ -378,9 +378,11 @@ fn every_sampler_gives_the_same_image_in_any_order_split_or_job_count() {
     );
 }
 
-/// `--photons auto`: the pilot's choice is printed, recorded in the report
-/// (and is the count the run used), kept by a resume without a new pilot,
-/// and refused for the parts of a distributed run.
+/// `--photons auto`: the pilot's choice of photons and eye samples is
+/// printed, recorded in the report (and is what the run used: the same
+/// count and `--spp` repeat its image), kept by a resume without a new
+/// pilot, and refused for the parts of a distributed run; with `--spp`
+/// the pilot chooses the photons alone.
 #[test]
 fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     let d = tempfile::tempdir().unwrap();
@@ -412,39 +414,57 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(
-        err.contains("--photons auto: pilot of 4 iterations at 62500 and 250000"),
+        err.contains(
+            "--photons auto: pilot of 4 iterations at 62500 and 250000 photons and 1 and 4 \
+             eye samples per pixel"
+        ),
         "{err}"
     );
     let r1 = report("r1.json");
     let pilot = &r1["parameters"]["photon_pilot"];
     let chosen = pilot["chosen"].as_u64().unwrap();
+    let spp = pilot["chosen_eye_samples"].as_u64().unwrap();
+    assert_eq!(r1["parameters"]["eye_samples"].as_u64(), Some(spp));
+    assert_eq!(pilot["default_eye_samples"].as_u64(), Some(1), "{pilot}");
+    assert!((1..=16).contains(&spp), "{pilot}");
+    assert_eq!(
+        pilot["seconds"].as_array().map(Vec::len),
+        Some(2),
+        "{pilot}"
+    );
     assert_eq!(
         r1["parameters"]["photons"].as_u64(),
         Some(chosen),
         "{pilot}"
     );
     assert!(
-        err.contains(&format!("chose {chosen} photons per iteration")),
+        err.contains(&format!(
+            "chose {chosen} photons per iteration and {spp} eye samples per pixel"
+        )),
         "{err}"
     );
-    // `--photons M --radius R` with the recorded count and radius (the
-    // default radius for the default count) repeats the run exactly.
+    // `--photons M --spp S --radius R` with the recorded count, eye
+    // samples and radius (the default radius for the default count)
+    // repeats the run's image.
     let (m, r) = (chosen.to_string(), r1["parameters"]["radius"].to_string());
+    let s = spp.to_string();
     let again = [
-        "render", &scene, "-D", "res=32", "-m", &m, "--radius", &r, "-n", "2", "-o", "c.exr", "-q",
+        "render", &scene, "-D", "res=32", "-m", &m, "--spp", &s, "--radius", &r, "-n", "2", "-o",
+        "c.exr", "-q",
     ];
     let o = run(d.path(), &again);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let read = |f: &str| std::fs::read(d.path().join(f)).unwrap();
     assert!(
         read("a.exr") == read("c.exr"),
-        "-m {m} --radius {r} did not repeat the auto run"
+        "-m {m} --spp {s} --radius {r} did not repeat the auto run"
     );
     // Within 1/32 .. 16 times the default, rounded to a coarse step.
     assert!((30_000..=15_000_000).contains(&chosen), "{pilot}");
     for k in [
         "cost_fixed",
         "cost_per_photon",
+        "cost_per_eye_sample",
         "variance_eye",
         "variance_photons",
     ] {
@@ -457,8 +477,28 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     assert!(!err.contains("pilot of"), "a resume ran a new pilot: {err}");
     let r2 = report("r2.json");
     assert_eq!(r2["parameters"]["photons"].as_u64(), Some(chosen));
+    assert_eq!(r2["parameters"]["eye_samples"].as_u64(), Some(spp));
     assert_eq!(r2["parameters"]["photon_pilot"], *pilot);
     assert_eq!(r2["totals"]["averaged"].as_u64(), Some(3));
+    // `--spp` fixes the eye samples: two cells, the photons alone chosen.
+    let fixed = [
+        "render", &scene, "-D", "res=32", "-m", "auto", "--spp", "2", "-n", "2", "-o", "d.exr",
+        "--report", "r3.json",
+    ];
+    let o = run(d.path(), &fixed);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("at 62500 and 250000 photons ("), "{err}");
+    assert!(!err.contains("eye samples per pixel"), "{err}");
+    let r3 = report("r3.json");
+    let pilot = &r3["parameters"]["photon_pilot"];
+    assert_eq!(r3["parameters"].get("eye_samples"), None, "{r3}");
+    assert!(pilot["chosen_eye_samples"].is_null(), "{pilot}");
+    assert_eq!(
+        pilot["seconds"].as_array().map(Vec::len),
+        Some(1),
+        "{pilot}"
+    );
     for (extra, message) in [
         (
             &["-m", "auto", "--range", "1..2", "--partial", "p.ppmacc"][..],

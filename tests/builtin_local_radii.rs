@@ -67,6 +67,7 @@ fn local_radii_depend_on_the_seed_only_not_the_thread_count() {
             cancelled: &|| false,
             radii,
             eye: EyeSampler::Independent,
+            eye_samples: None,
         };
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

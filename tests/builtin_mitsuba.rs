@@ -266,6 +266,7 @@ fn fixed_radius_bias_vanishes_as_the_radius_shrinks() {
                 cancelled: &|| false,
                 radii: Radii::Global,
                 eye: EyeSampler::Independent,
+                eye_samples: None,
             };
             acc.add(&render(backend.world(), &p).unwrap().0);
         }

@@ -67,6 +67,7 @@ fn spec(work: &Path, index: u64, seed: u64, r: f64, photons: u64, kernel: Kernel
         seed,
         master_seed: 0,
         photons,
+        eye_samples: None,
         kernel,
         scene: PathBuf::new(),
         defines: vec![],

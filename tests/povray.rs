@@ -61,6 +61,7 @@ fn spec(
         seed,
         master_seed: 0,
         photons,
+        eye_samples: None,
         kernel: Kernel::Box,
         scene: PathBuf::new(),
         defines: vec![],

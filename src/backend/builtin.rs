@@ -347,6 +347,7 @@ impl BuiltinBackend {
                     index: spec.index,
                 },
             },
+            eye_samples: spec.eye_samples,
         }
     }
 
@@ -401,6 +402,11 @@ impl Backend for BuiltinBackend {
         1_000_000
     }
 
+    /// The camera's count, unless `--spp` gave it.
+    fn eye_samples(&self) -> Option<u32> {
+        (!self.spp_given).then_some(self.world.camera.spp)
+    }
+
     fn image_size(&self) -> Option<(usize, usize)> {
         let c = &self.world.camera;
         Some((c.width, c.height))
@@ -412,10 +418,11 @@ impl Backend for BuiltinBackend {
     /// count. The local modes keep the photons: 64 bytes for each hit (a
     /// stored hit and its position in the tree), taken as
     /// [`KEPT_HITS_PER_PHOTON`] per photon.
-    fn memory_needed(&self, photons: u64) -> Option<u64> {
+    fn memory_needed(&self, photons: u64, eye_samples: Option<u32>) -> Option<u64> {
         let c = &self.world.camera;
         let pixels = c.width as u64 * c.height as u64;
-        let points = pixels.saturating_mul(u64::from(c.spp).saturating_mul(155).saturating_add(24));
+        let spp = u64::from(eye_samples.unwrap_or(c.spp));
+        let points = pixels.saturating_mul(spp.saturating_mul(155).saturating_add(24));
         let kept = match self.radii.mode {
             RadiusMode::Global => 0,
             _ => photons.saturating_mul(64 * KEPT_HITS_PER_PHOTON),

@@ -356,6 +356,7 @@ mod tests {
             seed: u64::MAX,
             master_seed: 0,
             photons: 1000,
+            eye_samples: None,
             kernel: crate::kernel::Kernel::Box,
             scene: "my scene.xml".into(),
             defines: vec![],

@@ -38,6 +38,10 @@ pub struct IterationSpec {
     pub master_seed: u64,
     /// Photons emitted in this iteration.
     pub photons: u64,
+    /// Eye samples per pixel, when the driver chose them (`--photons auto`
+    /// with a backend whose [`Backend::eye_samples`] is `Some`); `None`:
+    /// the backend's own.
+    pub eye_samples: Option<u32>,
     /// Density-estimation kernel.
     pub kernel: Kernel,
     /// The scene file.
@@ -89,6 +93,12 @@ pub trait Backend: Send + Sync {
     fn default_photons(&self) -> u64 {
         100_000
     }
+    /// Eye samples per pixel per iteration, if the driver may choose them
+    /// ([`IterationSpec::eye_samples`]; `--photons auto`'s pilot does):
+    /// `None` for a backend that renders with a count of its own.
+    fn eye_samples(&self) -> Option<u32> {
+        None
+    }
     /// Warnings about a configuration that renders, but less well than it
     /// could (printed once before the run).
     fn warnings(&self, _photons: u64) -> Vec<String> {
@@ -99,9 +109,10 @@ pub trait Backend: Send + Sync {
     fn image_size(&self) -> Option<(usize, usize)> {
         None
     }
-    /// Bytes of memory one iteration in flight needs, if the backend can
+    /// Bytes of memory one iteration in flight needs at `photons` and
+    /// `eye_samples` ([`IterationSpec::eye_samples`]), if the backend can
     /// tell (the driver adds its own average and images).
-    fn memory_needed(&self, _photons: u64) -> Option<u64> {
+    fn memory_needed(&self, _photons: u64, _eye_samples: Option<u32>) -> Option<u64> {
         None
     }
     /// Checks a gather radius against the scene's scale, if the backend

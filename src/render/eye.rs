@@ -379,7 +379,7 @@ pub(super) fn eye_pass<'w>(
     it: &IterationParams,
 ) -> Result<(Image, EyePoints<'w>), Cancelled> {
     let cam = &world.camera;
-    let (w, h, spp) = (cam.width, cam.height, cam.spp);
+    let (w, h, spp) = (cam.width, cam.height, it.spp(world));
     let inv_spp = 1.0 / spp as f32;
     let pixels = it.radii.footprint_pixels();
     let rows: Vec<(EyePoints, Vec<Rgb>)> = (0..h)

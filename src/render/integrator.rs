@@ -62,6 +62,16 @@ pub struct IterationParams<'a> {
     pub eye: EyeSampler,
     /// One radius for the image, or one per visible point (`--radius-mode`).
     pub radii: Radii,
+    /// Eye samples per pixel, if not the camera's (`--photons auto`'s
+    /// pilot and its choice, [`crate::run::pilot`]).
+    pub eye_samples: Option<u32>,
+}
+
+impl IterationParams<'_> {
+    /// Eye samples per pixel of this iteration in `world`.
+    pub fn spp(&self, world: &World) -> u32 {
+        self.eye_samples.unwrap_or(world.camera.spp).max(1)
+    }
 }
 
 /// The eye pass's sampler (`--sampler`).
@@ -313,7 +323,7 @@ pub fn render(world: &World, it: &IterationParams) -> Result<(Image, Stats), Can
     let cam = &world.camera;
     let (eye_seconds, eye_cpu_seconds) = eye_timer.stop();
     let mut stats = Stats {
-        eye_samples: (cam.width * cam.height) as u64 * cam.spp as u64,
+        eye_samples: (cam.width * cam.height) as u64 * it.spp(world) as u64,
         visible_points: (points.diffuse.len() + points.glossy.len() + points.volume.len()) as u64,
         eye_seconds,
         eye_cpu_seconds,

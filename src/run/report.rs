@@ -53,6 +53,9 @@ struct Parameters<'a> {
     radius3: f64,
     radius_source: &'a str,
     photons: u64,
+    /// Eye samples per pixel per iteration, when `--photons auto` chose them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    eye_samples: Option<u32>,
     seed: u64,
     kernel: String,
     defines: &'a [(String, String)],
@@ -124,6 +127,7 @@ pub fn render(
             radius3: id.radius3,
             radius_source,
             photons: id.photons,
+            eye_samples: id.eye_samples,
             seed: id.seed,
             kernel: id.kernel.to_string(),
             defines: &id.defines,

@@ -84,6 +84,7 @@ impl IterationPlan {
             seed: iteration_seed(id.seed, index),
             master_seed: id.seed,
             photons: id.photons,
+            eye_samples: id.eye_samples,
             kernel: id.kernel,
             scene: self.scene.clone(),
             defines: id.defines.clone(),
@@ -139,7 +140,7 @@ impl Start {
         if pilot.is_some() {
             state.photon_pilot = pilot;
         }
-        let photons = id.photons;
+        let (photons, eye_samples) = (id.photons, id.eye_samples);
         let jobs = cfg.jobs.unwrap_or_else(|| backend.default_jobs()).max(1);
         let cores = super::config::cores();
         if jobs > 4 * cores && !cfg.quiet {
@@ -152,7 +153,7 @@ impl Start {
         let size = (acc.as_ref().map(|a| (a.width, a.height)))
             .or(cfg.size)
             .or_else(|| backend.image_size());
-        check_memory(backend, photons, jobs, size)?;
+        check_memory(backend, (photons, eye_samples), jobs, size)?;
         let threads = (cores / jobs).max(1);
         let mut plan = IterationPlan::new(id, cfg, threads)?;
         plan.lock = lock;
@@ -218,8 +219,8 @@ fn reference_radius(
 }
 
 /// `--photons auto`: the pilot's choice for a fresh run (said unless
-/// `--quiet`), the checkpoint's count and pilot for a resume; sets
-/// `id.photons`. `None` without `auto`.
+/// `--quiet`), the checkpoint's choice and pilot for a resume; sets
+/// `id.photons` and `id.eye_samples`. `None` without `auto`.
 fn auto_photons(
     cfg: &RenderConfig,
     backend: &dyn Backend,
@@ -231,14 +232,14 @@ fn auto_photons(
         return Ok(None);
     }
     if let Some(state) = saved {
-        id.photons = state.identity.photons;
+        (id.photons, id.eye_samples) = (state.identity.photons, state.identity.eye_samples);
         return Ok(state.photon_pilot.clone());
     }
     let p = super::pilot::choose(cfg, backend, id, interrupt)?;
     if !cfg.quiet {
         eprintln!("{}", p.summary());
     }
-    id.photons = p.chosen;
+    (id.photons, id.eye_samples) = (p.chosen, p.chosen_eye_samples);
     Ok(Some(p))
 }
 
@@ -298,10 +299,11 @@ const DRIVER_BYTES_PER_PIXEL: u64 = 60;
 const IMAGE_BYTES_PER_PIXEL: u64 = 12;
 
 /// Refuses a run that would need more memory than the machine has: the
-/// backend's estimate for each job, plus the driver's average and images.
+/// backend's estimate for each job (at `photons` and eye samples per
+/// pixel), plus the driver's average and images.
 fn check_memory(
     backend: &dyn Backend,
-    photons: u64,
+    (photons, eye_samples): (u64, Option<u32>),
     jobs: usize,
     size: Option<(usize, usize)>,
 ) -> Result<(), DriveError> {
@@ -310,7 +312,7 @@ fn check_memory(
     };
     let pixels = size.map_or(0, |(w, h)| w as u64 * h as u64);
     let per_job = backend
-        .memory_needed(photons)
+        .memory_needed(photons, eye_samples)
         .unwrap_or(0)
         .saturating_add(pixels.saturating_mul(IMAGE_BYTES_PER_PIXEL));
     let need = per_job
@@ -348,6 +350,7 @@ fn identity(
         radius3: cfg.radius3.unwrap_or_else(|| backend.default_radius3(r1)),
         seed: cfg.seed,
         photons,
+        eye_samples: None,
         kernel: cfg.kernel,
         defines: cfg.defines.clone(),
         clamp: cfg.clamp,
@@ -439,6 +442,7 @@ pub(super) fn test_identity(cfg: &RenderConfig) -> RunIdentity {
         radius3: 0.5,
         seed: cfg.seed,
         photons: 1000,
+        eye_samples: None,
         kernel: cfg.kernel,
         defines: vec![],
         clamp: None,

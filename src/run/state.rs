@@ -24,6 +24,10 @@ pub struct RunIdentity {
     pub radius3: f64,
     pub seed: u64,
     pub photons: u64,
+    /// Eye samples per pixel per iteration, when `--photons auto`'s pilot
+    /// chose them ([`crate::backend::IterationSpec::eye_samples`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eye_samples: Option<u32>,
     pub kernel: Kernel,
     pub defines: Vec<(String, String)>,
     /// `--clamp V`: each iteration's pixels limited to V (biased).
@@ -34,7 +38,7 @@ pub struct RunIdentity {
 impl RunIdentity {
     /// The first field that differs, as `(name, this, other)`.
     pub fn difference(&self, other: &RunIdentity) -> Option<(&'static str, String, String)> {
-        let fields: [(&'static str, String, String); 11] = [
+        let fields: [(&'static str, String, String); 12] = [
             (
                 "scene (file contents)",
                 format!("{} [{}]", self.scene, self.scene_hash),
@@ -66,6 +70,11 @@ impl RunIdentity {
                 "photons",
                 self.photons.to_string(),
                 other.photons.to_string(),
+            ),
+            (
+                "eye samples per pixel (--photons auto's choice)",
+                format!("{:?}", self.eye_samples),
+                format!("{:?}", other.eye_samples),
             ),
             ("kernel", self.kernel.to_string(), other.kernel.to_string()),
             (
@@ -517,6 +526,7 @@ mod tests {
             radius3: 0.1,
             seed: 0,
             photons: 10,
+            eye_samples: None,
             kernel: Kernel::Box,
             defines: vec![],
             clamp: None,

@@ -111,6 +111,7 @@ pub fn ppm_with(
             seed: iteration_seed(seed, i),
             master_seed: seed,
             photons,
+            eye_samples: None,
             kernel: Kernel::Box,
             scene: path.to_path_buf(),
             defines: Vec::new(),

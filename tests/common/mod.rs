@@ -274,6 +274,7 @@ fn iterations_with(
                 cancelled: &|| false,
                 radii: mode(i),
                 eye: eye(i),
+                eye_samples: None,
             };
             render(&world, &p).unwrap().0
         })

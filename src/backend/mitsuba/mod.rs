@@ -410,7 +410,7 @@ impl Backend for MitsubaBackend {
 
     /// The worker's buffers: 64 bytes per eye sample, and per photon about
     /// four hits of 96 bytes (the record, sort keys and permutation).
-    fn memory_needed(&self, photons: u64) -> Option<u64> {
+    fn memory_needed(&self, photons: u64, _eye_samples: Option<u32>) -> Option<u64> {
         let i = &self.ready.get()?.info;
         let samples = i.width as u64 * i.height as u64 * u64::from(i.spp);
         Some(

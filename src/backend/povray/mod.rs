@@ -554,6 +554,7 @@ mod tests {
             seed: u64::MAX,
             master_seed: 0,
             photons: 20_000,
+            eye_samples: None,
             kernel: crate::kernel::Kernel::Box,
             scene: "scene.pov".into(),
             defines: vec![],
