@@ -64,10 +64,13 @@ pub struct RenderArgs {
     /// Photons emitted per iteration [default: 1000000 for the built-in
     /// renderer and mitsuba, 100000 for the others]. With povray: the
     /// photons each light shoots at each PPM_Target. `auto`: a short pilot
-    /// (4 iterations at each of two counts, not averaged) measures the
-    /// cost and noise of both passes and picks the count with the fastest
-    /// error decrease per second; the choice is printed and recorded in the
-    /// report and checkpoint (a resume keeps it; not with --range or slurm).
+    /// (4 iterations at each of two counts, and with the built-in backend
+    /// at 1 and 4 eye samples per pixel unless --spp is given; not
+    /// averaged) measures the cost and noise of both passes and picks the
+    /// count, then the eye samples per pixel per iteration at that count,
+    /// with the fastest error decrease per second; the choice is printed
+    /// and recorded in the report and checkpoint (a resume keeps it; not
+    /// with --range or slurm).
     #[arg(long, short = 'm', value_parser = parse_photons, value_name = "M|auto")]
     pub photons: Option<PhotonCount>,
     /// The averaged image, 32-bit float EXR [default: ppm-drive.exr].
@@ -166,7 +169,8 @@ pub struct RendererArgs {
     /// With --backend builtin: eye samples per pixel in each iteration,
     /// instead of the scene's sampler `sample_count` (a scene made for a
     /// path tracer often asks for hundreds; photon mapping needs few per
-    /// iteration, as the iterations average them).
+    /// iteration, as the iterations average them). With --photons auto the
+    /// pilot chooses them unless this is given.
     #[arg(long, value_name = "N")]
     pub spp: Option<u32>,
     /// With --backend builtin: where the eye pass's pixel jitter, lens
