@@ -15,7 +15,8 @@
 #             the same time: the unbiased method a user would otherwise pick
 #   time-to-error  the built-in backend's eye samplers x --split-glass 0/2
 #             x --boundary-rays 0/8 racing to the error of Mitsuba 3's path
-#             at 1024 spp, --photons auto against fixed counts, and 1, 2, 4
+#             at 1024 spp, --photons auto (photons and eye samples) against
+#             fixed counts, and 1, 2, 4
 #             and 8 eye samples per pixel per iteration
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
 #             long run (64 iterations of 1M photons at a quarter of the
@@ -117,7 +118,8 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo "reference --spp 1024\`) against the 65536-spp reference; the built-in backend at 250k photons"
     echo "per iteration with each eye sampler, \`--split-glass\` 0 or 2 and \`--boundary-rays\` 0 or 8"
     echo "races to it (\`independent split=0 boundary=0\` is the paper's method as it stands, \`sobol"
-    echo "split=2 boundary=8\` today's defaults); then, with the defaults, \`--photons auto\` (its pilot's"
+    echo "split=2 boundary=8\` today's defaults); then, with the defaults, \`--photons auto\` (which also"
+    echo "chooses the eye samples per pixel; its pilot's"
     echo "time included) against 250k and 1M photons per iteration, and 1, 2, 4 and 8 eye samples per"
     echo "pixel per iteration (\`--spp\`; the examples ask for 1) at 250k photons."
     for ex in cornell-caustic light-fixture; do
