@@ -88,8 +88,10 @@ pub struct PhotonPilot {
     pub iterations_each: u64,
     /// Mean wall seconds per iteration: a row per eye-sample count (one
     /// row without), a column per photon count.
+    #[serde(deserialize_with = "rows")]
     pub seconds: Vec<[f64; 2]>,
     /// Relative variance of one iteration (lit pixels), the same cells.
+    #[serde(deserialize_with = "rows")]
     pub variance: Vec<[f64; 2]>,
     /// The fitted model: `c(M, S) = cost_fixed + cost_per_eye_sample S +
     /// (cost_per_photon + cost_per_photon_eye_sample S) M` and
@@ -125,6 +127,21 @@ pub struct PhotonPilot {
     pub predicted_gain: f64,
     /// Wall seconds the pilot took.
     pub pilot_seconds: f64,
+}
+
+/// Reads the cells' rows, or the single row that checkpoints written
+/// before the pilot chose eye samples hold, so that they still resume.
+fn rows<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<[f64; 2]>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Rows {
+        Many(Vec<[f64; 2]>),
+        One([f64; 2]),
+    }
+    Ok(match Rows::deserialize(d)? {
+        Rows::Many(rows) => rows,
+        Rows::One(row) => vec![row],
+    })
 }
 
 /// The length of run the pilot chooses for.
@@ -648,6 +665,25 @@ mod tests {
         // Memory allows at most 2.
         let p = fit(cells, goal(2));
         assert_eq!(p.chosen_eye_samples, Some(2), "{p:?}");
+    }
+
+    /// A pilot recorded before eye samples were chosen (one row of cells,
+    /// no eye-sample fields) still reads, so its checkpoint resumes.
+    #[test]
+    fn a_pilot_of_photons_alone_from_an_older_checkpoint_reads() {
+        let old = r#"{"counts":[62500,250000],"iterations_each":4,"seconds":[0.05,0.12],
+            "variance":[0.12,0.05],"cost_fixed":0.01,"cost_per_photon":4e-7,
+            "variance_eye":0.02,"variance_photons":6000.0,"default":1000000,
+            "chosen":300000,"horizon":{"seconds":20.0},"predicted_gain":1.3,
+            "pilot_seconds":0.7}"#;
+        let p: PhotonPilot = serde_json::from_str(old).unwrap();
+        assert_eq!(
+            (&p.seconds, &p.variance),
+            (&vec![[0.05, 0.12]], &vec![[0.12, 0.05]])
+        );
+        assert_eq!((p.chosen, p.chosen_eye_samples), (300_000, None));
+        let again: PhotonPilot = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+        assert_eq!(again, p);
     }
 
     #[test]
