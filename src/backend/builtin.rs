@@ -19,6 +19,9 @@ pub struct BuiltinBackend {
     world: World,
     /// `--spp` replaced the scene's sample count (part of the identity).
     spp_given: bool,
+    /// The footprint of the centre pixel where its ray first meets the
+    /// scene (0 if it meets nothing): traced once, at load.
+    centre_footprint: f64,
     sampler: Sampler,
     radii: RadiusOptions,
 }
@@ -270,9 +273,11 @@ impl BuiltinBackend {
         let mut world = World::new(&scene)?;
         world.split_glass = DEFAULT_SPLIT_GLASS;
         world.boundary_rays = DEFAULT_BOUNDARY_RAYS;
+        let centre_footprint = centre_footprint(&world);
         Ok(BuiltinBackend {
             world,
             spp_given: false,
+            centre_footprint,
             sampler: Sampler::default(),
             radii: RadiusOptions::default(),
         })
@@ -339,7 +344,7 @@ impl BuiltinBackend {
             photons: spec.photons,
             kernel: spec.kernel,
             cancelled,
-            radii: (self.radii).radii(spec, self.centre_footprint(), self.world.bounds.1 as f64),
+            radii: (self.radii).radii(spec, self.centre_footprint, self.world.bounds.1 as f64),
             eye: match self.sampler {
                 Sampler::Independent => EyeSampler::Independent,
                 Sampler::Sobol => EyeSampler::Stratified {
@@ -350,17 +355,17 @@ impl BuiltinBackend {
             eye_samples: spec.eye_samples,
         }
     }
+}
 
-    /// The footprint of the centre pixel where its ray first meets the
-    /// scene (0 if it meets nothing).
-    fn centre_footprint(&self) -> f64 {
-        let cam = &self.world.camera;
-        let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0, (0.5, 0.5));
-        self.world
-            .bvh
-            .intersect(&centre, f32::INFINITY)
-            .map_or(0.0, |h| cam.pixel_footprint(h.t) as f64)
-    }
+/// The footprint of `world`'s centre pixel where its ray first meets the
+/// scene (0 if it meets nothing).
+fn centre_footprint(world: &World) -> f64 {
+    let cam = &world.camera;
+    let centre = cam.ray(cam.width as f32 / 2.0, cam.height as f32 / 2.0, (0.5, 0.5));
+    world
+        .bvh
+        .intersect(&centre, f32::INFINITY)
+        .map_or(0.0, |h| cam.pixel_footprint(h.t) as f64)
 }
 
 impl Backend for BuiltinBackend {
@@ -442,7 +447,7 @@ impl Backend for BuiltinBackend {
         let w = &self.world;
         Some(default_reference_radius(
             w.diffuse_area,
-            self.centre_footprint(),
+            self.centre_footprint,
             w.bounds.1 as f64,
             photons,
         ))
