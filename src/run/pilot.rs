@@ -185,48 +185,34 @@ pub(super) fn choose(
     let default = id.photons;
     let m1 = (default / PILOT_DIVISOR).max(1000);
     let default_eye_samples = backend.eye_samples();
-    let mut cells = Cells {
-        counts: [m1, 4 * m1],
-        eye_samples: default_eye_samples.map_or(vec![], |_| PILOT_EYE_SAMPLES.to_vec()),
-        seconds: vec![],
-        variance: vec![],
+    let max_eye_samples = max_eye_samples(backend, default);
+    // The cells' eye samples too must fit in memory.
+    let eye_samples: Vec<u32> = match default_eye_samples {
+        None => vec![],
+        Some(_) => PILOT_EYE_SAMPLES
+            .into_iter()
+            .filter(|&s| s <= max_eye_samples)
+            .collect(),
     };
     let mut pilot_id = id.clone();
     pilot_id.seed = splitmix64(id.seed ^ PILOT_SALT);
     let plan = IterationPlan::new(pilot_id, cfg, super::config::cores())?;
-    let rows: Vec<Option<u32>> = match cells.eye_samples.as_slice() {
+    let rows: Vec<Option<u32>> = match eye_samples.as_slice() {
         [] => vec![None],
         s => s.iter().map(|&s| Some(s)).collect(),
+    };
+    let mut cells = Cells {
+        counts: [m1, 4 * m1],
+        eye_samples,
+        seconds: vec![],
+        variance: vec![],
     };
     for (row, &eye_samples) in rows.iter().enumerate() {
         let (mut seconds, mut variance) = ([0.0; 2], [0.0; 2]);
         for (c, &m) in cells.counts.iter().enumerate() {
-            let cell = (2 * row + c) as u64;
-            let mut acc: Option<Accumulator> = None;
-            for k in 1..=PILOT_ITERATIONS {
-                let mut spec = plan.spec(k + cell * PILOT_ITERATIONS);
-                // Every cell at the reference radius: only M and S differ.
-                (spec.photons, spec.radius, spec.radius3) = (m, id.radius, id.radius3);
-                spec.eye_samples = eye_samples;
-                let (img, took) = render_one(backend, &spec, interrupt)?;
-                seconds[c] += took / PILOT_ITERATIONS as f64;
-                super::check_image(&img, spec.expect_size).map_err(|e| {
-                    DriveError::Runtime(format!("--photons auto: a pilot iteration failed: {e}"))
-                })?;
-                plan.learn_size(img.width, img.height);
-                acc.get_or_insert_with(|| Accumulator::new(img.width, img.height))
-                    .add(&img);
-            }
-            let noise = acc
-                .and_then(|a| a.relative_noise(LIT_FRACTION))
-                .ok_or_else(|| {
-                    DriveError::Runtime(
-                        "--photons auto: the pilot's images are black (no lit pixel to measure \
-                         noise on); give --photons M"
-                            .into(),
-                    )
-                })?;
-            variance[c] = noise.relative.powi(2) * PILOT_ITERATIONS as f64;
+            let first = 1 + (2 * row + c) as u64 * PILOT_ITERATIONS;
+            (seconds[c], variance[c]) =
+                measure_cell(backend, &plan, first, (m, eye_samples), interrupt)?;
         }
         cells.seconds.push(seconds);
         cells.variance.push(variance);
@@ -240,11 +226,50 @@ pub(super) fn choose(
         alpha: id.alpha,
         default,
         default_eye_samples,
-        max_eye_samples: max_eye_samples(backend, default),
+        max_eye_samples,
     };
     let mut p = fit(cells, goal);
     p.pilot_seconds = start.elapsed().as_secs_f64();
     Ok(p)
+}
+
+/// Renders the [`PILOT_ITERATIONS`] iterations of one cell from index
+/// `first` of the pilot's plan, at the reference radius with `photons` and
+/// `eye_samples`; returns their mean wall seconds and the relative
+/// variance of one iteration.
+fn measure_cell(
+    backend: &dyn Backend,
+    plan: &IterationPlan,
+    first: u64,
+    (photons, eye_samples): (u64, Option<u32>),
+    interrupt: &AtomicBool,
+) -> Result<(f64, f64), DriveError> {
+    let (mut seconds, mut acc) = (0.0, None::<Accumulator>);
+    for index in first..first + PILOT_ITERATIONS {
+        let mut spec = plan.spec(index);
+        // Every cell at the reference radius: only M and S differ.
+        let id = &plan.identity;
+        (spec.photons, spec.radius, spec.radius3) = (photons, id.radius, id.radius3);
+        spec.eye_samples = eye_samples;
+        let (img, took) = render_one(backend, &spec, interrupt)?;
+        seconds += took / PILOT_ITERATIONS as f64;
+        super::check_image(&img, spec.expect_size).map_err(|e| {
+            DriveError::Runtime(format!("--photons auto: a pilot iteration failed: {e}"))
+        })?;
+        plan.learn_size(img.width, img.height);
+        acc.get_or_insert_with(|| Accumulator::new(img.width, img.height))
+            .add(&img);
+    }
+    let noise = acc
+        .and_then(|a| a.relative_noise(LIT_FRACTION))
+        .ok_or_else(|| {
+            DriveError::Runtime(
+                "--photons auto: the pilot's images are black (no lit pixel to measure \
+                 noise on); give --photons M"
+                    .into(),
+            )
+        })?;
+    Ok((seconds, noise.relative.powi(2) * PILOT_ITERATIONS as f64))
 }
 
 /// The most eye samples per pixel of [`EYE_SAMPLE_CHOICES`] whose
