@@ -461,13 +461,18 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     );
     // Within 1/32 .. 16 times the default, rounded to a coarse step.
     assert!((30_000..=15_000_000).contains(&chosen), "{pilot}");
+    // The costs are timed (on a loaded machine a slope can be clamped to
+    // 0); the variances come from the images, which the seeds fix.
     for k in [
         "cost_fixed",
         "cost_per_photon",
         "cost_per_eye_sample",
-        "variance_eye",
-        "variance_photons",
+        "cost_per_photon_eye_sample",
     ] {
+        let c = pilot[k].as_f64().unwrap();
+        assert!(c.is_finite() && c >= 0.0, "{k}: {pilot}");
+    }
+    for k in ["variance_eye", "variance_photons"] {
         assert!(pilot[k].as_f64().unwrap() > 0.0, "{k}: {pilot}");
     }
     let b = args("3", &["--resume", "--report", "r2.json", "-o", "b.exr"]);
