@@ -161,6 +161,66 @@ fn same_seed_same_image_on_any_thread_count_and_a_new_seed_a_new_one() {
     );
 }
 
+/// Eye samples per pixel given by the driver (`--photons auto`'s choice)
+/// render what the scene's own sample count renders, bit for bit.
+fn the_drivers_eye_samples_render_as_the_scenes_sample_count() {
+    let work = tempfile::tempdir().unwrap();
+    let own = backend(&example("cornell-caustic"), &[("res", "32"), ("spp", "3")]);
+    let s = spec(work.path(), 2, 7, 0.05, 30_000, Kernel::Box);
+    let want = render(&own, &s);
+    let one = backend(&example("cornell-caustic"), &[("res", "32"), ("spp", "1")]);
+    assert_eq!(Backend::eye_samples(&one), Some(1));
+    let given = IterationSpec {
+        eye_samples: Some(3),
+        ..s.clone()
+    };
+    assert_eq!(
+        render(&one, &given),
+        want,
+        "3 eye samples given by the driver"
+    );
+    assert_ne!(render(&one, &s), want, "1 eye sample renders another image");
+}
+
+/// `--photons auto` with the mitsuba backend chooses the eye samples too,
+/// and records them.
+fn photons_auto_chooses_eye_samples_for_the_worker() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = example("cornell-caustic");
+    let args = [
+        "render",
+        scene.to_str().unwrap(),
+        "--backend",
+        "mitsuba",
+        "-D",
+        "res=32",
+        "-m",
+        "auto",
+        "-n",
+        "2",
+        "-o",
+        "out.exr",
+        "--report",
+        "r.json",
+    ];
+    let o = run(d.path(), &args, &[]);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(
+        e.contains("at 62500 and 250000 photons and 1 and 4 eye samples per pixel"),
+        "{e}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
+    let pilot = &r["parameters"]["photon_pilot"];
+    let spp = pilot["chosen_eye_samples"].as_u64().unwrap();
+    assert_eq!(r["parameters"]["eye_samples"].as_u64(), Some(spp), "{r}");
+    assert!(
+        e.contains(&format!("and {spp} eye samples per pixel for 2 iterations")),
+        "{e}"
+    );
+}
+
 /// The photon-hit buffer starts small, overflows, is grown and the photon
 /// pass redone: the image is the one a big buffer gives, bit for bit.
 fn a_full_photon_buffer_is_grown_and_nothing_is_dropped() {
@@ -774,6 +834,8 @@ fn main() -> std::process::ExitCode {
     let mitsuba = Need::mitsuba();
     let mut all = trials!(&mitsuba;
         same_seed_same_image_on_any_thread_count_and_a_new_seed_a_new_one,
+        the_drivers_eye_samples_render_as_the_scenes_sample_count,
+        photons_auto_chooses_eye_samples_for_the_worker,
         a_full_photon_buffer_is_grown_and_nothing_is_dropped,
         inside_a_diffuse_sphere_with_a_point_light_radiance_is_one_for_every_kernel,
         max_depth_two_keeps_only_direct_light,

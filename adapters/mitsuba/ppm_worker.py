@@ -17,14 +17,16 @@ Requests and replies:
           "diffuse_area": A, "footprint": F, "bounding_radius": B,
           "warnings": [...]}
     {"cmd": "render", "iteration": I, "radius": R, "seed": S, "photons": M,
-     "kernel": K, "output": PATH, "threads": N, "capacity": C}
+     "kernel": K, "output": PATH, "threads": N, "capacity": C, "spp": E}
       -> {"ok": true, "seconds": T, "width": W, "height": H, "stats": {...}}
          (PATH holds W*H*3 little-endian float32 RGB values, rows from the top)
 
 "threads" (optional) sets Dr.Jit's thread count; "capacity" (optional) is
 the photon-hit buffer to start with, which otherwise follows the last
 iteration's count (the image does not depend on it: a full buffer is grown
-and the photon pass redone).
+and the photon pass redone); "spp" (optional, null or 0: the sensor's
+sample count) is the eye samples per pixel of this iteration, which
+ppm-drive's --photons auto chooses.
     {"cmd": "quit"}
 
 Every failure is {"ok": false, "error": MESSAGE, "kind": KIND}, where KIND is
@@ -246,7 +248,8 @@ class Worker:
         if self.user_plugin:
             image = mi.render(self.scene, integrator=integrator, seed=int(req["seed"]) & 0xFFFFFFFF)
         else:
-            image = integrator.render(self.scene, self.sensor, size=self.size)
+            image = integrator.render(self.scene, self.sensor, size=self.size,
+                                      spp=int(req.get("spp") or 0))
         dr.eval(image)
         dr.sync_thread()
         seconds = time.perf_counter() - t0

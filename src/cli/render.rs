@@ -64,9 +64,9 @@ pub struct RenderArgs {
     /// Photons emitted per iteration [default: 1000000 for the built-in
     /// renderer and mitsuba, 100000 for the others]. With povray: the
     /// photons each light shoots at each PPM_Target. `auto`: a short pilot
-    /// (4 iterations at each of two counts, and with the built-in backend
-    /// at 1 and 4 eye samples per pixel unless --spp is given; not
-    /// averaged) measures the cost and noise of both passes and picks the
+    /// (4 iterations at each of two counts, and with the built-in and
+    /// mitsuba backends at 1 and 4 eye samples per pixel, unless --spp is
+    /// given; not averaged) measures the cost and noise of both passes and picks the
     /// count, then the eye samples per pixel per iteration at that count,
     /// with the fastest error decrease per second; the choice is printed
     /// and recorded in the report and checkpoint (a resume keeps it; not

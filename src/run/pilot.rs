@@ -1,6 +1,6 @@
 //! `--photons auto`: a short pilot picks the photons, and with the built-in
-//! backend the eye samples per pixel, of each iteration so that the error
-//! falls fastest per second.
+//! and mitsuba backends the eye samples per pixel, of each iteration so
+//! that the error falls fastest per second.
 //!
 //! At the reference radius an iteration's per-pixel variance with M
 //! photons and S eye samples per pixel is

@@ -408,11 +408,19 @@ impl Backend for MitsubaBackend {
         self.ready.get().map(|r| (r.info.width, r.info.height))
     }
 
+    /// The sensor's sample count, for the worker's own integrator (a
+    /// `--mitsuba-plugin` or `mitsuba-path` samples as it likes).
+    fn eye_samples(&self) -> Option<u32> {
+        let ready = self.ready.get()?;
+        self.options.plugin.is_none().then_some(ready.info.spp)
+    }
+
     /// The worker's buffers: 64 bytes per eye sample, and per photon about
     /// four hits of 96 bytes (the record, sort keys and permutation).
-    fn memory_needed(&self, photons: u64, _eye_samples: Option<u32>) -> Option<u64> {
+    fn memory_needed(&self, photons: u64, eye_samples: Option<u32>) -> Option<u64> {
         let i = &self.ready.get()?.info;
-        let samples = i.width as u64 * i.height as u64 * u64::from(i.spp);
+        let spp = u64::from(eye_samples.unwrap_or(i.spp));
+        let samples = i.width as u64 * i.height as u64 * spp;
         Some(
             samples
                 .saturating_mul(64)
@@ -448,6 +456,8 @@ impl Backend for MitsubaBackend {
             "seed": spec.seed & (i64::MAX as u64),
             "radius": spec.radius,
             "photons": spec.photons,
+            // null: the sensor's sample count.
+            "spp": spec.eye_samples,
             "kernel": spec.kernel.name(),
             "threads": spec.threads,
             "output": output.display().to_string(),
