@@ -504,6 +504,18 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
         Some(1),
         "{pilot}"
     );
+    // With --time the pilot runs inside the budget and chooses for what it
+    // leaves of it.
+    let timed = [
+        "render", &scene, "-D", "res=16", "-m", "auto", "-t", "3s", "-o", "t.exr", "--report",
+        "r4.json", "-q",
+    ];
+    let o = run(d.path(), &timed);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let pilot = &report("r4.json")["parameters"]["photon_pilot"];
+    let left = pilot["horizon"]["seconds"].as_f64().unwrap();
+    let took = pilot["pilot_seconds"].as_f64().unwrap();
+    assert!(left < 3.0 && left + took >= 3.0 - 1e-9, "{pilot}");
     for (extra, message) in [
         (
             &["-m", "auto", "--range", "1..2", "--partial", "p.ppmacc"][..],

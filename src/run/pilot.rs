@@ -24,7 +24,8 @@
 //! variance over the lit pixels, [`Accumulator::relative_noise`]) and `c`
 //! (wall seconds, the run's threads) in each cell and fits the model
 //! through them ([`Model::fit`]). With `--time T` the objective is the
-//! variance of the average after `T / c` iterations; with `--iterations
+//! variance of the average after `T' / c` iterations, T' being what the
+//! pilot left of T (it runs inside the budget); with `--iterations
 //! N`, the variance times time at N iterations (the inverse efficiency).
 //! The pilot first picks the photon count at the backend's own eye
 //! samples, on a 1-1.5-2-3-5-7 step within [`MIN_FACTOR`]..[`MAX_FACTOR`]
@@ -120,7 +121,8 @@ pub struct PhotonPilot {
     pub default_eye_samples: Option<u32>,
     #[serde(default)]
     pub chosen_eye_samples: Option<u32>,
-    /// What the choice optimised for: `--iterations N` or `--time T`.
+    /// What the choice optimised for: `--iterations N`, or the seconds of
+    /// `--time T` that the pilot left (it runs inside the budget).
     pub horizon: Horizon,
     /// The model's objective at the default over that at the choice
     /// (variance at the deadline, or variance times time at N iterations).
@@ -217,9 +219,10 @@ pub(super) fn choose(
         cells.seconds.push(seconds);
         cells.variance.push(variance);
     }
+    // The run's clock started before the pilot: what is left of `--time`.
     let horizon = match cfg.stop {
         Stop::Iterations(n) => Horizon::Iterations(n),
-        Stop::Time(t) => Horizon::Seconds(t.as_secs_f64()),
+        Stop::Time(t) => Horizon::Seconds(t.saturating_sub(start.elapsed()).as_secs_f64()),
     };
     let goal = Goal {
         horizon,
@@ -484,7 +487,7 @@ impl PhotonPilot {
     pub fn summary(&self) -> String {
         let horizon = match self.horizon {
             Horizon::Iterations(n) => format!("{n} iterations"),
-            Horizon::Seconds(t) => format!("{t} s"),
+            Horizon::Seconds(t) => format!("{t:.1} s"),
         };
         let (n, [m1, m2]) = (self.iterations_each, self.counts);
         let (e, b) = (self.variance_eye, self.variance_photons / 1e6);
