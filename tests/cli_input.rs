@@ -14,26 +14,21 @@ use std::process::Command;
 
 fn bad_input_gets_one_line_exit_2_and_no_output() {
     let good = template("");
-    let base = |extra: &[&str]| -> Vec<String> {
-        let mut v: Vec<String> = [
-            "render",
-            "scene.txt",
-            "--backend",
-            "command",
-            "--command",
-            &good,
-            "-n",
-            "2",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    // `render SCENE --backend command --command T --radius 0.1 EXTRA` (the
+    // radius unless EXTRA gives one).
+    let command = |scene: &str, extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = ["render", scene, "--backend", "command", "--command", &good]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         if !extra.contains(&"--radius") {
             v.extend(["--radius".to_string(), "0.1".to_string()]);
         }
         v.extend(extra.iter().map(|s| s.to_string()));
         v
     };
+    // The same with scene.txt and 2 iterations.
+    let base = |extra: &[&str]| command("scene.txt", &[&["-n", "2"], extra].concat());
     let cases: Vec<(Vec<String>, &str)> = vec![
         (
             base(&["--alpha", "1.5"]),
@@ -56,61 +51,19 @@ fn bad_input_gets_one_line_exit_2_and_no_output() {
             "--radius must be a positive finite radius",
         ),
         (
-            vec![
-                "render".into(),
-                "scene.txt".into(),
-                "--backend".into(),
-                "command".into(),
-                "--command".into(),
-                good.clone(),
-                "--radius".into(),
-                "0.1".into(),
-                "-n".into(),
-                "0".into(),
-            ],
+            command("scene.txt", &["-n", "0"]),
             "--iterations must be at least 1",
         ),
         (
-            vec![
-                "render".into(),
-                "scene.txt".into(),
-                "--backend".into(),
-                "command".into(),
-                "--command".into(),
-                good.clone(),
-                "--radius".into(),
-                "0.1".into(),
-                "--time".into(),
-                "0s".into(),
-            ],
+            command("scene.txt", &["--time", "0s"]),
             "--time is an empty budget",
         ),
         (
-            vec![
-                "render".into(),
-                "scene.txt".into(),
-                "--backend".into(),
-                "command".into(),
-                "--command".into(),
-                good.clone(),
-                "--radius".into(),
-                "0.1".into(),
-                "--time".into(),
-                "soon".into(),
-            ],
+            command("scene.txt", &["--time", "soon"]),
             "--time: 'soon' is not a duration",
         ),
         (
-            vec![
-                "render".into(),
-                "missing.xml".into(),
-                "--backend".into(),
-                "command".into(),
-                "--command".into(),
-                good.clone(),
-                "--radius".into(),
-                "0.1".into(),
-            ],
+            command("missing.xml", &[]),
             "scene file missing.xml does not exist",
         ),
         (
