@@ -26,7 +26,7 @@
 //! sphere's cross-section. `constant` samples d uniformly (pdf 1/4π).
 
 use super::bvh::Ray;
-use super::sampling::{Distribution, Rng, concentric_disk, uniform_sphere};
+use super::sampling::{Distribution, Rng, concentric_disk, sin_cos_turn, uniform_sphere};
 use crate::math::{Vec3, vec3};
 use crate::scene::{EnvMap, Light, Rgb};
 use std::f32::consts::PI;
@@ -179,7 +179,7 @@ impl LatLong {
         let (c0, c1) = (self.cos_theta[j], self.cos_theta[j + 1]);
         let cos = (c0 - r2 as f64 * (c0 - c1)) as f32;
         let sin = (1.0 - cos * cos).max(0.0).sqrt();
-        let (sp, cp) = (2.0 * PI * u).sin_cos();
+        let (sp, cp) = sin_cos_turn(u);
         // Mitsuba's uv_to_direction: (sin φ sin θ, cos θ, −cos φ sin θ).
         let l = vec3(sp * sin, cos, -cp * sin);
         let d = self.axes[0] * l.x + self.axes[1] * l.y + self.axes[2] * l.z;

@@ -34,7 +34,7 @@ pub(super) struct VisiblePoint {
 /// per-entry arrays carry this many padding entries past the end so that a
 /// run's last group can be loaded whole. Runs average about 7 entries, so
 /// 8 lanes test most runs in one step.
-const LANES: usize = 8;
+pub(super) const LANES: usize = 8;
 
 /// Smallest grid cell, in kernel supports. With the dense cell index,
 /// cells of 1.25 supports cost 5-7 % fewer instructions in the splat than
@@ -413,8 +413,28 @@ impl Grid {
         p: Vec3,
         n: Vec3,
         support: f32,
-        f: impl FnMut(usize, u8, f32),
+        mut f: impl FnMut(usize, u8, f32),
     ) {
+        self.for_each_group_near(
+            p,
+            n,
+            support,
+            |j: usize, mut bits: u32, d2: &[f32; LANES]| {
+                while bits != 0 {
+                    let l = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    f(j + l, self.depth[j + l], d2[l]);
+                }
+            },
+        );
+    }
+
+    /// [`Grid::for_each_near`] a group of [`LANES`] entries at a time:
+    /// calls `f.group(j, bits, d²)` for groups `j .. j + LANES` with bit `l`
+    /// set for each entry `j + l` that passes (never for entries past the
+    /// table's end: their bits are clear), `d²` their squared distances.
+    #[inline]
+    pub(super) fn for_each_group_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl Groups) {
         let slab = PLANE_TOLERANCE * support;
         let query = Query {
             p,
@@ -432,14 +452,14 @@ impl Grid {
             y: reach(n.y),
             z: reach(n.z),
         };
-        self.visit(&query, ext, f);
+        self.visit(&query, ext, &mut f);
     }
 
     /// Calls `f(entry, depth, d²)` for every visible point within `support`
     /// of `p`, whatever its normal: the query of points in a medium (whose
     /// normals are zero, so the plane and normal tests always pass).
     #[inline]
-    pub(super) fn for_each_within(&self, p: Vec3, support: f32, f: impl FnMut(usize, u8, f32)) {
+    pub(super) fn for_each_within(&self, p: Vec3, support: f32, mut f: impl FnMut(usize, u8, f32)) {
         let query = Query {
             p,
             n: Vec3::ZERO,
@@ -447,12 +467,22 @@ impl Grid {
             slab: 0.0,
             agree: -1.0,
         };
-        self.visit(&query, Vec3::splat(support), f);
+        self.visit(
+            &query,
+            Vec3::splat(support),
+            &mut |j: usize, mut bits: u32, d2: &[f32; LANES]| {
+                while bits != 0 {
+                    let l = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    f(j + l, self.depth[j + l], d2[l]);
+                }
+            },
+        );
     }
 
     /// The entries of the cells that the box `p ± ext` overlaps that pass `q`.
     #[inline]
-    fn visit(&self, q: &Query, ext: Vec3, mut f: impl FnMut(usize, u8, f32)) {
+    fn visit(&self, q: &Query, ext: Vec3, f: &mut impl Groups) {
         if !self.reaches(q.p) {
             return;
         }
@@ -468,7 +498,7 @@ impl Grid {
                     for y in span(a.y, b.y, 1) {
                         let c = linear([x, y, 0], *dims);
                         let run = start[c + zs.start()] as usize..start[c + zs.end() + 1] as usize;
-                        self.scan(run, q, &mut f);
+                        self.scan(run, q, f);
                     }
                 }
             }
@@ -477,7 +507,7 @@ impl Grid {
                     for y in a.y as i32..=b.y as i32 {
                         for z in a.z as i32..=b.z as i32 {
                             let run = hashed_run(table, *mask, cell_key(x, y, z));
-                            self.scan(run, q, &mut f);
+                            self.scan(run, q, f);
                         }
                     }
                 }
@@ -485,23 +515,36 @@ impl Grid {
         }
     }
 
-    /// The entries of `run` that pass `q`. Always inlined: called from
-    /// two places in `visit`, it was sometimes left out of line, which
-    /// cost the splat 5-10 %.
+    /// The groups of entries of `run` with entries that pass `q`. Always
+    /// inlined: called from two places in `visit`, it was sometimes left out
+    /// of line, which cost the splat 5-10 %.
     #[inline(always)]
-    fn scan(&self, run: std::ops::Range<usize>, q: &Query, f: &mut impl FnMut(usize, u8, f32)) {
+    fn scan(&self, run: std::ops::Range<usize>, q: &Query, f: &mut impl Groups) {
         let mut j = run.start;
         while j < run.end {
             let (bits, d2) = self.near(j, q);
             // Lanes past the run's end are masked off.
-            let mut bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
-            while bits != 0 {
-                let l = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                f(j + l, self.depth[j + l], d2[l]);
+            let bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
+            if bits != 0 {
+                f.group(j, bits, &d2);
             }
             j += LANES;
         }
+    }
+
+    /// The bits of `bits` whose entries `j + l` are at most `deepest`
+    /// path segments from the camera.
+    #[inline]
+    pub(super) fn depth_mask(&self, j: usize, mut bits: u32, deepest: u32) -> u32 {
+        let mut keep = 0;
+        while bits != 0 {
+            let l = bits.trailing_zeros();
+            bits &= bits - 1;
+            if self.depth[j + l as usize] as u32 <= deepest {
+                keep |= 1 << l;
+            }
+        }
+        keep
     }
 
     /// Tests entries `j .. j + LANES` against a query: bit `l` is set if
@@ -613,6 +656,22 @@ impl Grid {
 #[inline]
 pub(super) fn same_surface(n: Vec3, d: Vec3, m: Vec3, slab: f32, agree: f32) -> bool {
     n.dot(d).abs() <= slab && m.dot(n) > agree
+}
+
+/// What a query does with each group of entries that has some passing
+/// ([`Grid::for_each_group_near`]): a closure, or a type whose `group` is
+/// forced inline where a closure would not be.
+pub(super) trait Groups {
+    /// Entries `j + l` for the bits `l` set in `bits` pass; `d2` holds the
+    /// squared distances of the group's entries.
+    fn group(&mut self, j: usize, bits: u32, d2: &[f32; LANES]);
+}
+
+impl<F: FnMut(usize, u32, &[f32; LANES])> Groups for F {
+    #[inline(always)]
+    fn group(&mut self, j: usize, bits: u32, d2: &[f32; LANES]) {
+        self(j, bits, d2)
+    }
 }
 
 /// A photon's query of the grid.

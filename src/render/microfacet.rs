@@ -23,6 +23,7 @@ use crate::scene::{MicrofacetDistribution, Rgb};
 use std::f32::consts::PI;
 
 use super::bsdf::{BsdfSample, fresnel_conductor};
+use super::sampling::sin_cos_turn;
 
 /// A microfacet normal distribution with its roughness (`alpha_u` along the
 /// local x axis, `alpha_v` along y).
@@ -118,8 +119,7 @@ impl Microfacet {
         };
         let t2 = v.cross(t1);
         let r = u.0.sqrt();
-        let phi = 2.0 * PI * u.1;
-        let (s, c) = phi.sin_cos();
+        let (s, c) = sin_cos_turn(u.1);
         let p1 = r * c;
         let mut p2 = r * s;
         let blend = 0.5 * (1.0 + v.z);
@@ -132,7 +132,7 @@ impl Microfacet {
     /// Beckmann normals with density `D(m) cos θ_m`.
     fn sample_beckmann(&self, u: (f32, f32)) -> Vec3 {
         let (au, av) = (self.alpha_u, self.alpha_v);
-        let (s, c) = (2.0 * PI * u.1).sin_cos();
+        let (s, c) = sin_cos_turn(u.1);
         // tan φ = (α_v/α_u) tan(2π u₁), in the quadrant of 2π u₁.
         let phi = (av * s).atan2(au * c);
         let (sp, cp) = phi.sin_cos();

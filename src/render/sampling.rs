@@ -88,12 +88,40 @@ pub fn concentric_disk(u: (f32, f32)) -> (f32, f32) {
     (r * phi.cos(), r * phi.sin())
 }
 
+/// `(sin 2πu, cos 2πu)`, the point at `u` turns around the unit circle,
+/// without a branch: reduced to the nearest quarter turn `k` (exactly, in
+/// `f32`: `4u − k` loses no bits), the sine and cosine of the remaining
+/// angle `a`, |a| ≤ π/4, from their Taylor series (through a⁹ and a⁸:
+/// truncation below 3e-8), then rotated by `k` quarter turns. Within 2e-7
+/// of the exact values for any `u` a sampler draws, and several times
+/// cheaper than `f32::sin_cos` with its branchy argument reduction (a
+/// photon path samples a direction at every diffuse bounce).
+#[inline]
+pub fn sin_cos_turn(u: f32) -> (f32, f32) {
+    // Round to nearest by the 1.5 · 2^23 trick (exact for |4u| < 2^22;
+    // `f32::round` is a library call on baseline x86_64).
+    const SHIFT: f32 = 12_582_912.0;
+    let k = (4.0 * u + SHIFT) - SHIFT;
+    let a = (4.0 * u - k) * (PI / 2.0);
+    let a2 = a * a;
+    let sin = a
+        * (1.0
+            + a2 * (-1.0 / 6.0
+                + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 * (1.0 / 362_880.0)))));
+    let cos = 1.0 + a2 * (-0.5 + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40_320.0))));
+    // Quarter turns: (s, c) → (c, −s) → (−s, −c) → (−c, s).
+    let q = k as i32;
+    let (s, c) = if q & 1 == 0 { (sin, cos) } else { (cos, sin) };
+    let s = if q & 2 == 0 { s } else { -s };
+    let c = if (q + 1) & 2 == 0 { c } else { -c };
+    (s, c)
+}
+
 /// Cosine-weighted direction about `n` (pdf cos θ / π).
 pub fn cosine_hemisphere(n: Vec3, u: (f32, f32)) -> Vec3 {
     let (s, t) = n.basis();
     let r = u.0.sqrt();
-    let phi = 2.0 * PI * u.1;
-    let (sp, cp) = phi.sin_cos();
+    let (sp, cp) = sin_cos_turn(u.1);
     let z = (1.0 - u.0).max(0.0).sqrt();
     s * (r * cp) + t * (r * sp) + n * z
 }
@@ -102,7 +130,7 @@ pub fn cosine_hemisphere(n: Vec3, u: (f32, f32)) -> Vec3 {
 pub fn uniform_sphere(u: (f32, f32)) -> Vec3 {
     let z = 1.0 - 2.0 * u.0;
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let (sp, cp) = (2.0 * PI * u.1).sin_cos();
+    let (sp, cp) = sin_cos_turn(u.1);
     vec3(r * cp, r * sp, z)
 }
 
@@ -111,7 +139,7 @@ pub fn uniform_sphere(u: (f32, f32)) -> Vec3 {
 pub fn uniform_cone(cos_max: f32, u: (f32, f32)) -> Vec3 {
     let z = 1.0 - u.0 * (1.0 - cos_max);
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let (sp, cp) = (2.0 * PI * u.1).sin_cos();
+    let (sp, cp) = sin_cos_turn(u.1);
     vec3(r * cp, r * sp, z)
 }
 
@@ -177,6 +205,23 @@ impl Distribution {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The branch-free sine and cosine of a turn agree with `f64`'s to 2e-7
+    /// over the sampler's whole range (and a little beyond it), including
+    /// the quarter-turn boundaries where the rotation switches.
+    #[test]
+    fn sin_cos_of_a_turn_matches_the_library() {
+        let mut worst = 0.0f64;
+        let quarters = (0..=8).map(|q| q as f32 / 4.0 - 0.5);
+        let near_quarters = quarters.flat_map(|q| [q.next_down(), q, q.next_up()]);
+        let grid = (0..=1 << 20).map(|i| i as f32 / (1 << 20) as f32);
+        for u in grid.chain(near_quarters) {
+            let (s, c) = sin_cos_turn(u);
+            let (es, ec) = (std::f64::consts::TAU * u as f64).sin_cos();
+            worst = worst.max((s as f64 - es).abs()).max((c as f64 - ec).abs());
+        }
+        assert!(worst < 2e-7, "largest error {worst:e}");
+    }
 
     /// The concentric mapping covers the unit disk uniformly: inside it,
     /// E[r^2] = 1/2, and each quadrant holds a quarter of the points.

@@ -5,7 +5,7 @@
 //! fixed point, so that the sums do not depend on the order or the thread
 //! count.
 
-use super::grid::{Grid, VisiblePoint};
+use super::grid::{Grid, Groups, LANES, VisiblePoint};
 use crate::image::Image;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
@@ -85,7 +85,8 @@ impl Splatter {
             buckets: Vec::new(),
             offsets: Vec::new(),
             sorted: Vec::new(),
-            acc: vec![[0u64; 3]; entries],
+            // `LANES` pads, so that a group's masked add can run past the end.
+            acc: vec![[0u64; 3]; entries + LANES],
             deposits: 0,
         }
     }
@@ -130,28 +131,70 @@ impl Splatter {
                 (k * phi.z + 0.5) as i64 as u64,
             ]
         };
-        let box_kernel = matches!(weight.kernel, Kernel::Box);
         let (acc, deposits) = (&mut self.acc, &mut self.deposits);
-        for h in &self.sorted[..self.hits.len()] {
+        let sorted = &self.sorted[..self.hits.len()];
+        if matches!(weight.kernel, Kernel::Box) {
             // The box kernel's weight is the same everywhere in its support:
-            // one fixed-point conversion per photon, not per deposit.
-            let flat = fixed(weight.at(0.0), h.phi);
-            grid.for_each_near(h.p, h.n, support, |slot, depth, d2| {
-                if depth as u32 + h.depth <= max_depth {
-                    let add = if box_kernel {
-                        flat
-                    } else {
-                        fixed(weight.at(d2), h.phi)
-                    };
-                    let a = &mut acc[slot];
-                    a[0] += add[0];
-                    a[1] += add[1];
-                    a[2] += add[2];
-                    *deposits += 1;
-                }
-            });
+            // one fixed-point conversion per photon, and each group of
+            // entries adds it under the group's mask, without a branch per
+            // entry (how many of a group pass is unpredictable).
+            for h in sorted {
+                let splat = FlatSplat {
+                    grid,
+                    acc: &mut acc[..],
+                    deposits: &mut *deposits,
+                    add: fixed(weight.at(0.0), h.phi),
+                    // Entries deeper than this exceed `max_depth` with the photon's path.
+                    deepest: max_depth.saturating_sub(h.depth),
+                };
+                grid.for_each_group_near(h.p, h.n, support, splat);
+            }
+        } else {
+            for h in sorted {
+                grid.for_each_near(h.p, h.n, support, |slot, depth, d2| {
+                    if depth as u32 + h.depth <= max_depth {
+                        let add = fixed(weight.at(d2), h.phi);
+                        let a = &mut acc[slot];
+                        a[0] += add[0];
+                        a[1] += add[1];
+                        a[2] += add[2];
+                        *deposits += 1;
+                    }
+                });
+            }
         }
         self.hits.clear();
+    }
+}
+
+/// A box-kernel splat of one photon: the same fixed-point contribution
+/// `add` to every entry it reaches whose path is at most `deepest` long.
+struct FlatSplat<'a> {
+    grid: &'a Grid,
+    acc: &'a mut [[u64; 3]],
+    deposits: &'a mut u64,
+    add: [u64; 3],
+    deepest: u32,
+}
+
+impl Groups for FlatSplat<'_> {
+    /// Adds `add` to the group's passing entries under a mask, without a
+    /// branch per entry (how many of a group pass is unpredictable).
+    #[inline(always)]
+    fn group(&mut self, j: usize, bits: u32, _: &[f32; LANES]) {
+        let bits = if self.deepest < u8::MAX as u32 {
+            self.grid.depth_mask(j, bits, self.deepest)
+        } else {
+            bits
+        };
+        let group: &mut [[u64; 3]; LANES] = (&mut self.acc[j..j + LANES]).try_into().unwrap();
+        for (l, a) in group.iter_mut().enumerate() {
+            let m = (((bits >> l) & 1) as u64).wrapping_neg();
+            a[0] += self.add[0] & m;
+            a[1] += self.add[1] & m;
+            a[2] += self.add[2] & m;
+        }
+        *self.deposits += bits.count_ones() as u64;
     }
 }
 
