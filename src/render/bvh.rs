@@ -5,6 +5,7 @@
 //! scaled to their magnitude so that continuing rays do not hit their own
 //! surface.
 
+use super::tri4::Tri4;
 use crate::math::{Vec3, vec3};
 
 #[derive(Clone, Copy, Debug)]
@@ -136,7 +137,7 @@ struct Node4 {
     /// `min[axis][child]`, `max[axis][child]`.
     min: [[f32; 4]; 3],
     max: [[f32; 4]; 3],
-    /// Interior child: its node index; leaf child: its first primitive.
+    /// Interior child: its node index; leaf child: its [`Leaf`].
     child: [u32; 4],
     /// Primitives of a leaf child; 0 for an interior child.
     count: [u32; 4],
@@ -144,13 +145,27 @@ struct Node4 {
     valid: u32,
 }
 
+/// A leaf's primitives, `first .. first + count` of the tree's order, its
+/// triangles first: those are `tris`, packed four at a time from
+/// `packet` on, and the rest (spheres) are tested one by one.
+#[derive(Clone, Copy, Debug)]
+struct Leaf {
+    first: u32,
+    count: u32,
+    tris: u32,
+    packet: u32,
+}
+
 /// The acceleration structure over a scene's primitives: built as a binary
-/// SAH tree, then collapsed into 4-wide nodes for traversal.
+/// SAH tree, then collapsed into 4-wide nodes for traversal, with each
+/// leaf's triangles in packets of four ([`Tri4`]).
 pub struct Bvh {
     pub prims: Vec<Prim>,
     /// The box around every primitive.
     bounds: (Vec3, Vec3),
     wide: Vec<Node4>,
+    leaves: Vec<Leaf>,
+    packets: Vec<Tri4>,
 }
 
 const BINS: usize = 12;
@@ -243,9 +258,8 @@ fn sah_cut(
         }
     }
     // SAH: split if traversal plus the expected tests beat testing all here.
-    let leaf_cost = order.len() as f32;
     let split_cost = TRAVERSAL_COST + best.0 / area(bmin, bmax).max(f32::MIN_POSITIVE);
-    if best.0 == f32::INFINITY || (order.len() <= 8 && split_cost >= leaf_cost) {
+    if best.0 == f32::INFINITY || (order.len() <= 8 && split_cost >= order.len() as f32) {
         return None;
     }
     Some((bins_of, best.1))
@@ -268,22 +282,50 @@ impl Bvh {
         }
         let sorted = order.iter().map(|&i| prims[i as usize]).collect();
         prims = sorted;
+        let (leaf_of, leaves, packets) = Self::pack_leaves(&nodes, &mut prims);
         let mut wide = Vec::new();
         if !prims.is_empty() {
-            Self::collapse(&nodes, 0, &mut wide);
+            Self::collapse(&nodes, &leaf_of, 0, &mut wide);
         }
         let bounds = (nodes[0].min, nodes[0].max);
         Bvh {
             prims,
             bounds,
             wide,
+            leaves,
+            packets,
         }
+    }
+
+    /// Puts each leaf's triangles first among its primitives (in their
+    /// order) and packs them four at a time; returns each binary node's
+    /// leaf index (`u32::MAX` for interior nodes), the leaves and the
+    /// packets.
+    fn pack_leaves(nodes: &[Node], prims: &mut [Prim]) -> (Vec<u32>, Vec<Leaf>, Vec<Tri4>) {
+        let (mut leaf_of, mut leaves, mut packets) = (vec![u32::MAX; nodes.len()], vec![], vec![]);
+        for (k, n) in nodes.iter().enumerate().filter(|(_, n)| n.count > 0) {
+            let range = &mut prims[n.first as usize..(n.first + n.count) as usize];
+            range.sort_by_key(|p| !matches!(p, Prim::Triangle { .. }));
+            let tris: Vec<(u32, Prim)> = (n.first..)
+                .zip(range.iter().copied())
+                .take_while(|(_, p)| matches!(p, Prim::Triangle { .. }))
+                .collect();
+            leaf_of[k] = leaves.len() as u32;
+            leaves.push(Leaf {
+                first: n.first,
+                count: n.count,
+                tris: tris.len() as u32,
+                packet: packets.len() as u32,
+            });
+            packets.extend(tris.chunks(4).map(Tri4::pack));
+        }
+        (leaf_of, leaves, packets)
     }
 
     /// Turns the binary subtree at `node` into 4-wide nodes: children are
     /// opened, largest surface area first, until four remain. Returns the
     /// index of the wide node.
-    fn collapse(nodes: &[Node], node: usize, wide: &mut Vec<Node4>) -> u32 {
+    fn collapse(nodes: &[Node], leaf_of: &[u32], node: usize, wide: &mut Vec<Node4>) -> u32 {
         let mut kids: Vec<usize> = if nodes[node].count > 0 {
             vec![node]
         } else {
@@ -315,9 +357,9 @@ impl Bvh {
         for (slot, &k) in kids.iter().enumerate() {
             let n = nodes[k];
             let (child, count) = if n.count > 0 {
-                (n.first, n.count)
+                (leaf_of[k], n.count)
             } else {
-                (Self::collapse(nodes, k, wide), 0)
+                (Self::collapse(nodes, leaf_of, k, wide), 0)
             };
             let w = &mut wide[index];
             for axis in 0..3 {
@@ -444,7 +486,25 @@ impl Bvh {
                     node = c;
                     break;
                 }
-                for k in c..c + count {
+                // A leaf: its packets of triangles, then one by one the rest.
+                // Hits are taken in primitive order, closer only, as one by
+                // one they would be.
+                let leaf = self.leaves[c as usize];
+                let packets = leaf.packet as usize..(leaf.packet + leaf.tris.div_ceil(4)) as usize;
+                for p in &self.packets[packets] {
+                    let h = p.intersect(ray, tbest);
+                    let mut bits = h.mask;
+                    while bits != 0 {
+                        let l = bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        if h.t[l] < tbest {
+                            tbest = h.t[l];
+                            let (t, prim, b1, b2) = (h.t[l], p.prim[l], h.b1[l], h.b2[l]);
+                            best = Some(Hit { t, prim, b1, b2 });
+                        }
+                    }
+                }
+                for k in leaf.first + leaf.tris..leaf.first + leaf.count {
                     if let Some((t, b1, b2)) = self.prims[k as usize].intersect(ray, tbest) {
                         tbest = t;
                         best = Some(Hit { t, prim: k, b1, b2 });

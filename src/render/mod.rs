@@ -57,6 +57,7 @@ mod scatter;
 mod shape_tests;
 pub mod sobol;
 mod splat;
+mod tri4;
 pub mod uv;
 mod volume;
 pub mod world;
