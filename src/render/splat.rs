@@ -139,14 +139,10 @@ impl Splatter {
             // entries adds it under the group's mask, without a branch per
             // entry (how many of a group pass is unpredictable).
             for h in sorted {
-                let splat = FlatSplat {
-                    grid,
-                    acc: &mut acc[..],
-                    deposits: &mut *deposits,
-                    add: fixed(weight.at(0.0), h.phi),
-                    // Entries deeper than this exceed `max_depth` with the photon's path.
-                    deepest: max_depth.saturating_sub(h.depth),
-                };
+                // Entries deeper than this exceed `max_depth` with the photon's path.
+                let deepest = max_depth.saturating_sub(h.depth);
+                let add = fixed(weight.at(0.0), h.phi);
+                let splat = FlatSplat::new(grid, &mut acc[..], &mut *deposits, add, deepest);
                 grid.for_each_group_near(h.p, h.n, support, splat);
             }
         } else {
@@ -167,19 +163,69 @@ impl Splatter {
     }
 }
 
-/// A box-kernel splat of one photon: the same fixed-point contribution
-/// `add` to every entry it reaches whose path is at most `deepest` long.
+/// A box-kernel splat of one photon: the same fixed-point contribution to
+/// every entry it reaches whose path is at most `deepest` long.
 struct FlatSplat<'a> {
     grid: &'a Grid,
-    acc: &'a mut [[u64; 3]],
+    /// The sums, flattened: entry `e`'s are `3e .. 3e + 3`.
+    acc: &'a mut [u64],
     deposits: &'a mut u64,
-    add: [u64; 3],
+    /// What a pair of entries `2k, 2k + 1` adds, for each of the pair's
+    /// four masks (bit 0: the first passes, bit 1: the second).
+    pairs: Pairs,
     deepest: u32,
 }
 
+impl<'a> FlatSplat<'a> {
+    fn new(
+        grid: &'a Grid,
+        acc: &'a mut [[u64; 3]],
+        deposits: &'a mut u64,
+        add: [u64; 3],
+        deepest: u32,
+    ) -> Self {
+        let pairs = Pairs(std::array::from_fn(|mask| {
+            let (a, b) = ((mask & 1) as u64, (mask >> 1) as u64);
+            let (a, b) = (a.wrapping_neg(), b.wrapping_neg());
+            [
+                add[0] & a,
+                add[1] & a,
+                add[2] & a,
+                add[0] & b,
+                add[1] & b,
+                add[2] & b,
+            ]
+        }));
+        FlatSplat {
+            grid,
+            acc: acc.as_flattened_mut(),
+            deposits,
+            pairs,
+            deepest,
+        }
+    }
+}
+
+/// [`FlatSplat::pairs`], aligned for SSE loads.
+#[repr(C, align(16))]
+struct Pairs([[u64; 6]; 4]);
+
+/// The number of set bits of each byte (no `popcnt` on baseline x86_64).
+const ONES: [u8; 256] = {
+    let mut t = [0u8; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = (i as u32).count_ones() as u8;
+        i += 1;
+    }
+    t
+};
+
 impl Groups for FlatSplat<'_> {
-    /// Adds `add` to the group's passing entries under a mask, without a
-    /// branch per entry (how many of a group pass is unpredictable).
+    /// Adds the contribution to the group's passing entries a pair at a
+    /// time, under the pair's mask: no branch per entry (how many of a
+    /// group pass is unpredictable), and six contiguous sums per pair
+    /// (two at a time with SSE2).
     #[inline(always)]
     fn group(&mut self, j: usize, bits: u32, _: &[f32; LANES]) {
         let bits = if self.deepest < u8::MAX as u32 {
@@ -187,14 +233,31 @@ impl Groups for FlatSplat<'_> {
         } else {
             bits
         };
-        let group: &mut [[u64; 3]; LANES] = (&mut self.acc[j..j + LANES]).try_into().unwrap();
-        for (l, a) in group.iter_mut().enumerate() {
-            let m = (((bits >> l) & 1) as u64).wrapping_neg();
-            a[0] += self.add[0] & m;
-            a[1] += self.add[1] & m;
-            a[2] += self.add[2] & m;
+        let group: &mut [u64; 3 * LANES] =
+            (&mut self.acc[3 * j..3 * (j + LANES)]).try_into().unwrap();
+        for (k, pair) in group.chunks_exact_mut(6).enumerate() {
+            let add = &self.pairs.0[(bits >> (2 * k)) as usize & 3];
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: SSE2 is part of every x86_64 target; `pair` and `add`
+            // hold six u64 each (three 16-byte halves), `add` 16-byte
+            // aligned (`Pairs`), `pair` loaded and stored unaligned.
+            unsafe {
+                use std::arch::x86_64::*;
+                let (a, b) = (
+                    pair.as_mut_ptr() as *mut __m128i,
+                    add.as_ptr() as *const __m128i,
+                );
+                for h in 0..3 {
+                    let sum = _mm_add_epi64(_mm_loadu_si128(a.add(h)), _mm_load_si128(b.add(h)));
+                    _mm_storeu_si128(a.add(h), sum);
+                }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            for (a, b) in pair.iter_mut().zip(add) {
+                *a += b;
+            }
         }
-        *self.deposits += bits.count_ones() as u64;
+        *self.deposits += ONES[bits as usize & 0xFF] as u64;
     }
 }
 
