@@ -5,14 +5,16 @@
 //! Cells are at least [`CELL_SIZE`] kernel supports wide, a whole number per
 //! axis across the points' bounds; entries are stored in cell order as
 //! per-axis columns, found through a dense cell array (a hash table when
-//! the grid is sparse), and a query tests [`LANES`] entries at once with SSE
-//! (or a portable loop elsewhere; both agree bit for bit). The grid also
+//! the grid is sparse), and a query tests [`LANES`] entries at once: in one
+//! AVX step where the caller was compiled for AVX2 (the box-kernel splat,
+//! [`super::splat`], dispatches on [`has_avx2`]), else in two SSE steps, or
+//! a portable loop off x86_64; all three agree bit for bit. The grid also
 //! knows which cells are near an occupied one, so that a photon hit far from
 //! every visible point is dropped as it is traced.
 //!
-//! The only `unsafe` code is the SSE block of [`Grid::near`], whose
-//! bounds are asserted before it runs (the columns' equal length once, when
-//! the grid is built).
+//! The only `unsafe` code is the SIMD blocks of [`Grid::near`], whose
+//! bounds are asserted before they run (the columns' equal length once,
+//! when the grid is built).
 
 use crate::math::Vec3;
 use crate::scene::Rgb;
@@ -256,6 +258,15 @@ fn slot_of(key: u64, mask: usize) -> usize {
     (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & mask
 }
 
+/// Whether this CPU has AVX2, for the splat's 8-wide grid tests (detected
+/// once; always false off x86_64).
+pub(super) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 /// Cosine between a visible point's normal and a photon's surface normal
 /// above which the photon counts: it must hit the same side of a surface of
 /// nearly the same orientation (no light through thin walls or around
@@ -434,7 +445,21 @@ impl Grid {
     /// set for each entry `j + l` that passes (never for entries past the
     /// table's end: their bits are clear), `d²` their squared distances.
     #[inline]
-    pub(super) fn for_each_group_near(&self, p: Vec3, n: Vec3, support: f32, mut f: impl Groups) {
+    pub(super) fn for_each_group_near(&self, p: Vec3, n: Vec3, support: f32, f: impl Groups) {
+        self.for_each_group_near_in::<false>(p, n, support, f)
+    }
+
+    /// [`Grid::for_each_group_near`], with AVX's 8-wide tests if `AVX`:
+    /// only from code compiled for AVX2 ([`crate::render::splat`]'s
+    /// dispatch, after [`has_avx2`]), where they inline.
+    #[inline(always)]
+    pub(super) fn for_each_group_near_in<const AVX: bool>(
+        &self,
+        p: Vec3,
+        n: Vec3,
+        support: f32,
+        mut f: impl Groups,
+    ) {
         let slab = PLANE_TOLERANCE * support;
         let query = Query {
             p,
@@ -452,7 +477,7 @@ impl Grid {
             y: reach(n.y),
             z: reach(n.z),
         };
-        self.visit(&query, ext, &mut f);
+        self.visit::<AVX>(&query, ext, &mut f);
     }
 
     /// Calls `f(entry, depth, d²)` for every visible point within `support`
@@ -467,7 +492,7 @@ impl Grid {
             slab: 0.0,
             agree: -1.0,
         };
-        self.visit(
+        self.visit::<false>(
             &query,
             Vec3::splat(support),
             &mut |j: usize, mut bits: u32, d2: &[f32; LANES]| {
@@ -482,7 +507,7 @@ impl Grid {
 
     /// The entries of the cells that the box `p ± ext` overlaps that pass `q`.
     #[inline]
-    fn visit(&self, q: &Query, ext: Vec3, f: &mut impl Groups) {
+    fn visit<const AVX: bool>(&self, q: &Query, ext: Vec3, f: &mut impl Groups) {
         if !self.reaches(q.p) {
             return;
         }
@@ -498,7 +523,7 @@ impl Grid {
                     for y in span(a.y, b.y, 1) {
                         let c = linear([x, y, 0], *dims);
                         let run = start[c + zs.start()] as usize..start[c + zs.end() + 1] as usize;
-                        self.scan(run, q, f);
+                        self.scan::<AVX>(run, q, f);
                     }
                 }
             }
@@ -507,7 +532,7 @@ impl Grid {
                     for y in a.y as i32..=b.y as i32 {
                         for z in a.z as i32..=b.z as i32 {
                             let run = hashed_run(table, *mask, cell_key(x, y, z));
-                            self.scan(run, q, f);
+                            self.scan::<AVX>(run, q, f);
                         }
                     }
                 }
@@ -519,10 +544,10 @@ impl Grid {
     /// inlined: called from two places in `visit`, it was sometimes left out
     /// of line, which cost the splat 5-10 %.
     #[inline(always)]
-    fn scan(&self, run: std::ops::Range<usize>, q: &Query, f: &mut impl Groups) {
+    fn scan<const AVX: bool>(&self, run: std::ops::Range<usize>, q: &Query, f: &mut impl Groups) {
         let mut j = run.start;
         while j < run.end {
-            let (bits, d2) = self.near(j, q);
+            let (bits, d2) = self.near::<AVX>(j, q);
             // Lanes past the run's end are masked off.
             let bits = bits & ((1u32 << (run.end - j).min(LANES)) - 1);
             if bits != 0 {
@@ -554,8 +579,8 @@ impl Grid {
     /// Entries past the end are the infinitely far, normal-less pads.
     /// All forms compute the same operations in the same order (no fused
     /// multiply-add), so they agree bit for bit.
-    #[inline]
-    fn near(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+    #[inline(always)]
+    fn near<const AVX: bool>(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
         // The six columns have the same length (asserted in `Grid::build`,
         // never changed after): one bound covers them all.
         let end = j + LANES;
@@ -565,6 +590,11 @@ impl Grid {
         );
         #[cfg(target_arch = "x86_64")]
         {
+            if AVX {
+                // SAFETY: only reached where AVX2 was detected; entries
+                // j..j+8 exist in every column (asserted above).
+                return unsafe { self.near_avx(j, q) };
+            }
             // SAFETY: SSE2 is part of every x86_64 target; entries j..j+8
             // exist in every column (asserted above).
             let (lo, d_lo) = unsafe { self.near_sse(j, q) };
@@ -619,6 +649,56 @@ impl Grid {
             let mut out = [0.0f32; 4];
             _mm_storeu_ps(out.as_mut_ptr(), d2);
             (_mm_movemask_ps(ok) as u32, out)
+        }
+    }
+
+    /// [`Grid::near`] for entries `j .. j + 8` with AVX, in the same
+    /// operations as [`Grid::near_sse`] (ordered comparisons, as SSE's).
+    ///
+    /// # Safety
+    /// The CPU must have AVX; `j + 8` must not exceed the arrays' length.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn near_avx(&self, j: usize, q: &Query) -> (u32, [f32; LANES]) {
+        use std::arch::x86_64::*;
+        // SAFETY: the caller guarantees AVX and that 8 entries at j exist.
+        unsafe {
+            let load = |v: &[f32]| _mm256_loadu_ps(v.as_ptr().add(j));
+            let dx = _mm256_sub_ps(load(&self.xs), _mm256_set1_ps(q.p.x));
+            let dy = _mm256_sub_ps(load(&self.ys), _mm256_set1_ps(q.p.y));
+            let dz = _mm256_sub_ps(load(&self.zs), _mm256_set1_ps(q.p.z));
+            let (nx, ny, nz) = (
+                _mm256_set1_ps(q.n.x),
+                _mm256_set1_ps(q.n.y),
+                _mm256_set1_ps(q.n.z),
+            );
+            let d2 = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+                _mm256_mul_ps(dz, dz),
+            );
+            let h = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(dx, nx), _mm256_mul_ps(dy, ny)),
+                _mm256_mul_ps(dz, nz),
+            );
+            let h = _mm256_andnot_ps(_mm256_set1_ps(-0.0), h);
+            let agree = _mm256_add_ps(
+                _mm256_add_ps(
+                    _mm256_mul_ps(load(&self.nx), nx),
+                    _mm256_mul_ps(load(&self.ny), ny),
+                ),
+                _mm256_mul_ps(load(&self.nz), nz),
+            );
+            let ok = _mm256_and_ps(
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(q.r2)),
+                    _mm256_cmp_ps::<_CMP_LE_OQ>(h, _mm256_set1_ps(q.slab)),
+                ),
+                _mm256_cmp_ps::<_CMP_GT_OQ>(agree, _mm256_set1_ps(q.agree)),
+            );
+            let mut out = [0.0f32; LANES];
+            _mm256_storeu_ps(out.as_mut_ptr(), d2);
+            (_mm256_movemask_ps(ok) as u32, out)
         }
     }
 
@@ -686,114 +766,5 @@ struct Query {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::math::vec3;
-    use crate::render::sampling::{Rng, uniform_sphere};
-    use proptest::prelude::{ProptestConfig, prop_assert, prop_assert_eq, proptest};
-
-    /// Visible points on three planes (two axis-aligned, at the bounds, and
-    /// one tilted) and scattered on a sphere, as a scene's would lie.
-    fn visible_points(seed: u64, n: usize) -> Vec<VisiblePoint> {
-        let mut r = Rng::new(seed, 0, 0);
-        (0..n)
-            .map(|i| {
-                let (u, v) = r.f32x2();
-                let (p, normal) = match i % 4 {
-                    0 => (
-                        vec3(u * 2.0 - 1.0, -1.0, v * 2.0 - 1.0),
-                        vec3(0.0, 1.0, 0.0),
-                    ),
-                    1 => (
-                        vec3(-1.0, u * 2.0 - 1.0, v * 2.0 - 1.0),
-                        vec3(1.0, 0.0, 0.0),
-                    ),
-                    2 => {
-                        let t = vec3(0.6, 0.8, 0.0);
-                        (vec3(u, v, u * 0.5) - t * vec3(u, v, 0.0).dot(t), t)
-                    }
-                    _ => {
-                        let d = uniform_sphere((u, v));
-                        (d * 0.5, d)
-                    }
-                };
-                VisiblePoint {
-                    p,
-                    n: normal,
-                    weight: Vec3::ONE,
-                    pixel: i as u32,
-                    depth: 1 + i as u32 % 3,
-                }
-            })
-            .collect()
-    }
-
-    /// The brute-force comparison below covers both cell indexes: the
-    /// small supports of its range make sparse (hashed) grids, the large
-    /// ones dense grids.
-    #[test]
-    fn the_support_range_makes_both_kinds_of_cell_index() {
-        let vps = visible_points(1, 3000);
-        let dense = |support| matches!(Grid::build(&vps, support).index, CellIndex::Dense { .. });
-        assert!(!dense(0.005));
-        assert!(dense(0.4));
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(32))]
-        /// The grid finds exactly the visible points a brute-force scan
-        /// with the same criteria finds, with the same squared distances.
-        #[test]
-        fn grid_queries_agree_with_brute_force(seed in 0u64..10_000, n in 1usize..3000, support in 0.005f32..0.4) {
-            let vps = visible_points(seed, n);
-            let grid = Grid::build(&vps, support);
-            let mut r = Rng::new(seed, 1, 0);
-            for q in 0..300 {
-                // Photons near the visible points (on their surfaces) and anywhere.
-                let (p, normal) = if q % 3 == 0 {
-                    (vec3(r.f32() * 3.0 - 1.5, r.f32() * 3.0 - 1.5, r.f32() * 3.0 - 1.5), uniform_sphere(r.f32x2()))
-                } else {
-                    let v = &vps[(r.f32() * n as f32) as usize % n];
-                    (v.p + uniform_sphere(r.f32x2()) * (support * r.f32()), v.n)
-                };
-                let mut got = Vec::new();
-                grid.for_each_near(p, normal, support, |slot, depth, d2| {
-                    got.push((grid.entry_vp[slot], depth, d2.to_bits()));
-                });
-                let query = Query { p, n: normal, r2: support * support, slab: PLANE_TOLERANCE * support, agree: NORMAL_AGREEMENT };
-                for j in (0..n).step_by(LANES) {
-                    let slow = grid.near_scalar(j, &query);
-                    let fast = grid.near(j, &query);
-                    prop_assert_eq!(fast.0, slow.0);
-                    prop_assert_eq!(fast.1.map(f32::to_bits), slow.1.map(f32::to_bits));
-                }
-                got.sort_unstable();
-                let slab = PLANE_TOLERANCE * support;
-                let mut want: Vec<_> = (0..n)
-                    .filter_map(|i| {
-                        let v = &vps[i];
-                        let d = v.p - p;
-                        (d.length_squared() < support * support
-                            && v.n.dot(normal) > NORMAL_AGREEMENT
-                            && normal.dot(d).abs() <= slab)
-                            .then_some((i as u32, v.depth as u8, d.length_squared().to_bits()))
-                    })
-                    .collect();
-                want.sort_unstable();
-                // A photon dropped as traced (no bucket) has nothing near it.
-                if grid.cell(p).is_none() {
-                    prop_assert!(want.is_empty(), "dropped a photon with {} points near", want.len());
-                }
-                prop_assert_eq!(got, want);
-                // The volume query: every point within the support, any normal.
-                let mut within = Vec::new();
-                grid.for_each_within(p, support, |slot, _, _| within.push(grid.entry_vp[slot]));
-                within.sort_unstable();
-                let all: Vec<u32> = (0..n as u32)
-                    .filter(|&i| (vps[i as usize].p - p).length_squared() < support * support)
-                    .collect();
-                prop_assert_eq!(within, all);
-            }
-        }
-    }
-}
+#[path = "grid_tests.rs"]
+mod tests;

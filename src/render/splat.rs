@@ -3,9 +3,11 @@
 //! the kernel weight at one radius, and a worker's buffer of hits that is
 //! sorted by grid cell (a linear counting sort) and splatted in 64-bit
 //! fixed point, so that the sums do not depend on the order or the thread
-//! count.
+//! count. The box kernel's splat adds to a group of entries under its mask
+//! without a branch per entry, and on CPUs with AVX2 runs in code compiled
+//! for it (the grid's 8-wide tests); the images are the same either way.
 
-use super::grid::{Grid, Groups, LANES, VisiblePoint};
+use super::grid::{Grid, Groups, LANES, VisiblePoint, has_avx2};
 use crate::image::Image;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
@@ -136,14 +138,15 @@ impl Splatter {
         if matches!(weight.kernel, Kernel::Box) {
             // The box kernel's weight is the same everywhere in its support:
             // one fixed-point conversion per photon, and each group of
-            // entries adds it under the group's mask, without a branch per
-            // entry (how many of a group pass is unpredictable).
-            for h in sorted {
-                // Entries deeper than this exceed `max_depth` with the photon's path.
-                let deepest = max_depth.saturating_sub(h.depth);
-                let add = fixed(weight.at(0.0), h.phi);
-                let splat = FlatSplat::new(grid, &mut acc[..], &mut *deposits, add, deepest);
-                grid.for_each_group_near(h.p, h.n, support, splat);
+            // entries adds it under the group's mask (`FlatSplat`); with
+            // AVX2, the grid tests a group in one step.
+            let flat = |h: &PhotonHit| fixed(weight.at(0.0), h.phi);
+            let args = (grid, sorted, support, max_depth);
+            if has_avx2() {
+                // SAFETY: the CPU has AVX2.
+                unsafe { splat_flat_avx2(args, flat, acc, deposits) }
+            } else {
+                splat_flat::<false>(args, flat, acc, deposits)
             }
         } else {
             for h in sorted {
@@ -161,6 +164,37 @@ impl Splatter {
         }
         self.hits.clear();
     }
+}
+
+/// The box kernel's splat of `hits` (sorted), with AVX's grid tests if
+/// `AVX`: `flat(h)` is hit `h`'s fixed-point contribution.
+#[inline(always)]
+fn splat_flat<const AVX: bool>(
+    (grid, hits, support, max_depth): (&Grid, &[PhotonHit], f32, u32),
+    flat: impl Fn(&PhotonHit) -> [u64; 3],
+    acc: &mut [[u64; 3]],
+    deposits: &mut u64,
+) {
+    for h in hits {
+        // Entries deeper than this exceed `max_depth` with the photon's path.
+        let deepest = max_depth.saturating_sub(h.depth);
+        let splat = FlatSplat::new(grid, &mut acc[..], &mut *deposits, flat(h), deepest);
+        grid.for_each_group_near_in::<AVX>(h.p, h.n, support, splat);
+    }
+}
+
+/// [`splat_flat`] compiled for AVX2, with the grid's 8-wide tests.
+///
+/// # Safety
+/// The CPU must have AVX2 ([`has_avx2`]).
+#[cfg_attr(target_arch = "x86_64", target_feature(enable = "avx2"))]
+unsafe fn splat_flat_avx2(
+    args: (&Grid, &[PhotonHit], f32, u32),
+    flat: impl Fn(&PhotonHit) -> [u64; 3],
+    acc: &mut [[u64; 3]],
+    deposits: &mut u64,
+) {
+    splat_flat::<true>(args, flat, acc, deposits)
 }
 
 /// A box-kernel splat of one photon: the same fixed-point contribution to
