@@ -64,15 +64,15 @@ fn main() {
             };
             backend = backend.with_options(&options).unwrap();
             let t = Totals::measure(&backend, (r1, r3), photons, n);
-            // PPM_BENCH_RAY_RATE=0 leaves out the ray-rate probe (under a profiler).
             if mode == RadiusMode::Global {
                 t.print_throughput(photons, n);
-            }
-            if mode == RadiusMode::Global && env("PPM_BENCH_RAY_RATE", 1) != 0 {
-                println!(
-                    "  rays per second, one thread  {:8.0}   (nearest hit, random rays inside the scene)",
-                    ray_rate(backend.world())
-                );
+                // PPM_BENCH_RAY_RATE=0 leaves out the ray-rate probe (under a profiler).
+                if env("PPM_BENCH_RAY_RATE", 1) != 0 {
+                    println!(
+                        "  rays per second, one thread  {:8.0}   (nearest hit, random rays inside the scene)",
+                        ray_rate(backend.world())
+                    );
+                }
             }
             rows.push((mode, t));
         }

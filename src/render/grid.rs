@@ -424,36 +424,20 @@ impl Grid {
         p: Vec3,
         n: Vec3,
         support: f32,
-        mut f: impl FnMut(usize, u8, f32),
+        f: impl FnMut(usize, u8, f32),
     ) {
-        self.for_each_group_near(
-            p,
-            n,
-            support,
-            |j: usize, mut bits: u32, d2: &[f32; LANES]| {
-                while bits != 0 {
-                    let l = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    f(j + l, self.depth[j + l], d2[l]);
-                }
-            },
-        );
+        self.for_each_group_near::<false>(p, n, support, self.per_entry(f));
     }
 
     /// [`Grid::for_each_near`] a group of [`LANES`] entries at a time:
     /// calls `f.group(j, bits, d²)` for groups `j .. j + LANES` with bit `l`
     /// set for each entry `j + l` that passes (never for entries past the
     /// table's end: their bits are clear), `d²` their squared distances.
-    #[inline]
-    pub(super) fn for_each_group_near(&self, p: Vec3, n: Vec3, support: f32, f: impl Groups) {
-        self.for_each_group_near_in::<false>(p, n, support, f)
-    }
-
-    /// [`Grid::for_each_group_near`], with AVX's 8-wide tests if `AVX`:
-    /// only from code compiled for AVX2 ([`crate::render::splat`]'s
-    /// dispatch, after [`has_avx2`]), where they inline.
+    /// With AVX's 8-wide tests if `AVX`: only from code compiled for AVX2
+    /// ([`crate::render::splat`]'s dispatch, after [`has_avx2`]), where
+    /// they inline.
     #[inline(always)]
-    pub(super) fn for_each_group_near_in<const AVX: bool>(
+    pub(super) fn for_each_group_near<const AVX: bool>(
         &self,
         p: Vec3,
         n: Vec3,
@@ -484,7 +468,7 @@ impl Grid {
     /// of `p`, whatever its normal: the query of points in a medium (whose
     /// normals are zero, so the plane and normal tests always pass).
     #[inline]
-    pub(super) fn for_each_within(&self, p: Vec3, support: f32, mut f: impl FnMut(usize, u8, f32)) {
+    pub(super) fn for_each_within(&self, p: Vec3, support: f32, f: impl FnMut(usize, u8, f32)) {
         let query = Query {
             p,
             n: Vec3::ZERO,
@@ -492,17 +476,23 @@ impl Grid {
             slab: 0.0,
             agree: -1.0,
         };
-        self.visit::<false>(
-            &query,
-            Vec3::splat(support),
-            &mut |j: usize, mut bits: u32, d2: &[f32; LANES]| {
-                while bits != 0 {
-                    let l = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    f(j + l, self.depth[j + l], d2[l]);
-                }
-            },
-        );
+        self.visit::<false>(&query, Vec3::splat(support), &mut self.per_entry(f));
+    }
+
+    /// The group callback that calls `f(entry, depth, d²)` for each
+    /// passing entry of a group, in lane order.
+    #[inline(always)]
+    fn per_entry(
+        &self,
+        mut f: impl FnMut(usize, u8, f32),
+    ) -> impl FnMut(usize, u32, &[f32; LANES]) {
+        move |j, mut bits, d2| {
+            while bits != 0 {
+                let l = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                f(j + l, self.depth[j + l], d2[l]);
+            }
+        }
     }
 
     /// The entries of the cells that the box `p ± ext` overlaps that pass `q`.

@@ -179,7 +179,7 @@ fn splat_flat<const AVX: bool>(
         // Entries deeper than this exceed `max_depth` with the photon's path.
         let deepest = max_depth.saturating_sub(h.depth);
         let splat = FlatSplat::new(grid, &mut acc[..], &mut *deposits, flat(h), deepest);
-        grid.for_each_group_near_in::<AVX>(h.p, h.n, support, splat);
+        grid.for_each_group_near::<AVX>(h.p, h.n, support, splat);
     }
 }
 
