@@ -21,6 +21,11 @@
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
 #             long run (64 iterations of 1M photons at a quarter of the
 #             radius): its light transport differs from Mitsuba's
+#   photon-pass  the photon pass as issue 14 found it (commit $BEFORE, built in
+#             a temporary worktree) against this commit: `cargo bench`'s photon
+#             paths per CPU-second, and CPU time to Mitsuba's 1024-spp error
+#             with the same eye pass (sobol, --split-glass 2, no boundary rays,
+#             which that commit lacks), 3 runs each
 # and then cornell-caustic's convergence at three pixels (paper Fig. 4, 24 runs
 # of 64 iterations) and the memoryless demonstration.
 # Every bench runs each configuration for PPM_BENCH_TIME (default 20s) of wall
@@ -80,6 +85,56 @@ for ex in cornell-caustic light-fixture; do
     "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
         --backend builtin:spp=1,builtin:spp=2,builtin:spp=4,builtin:spp=8 --levels "$level" \
         --out "$d/eye-samples"
+done
+
+# The photon pass before and after issue 14's Sec. 4: the commit before its
+# first step, built in a temporary worktree, against this one. The same eye
+# pass on both (that commit has no --boundary-rays), so the difference is the
+# photon pass (and the sampling warps' sine and cosine).
+BEFORE=b867480
+old="$(mktemp -d)"
+trap 'git -C "$repo" worktree remove --force "$old/src" 2>/dev/null || true; rm -rf "$old"' EXIT
+git worktree add --quiet --detach "$old/src" "$BEFORE"
+(cd "$old/src" && CARGO_TARGET_DIR="$old/target" cargo build --release --quiet)
+(cd "$old/src" && CARGO_TARGET_DIR="$old/target" cargo bench --bench builtin --no-run --quiet 2>/dev/null)
+cargo bench --bench builtin --no-run --quiet 2>/dev/null
+newbench=$(ls -t target/release/deps/builtin-* | grep -v '\.d$' | head -1)
+oldbench=$(ls -t "$old"/target/release/deps/builtin-* | grep -v '\.d$' | head -1)
+d="$out/photon-pass"
+mkdir -p "$d"
+echo "== photon pass: $BEFORE against $(git rev-parse --short HEAD)"
+# Alternating runs, cornell-caustic and light-fixture at 512x512, 1M photons.
+for round in 1 2; do
+    for which in before after; do
+        b=$newbench; [ "$which" = before ] && b=$oldbench
+        PPM_BENCH_SCENES=cornell-caustic,light-fixture PPM_BENCH_MODES=global PPM_BENCH_RAY_RATE=0 \
+            "$b" | awk -v w="$which" -v r="$round" '
+                / \(r1 = / { scene = $1; sub(":", "", scene) }
+                /photon paths per CPU-second/ { print scene, w, r, $5 }' >> "$d/throughput.txt"
+    done
+done
+for ex in cornell-caustic light-fixture; do
+    xml="examples/$ex/scene.xml" ref="tests/data/references/$ex.exr"
+    read -r level _ < "$out/$ex/time-to-error/mitsuba-1024spp.txt"
+    for which in before after; do
+        if [ "$which" = before ]; then b="$old/target/release/ppm-drive" extra=(); else
+            b="$bin" extra=(--boundaries 0); fi
+        "$b" bench "$xml" -D res=128 --reference "$ref" --time "$T" --runs 3 --mask-above 2 \
+            --photons 250000 --samplers sobol --splits 2 "${extra[@]}" --levels "$level" \
+            --out "$d/$ex-$which" > /dev/null
+        # Each run's CPU seconds to the level (first iteration at or below it), their median.
+        t=$(awk -F, -v level="$level" '
+            NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+            !($(col["run"]) in hit) && $(col["rel_mse"]) + 0 <= level + 0 {
+                hit[$(col["run"])] = $(col["cpu_seconds"]) }
+            END {
+                n = 0; for (r in hit) { v[++n] = hit[r] + 0 }
+                for (i = 2; i <= n; i++) for (j = i; j > 1 && v[j - 1] > v[j]; j--) {
+                    x = v[j]; v[j] = v[j - 1]; v[j - 1] = x }
+                print (n == 0 ? "-" : (n % 2 ? v[(n + 1) / 2] : (v[n / 2] + v[n / 2 + 1]) / 2)) }' \
+            "$d/$ex-$which/bench.csv")
+        echo "$ex $which $t" >> "$d/time-to-error.txt"
+    done
 done
 
 # Paper Fig. 4 on a real scene: the variance and expected error of the
@@ -154,6 +209,30 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
             tail -n +2 "$d/summary.md" | sed 's/^## /### /'
         done
     done
+    echo
+    echo "## The photon pass before and after (issue 14, Sec. 4)"
+    echo
+    echo "Commit $BEFORE (the photon pass as issue 14 found it), built in a temporary worktree,"
+    echo "against this commit. Photon paths per CPU-second: \`cargo bench --bench builtin\`, 512x512,"
+    echo "1M photons per iteration, 4 iterations, $(nproc) threads, the two builds alternating."
+    echo
+    echo "| scene | round | before | after | after / before |"
+    echo "|---|---|---|---|---|"
+    awk '{ v[$1 " " $3 " " $2] = $4; k[$1 " " $3] = 1 }
+         END { for (s in k) { split(s, p, " "); b = v[s " before"]; a = v[s " after"];
+               printf "| %s | %s | %.0f | %.0f | %.2f |\n", p[1], p[2], b, a, a / b } }' \
+        "$out/photon-pass/throughput.txt" | sort
+    echo
+    echo "CPU seconds to Mitsuba 3 path's 1024-spp error (the levels above), the median of 3 runs,"
+    echo "with the same eye pass on both (\`--sampler sobol --split-glass 2\`, no boundary rays,"
+    echo "250k photons per iteration, 128x128):"
+    echo
+    echo "| scene | before | after | before / after |"
+    echo "|---|---|---|---|"
+    awk '{ v[$1 " " $2] = $3; k[$1] = 1 }
+         END { for (s in k) { b = v[s " before"]; a = v[s " after"];
+               printf "| %s | %s | %s | %s |\n", s, b, a, (a + 0 > 0 && b + 0 > 0) ? sprintf("%.2fx", b / a) : "-" } }' \
+        "$out/photon-pass/time-to-error.txt" | sort
     echo
     echo "## Convergence at three pixels (paper Fig. 4)"
     echo

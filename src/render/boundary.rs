@@ -27,12 +27,11 @@
 
 use super::bvh::Ray;
 use super::grid::{NORMAL_AGREEMENT, VisiblePoint};
-use super::sampling::{Rng, stream, uniform_sphere};
+use super::sampling::{Rng, sin_cos_turn, stream, uniform_sphere};
 use super::world::World;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use rayon::prelude::*;
-use std::f32::consts::TAU;
 
 /// Most boundary rays per visible point (`--boundary-rays`).
 pub const MAX_BOUNDARY_RAYS: u32 = 64;
@@ -132,7 +131,7 @@ fn reachable_share(
     let (t1, t2) = n.basis();
     let mut sum = 0.0f64;
     for k in 0..rays {
-        let (sin, cos) = (TAU * (k as f32 + turn) / rays as f32).sin_cos();
+        let (sin, cos) = sin_cos_turn((k as f32 + turn) / rays as f32);
         let ray = Ray::leaving(p, n, t1 * cos + t2 * sin);
         let t = match world.bvh.intersect(&ray, support) {
             Some(hit) if world.surface(&ray, &hit).ng.dot(n).abs() < NORMAL_AGREEMENT => hit.t,

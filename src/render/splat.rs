@@ -178,7 +178,7 @@ fn splat_flat<const AVX: bool>(
     for h in hits {
         // Entries deeper than this exceed `max_depth` with the photon's path.
         let deepest = max_depth.saturating_sub(h.depth);
-        let splat = FlatSplat::new(grid, &mut acc[..], &mut *deposits, flat(h), deepest);
+        let splat = FlatSplat::<AVX>::new(grid, &mut acc[..], &mut *deposits, flat(h), deepest);
         grid.for_each_group_near::<AVX>(h.p, h.n, support, splat);
     }
 }
@@ -198,19 +198,28 @@ unsafe fn splat_flat_avx2(
 }
 
 /// A box-kernel splat of one photon: the same fixed-point contribution to
-/// every entry it reaches whose path is at most `deepest` long.
-struct FlatSplat<'a> {
+/// every entry it reaches whose path is at most `deepest` long; with `AVX`
+/// (in code compiled for AVX2), four sums at a time.
+struct FlatSplat<'a, const AVX: bool> {
     grid: &'a Grid,
     /// The sums, flattened: entry `e`'s are `3e .. 3e + 3`.
     acc: &'a mut [u64],
     deposits: &'a mut u64,
-    /// What a pair of entries `2k, 2k + 1` adds, for each of the pair's
-    /// four masks (bit 0: the first passes, bit 1: the second).
-    pairs: Pairs,
+    /// What the entries add ([`Adds`]).
+    adds: Adds,
     deepest: u32,
 }
 
-impl<'a> FlatSplat<'a> {
+/// What a photon adds to a group's sums. Without AVX, for each pair of
+/// entries `2k, 2k + 1` and each of the pair's four masks (bit 0: the
+/// first passes, bit 1: the second), the pair's six sums (`[u64; 6]` at
+/// `6 · mask`). With AVX, the contribution repeated over four entries'
+/// twelve sums (`r g b r | g b r g | b r g b`), the pattern of every
+/// four entries' sums.
+#[repr(C, align(32))]
+struct Adds([u64; 24]);
+
+impl<'a, const AVX: bool> FlatSplat<'a, AVX> {
     fn new(
         grid: &'a Grid,
         acc: &'a mut [[u64; 3]],
@@ -218,31 +227,24 @@ impl<'a> FlatSplat<'a> {
         add: [u64; 3],
         deepest: u32,
     ) -> Self {
-        let pairs = Pairs(std::array::from_fn(|mask| {
-            let (a, b) = ((mask & 1) as u64, (mask >> 1) as u64);
-            let (a, b) = (a.wrapping_neg(), b.wrapping_neg());
-            [
-                add[0] & a,
-                add[1] & a,
-                add[2] & a,
-                add[0] & b,
-                add[1] & b,
-                add[2] & b,
-            ]
+        let adds = Adds(std::array::from_fn(|i| {
+            if AVX {
+                add[i % 3]
+            } else {
+                let (mask, k) = (i / 6, i % 6);
+                let pass = (mask >> (k / 3)) & 1;
+                add[k % 3] & (pass as u64).wrapping_neg()
+            }
         }));
         FlatSplat {
             grid,
             acc: acc.as_flattened_mut(),
             deposits,
-            pairs,
+            adds,
             deepest,
         }
     }
 }
-
-/// [`FlatSplat::pairs`], aligned for SSE loads.
-#[repr(C, align(16))]
-struct Pairs([[u64; 6]; 4]);
 
 /// The number of set bits of each byte (no `popcnt` on baseline x86_64).
 const ONES: [u8; 256] = {
@@ -255,11 +257,12 @@ const ONES: [u8; 256] = {
     t
 };
 
-impl Groups for FlatSplat<'_> {
-    /// Adds the contribution to the group's passing entries a pair at a
-    /// time, under the pair's mask: no branch per entry (how many of a
-    /// group pass is unpredictable), and six contiguous sums per pair
-    /// (two at a time with SSE2).
+impl<const AVX: bool> Groups for FlatSplat<'_, AVX> {
+    /// Adds the contribution to the group's passing entries under their
+    /// masks: no branch per entry (how many of a group pass is
+    /// unpredictable). With AVX, four contiguous sums at a time
+    /// ([`add_masked_avx2`]); else a pair of entries' six sums at a time,
+    /// two at a time with SSE2.
     #[inline(always)]
     fn group(&mut self, j: usize, bits: u32, _: &[f32; LANES]) {
         let bits = if self.deepest < u8::MAX as u32 {
@@ -269,12 +272,22 @@ impl Groups for FlatSplat<'_> {
         };
         let group: &mut [u64; 3 * LANES] =
             (&mut self.acc[3 * j..3 * (j + LANES)]).try_into().unwrap();
+        #[cfg(target_arch = "x86_64")]
+        if AVX {
+            // SAFETY: `FlatSplat::<true>` runs only in code compiled for
+            // AVX2 (`splat_flat_avx2`), on a CPU that has it.
+            unsafe { add_masked_avx2(group, &self.adds, bits) };
+            *self.deposits += ONES[bits as usize & 0xFF] as u64;
+            return;
+        }
         for (k, pair) in group.chunks_exact_mut(6).enumerate() {
-            let add = &self.pairs.0[(bits >> (2 * k)) as usize & 3];
+            let m = (bits >> (2 * k)) as usize & 3;
+            let add: &[u64; 6] = self.adds.0[6 * m..6 * m + 6].try_into().unwrap();
             #[cfg(target_arch = "x86_64")]
             // SAFETY: SSE2 is part of every x86_64 target; `pair` and `add`
             // hold six u64 each (three 16-byte halves), `add` 16-byte
-            // aligned (`Pairs`), `pair` loaded and stored unaligned.
+            // aligned (`Adds`, rows of 48 bytes), `pair` loaded and stored
+            // unaligned.
             unsafe {
                 use std::arch::x86_64::*;
                 let (a, b) = (
@@ -292,6 +305,49 @@ impl Groups for FlatSplat<'_> {
             }
         }
         *self.deposits += ONES[bits as usize & 0xFF] as u64;
+    }
+}
+
+/// For each of a group's six runs of four sums, the bit of the entry
+/// whose sum each is (sum `s` is entry `s / 3`'s).
+#[cfg(target_arch = "x86_64")]
+#[repr(C, align(32))]
+struct Owners([[u64; 4]; 6]);
+
+#[cfg(target_arch = "x86_64")]
+const OWNERS: Owners = {
+    let mut t = [[0u64; 4]; 6];
+    let mut s = 0;
+    while s < 24 {
+        t[s / 4][s % 4] = 1 << (s / 3);
+        s += 1;
+    }
+    Owners(t)
+};
+
+/// Adds the pattern `adds` (AVX's form of [`Adds`]) to the group's 24
+/// sums where their entry's bit of `bits` is set, four sums at a time:
+/// each run's mask compares the bits with the run's owners ([`OWNERS`]).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn add_masked_avx2(group: &mut [u64; 3 * LANES], adds: &Adds, bits: u32) {
+    use std::arch::x86_64::*;
+    let bits = _mm256_set1_epi64x(bits as i64);
+    let a = group.as_mut_ptr() as *mut __m256i;
+    // SAFETY: `group` holds six runs of four u64 (loaded and stored
+    // unaligned); `OWNERS` and `adds` are 32-byte aligned with 32-byte rows.
+    unsafe {
+        for r in 0..6 {
+            let owner = _mm256_load_si256(OWNERS.0[r].as_ptr() as *const __m256i);
+            let pattern = _mm256_load_si256(adds.0[4 * (r % 3)..].as_ptr() as *const __m256i);
+            let pass = _mm256_cmpeq_epi64(_mm256_and_si256(bits, owner), owner);
+            let sum = _mm256_add_epi64(_mm256_loadu_si256(a.add(r)), _mm256_and_si256(pass, pattern));
+            _mm256_storeu_si256(a.add(r), sum);
+        }
     }
 }
 
@@ -386,6 +442,59 @@ pub(super) fn add_estimates(
         let px = 3 * v.pixel as usize;
         for (c, sc) in s.into_iter().enumerate() {
             image.data[px + c] += v.weight[c] * (sc * unit) as f32;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::vec3;
+
+    /// Every form of the box splat's masked add (pairs of entries, and
+    /// AVX2's runs of four sums where the CPU has it) adds a photon's
+    /// contribution to exactly the entries whose bits are set, for every
+    /// mask of a group and at any offset, and counts them as deposits.
+    #[test]
+    fn masked_adds_reach_exactly_the_passing_entries() {
+        let vp = VisiblePoint {
+            p: vec3(0.0, 0.0, 0.0),
+            n: vec3(0.0, 0.0, 1.0),
+            weight: vec3(1.0, 1.0, 1.0),
+            pixel: 0,
+            depth: 1,
+        };
+        let grid = Grid::build(&[vp], 1.0);
+        let add = [0x1234_5678_9abc, 7, u64::from(u32::MAX) << 3];
+        let entries = 2 * LANES + 3;
+        let start: Vec<[u64; 3]> = (0..entries + LANES)
+            .map(|e| [e as u64, 1000 + e as u64, 1 << 40 | e as u64])
+            .collect();
+        for j in [0, 1, 5, LANES + 3] {
+            for bits in 0..1u32 << LANES {
+                let mut want = start.clone();
+                for l in 0..LANES {
+                    if bits >> l & 1 == 1 {
+                        (0..3).for_each(|c| want[j + l][c] += add[c]);
+                    }
+                }
+                let mut run = |avx: bool| {
+                    let (mut acc, mut deposits) = (start.clone(), 0);
+                    if avx {
+                        FlatSplat::<true>::new(&grid, &mut acc, &mut deposits, add, u32::MAX)
+                            .group(j, bits, &[0.0; LANES]);
+                    } else {
+                        FlatSplat::<false>::new(&grid, &mut acc, &mut deposits, add, u32::MAX)
+                            .group(j, bits, &[0.0; LANES]);
+                    }
+                    assert_eq!(acc, want, "avx {avx}, entries from {j}, mask {bits:#b}");
+                    assert_eq!(deposits, bits.count_ones() as u64);
+                };
+                run(false);
+                if has_avx2() {
+                    run(true);
+                }
+            }
         }
     }
 }
