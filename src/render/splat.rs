@@ -345,7 +345,10 @@ unsafe fn add_masked_avx2(group: &mut [u64; 3 * LANES], adds: &Adds, bits: u32) 
             let owner = _mm256_load_si256(OWNERS.0[r].as_ptr() as *const __m256i);
             let pattern = _mm256_load_si256(adds.0[4 * (r % 3)..].as_ptr() as *const __m256i);
             let pass = _mm256_cmpeq_epi64(_mm256_and_si256(bits, owner), owner);
-            let sum = _mm256_add_epi64(_mm256_loadu_si256(a.add(r)), _mm256_and_si256(pass, pattern));
+            let sum = _mm256_add_epi64(
+                _mm256_loadu_si256(a.add(r)),
+                _mm256_and_si256(pass, pattern),
+            );
             _mm256_storeu_si256(a.add(r), sum);
         }
     }
@@ -478,7 +481,7 @@ mod tests {
                         (0..3).for_each(|c| want[j + l][c] += add[c]);
                     }
                 }
-                let mut run = |avx: bool| {
+                let run = |avx: bool| {
                     let (mut acc, mut deposits) = (start.clone(), 0);
                     if avx {
                         FlatSplat::<true>::new(&grid, &mut acc, &mut deposits, add, u32::MAX)
