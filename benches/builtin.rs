@@ -14,14 +14,14 @@ use ppm_drive::backend::IterationSpec;
 use ppm_drive::backend::builtin::{BuiltinBackend, BuiltinOptions, RadiusMode, RadiusOptions};
 use ppm_drive::kernel::Kernel;
 use ppm_drive::os::process_cpu_seconds;
-use ppm_drive::render::bvh::Ray;
 use ppm_drive::render::render;
-use ppm_drive::render::sampling::{Rng, uniform_sphere};
 use ppm_drive::render::world::World;
 use ppm_drive::schedule::{Dim, radius};
 use ppm_drive::seed::iteration_seed;
 use std::path::Path;
 use std::time::Instant;
+
+mod common;
 
 fn main() {
     // PPM_BENCH_PHOTONS / PPM_BENCH_RES / PPM_BENCH_ITERATIONS shrink the run (e.g. under a
@@ -170,18 +170,9 @@ impl Totals {
     }
 }
 
-/// Nearest-hit queries per second on one thread: rays from random points in
-/// the scene's bounding sphere in uniformly random directions (what photon
-/// paths look like to the BVH).
+/// Nearest-hit queries per second on one thread ([`common::probe_rays`]).
 fn ray_rate(world: &World) -> f64 {
-    let (centre, radius) = world.bounds;
-    let mut rng = Rng::new(7, 0, 0);
-    let rays: Vec<Ray> = (0..1 << 20)
-        .map(|_| Ray {
-            o: centre + uniform_sphere(rng.f32x2()) * (radius * rng.f32().cbrt()),
-            d: uniform_sphere(rng.f32x2()),
-        })
-        .collect();
+    let rays = common::probe_rays(world);
     let t = Instant::now();
     let hits = rays
         .iter()

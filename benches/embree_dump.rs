@@ -2,15 +2,16 @@
 //! `NAME=SCENE` of `EMBREE_SCENES`, writes the scene's primitives and 2^20
 //! probe rays (random origins in its bounding sphere, random directions),
 //! each with the BVH's nearest hit, to `EMBREE_OUT/NAME.prims` and
-//! `NAME.rays`, and prints the BVH's nearest hits per second on one thread
+//! `NAME.rays` ([`common::probe_rays`]), and prints the BVH's nearest hits per second on one thread
 //! (best of 5 passes). Without `EMBREE_SCENES` it says so and does nothing.
 
 use ppm_drive::backend::builtin::BuiltinBackend;
-use ppm_drive::render::bvh::{Prim, Ray};
-use ppm_drive::render::sampling::{Rng, uniform_sphere};
+use ppm_drive::render::bvh::Prim;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 use std::time::Instant;
+
+mod common;
 
 fn main() -> std::io::Result<()> {
     let (Ok(scenes), Ok(out)) = (std::env::var("EMBREE_SCENES"), std::env::var("EMBREE_OUT"))
@@ -43,14 +44,7 @@ fn main() -> std::io::Result<()> {
             }
         }
         prims.flush()?;
-        let (centre, radius) = world.bounds;
-        let mut rng = Rng::new(7, 0, 0);
-        let rays: Vec<Ray> = (0..1 << 20)
-            .map(|_| Ray {
-                o: centre + uniform_sphere(rng.f32x2()) * (radius * rng.f32().cbrt()),
-                d: uniform_sphere(rng.f32x2()),
-            })
-            .collect();
+        let rays = common::probe_rays(world);
         let (mut best, mut ts) = (f64::INFINITY, Vec::new());
         for _ in 0..5 {
             let t = Instant::now();
