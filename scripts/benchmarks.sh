@@ -25,7 +25,7 @@
 #             a temporary worktree) against this commit: `cargo bench`'s photon
 #             paths per CPU-second, and CPU time to Mitsuba's 1024-spp error
 #             with the same eye pass (sobol, --split-glass 2, no boundary rays,
-#             which that commit lacks), 3 runs each
+#             which that commit lacks), 5 seeds each, alternating
 # and then cornell-caustic's convergence at three pixels (paper Fig. 4, 24 runs
 # of 64 iterations) and the memoryless demonstration.
 # Every bench runs each configuration for PPM_BENCH_TIME (default 20s) of wall
@@ -104,7 +104,7 @@ d="$out/photon-pass"
 mkdir -p "$d"
 echo "== photon pass: $BEFORE against $(git rev-parse --short HEAD)"
 # Alternating runs, cornell-caustic and light-fixture at 512x512, 1M photons.
-for round in 1 2; do
+for round in 1 2 3; do
     for which in before after; do
         b=$newbench; [ "$which" = before ] && b=$oldbench
         PPM_BENCH_SCENES=cornell-caustic,light-fixture PPM_BENCH_MODES=global PPM_BENCH_RAY_RATE=0 \
@@ -113,27 +113,27 @@ for round in 1 2; do
                 /photon paths per CPU-second/ { print scene, w, r, $5 }' >> "$d/throughput.txt"
     done
 done
+# Time to the level: 5 runs of each build (master seeds 0-4), alternating, so
+# that a change in the machine's load falls on both; 10 s each reaches it.
 for ex in cornell-caustic light-fixture; do
     xml="examples/$ex/scene.xml" ref="tests/data/references/$ex.exr"
     read -r level _ < "$out/$ex/time-to-error/mitsuba-1024spp.txt"
-    for which in before after; do
-        if [ "$which" = before ]; then b="$old/target/release/ppm-drive" extra=(); else
-            b="$bin" extra=(--boundaries 0); fi
-        "$b" bench "$xml" -D res=128 --reference "$ref" --time "$T" --runs 3 --mask-above 2 \
-            --photons 250000 --samplers sobol --splits 2 "${extra[@]}" --levels "$level" \
-            --out "$d/$ex-$which" > /dev/null
-        # Each run's CPU seconds to the level (first iteration at or below it), their median.
-        t=$(awk -F, -v level="$level" '
-            NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
-            !($(col["run"]) in hit) && $(col["rel_mse"]) + 0 <= level + 0 {
-                hit[$(col["run"])] = $(col["cpu_seconds"]) }
-            END {
-                n = 0; for (r in hit) { v[++n] = hit[r] + 0 }
-                for (i = 2; i <= n; i++) for (j = i; j > 1 && v[j - 1] > v[j]; j--) {
-                    x = v[j]; v[j] = v[j - 1]; v[j - 1] = x }
-                print (n == 0 ? "-" : (n % 2 ? v[(n + 1) / 2] : (v[n / 2] + v[n / 2 + 1]) / 2)) }' \
-            "$d/$ex-$which/bench.csv")
-        echo "$ex $which $t" >> "$d/time-to-error.txt"
+    for seed in 0 1 2 3 4; do
+        for which in before after; do
+            if [ "$which" = before ]; then b="$old/target/release/ppm-drive" extra=(); else
+                b="$bin" extra=(--boundaries 0); fi
+            run="$d/$ex-$which-seed$seed"
+            "$b" bench "$xml" -D res=128 --reference "$ref" --time 10s --seed "$seed" --mask-above 2 \
+                --photons 250000 --samplers sobol --splits 2 "${extra[@]}" --levels "$level" \
+                --out "$run" > /dev/null
+            # CPU seconds at the first iteration at or below the level.
+            t=$(awk -F, -v level="$level" '
+                NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+                t == "" && $(col["rel_mse"]) + 0 <= level + 0 { t = $(col["cpu_seconds"]) }
+                END { print (t == "" ? "-" : t) }' "$run/bench.csv")
+            echo "$ex $which $seed $t" >> "$d/time-to-error.txt"
+            rm -f "$run/error-vs-time.png"
+        done
     done
 done
 
@@ -223,15 +223,21 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
                printf "| %s | %s | %.0f | %.0f | %.2f |\n", p[1], p[2], b, a, a / b } }' \
         "$out/photon-pass/throughput.txt" | sort
     echo
-    echo "CPU seconds to Mitsuba 3 path's 1024-spp error (the levels above), the median of 3 runs,"
-    echo "with the same eye pass on both (\`--sampler sobol --split-glass 2\`, no boundary rays,"
-    echo "250k photons per iteration, 128x128):"
+    echo "CPU seconds to Mitsuba 3 path's 1024-spp error (the levels above) with the same eye pass"
+    echo "on both (\`--sampler sobol --split-glass 2\`, no boundary rays, 250k photons per iteration,"
+    echo "128x128), master seeds 0 to 4, the two builds alternating; the ratio of the medians:"
     echo
-    echo "| scene | before | after | before / after |"
+    echo "| scene | before, seeds 0-4 | after, seeds 0-4 | median before / median after |"
     echo "|---|---|---|---|"
-    awk '{ v[$1 " " $2] = $3; k[$1] = 1 }
-         END { for (s in k) { b = v[s " before"]; a = v[s " after"];
-               printf "| %s | %s | %s | %s |\n", s, b, a, (a + 0 > 0 && b + 0 > 0) ? sprintf("%.2fx", b / a) : "-" } }' \
+    awk 'function median(list,   n, v, i, j, x) {
+             n = split(list, v, " ")
+             for (i = 2; i <= n; i++) for (j = i; j > 1 && v[j - 1] + 0 > v[j] + 0; j--) {
+                 x = v[j]; v[j] = v[j - 1]; v[j - 1] = x }
+             return n % 2 ? v[(n + 1) / 2] : (v[n / 2] + v[n / 2 + 1]) / 2 }
+         { t[$1 " " $2] = t[$1 " " $2] " " $4; k[$1] = 1 }
+         END { for (s in k) { b = t[s " before"]; a = t[s " after"];
+               ok = (b !~ /-/ && a !~ /-/)
+               printf "| %s |%s |%s | %s |\n", s, b, a, ok ? sprintf("%.2fx", median(b) / median(a)) : "-" } }' \
         "$out/photon-pass/time-to-error.txt" | sort
     echo
     echo "## Convergence at three pixels (paper Fig. 4)"
