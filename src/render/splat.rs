@@ -5,7 +5,8 @@
 //! fixed point, so that the sums do not depend on the order or the thread
 //! count. The box kernel's splat adds to a group of entries under its mask
 //! without a branch per entry, and on CPUs with AVX2 runs in code compiled
-//! for it (the grid's 8-wide tests); the images are the same either way.
+//! for it (the grid's 8-wide tests, the sums four at a time); the images
+//! are the same either way.
 
 use super::grid::{Grid, Groups, LANES, VisiblePoint, has_avx2};
 use crate::image::Image;
