@@ -262,8 +262,8 @@ impl<const AVX: bool> Groups for FlatSplat<'_, AVX> {
     /// Adds the contribution to the group's passing entries under their
     /// masks: no branch per entry (how many of a group pass is
     /// unpredictable). With AVX, four contiguous sums at a time
-    /// ([`add_masked_avx2`]); else a pair of entries' six sums at a time,
-    /// two at a time with SSE2.
+    /// ([`add_masked_avx2`]); else a pair of entries' six sums at a time
+    /// ([`add_masked_pairs`]).
     #[inline(always)]
     fn group(&mut self, j: usize, bits: u32, _: &[f32; LANES]) {
         let bits = if self.deepest < u8::MAX as u32 {
@@ -278,34 +278,42 @@ impl<const AVX: bool> Groups for FlatSplat<'_, AVX> {
             // SAFETY: `FlatSplat::<true>` runs only in code compiled for
             // AVX2 (`splat_flat_avx2`), on a CPU that has it.
             unsafe { add_masked_avx2(group, &self.adds, bits) };
-            *self.deposits += ONES[bits as usize & 0xFF] as u64;
-            return;
+        } else {
+            add_masked_pairs(group, &self.adds, bits);
         }
-        for (k, pair) in group.chunks_exact_mut(6).enumerate() {
-            let m = (bits >> (2 * k)) as usize & 3;
-            let add: &[u64; 6] = self.adds.0[6 * m..6 * m + 6].try_into().unwrap();
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: SSE2 is part of every x86_64 target; `pair` and `add`
-            // hold six u64 each (three 16-byte halves), `add` 16-byte
-            // aligned (`Adds`, rows of 48 bytes), `pair` loaded and stored
-            // unaligned.
-            unsafe {
-                use std::arch::x86_64::*;
-                let (a, b) = (
-                    pair.as_mut_ptr() as *mut __m128i,
-                    add.as_ptr() as *const __m128i,
-                );
-                for h in 0..3 {
-                    let sum = _mm_add_epi64(_mm_loadu_si128(a.add(h)), _mm_load_si128(b.add(h)));
-                    _mm_storeu_si128(a.add(h), sum);
-                }
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            for (a, b) in pair.iter_mut().zip(add) {
-                *a += b;
-            }
-        }
+        #[cfg(not(target_arch = "x86_64"))]
+        add_masked_pairs(group, &self.adds, bits);
         *self.deposits += ONES[bits as usize & 0xFF] as u64;
+    }
+}
+
+/// Adds the pair form of `adds` ([`Adds`]) to the group's sums, a pair of
+/// entries at a time under the pair's two bits of `bits` (with SSE2, two
+/// sums at a time).
+#[inline(always)]
+fn add_masked_pairs(group: &mut [u64; 3 * LANES], adds: &Adds, bits: u32) {
+    for (k, pair) in group.chunks_exact_mut(6).enumerate() {
+        let m = (bits >> (2 * k)) as usize & 3;
+        let add: &[u64; 6] = adds.0[6 * m..6 * m + 6].try_into().unwrap();
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 is part of every x86_64 target; `pair` and `add`
+        // hold six u64 each (three 16-byte halves), `add` 16-byte aligned
+        // (`Adds`, rows of 48 bytes), `pair` loaded and stored unaligned.
+        unsafe {
+            use std::arch::x86_64::*;
+            let (a, b) = (
+                pair.as_mut_ptr() as *mut __m128i,
+                add.as_ptr() as *const __m128i,
+            );
+            for h in 0..3 {
+                let sum = _mm_add_epi64(_mm_loadu_si128(a.add(h)), _mm_load_si128(b.add(h)));
+                _mm_storeu_si128(a.add(h), sum);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        for (a, b) in pair.iter_mut().zip(add) {
+            *a += b;
+        }
     }
 }
 
