@@ -96,10 +96,15 @@ old="$(mktemp -d)"
 trap 'git -C "$repo" worktree remove --force "$old/src" 2>/dev/null || true; rm -rf "$old"' EXIT
 git worktree add --quiet --detach "$old/src" "$BEFORE"
 (cd "$old/src" && CARGO_TARGET_DIR="$old/target" cargo build --release --quiet)
-(cd "$old/src" && CARGO_TARGET_DIR="$old/target" cargo bench --bench builtin --no-run --quiet 2>/dev/null)
-cargo bench --bench builtin --no-run --quiet 2>/dev/null
-newbench=$(ls -t target/release/deps/builtin-* | grep -v '\.d$' | head -1)
-oldbench=$(ls -t "$old"/target/release/deps/builtin-* | grep -v '\.d$' | head -1)
+# The bench binary each build made, from cargo's own "Executable" line
+# (relative to the build's directory unless its target directory is elsewhere).
+bench_binary() {
+    local b
+    b=$(cargo bench --bench builtin --no-run 2>&1 | sed -n 's/.*Executable .*(\(.*\))$/\1/p')
+    case "$b" in /*) echo "$b" ;; *) echo "$PWD/$b" ;; esac
+}
+oldbench=$(cd "$old/src" && CARGO_TARGET_DIR="$old/target" bench_binary)
+newbench=$(bench_binary)
 d="$out/photon-pass"
 mkdir -p "$d"
 echo "== photon pass: $BEFORE against $(git rev-parse --short HEAD)"
