@@ -18,6 +18,7 @@
 
 use crate::math::Vec3;
 use crate::scene::Rgb;
+use rayon::prelude::*;
 
 /// A visible point: where an eye sample first meets a non-delta surface.
 #[derive(Clone, Copy)]
@@ -280,13 +281,50 @@ pub(super) const NORMAL_AGREEMENT: f32 = 0.8;
 /// share photons).
 pub(super) const PLANE_TOLERANCE: f32 = 0.6;
 
+/// The per-entry arrays of a grid whose entries are `keyed` (sorted by
+/// cell; the second of each pair is the visible point): positions and
+/// normals, each followed by `LANES` pads (infinitely far, normal-less),
+/// depths and visible points. In parallel, a column per task.
+fn entry_columns(keyed: &[(u64, u32)], vps: &[VisiblePoint]) -> ([Vec<f32>; 6], Vec<u8>, Vec<u32>) {
+    let part = |k: usize, v: &VisiblePoint| [v.p.x, v.p.y, v.p.z, v.n.x, v.n.y, v.n.z][k];
+    let columns: Vec<Vec<f32>> = (0..6)
+        .into_par_iter()
+        .map(|k| {
+            let pad = if k < 3 { f32::INFINITY } else { 0.0 };
+            let mut col: Vec<f32> = keyed
+                .par_iter()
+                .map(|&(_, i)| part(k, &vps[i as usize]))
+                .collect();
+            col.extend(std::iter::repeat_n(pad, LANES));
+            col
+        })
+        .collect();
+    let (depth, entry_vp) = rayon::join(
+        || {
+            (keyed.par_iter())
+                .map(|&(_, i)| vps[i as usize].depth.min(255) as u8)
+                .collect()
+        },
+        || keyed.par_iter().map(|&(_, i)| i).collect(),
+    );
+    let columns = columns.try_into().expect("six columns");
+    (columns, depth, entry_vp)
+}
+
 impl Grid {
+    /// The grid over `vps`, built on the current rayon pool (the same grid
+    /// on any thread count: the sort's keys are distinct).
     pub(super) fn build(vps: &[VisiblePoint], support: f32) -> Grid {
-        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-        for v in vps {
-            lo = lo.min(v.p);
-            hi = hi.max(v.p);
-        }
+        let (lo, hi) = vps
+            .par_iter()
+            .fold(
+                || (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(lo, hi), v| (lo.min(v.p), hi.max(v.p)),
+            )
+            .reduce(
+                || (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |a, b| (a.0.min(b.0), a.1.max(b.1)),
+            );
         let cell = fit_cells(lo, hi, support);
         let inv_cell = Vec3 {
             x: 1.0 / cell.x,
@@ -299,41 +337,18 @@ impl Grid {
             cell_key(c.x as i32, c.y as i32, c.z as i32)
         };
         let mut keyed: Vec<(u64, u32)> = vps
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(i, v)| (key_of(v.p), i as u32))
             .collect();
-        keyed.sort_unstable();
-        // One array per component, in entry order, then `LANES` pads.
-        let column = |c: &dyn Fn(&VisiblePoint) -> f32, pad: f32| -> Vec<f32> {
-            keyed
-                .iter()
-                .map(|&(_, i)| c(&vps[i as usize]))
-                .chain(std::iter::repeat_n(pad, LANES))
-                .collect()
-        };
-        let far = f32::INFINITY;
-        let (xs, ys, zs) = (
-            column(&|v| v.p.x, far),
-            column(&|v| v.p.y, far),
-            column(&|v| v.p.z, far),
-        );
-        let (nx, ny, nz) = (
-            column(&|v| v.n.x, 0.0),
-            column(&|v| v.n.y, 0.0),
-            column(&|v| v.n.z, 0.0),
-        );
-        let depth = keyed
-            .iter()
-            .map(|&(_, i)| vps[i as usize].depth.min(255) as u8)
-            .collect();
+        keyed.par_sort_unstable();
+        let ([xs, ys, zs, nx, ny, nz], depth, entry_vp) = entry_columns(&keyed, vps);
         assert!(
             [&ys, &zs, &nx, &ny, &nz]
                 .iter()
                 .all(|c| c.len() == xs.len()),
             "grid columns of unequal length"
         );
-        let entry_vp = keyed.iter().map(|&(_, i)| i).collect();
         // Cells a photon may deposit from: the occupied ones and their
         // neighbours (a query reaches one support, under a cell, so at most
         // one cell further). Hits in any other cell are dropped as traced.
