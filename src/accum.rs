@@ -142,33 +142,48 @@ impl Accumulator {
     /// mean luminance, of |standard error| / |mean| (RGB vectors). `None`
     /// until two images are in (no spread) or when no pixel is lit.
     pub fn relative_noise(&self, lit_fraction: f64) -> Option<RelativeNoise> {
-        if self.count < 2 {
+        let (variance, lit) = self.relative_variance(&self.mean(), lit_fraction)?;
+        Some(RelativeNoise {
+            relative: (variance / self.count as f64).sqrt(),
+            lit,
+            pixels: self.width * self.height,
+        })
+    }
+
+    /// The spread of one image about the mean, relative to `mean` (an
+    /// image of the same size): the mean, over the pixels whose luminance
+    /// (Rec. 709) in `mean` is at least `lit_fraction` of its mean
+    /// luminance, of |s|² / |mean|² (RGB vectors; s² the per-pixel sample
+    /// variance across the images), and the number of those pixels. `None`
+    /// until two images are in, for another size, or when no pixel is lit.
+    ///
+    /// With this accumulator's own mean, few images make it biased high
+    /// (the noisy mean is in the denominator, and noisy bright pixels pass
+    /// the threshold); a mean from more images of the same expectation
+    /// (`--photons auto`'s pooled pilot cells) lessens both.
+    pub fn relative_variance(&self, mean: &Image, lit_fraction: f64) -> Option<(f64, usize)> {
+        if self.count < 2 || (mean.width, mean.height) != (self.width, self.height) {
             return None;
         }
-        let (mean, se) = (self.mean(), self.std_error());
-        let pixels = self.width * self.height;
         let luminance =
             |p: &[f32]| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64;
         let lum: Vec<f64> = mean.data.chunks_exact(3).map(luminance).collect();
-        let threshold = lit_fraction * lum.iter().sum::<f64>() / pixels as f64;
-        let norm = |v: &[f32]| v.iter().map(|&x| (x as f64).powi(2)).sum::<f64>();
+        let threshold = lit_fraction * lum.iter().sum::<f64>() / lum.len().max(1) as f64;
+        let inv = 1.0 / (self.count - 1) as f64;
         let (mut sum, mut lit) = (0.0, 0);
-        for ((m, s), &l) in mean
+        for ((m, m2), &l) in mean
             .data
             .chunks_exact(3)
-            .zip(se.data.chunks_exact(3))
+            .zip(self.m2.chunks_exact(3))
             .zip(&lum)
         {
             if l >= threshold && l > 0.0 {
-                sum += norm(s) / norm(m);
+                let spread: f64 = m2.iter().map(|v| v.max(0.0) * inv).sum();
+                sum += spread / m.iter().map(|&x| (x as f64).powi(2)).sum::<f64>();
                 lit += 1;
             }
         }
-        (lit > 0).then(|| RelativeNoise {
-            relative: (sum / lit as f64).sqrt(),
-            lit,
-            pixels,
-        })
+        (lit > 0).then(|| (sum / lit as f64, lit))
     }
 
     /// Writes the accumulator with a caller-owned header to `w`.
@@ -401,6 +416,74 @@ mod tests {
         assert_eq!((n.lit, n.pixels), (1, 2));
         let want = (0.04f64 / 3.0).sqrt() / 2.0;
         assert!((n.relative - want).abs() < 1e-6, "{} vs {want}", n.relative);
+    }
+
+    #[test]
+    fn relative_variance_divides_by_the_given_mean() {
+        let mut acc = Accumulator::new(2, 1);
+        for v in [0.9f32, 1.1] {
+            acc.add(&Image {
+                width: 2,
+                height: 1,
+                data: vec![v, v, v, 0.5, 0.5, 0.5],
+            });
+        }
+        // Pixel 0: sample variance 0.02 per channel over a mean of 2 there;
+        // pixel 1 is dark in that mean, so not counted.
+        let mean = Image {
+            width: 2,
+            height: 1,
+            data: vec![2.0, 2.0, 2.0, 0.1, 0.1, 0.1],
+        };
+        let (v, lit) = acc.relative_variance(&mean, 0.25).unwrap();
+        assert_eq!(lit, 1);
+        assert!((v / (0.02 / 4.0) - 1.0).abs() < 1e-5, "{v}");
+        let other = Image::new(1, 1);
+        assert!(acc.relative_variance(&other, 0.25).is_none());
+        let mut one = Accumulator::new(2, 1);
+        one.add(&mean);
+        assert!(one.relative_variance(&mean, 0.25).is_none());
+    }
+
+    /// Why `--photons auto`'s pilot divides by the mean of all its cells:
+    /// with two images a cell's own mean overstates the relative variance
+    /// (here by about 6 %, 1.5 % with the mean of eight such cells; real
+    /// images add the lit threshold's pick of noisy bright pixels).
+    #[test]
+    fn a_pooled_mean_removes_most_of_the_few_image_bias() {
+        let (w, h) = (200, 200);
+        let mut state = 7u64;
+        let mut uniform = || {
+            state = crate::seed::splitmix64(state);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Pixel values 1 + uniform noise of variance 0.09 (grey).
+        let half_width = 0.3 * 3f64.sqrt();
+        let cells: Vec<Accumulator> = (0..8)
+            .map(|_| {
+                let mut acc = Accumulator::new(w, h);
+                for _ in 0..2 {
+                    let data = (0..w * h)
+                        .flat_map(|_| [(1.0 + half_width * (2.0 * uniform() - 1.0)) as f32; 3])
+                        .collect();
+                    acc.add(&Image {
+                        width: w,
+                        height: h,
+                        data,
+                    });
+                }
+                acc
+            })
+            .collect();
+        let mut pooled = cells[0].clone();
+        cells[1..].iter().for_each(|c| pooled.merge(c));
+        let mean = pooled.mean();
+        let own = |c: &Accumulator| c.relative_variance(&c.mean(), 0.25).unwrap().0;
+        let shared = |c: &Accumulator| c.relative_variance(&mean, 0.25).unwrap().0;
+        let avg = |f: &dyn Fn(&Accumulator) -> f64| cells.iter().map(f).sum::<f64>() / 8.0 / 0.09;
+        let (own, shared) = (avg(&own), avg(&shared));
+        assert!(own > 1.04, "own mean: {own} (pooled {shared})");
+        assert!((shared - 1.0).abs() < 0.025, "pooled mean: {shared} (own {own})");
     }
 
     #[test]

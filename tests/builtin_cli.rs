@@ -415,7 +415,7 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     assert!(o.status.success(), "{err}");
     assert!(
         err.contains(
-            "--photons auto: pilot of 4 iterations at 62500 and 250000 photons and 1 and 4 \
+            "--photons auto: pilot of 2 iterations at 62500 and 250000 photons and 1 and 4 \
              eye samples per pixel"
         ),
         "{err}"

@@ -20,10 +20,17 @@
 //! counts and, when the backend lets the driver choose them
 //! ([`Backend::eye_samples`]), at each of [`PILOT_EYE_SAMPLES`] eye
 //! samples: two or four cells, all at the reference radius, with seeds of
-//! their own (they are not averaged). It measures `V` (the relative
-//! variance over the lit pixels, [`Accumulator::relative_noise`]) and `c`
-//! (wall seconds, the run's threads) in each cell and fits the model
-//! through them ([`Model::fit`]). With `--time T` the objective is the
+//! their own (they are not averaged). It measures `V` and `c` (wall
+//! seconds, the run's threads) in each cell and fits the model through
+//! them ([`Model::fit`]). `V` is a cell's per-pixel sample variance
+//! relative to the squared mean of all the cells' images, over the lit
+//! pixels ([`Accumulator::relative_variance`]): every cell has the same
+//! expectation (one radius), and with two iterations a cell's own mean is
+//! too noisy a denominator (it made the variances high, the more so the
+//! noisier the cell; the choice on light-fixture moved from 500k photons
+//! and 6 eye samples to 700k and 8-12). With the pooled mean, 2 iterations
+//! a cell chose what 4 with each cell's own mean had chosen (5 seeds per
+//! example, 128x128), in half the time. With `--time T` the objective is the
 //! variance of the average after `T' / c` iterations, T' being what the
 //! pilot left of T (it runs inside the budget); with `--iterations
 //! N`, the variance times time at N iterations (the inverse efficiency).
@@ -63,7 +70,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Iterations the pilot renders in each cell.
-pub const PILOT_ITERATIONS: u64 = 4;
+pub const PILOT_ITERATIONS: u64 = 2;
 /// The pilot's counts: the default divided by this, and 4 times that.
 const PILOT_DIVISOR: u64 = 16;
 /// The chosen count stays within these multiples of the default.
@@ -209,15 +216,36 @@ pub(super) fn choose(
         seconds: vec![],
         variance: vec![],
     };
+    // Each cell's iterations, then the spread of each cell about the mean of
+    // them all: every cell has the same expectation (one radius), so the
+    // pooled mean is a steadier denominator than a cell's own few images.
+    let mut accs = Vec::new();
     for (row, &eye_samples) in rows.iter().enumerate() {
-        let (mut seconds, mut variance) = ([0.0; 2], [0.0; 2]);
+        let mut seconds = [0.0; 2];
         for (c, &m) in cells.counts.iter().enumerate() {
             let first = 1 + (2 * row + c) as u64 * PILOT_ITERATIONS;
-            (seconds[c], variance[c]) =
-                measure_cell(backend, &plan, first, (m, eye_samples), interrupt)?;
+            let acc;
+            (seconds[c], acc) = measure_cell(backend, &plan, first, (m, eye_samples), interrupt)?;
+            accs.push(acc);
         }
         cells.seconds.push(seconds);
-        cells.variance.push(variance);
+    }
+    let mut pooled = accs[0].clone();
+    accs[1..].iter().for_each(|a| pooled.merge(a));
+    let mean = pooled.mean();
+    let spread = |a: &Accumulator| {
+        a.relative_variance(&mean, LIT_FRACTION)
+            .map(|(v, _)| v)
+            .ok_or_else(|| {
+                DriveError::Runtime(
+                    "--photons auto: the pilot's images are black (no lit pixel to measure \
+                     noise on); give --photons M"
+                        .into(),
+                )
+            })
+    };
+    for row in accs.chunks_exact(2) {
+        cells.variance.push([spread(&row[0])?, spread(&row[1])?]);
     }
     // The run's clock started before the pilot: what is left of `--time`.
     let horizon = match cfg.stop {
@@ -238,15 +266,15 @@ pub(super) fn choose(
 
 /// Renders the [`PILOT_ITERATIONS`] iterations of one cell from index
 /// `first` of the pilot's plan, at the reference radius with `photons` and
-/// `eye_samples`; returns their mean wall seconds and the relative
-/// variance of one iteration.
+/// `eye_samples`; returns their mean wall seconds and their images'
+/// statistics.
 fn measure_cell(
     backend: &dyn Backend,
     plan: &IterationPlan,
     first: u64,
     (photons, eye_samples): (u64, Option<u32>),
     interrupt: &AtomicBool,
-) -> Result<(f64, f64), DriveError> {
+) -> Result<(f64, Accumulator), DriveError> {
     let (mut seconds, mut acc) = (0.0, None::<Accumulator>);
     for index in first..first + PILOT_ITERATIONS {
         let mut spec = plan.spec(index);
@@ -263,16 +291,10 @@ fn measure_cell(
         acc.get_or_insert_with(|| Accumulator::new(img.width, img.height))
             .add(&img);
     }
-    let noise = acc
-        .and_then(|a| a.relative_noise(LIT_FRACTION))
-        .ok_or_else(|| {
-            DriveError::Runtime(
-                "--photons auto: the pilot's images are black (no lit pixel to measure \
-                 noise on); give --photons M"
-                    .into(),
-            )
-        })?;
-    Ok((seconds, noise.relative.powi(2) * PILOT_ITERATIONS as f64))
+    Ok((
+        seconds,
+        acc.expect("a cell renders PILOT_ITERATIONS > 0 iterations"),
+    ))
 }
 
 /// The most eye samples per pixel of [`EYE_SAMPLE_CHOICES`] whose
