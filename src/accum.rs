@@ -483,7 +483,10 @@ mod tests {
         let avg = |f: &dyn Fn(&Accumulator) -> f64| cells.iter().map(f).sum::<f64>() / 8.0 / 0.09;
         let (own, shared) = (avg(&own), avg(&shared));
         assert!(own > 1.04, "own mean: {own} (pooled {shared})");
-        assert!((shared - 1.0).abs() < 0.025, "pooled mean: {shared} (own {own})");
+        assert!(
+            (shared - 1.0).abs() < 0.025,
+            "pooled mean: {shared} (own {own})"
+        );
     }
 
     #[test]
