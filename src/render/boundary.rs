@@ -22,10 +22,14 @@
 //! surface, where the gather still finds photons) does not shorten a ray.
 //! A surface that ends without a wall (a table's edge) is not corrected.
 //!
+//! A point with no possible blocker in the cube its rays stay in
+//! ([`blocker_near`], a walk of the BVH's boxes) casts none: its share is
+//! exactly 1, as its rays would find.
+//!
 //! Points in a medium get the 3-D form ([`share`]): the
 //! share of the kernel's sphere that the point sees before a surface.
 
-use super::bvh::Ray;
+use super::bvh::{Prim, Ray};
 use super::grid::{NORMAL_AGREEMENT, VisiblePoint};
 use super::sampling::{Rng, sin_cos_turn, stream, uniform_sphere};
 use super::world::World;
@@ -78,7 +82,7 @@ pub(super) fn share(
     seed: u64,
     index: u64,
 ) -> f32 {
-    if rays == 0 {
+    if rays == 0 || !blocker_near(world, v, support) {
         return 1.0;
     }
     let mut rng = Rng::new(seed, stream::BOUNDARY, index);
@@ -88,6 +92,26 @@ pub(super) fn share(
         reachable_share(world, v.p, v.n, kernel, support, rays, rng.f32())
     };
     s.max(MIN_SHARE)
+}
+
+/// Whether a surface could shorten one of `v`'s rays of length `support`:
+/// a primitive within the cube those rays stay in (their origins are
+/// offset from the point, [`Ray::leaving`]) that, for a point on a surface,
+/// is not a triangle whose normal agrees with the point's (a hit on one
+/// leaves the ray its whole support, [`reachable_share`]). Where none is,
+/// every ray would run the whole support: the share is exactly 1 and no ray
+/// is cast (most points, away from walls). Errs towards casting: a normal
+/// within 1e-4 of the threshold counts as a blocker.
+fn blocker_near(world: &World, v: &VisiblePoint, support: f32) -> bool {
+    let reach = support * (1.0 + 1e-5) + 4e-5 * v.p.abs().max_elem().max(1.0);
+    let (lo, hi) = (v.p - Vec3::splat(reach), v.p + Vec3::splat(reach));
+    let on_surface = !v.n.is_zero();
+    world.bvh.any_in_box(lo, hi, |prim| match *prim {
+        Prim::Triangle { e1, e2, .. } if on_surface => {
+            e1.cross(e2).normalize().dot(v.n).abs() < NORMAL_AGREEMENT + 1e-4
+        }
+        _ => true,
+    })
 }
 
 /// The estimated share of the 3-D kernel's mass around `p` that `p` sees:
@@ -233,6 +257,61 @@ mod tests {
             let p = vec3(s * 1.01, 0.0, 2.0);
             assert_eq!(reachable_share(&world, p, up, k, s, 8, 0.3), 1.0, "{k}");
         }
+    }
+
+    /// The cube test that spares rays: where it finds no blocker, the
+    /// rays find the whole support (on the floor and in the air above it,
+    /// at every distance from the walls); next to a wall it finds one.
+    #[test]
+    fn points_without_a_blocker_near_have_the_whole_share() {
+        let world = wall_and_floor();
+        let s = 0.2f32;
+        let point = |p: Vec3, n: Vec3| VisiblePoint {
+            p,
+            n,
+            weight: crate::scene::Rgb::splat(1.0),
+            pixel: 0,
+            depth: 1,
+        };
+        let (mut skipped, mut cast) = (0, 0);
+        for i in 0..400 {
+            let mut rng = Rng::new(3, 0, i);
+            let (x, z) = (rng.f32() * 0.6, rng.f32() * 0.6);
+            for v in [
+                point(vec3(x, 0.0, z), vec3(0.0, 1.0, 0.0)),
+                point(vec3(x, 0.05 + rng.f32() * 0.4, z), Vec3::ZERO),
+            ] {
+                let t = rng.f32();
+                let rays = if v.n.is_zero() {
+                    visible_share(&world, v.p, Kernel::Box, s, 8, &mut Rng::new(4, 0, i))
+                } else {
+                    reachable_share(&world, v.p, v.n, Kernel::Box, s, 8, t)
+                };
+                if blocker_near(&world, &v, s) {
+                    cast += 1;
+                } else {
+                    skipped += 1;
+                    assert_eq!(rays, 1.0, "{:?} {:?}", v.p, v.n);
+                }
+            }
+        }
+        assert!(
+            skipped > 100 && cast > 100,
+            "{skipped} skipped, {cast} cast"
+        );
+        let up = vec3(0.0, 1.0, 0.0);
+        assert!(blocker_near(&world, &point(vec3(0.1, 0.0, 1.0), up), s));
+        assert!(!blocker_near(&world, &point(vec3(0.3, 0.0, 1.0), up), s));
+        assert!(blocker_near(
+            &world,
+            &point(vec3(0.3, 0.1, 1.0), Vec3::ZERO),
+            s
+        ));
+        assert!(!blocker_near(
+            &world,
+            &point(vec3(0.3, 0.3, 1.0), Vec3::ZERO),
+            s
+        ));
     }
 
     #[test]

@@ -515,6 +515,45 @@ impl Bvh {
     }
 }
 
+impl Bvh {
+    /// Whether some primitive whose bounds overlap the box `lo..=hi`
+    /// satisfies `pred`: a walk of the nodes whose boxes overlap it.
+    pub fn any_in_box(&self, lo: Vec3, hi: Vec3, mut pred: impl FnMut(&Prim) -> bool) -> bool {
+        if self.prims.is_empty() {
+            return false;
+        }
+        let overlaps = |(a, b): (Vec3, Vec3)| {
+            a.x <= hi.x && a.y <= hi.y && a.z <= hi.z && b.x >= lo.x && b.y >= lo.y && b.z >= lo.z
+        };
+        // Nodes still to visit; each pushes at most 4 and pops 1, and the
+        // tree is at most MAX_DEPTH wide levels deep.
+        let mut stack = [0u32; 4 * MAX_DEPTH];
+        let mut sp = 1;
+        while sp > 0 {
+            sp -= 1;
+            let w = &self.wide[stack[sp] as usize];
+            for k in (0..4).filter(|k| w.valid >> k & 1 != 0) {
+                let min = vec3(w.min[0][k], w.min[1][k], w.min[2][k]);
+                let max = vec3(w.max[0][k], w.max[1][k], w.max[2][k]);
+                if !overlaps((min, max)) {
+                    continue;
+                }
+                if w.count[k] == 0 {
+                    stack[sp] = w.child[k];
+                    sp += 1;
+                    continue;
+                }
+                let leaf = self.leaves[w.child[k] as usize];
+                let prims = &self.prims[leaf.first as usize..(leaf.first + leaf.count) as usize];
+                if prims.iter().any(|p| overlaps(p.bounds()) && pred(p)) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
 /// Which of a wide node's children the ray enters before `tmax` (bit k for
 /// child k), and where it enters each.
 ///

@@ -56,6 +56,31 @@ proptest! {
             }
         }
     }
+
+    /// `any_in_box` finds the primitives whose bounds overlap a box, and
+    /// only those: with a predicate that picks one shape, it answers as a
+    /// scan of every primitive does.
+    #[test]
+    fn boxes_find_what_a_scan_finds(seed in 0u64..1000, n in 1usize..300) {
+        let prims = random_scene(seed, n);
+        let bvh = Bvh::build(prims.clone());
+        let mut r = Rng::new(seed, 2, 0);
+        let overlaps = |p: &Prim, lo: Vec3, hi: Vec3| {
+            let (a, b) = p.bounds();
+            a.x <= hi.x && a.y <= hi.y && a.z <= hi.z && b.x >= lo.x && b.y >= lo.y && b.z >= lo.z
+        };
+        let mut found = 0;
+        for _ in 0..200 {
+            let c = vec3(r.f32() * 6.0 - 3.0, r.f32() * 6.0 - 3.0, r.f32() * 6.0 - 3.0);
+            let (lo, hi) = (c - Vec3::splat(r.f32() * 0.5), c + Vec3::splat(r.f32() * 0.5));
+            let shape = (r.f32() * n as f32) as u32;
+            let pick = |p: &Prim| p.shape() % 2 == shape % 2;
+            let brute = prims.iter().any(|p| overlaps(p, lo, hi) && pick(p));
+            prop_assert_eq!(bvh.any_in_box(lo, hi, pick), brute);
+            found += brute as u32;
+        }
+        prop_assert!(n < 40 || found > 0);
+    }
 }
 
 /// Spheres at geometrically shrinking distances along an axis: each
