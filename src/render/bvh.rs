@@ -513,9 +513,7 @@ impl Bvh {
             }
         }
     }
-}
 
-impl Bvh {
     /// Whether some primitive whose bounds overlap the box `lo..=hi`
     /// satisfies `pred`: a walk of the nodes whose boxes overlap it.
     pub fn any_in_box(&self, lo: Vec3, hi: Vec3, mut pred: impl FnMut(&Prim) -> bool) -> bool {
