@@ -24,6 +24,8 @@ use std::time::Instant;
 mod common;
 
 fn main() {
+    // Freed buffers are reused, as in the executable.
+    ppm_drive::os::keep_freed_memory();
     // PPM_BENCH_PHOTONS / PPM_BENCH_RES / PPM_BENCH_ITERATIONS shrink the run (e.g. under a
     // profiler); PPM_BENCH_SCENES=cornell-caustic picks the examples.
     let env = |k: &str, d: u64| {

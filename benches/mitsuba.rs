@@ -295,6 +295,8 @@ fn error_after_cpu(name: &str, budget: f64) {
 }
 
 fn main() {
+    // Freed buffers are reused, as in the executable.
+    ppm_drive::os::keep_freed_memory();
     if let Err(e) = venv::installed_versions(&venv::default_venv()) {
         println!("mitsuba benchmark skipped: {e}");
         return;

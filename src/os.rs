@@ -1,7 +1,7 @@
 //! The few calls into the operating system that the standard library does
 //! not offer: killing a child's process group, waiting for a child without
-//! reaping it, making a child die with its parent, and reading the process's
-//! CPU time. Each `unsafe` block is a plain libc call with no memory
+//! reaping it, making a child die with its parent, reading the process's
+//! CPU time, and telling malloc to keep freed memory. Each `unsafe` block is a plain libc call with no memory
 //! preconditions beyond the one it states.
 
 use std::io;
@@ -28,6 +28,23 @@ pub fn process_cpu_seconds() -> f64 {
         libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts);
     }
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// Makes glibc's malloc keep freed memory for the next allocation instead
+/// of handing it back to the kernel. Every built-in iteration allocates and
+/// frees the same buffers (tens of MB at 512²); returned, each page faults
+/// again on first use, and with two threads each return also flushes the
+/// other CPU's TLB: about 5 % of a two-thread render's CPU time at 512²
+/// (`perf`, cornell-caustic). Resident memory stays at one iteration's
+/// peak. Allocations past 32 MB are still mapped and unmapped on their own.
+/// Elsewhere than glibc this does nothing.
+pub fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt(3) only sets malloc's tuning parameters.
+    unsafe {
+        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+    }
 }
 
 /// CPU seconds of this process, of its children that have been waited for,

@@ -216,6 +216,7 @@ impl ScheduleArgs {
 
 /// Runs the CLI and returns the process exit code.
 pub fn main() -> i32 {
+    crate::os::keep_freed_memory();
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     match dispatch(cli, &matches) {

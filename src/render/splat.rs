@@ -67,6 +67,17 @@ pub(super) struct PhotonHit {
     pub(super) cell: u64,
 }
 
+/// `n` zeros, written now. `vec![0; n]` maps fresh pages to the shared
+/// zero page, and the first add into each page then faults again and
+/// flushes every CPU's TLB (about 2 % of a two-thread photon pass at 512²,
+/// `perf`). The zero goes through `black_box` so that the fill is not
+/// turned back into a zeroed allocation.
+fn written_zeros<T: Copy + Default>(n: usize) -> Vec<T> {
+    let mut v = Vec::with_capacity(n);
+    v.resize(n, std::hint::black_box(T::default()));
+    v
+}
+
 /// One worker's photon hits and splat sums.
 pub(super) struct Splatter {
     /// Hits not yet splatted.
@@ -85,11 +96,11 @@ impl Splatter {
     pub(super) fn new(entries: usize, capacity: usize) -> Splatter {
         Splatter {
             hits: Vec::with_capacity(capacity),
-            buckets: Vec::new(),
+            buckets: Vec::with_capacity(capacity),
             offsets: Vec::new(),
-            sorted: Vec::new(),
+            sorted: Vec::with_capacity(capacity),
             // `LANES` pads, so that a group's masked add can run past the end.
-            acc: vec![[0u64; 3]; entries + LANES],
+            acc: written_zeros(entries + LANES),
             deposits: 0,
         }
     }
@@ -419,7 +430,7 @@ pub(super) struct WideSums {
 impl WideSums {
     pub(super) fn new<P>(set: Option<&PointSet<P>>) -> WideSums {
         WideSums {
-            acc: vec![[0; 3]; set.map_or(0, |s| s.grid.entry_vp.len())],
+            acc: written_zeros(set.map_or(0, |s| s.grid.entry_vp.len())),
             deposits: 0,
         }
     }
