@@ -9,13 +9,14 @@
 # For each scene:
 #   alpha     the built-in backend at alpha 0.3, 0.5, 2/3 and 0.7
 #   photons   the built-in backend at 100k, 300k, 1M and 2M photons per
-#             iteration (one eye sample per pixel per iteration)
+#             iteration (the examples' 4 eye samples per pixel per iteration)
 #   backends  the built-in and mitsuba photon mappers, and Mitsuba 3's own
 #             path tracer (mitsuba-path, 16 samples per pixel per pass) given
 #             the same time: the unbiased method a user would otherwise pick
 #   time-to-error  the built-in backend's eye samplers x --split-glass 0/2
-#             x --boundary-rays 0/8 racing to the error of Mitsuba 3's path
-#             at 1024 spp, --photons auto (photons and eye samples) against
+#             x --boundary-rays 0/8 (at 1 eye sample per pixel per
+#             iteration, as issue 14 found the examples) racing to the error
+#             of Mitsuba 3's path at 1024 spp, --photons auto (photons and eye samples) against
 #             fixed counts, and 1, 2, 4
 #             and 8 eye samples per pixel per iteration
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
@@ -25,7 +26,8 @@
 #             a temporary worktree) against this commit: `cargo bench`'s photon
 #             paths per CPU-second, and CPU time to Mitsuba's 1024-spp error
 #             with the same eye pass (sobol, --split-glass 2, no boundary rays,
-#             which that commit lacks), 5 seeds each, alternating
+#             which that commit lacks; 1 eye sample per pixel), 5 seeds
+#             each, alternating
 # and then cornell-caustic's convergence at three pixels (paper Fig. 4, 24 runs
 # of 64 iterations) and the memoryless demonstration.
 # Every bench runs each configuration for PPM_BENCH_TIME (default 20s) of wall
@@ -78,7 +80,7 @@ for ex in cornell-caustic light-fixture; do
     level=$("$bin" compare "$d/mitsuba-1024spp.exr" "$ref" --mask-above 2 | awk '$1 == "all" { print $3 }')
     mcpu=$(grep -oE '[0-9.]+ s CPU' "$d/mitsuba-1024spp.log" | head -1 | cut -d' ' -f1)
     echo "$level $mcpu" > "$d/mitsuba-1024spp.txt"
-    "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
+    "$bin" bench "$xml" -D res=128 -D spp=1 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
         --samplers independent,sobol --splits 0,2 --boundaries 0,8 --levels "$level" --out "$d"
     "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 \
         --photons 250000,1000000,auto --levels "$level" --out "$d/photons"
@@ -128,7 +130,7 @@ for ex in cornell-caustic light-fixture; do
             if [ "$which" = before ]; then b="$old/target/release/ppm-drive" extra=(); else
                 b="$bin" extra=(--boundaries 0); fi
             run="$d/$ex-$which-seed$seed"
-            "$b" bench "$xml" -D res=128 --reference "$ref" --time 10s --seed "$seed" --mask-above 2 \
+            "$b" bench "$xml" -D res=128 -D spp=1 --reference "$ref" --time 10s --seed "$seed" --mask-above 2 \
                 --photons 250000 --samplers sobol --splits 2 "${extra[@]}" --levels "$level" \
                 --out "$run" > /dev/null
             # CPU seconds at the first iteration at or below the level.
@@ -148,7 +150,7 @@ done
 # the paper's i.i.d. iterations (independent eye samples, no splitting:
 # the stratified default makes Eqs. 13 and 18 bounds, not predictions).
 echo "== convergence"
-"$bin" convergence examples/cornell-caustic/scene.xml -D res=128 --photons 1e5 --runs 24 -n 64 \
+"$bin" convergence examples/cornell-caustic/scene.xml -D res=128 -D spp=1 --photons 1e5 --runs 24 -n 64 \
     --sampler independent --split-glass 0 --boundary-rays 0 \
     --pixel 93,113 --pixel 64,60 --pixel 30,120 --reference tests/data/references/cornell-caustic.exr \
     --out "$out/convergence" > "$out/convergence/slopes.txt" 2> "$out/convergence.log" \
@@ -176,12 +178,13 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo
     echo "The level is the relative MSE of Mitsuba 3's \`path\` at 1024 spp (one render, \`ppm-drive"
     echo "reference --spp 1024\`) against the 65536-spp reference; the built-in backend at 250k photons"
-    echo "per iteration with each eye sampler, \`--split-glass\` 0 or 2 and \`--boundary-rays\` 0 or 8"
-    echo "races to it (\`independent split=0 boundary=0\` is the paper's method as it stands, \`sobol"
-    echo "split=2 boundary=8\` today's defaults); then, with the defaults, \`--photons auto\` (which also"
-    echo "chooses the eye samples per pixel; its pilot's"
-    echo "time included) against 250k and 1M photons per iteration, and 1, 2, 4 and 8 eye samples per"
-    echo "pixel per iteration (\`--spp\`; the examples ask for 1) at 250k photons."
+    echo "and 1 eye sample per pixel per iteration (as issue 14 found the examples) with each eye"
+    echo "sampler, \`--split-glass\` 0 or 2 and \`--boundary-rays\` 0 or 8 races to it (\`independent"
+    echo "split=0 boundary=0\` is the paper's method as it stands, \`sobol split=2 boundary=8\` today's"
+    echo "defaults but for the eye samples); then, with the defaults, \`--photons auto\` (which also"
+    echo "chooses the eye samples per pixel; its pilot's time included) against 250k and 1M photons per"
+    echo "iteration, and 1, 2, 4 and 8 eye samples per pixel per iteration (\`--spp\`; the examples ask"
+    echo "for 4 since 2026-12-25, 1 before) at 250k photons."
     for ex in cornell-caustic light-fixture; do
         d="$out/$ex/time-to-error"
         read -r level mcpu < "$d/mitsuba-1024spp.txt"
@@ -229,8 +232,8 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
         "$out/photon-pass/throughput.txt" | sort
     echo
     echo "CPU seconds to Mitsuba 3 path's 1024-spp error (the levels above) with the same eye pass"
-    echo "on both (\`--sampler sobol --split-glass 2\`, no boundary rays, 250k photons per iteration,"
-    echo "128x128), master seeds 0 to 4, the two builds alternating; the ratio of the medians:"
+    echo "on both (\`--sampler sobol --split-glass 2\`, no boundary rays, 250k photons and 1 eye sample"
+    echo "per pixel per iteration, 128x128), master seeds 0 to 4, the two builds alternating; the ratio of the medians:"
     echo
     echo "| scene | before, seeds 0-4 | after, seeds 0-4 | median before / median after |"
     echo "|---|---|---|---|"
@@ -247,7 +250,7 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo
     echo "## Convergence at three pixels (paper Fig. 4)"
     echo
-    echo "cornell-caustic at 128x128, 100k photons per iteration, alpha 0.7, 24 independent runs of"
+    echo "cornell-caustic at 128x128, 100k photons and 1 eye sample per pixel per iteration, alpha 0.7, 24 independent runs of"
     echo "64 iterations, 3x3 windows (\`ppm-drive convergence --sampler independent --split-glass 0 --boundary-rays 0\`,"
     echo "the paper's i.i.d. iterations). Dashed: Eqs. 13 and 18 anchored"
     echo "at n = 1. A '-' slope: the expected error changes sign within the fitted range, i.e."

@@ -425,7 +425,8 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     let chosen = pilot["chosen"].as_u64().unwrap();
     let spp = pilot["chosen_eye_samples"].as_u64().unwrap();
     assert_eq!(r1["parameters"]["eye_samples"].as_u64(), Some(spp));
-    assert_eq!(pilot["default_eye_samples"].as_u64(), Some(1), "{pilot}");
+    // The example asks for 4 eye samples per pixel per iteration.
+    assert_eq!(pilot["default_eye_samples"].as_u64(), Some(4), "{pilot}");
     assert!((1..=16).contains(&spp), "{pilot}");
     assert_eq!(
         pilot["seconds"].as_array().map(Vec::len),

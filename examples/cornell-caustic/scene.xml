@@ -14,14 +14,14 @@
   Parameters (override with `mitsuba -D name=value` / mi.load_file(path, name=value)):
     res        image width = height in pixels           (default 256)
     spp        eye samples per pixel: per ppm-drive iteration, or in total for
-               Mitsuba (the reference script sets its own count) (default 1)
+               Mitsuba (the reference script sets its own count) (default 4)
     max_depth  longest path, Mitsuba `path` semantics,  (default -1 = infinite,
                -1 means unlimited (Russian roulette)     i.e. full global illumination)
     rr_depth   depth at which Russian roulette starts   (default 5)
 -->
 <scene version="3.0.0">
     <default name="res" value="256"/>
-    <default name="spp" value="1"/>
+    <default name="spp" value="4"/>
     <default name="max_depth" value="-1"/>
     <default name="rr_depth" value="5"/>
 

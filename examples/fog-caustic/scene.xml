@@ -15,7 +15,7 @@
 
   Parameters:
     res        image width = height in pixels           (default 256)
-    spp        eye samples per pixel per iteration     (default 1)
+    spp        eye samples per pixel per iteration     (default 4)
     max_depth  longest path (-1: unlimited)             (default -1)
     rr_depth   depth at which Russian roulette starts   (default 5)
     sigma_t    the fog's extinction per unit            (default 0.35)
@@ -23,7 +23,7 @@
 -->
 <scene version="3.0.0">
     <default name="res" value="256"/>
-    <default name="spp" value="1"/>
+    <default name="spp" value="4"/>
     <default name="max_depth" value="-1"/>
     <default name="rr_depth" value="5"/>
     <default name="sigma_t" value="0.35"/>

@@ -17,13 +17,13 @@
 
   Parameters (set with -D name=value):
     res        image width = height in pixels          (default 128)
-    spp        eye samples per pixel (per iteration)   (default 1)
+    spp        eye samples per pixel (per iteration)   (default 4)
     max_depth  longest path, Mitsuba `path` semantics  (default -1 = unlimited)
     rr_depth   depth at which Russian roulette starts  (default 5)
 -->
 <scene version="3.0.0">
     <default name="res" value="128"/>
-    <default name="spp" value="1"/>
+    <default name="spp" value="4"/>
     <default name="max_depth" value="-1"/>
     <default name="rr_depth" value="5"/>
 
