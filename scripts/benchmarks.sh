@@ -16,9 +16,9 @@
 #   time-to-error  the built-in backend's eye samplers x --split-glass 0/2
 #             x --boundary-rays 0/8 (at 1 eye sample per pixel per
 #             iteration, as issue 14 found the examples) racing to the error
-#             of Mitsuba 3's path at 1024 spp, --photons auto (photons and eye samples) against
-#             fixed counts, and 1, 2, 4
-#             and 8 eye samples per pixel per iteration
+#             of Mitsuba 3's path at 1024 spp, --photons auto (photons and
+#             eye samples) against fixed counts, and 1, 2, 4 and 8 eye
+#             samples per pixel per iteration
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
 #             long run (64 iterations of 1M photons at a quarter of the
 #             radius): its light transport differs from Mitsuba's
