@@ -1,8 +1,9 @@
 //! The few calls into the operating system that the standard library does
 //! not offer: killing a child's process group, waiting for a child without
 //! reaping it, making a child die with its parent, reading the process's
-//! CPU time, and telling malloc to keep freed memory. Each `unsafe` block is a plain libc call with no memory
-//! preconditions beyond the one it states.
+//! CPU time, and telling malloc to keep freed memory. Each `unsafe` block
+//! is a plain libc call with no memory preconditions beyond the one it
+//! states.
 
 use std::io;
 use std::process::{Child, Command};
