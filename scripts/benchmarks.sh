@@ -17,8 +17,9 @@
 #             x --boundary-rays 0/8 (at 1 eye sample per pixel per
 #             iteration, as issue 14 found the examples) racing to the error
 #             of Mitsuba 3's path at 1024 spp, --photons auto (photons and
-#             eye samples) against fixed counts, and 1, 2, 4 and 8 eye
-#             samples per pixel per iteration
+#             eye samples) against fixed counts, 1, 2, 4 and 8 eye
+#             samples per pixel per iteration, and the default photon count
+#             against the fixed 1M it replaced (5 seeds each)
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
 #             long run (64 iterations of 1M photons at a quarter of the
 #             radius): its light transport differs from Mitsuba's
@@ -67,6 +68,15 @@ for spec in "cornell-caustic 0.03" "light-fixture 0.05"; do
         -D PPM_GatherMax=1000000 --time "$T" --mask-above 2 --photons 1e5,4e5 --out "$out/$ex/povray"
 done
 
+# CPU seconds at the first iteration of a bench's CSV ($1) at or below the
+# level $2, or '-' if none reaches it.
+time_to_level() {
+    awk -F, -v level="$2" '
+        NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+        t == "" && $(col["rel_mse"]) + 0 <= level + 0 { t = $(col["cpu_seconds"]) }
+        END { print (t == "" ? "-" : t) }' "$1"
+}
+
 # Time to Mitsuba's error: the relative MSE of Mitsuba 3's own path tracer at
 # 1024 spp (against the 65536-spp reference) is the level; the built-in
 # backend's eye samplers, --split-glass and --boundary-rays values race to
@@ -87,6 +97,18 @@ for ex in cornell-caustic light-fixture; do
     "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
         --backend builtin:spp=1,builtin:spp=2,builtin:spp=4,builtin:spp=8 --levels "$level" \
         --out "$d/eye-samples"
+    # The default photon count (1M per 256x256 pixels, so 250k here) against
+    # the fixed 1M it replaced: master seeds 0-4, alternating, 10 iterations.
+    for seed in 0 1 2 3 4; do
+        for m in default 1000000; do
+            extra=(); [ "$m" = default ] || extra=(--photons "$m")
+            run="$d/defaults/$m-seed$seed"
+            "$bin" bench "$xml" -D res=128 --reference "$ref" -n 10 --seed "$seed" --mask-above 2 \
+                "${extra[@]}" --levels "$level" --out "$run" > /dev/null
+            echo "$m $seed $(time_to_level "$run/bench.csv" "$level")" >> "$d/defaults.txt"
+            rm -f "$run/error-vs-time.png"
+        done
+    done
 done
 
 # The photon pass before and after issue 14's Sec. 4: the commit before its
@@ -133,12 +155,7 @@ for ex in cornell-caustic light-fixture; do
             "$b" bench "$xml" -D res=128 -D spp=1 --reference "$ref" --time 10s --seed "$seed" --mask-above 2 \
                 --photons 250000 --samplers sobol --splits 2 "${extra[@]}" --levels "$level" \
                 --out "$run" > /dev/null
-            # CPU seconds at the first iteration at or below the level.
-            t=$(awk -F, -v level="$level" '
-                NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
-                t == "" && $(col["rel_mse"]) + 0 <= level + 0 { t = $(col["cpu_seconds"]) }
-                END { print (t == "" ? "-" : t) }' "$run/bench.csv")
-            echo "$ex $which $seed $t" >> "$d/time-to-error.txt"
+            echo "$ex $which $seed $(time_to_level "$run/bench.csv" "$level")" >> "$d/time-to-error.txt"
             rm -f "$run/error-vs-time.png"
         done
     done
@@ -160,6 +177,12 @@ echo "== convergence"
     --out "$out/demo-memoryless"
 
 # BENCHMARKS.md: the machine, then each summary with its plot.
+# An awk function: the median of a space-separated list of numbers.
+median_awk='function median(list,   n, v, i, j, x) {
+    n = split(list, v, " ")
+    for (i = 2; i <= n; i++) for (j = i; j > 1 && v[j - 1] + 0 > v[j] + 0; j--) {
+        x = v[j]; v[j] = v[j - 1]; v[j - 1] = x }
+    return n % 2 ? v[(n + 1) / 2] : (v[n / 2] + v[n / 2 + 1]) / 2 }'
 took=$(( $(date +%s) - start ))
 cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
 {
@@ -183,8 +206,9 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo "split=0 boundary=0\` is the paper's method as it stands, \`sobol split=2 boundary=8\` today's"
     echo "defaults but for the eye samples); then, with the defaults, \`--photons auto\` (which also"
     echo "chooses the eye samples per pixel; its pilot's time included) against 250k and 1M photons per"
-    echo "iteration, and 1, 2, 4 and 8 eye samples per pixel per iteration (\`--spp\`; the examples ask"
-    echo "for 4 since 2026-12-25, 1 before) at 250k photons."
+    echo "iteration (250k is the default at 128x128 since 2026-12-25, 1M before), and 1, 2, 4 and 8 eye"
+    echo "samples per pixel per iteration (\`--spp\`; the examples ask for 4 since 2026-12-25, 1 before)"
+    echo "at 250k photons."
     for ex in cornell-caustic light-fixture; do
         d="$out/$ex/time-to-error"
         read -r level mcpu < "$d/mitsuba-1024spp.txt"
@@ -204,6 +228,21 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
         echo "![$ex eye samples]($d/eye-samples/error-vs-time.png)"
         echo
         tail -n +2 "$d/eye-samples/summary.md" | sed 's/^## /##### /'
+        echo
+        echo "#### $ex: the default photon count against 1M, master seeds 0-4"
+        echo
+        echo "CPU seconds to the level with the defaults (the default count is 1M per 256x256 pixels, so"
+        echo "250k here) and with \`--photons 1000000\` (the fixed default before 2026-12-25); 10 iterations"
+        echo "each, the two alternating:"
+        echo
+        echo "| photons | seeds 0-4 | median | median / Mitsuba's CPU s |"
+        echo "|---|---|---|---|"
+        awk -v mcpu="$mcpu" "$median_awk"'
+            { t[$1] = t[$1] " " $3 }
+            END { for (c in t) { ok = (t[c] !~ /-/); md = ok ? median(t[c]) : 0
+                  printf "| %s |%s | %s | %s |\n", (c == "default" ? "default (250000)" : c), t[c],
+                      ok ? sprintf("%.3f", md) : "-", ok ? sprintf("%.3f", md / mcpu) : "-" } }' \
+            "$d/defaults.txt" | sort -r
     done
     for ex in cornell-caustic light-fixture; do
         for study in alpha photons backends povray; do
@@ -237,11 +276,7 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo
     echo "| scene | before, seeds 0-4 | after, seeds 0-4 | median before / median after |"
     echo "|---|---|---|---|"
-    awk 'function median(list,   n, v, i, j, x) {
-             n = split(list, v, " ")
-             for (i = 2; i <= n; i++) for (j = i; j > 1 && v[j - 1] + 0 > v[j] + 0; j--) {
-                 x = v[j]; v[j] = v[j - 1]; v[j - 1] = x }
-             return n % 2 ? v[(n + 1) / 2] : (v[n / 2] + v[n / 2 + 1]) / 2 }
+    awk "$median_awk"'
          { t[$1 " " $2] = t[$1 " " $2] " " $4; k[$1] = 1 }
          END { for (s in k) { b = t[s " before"]; a = t[s " after"];
                ok = (b !~ /-/ && a !~ /-/)

@@ -415,7 +415,7 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     assert!(o.status.success(), "{err}");
     assert!(
         err.contains(
-            "--photons auto: pilot of 2 iterations at 62500 and 250000 photons and 1 and 4 \
+            "--photons auto: pilot of 2 iterations at 1000 and 4000 photons and 1 and 4 \
              eye samples per pixel"
         ),
         "{err}"
@@ -425,8 +425,10 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     let chosen = pilot["chosen"].as_u64().unwrap();
     let spp = pilot["chosen_eye_samples"].as_u64().unwrap();
     assert_eq!(r1["parameters"]["eye_samples"].as_u64(), Some(spp));
-    // The example asks for 4 eye samples per pixel per iteration.
+    // The example asks for 4 eye samples per pixel per iteration; the
+    // default count at 32x32 is 1M * 32 * 32 / 256^2.
     assert_eq!(pilot["default_eye_samples"].as_u64(), Some(4), "{pilot}");
+    assert_eq!(pilot["default"].as_u64(), Some(15_625), "{pilot}");
     assert!((1..=16).contains(&spp), "{pilot}");
     assert_eq!(
         pilot["seconds"].as_array().map(Vec::len),
@@ -460,8 +462,9 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
         read("a.exr") == read("c.exr"),
         "-m {m} --spp {s} --radius {r} did not repeat the auto run"
     );
-    // Within 1/32 .. 16 times the default, rounded to a coarse step.
-    assert!((30_000..=15_000_000).contains(&chosen), "{pilot}");
+    // Within 1/32 .. 16 times the default (and at least 1000), rounded to
+    // a coarse step.
+    assert!((1000..=250_000).contains(&chosen), "{pilot}");
     // The costs are timed (on a loaded machine a slope can be clamped to
     // 0); the variances come from the images, which the seeds fix.
     for k in [
@@ -494,7 +497,7 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
     let o = run(d.path(), &fixed);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("at 62500 and 250000 photons ("), "{err}");
+    assert!(err.contains("at 1000 and 4000 photons ("), "{err}");
     assert!(!err.contains("eye samples per pixel"), "{err}");
     let r3 = report("r3.json");
     let pilot = &r3["parameters"]["photon_pilot"];

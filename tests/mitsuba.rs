@@ -207,7 +207,7 @@ fn photons_auto_chooses_eye_samples_for_the_worker() {
     let e = stderr(&o);
     assert!(o.status.success(), "{e}");
     assert!(
-        e.contains("at 62500 and 250000 photons and 1 and 4 eye samples per pixel"),
+        e.contains("at 1000 and 4000 photons and 1 and 4 eye samples per pixel"),
         "{e}"
     );
     let r: serde_json::Value =
@@ -215,6 +215,8 @@ fn photons_auto_chooses_eye_samples_for_the_worker() {
     let pilot = &r["parameters"]["photon_pilot"];
     let spp = pilot["chosen_eye_samples"].as_u64().unwrap();
     assert_eq!(r["parameters"]["eye_samples"].as_u64(), Some(spp), "{r}");
+    // The default count follows the film: 1M * 32 * 32 / 256^2.
+    assert_eq!(pilot["default"].as_u64(), Some(15_625), "{pilot}");
     assert!(
         e.contains(&format!("and {spp} eye samples per pixel for 2 iterations")),
         "{e}"

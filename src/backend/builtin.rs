@@ -3,7 +3,8 @@
 //! renders one iteration in-process, parallel inside (so one job at a time).
 
 use super::{
-    Backend, BackendError, Control, IterationSpec, check_radius_scale, default_reference_radius,
+    Backend, BackendError, Control, IterationSpec, check_radius_scale, default_photon_count,
+    default_reference_radius,
 };
 use crate::image::Image;
 use crate::render::boundary::MAX_BOUNDARY_RAYS;
@@ -403,8 +404,10 @@ impl Backend for BuiltinBackend {
         1
     }
 
+    /// [`default_photon_count`] for the camera's image.
     fn default_photons(&self) -> u64 {
-        1_000_000
+        let c = &self.world.camera;
+        default_photon_count(c.width, c.height)
     }
 
     /// The camera's count, unless `--spp` gave it.

@@ -232,6 +232,30 @@ pub fn render_caught(
         })
 }
 
+/// Photons per iteration at 256x256 pixels when the user does not say
+/// (`--photons`), for the backends that know their image's size; other
+/// sizes scale it by [`default_photon_count`].
+pub const PHOTONS_AT_256: u64 = 1_000_000;
+
+/// The most photons per iteration [`default_photon_count`] gives (the
+/// count at 1024x1024): the local radius modes keep about 256 bytes per
+/// photon, and an iteration is the unit of progress and of checkpoints.
+pub const MAX_DEFAULT_PHOTONS: u64 = 16 * PHOTONS_AT_256;
+
+/// The default photon count per iteration for a `width` x `height` image:
+/// [`PHOTONS_AT_256`] per 256x256 pixels (about 15 per pixel; 250k at
+/// 128x128, 4M at 512x512), between 1000 and [`MAX_DEFAULT_PHOTONS`]. The
+/// eye pass costs in proportion to the pixels, so the two passes keep the
+/// balance of the examples' own size, where `--photons auto`'s pilot finds
+/// 1M about right. Measured at 128x128 (README, "Balance chosen for the
+/// user"): 250k photons reached Mitsuba 3 path's 1024-spp error sooner than
+/// 500k and 1M on both examples, and ended lowest.
+pub fn default_photon_count(width: usize, height: usize) -> u64 {
+    let pixels = width as f64 * height as f64;
+    let m = PHOTONS_AT_256 as f64 * pixels / 65536.0;
+    m.round().clamp(1000.0, MAX_DEFAULT_PHOTONS as f64) as u64
+}
+
 /// Photons expected inside one gather disc on a uniformly lit surface at the
 /// default radius.
 pub const PHOTONS_PER_GATHER: f64 = 40.0;
@@ -366,6 +390,25 @@ impl BackendChoice {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_default_photon_count_follows_the_pixels() {
+        assert_eq!(default_photon_count(256, 256), PHOTONS_AT_256);
+        assert_eq!(default_photon_count(128, 128), 250_000);
+        assert_eq!(default_photon_count(512, 512), 4_000_000);
+        assert_eq!(default_photon_count(1024, 256), 4_000_000);
+        // 1M * 1920 * 1080 / 65536 = 31.64M, above the cap.
+        assert_eq!(default_photon_count(1920, 1080), MAX_DEFAULT_PHOTONS);
+        assert_eq!(default_photon_count(1024, 1024), MAX_DEFAULT_PHOTONS);
+        assert_eq!(default_photon_count(100, 100), 152_588);
+        // Never below a thousand, and no overflow for absurd films.
+        assert_eq!(default_photon_count(1, 1), 1000);
+        assert_eq!(default_photon_count(0, 0), 1000);
+        assert_eq!(
+            default_photon_count(usize::MAX, usize::MAX),
+            MAX_DEFAULT_PHOTONS
+        );
+    }
 
     #[test]
     fn radii_are_checked_against_the_scene_scale() {

@@ -61,8 +61,9 @@ pub struct RenderArgs {
         allow_negative_numbers = true
     )]
     pub alpha: f64,
-    /// Photons emitted per iteration [default: 1000000 for the built-in
-    /// renderer and mitsuba, 100000 for the others]. With povray: the
+    /// Photons emitted per iteration [default: for the built-in renderer
+    /// and mitsuba 1000000 per 256x256 pixels of the image (250000 at
+    /// 128x128), at most 16000000; 100000 for the others]. With povray: the
     /// photons each light shoots at each PPM_Target. `auto`: a short pilot
     /// (4 iterations at each of two counts, and with the built-in and
     /// mitsuba backends at 1 and 4 eye samples per pixel, unless --spp is

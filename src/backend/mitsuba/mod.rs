@@ -26,7 +26,10 @@
 pub mod venv;
 pub mod worker;
 
-use super::{Backend, BackendError, Control, IterationSpec, default_reference_radius};
+use super::{
+    Backend, BackendError, Control, IterationSpec, PHOTONS_AT_256, default_photon_count,
+    default_reference_radius,
+};
 use crate::image::Image;
 use crate::kernel::Kernel;
 use crate::run::state::content_hash;
@@ -393,8 +396,11 @@ impl Backend for MitsubaBackend {
         1
     }
 
+    /// [`default_photon_count`] for the sensor's film (known after the
+    /// preflight; [`PHOTONS_AT_256`] before it).
     fn default_photons(&self) -> u64 {
-        1_000_000
+        self.image_size()
+            .map_or(PHOTONS_AT_256, |(w, h)| default_photon_count(w, h))
     }
 
     fn warnings(&self, _photons: u64) -> Vec<String> {
