@@ -65,13 +65,13 @@ pub struct RenderArgs {
     /// and mitsuba 1000000 per 256x256 pixels of the image (250000 at
     /// 128x128), at most 16000000; 100000 for the others]. With povray: the
     /// photons each light shoots at each PPM_Target. `auto`: a short pilot
-    /// (4 iterations at each of two counts, and with the built-in and
-    /// mitsuba backends at 1 and 4 eye samples per pixel, unless --spp is
-    /// given; not averaged) measures the cost and noise of both passes and picks the
-    /// count, then the eye samples per pixel per iteration at that count,
-    /// with the fastest error decrease per second; the choice is printed
-    /// and recorded in the report and checkpoint (a resume keeps it; not
-    /// with --range or slurm).
+    /// (2 iterations at each of two counts, the default /16 and 4 times
+    /// that, and with the built-in and mitsuba backends at 1 and 4 eye
+    /// samples per pixel, unless --spp is given; not averaged) measures the
+    /// cost and noise of both passes and picks the count, then the eye
+    /// samples per pixel per iteration at that count, with the fastest
+    /// error decrease per second; the choice is printed and recorded in the
+    /// report and checkpoint (a resume keeps it; not with --range or slurm).
     #[arg(long, short = 'm', value_parser = parse_photons, value_name = "M|auto")]
     pub photons: Option<PhotonCount>,
     /// The averaged image, 32-bit float EXR [default: ppm-drive.exr].
