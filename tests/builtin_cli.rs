@@ -462,9 +462,10 @@ fn photons_auto_runs_a_pilot_records_its_choice_and_a_resume_keeps_it() {
         read("a.exr") == read("c.exr"),
         "-m {m} --spp {s} --radius {r} did not repeat the auto run"
     );
-    // Within 1/32 .. 16 times the default (and at least 1000), rounded to
-    // a coarse step.
-    assert!((1000..=250_000).contains(&chosen), "{pilot}");
+    // Within 1/32 .. 16 times the default (and at least 1000), each end
+    // rounded to the nearest 1-1.5-2-3-5-7 step: 16 x 15625 = 250k rounds
+    // to 300k.
+    assert!((1000..=300_000).contains(&chosen), "{pilot}");
     // The costs are timed (on a loaded machine a slope can be clamped to
     // 0); the variances come from the images, which the seeds fix.
     for k in [
