@@ -484,6 +484,48 @@ mod tests {
         assert_eq!(back.records.len(), RECORD_TAIL);
     }
 
+    /// A checkpoint gives back every float bit for bit: a resume compares
+    /// the radius with the command line's and re-reports the pilot, so a
+    /// value parsed one ULP off (serde_json's default parser does that to
+    /// 2.3360577777777778e-7) would refuse the resume or change its report.
+    #[test]
+    fn floats_survive_a_checkpoint_bit_for_bit() {
+        let mut id: RunIdentity = serde_json::from_str(
+            r#"{"scene":"s","scene_hash":"0","backend":"b","backend_config":"c","alpha":0.7,"radius":1.0,"radius3":1.0,"seed":0,"photons":1,"kernel":"box","defines":[]}"#,
+        )
+        .unwrap();
+        let hard = 2.3360577777777778e-7_f64;
+        let mut x = 0x1234_5678_9abc_def0_u64;
+        let mut values = vec![hard];
+        for _ in 0..2000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = f64::from_bits(x);
+            if v.is_finite() {
+                values.push(v);
+            }
+        }
+        for v in values {
+            id.radius = v;
+            let s = RunState {
+                identity: id.clone(),
+                run_length: None,
+                range: (1, 1),
+                done: RangeSet::default(),
+                failed: RangeSet::default(),
+                records: vec![],
+                tally: Tally::default(),
+                elapsed: v.abs(),
+                driver_seconds: 0.0,
+                photon_pilot: None,
+            };
+            let back = RunState::from_json(&s.to_json()).unwrap();
+            assert_eq!(back.identity.radius.to_bits(), v.to_bits(), "{v:e}");
+            assert_eq!(back.elapsed.to_bits(), v.abs().to_bits(), "{v:e}");
+        }
+    }
+
     #[test]
     fn range_set_basics() {
         let mut s = RangeSet::default();
