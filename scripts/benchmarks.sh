@@ -18,8 +18,9 @@
 #             iteration, as issue 14 found the examples) racing to the error
 #             of Mitsuba 3's path at 1024 spp, --photons auto (photons and
 #             eye samples) against fixed counts, 1, 2, 4 and 8 eye
-#             samples per pixel per iteration, and the default photon count
-#             against the fixed 1M it replaced (5 seeds each)
+#             samples per pixel per iteration, and the defaults against the
+#             fixed 1M photons they replaced and against no emission samples
+#             (5 seeds each)
 #   povray    the POV-Ray backend at two photon counts, against POV-Ray's own
 #             long run (64 iterations of 1M photons at a quarter of the
 #             radius): its light transport differs from Mitsuba's
@@ -79,8 +80,9 @@ time_to_level() {
 
 # Time to Mitsuba's error: the relative MSE of Mitsuba 3's own path tracer at
 # 1024 spp (against the 65536-spp reference) is the level; the built-in
-# backend's eye samplers, --split-glass and --boundary-rays values race to
-# it, and then (with the defaults) --photons auto and two fixed counts.
+# backend's eye samplers, --split-glass and --boundary-rays values (without
+# emission samples, which came later) race to it, and then (with the
+# defaults) --photons auto and two fixed counts.
 for ex in cornell-caustic light-fixture; do
     xml="examples/$ex/scene.xml" ref="tests/data/references/$ex.exr"
     d="$out/$ex/time-to-error"
@@ -91,17 +93,23 @@ for ex in cornell-caustic light-fixture; do
     mcpu=$(grep -oE '[0-9.]+ s CPU' "$d/mitsuba-1024spp.log" | head -1 | cut -d' ' -f1)
     echo "$level $mcpu" > "$d/mitsuba-1024spp.txt"
     "$bin" bench "$xml" -D res=128 -D spp=1 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
-        --samplers independent,sobol --splits 0,2 --boundaries 0,8 --levels "$level" --out "$d"
+        --samplers independent,sobol --splits 0,2 --boundaries 0,8 --emission-samples 0 \
+        --levels "$level" --out "$d"
     "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 \
         --photons 250000,1000000,auto --levels "$level" --out "$d/photons"
     "$bin" bench "$xml" -D res=128 --reference "$ref" --time "$T" --mask-above 2 --photons 250000 \
         --backend builtin:spp=1,builtin:spp=2,builtin:spp=4,builtin:spp=8 --levels "$level" \
         --out "$d/eye-samples"
-    # The default photon count (1M per 256x256 pixels, so 250k here) against
-    # the fixed 1M it replaced: master seeds 0-4, alternating, 10 iterations.
+    # The defaults (1M photons per 256x256 pixels, so 250k here; 3 emission
+    # samples) against the fixed 1M photons they replaced and against no
+    # emission samples: master seeds 0-4, alternating, 10 iterations.
     for seed in 0 1 2 3 4; do
-        for m in default 1000000; do
-            extra=(); [ "$m" = default ] || extra=(--photons "$m")
+        for m in default 1000000 emission0; do
+            case $m in
+                default) extra=() ;;
+                emission0) extra=(--emission-samples 0) ;;
+                *) extra=(--photons "$m") ;;
+            esac
             run="$d/defaults/$m-seed$seed"
             "$bin" bench "$xml" -D res=128 --reference "$ref" -n 10 --seed "$seed" --mask-above 2 \
                 "${extra[@]}" --levels "$level" --out "$run" > /dev/null
@@ -204,7 +212,8 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
     echo "and 1 eye sample per pixel per iteration (as issue 14 found the examples) with each eye"
     echo "sampler, \`--split-glass\` 0 or 2 and \`--boundary-rays\` 0 or 8 races to it (\`independent"
     echo "split=0 boundary=0\` is the paper's method as it stands, \`sobol split=2 boundary=8\` today's"
-    echo "defaults but for the eye samples); then, with the defaults, \`--photons auto\` (which also"
+    echo "defaults but for the eye samples and the emission samples, off here); then, with the"
+    echo "defaults, \`--photons auto\` (which also"
     echo "chooses the eye samples per pixel; its pilot's time included) against 250k and 1M photons per"
     echo "iteration (250k is the default at 128x128 since 2026-12-25, 1M before), and 1, 2, 4 and 8 eye"
     echo "samples per pixel per iteration (\`--spp\`; the examples ask for 4 since 2026-12-25, 1 before)"
@@ -229,18 +238,21 @@ cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
         echo
         tail -n +2 "$d/eye-samples/summary.md" | sed 's/^## /##### /'
         echo
-        echo "#### $ex: the default photon count against 1M, master seeds 0-4"
+        echo "#### $ex: the defaults against 1M photons and against no emission samples, master seeds 0-4"
         echo
         echo "CPU seconds to the level with the defaults (the default count is 1M per 256x256 pixels, so"
-        echo "250k here) and with \`--photons 1000000\` (the fixed default before 2026-12-25); 10 iterations"
-        echo "each, the two alternating:"
+        echo "250k here; 3 emission samples), with \`--photons 1000000\` (the fixed default before"
+        echo "2026-12-25) and with \`--emission-samples 0\` (none, as before 2026-12-25's fifth run); 10"
+        echo "iterations each, the three alternating:"
         echo
-        echo "| photons | seeds 0-4 | median | median / Mitsuba's CPU s |"
+        echo "| configuration | seeds 0-4 | median | median / Mitsuba's CPU s |"
         echo "|---|---|---|---|"
         awk -v mcpu="$mcpu" "$median_awk"'
             { t[$1] = t[$1] " " $3 }
             END { for (c in t) { ok = (t[c] !~ /-/); md = ok ? median(t[c]) : 0
-                  printf "| %s |%s | %s | %s |\n", (c == "default" ? "default (250000)" : c), t[c],
+                  label = (c == "default" ? "defaults (250000 photons)" : \
+                      c == "emission0" ? "--emission-samples 0" : "--photons " c)
+                  printf "| %s |%s | %s | %s |\n", label, t[c],
                       ok ? sprintf("%.3f", md) : "-", ok ? sprintf("%.3f", md / mcpu) : "-" } }' \
             "$d/defaults.txt" | sort -r
     done

@@ -634,3 +634,115 @@ fn boundary_rays_remove_the_darkening_of_corners_in_a_furnace_cube() {
         }
     }
 }
+
+/// `--emission-samples`: a lamp (L_e = 1) whose edges cut through pixels,
+/// on black, seen head-on through a 90° pinhole (centred, so the image's
+/// orientation does not matter), so a pixel's value is the share of it the
+/// lamp covers and the image's mean is the lamp's share of the image
+/// plane, (0.8346 · 0.68) / 4. The pixels the lamp's edges cross
+/// are chosen for emission-only paths, those well inside and outside are
+/// not; with 7 of them per eye sample the average still converges to the
+/// analytic mean (with either eye sampler), and an iteration's noise at
+/// the edges falls by about the 8 times more samples (asserted: 4).
+#[test]
+fn emission_samples_converge_to_the_lamps_coverage_with_less_noise() {
+    let xml = r#"<scene version="3.0.0">
+      <sensor type="perspective"><float name="fov" value="90"/>
+        <transform name="to_world"><lookat origin="0,0,0" target="0,0,1" up="0,1,0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="2"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="32"/><integer name="height" value="32"/></film></sensor>
+      <shape type="rectangle"><boolean name="flip_normals" value="true"/>
+        <transform name="to_world"><scale x="0.4173" y="0.34"/><translate z="1"/></transform>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0"/></bsdf>
+        <emitter type="area"><rgb name="radiance" value="1"/></emitter></shape></scene>"#;
+    let scene = load_scene_str(xml, "lamp.xml", std::path::Path::new("."), &[]).unwrap();
+    let want = (2.0 * 0.4173) * (2.0 * 0.34) / 4.0;
+    let render_k = |k: u32, eye: &dyn Fn(u64) -> EyeSampler| {
+        let mut world = World::new(&scene).unwrap();
+        world.emission_samples = k;
+        let images: Vec<Image> = (1..=64)
+            .map(|i| {
+                let p = IterationParams {
+                    radius: 0.05,
+                    radius3: 0.05,
+                    seed: ppm_drive::seed::iteration_seed(5, i),
+                    photons: 1000,
+                    kernel: Kernel::Box,
+                    cancelled: &|| false,
+                    radii: Radii::Global,
+                    eye: eye(i),
+                    eye_samples: None,
+                };
+                render(&world, &p).unwrap().0
+            })
+            .collect();
+        (world, images)
+    };
+    // The pixels the lamp's edges cross: x = 16 (1 ± 0.4173), y = 16 (1 ± 0.34).
+    let (xs, ys) = ([9, 22], [10, 21]);
+    let crossed = |x: usize, y: usize| {
+        let (x_in, y_in) = ((xs[0]..=xs[1]).contains(&x), (ys[0]..=ys[1]).contains(&y));
+        (xs.contains(&x) && y_in) || (ys.contains(&y) && x_in)
+    };
+    let sobol = |i| EyeSampler::Stratified {
+        master: 5,
+        index: i,
+    };
+    let iid = |_| EyeSampler::Independent;
+    let (world, images) = render_k(7, &sobol);
+    for (x, y) in [(16, 16), (14, 18), (1, 1), (30, 3), (30, 30)] {
+        assert!(!world.emission_varies((y * 32 + x) as u32), "({x}, {y})");
+    }
+    let mut chosen = 0;
+    for y in 0..32 {
+        for x in 0..32 {
+            if crossed(x, y) {
+                assert!(world.emission_varies((y * 32 + x) as u32), "({x}, {y})");
+            }
+            chosen += world.emission_varies((y * 32 + x) as u32) as usize;
+        }
+    }
+    assert!(chosen < 400, "{chosen} of 1024 pixels chosen");
+    check(
+        "lamp sobol k 7",
+        stat(&images, |i| image_mean(i, 1)),
+        want,
+        0.0,
+    );
+    // Each iteration's variance at the pixels the vertical edges cross.
+    let edge_variance = |images: &[Image]| {
+        let n = images.len() as f64;
+        let mut total = 0.0;
+        for y in ys[0] + 1..ys[1] {
+            for x in xs {
+                let v: Vec<f64> = images
+                    .iter()
+                    .map(|i| i.data[(y * 32 + x) * 3 + 1] as f64)
+                    .collect();
+                let m = v.iter().sum::<f64>() / n;
+                total += v.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0);
+            }
+        }
+        total
+    };
+    let (_, plain) = render_k(0, &iid);
+    let (_, more) = render_k(7, &iid);
+    check(
+        "lamp independent k 0",
+        stat(&plain, |i| image_mean(i, 1)),
+        want,
+        0.0,
+    );
+    check(
+        "lamp independent k 7",
+        stat(&more, |i| image_mean(i, 1)),
+        want,
+        0.0,
+    );
+    let (a, b) = (edge_variance(&plain), edge_variance(&more));
+    eprintln!("edge variance {b} with 7 emission samples, {a} without; chosen {chosen}");
+    assert!(
+        b < a / 4.0,
+        "edge variance {b} with 7 emission samples, {a} without"
+    );
+}

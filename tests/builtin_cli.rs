@@ -228,9 +228,9 @@ fn memory_does_not_grow_with_the_photon_count() {
 
 /// `--spp N` replaces the scene's sampler `sample_count` in each iteration
 /// (recorded in the run's backend identity, so a resume with another value
-/// is refused, as are --split-glass and --boundary-rays, whose defaults are
-/// recorded too); 0, values past the limits and other backends are errors,
-/// exit 2.
+/// is refused, as are --split-glass, --boundary-rays and
+/// --emission-samples, whose defaults are recorded too); 0, values past
+/// the limits and other backends are errors, exit 2.
 #[test]
 fn spp_replaces_the_scenes_sample_count() {
     let d = tempfile::tempdir().unwrap();
@@ -257,13 +257,24 @@ fn spp_replaces_the_scenes_sample_count() {
         serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
     let config = report["parameters"]["backend_config"].to_string();
     assert!(config.contains("spp 3"), "{config}");
-    assert!(config.contains("split-glass 2 boundary-rays 8"), "{config}");
+    assert!(
+        config.contains("split-glass 2 boundary-rays 8 emission-samples 3"),
+        "{config}"
+    );
     for (extra, message) in [
         (&["--spp", "0"][..], "--spp 0: give at least 1"),
         (&["--split-glass", "9"][..], "--split-glass 9: at most 8"),
         (
             &["--boundary-rays", "65"][..],
             "--boundary-rays 65: at most 64",
+        ),
+        (
+            &["--emission-samples", "65"][..],
+            "--emission-samples 65: at most 64",
+        ),
+        (
+            &["--emission-samples", "1", "--backend", "povray"][..],
+            "--emission-samples is only used with --backend builtin",
         ),
         (
             &["--boundary-rays", "4", "--backend", "povray"][..],

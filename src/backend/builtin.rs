@@ -43,6 +43,14 @@ pub const DEFAULT_SPLIT_GLASS: u32 = 2;
 /// measurements: relative MSE 35 % lower on cornell-caustic and 50 % on
 /// light-fixture at 32 iterations, for at most a few per cent of the time).
 pub const DEFAULT_BOUNDARY_RAYS: u32 = 8;
+/// `--emission-samples`' default ([`crate::render`]'s eye pass: per eye
+/// sample, 3 more emission-only paths at the pixels whose emission may
+/// vary; the README's measurements: every seed of cornell-caustic reaches
+/// Mitsuba's level in 3 iterations, not 3 to 5, for about the same time
+/// per iteration).
+pub const DEFAULT_EMISSION_SAMPLES: u32 = 3;
+/// The largest `--emission-samples`.
+pub const MAX_EMISSION_SAMPLES: u32 = 64;
 
 /// `--sampler`: where the eye pass's draws come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -234,6 +242,9 @@ pub struct BuiltinOptions {
     /// `--boundary-rays`: tangent rays per visible point that find nearby
     /// walls and the share of the kernel in front of them.
     pub boundary_rays: u32,
+    /// `--emission-samples`: per eye sample, emission-only eye paths at
+    /// the pixels whose emission may vary.
+    pub emission_samples: u32,
     /// `--radius-mode` and its parameters.
     pub radii: RadiusOptions,
 }
@@ -246,6 +257,7 @@ impl Default for BuiltinOptions {
             sampler: Sampler::default(),
             split_glass: DEFAULT_SPLIT_GLASS,
             boundary_rays: DEFAULT_BOUNDARY_RAYS,
+            emission_samples: DEFAULT_EMISSION_SAMPLES,
             radii: RadiusOptions::default(),
         }
     }
@@ -274,6 +286,7 @@ impl BuiltinBackend {
         let mut world = World::new(&scene)?;
         world.split_glass = DEFAULT_SPLIT_GLASS;
         world.boundary_rays = DEFAULT_BOUNDARY_RAYS;
+        world.emission_samples = DEFAULT_EMISSION_SAMPLES;
         let centre_footprint = centre_footprint(&world);
         Ok(BuiltinBackend {
             world,
@@ -321,6 +334,15 @@ impl BuiltinBackend {
             ));
         }
         self.world.boundary_rays = options.boundary_rays;
+        if options.emission_samples > MAX_EMISSION_SAMPLES {
+            return Err(format!(
+                "--emission-samples {}: at most {MAX_EMISSION_SAMPLES} emission-only paths per \
+                 eye sample (3 already take most of the noise of lamp edges and highlights; \
+                 0 turns them off)",
+                options.emission_samples
+            ));
+        }
+        self.world.emission_samples = options.emission_samples;
         options.radii.check(self.world.bounds.1 as f64)?;
         self.radii = options.radii;
         Ok(self)
@@ -385,8 +407,8 @@ impl Backend for BuiltinBackend {
             Sampler::Sobol => " sampler sobol",
         };
         let split = format!(
-            " split-glass {} boundary-rays {}",
-            self.world.split_glass, self.world.boundary_rays
+            " split-glass {} boundary-rays {} emission-samples {}",
+            self.world.split_glass, self.world.boundary_rays, self.world.emission_samples
         );
         format!(
             "ppm-drive builtin {} glossy-threshold {}{spp}{sampler}{split}{}",

@@ -173,6 +173,15 @@ pub struct BenchArgs {
         conflicts_with = "boundary_rays"
     )]
     pub boundaries: Vec<u32>,
+    /// --emission-samples values of the built-in backend to compare,
+    /// comma-separated [default: --emission-samples'].
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "LIST",
+        conflicts_with = "emission_samples"
+    )]
+    pub emissions: Vec<u32>,
     /// --radius-mode values of the built-in backend to compare,
     /// comma-separated [default: --radius-mode's].
     #[arg(
@@ -218,14 +227,15 @@ struct Entry<'a> {
     photons: Option<PhotonCount>,
 }
 
-/// One combination of the built-in backend's `--samplers`, `--splits` and
-/// `--boundaries` in a bench (`None`: the renderer options'), with its
-/// label suffix.
+/// One combination of the built-in backend's `--samplers`, `--splits`,
+/// `--boundaries`, `--emissions` and `--radius-modes` in a bench (`None`:
+/// the renderer options'), with its label suffix.
 #[derive(Clone, Default)]
 struct Variant {
     sampler: Option<Sampler>,
     split_glass: Option<u32>,
     boundary_rays: Option<u32>,
+    emission_samples: Option<u32>,
     radius_mode: Option<RadiusMode>,
     label: String,
 }
@@ -265,7 +275,7 @@ fn listed<T: Copy>(list: &[T], option: Option<T>) -> Vec<Option<T>> {
 
 impl BenchArgs {
     /// The built-in backend's variants to compare: `--samplers` x
-    /// `--splits` x `--boundaries` x `--radius-modes`, labelled by what varies.
+    /// `--splits` x `--boundaries` x `--emissions` x `--radius-modes`, labelled by what varies.
     fn builtin_variants(&self) -> Vec<Variant> {
         let r = &self.renderer;
         let mut out = vec![Variant::default()];
@@ -283,6 +293,14 @@ impl BenchArgs {
             |v, n| {
                 v.boundary_rays = Some(n);
                 format!(" boundary={n}")
+            },
+        );
+        expand(
+            &mut out,
+            &listed(&self.emissions, r.emission_samples),
+            |v, n| {
+                v.emission_samples = Some(n);
+                format!(" emission={n}")
             },
         );
         expand(
@@ -313,6 +331,7 @@ impl BenchArgs {
         let v = e.variant;
         (renderer.sampler, renderer.split_glass) = (v.sampler, v.split_glass);
         renderer.boundary_rays = v.boundary_rays;
+        renderer.emission_samples = v.emission_samples;
         if let Some(mode) = v.radius_mode {
             renderer.set_radius_mode(mode);
         }

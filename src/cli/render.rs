@@ -3,7 +3,8 @@
 
 use crate::backend::BackendChoice;
 use crate::backend::builtin::{
-    DEFAULT_BOUNDARY_RAYS, DEFAULT_KNN_K, DEFAULT_SPLIT_GLASS, RadiusMode, RadiusOptions, Sampler,
+    DEFAULT_BOUNDARY_RAYS, DEFAULT_EMISSION_SAMPLES, DEFAULT_KNN_K, DEFAULT_SPLIT_GLASS,
+    RadiusMode, RadiusOptions, Sampler,
 };
 use crate::backend::mitsuba::MitsubaOptions;
 use crate::error::{DriveError, input};
@@ -201,6 +202,15 @@ pub struct RendererArgs {
     /// At most 64; 0: off [default: 8].
     #[arg(long, value_name = "N")]
     pub boundary_rays: Option<u32>,
+    /// With --backend builtin: per eye sample, N more eye paths that add
+    /// only the emission they see (directly or through glass, mirrors and
+    /// sharp glossy surfaces) and gather nothing, at the pixels whose
+    /// emission may vary over them (lamp edges, highlights, what is seen
+    /// through glass; found once from the scene, never from an iteration's
+    /// random numbers, so the image converges to the same answer). They
+    /// cost rays but no visible points. At most 64; 0: off [default: 3].
+    #[arg(long, value_name = "N")]
+    pub emission_samples: Option<u32>,
     /// With --backend builtin: where each visible point's reference radius
     /// comes from (paper Sec. 4.3) [default: global]. `global`: one r1 for
     /// the whole image (--radius), the only mode a black-box backend can
@@ -419,6 +429,8 @@ impl RendererArgs {
                 options.sampler = self.sampler.unwrap_or_default();
                 options.split_glass = self.split_glass.unwrap_or(DEFAULT_SPLIT_GLASS);
                 options.boundary_rays = self.boundary_rays.unwrap_or(DEFAULT_BOUNDARY_RAYS);
+                options.emission_samples =
+                    self.emission_samples.unwrap_or(DEFAULT_EMISSION_SAMPLES);
                 options.radii = self.radius_options();
             }
             BackendChoice::Mitsuba(options) => {
@@ -452,6 +464,7 @@ impl RendererArgs {
             ("--sampler", self.sampler.is_some()),
             ("--split-glass", self.split_glass.is_some()),
             ("--boundary-rays", self.boundary_rays.is_some()),
+            ("--emission-samples", self.emission_samples.is_some()),
             ("--knn-k", self.knn_k.is_some()),
             ("--footprint-pixels", self.footprint_pixels.is_some()),
             ("--radius-min", self.radius_min.is_some()),

@@ -5,6 +5,12 @@
 //! the first non-delta surface, or at a sampled scattering point in a
 //! medium, as a *visible point* (as in pbrt-v4's SPPM).
 //!
+//! With `--emission-samples K`, the pixels whose emission may vary
+//! ([`super::emission_mask`]) trace K more paths per eye sample that take
+//! the same choices but keep no visible point: the pixel's emission is the
+//! average over all its paths, its density estimate over the gathering
+//! ones.
+//!
 //! With `--radius-mode footprint` each path also carries its pixel's ray
 //! differentials ([`super::footprint`]) and records the footprint radius
 //! where it stops; in the other modes it carries none and draws the same
@@ -184,6 +190,9 @@ struct EyePath {
     w0: f32,
     /// Footprint radii are `pixels` pixel widths (`--footprint-pixels`).
     pixels: f32,
+    /// Whether the path records its visible points (not for the
+    /// emission-only paths of `--emission-samples`).
+    record: bool,
 }
 
 impl EyePath {
@@ -260,7 +269,7 @@ fn trace_eye_from<'w>(
         }
         match scatter(world, &sp, wi, rng, Transport::Radiance) {
             s @ (Scatter::Diffuse { .. } | Scatter::Glossy { .. }) => {
-                if depth < max_depth {
+                if depth < max_depth && path.record {
                     out.stop(s, sp.p, wi, seg.weight, &path.stop(&seg, depth));
                 }
                 break;
@@ -299,7 +308,7 @@ fn medium_stops<'w>(
     let m = &world.media[m as usize];
     match m.flight(t_hit, rng.f32(), rng.f32()) {
         Flight::Scatter { t, weight } => {
-            if depth < max_depth {
+            if depth < max_depth && path.record {
                 let ray = seg.ray;
                 if let Some(d) = &mut seg.diff {
                     d.advance(ray.d, t);
@@ -333,12 +342,13 @@ fn roulette(weight: Rgb, depth: u32, rr_depth: u32, w0: f32, rng: &mut impl Rand
 
 /// One eye sample of pixel (`x`, `y`) of weight `weight`: jitter, lens
 /// sample, path; with footprints of `pixels` pixel widths, the ray
-/// differentials towards the neighbouring pixels (same lens sample).
+/// differentials towards the neighbouring pixels (same lens sample). Its
+/// visible points go to `points` if `record`.
 fn eye_sample<'w>(
     world: &'w World,
     (x, y): (usize, usize),
     weight: f32,
-    pixels: Option<f32>,
+    (pixels, record): (Option<f32>, bool),
     rng: &mut impl Random,
     points: &mut EyePoints<'w>,
 ) -> Rgb {
@@ -361,6 +371,7 @@ fn eye_sample<'w>(
         pixel: (y * cam.width + x) as u32,
         w0: weight.max(1e-30),
         pixels: pixels.unwrap_or(0.0),
+        record,
     };
     let start = Segment {
         ray,
@@ -369,6 +380,78 @@ fn eye_sample<'w>(
         diff,
     };
     trace_eye(world, start, &path, rng, points)
+}
+
+/// The eye samples of pixel (`x`, `y`): `spp` that record their visible
+/// points (footprints of `pixels` pixel widths), then `spp` ×
+/// `--emission-samples` that only see emission. Returns the emission, the
+/// average over all of them: each path's emission along its specular
+/// chain and the density estimate where it stops are separate unbiased
+/// estimates of the pixel's two parts, so the emission may take more
+/// samples than the gather (cheap ones: rays without visible points).
+fn pixel_samples<'w>(
+    world: &'w World,
+    it: &IterationParams,
+    (x, y): (usize, usize),
+    spp: u32,
+    pixels: Option<f32>,
+    points: &mut EyePoints<'w>,
+) -> Rgb {
+    let pixel = (y * world.camera.width + x) as u32;
+    let extra = if world.emission_samples > 0 && world.emission_varies(pixel) {
+        spp * world.emission_samples
+    } else {
+        0
+    };
+    let total = (spp + extra) as f32;
+    // The gathering samples' emission counts 1 / total each (exactly 1
+    // without emission samples).
+    let keep = spp as f32 / total;
+    let mut rng = Rng::new(it.seed, stream::EYE, pixel as u64);
+    let mut d = Vec3::ZERO;
+    for s in 0..spp {
+        let e = match it.eye {
+            EyeSampler::Independent => eye_sample(
+                world,
+                (x, y),
+                1.0 / spp as f32,
+                (pixels, true),
+                &mut rng,
+                points,
+            ),
+            EyeSampler::Stratified { master, index } => {
+                let (spp, s) = (spp as u64, s as u64);
+                let n = index.saturating_sub(1) * spp + s;
+                let deep = Rng::new(it.seed, stream::EYE_DEEP, pixel as u64 * spp + s);
+                let mut st = Stratified::new(master, pixel, n, deep);
+                eye_sample(
+                    world,
+                    (x, y),
+                    1.0 / spp as f32,
+                    (pixels, true),
+                    &mut st,
+                    points,
+                )
+            }
+        };
+        d += e * keep;
+    }
+    for j in 0..extra {
+        let at = (x, y);
+        d += match it.eye {
+            EyeSampler::Independent => {
+                eye_sample(world, at, 1.0 / total, (None, false), &mut rng, points)
+            }
+            EyeSampler::Stratified { master, index } => {
+                let (extra, j) = (extra as u64, j as u64);
+                let n = index.saturating_sub(1) * extra + j;
+                let deep = Rng::new(it.seed, stream::EMISSION_DEEP, pixel as u64 * extra + j);
+                let mut st = Stratified::emission(master, pixel, n, deep);
+                eye_sample(world, at, 1.0 / total, (None, false), &mut st, points)
+            }
+        };
+    }
+    d
 }
 
 /// The eye pass, row by row (rows are concatenated in order): the image of
@@ -380,8 +463,12 @@ pub(super) fn eye_pass<'w>(
 ) -> Result<(Image, EyePoints<'w>), Cancelled> {
     let cam = &world.camera;
     let (w, h, spp) = (cam.width, cam.height, it.spp(world));
-    let inv_spp = 1.0 / spp as f32;
     let pixels = it.radii.footprint_pixels();
+    if world.emission_samples > 0 {
+        // Finds the pixels that take emission samples before the rows
+        // need them.
+        world.emission_varies(0);
+    }
     let rows: Vec<(EyePoints, Vec<Rgb>)> = (0..h)
         .into_par_iter()
         .map(|y| {
@@ -394,24 +481,7 @@ pub(super) fn eye_pass<'w>(
             };
             let mut direct = vec![Vec3::ZERO; w];
             for (x, d) in direct.iter_mut().enumerate() {
-                let pixel = (y * w + x) as u32;
-                let mut rng = Rng::new(it.seed, stream::EYE, pixel as u64);
-                for s in 0..spp {
-                    let at = (x, y);
-                    *d += match it.eye {
-                        EyeSampler::Independent => {
-                            eye_sample(world, at, inv_spp, pixels, &mut rng, &mut points)
-                        }
-                        EyeSampler::Stratified { master, index } => {
-                            let (spp, s) = (spp as u64, s as u64);
-                            let n = index.saturating_sub(1) * spp + s;
-                            let deep = pixel as u64 * spp + s;
-                            let deep = Rng::new(it.seed, stream::EYE_DEEP, deep);
-                            let mut st = Stratified::new(master, pixel, n, deep);
-                            eye_sample(world, at, inv_spp, pixels, &mut st, &mut points)
-                        }
-                    };
-                }
+                *d = pixel_samples(world, it, (x, y), spp, pixels, &mut points);
             }
             Ok((points, direct))
         })

@@ -35,6 +35,7 @@ pub mod bsdf;
 mod bsdf_tests;
 pub mod bvh;
 mod compose;
+mod emission_mask;
 pub mod emitter;
 pub mod environment;
 mod eye;

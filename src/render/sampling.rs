@@ -70,6 +70,9 @@ pub mod stream {
     pub const EYE_DEEP: u64 = 3;
     /// The rotation of each visible point's boundary rays (`render::boundary`).
     pub const BOUNDARY: u64 = 4;
+    /// The stratified sampler's draws past its dimensions, for the
+    /// emission-only eye paths (`render::eye`).
+    pub const EMISSION_DEEP: u64 = 5;
 }
 
 /// A point of the unit disk from `u` in [0, 1)², uniformly, by Shirley and

@@ -92,8 +92,19 @@ impl Stratified {
     /// a run with master seed `master`; `fallback` serves the draws past
     /// [`DIMENSIONS`].
     pub fn new(master: u64, pixel: u32, n: u64, fallback: Rng) -> Stratified {
+        Self::of_sequence(master ^ 0x50B0_1C0D, pixel, n, fallback)
+    }
+
+    /// Point `n` of `pixel`'s sequence for the emission-only eye paths
+    /// (`--emission-samples`): scrambled apart from [`Stratified::new`]'s,
+    /// so each set is stratified on its own.
+    pub fn emission(master: u64, pixel: u32, n: u64, fallback: Rng) -> Stratified {
+        Self::of_sequence(master ^ 0xE_2155_1017, pixel, n, fallback)
+    }
+
+    fn of_sequence(sequence: u64, pixel: u32, n: u64, fallback: Rng) -> Stratified {
         Stratified {
-            seed: splitmix64(splitmix64(master ^ 0x50B0_1C0D) ^ pixel as u64),
+            seed: splitmix64(splitmix64(sequence) ^ pixel as u64),
             // The sequence repeats after 2^32 samples per pixel.
             n: n as u32,
             dim: 0,

@@ -243,6 +243,13 @@ pub struct World {
     /// Tangent rays per visible point that measure the share of the kernel
     /// in front of nearby walls (`--boundary-rays`, [`super::boundary`]; 0: none).
     pub boundary_rays: u32,
+    /// Per eye sample, this many more eye paths that add only the emission
+    /// they see directly or through specular chains and hold no visible
+    /// point (`--emission-samples`, [`super::eye`]; 0: none).
+    pub emission_samples: u32,
+    /// The pixels that take them ([`super::emission_mask`]), found at the
+    /// first eye pass that needs them.
+    pub emission_pixels: std::sync::OnceLock<Vec<bool>>,
     /// The participating media ([`super::medium`]); empty for most scenes,
     /// which then do no volume work at all.
     pub media: Vec<Medium>,
@@ -482,10 +489,22 @@ impl World {
             glossy_threshold: super::lobe::DEFAULT_GLOSSY_THRESHOLD,
             split_glass: 0,
             boundary_rays: 0,
+            emission_samples: 0,
+            emission_pixels: Default::default(),
             media: scene.media.iter().map(Medium::new).collect(),
             camera_medium,
             emitter_media,
         })
+    }
+
+    /// Whether pixel `p`'s emission may vary over it, so that it takes
+    /// `--emission-samples` ([`super::emission_mask`]).
+    pub fn emission_varies(&self, p: u32) -> bool {
+        self.emission_pixels
+            .get_or_init(|| super::emission_mask::varying_emission(self))
+            .get(p as usize)
+            .copied()
+            .unwrap_or(false)
     }
 
     /// Whether `sp` is on a `null` BSDF (a medium's boundary): paths go
