@@ -698,9 +698,10 @@ fn bad_radius_options_are_refused_with_exit_2() {
 
 /// `bench --radius-modes global,knn` measures both modes, each with the
 /// flags it takes (`--knn-k` goes to knn only, where the global mode would
-/// refuse it).
+/// refuse it), times `--splits 0,2` and `--emissions 0,3`: every
+/// combination, labelled by what varies in the lists' order.
 #[test]
-fn bench_compares_radius_modes() {
+fn bench_compares_the_builtin_variants() {
     let d = tempfile::tempdir().unwrap();
     let reference = format!(
         "{}/tests/data/references/cornell-caustic.exr",
@@ -717,6 +718,10 @@ fn bench_compares_radius_modes() {
             "global,knn",
             "--knn-k",
             "20",
+            "--splits",
+            "0,2",
+            "--emissions",
+            "0,3",
             "-n",
             "2",
             "--photons",
@@ -727,10 +732,15 @@ fn bench_compares_radius_modes() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = std::fs::read_to_string(d.path().join("b/summary.md")).unwrap();
-    for mode in ["radius=global", "radius=knn"] {
-        assert!(
-            summary.contains(&format!("| builtin {mode} a=0.7 m=3000 | 2 |")),
-            "{summary}"
-        );
+    for split in [0, 2] {
+        for emission in [0, 3] {
+            for mode in ["global", "knn"] {
+                let label = format!("builtin split={split} emission={emission} radius={mode}");
+                assert!(
+                    summary.contains(&format!("| {label} a=0.7 m=3000 | 2 |")),
+                    "{label}: {summary}"
+                );
+            }
+        }
     }
 }
