@@ -690,19 +690,19 @@ fn emission_samples_converge_to_the_lamps_coverage_with_less_noise() {
     };
     let iid = |_| EyeSampler::Independent;
     let (world, images) = render_k(7, &sobol);
+    let chosen = world.emission_pixels();
     for (x, y) in [(16, 16), (14, 18), (1, 1), (30, 3), (30, 30)] {
-        assert!(!world.emission_varies((y * 32 + x) as u32), "({x}, {y})");
+        assert!(!chosen[y * 32 + x], "({x}, {y})");
     }
-    let mut chosen = 0;
     for y in 0..32 {
         for x in 0..32 {
             if crossed(x, y) {
-                assert!(world.emission_varies((y * 32 + x) as u32), "({x}, {y})");
+                assert!(chosen[y * 32 + x], "({x}, {y})");
             }
-            chosen += world.emission_varies((y * 32 + x) as u32) as usize;
         }
     }
-    assert!(chosen < 400, "{chosen} of 1024 pixels chosen");
+    let count = chosen.iter().filter(|&&c| c).count();
+    assert!(count < 400, "{count} of 1024 pixels chosen");
     check(
         "lamp sobol k 7",
         stat(&images, |i| image_mean(i, 1)),
@@ -740,7 +740,7 @@ fn emission_samples_converge_to_the_lamps_coverage_with_less_noise() {
         0.0,
     );
     let (a, b) = (edge_variance(&plain), edge_variance(&more));
-    eprintln!("edge variance {b} with 7 emission samples, {a} without; chosen {chosen}");
+    eprintln!("edge variance {b} with 7 emission samples, {a} without; chosen {count}");
     assert!(
         b < a / 4.0,
         "edge variance {b} with 7 emission samples, {a} without"

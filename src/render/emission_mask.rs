@@ -22,8 +22,7 @@ const PROBES: usize = 2;
 
 /// What one probe ray sees first: `None` where emission may come through
 /// what it meets, else the emission it sees (0 on a diffuse surface).
-fn probe(world: &World, ray: Ray) -> Option<[u32; 3]> {
-    let mut ray = ray;
+fn probe(world: &World, mut ray: Ray) -> Option<[u32; 3]> {
     let mut medium = world.camera_medium;
     for _ in 0..=MAX_BOUNCES {
         if medium.is_some() {

@@ -383,73 +383,61 @@ fn eye_sample<'w>(
 }
 
 /// The eye samples of pixel (`x`, `y`): `spp` that record their visible
-/// points (footprints of `pixels` pixel widths), then `spp` ×
-/// `--emission-samples` that only see emission. Returns the emission, the
-/// average over all of them: each path's emission along its specular
-/// chain and the density estimate where it stops are separate unbiased
-/// estimates of the pixel's two parts, so the emission may take more
-/// samples than the gather (cheap ones: rays without visible points).
+/// points (footprints of `pixels` pixel widths), then, if the pixel is
+/// `chosen`, `spp` × `--emission-samples` that only see emission. Returns
+/// the emission, the average over all of them: each path's emission along
+/// its specular chain and the density estimate where it stops are
+/// separate unbiased estimates of the pixel's two parts, so the emission
+/// may take more samples than the gather (cheap ones: rays without
+/// visible points).
 fn pixel_samples<'w>(
     world: &'w World,
     it: &IterationParams,
-    (x, y): (usize, usize),
+    (at, chosen): ((usize, usize), bool),
     spp: u32,
     pixels: Option<f32>,
     points: &mut EyePoints<'w>,
 ) -> Rgb {
-    let pixel = (y * world.camera.width + x) as u32;
-    let extra = if world.emission_samples > 0 && world.emission_varies(pixel) {
+    let pixel = (at.1 * world.camera.width + at.0) as u32;
+    let extra = if chosen {
         spp * world.emission_samples
     } else {
         0
     };
     let total = (spp + extra) as f32;
+    let mut rng = Rng::new(it.seed, stream::EYE, pixel as u64);
+    // Path `j` of the `count` of one kind, gathering (`record`) or
+    // emission-only: the stratified sampler gives each kind its own
+    // sequence and deep stream, so each set is stratified on its own.
+    let mut path = |j: u32, count: u32, weight: f32, record: bool| {
+        let footprint = if record { pixels } else { None };
+        match it.eye {
+            EyeSampler::Independent => {
+                eye_sample(world, at, weight, (footprint, record), &mut rng, points)
+            }
+            EyeSampler::Stratified { master, index } => {
+                let (count, j) = (count as u64, j as u64);
+                let n = index.saturating_sub(1) * count + j;
+                let (deep, sequence): (_, fn(_, _, _, _) -> _) = if record {
+                    (stream::EYE_DEEP, Stratified::new)
+                } else {
+                    (stream::EMISSION_DEEP, Stratified::emission)
+                };
+                let deep = Rng::new(it.seed, deep, pixel as u64 * count + j);
+                let mut st = sequence(master, pixel, n, deep);
+                eye_sample(world, at, weight, (footprint, record), &mut st, points)
+            }
+        }
+    };
     // The gathering samples' emission counts 1 / total each (exactly 1
     // without emission samples).
     let keep = spp as f32 / total;
-    let mut rng = Rng::new(it.seed, stream::EYE, pixel as u64);
     let mut d = Vec3::ZERO;
     for s in 0..spp {
-        let e = match it.eye {
-            EyeSampler::Independent => eye_sample(
-                world,
-                (x, y),
-                1.0 / spp as f32,
-                (pixels, true),
-                &mut rng,
-                points,
-            ),
-            EyeSampler::Stratified { master, index } => {
-                let (spp, s) = (spp as u64, s as u64);
-                let n = index.saturating_sub(1) * spp + s;
-                let deep = Rng::new(it.seed, stream::EYE_DEEP, pixel as u64 * spp + s);
-                let mut st = Stratified::new(master, pixel, n, deep);
-                eye_sample(
-                    world,
-                    (x, y),
-                    1.0 / spp as f32,
-                    (pixels, true),
-                    &mut st,
-                    points,
-                )
-            }
-        };
-        d += e * keep;
+        d += path(s, spp, 1.0 / spp as f32, true) * keep;
     }
     for j in 0..extra {
-        let at = (x, y);
-        d += match it.eye {
-            EyeSampler::Independent => {
-                eye_sample(world, at, 1.0 / total, (None, false), &mut rng, points)
-            }
-            EyeSampler::Stratified { master, index } => {
-                let (extra, j) = (extra as u64, j as u64);
-                let n = index.saturating_sub(1) * extra + j;
-                let deep = Rng::new(it.seed, stream::EMISSION_DEEP, pixel as u64 * extra + j);
-                let mut st = Stratified::emission(master, pixel, n, deep);
-                eye_sample(world, at, 1.0 / total, (None, false), &mut st, points)
-            }
-        };
+        d += path(j, extra, 1.0 / total, false);
     }
     d
 }
@@ -464,11 +452,7 @@ pub(super) fn eye_pass<'w>(
     let cam = &world.camera;
     let (w, h, spp) = (cam.width, cam.height, it.spp(world));
     let pixels = it.radii.footprint_pixels();
-    if world.emission_samples > 0 {
-        // Finds the pixels that take emission samples before the rows
-        // need them.
-        world.emission_varies(0);
-    }
+    let chosen = (world.emission_samples > 0).then(|| world.emission_pixels());
     let rows: Vec<(EyePoints, Vec<Rgb>)> = (0..h)
         .into_par_iter()
         .map(|y| {
@@ -481,7 +465,8 @@ pub(super) fn eye_pass<'w>(
             };
             let mut direct = vec![Vec3::ZERO; w];
             for (x, d) in direct.iter_mut().enumerate() {
-                *d = pixel_samples(world, it, (x, y), spp, pixels, &mut points);
+                let pick = chosen.is_some_and(|c| c[y * w + x]);
+                *d = pixel_samples(world, it, ((x, y), pick), spp, pixels, &mut points);
             }
             Ok((points, direct))
         })

@@ -247,9 +247,8 @@ pub struct World {
     /// they see directly or through specular chains and hold no visible
     /// point (`--emission-samples`, [`super::eye`]; 0: none).
     pub emission_samples: u32,
-    /// The pixels that take them ([`super::emission_mask`]), found at the
-    /// first eye pass that needs them.
-    pub emission_pixels: std::sync::OnceLock<Vec<bool>>,
+    /// The pixels that take them ([`World::emission_pixels`]).
+    emission_pixels: std::sync::OnceLock<Vec<bool>>,
     /// The participating media ([`super::medium`]); empty for most scenes,
     /// which then do no volume work at all.
     pub media: Vec<Medium>,
@@ -497,14 +496,12 @@ impl World {
         })
     }
 
-    /// Whether pixel `p`'s emission may vary over it, so that it takes
-    /// `--emission-samples` ([`super::emission_mask`]).
-    pub fn emission_varies(&self, p: u32) -> bool {
+    /// One flag per pixel (row-major): whether its emission may vary over
+    /// it, so that it takes `--emission-samples` ([`super::emission_mask`]);
+    /// found from the scene and the camera the first time it is asked for.
+    pub fn emission_pixels(&self) -> &[bool] {
         self.emission_pixels
             .get_or_init(|| super::emission_mask::varying_emission(self))
-            .get(p as usize)
-            .copied()
-            .unwrap_or(false)
     }
 
     /// Whether `sp` is on a `null` BSDF (a medium's boundary): paths go

@@ -12,7 +12,7 @@ use super::budget::Stop;
 use super::config::RenderConfig;
 use super::outputs::load_accumulator;
 use super::pilot::PhotonPilot;
-use super::state::{RangeSet, RunIdentity, RunState, content_hash};
+use super::state::{RunIdentity, RunState, content_hash};
 use crate::accum::Accumulator;
 use crate::backend::{Backend, IterationSpec};
 use crate::error::{DriveError, input};
@@ -367,18 +367,7 @@ fn run_length(cfg: &RenderConfig) -> Option<u64> {
 
 /// The state of a run that has not rendered anything yet.
 pub(super) fn fresh_state(cfg: &RenderConfig, id: &RunIdentity) -> RunState {
-    RunState {
-        identity: id.clone(),
-        run_length: run_length(cfg),
-        range: cfg.index_range(),
-        done: RangeSet::default(),
-        failed: RangeSet::default(),
-        records: Vec::new(),
-        tally: Default::default(),
-        elapsed: 0.0,
-        driver_seconds: 0.0,
-        photon_pilot: None,
-    }
+    RunState::new(id.clone(), run_length(cfg), cfg.index_range())
 }
 
 /// Continues the checkpointed run `saved` if it is the run `cfg` describes:

@@ -380,6 +380,23 @@ pub struct RunState {
 }
 
 impl RunState {
+    /// The state of run `identity` over the index `range` (`run_length`
+    /// iterations, if a count) before it has rendered anything.
+    pub fn new(identity: RunIdentity, run_length: Option<u64>, range: (u64, u64)) -> Self {
+        RunState {
+            identity,
+            run_length,
+            range,
+            done: RangeSet::default(),
+            failed: RangeSet::default(),
+            records: Vec::new(),
+            tally: Tally::default(),
+            elapsed: 0.0,
+            driver_seconds: 0.0,
+            photon_pilot: None,
+        }
+    }
+
     pub fn to_json(&self) -> Vec<u8> {
         serde_json::to_vec(self).expect("run state serialises")
     }
@@ -432,26 +449,21 @@ mod tests {
         }
     }
 
+    /// A run identity as an old checkpoint records it (no eye samples, no
+    /// clamp).
+    fn identity() -> RunIdentity {
+        serde_json::from_str(
+            r#"{"scene":"s","scene_hash":"0","backend":"b","backend_config":"c","alpha":0.7,"radius":1.0,"radius3":1.0,"seed":0,"photons":1,"kernel":"box","defines":[]}"#,
+        )
+        .unwrap()
+    }
+
     /// Records stay bounded however many iterations run; the tally counts
     /// them all, and an old state with every record gets its tally back.
     #[test]
     fn records_are_bounded_and_tallied() {
-        let id: RunIdentity = serde_json::from_str(
-            r#"{"scene":"s","scene_hash":"0","backend":"b","backend_config":"c","alpha":0.7,"radius":1.0,"radius3":1.0,"seed":0,"photons":1,"kernel":"box","defines":[]}"#,
-        )
-        .unwrap();
-        let mut s = RunState {
-            identity: id,
-            run_length: None,
-            range: (1, 10_000),
-            done: RangeSet::default(),
-            failed: RangeSet::default(),
-            records: vec![],
-            tally: Tally::default(),
-            elapsed: 0.0,
-            driver_seconds: 0.0,
-            photon_pilot: None,
-        };
+        let id = identity();
+        let mut s = RunState::new(id, None, (1, 10_000));
         for i in 1..=10_000 {
             s.record(record(
                 i,
@@ -490,36 +502,16 @@ mod tests {
     /// 2.3360577777777778e-7) would refuse the resume or change its report.
     #[test]
     fn floats_survive_a_checkpoint_bit_for_bit() {
-        let mut id: RunIdentity = serde_json::from_str(
-            r#"{"scene":"s","scene_hash":"0","backend":"b","backend_config":"c","alpha":0.7,"radius":1.0,"radius3":1.0,"seed":0,"photons":1,"kernel":"box","defines":[]}"#,
-        )
-        .unwrap();
+        let mut id = identity();
         let hard = 2.3360577777777778e-7_f64;
-        let mut x = 0x1234_5678_9abc_def0_u64;
-        let mut values = vec![hard];
-        for _ in 0..2000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let v = f64::from_bits(x);
-            if v.is_finite() {
-                values.push(v);
-            }
-        }
-        for v in values {
+        let random = (0..2000).map(|i| f64::from_bits(crate::seed::splitmix64(i)));
+        for v in std::iter::once(hard)
+            .chain(random)
+            .filter(|v| v.is_finite())
+        {
             id.radius = v;
-            let s = RunState {
-                identity: id.clone(),
-                run_length: None,
-                range: (1, 1),
-                done: RangeSet::default(),
-                failed: RangeSet::default(),
-                records: vec![],
-                tally: Tally::default(),
-                elapsed: v.abs(),
-                driver_seconds: 0.0,
-                photon_pilot: None,
-            };
+            let mut s = RunState::new(id.clone(), None, (1, 1));
+            s.elapsed = v.abs();
             let back = RunState::from_json(&s.to_json()).unwrap();
             assert_eq!(back.identity.radius.to_bits(), v.to_bits(), "{v:e}");
             assert_eq!(back.elapsed.to_bits(), v.abs().to_bits(), "{v:e}");
